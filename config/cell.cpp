@@ -1,0 +1,84 @@
+#include "config/cell.hpp"
+
+#include <array>
+
+namespace thermocell::config {
+
+std::string Endpoint::to_string() const {
+  // IPv6 literals need brackets before the port.
+  const bool v6 = host.find(':') != std::string::npos;
+  return (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
+}
+
+namespace {
+
+std::array<DeviceMode, 5> device_modes(const CellConfig& cell) {
+  return {cell.robot.mode, cell.lamps.mode, cell.projector.mode, cell.camera.mode, cell.plc.mode};
+}
+
+}  // namespace
+
+bool CellConfig::any_simulated() const {
+  for (DeviceMode m : device_modes(*this)) {
+    if (m == DeviceMode::Simulated) return true;
+  }
+  return false;
+}
+
+bool CellConfig::all_simulated() const {
+  for (DeviceMode m : device_modes(*this)) {
+    if (m != DeviceMode::Simulated) return false;
+  }
+  return true;
+}
+
+std::string_view to_string(DeviceMode mode) {
+  switch (mode) {
+    case DeviceMode::Simulated: return "simulated";
+    case DeviceMode::Hardware: return "hardware";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(RealtimeConfig::Policy policy) {
+  switch (policy) {
+    case RealtimeConfig::Policy::Off: return "off";
+    case RealtimeConfig::Policy::BestEffort: return "best_effort";
+    case RealtimeConfig::Policy::Enforce: return "enforce";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(ClockConfig::Kind kind) {
+  switch (kind) {
+    case ClockConfig::Kind::Steady: return "steady";
+    case ClockConfig::Kind::Scaled: return "scaled";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(LampsConfig::Profile profile) {
+  switch (profile) {
+    case LampsConfig::Profile::Setpoint: return "setpoint";
+    case LampsConfig::Profile::Generator: return "generator";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(ProjectorConfig::Mark mark) {
+  switch (mark) {
+    case ProjectorConfig::Mark::Circle: return "circle";
+    case ProjectorConfig::Mark::Cross: return "cross";
+  }
+  return "unknown";
+}
+
+std::string_view to_string(RobotLinkConfig::EkiRole role) {
+  switch (role) {
+    case RobotLinkConfig::EkiRole::Client: return "client";
+    case RobotLinkConfig::EkiRole::Server: return "server";
+  }
+  return "unknown";
+}
+
+}  // namespace thermocell::config

@@ -1,0 +1,152 @@
+#pragma once
+
+#include <spdlog/common.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "config/plan.hpp"
+#include "config/scene.hpp"
+#include "reconstruction/camera.hpp"
+#include "reconstruction/rigid.hpp"
+
+namespace thermocell::config {
+
+struct Endpoint {
+  std::string host;  // an IP address literal: a cell does not depend on DNS
+  std::uint16_t port = 0;
+  std::string to_string() const;
+};
+
+// Simulated: the daemon starts the device's simulator on loopback and talks to it
+// with the same driver and wire protocol as to the hardware.
+enum class DeviceMode { Simulated, Hardware };
+
+struct RobotLinkConfig {
+  enum class EkiRole { Client, Server };
+  DeviceMode mode = DeviceMode::Simulated;
+  EkiRole eki_role = EkiRole::Client;
+  Endpoint eki;  // the robot's EKI socket (client role) or ours (server role)
+  int eki_connect_timeout_ms = 3000;
+  int eki_heartbeat_ms = 1000;
+  int eki_max_in_flight = 1;
+  double move_deadline_margin_s = 10;  // added to distance / speed
+  Endpoint rsi;                        // where thermocell listens for the robot's <Rob> packets
+  int rsi_cycle_ms = 4;                // 4 (IPO_FAST) or 12 (IPO)
+  std::string rsi_sensor_type = "ImFree";
+  double standstill_tolerance_mm = 0.05;
+  double standstill_tolerance_deg = 0.01;
+};
+
+struct LampsConfig {
+  enum class Profile { Setpoint, Generator };
+  DeviceMode mode = DeviceMode::Simulated;
+  Endpoint endpoint;
+  int unit_id = 1;
+  Profile profile = Profile::Setpoint;
+  int response_timeout_ms = 200;
+  int watchdog_ms = 1000;        // device sets 0 % power when no telegram arrives in this time
+  double max_on_time_s = 1800;   // per lock-in run
+  double setpoint_rate_hz = 20;  // setpoint profile: telegrams per second
+};
+
+struct ProjectorConfig {
+  enum class Mark { Circle, Cross };
+  DeviceMode mode = DeviceMode::Simulated;
+  Endpoint endpoint;
+  int timeout_ms = 2000;
+  double max_alignment_residual_mm = 0.4;  // refuse to project above (thesis saw 0.12-0.4)
+  Mark mark = Mark::Circle;
+  double mark_size_mm = 2;
+};
+
+struct CameraConfig {
+  DeviceMode mode = DeviceMode::Simulated;
+  std::string device;          // IP address, serial number or Aravis device id
+  int buffer_count = 32;
+  int packet_size_bytes = 0;   // 0: negotiate, never above the path MTU
+  int frame_timeout_ms = 1000;
+  // Camera-specific GenICam features set after connecting, in this order, and
+  // recorded with every dataset (for example FLIR IRFormat: TemperatureLinear10mK).
+  std::vector<std::pair<std::string, std::string>> features;
+};
+
+struct PlcConfig {
+  DeviceMode mode = DeviceMode::Simulated;
+  Endpoint listen;  // thermocell is the Modbus TCP server
+  std::vector<std::string> allowed_clients;
+  int unit_id = 1;
+  int heartbeat_timeout_ms = 1500;
+};
+
+struct CalibrationConfig {
+  std::filesystem::path intrinsics_file;
+  CameraIntrinsics intrinsics;
+  std::filesystem::path hand_eye_file;
+  Rigid3d flange_from_cam;
+};
+
+struct StorageConfig {
+  std::filesystem::path jobs_root;
+  bool keep_raw_frames = false;
+  double min_free_gb = 2;
+};
+
+struct LoggingConfig {
+  spdlog::level::level_enum level = spdlog::level::info;
+  std::filesystem::path file;  // empty: stderr only
+  int max_file_mb = 20;
+  int max_files = 5;
+};
+
+struct RealtimeConfig {
+  enum class Policy { Off, BestEffort, Enforce };
+  Policy policy = Policy::BestEffort;
+  int rsi_priority = 80;  // SCHED_FIFO
+  int rsi_cpu = -1;       // -1: no affinity
+  bool lock_memory = true;
+};
+
+struct ClockConfig {
+  enum class Kind { Steady, Scaled };
+  Kind kind = Kind::Steady;
+  double scale = 1;
+};
+
+struct PlanEntry {
+  int number = 0;  // what the PLC writes to select it
+  PlanConfig plan;
+};
+
+struct CellConfig {
+  std::filesystem::path file;
+  std::string name;
+  RobotLinkConfig robot;
+  LampsConfig lamps;
+  ProjectorConfig projector;
+  CameraConfig camera;
+  PlcConfig plc;
+  CalibrationConfig calibration;
+  StorageConfig storage;
+  LoggingConfig logging;
+  RealtimeConfig realtime;
+  ClockConfig clock;
+  std::vector<PlanEntry> plans;
+  std::optional<SceneConfig> scene;  // present when any device is simulated
+
+  bool any_simulated() const;
+  bool all_simulated() const;
+};
+
+std::string_view to_string(DeviceMode mode);
+std::string_view to_string(RealtimeConfig::Policy policy);
+std::string_view to_string(ClockConfig::Kind kind);
+std::string_view to_string(LampsConfig::Profile profile);
+std::string_view to_string(ProjectorConfig::Mark mark);
+std::string_view to_string(RobotLinkConfig::EkiRole role);
+
+}  // namespace thermocell::config

@@ -1,0 +1,28 @@
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include "config/cell.hpp"
+#include "config/plan.hpp"
+#include "config/scene.hpp"
+#include "reconstruction/camera.hpp"
+#include "reconstruction/rigid.hpp"
+
+// The one place where YAML becomes configuration. Every loader checks every value
+// and throws ConfigError ("FILE:LINE:COLUMN: KEY: PROBLEM") on the first bad one;
+// nothing starts on a half-valid configuration. Keys are documented in config/README.md.
+namespace thermocell::config {
+
+// The cell, with every plan and the scene it names, and the calibration files.
+CellConfig load_cell(const std::filesystem::path& file);
+PlanConfig load_plan(const std::filesystem::path& file);
+SceneConfig load_scene(const std::filesystem::path& file);
+CameraIntrinsics load_intrinsics(const std::filesystem::path& file);
+Rigid3d load_hand_eye(const std::filesystem::path& file);
+
+// The resolved configuration as YAML: absolute paths, defaults filled in, and
+// derived figures (thermal depth of each frequency), for --check-config.
+std::string describe(const CellConfig& cell);
+
+}  // namespace thermocell::config

@@ -1,0 +1,45 @@
+#pragma once
+
+#include <spdlog/common.h>
+#include <spdlog/logger.h>
+
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "config/cell.hpp"
+
+// One named spdlog logger per component, all asynchronous on one background thread,
+// writing to stderr and, when configured, a rotating file. Nothing on a real-time
+// path logs (the RSI loop counts instead).
+namespace thermocell::logging {
+
+// The components that log; a level override naming anything else is a typo.
+const std::vector<std::string>& components();
+
+// "warn" sets every component; "info,robot=debug,rsi=trace" sets a default and
+// single components. `origin` names where the text came from, for the error.
+struct LevelSpec {
+  std::optional<spdlog::level::level_enum> all;
+  std::map<std::string, spdlog::level::level_enum> per_component;
+};
+LevelSpec parse_level_spec(std::string_view text, std::string_view origin);
+
+inline constexpr const char* kLevelEnvironmentVariable = "THERMOCELL_LOG_LEVEL";
+
+// Installs the sinks and levels from the cell configuration; THERMOCELL_LOG_LEVEL,
+// when set, overrides the configured level. Replaces any earlier setup.
+void setup(const config::LoggingConfig& config);
+// Sends every component to `sink` alone, synchronously, at `level` (for tests).
+void setup_with_sink(std::shared_ptr<spdlog::sinks::sink> sink, spdlog::level::level_enum level);
+
+// The logger of one component (see components()); before setup() it writes to stderr.
+std::shared_ptr<spdlog::logger> get(std::string_view component);
+
+// Flushes and stops the background thread; call once before exit.
+void shutdown();
+
+}  // namespace thermocell::logging

@@ -1,0 +1,82 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "reconstruction/rigid.hpp"
+
+namespace thermocell::config {
+
+// The inspected part's surface: a mesh file, or one of the parametric shapes that
+// tests and the simulator generate (ARCHITECTURE.md "Reference values").
+struct PartConfig {
+  enum class Kind { MeshFile, FlatPlate, CylinderSector, DomeSector };
+  Kind kind = Kind::MeshFile;
+  std::filesystem::path mesh_file;  // Kind::MeshFile; .stl or .ply
+  // Parametric shapes, in part coordinates. The plate spans x in [-length/2, length/2],
+  // y in [-width/2, width/2] at z = 0. The cylinder sector has its axis along y
+  // through (0, 0, -radius), so its crest lies on z = 0 with normal +z, arc length
+  // along x. The dome is a sphere cap of that radius with its apex at the origin and
+  // an arc length (apex to rim, times two) of `length_mm`.
+  double radius_mm = 0;
+  double length_mm = 0;  // plate x extent, cylinder arc length, dome arc diameter
+  double width_mm = 0;   // plate y extent, cylinder axial width
+  double vertex_spacing_mm = 0;
+};
+
+// One lock-in measurement of a field (ARCHITECTURE.md "One field, end to end", 3).
+struct LockInStep {
+  double frequency_hz = 0;
+  int transient_periods = 0;    // discarded while the surface settles
+  int measurement_periods = 0;  // demodulated
+  double frame_rate_hz = 0;     // camera rate for this frequency: >= 10 frames per period
+};
+
+struct Excitation {
+  double amplitude_pct = 0;  // of full lamp power; the sine swings offset +- amplitude
+  double offset_pct = 0;
+};
+
+struct RobotMotion {
+  enum class Kind { Ptp, Lin };
+  int base_number = 1;  // KRC $BASE index the field poses are given in
+  int tool_number = 0;  // KRC $TOOL index commanded (0: flange)
+  Rigid3d robroot_from_base;
+  Kind motion = Kind::Ptp;
+  double speed_pct = 30;  // of the robot's maximum; T1 limits it further
+};
+
+struct FieldPlan {
+  int id = 0;
+  // Where the camera must be, in the base frame (= part coordinates). The sequencer
+  // turns it into a flange target with the calibrated flange_from_cam.
+  Rigid3d base_from_cam;
+  std::vector<Eigen::Vector3d> reference_points_in_part;  // projected by the laser for PnP
+};
+
+enum class PoseMethod { Pnp, Robot, Hybrid };
+enum class FieldOrder { AsPlanned, Spread };
+
+struct PlanConfig {
+  std::filesystem::path file;
+  std::string name;
+  PartConfig part;
+  std::string material;
+  double diffusivity_mm2_s = 0;
+  RobotMotion robot;
+  PoseMethod pose_method = PoseMethod::Pnp;
+  FieldOrder field_order = FieldOrder::AsPlanned;
+  Excitation excitation;
+  std::vector<LockInStep> lockin;
+  int frames_per_reference_point = 4;  // averaged for spot detection
+  std::vector<FieldPlan> fields;
+};
+
+std::string_view to_string(PoseMethod method);
+std::string_view to_string(FieldOrder order);
+std::string_view to_string(PartConfig::Kind kind);
+std::string_view to_string(RobotMotion::Kind kind);
+
+}  // namespace thermocell::config

@@ -1,0 +1,77 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "config/plan.hpp"
+#include "reconstruction/camera.hpp"
+#include "reconstruction/rigid.hpp"
+
+namespace thermocell::config {
+
+// A subsurface defect planted in the simulated part.
+struct PlantedDefect {
+  enum class Shape { Circle, Square };
+  enum class Kind { AirGap, PtfeFilm, AluminiumFoil };
+  std::string id;
+  Shape shape = Shape::Circle;
+  double size_mm = 0;  // diameter or side
+  Eigen::Vector3d center_in_part = Eigen::Vector3d::Zero();  // the simulator takes the nearest surface point
+  double depth_mm = 0;  // below the surface
+  Kind kind = Kind::AirGap;
+};
+
+struct ThermalMaterial {
+  std::string name;
+  double diffusivity_mm2_s = 0;      // through the thickness
+  double conductivity_w_mk = 0;      // through the thickness
+  double thickness_mm = 0;           // back wall
+  double emissivity = 0;
+  double in_plane_anisotropy = 1;    // diffusivity along the fibres / across them
+  Eigen::Vector3d fibre_direction_in_part = Eigen::Vector3d::UnitX();
+};
+
+// Absolute robot error as measured in the seed thesis: 0.5-2.6 mm depending on the
+// pose, about 0.05 deg orientation, +1.25 mm thermal drift over 5 h.
+struct RobotErrorModel {
+  double position_error_min_mm = 0.5;
+  double position_error_max_mm = 2.6;
+  double orientation_error_deg = 0.05;
+  double thermal_drift_mm_per_h = 0.25;
+};
+
+struct SceneCamera {
+  std::filesystem::path intrinsics_file;
+  CameraIntrinsics true_intrinsics;
+  // true flange_from_cam = calibrated flange_from_cam * calibration_error
+  Rigid3d calibration_error;
+  double netd_mk = 22;  // noise-equivalent temperature difference
+  int bits = 14;        // digitisation depth inside the Mono16 word
+  double counts_per_kelvin = 100;
+  double ambient_k = 295.15;
+};
+
+struct SceneLamps {
+  double irradiance_w_m2 = 0;  // on the part at 100 % power and normal incidence
+  double time_constant_s = 0;  // first-order lag of the halogen filament
+};
+
+struct SceneConfig {
+  std::filesystem::path file;
+  std::string name;
+  PartConfig part;
+  ThermalMaterial material;
+  std::vector<PlantedDefect> defects;
+  RobotErrorModel robot_error;
+  SceneCamera camera;
+  SceneLamps lamps;
+  std::uint64_t seed = 1;
+};
+
+std::string_view to_string(PlantedDefect::Shape shape);
+std::string_view to_string(PlantedDefect::Kind kind);
+
+}  // namespace thermocell::config

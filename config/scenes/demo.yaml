@@ -1,0 +1,41 @@
+format: thermocell-scene-v1
+name: demo-panel
+comment: >
+  The demo panel of plans/demo.yaml with seven planted defects. D1-D6 lie within
+  the phase depth of the plan's lowest frequency (2 mu = 3.19 mm at 0.05 Hz);
+  D7 at 3.6 mm lies beyond it and must not be found.
+seed: 20261213
+part:
+  surface: {kind: cylinder_sector, radius_mm: 2000, length_mm: 1000, width_mm: 500, vertex_spacing_mm: 2}
+material:
+  name: CFRP
+  diffusivity_mm2_s: 0.4
+  conductivity_w_mk: 0.6
+  thickness_mm: 4
+  emissivity: 0.92
+  in_plane_anisotropy: 4
+  fibre_direction: [1, 0, 0]
+defects:
+  - {id: D1, shape: circle, size_mm: 20, center_mm: [-298.876, -120.000, -22.458], depth_mm: 0.3, kind: air_gap}
+  - {id: D2, shape: square, size_mm: 15, center_mm: [-119.928, 60.000, -3.599], depth_mm: 0.6, kind: ptfe_film}
+  - {id: D3, shape: circle, size_mm: 12, center_mm: [39.997, -40.000, -0.400], depth_mm: 1.0, kind: air_gap}
+  - {id: D4, shape: circle, size_mm: 25, center_mm: [209.614, 150.000, -11.015], depth_mm: 1.5, kind: air_gap}
+  - {id: D5, shape: square, size_mm: 20, center_mm: [377.718, -160.000, -35.992], depth_mm: 2.0, kind: ptfe_film}
+  - {id: D6, shape: circle, size_mm: 10, center_mm: [-416.920, 170.000, -43.938], depth_mm: 0.5, kind: aluminium_foil}
+  - {id: D7, shape: circle, size_mm: 20, center_mm: [119.928, -180.000, -3.599], depth_mm: 3.6, kind: air_gap}
+robot_error:
+  position_error_min_mm: 0.5
+  position_error_max_mm: 2.6
+  orientation_error_deg: 0.05
+  thermal_drift_mm_per_h: 0.25
+camera:
+  intrinsics: ../calibration/thesis-camera.yaml
+  # The true flange_from_cam differs from the calibrated one by this much.
+  calibration_error: [0.3, -0.2, 0.4, 0.02, -0.01, 0.015]
+  netd_mk: 22
+  bits: 14
+  counts_per_kelvin: 100
+  ambient_k: 295.15
+lamps:
+  irradiance_w_m2: 1500
+  time_constant_s: 0.3

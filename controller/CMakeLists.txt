@@ -1,0 +1,12 @@
+# The daemon: composition root, job storage, operator socket, systemd integration.
+configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/controller/version.hpp @ONLY)
+
+add_library(thermocell_controller STATIC daemon.cpp)
+thermocell_target_defaults(thermocell_controller)
+target_include_directories(thermocell_controller PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(thermocell_controller
+  PUBLIC thermocell_sequencer thermocell_sim thermocell_drivers thermocell_config CLI11::CLI11)
+
+add_executable(thermocelld thermocelld.cpp)
+thermocell_target_defaults(thermocelld)
+target_link_libraries(thermocelld PRIVATE thermocell_controller)

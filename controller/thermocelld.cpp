@@ -1,0 +1,3 @@
+#include "controller/daemon.hpp"
+
+int main(int argc, char** argv) { return thermocell::controller::run_daemon(argc, argv); }

@@ -1,0 +1,8 @@
+# Pure computation: geometry, camera, lock-in, mesh... Depends on nothing of ours.
+add_library(thermocell_reconstruction STATIC
+  rigid.cpp
+  frames.cpp
+  camera.cpp
+  thermal.cpp)
+thermocell_target_defaults(thermocell_reconstruction)
+target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen)

@@ -1,0 +1,32 @@
+list(APPEND CMAKE_MODULE_PATH ${Catch2_DIR})
+include(Catch)
+
+add_library(thermocell_test_support STATIC support/catch_main.cpp support/temp_dir.cpp)
+thermocell_target_defaults(thermocell_test_support)
+target_link_libraries(thermocell_test_support PUBLIC Catch2::Catch2)
+target_compile_definitions(thermocell_test_support PUBLIC THERMOCELL_SOURCE_DIR="${THERMOCELL_ROOT}")
+
+# One executable per layer under test; ctest sees every Catch2 test case.
+function(thermocell_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  thermocell_target_defaults(${name})
+  target_link_libraries(${name} PRIVATE thermocell_test_support ${ARG_LIBS})
+  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120)
+endfunction()
+
+thermocell_test(reconstruction_tests
+  SOURCES unit/rigid_test.cpp unit/frames_test.cpp unit/thermal_test.cpp
+  LIBS thermocell_reconstruction)
+thermocell_test(config_tests
+  SOURCES unit/config_test.cpp unit/clock_test.cpp unit/logging_test.cpp
+  LIBS thermocell_config)
+thermocell_test(drivers_tests
+  SOURCES unit/device_test.cpp
+  LIBS thermocell_drivers)
+
+add_test(NAME "layers: no lower folder includes a higher one"
+  COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})
+add_test(NAME "daemon: check-config, errors, version, signals"
+  COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT})
+set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60)

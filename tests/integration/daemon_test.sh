@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# thermocelld's command line: --version, --check-config on the shipped and on a
+# broken configuration, and a clean end on SIGTERM and SIGINT.
+set -uo pipefail
+daemon=$1
+root=$2
+fail() { echo "FAIL: $*"; exit 1; }
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+"$daemon" --version | grep -qE '^thermocelld [0-9]+\.[0-9]+\.[0-9]+$' || fail "--version"
+
+"$daemon" --config "$root/config/cells/demo.yaml" --check-config >"$work/out" 2>"$work/err" ||
+  fail "check-config rejected the shipped demo cell: $(cat "$work/err")"
+grep -q "fields: 30" "$work/out" || fail "resolved configuration lacks the plan's fields"
+grep -q "is valid" "$work/err" || fail "check-config did not say the file is valid"
+
+# A broken copy: a misspelt key on a known line.
+cp -r "$root/config" "$work/config"
+sed -i 's/^    profile: setpoint$/    profle: setpoint/' "$work/config/cells/demo.yaml"
+line=$(grep -n 'profle' "$work/config/cells/demo.yaml" | cut -d: -f1)
+[ -n "$line" ] || fail "could not break the fixture"
+"$daemon" --config "$work/config/cells/demo.yaml" --check-config >/dev/null 2>"$work/err"
+code=$?
+[ "$code" -eq 78 ] || fail "a broken configuration exited $code, expected 78 (EX_CONFIG)"
+# The first problem is the now-missing profile, reported at the lamps mapping, or
+# the unknown key; either way the message names file, line and key.
+grep -qE "demo.yaml:[0-9]+:[0-9]+: devices\.lamps\.(profile|profle): " "$work/err" ||
+  fail "error does not name file, line and key: $(cat "$work/err")"
+
+"$daemon" --check-config >/dev/null 2>&1
+[ $? -eq 64 ] || fail "missing --config should be a usage error (64)"
+
+for sig in TERM INT; do
+  "$daemon" --config "$root/config/cells/demo.yaml" >"$work/run.out" 2>"$work/run.err" &
+  pid=$!
+  for _ in $(seq 1 100); do grep -q "runs idle" "$work/run.err" && break; sleep 0.05; done
+  grep -q "runs idle" "$work/run.err" || { kill -9 $pid; fail "daemon did not start: $(cat "$work/run.err")"; }
+  kill -$sig $pid
+  wait $pid
+  code=$?
+  [ "$code" -eq 0 ] || fail "SIG$sig ended the daemon with $code"
+  grep -q "received SIG$sig, shutting down" "$work/run.err" || fail "no shutdown message for SIG$sig"
+done
+echo "daemon test: passed"

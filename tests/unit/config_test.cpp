@@ -1,0 +1,279 @@
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+#include <yaml-cpp/yaml.h>
+
+#include "config/error.hpp"
+#include "config/load.hpp"
+#include "reconstruction/frames.hpp"
+#include "tests/support/temp_dir.hpp"
+
+namespace fs = std::filesystem;
+using thermocell::ConfigError;
+using namespace thermocell::config;
+
+namespace {
+
+std::string read_text(const fs::path& file) {
+  std::ifstream in(file);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// A copy of the shipped config/ tree that a test may break.
+class ConfigTree {
+ public:
+  ConfigTree() {
+    fs::create_directories(root());
+    for (const char* sub : {"cells", "plans", "scenes", "calibration"}) {
+      fs::copy(thermocell::test::source_dir() / "config" / sub, root() / sub, fs::copy_options::recursive);
+    }
+  }
+  fs::path root() const { return dir_.path() / "config"; }
+  fs::path file(const std::string& rel) const { return root() / rel; }
+
+  // Replaces the one occurrence of `from` and returns the 1-based line it was on.
+  int replace(const std::string& rel, const std::string& from, const std::string& to) const {
+    std::string text = read_text(file(rel));
+    const auto at = text.find(from);
+    REQUIRE(at != std::string::npos);
+    REQUIRE(text.find(from, at + 1) == std::string::npos);
+    text.replace(at, from.size(), to);
+    dir_.write("config/" + rel, text);
+    return line_of(text, at);
+  }
+  int line_of(const std::string& rel, const std::string& what) const {
+    const std::string text = read_text(file(rel));
+    const auto at = text.find(what);
+    REQUIRE(at != std::string::npos);
+    return line_of(text, at);
+  }
+
+ private:
+  static int line_of(const std::string& text, std::size_t at) {
+    return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'));
+  }
+  thermocell::test::TempDir dir_;
+};
+
+ConfigError error_of(const std::function<void()>& load) {
+  try {
+    load();
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  FAIL("expected a ConfigError");
+  throw;
+}
+
+}  // namespace
+
+TEST_CASE("The shipped demo cell loads with every plan, the scene and the calibration", "[config]") {
+  const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/demo.yaml");
+  CHECK(cell.name == "demo-cell");
+  CHECK(cell.all_simulated());
+  CHECK(cell.robot.eki.port == 54600);
+  CHECK(cell.robot.rsi_cycle_ms == 4);
+  CHECK(cell.lamps.profile == LampsConfig::Profile::Setpoint);
+  CHECK(cell.lamps.response_timeout_ms == 200);  // default
+  CHECK(cell.clock.kind == ClockConfig::Kind::Scaled);
+  CHECK(cell.clock.scale == 50);
+  CHECK(cell.calibration.intrinsics.fx == 1972.26);
+  CHECK(cell.calibration.intrinsics.k2 == -3.90877);
+  const auto hand_eye = thermocell::to_kuka(cell.calibration.flange_from_cam);
+  CHECK(hand_eye.z_mm == Approx(705.076));
+  CHECK(hand_eye.a_deg == Approx(150.584));
+  CHECK(cell.storage.jobs_root.is_absolute());
+  REQUIRE(cell.plans.size() == 1);
+  const PlanConfig& plan = cell.plans[0].plan;
+  CHECK(plan.fields.size() == 30);
+  for (const auto& field : plan.fields) CHECK(field.reference_points_in_part.size() == 9);
+  REQUIRE(plan.lockin.size() == 3);
+  CHECK(plan.lockin[0].frequency_hz == 0.4);
+  CHECK(plan.lockin[0].transient_periods == 4);
+  CHECK(plan.lockin[2].measurement_periods == 3);
+  CHECK(plan.part.kind == PartConfig::Kind::CylinderSector);
+  REQUIRE(cell.scene.has_value());
+  CHECK(cell.scene->defects.size() == 7);
+  CHECK(cell.scene->camera.true_intrinsics.width_px == 640);
+}
+
+TEST_CASE("Every field of the demo plan looks at its reference points from 550 mm", "[config]") {
+  const PlanConfig plan = load_plan(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  for (const auto& field : plan.fields) {
+    const thermocell::Rigid3d cam_from_part = field.base_from_cam.inverse();
+    // The centre point (index 4) lies on the optical axis at the standoff.
+    const Eigen::Vector3d centre = cam_from_part * field.reference_points_in_part[4];
+    CHECK(centre.head<2>().norm() < 1e-2);
+    CHECK(centre.z() == Approx(550).margin(1e-2));
+    for (const auto& p : field.reference_points_in_part) CHECK((cam_from_part * p).z() > 500);
+  }
+}
+
+TEST_CASE("The example hardware cell loads", "[config]") {
+  const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/kuka-cell.example.yaml");
+  CHECK_FALSE(cell.any_simulated());
+  CHECK(cell.realtime.policy == RealtimeConfig::Policy::Enforce);
+  REQUIRE(cell.camera.features.size() == 1);
+  CHECK(cell.camera.features[0].first == "IRFormat");
+  CHECK_FALSE(cell.scene.has_value());
+}
+
+TEST_CASE("describe() prints the resolved configuration with derived depths", "[config]") {
+  const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/demo.yaml");
+  const std::string text = describe(cell);
+  CHECK_THAT(text, Catch::Contains("fields: 30"));
+  CHECK_THAT(text, Catch::Contains("diffusion_length_mm: 0.564"));
+  CHECK_THAT(text, Catch::Contains("endpoint: 127.0.0.1:54600"));
+  CHECK_THAT(text, Catch::Contains(cell.storage.jobs_root.string()));
+  // The output is itself YAML.
+  CHECK_NOTHROW(YAML::Load(text));
+}
+
+TEST_CASE("Bad configuration files name file, line, key and what was expected", "[config]") {
+  ConfigTree tree;
+  const fs::path cell = tree.file("cells/demo.yaml");
+
+  SECTION("an unknown key") {
+    const int line = tree.replace("cells/demo.yaml", "watchdog_ms: 1000", "watchdog_msec: 1000");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == cell);
+    CHECK(e.line() == line);
+    CHECK(e.column() == 5);
+    CHECK(e.key() == "devices.lamps.watchdog_msec");
+    CHECK_THAT(e.problem(), Catch::StartsWith("unknown key (known here: "));
+    CHECK_THAT(e.problem(), Catch::Contains("watchdog_ms"));
+    CHECK_THAT(std::string(e.what()), Catch::StartsWith(cell.string() + ":" + std::to_string(line) + ":5: "));
+  }
+  SECTION("a port out of range") {
+    const int line = tree.replace("cells/demo.yaml", "port: 15020", "port: 70000");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "devices.lamps.port");
+    CHECK(e.problem() == "expected a whole number in [1, 65535], got 70000");
+  }
+  SECTION("a word where a number belongs") {
+    const int line = tree.replace("cells/demo.yaml", "scale: 50", "scale: fast");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "clock.scale");
+    CHECK(e.problem() == "expected a number in [1, 10000], got 'fast'");
+  }
+  SECTION("a simulated device off loopback") {
+    const int line = tree.replace("cells/demo.yaml", "port: 15022", "port: 15022\n    timeout_ms: 2000");
+    tree.replace("cells/demo.yaml", "host: 127.0.0.1\n    port: 15022", "host: 192.0.2.7\n    port: 15022");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line - 1);
+    CHECK(e.key() == "devices.projector.host");
+    CHECK(e.problem() == "a simulated device must be on loopback (127.0.0.0/8 or ::1), got '192.0.2.7'");
+  }
+  SECTION("a missing required key") {
+    tree.replace("cells/demo.yaml", "  hand_eye: ../calibration/thesis-hand-eye.yaml\n", "");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    // A missing key is reported where its mapping starts.
+    CHECK(e.line() == tree.line_of("cells/demo.yaml", "  intrinsics: ../calibration"));
+    CHECK(e.key() == "calibration.hand_eye");
+    CHECK(e.problem() == "missing (required key)");
+  }
+  SECTION("a duplicated key") {
+    const int line = tree.replace("cells/demo.yaml", "  level: info\n", "  level: info\n  level: debug\n");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line + 1);
+    CHECK(e.key() == "logging.level");
+    CHECK(e.problem() == "duplicate key");
+  }
+  SECTION("a YAML syntax error") {
+    const int line = tree.replace("cells/demo.yaml", "name: demo-cell", "name: [demo-cell");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() >= line);
+    CHECK_THAT(e.problem(), Catch::StartsWith("YAML syntax error: "));
+  }
+  SECTION("a scaled clock on hardware") {
+    tree.replace("cells/demo.yaml", "  robot:\n    mode: simulated", "  robot:\n    mode: hardware");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.key() == "clock.kind");
+    CHECK(e.problem() == "a scaled clock needs every device simulated");
+  }
+  SECTION("a plan file that does not exist") {
+    const int line = tree.replace("cells/demo.yaml", "../plans/demo.yaml", "../plans/missing.yaml");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "plans[0].file");
+    CHECK(e.problem() == "expected an existing file, but '" + (tree.root() / "plans/missing.yaml").string() +
+                             "' is not one");
+  }
+  SECTION("an error inside a plan names the plan file") {
+    const int line = tree.replace("plans/demo.yaml", "frame_rate_hz: 8}", "frame_rate_hz: 3}");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == tree.file("plans/demo.yaml"));
+    CHECK(e.line() == line);
+    CHECK(e.key() == "lockin[0].frame_rate_hz");
+    CHECK(e.problem() == "gives fewer than 10 frames per period at 0.4 Hz");
+  }
+  SECTION("a not-a-number in the camera calibration") {
+    const int line = tree.replace("calibration/thesis-camera.yaml", "fx: 1972.26", "fx: .nan");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == tree.file("calibration/thesis-camera.yaml"));
+    CHECK(e.line() == line);
+    CHECK(e.key() == "fx");
+    CHECK(e.problem() == "expected a number in [1, 1e+06], got '.nan'");
+  }
+  SECTION("a defect deeper than the part") {
+    const int line = tree.replace("scenes/demo.yaml", "depth_mm: 3.6", "depth_mm: 4.5");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == tree.file("scenes/demo.yaml"));
+    CHECK(e.line() == line);
+    CHECK(e.key() == "defects[6].depth_mm");
+    CHECK(e.problem() == "must be less than the material thickness (4 mm)");
+  }
+}
+
+TEST_CASE("Plan rules: excitation, points per field, unique ids, file kind", "[config]") {
+  ConfigTree tree;
+  const fs::path plan = tree.file("plans/demo.yaml");
+
+  SECTION("amplitude above offset would ask for negative power") {
+    tree.replace("plans/demo.yaml", "amplitude_pct: 40", "amplitude_pct: 60");
+    const ConfigError e = error_of([&] { load_plan(plan); });
+    CHECK(e.key() == "excitation.amplitude_pct");
+    CHECK(e.problem() == "must not exceed offset_pct (the lamps cannot go below 0 %)");
+  }
+  SECTION("PnP needs four reference points") {
+    const std::string first_field_points =
+        "      - [-479.937, -229.000, -58.439]\n      - [-413.659, -229.000, -43.246]\n"
+        "      - [-346.904, -229.000, -30.315]\n      - [-479.937, -175.000, -58.439]\n"
+        "      - [-413.659, -175.000, -43.246]\n      - [-346.904, -175.000, -30.315]\n";
+    tree.replace("plans/demo.yaml", first_field_points, "");
+    const ConfigError e = error_of([&] { load_plan(plan); });
+    CHECK(e.key() == "fields[0].reference_points_mm");
+    CHECK(e.problem() == "pose_method pnp needs at least 4 reference points per field, got 3");
+  }
+  SECTION("field ids are unique") {
+    const int line = tree.replace("plans/demo.yaml", "  - id: 2\n", "  - id: 1\n");
+    const ConfigError e = error_of([&] { load_plan(plan); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "fields[1].id");
+    CHECK(e.problem() == "field id 1 appears twice");
+  }
+  SECTION("a scene is not a plan") {
+    const ConfigError e = error_of([&] { load_plan(tree.file("scenes/demo.yaml")); });
+    CHECK(e.key() == "format");
+    CHECK(e.problem() == "expected 'thermocell-plan-v1', got 'thermocell-scene-v1' (is this the right kind of file?)");
+  }
+  SECTION("an empty file") {
+    thermocell::test::TempDir dir;
+    const auto empty = dir.write("empty.yaml", "");
+    const ConfigError e = error_of([&] { load_plan(empty); });
+    CHECK(e.key() == "(top level)");
+    CHECK(e.problem() == "expected a mapping of keys, got nothing");
+  }
+  SECTION("a file that is not there") {
+    const ConfigError e = error_of([&] { load_plan(tree.file("plans/nothing.yaml")); });
+    CHECK(e.line() == 0);
+    CHECK(e.problem() == "cannot open the file");
+  }
+}

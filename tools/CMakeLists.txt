@@ -1,0 +1,2 @@
+# Command-line programs; the scripts beside this file (setup, demo, test, bench)
+# drive the build.

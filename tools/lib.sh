@@ -1,0 +1,42 @@
+# Shared by tools/setup, tools/test, tools/demo and tools/bench: the Debian 12
+# packages thermocell needs, installed only when missing, and the CMake build.
+# shellcheck shell=bash
+
+THERMOCELL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+
+# libusb-1.0-0-dev: aravis-0.8.pc names libusb-1.0 as a requirement.
+THERMOCELL_PACKAGES=(
+  cmake ninja-build g++ pkg-config
+  libboost-dev libboost-system-dev libeigen3-dev libopencv-dev
+  libspdlog-dev libyaml-cpp-dev libpugixml-dev nlohmann-json3-dev libcli11-dev
+  libaravis-dev libusb-1.0-0-dev libmodbus-dev libsystemd-dev
+  catch2
+)
+
+say() { printf '%s\n' "$*" >&2; }
+
+install_missing_packages() {
+  local missing=()
+  for package in "${THERMOCELL_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  say "thermocell: installing missing Debian packages: ${missing[*]}"
+  local sudo=()
+  if [ "$(id -u)" -ne 0 ]; then
+    command -v sudo >/dev/null || { say "thermocell: need root or sudo to install: ${missing[*]}"; exit 1; }
+    sudo=(sudo)
+  fi
+  "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -qq
+  "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+# build PRESET [extra cmake arguments...]
+build() {
+  local preset=$1
+  shift
+  cmake -S "$THERMOCELL_ROOT" --preset "$preset" "$@" >&2
+  cmake --build --preset "$preset" -j "$(nproc)" >&2
+}
+
+build_dir() { echo "$THERMOCELL_ROOT/build/$1"; }

@@ -3,6 +3,13 @@ add_library(thermocell_reconstruction STATIC
   rigid.cpp
   frames.cpp
   camera.cpp
-  thermal.cpp)
+  thermal.cpp
+  geometry.cpp
+  kinematics.cpp
+  pnp.cpp
+  pnp_dlt.cpp
+  pnp_epnp.cpp
+  pnp_lhm.cpp
+  pnp_refine.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
-target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen)
+target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

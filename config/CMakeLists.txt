@@ -10,7 +10,8 @@ add_library(thermocell_config STATIC
   describe.cpp
   cell.cpp
   plan.cpp
-  scene.cpp)
+  scene.cpp
+  camera_file.cpp)
 thermocell_target_defaults(thermocell_config)
 target_link_libraries(thermocell_config
-  PUBLIC thermocell_reconstruction thermocell_protocols yaml-cpp spdlog::spdlog Boost::headers Threads::Threads)
+  PUBLIC thermocell_reconstruction thermocell_protocols yaml-cpp spdlog::spdlog Boost::headers Threads::Threads opencv_core)

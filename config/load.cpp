@@ -86,7 +86,8 @@ PartConfig read_part(MapReader part) {
 
 }  // namespace
 
-CameraIntrinsics load_intrinsics(const fs::path& file) {
+// Our own camera file; load_intrinsics() (camera_file.cpp) also reads OpenCV's layout.
+CameraIntrinsics load_thermocell_intrinsics(const fs::path& file) {
   const auto source = load_yaml(file);
   MapReader top(source, source->root, "");
   expect_format(top, "thermocell-camera-v1");

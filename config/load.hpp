@@ -18,7 +18,13 @@ namespace thermocell::config {
 CellConfig load_cell(const std::filesystem::path& file);
 PlanConfig load_plan(const std::filesystem::path& file);
 SceneConfig load_scene(const std::filesystem::path& file);
+// Our camera file (format: thermocell-camera-v1), or OpenCV's FileStorage layout
+// (camera_matrix, distortion_coefficients, image_width, image_height), as written by
+// OpenCV's calibration sample and many calibration tools.
 CameraIntrinsics load_intrinsics(const std::filesystem::path& file);
+// Writes a camera file atomically (temporary name, then rename).
+void save_intrinsics(const std::filesystem::path& file, const CameraIntrinsics& camera, double reprojection_error_px,
+                     const std::string& comment);
 Rigid3d load_hand_eye(const std::filesystem::path& file);
 
 // The resolved configuration as YAML: absolute paths, defaults filled in, and

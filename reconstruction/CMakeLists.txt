@@ -10,6 +10,8 @@ add_library(thermocell_reconstruction STATIC
   pnp_dlt.cpp
   pnp_epnp.cpp
   pnp_lhm.cpp
-  pnp_refine.cpp)
+  pnp_refine.cpp
+  handeye.cpp
+  intrinsic_calibration.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

@@ -277,3 +277,36 @@ TEST_CASE("Plan rules: excitation, points per field, unique ids, file kind", "[c
     CHECK(e.problem() == "cannot open the file");
   }
 }
+
+TEST_CASE("Camera files: ours round-trip, OpenCV's FileStorage layout is read", "[config][camera]") {
+  thermocell::test::TempDir dir;
+  const auto shipped = load_intrinsics(thermocell::test::source_dir() / "config/calibration/thesis-camera.yaml");
+  const auto ours = dir.path() / "camera.yaml";
+  save_intrinsics(ours, shipped, 0.076, "round trip");
+  const auto back = load_intrinsics(ours);
+  CHECK(back.fx == shipped.fx);
+  CHECK(back.cy == shipped.cy);
+  CHECK(back.k2 == shipped.k2);
+  CHECK(back.p2 == shipped.p2);
+  CHECK(back.width_px == 640);
+  CHECK_FALSE(fs::exists(dir.path() / "camera.yaml.tmp"));
+
+  const auto opencv = dir.write("opencv.yml",
+                                "%YAML:1.0\n---\nimage_width: 640\nimage_height: 512\n"
+                                "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                                "   data: [ 1972.26, 0., 311.07, 0., 1967.29, 250.61, 0., 0., 1. ]\n"
+                                "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n"
+                                "   data: [ -0.25504, -3.90877, 0.00015, -0.00021, 0. ]\n");
+  const auto read = load_intrinsics(opencv);
+  CHECK(read.fx == 1972.26);
+  CHECK(read.fy == 1967.29);
+  CHECK(read.cx == 311.07);
+  CHECK(read.k2 == -3.90877);
+  CHECK(read.p2 == -0.00021);
+  CHECK(read.height_px == 512);
+
+  const auto broken = dir.write("broken.yml", "%YAML:1.0\n---\nimage_width: 640\nimage_height: 512\n");
+  const ConfigError e = error_of([&] { load_intrinsics(broken); });
+  CHECK(e.key() == "camera_matrix");
+  CHECK(e.problem() == "missing or too small (OpenCV FileStorage layout)");
+}

@@ -30,3 +30,9 @@ add_test(NAME "layers: no lower folder includes a higher one"
 add_test(NAME "daemon: check-config, errors, version, signals"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT})
 set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60)
+
+thermocell_test(cli_tests
+  SOURCES integration/recon_cli_test.cpp
+  LIBS thermocell_reconstruction nlohmann_json::nlohmann_json)
+target_compile_definitions(cli_tests PRIVATE THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>")
+add_dependencies(cli_tests thermocell-recon)

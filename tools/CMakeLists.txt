@@ -1,2 +1,5 @@
 # Command-line programs; the scripts beside this file (setup, demo, test, bench)
 # drive the build.
+add_executable(thermocell-recon recon/thermocell_recon.cpp)
+thermocell_target_defaults(thermocell-recon)
+target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json)

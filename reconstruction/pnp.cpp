@@ -61,7 +61,7 @@ struct Candidate {
   Rigid3d seed;
 };
 
-std::vector<Candidate> candidates(PnpMethod method, const CameraIntrinsics& camera, const PointSet& set,
+std::vector<Candidate> candidates(PnpMethod method, const PointSet& set,
                                   const PlaneFit& plane, std::string& failure) {
   std::vector<Candidate> out;
   const auto add = [&](PnpMethod m, const PnpSolution& s) {
@@ -77,23 +77,18 @@ std::vector<Candidate> candidates(PnpMethod method, const CameraIntrinsics& came
     case PnpMethod::Lhm: add(method, solve_lhm(set.points, set.normalized)); break;
     case PnpMethod::Ppnp: add(method, solve_ppnp(set.points, set.normalized)); break;
     case PnpMethod::Auto: {
-      // Every solver that suits the geometry, the iterative ones seeded with the
-      // best closed-form pose; the refinement then keeps the lowest reprojection error.
+      // Every closed-form solver that suits the geometry, and for flat sets the
+      // mirrored pose of each; the refinement then keeps the lowest reprojection
+      // error. LHM and PPnP seeded from these end, after refinement, in the same
+      // minimum at 10-100 times the cost (tools/bench pnp), so they are not run here.
       if (set.points.size() >= 6 && plane.singular_value_ratio >= kDltMinRatio) {
         add(PnpMethod::Dlt, solve_dlt(set.points, set.normalized));
       }
-      if (plane.singular_value_ratio >= kPlanarRatio) add(PnpMethod::Epnp, solve_epnp(set.points, set.normalized));
+      // Four control points need depth in the set; on a nearly flat one the planar
+      // variant and its mirror seed better (and cost a third).
+      if (plane.singular_value_ratio >= kDltMinRatio) add(PnpMethod::Epnp, solve_epnp(set.points, set.normalized));
       if (plane.singular_value_ratio < kFlipAmbiguityRatio) {
         add(PnpMethod::Epnp, solve_epnp_planar(set.points, set.normalized));
-      }
-      if (out.empty()) break;
-      const auto best = std::min_element(out.begin(), out.end(), [&](const Candidate& a, const Candidate& b) {
-        return reprojection_cost(camera, a.seed, set) < reprojection_cost(camera, b.seed, set);
-      });
-      const Rigid3d seed = best->seed;
-      add(PnpMethod::Lhm, solve_lhm(set.points, set.normalized, seed));
-      add(PnpMethod::Ppnp, solve_ppnp(set.points, set.normalized, seed));
-      if (plane.singular_value_ratio < kFlipAmbiguityRatio) {
         const std::size_t closed_form = out.size();
         for (std::size_t i = 0; i < closed_form; ++i) out.push_back({out[i].method, mirrored(out[i].seed, plane)});
       }
@@ -117,7 +112,7 @@ Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const PnpO
   Solved out;
   const PlaneFit plane = fit_plane(set.points);
   std::string failure;
-  for (const Candidate& c : candidates(options.method, camera, set, plane, failure)) {
+  for (const Candidate& c : candidates(options.method, set, plane, failure)) {
     Rigid3d pose = c.seed;
     Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
     if (options.refine) {

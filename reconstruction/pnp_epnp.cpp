@@ -69,18 +69,22 @@ PnpSolution epnp(const std::vector<Eigen::Vector3d>& points, const std::vector<E
     }
   }
 
-  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(2 * n, 3 * nc);
+  // M^T M accumulated row pair by row pair, in fixed-capacity storage (no heap).
+  using Square12 = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 12, 12>;
+  Square12 mtm = Square12::Zero(3 * nc, 3 * nc);
+  Eigen::Matrix<double, 2, Eigen::Dynamic, 0, 2, 12> rows(2, 3 * nc);
   for (std::size_t i = 0; i < n; ++i) {
-    const auto r = static_cast<Eigen::Index>(2 * i);
+    rows.setZero();
     for (int j = 0; j < nc; ++j) {
       const double a = alphas(static_cast<Eigen::Index>(i), j);
-      m(r, 3 * j) = a;
-      m(r, 3 * j + 2) = -a * image[i].x();
-      m(r + 1, 3 * j + 1) = a;
-      m(r + 1, 3 * j + 2) = -a * image[i].y();
+      rows(0, 3 * j) = a;
+      rows(0, 3 * j + 2) = -a * image[i].x();
+      rows(1, 3 * j + 1) = a;
+      rows(1, 3 * j + 2) = -a * image[i].y();
     }
+    mtm.noalias() += rows.transpose() * rows;
   }
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> kernel(m.transpose() * m);  // ascending
+  const Eigen::SelfAdjointEigenSolver<Square12> kernel(mtm);  // ascending
   const int max_betas = planar ? 2 : 4;
 
   // Distance constraints between control point pairs: |sum_k beta_k dv_k|^2 = rho.
@@ -90,7 +94,7 @@ PnpSolution epnp(const std::vector<Eigen::Vector3d>& points, const std::vector<E
     for (int b = a + 1; b < nc; ++b) {
       std::array<Eigen::Vector3d, 4> d;
       for (int k = 0; k < max_betas; ++k) {
-        const Eigen::VectorXd v = kernel.eigenvectors().col(k);
+        const auto v = kernel.eigenvectors().col(k);
         d[k] = v.segment<3>(3 * a) - v.segment<3>(3 * b);
       }
       dv.push_back(d);

@@ -73,14 +73,17 @@ PoseRefinement refine_pose(const CameraIntrinsics& camera, const std::vector<Eig
     out.iterations = iteration + 1;
     bool improved = false;
     // Marquardt's damping of the diagonal; raise it until a step lowers the cost.
-    for (int attempt = 0; attempt < 10 && !improved; ++attempt) {
+    for (int attempt = 0; attempt < 6 && !improved; ++attempt) {
       Eigen::Matrix<double, 6, 6> damped = jtj;
       damped.diagonal() += lambda * jtj.diagonal().cwiseMax(1e-12);
       const Eigen::Matrix<double, 6, 1> delta = damped.ldlt().solve(-jtr);
       const Rigid3d candidate = apply_update(pose, delta);
       const double next = cost(camera, candidate, points, pixels);
       if (next < current) {
-        const bool converged = current - next < 1e-15 * current || delta.norm() < 1e-12;
+        // Relative cost change 1e-12 moves the pose by ~1e-6 of its standard
+        // deviation; exact data keep converging quadratically to rounding.
+        const bool converged = current - next < 1e-12 * current ||
+                               delta.norm() < 1e-12 * (1 + pose.translation().norm());
         pose = candidate;
         current = next;
         lambda = std::max(lambda / 10, 1e-12);

@@ -1,0 +1,35 @@
+// thermocell-bench NAME [--trials N]: one benchmark, JSON lines on stdout.
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <iostream>
+#include <map>
+
+namespace thermocell::bench {
+int run_pnp_bench(int trials);
+}
+
+int main(int argc, char** argv) {
+  const std::map<std::string, std::function<int(int)>> benches = {
+      {"pnp", thermocell::bench::run_pnp_bench},
+  };
+  CLI::App app{"thermocell-bench: benchmarks printing one JSON figure a line"};
+  std::string name;
+  int trials = 500;
+  app.add_option("name", name, "benchmark: pnp, or all")->required();
+  app.add_option("--trials", trials, "trials per configuration")->check(CLI::PositiveNumber);
+  CLI11_PARSE(app, argc, argv);
+  if (name == "all") {
+    int status = 0;
+    for (const auto& [bench, run] : benches) status |= run(trials);
+    return status;
+  }
+  const auto it = benches.find(name);
+  if (it == benches.end()) {
+    std::cerr << "thermocell-bench: unknown benchmark '" << name << "'; known:";
+    for (const auto& [bench, run] : benches) std::cerr << " " << bench;
+    std::cerr << " all\n";
+    return 2;
+  }
+  return it->second(trials);
+}

@@ -108,27 +108,49 @@ struct Solved {
   Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
+// Seeds tried only when the first ones leave a residual the spot noise cannot
+// explain: a start that ignores the closed forms (LHM from weak perspective) and
+// the mirrored pose of every seed, flat set or not.
+std::vector<Candidate> fallback_candidates(const PointSet& set, const PlaneFit& plane,
+                                           const std::vector<Candidate>& first) {
+  std::vector<Candidate> out;
+  if (const PnpSolution lhm = solve_lhm(set.points, set.normalized); lhm.ok) out.push_back({PnpMethod::Lhm, lhm.cam_from_part});
+  for (const Candidate& c : first) {
+    if (plane.singular_value_ratio >= kFlipAmbiguityRatio) out.push_back({c.method, mirrored(c.seed, plane)});
+  }
+  return out;
+}
+
 Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const PnpOptions& options) {
   Solved out;
   const PlaneFit plane = fit_plane(set.points);
   std::string failure;
-  for (const Candidate& c : candidates(options.method, set, plane, failure)) {
-    Rigid3d pose = c.seed;
-    Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
-    if (options.refine) {
-      const PoseRefinement refined = refine_pose(camera, set.points, set.pixels, c.seed);
-      pose = refined.cam_from_part;
-      information = refined.information;
-    } else {
-      for (const auto& p : set.points) {
-        const Eigen::Matrix<double, 2, 6> j = projection_jacobian(camera, pose, p);
-        information += j.transpose() * j;
+  const auto try_candidates = [&](const std::vector<Candidate>& list) {
+    for (const Candidate& c : list) {
+      Rigid3d pose = c.seed;
+      Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
+      if (options.refine) {
+        const PoseRefinement refined = refine_pose(camera, set.points, set.pixels, c.seed);
+        pose = refined.cam_from_part;
+        information = refined.information;
+      } else {
+        for (const auto& p : set.points) {
+          const Eigen::Matrix<double, 2, 6> j = projection_jacobian(camera, pose, p);
+          information += j.transpose() * j;
+        }
       }
+      const double cost = reprojection_cost(camera, pose, set);
+      if (cost < out.cost) out = {true, "", pose, c.method, cost, information};
     }
-    const double cost = reprojection_cost(camera, pose, set);
-    if (cost < out.cost) {
-      out = {true, "", pose, c.method, cost, information};
-    }
+  };
+  const std::vector<Candidate> first = candidates(options.method, set, plane, failure);
+  try_candidates(first);
+  // Chi-square check on the best pose: with 2n - 6 degrees of freedom a cost above
+  // 3 (2n - 6) sigma^2 happens by chance far less than once in a thousand fields.
+  const double dof = std::max(1.0, 2.0 * static_cast<double>(set.points.size()) - 6.0);
+  const double sigma2 = options.pixel_sigma_px * options.pixel_sigma_px;
+  if (options.method == PnpMethod::Auto && options.refine && (!out.ok || out.cost > 3 * dof * sigma2)) {
+    try_candidates(fallback_candidates(set, plane, first));
   }
   if (!out.ok) out.failure = failure.empty() ? "no solver produced a pose in front of the camera" : failure;
   return out;

@@ -33,6 +33,8 @@ set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES
 
 thermocell_test(cli_tests
   SOURCES integration/recon_cli_test.cpp
-  LIBS thermocell_reconstruction nlohmann_json::nlohmann_json)
-target_compile_definitions(cli_tests PRIVATE THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>")
-add_dependencies(cli_tests thermocell-recon)
+  LIBS thermocell_reconstruction thermocell_config opencv_imgcodecs nlohmann_json::nlohmann_json)
+target_compile_definitions(cli_tests PRIVATE
+  THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>"
+  THERMOCELL_CALIB_BINARY="$<TARGET_FILE:thermocell-calib>")
+add_dependencies(cli_tests thermocell-recon thermocell-calib)

@@ -7,3 +7,7 @@ target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reco
 add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp)
 thermocell_target_defaults(thermocell-bench)
 target_link_libraries(thermocell-bench PRIVATE thermocell_reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(thermocell-calib recon/thermocell_calib.cpp)
+thermocell_target_defaults(thermocell-calib)
+target_link_libraries(thermocell-calib PRIVATE thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)

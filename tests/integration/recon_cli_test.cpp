@@ -7,7 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "config/load.hpp"
 #include "reconstruction/frames.hpp"
+#include "tests/support/dot_grid.hpp"
+#include "tests/support/hand_eye_stations.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -106,4 +111,55 @@ TEST_CASE("thermocell-recon pose rejects bad input with exit code 2 and says wha
   r = run(recon() + " pose --method dlt --intrinsics " + camera_file() + " --correspondences " + dir.write("ok.json", doc.dump()).string());
   CHECK(r.exit_code == 3);
   CHECK_THAT(r.out, Catch::Contains("nearly coplanar"));
+}
+
+TEST_CASE("thermocell-calib intrinsics writes a camera file from circle-grid images", "[cli][calibration]") {
+  std::mt19937_64 rng(21);
+  const CameraIntrinsics truth = test::thesis_camera();
+  const CircleGrid grid{7, 6, 20, false};
+  test::TempDir dir;
+  std::string images;
+  const auto views = test::calibration_views(6, rng);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const auto file = dir.path() / ("view" + std::to_string(i) + ".tiff");
+    REQUIRE(cv::imwrite(file.string(), test::render_dot_grid(truth, grid, 4.5, views[i], true, rng)));
+    images += " " + file.string();
+  }
+  const auto camera_out = dir.path() / "camera.yaml";
+  const Run r = run(std::string(THERMOCELL_CALIB_BINARY) + " intrinsics --grid 7x6 --spacing-mm 20 --out " +
+                    camera_out.string() + " --images" + images);
+  REQUIRE(r.exit_code == 0);
+  const json summary = json::parse(r.out);
+  CHECK(summary["images"].size() == 6);
+  for (const auto& image : summary["images"]) CHECK(image["inverted"].get<bool>());
+  const CameraIntrinsics written = config::load_intrinsics(camera_out);
+  CHECK(written.fx == Approx(truth.fx).epsilon(0.02));
+  CHECK(written.width_px == 640);
+
+  const Run bad = run(std::string(THERMOCELL_CALIB_BINARY) + " intrinsics --grid 7by6 --out x.yaml --images" + images);
+  CHECK(bad.exit_code == 2);
+  CHECK_THAT(bad.out, Catch::Contains("--grid: expected COLUMNSxROWS"));
+}
+
+TEST_CASE("thermocell-calib hand-eye writes the flange_from_cam that the cell loads", "[cli][handeye]") {
+  std::mt19937_64 rng(22);
+  const Rigid3d truth = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+  const auto stations = test::hand_eye_stations(truth, from_kuka({1500, 0, 100, 0, 0, 0}), 10, 0.05, 0.005, rng);
+  json doc;
+  doc["stations"] = json::array();
+  for (const auto& s : stations) {
+    const KukaPose f = to_kuka(s.base_from_flange);
+    const KukaPose c = to_kuka(s.cam_from_target);
+    doc["stations"].push_back({{"base_from_flange", {f.x_mm, f.y_mm, f.z_mm, f.a_deg, f.b_deg, f.c_deg}},
+                               {"cam_from_target", {c.x_mm, c.y_mm, c.z_mm, c.a_deg, c.b_deg, c.c_deg}}});
+  }
+  test::TempDir dir;
+  const auto out = dir.path() / "hand-eye.yaml";
+  const Run r = run(std::string(THERMOCELL_CALIB_BINARY) + " hand-eye --standoff-mm 550 --stations " +
+                    dir.write("stations.json", doc.dump()).string() + " --out " + out.string());
+  REQUIRE(r.exit_code == 0);
+  CHECK(json::parse(r.out)["methods"].size() == 6);
+  const Rigid3d written = config::load_hand_eye(out);
+  CHECK((written.translation() - truth.translation()).norm() < 1.0);
+  CHECK(rotation_angle_between(written, truth) * 180 / M_PI < 0.05);
 }

@@ -5,44 +5,16 @@
 #include "reconstruction/frames.hpp"
 #include "reconstruction/geometry.hpp"
 #include "reconstruction/handeye.hpp"
-#include "tests/support/synthetic.hpp"
+#include "tests/support/hand_eye_stations.hpp"
 
 using namespace thermocell;
 
-namespace {
-
-// Stations around a target on the table, as a calibration run would take them:
-// the camera looks at the target from 450-650 mm with the flange tilted +-25 deg.
-std::vector<HandEyeStation> stations(const Rigid3d& flange_from_cam, const Rigid3d& base_from_target, int count,
-                                     double noise_mm, double noise_deg, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> tilt(-25, 25), spin(-60, 60), distance(450, 650);
-  std::normal_distribution<double> n_mm(0, noise_mm), n_rad(0, noise_deg * M_PI / 180);
-  std::vector<HandEyeStation> out;
-  for (int i = 0; i < count; ++i) {
-    // Camera pose in the target frame: looking down at it from above.
-    const Eigen::Matrix3d look = (Eigen::AngleAxisd(spin(rng) * M_PI / 180, Eigen::Vector3d::UnitZ()) *
-                                  Eigen::AngleAxisd(tilt(rng) * M_PI / 180, Eigen::Vector3d::UnitX()) *
-                                  Eigen::AngleAxisd(tilt(rng) * M_PI / 180, Eigen::Vector3d::UnitY()) *
-                                  Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
-                                     .toRotationMatrix();
-    const Rigid3d target_from_cam(look, look * Eigen::Vector3d(0, 0, -distance(rng)));
-    const Rigid3d base_from_flange = base_from_target * target_from_cam * flange_from_cam.inverse();
-    const Eigen::Vector3d w(n_rad(rng), n_rad(rng), n_rad(rng));
-    const Rigid3d measured_cam_from_target(
-        Eigen::Matrix3d(rotation_from_vector(w) * target_from_cam.inverse().rotation_matrix()),
-        target_from_cam.inverse().translation() + Eigen::Vector3d(n_mm(rng), n_mm(rng), n_mm(rng)));
-    out.push_back({base_from_flange, measured_cam_from_target});
-  }
-  return out;
-}
-
-}  // namespace
 
 TEST_CASE("Tsai-Lenz recovers the thesis flange_from_cam from exact stations", "[handeye]") {
   std::mt19937_64 rng(1);
   const Rigid3d truth = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
   const Rigid3d base_from_target = from_kuka({1500, -200, 100, 10, 0, 0});
-  const auto data = stations(truth, base_from_target, 12, 0, 0, rng);
+  const auto data = test::hand_eye_stations(truth, base_from_target, 12, 0, 0, rng);
   const HandEyeResult r = calibrate_hand_eye(data, HandEyeMethod::TsaiLenz);
   REQUIRE(r.ok);
   CHECK((r.flange_from_cam.translation() - truth.translation()).norm() < 1e-6);
@@ -56,7 +28,7 @@ TEST_CASE("Hand-eye with noisy target poses: ours and OpenCV's land near the tru
   const Rigid3d truth = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
   const Rigid3d base_from_target = from_kuka({1500, -200, 100, 10, 0, 0});
   // 0.2 mm and 0.02 deg on each target pose: what PnP on a dot grid gives at 550 mm.
-  const auto data = stations(truth, base_from_target, 20, 0.2, 0.02, rng);
+  const auto data = test::hand_eye_stations(truth, base_from_target, 20, 0.2, 0.02, rng);
   for (HandEyeMethod m : {HandEyeMethod::TsaiLenz, HandEyeMethod::OpenCvTsai, HandEyeMethod::OpenCvPark,
                           HandEyeMethod::OpenCvHoraud, HandEyeMethod::OpenCvDaniilidis}) {
     const HandEyeResult r = calibrate_hand_eye(data, m);
@@ -74,7 +46,7 @@ TEST_CASE("Hand-eye with noisy target poses: ours and OpenCV's land near the tru
 TEST_CASE("Hand-eye refuses too few or degenerate stations", "[handeye]") {
   std::mt19937_64 rng(3);
   const Rigid3d truth = from_kuka({17.7, 38.2, 705, 150, 0, -35});
-  const auto data = stations(truth, Rigid3d(), 2, 0, 0, rng);
+  const auto data = test::hand_eye_stations(truth, Rigid3d(), 2, 0, 0, rng);
   CHECK(calibrate_hand_eye(data, HandEyeMethod::TsaiLenz).failure == "hand-eye needs at least 3 stations, got 2");
   // Pure translations: no rotation between stations.
   std::vector<HandEyeStation> shifted;

@@ -36,11 +36,13 @@ std::vector<PnpCorrespondence> correspondences(const Trial& t) {
   return out;
 }
 
-Solver ours(PnpMethod method, bool refine) {
+// `sigma_px`: the spot noise the caller states, as the spot detector reports it.
+Solver ours(PnpMethod method, bool refine, double sigma_px) {
   return [=](const CameraIntrinsics& camera, const Trial& t) {
     PnpOptions options;
     options.method = method;
     options.refine = refine;
+    options.pixel_sigma_px = sigma_px;
     options.reject_outlier = false;  // the protocol has no outliers; compare like with like
     const PnpResult r = solve_pnp(camera, correspondences(t), options);
     return Estimate{r.ok, r.cam_from_part};
@@ -91,13 +93,13 @@ struct Method {
   bool planar_only = false;
 };
 
-std::vector<Method> methods() {
-  return {{"ours_auto", ours(PnpMethod::Auto, true)},
-          {"ours_dlt_lm", ours(PnpMethod::Dlt, true)},
-          {"ours_epnp", ours(PnpMethod::Epnp, false)},
-          {"ours_epnp_lm", ours(PnpMethod::Epnp, true)},
-          {"ours_lhm", ours(PnpMethod::Lhm, false)},
-          {"ours_ppnp", ours(PnpMethod::Ppnp, false)},
+std::vector<Method> methods(double sigma_px) {
+  return {{"ours_auto", ours(PnpMethod::Auto, true, sigma_px)},
+          {"ours_dlt_lm", ours(PnpMethod::Dlt, true, sigma_px)},
+          {"ours_epnp", ours(PnpMethod::Epnp, false, sigma_px)},
+          {"ours_epnp_lm", ours(PnpMethod::Epnp, true, sigma_px)},
+          {"ours_lhm", ours(PnpMethod::Lhm, false, sigma_px)},
+          {"ours_ppnp", ours(PnpMethod::Ppnp, false, sigma_px)},
           {"opencv_epnp", opencv(cv::SOLVEPNP_EPNP)},
           {"opencv_sqpnp", opencv(cv::SOLVEPNP_SQPNP)},
           {"opencv_iterative", opencv(cv::SOLVEPNP_ITERATIVE)},
@@ -141,11 +143,11 @@ void synthetic_protocol(int trials) {
   camera.fx = camera.fy = 800;
   camera.cx = 320;
   camera.cy = 240;
-  const std::vector<Method> all = methods();
   for (const auto& [set, set_name] : {std::pair{PointSet::Ordinary, "ordinary"}, std::pair{PointSet::QuasiSingular, "quasi-singular"},
                                       std::pair{PointSet::Planar, "planar"}}) {
     for (int n : {6, 10, 20}) {
       for (double sigma : {0.5, 1.0, 2.0, 5.0}) {
+        const std::vector<Method> all = methods(sigma);
         std::mt19937_64 rng(1000 + n * 10 + static_cast<int>(sigma * 10));
         std::vector<Trial> data;
         for (int i = 0; i < trials; ++i) data.push_back(synthetic_trial(camera, set, n, sigma, rng));
@@ -216,8 +218,8 @@ std::optional<Eigen::Vector3d> hit_cylinder(const CameraIntrinsics& camera, cons
 
 void field_protocol(int trials) {
   const CameraIntrinsics camera = test::thesis_camera();
-  const std::vector<Method> all = methods();
   for (double sigma : {0.1, 0.3, 1.0}) {
+    const std::vector<Method> all = methods(sigma);
     std::mt19937_64 rng(77 + static_cast<int>(sigma * 10));
     std::uniform_real_distribution<double> s_pos(-400, 400), y_pos(-170, 170);
     std::normal_distribution<double> noise(0, sigma);

@@ -12,6 +12,7 @@ add_library(thermocell_reconstruction STATIC
   pnp_lhm.cpp
   pnp_refine.cpp
   handeye.cpp
-  intrinsic_calibration.cpp)
+  intrinsic_calibration.cpp
+  lockin.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)

@@ -13,6 +13,9 @@ add_library(thermocell_reconstruction STATIC
   pnp_refine.cpp
   handeye.cpp
   intrinsic_calibration.cpp
-  lockin.cpp)
+  lockin.cpp
+  record.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
-target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d)
+target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs)
+# The lock-in accumulation is the hot loop of every field: full vectorisation.
+set_source_files_properties(lockin.cpp PROPERTIES COMPILE_OPTIONS "-O3")

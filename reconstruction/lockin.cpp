@@ -5,6 +5,7 @@
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
+#include <type_traits>
 
 namespace thermocell {
 
@@ -17,7 +18,7 @@ double wrap_phase(double phase) {
 LockInDemodulator::LockInDemodulator(const LockInSettings& settings) : settings_(settings) {
   if (settings.width <= 0 || settings.height <= 0) throw std::invalid_argument("LockInDemodulator: empty frame size");
   if (!(settings.frequency_hz > 0)) throw std::invalid_argument("LockInDemodulator: frequency must be > 0");
-  if (settings.measurement_periods < 1 || settings.transient_periods < 0) {
+  if (!(settings.measurement_periods >= 1) || settings.transient_periods < 0) {
     throw std::invalid_argument("LockInDemodulator: needs at least one measurement period");
   }
   omega_ = 2 * std::numbers::pi * settings.frequency_hz;
@@ -26,7 +27,6 @@ LockInDemodulator::LockInDemodulator(const LockInSettings& settings) : settings_
   window_end_s_ = window_start_s_ + settings.measurement_periods * period;
   window_mid_s_ = 0.5 * (window_start_s_ + window_end_s_);
   pixels_ = static_cast<std::size_t>(settings.width) * static_cast<std::size_t>(settings.height);
-  batch_.assign(pixels_ * kBatchFrames, 0.0f);
   batch_design_.assign(3 * kBatchFrames, 0.0);
   sums_.assign(pixels_ * 5, 0.0);
 }
@@ -77,7 +77,19 @@ void LockInDemodulator::add(const Pixel* pixels, std::size_t stride_px, std::uin
 
   const int width = settings_.width;
   const int height = settings_.height;
+  constexpr bool kMono16 = std::is_same_v<Pixel, std::uint16_t>;
+  std::vector<Pixel>& batch = [this]() -> std::vector<Pixel>& {
+    if constexpr (kMono16) {
+      return batch_mono16_;
+    } else {
+      return batch_float_;
+    }
+  }();
   if (stats_.frames_used == 0) {
+    if (!batch_mono16_.empty() || !batch_float_.empty()) {
+      throw std::invalid_argument("LockInDemodulator: Mono16 and float frames cannot be mixed in one record");
+    }
+    batch.resize(pixels_ * kBatchFrames);
     reference_.resize(pixels_);
     for (int y = 0; y < height; ++y) {
       for (int x = 0; x < width; ++x) {
@@ -103,12 +115,12 @@ void LockInDemodulator::add(const Pixel* pixels, std::size_t stride_px, std::uin
   for (int i = 0; i < 4; ++i) {
     for (int j = 0; j < 4; ++j) normal_[i][j] += design[i] * design[j];
   }
-  float* slot = batch_.data() + static_cast<std::size_t>(batch_count_) * pixels_;
+  if (batch.size() != pixels_ * kBatchFrames) {
+    throw std::invalid_argument("LockInDemodulator: Mono16 and float frames cannot be mixed in one record");
+  }
+  Pixel* slot = batch.data() + static_cast<std::size_t>(batch_count_) * pixels_;
   for (int y = 0; y < height; ++y) {
-    const Pixel* row = pixels + y * stride_px;
-    float* out = slot + static_cast<std::size_t>(y) * width;
-    const float* ref = reference_.data() + static_cast<std::size_t>(y) * width;
-    for (int x = 0; x < width; ++x) out[x] = static_cast<float>(row[x]) - ref[x];
+    std::copy_n(pixels + y * stride_px, width, slot + static_cast<std::size_t>(y) * width);
   }
   batch_design_[3 * batch_count_] = tau;
   batch_design_[3 * batch_count_ + 1] = design[2];
@@ -121,35 +133,62 @@ namespace {
 // Folds `count` buffered frames into the per-pixel sums. Pixels go in blocks of 64
 // so that the five partial sums stay in registers / L1 across the batch; each
 // accumulator is then read and written once per batch instead of once per frame.
-__attribute__((target_clones("avx2", "default"))) void accumulate_batch(const float* batch, std::size_t pixels,
-                                                                        int count, const float* tau,
-                                                                        const float* cosine, const float* sine,
-                                                                        double* sums) {
+template <class Pixel>
+inline void accumulate_block(const Pixel* batch, std::size_t pixels, std::size_t start, int count,
+                             const float* reference, const float* tau, const float* cosine, const float* sine,
+                             double* sums) {
   constexpr std::size_t kBlock = 64;
-  for (std::size_t start = 0; start < pixels; start += kBlock) {
-    const std::size_t n = std::min(kBlock, pixels - start);
-    float s0[kBlock] = {}, s1[kBlock] = {}, s2[kBlock] = {}, s3[kBlock] = {}, s4[kBlock] = {};
-    for (int k = 0; k < count; ++k) {
-      const float* v = batch + static_cast<std::size_t>(k) * pixels + start;
-      const float t = tau[k], c = cosine[k], s = sine[k];
-      for (std::size_t p = 0; p < n; ++p) {
-        const float value = v[p];
-        s0[p] += value;
-        s1[p] += value * t;
-        s2[p] += value * c;
-        s3[p] += value * s;
-        s4[p] += value * value;
-      }
-    }
-    double* out = sums + 5 * start;
-    for (std::size_t p = 0; p < n; ++p) {
-      out[5 * p] += s0[p];
-      out[5 * p + 1] += s1[p];
-      out[5 * p + 2] += s2[p];
-      out[5 * p + 3] += s3[p];
-      out[5 * p + 4] += s4[p];
+  float s0[kBlock] = {}, s1[kBlock] = {}, s2[kBlock] = {}, s3[kBlock] = {}, s4[kBlock] = {};
+  const float* ref = reference + start;
+  for (int k = 0; k < count; ++k) {
+    const Pixel* v = batch + static_cast<std::size_t>(k) * pixels + start;
+    const float t = tau[k], c = cosine[k], s = sine[k];
+    for (std::size_t p = 0; p < kBlock; ++p) {
+      const float value = static_cast<float>(v[p]) - ref[p];
+      s0[p] += value;
+      s1[p] += value * t;
+      s2[p] += value * c;
+      s3[p] += value * s;
+      s4[p] += value * value;
     }
   }
+  double* out = sums + 5 * start;
+  for (std::size_t p = 0; p < kBlock; ++p) {
+    out[5 * p] += s0[p];
+    out[5 * p + 1] += s1[p];
+    out[5 * p + 2] += s2[p];
+    out[5 * p + 3] += s3[p];
+    out[5 * p + 4] += s4[p];
+  }
+}
+
+template <class Pixel>
+void accumulate_tail(const Pixel* batch, std::size_t pixels, std::size_t start, int count, const float* reference,
+                     const float* tau, const float* cosine, const float* sine, double* sums) {
+  for (std::size_t p = start; p < pixels; ++p) {
+    double* out = sums + 5 * p;
+    for (int k = 0; k < count; ++k) {
+      const float value = static_cast<float>(batch[static_cast<std::size_t>(k) * pixels + p]) - reference[p];
+      out[0] += value;
+      out[1] += value * tau[k];
+      out[2] += value * cosine[k];
+      out[3] += value * sine[k];
+      out[4] += value * value;
+    }
+  }
+}
+
+template <class Pixel>
+__attribute__((target_clones("avx2", "default"))) void accumulate_batch(const Pixel* batch, std::size_t pixels,
+                                                                        int count, const float* reference,
+                                                                        const float* tau, const float* cosine,
+                                                                        const float* sine, double* sums) {
+  constexpr std::size_t kBlock = 64;
+  const std::size_t whole = pixels / kBlock * kBlock;
+  for (std::size_t start = 0; start < whole; start += kBlock) {
+    accumulate_block(batch, pixels, start, count, reference, tau, cosine, sine, sums);
+  }
+  accumulate_tail(batch, pixels, whole, count, reference, tau, cosine, sine, sums);
 }
 
 }  // namespace
@@ -162,7 +201,11 @@ void LockInDemodulator::flush_batch() {
     cosine[k] = static_cast<float>(batch_design_[3 * k + 1]);
     sine[k] = static_cast<float>(batch_design_[3 * k + 2]);
   }
-  accumulate_batch(batch_.data(), pixels_, batch_count_, tau, cosine, sine, sums_.data());
+  if (!batch_mono16_.empty()) {
+    accumulate_batch(batch_mono16_.data(), pixels_, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
+  } else {
+    accumulate_batch(batch_float_.data(), pixels_, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
+  }
   batch_count_ = 0;
 }
 
@@ -172,7 +215,7 @@ LockInResult LockInDemodulator::finish() {
   r.width = settings_.width;
   r.height = settings_.height;
   const double period = 1 / settings_.frequency_hz;
-  stats_.frames_per_period = stats_.frames_used / static_cast<double>(settings_.measurement_periods);
+  stats_.frames_per_period = stats_.frames_used / settings_.measurement_periods;
   if (intervals_ > 0) {
     stats_.mean_interval_s = interval_sum_ / intervals_;
     stats_.interval_jitter_rms_s =

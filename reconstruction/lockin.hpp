@@ -20,7 +20,9 @@ struct LockInSettings {
   double frequency_hz = 0;
   double phase_reference_s = 0;  // t0: the lamp excitation's zero phase, on the frames' clock
   int transient_periods = 0;     // frames before t0 + transient / f are discarded
-  int measurement_periods = 0;   // frames in [t0 + K / f, t0 + (K + N) / f) are demodulated
+  // Frames in [t0 + K / f, t0 + (K + N) / f) are demodulated; N need not be whole
+  // (plans use whole periods, recorded data may not).
+  double measurement_periods = 0;
 };
 
 struct LockInStats {
@@ -54,7 +56,7 @@ class LockInDemodulator {
   static constexpr double kMinFramesPerPeriod = 10;
   // Frames buffered before their sums are folded into the per-pixel accumulators;
   // this is what keeps the accumulation near memory speed.
-  static constexpr int kBatchFrames = 16;
+  static constexpr int kBatchFrames = 32;
 
   explicit LockInDemodulator(const LockInSettings& settings);
 
@@ -86,8 +88,11 @@ class LockInDemodulator {
   double window_mid_s_ = 0;
   std::size_t pixels_ = 0;
 
-  std::vector<float> reference_;    // first used frame, subtracted for float accuracy
-  std::vector<float> batch_;        // kBatchFrames frames
+  std::vector<float> reference_;  // first used frame, subtracted for float accuracy
+  // kBatchFrames frames as they came: Mono16 frames stay 2 bytes a pixel. The first
+  // frame fixes which one is used.
+  std::vector<std::uint16_t> batch_mono16_;
+  std::vector<float> batch_float_;
   std::vector<double> batch_design_;  // per buffered frame: tau, cos, sin
   int batch_count_ = 0;
   std::vector<double> sums_;        // per pixel: sum v, v tau, v cos, v sin, v^2

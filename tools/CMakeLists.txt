@@ -2,9 +2,9 @@
 # drive the build.
 add_executable(thermocell-recon recon/thermocell_recon.cpp)
 thermocell_target_defaults(thermocell-recon)
-target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)
 
-add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp)
+add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp benchmarks/lockin_bench.cpp)
 thermocell_target_defaults(thermocell-bench)
 target_link_libraries(thermocell-bench PRIVATE thermocell_reconstruction CLI11::CLI11 nlohmann_json::nlohmann_json)
 

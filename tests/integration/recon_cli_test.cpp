@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdio>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -12,7 +13,9 @@
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "tests/support/dot_grid.hpp"
+#include "reconstruction/record.hpp"
 #include "tests/support/hand_eye_stations.hpp"
+#include "tests/support/lockin_record.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -162,4 +165,43 @@ TEST_CASE("thermocell-calib hand-eye writes the flange_from_cam that the cell lo
   const Rigid3d written = config::load_hand_eye(out);
   CHECK((written.translation() - truth.translation()).norm() < 1.0);
   CHECK(rotation_angle_between(written, truth) * 180 / M_PI < 0.05);
+}
+
+TEST_CASE("thermocell-recon lockin demodulates a recorded sequence into float TIFFs", "[cli][lockin]") {
+  test::RecordSpec spec;
+  spec.width = 40;
+  spec.height = 30;
+  spec.noise = 1.0;
+  spec.quantize = true;
+  test::TempDir dir;
+  {
+    std::mt19937_64 rng(5);
+    RecordWriter writer(dir.path() / "field3_0.1hz", spec.width, spec.height);
+    test::generate_record(spec, rng, [&](const test::RecordFrame& f) { writer.write(f.mono16.data(), spec.width, f.id, f.time_s); });
+    writer.close();
+  }
+  const std::string csv = (dir.path() / "field3_0.1hz.csv").string();
+  const auto out = dir.path() / "out";
+  const Run r = run(recon() + " lockin --record " + csv + " --frequency-hz 0.1 --phase-ref-s 3 --transient-periods 1 " +
+                    "--periods 5 --out " + out.string());
+  REQUIRE(r.exit_code == 0);
+  const json summary = json::parse(std::ifstream(out / "lockin.json"));
+  CHECK(summary["valid"].get<bool>());
+  CHECK(summary["stats"]["frames_used"].get<int>() == 1250);
+  const cv::Mat amplitude = cv::imread((out / "amplitude.tiff").string(), cv::IMREAD_UNCHANGED);
+  const cv::Mat phase = cv::imread((out / "phase.tiff").string(), cv::IMREAD_UNCHANGED);
+  REQUIRE(amplitude.type() == CV_32FC1);
+  REQUIRE(amplitude.cols == 40);
+  CHECK(cv::mean(amplitude)[0] == Approx(spec.amplitude).epsilon(0.01));
+  CHECK(cv::mean(phase)[0] == Approx(spec.phase_rad).margin(0.01));
+  for (const char* name : {"offset", "drift", "noise", "snr"}) CHECK(std::filesystem::exists(out / (std::string(name) + ".tiff")));
+
+  // A record whose CSV lists more frames than the data holds is bad input.
+  {
+    std::ofstream csv_append(csv, std::ios::app);
+    csv_append << "99999,1000.0\n";
+  }
+  const Run bad = run(recon() + " lockin --record " + csv + " --frequency-hz 0.1 --phase-ref-s 3 --periods 5 --out " + out.string());
+  CHECK(bad.exit_code == 2);
+  CHECK_THAT(bad.out, Catch::Contains("the CSV lists 1576 frames"));
 }

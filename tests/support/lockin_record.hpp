@@ -1,5 +1,6 @@
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numbers>
@@ -18,7 +19,7 @@ struct RecordSpec {
   double frequency_hz = 0.1;
   double phase_reference_s = 3.0;
   int transient_periods = 1;
-  int measurement_periods = 5;
+  double measurement_periods = 5;
   double frame_rate_hz = 25;      // nominal
   double clock_rate_error = 0;    // the camera runs (1 + e) times slower than nominal
   double jitter_fraction = 0;     // uniform +- fraction of the nominal interval

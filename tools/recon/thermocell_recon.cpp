@@ -3,6 +3,7 @@
 // what and where), 3 the input is valid but gives no result (the message says why).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include <fstream>
 #include <iostream>
@@ -11,7 +12,9 @@
 #include "config/error.hpp"
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
+#include "reconstruction/lockin.hpp"
 #include "reconstruction/pnp.hpp"
+#include "reconstruction/record.hpp"
 
 namespace {
 
@@ -127,6 +130,77 @@ int pose_command(const std::string& intrinsics_file, const std::string& correspo
   return 0;
 }
 
+void write_float_tiff(const std::filesystem::path& file, const std::vector<float>& values, int width, int height) {
+  const cv::Mat image(height, width, CV_32FC1, const_cast<float*>(values.data()));
+  const std::filesystem::path temporary = file.string() + ".tmp.tiff";
+  if (!cv::imwrite(temporary.string(), image)) throw std::runtime_error("cannot write " + temporary.string());
+  std::filesystem::rename(temporary, file);
+}
+
+int lockin_command(const std::string& record_file, double frequency_hz, double phase_ref_s, int transient_periods,
+                   double periods, const std::string& out_dir) {
+  std::optional<thermocell::RecordReader> reader;
+  try {
+    reader.emplace(record_file);
+    std::filesystem::create_directories(out_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon lockin: " << e.what() << "\n";
+    return kBadInput;
+  }
+  thermocell::LockInSettings settings;
+  settings.width = reader->width();
+  settings.height = reader->height();
+  settings.frequency_hz = frequency_hz;
+  settings.phase_reference_s = phase_ref_s;
+  settings.transient_periods = transient_periods;
+  settings.measurement_periods = periods;
+  thermocell::LockInDemodulator demodulator(settings);
+  thermocell::RecordedFrame frame;
+  try {
+    while (reader->next(frame)) demodulator.add_frame(frame.pixels.data(), settings.width, frame.id, frame.time_s);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon lockin: " << e.what() << "\n";
+    return kBadInput;
+  }
+  const thermocell::LockInResult r = demodulator.finish();
+  const std::filesystem::path dir(out_dir);
+  json summary;
+  summary["valid"] = r.valid;
+  if (!r.valid) summary["invalid_reason"] = r.invalid_reason;
+  summary["frequency_hz"] = frequency_hz;
+  summary["phase_reference_s"] = phase_ref_s;
+  summary["window_s"] = {demodulator.window_start_s(), demodulator.window_end_s()};
+  summary["stats"] = {{"frames_used", r.stats.frames_used},
+                      {"frames_discarded", r.stats.frames_discarded},
+                      {"frames_per_period", r.stats.frames_per_period},
+                      {"mean_interval_s", r.stats.mean_interval_s},
+                      {"interval_jitter_rms_s", r.stats.interval_jitter_rms_s},
+                      {"max_interval_s", r.stats.max_interval_s},
+                      {"covered_periods", r.stats.covered_periods},
+                      {"gaps", r.stats.gaps}};
+  if (!r.amplitude.empty()) {
+    try {
+      for (const auto& [name, image] : {std::pair{"amplitude", &r.amplitude}, std::pair{"phase", &r.phase},
+                                        std::pair{"offset", &r.offset}, std::pair{"drift", &r.drift},
+                                        std::pair{"noise", &r.noise}, std::pair{"snr", &r.snr}}) {
+        const auto file = dir / (std::string(name) + ".tiff");
+        write_float_tiff(file, *image, r.width, r.height);
+        summary["images"][name] = file.string();
+      }
+    } catch (const std::exception& e) {
+      std::cerr << "thermocell-recon lockin: " << e.what() << "\n";
+      return kBadInput;
+    }
+  }
+  std::ofstream(dir / "lockin.json") << summary.dump(2) << "\n";
+  std::cout << summary.dump(2) << "\n";
+  if (!r.valid) {
+    std::cerr << "thermocell-recon lockin: the record is not valid: " << r.invalid_reason << "\n";
+    return kNoResult;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -148,6 +222,19 @@ int main(int argc, char** argv) {
   pose->add_option("--pixel-sigma", sigma_px, "expected spot noise in px (outlier threshold, error estimate)")
       ->check(CLI::PositiveNumber);
 
+  CLI::App* lockin = app.add_subcommand("lockin", "demodulate a recorded frame sequence into amplitude and phase");
+  std::string record, out_dir;
+  double frequency_hz = 0, phase_ref_s = 0, periods = 0;
+  int transient_periods = 0;
+  lockin->add_option("--record", record, "the record's CSV (NAME.csv beside NAME.raw or NAME.tiff)")->required();
+  lockin->add_option("--frequency-hz", frequency_hz, "excitation frequency")->required()->check(CLI::PositiveNumber);
+  lockin->add_option("--phase-ref-s", phase_ref_s, "time of the excitation's zero phase, on the record's clock")->required();
+  lockin->add_option("--transient-periods", transient_periods, "periods discarded after the phase reference")
+      ->check(CLI::NonNegativeNumber);
+  lockin->add_option("--periods", periods, "measurement periods demodulated")->required()->check(CLI::Range(1.0, 1e6));
+  lockin->add_option("--out", out_dir, "folder for amplitude, phase, offset, drift, noise, snr (.tiff) and lockin.json")
+      ->required();
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -155,5 +242,6 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kBadInput;
   }
   if (pose->parsed()) return pose_command(intrinsics, correspondences, method, refine || method == "auto", keep_outliers, sigma_px);
+  if (lockin->parsed()) return lockin_command(record, frequency_hz, phase_ref_s, transient_periods, periods, out_dir);
   return kBadInput;
 }

@@ -14,7 +14,8 @@ add_library(thermocell_reconstruction STATIC
   handeye.cpp
   intrinsic_calibration.cpp
   lockin.cpp
-  record.cpp)
+  record.cpp
+  spots.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs)
 # The lock-in accumulation is the hot loop of every field: full vectorisation.

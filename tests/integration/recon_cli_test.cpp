@@ -16,6 +16,7 @@
 #include "reconstruction/record.hpp"
 #include "tests/support/hand_eye_stations.hpp"
 #include "tests/support/lockin_record.hpp"
+#include "tests/support/spot_render.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -204,4 +205,35 @@ TEST_CASE("thermocell-recon lockin demodulates a recorded sequence into float TI
   const Run bad = run(recon() + " lockin --record " + csv + " --frequency-hz 0.1 --phase-ref-s 3 --periods 5 --out " + out.string());
   CHECK(bad.exit_code == 2);
   CHECK_THAT(bad.out, Catch::Contains("the CSV lists 1576 frames"));
+}
+
+TEST_CASE("thermocell-recon spot prints the spot as JSON, or why there is none", "[cli][spots]") {
+  std::mt19937_64 rng(31);
+  test::TempDir dir;
+  const cv::Mat background = test::noisy_background(640, 512, 1000, 2.0, rng);
+  cv::Mat frame = background.clone();
+  test::add_spot(frame, {250.3, 180.7, 2.5, 1.5, 0.3, 400});
+  cv::Mat frame16, background16;
+  frame.convertTo(frame16, CV_16U);
+  background.convertTo(background16, CV_16U);
+  const auto frame_file = (dir.path() / "spot.tiff").string();
+  const auto background_file = (dir.path() / "off.tiff").string();
+  REQUIRE(cv::imwrite(frame_file, frame16));
+  REQUIRE(cv::imwrite(background_file, background16));
+
+  const Run r = run(recon() + " spot --frame " + frame_file + " --background " + background_file + " --predict 255 178 --radius 30");
+  REQUIRE(r.exit_code == 0);
+  const json spot = json::parse(r.out);
+  CHECK(spot["found"].get<bool>());
+  CHECK(std::abs(spot["pixel"][0].get<double>() - 250.3) < 0.1);
+  CHECK(std::abs(spot["pixel"][1].get<double>() - 180.7) < 0.1);
+  CHECK(spot["ellipse"]["sigma_major_px"].get<double>() == Approx(2.5).epsilon(0.1));
+  CHECK(spot["method"] == "gaussian_fit");
+
+  const Run none = run(recon() + " spot --frame " + background_file + " --background " + background_file);
+  CHECK(none.exit_code == 3);
+  CHECK_THAT(none.out, Catch::Contains("no spot accepted: no spot"));
+
+  const Run missing = run(recon() + " spot --frame " + (dir.path() / "nothing.tiff").string());
+  CHECK(missing.exit_code == 2);
 }

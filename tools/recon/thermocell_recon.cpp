@@ -15,6 +15,7 @@
 #include "reconstruction/lockin.hpp"
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/record.hpp"
+#include "reconstruction/spots.hpp"
 
 namespace {
 
@@ -201,6 +202,79 @@ int lockin_command(const std::string& record_file, double frequency_hz, double p
   return 0;
 }
 
+json spot_json(int id, const thermocell::SpotDetection& d) {
+  json out;
+  if (id != 0) out["id"] = id;
+  out["found"] = d.found;
+  if (!d.found) {
+    out["rejection"] = std::string(thermocell::to_string(d.rejection));
+    out["reason"] = d.reason;
+    return out;
+  }
+  const auto& s = d.spot;
+  out["pixel"] = {s.pixel.x(), s.pixel.y()};
+  out["covariance_px2"] = {{s.covariance(0, 0), s.covariance(0, 1)}, {s.covariance(1, 0), s.covariance(1, 1)}};
+  out["snr"] = s.peak_snr;
+  out["ncc"] = s.ncc;
+  out["amplitude"] = s.amplitude;
+  out["ellipse"] = {{"sigma_major_px", s.sigma_major_px}, {"sigma_minor_px", s.sigma_minor_px}, {"angle_rad", s.angle_rad}};
+  out["method"] = s.gaussian_fit ? "gaussian_fit" : "ncc_interpolation";
+  return out;
+}
+
+int spot_command(const std::string& frame_file, const std::string& background_file, const std::vector<double>& predict,
+                 double radius, const std::string& expected_file, thermocell::SpotOptions options) {
+  const cv::Mat frame = cv::imread(frame_file, cv::IMREAD_UNCHANGED);
+  if (frame.empty() || frame.channels() != 1) {
+    std::cerr << "thermocell-recon spot: " << frame_file << ": cannot read a one-channel image\n";
+    return kBadInput;
+  }
+  cv::Mat background;
+  if (!background_file.empty()) {
+    background = cv::imread(background_file, cv::IMREAD_UNCHANGED);
+    if (background.empty() || background.size() != frame.size() || background.channels() != 1) {
+      std::cerr << "thermocell-recon spot: " << background_file << ": cannot read a one-channel image of the frame's size\n";
+      return kBadInput;
+    }
+  }
+  if (!predict.empty()) {
+    options.predicted_px = Eigen::Vector2d(predict[0], predict[1]);
+    options.search_radius_px = radius;
+  }
+  if (expected_file.empty()) {
+    const thermocell::SpotDetection d = thermocell::detect_spot(frame, background, options);
+    if (!d.found) {
+      std::cerr << "thermocell-recon spot: no spot accepted: " << thermocell::to_string(d.rejection) << ": " << d.reason << "\n";
+      return kNoResult;
+    }
+    std::cout << spot_json(0, d).dump() << "\n";
+    return 0;
+  }
+  std::vector<thermocell::ExpectedSpot> expected;
+  try {
+    std::ifstream in(expected_file);
+    if (!in) throw std::runtime_error("cannot open the file");
+    const json doc = json::parse(in);
+    for (const auto& e : doc.at("spots")) {
+      expected.push_back({e.at("id").get<int>(), {e.at("predict").at(0).get<double>(), e.at("predict").at(1).get<double>()}});
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon spot: " << expected_file << ": expected {\"spots\": [{\"id\": 1, \"predict\": [u, v]}]}: "
+              << e.what() << "\n";
+    return kBadInput;
+  }
+  int found = 0;
+  for (const auto& a : thermocell::detect_spots(frame, background, expected, options, radius > 0 ? radius : 40)) {
+    std::cout << spot_json(a.id, a.detection).dump() << "\n";
+    found += a.detection.found ? 1 : 0;
+  }
+  if (found == 0) {
+    std::cerr << "thermocell-recon spot: none of the " << expected.size() << " expected spots was accepted\n";
+    return kNoResult;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -235,6 +309,20 @@ int main(int argc, char** argv) {
   lockin->add_option("--out", out_dir, "folder for amplitude, phase, offset, drift, noise, snr (.tiff) and lockin.json")
       ->required();
 
+  CLI::App* spot = app.add_subcommand("spot", "find a laser spot (or several) at sub-pixel precision");
+  std::string frame_file, background_file, expected_file;
+  std::vector<double> predict;
+  double spot_radius = 0;
+  thermocell::SpotOptions spot_options;
+  spot->add_option("--frame", frame_file, "frame with the spot (16-bit or float TIFF)")->required();
+  spot->add_option("--background", background_file, "the same view with the projector off");
+  spot->add_option("--predict", predict, "predicted pixel U V")->expected(2);
+  spot->add_option("--radius", spot_radius, "search radius around the prediction, px")->check(CLI::PositiveNumber);
+  spot->add_option("--expected", expected_file, "several spots: {\"spots\": [{\"id\": 1, \"predict\": [u, v]}]}");
+  spot->add_option("--template-sigma", spot_options.template_sigma_px, "Gaussian template sigma, px")->check(CLI::PositiveNumber);
+  spot->add_option("--saturation", spot_options.saturation_level, "saturation level in the frame's counts");
+  spot->add_option("--min-snr", spot_options.min_peak_snr, "weakest peak accepted");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -242,6 +330,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kBadInput;
   }
   if (pose->parsed()) return pose_command(intrinsics, correspondences, method, refine || method == "auto", keep_outliers, sigma_px);
+  if (spot->parsed()) return spot_command(frame_file, background_file, predict, spot_radius, expected_file, spot_options);
   if (lockin->parsed()) return lockin_command(record, frequency_hz, phase_ref_s, transient_periods, periods, out_dir);
   return kBadInput;
 }

@@ -68,7 +68,7 @@ TEST_CASE("Drift, a non-integer record, jitter and a clock-rate error do not bia
   CHECK(r.stats.interval_jitter_rms_s < 0.01 / 23.7);
 }
 
-TEST_CASE("Phase is the lag behind the lamps, wrapped to (-pi, pi]", "[lockin]") {
+TEST_CASE("Phase is the lag behind the lamps, wrapped to -pi < phase <= pi", "[lockin]") {
   for (double phase : {-3.0, -1.0, 0.0, 1.5, 3.1, std::numbers::pi}) {
     test::RecordSpec spec;
     spec.width = spec.height = 4;

@@ -77,17 +77,21 @@ FitResult fit_gaussian(const cv::Mat& diff, const cv::Rect& window, GaussianMode
   double cost = r.squaredNorm();
   double lambda = 1e-3;
   Eigen::MatrixXd j(static_cast<Eigen::Index>(samples.size()), 7);
-  for (int iteration = 0; iteration < 50; ++iteration) {
+  // Central differences: seven parameters, a few hundred pixels.
+  const auto jacobian_at = [&](const GaussianModel& at) {
+    Eigen::VectorXd rp, rm;
     for (int k = 0; k < 7; ++k) {
-      GaussianModel plus = m, minus = m;
-      const double h = 1e-6 * std::max(1.0, std::abs(m.p(k)));
+      GaussianModel plus = at, minus = at;
+      const double h = 1e-6 * std::max(1.0, std::abs(at.p(k)));
       plus.p(k) += h;
       minus.p(k) -= h;
-      Eigen::VectorXd rp, rm;
       residuals(plus, rp);
       residuals(minus, rm);
       j.col(k) = (rp - rm) / (2 * h);
     }
+  };
+  for (int iteration = 0; iteration < 50; ++iteration) {
+    jacobian_at(m);
     const Eigen::Matrix<double, 7, 7> jtj = j.transpose() * j;
     const Eigen::Matrix<double, 7, 1> jtr = j.transpose() * r;
     bool improved = false;
@@ -119,17 +123,7 @@ FitResult fit_gaussian(const cv::Mat& diff, const cv::Rect& window, GaussianMode
   const Eigen::Vector2d shift(m.p(1) - start.p(1), m.p(2) - start.p(2));
   out.ok = m.p.allFinite() && m.p(0) > 0 && shift.norm() < 3 && s1 > 0.2 && s2 > 0.2 && s1 < 50 && s2 < 50;
   if (out.ok) {
-    // Recompute J at the solution for the covariance.
-    for (int k = 0; k < 7; ++k) {
-      GaussianModel plus = m, minus = m;
-      const double h = 1e-6 * std::max(1.0, std::abs(m.p(k)));
-      plus.p(k) += h;
-      minus.p(k) -= h;
-      Eigen::VectorXd rp, rm;
-      residuals(plus, rp);
-      residuals(minus, rm);
-      j.col(k) = (rp - rm) / (2 * h);
-    }
+    jacobian_at(m);  // at the solution, for the covariance
     const Eigen::Matrix<double, 7, 7> info = j.transpose() * j;
     const Eigen::Matrix<double, 7, 7> cov = sigma_noise * sigma_noise * info.completeOrthogonalDecomposition().pseudoInverse();
     out.position_covariance = cov.block<2, 2>(1, 1);

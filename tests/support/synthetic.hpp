@@ -26,6 +26,17 @@ inline CameraIntrinsics thesis_camera() {
   return c;
 }
 
+// The camera of the EPnP paper's synthetic protocol: 640 x 480, f = 800, no distortion.
+inline CameraIntrinsics epnp_protocol_camera() {
+  CameraIntrinsics c;
+  c.width_px = 640;
+  c.height_px = 480;
+  c.fx = c.fy = 800;
+  c.cx = 320;
+  c.cy = 240;
+  return c;
+}
+
 inline Eigen::Matrix3d random_rotation(std::mt19937_64& rng) {
   std::normal_distribution<double> g(0, 1);
   Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));

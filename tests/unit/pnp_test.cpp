@@ -33,12 +33,7 @@ Scene make_scene(const CameraIntrinsics& camera, const Rigid3d& cam_from_part, s
 // Points uniform in a box in the camera frame, seen from a random rotation
 // (the EPnP paper's protocol).
 Scene box_scene(std::mt19937_64& rng, int n, bool planar) {
-  CameraIntrinsics camera;
-  camera.width_px = 640;
-  camera.height_px = 480;
-  camera.fx = camera.fy = 800;
-  camera.cx = 320;
-  camera.cy = 240;
+  const CameraIntrinsics camera = test::epnp_protocol_camera();
   std::uniform_real_distribution<double> xy(-2, 2), z(4, 8);
   const Eigen::Matrix3d r = test::random_rotation(rng);
   std::vector<Eigen::Vector3d> in_part;

@@ -137,12 +137,7 @@ Trial synthetic_trial(const CameraIntrinsics& camera, PointSet set, int n, doubl
 }
 
 void synthetic_protocol(int trials) {
-  CameraIntrinsics camera;
-  camera.width_px = 640;
-  camera.height_px = 480;
-  camera.fx = camera.fy = 800;
-  camera.cx = 320;
-  camera.cy = 240;
+  const CameraIntrinsics camera = test::epnp_protocol_camera();
   for (const auto& [set, set_name] : {std::pair{PointSet::Ordinary, "ordinary"}, std::pair{PointSet::QuasiSingular, "quasi-singular"},
                                       std::pair{PointSet::Planar, "planar"}}) {
     for (int n : {6, 10, 20}) {

@@ -1,0 +1,376 @@
+#include "reconstruction/mesh_io.hpp"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <stdexcept>
+
+namespace thermocell {
+namespace fs = std::filesystem;
+
+static_assert(std::endian::native == std::endian::little, "mesh I/O assumes a little-endian host");
+
+namespace {
+
+[[noreturn]] void fail(const fs::path& file, const std::string& what) { throw std::runtime_error(file.string() + ": " + what); }
+
+std::string read_all(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) fail(file, "cannot open the mesh file");
+  std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return data;
+}
+
+LoadedMesh load_stl(const fs::path& file) {
+  const std::string data = read_all(file);
+  LoadedMesh out;
+  Mesh& mesh = out.mesh;
+  std::uint32_t count = 0;
+  if (data.size() >= 84) std::memcpy(&count, data.data() + 80, 4);
+  const bool binary = data.size() >= 84 && data.size() == 84 + 50ull * count;
+  if (binary) {
+    mesh.vertices.reserve(3ull * count);
+    for (std::uint32_t t = 0; t < count; ++t) {
+      const char* facet = data.data() + 84 + 50ull * t;
+      float corners[9];
+      std::memcpy(corners, facet + 12, sizeof(corners));
+      const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
+      for (int c = 0; c < 3; ++c) mesh.vertices.emplace_back(corners[3 * c], corners[3 * c + 1], corners[3 * c + 2]);
+      mesh.triangles.push_back({base, base + 1, base + 2});
+    }
+  } else {
+    if (data.rfind("solid", 0) != 0) {
+      fail(file, "neither a binary STL (size " + std::to_string(data.size()) + " bytes does not match " +
+                     std::to_string(count) + " triangles) nor an ASCII STL (no 'solid' at the start)");
+    }
+    std::istringstream in(data);
+    std::string word;
+    std::vector<Eigen::Vector3f> corners;
+    int line_facets = 0;
+    while (in >> word) {
+      if (word == "vertex") {
+        Eigen::Vector3f v;
+        if (!(in >> v.x() >> v.y() >> v.z())) fail(file, "facet " + std::to_string(line_facets) + ": a vertex without three numbers");
+        corners.push_back(v);
+      } else if (word == "endfacet") {
+        if (corners.size() != 3) fail(file, "facet " + std::to_string(line_facets) + " has " + std::to_string(corners.size()) + " vertices, expected 3");
+        const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
+        mesh.vertices.insert(mesh.vertices.end(), corners.begin(), corners.end());
+        mesh.triangles.push_back({base, base + 1, base + 2});
+        corners.clear();
+        ++line_facets;
+      }
+    }
+  }
+  if (mesh.triangles.empty()) fail(file, "no triangles");
+  for (const auto& v : mesh.vertices) {
+    if (!v.allFinite()) fail(file, "a vertex coordinate is not a finite number");
+  }
+  weld_vertices(mesh, 1e-4f);
+  return out;
+}
+
+struct PlyProperty {
+  std::string name;
+  std::string type;       // scalar type, or the item type of a list
+  std::string list_count;  // non-empty for a list
+};
+
+struct PlyElement {
+  std::string name;
+  std::size_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+std::size_t type_size(const std::string& t, const fs::path& file) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+  if (t == "double" || t == "float64") return 8;
+  fail(file, "unknown PLY property type '" + t + "'");
+}
+
+double read_binary(const char*& p, const std::string& t) {
+  double v = 0;
+  const auto take = [&](auto sample) {
+    std::memcpy(&sample, p, sizeof(sample));
+    p += sizeof(sample);
+    return static_cast<double>(sample);
+  };
+  if (t == "char" || t == "int8") v = take(std::int8_t{});
+  else if (t == "uchar" || t == "uint8") v = take(std::uint8_t{});
+  else if (t == "short" || t == "int16") v = take(std::int16_t{});
+  else if (t == "ushort" || t == "uint16") v = take(std::uint16_t{});
+  else if (t == "int" || t == "int32") v = take(std::int32_t{});
+  else if (t == "uint" || t == "uint32") v = take(std::uint32_t{});
+  else if (t == "float" || t == "float32") v = take(float{});
+  else v = take(double{});
+  return v;
+}
+
+LoadedMesh load_ply(const fs::path& file) {
+  const std::string data = read_all(file);
+  const auto header_end = data.find("end_header\n");
+  if (data.rfind("ply", 0) != 0 || header_end == std::string::npos) fail(file, "not a PLY file (no 'ply' ... 'end_header')");
+  std::istringstream header(data.substr(0, header_end));
+  std::string line, format;
+  std::vector<PlyElement> elements;
+  int number = 0;
+  while (std::getline(header, line)) {
+    ++number;
+    std::istringstream words(line);
+    std::string word;
+    words >> word;
+    if (word == "format") {
+      words >> format;
+      if (format != "ascii" && format != "binary_little_endian") {
+        fail(file, "header line " + std::to_string(number) + ": format '" + format + "' is not supported (ascii, binary_little_endian)");
+      }
+    } else if (word == "element") {
+      PlyElement e;
+      words >> e.name >> e.count;
+      elements.push_back(e);
+    } else if (word == "property") {
+      if (elements.empty()) fail(file, "header line " + std::to_string(number) + ": property before any element");
+      PlyProperty p;
+      words >> p.type;
+      if (p.type == "list") words >> p.list_count >> p.type;
+      words >> p.name;
+      type_size(p.type, file);
+      elements.back().properties.push_back(p);
+    }
+  }
+  if (format.empty()) fail(file, "no format line in the header");
+  LoadedMesh out;
+  Mesh& mesh = out.mesh;
+  const char* p = data.data() + header_end + std::string("end_header\n").size();
+  const char* end = data.data() + data.size();
+  std::istringstream ascii(format == "ascii" ? std::string(p, end) : std::string());
+  const auto next_value = [&](const std::string& type, const std::string& where) {
+    if (format == "ascii") {
+      double v = 0;
+      if (!(ascii >> v)) fail(file, where + ": expected a number");
+      return v;
+    }
+    if (p + type_size(type, file) > end) fail(file, where + ": the file ends early");
+    return read_binary(p, type);
+  };
+  bool have_normals = false;
+  for (const PlyElement& e : elements) {
+    const bool is_vertex = e.name == "vertex";
+    const bool is_face = e.name == "face";
+    if (is_vertex) {
+      mesh.vertices.resize(e.count);
+      for (const auto& prop : e.properties) {
+        if (prop.name == "nx") have_normals = true;
+        if (prop.list_count.empty() && prop.name != "x" && prop.name != "y" && prop.name != "z" && prop.name != "nx" &&
+            prop.name != "ny" && prop.name != "nz") {
+          out.vertex_properties[prop.name].resize(e.count);
+        }
+      }
+      if (have_normals) mesh.normals.resize(e.count);
+    }
+    for (std::size_t i = 0; i < e.count; ++i) {
+      const std::string where = e.name + " " + std::to_string(i);
+      for (const auto& prop : e.properties) {
+        if (!prop.list_count.empty()) {
+          const auto n = static_cast<std::size_t>(next_value(prop.list_count, where));
+          std::vector<std::uint32_t> items(n);
+          for (auto& item : items) item = static_cast<std::uint32_t>(next_value(prop.type, where));
+          if (is_face && prop.name.find("vertex_ind") == 0) {
+            if (n < 3) fail(file, where + ": a face with " + std::to_string(n) + " vertices");
+            for (std::size_t k = 1; k + 1 < n; ++k) mesh.triangles.push_back({items[0], items[k], items[k + 1]});
+          }
+          continue;
+        }
+        const double v = next_value(prop.type, where);
+        if (!is_vertex) continue;
+        if (prop.name == "x") mesh.vertices[i].x() = static_cast<float>(v);
+        else if (prop.name == "y") mesh.vertices[i].y() = static_cast<float>(v);
+        else if (prop.name == "z") mesh.vertices[i].z() = static_cast<float>(v);
+        else if (prop.name == "nx") mesh.normals[i].x() = static_cast<float>(v);
+        else if (prop.name == "ny") mesh.normals[i].y() = static_cast<float>(v);
+        else if (prop.name == "nz") mesh.normals[i].z() = static_cast<float>(v);
+        else out.vertex_properties[prop.name][i] = static_cast<float>(v);
+      }
+    }
+  }
+  if (mesh.vertices.empty() || mesh.triangles.empty()) fail(file, "no vertices or no faces");
+  for (const auto& t : mesh.triangles) {
+    for (const auto v : t) {
+      if (v >= mesh.vertices.size()) fail(file, "a face refers to vertex " + std::to_string(v) + " of " + std::to_string(mesh.vertices.size()));
+    }
+  }
+  if (!have_normals) compute_normals(mesh);
+  return out;
+}
+
+}  // namespace
+
+LoadedMesh load_mesh(const fs::path& file) {
+  std::string ext = file.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  if (!fs::is_regular_file(file)) fail(file, "no such mesh file");
+  if (ext == ".stl") return load_stl(file);
+  if (ext == ".ply") return load_ply(file);
+  fail(file, "unknown mesh format '" + ext + "' (expected .stl or .ply)");
+}
+
+Rgb ColorMap::operator()(float value) const {
+  if (!std::isfinite(value)) return {128, 128, 128};
+  const float t = std::clamp((value - min) / (max > min ? max - min : 1.0f), 0.0f, 1.0f);
+  // Five stops of a perceptually ordered dark-blue -> teal -> green -> yellow ramp.
+  static constexpr float kStops[5][3] = {{68, 1, 84}, {59, 82, 139}, {33, 145, 140}, {94, 201, 98}, {253, 231, 37}};
+  const float x = t * 4;
+  const int i = std::min(3, static_cast<int>(x));
+  const float f = x - static_cast<float>(i);
+  Rgb c{};
+  for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint8_t>(std::lround(kStops[i][k] + f * (kStops[i + 1][k] - kStops[i][k])));
+  return c;
+}
+
+namespace {
+
+// Writes to a temporary name and renames: a crash never leaves half a model.
+template <class Body>
+void write_atomically(const fs::path& file, Body&& body) {
+  const fs::path temporary = file.string() + ".tmp";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) fail(temporary, "cannot create the file");
+    body(out);
+    out.flush();
+    if (!out) fail(temporary, "writing failed (disk full?)");
+  }
+  fs::rename(temporary, file);
+}
+
+}  // namespace
+
+void write_ply(const fs::path& file, const Mesh& mesh, const std::vector<Eigen::Vector3f>& positions,
+               const std::map<std::string, std::vector<float>>& scalars, const std::vector<Rgb>& colors,
+               const std::vector<std::string>& comments) {
+  write_atomically(file, [&](std::ofstream& out) {
+    out << "ply\nformat binary_little_endian 1.0\n";
+    for (const auto& c : comments) out << "comment " << c << "\n";
+    out << "element vertex " << positions.size() << "\n";
+    out << "property float x\nproperty float y\nproperty float z\n";
+    out << "property float nx\nproperty float ny\nproperty float nz\n";
+    for (const auto& [name, values] : scalars) out << "property float " << name << "\n";
+    if (!colors.empty()) out << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+    out << "element face " << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+    for (std::size_t i = 0; i < positions.size(); ++i) {
+      out.write(reinterpret_cast<const char*>(positions[i].data()), 12);
+      out.write(reinterpret_cast<const char*>(mesh.normals[i].data()), 12);
+      for (const auto& [name, values] : scalars) out.write(reinterpret_cast<const char*>(&values[i]), 4);
+      if (!colors.empty()) out.write(reinterpret_cast<const char*>(colors[i].data()), 3);
+    }
+    for (const auto& t : mesh.triangles) {
+      const std::uint8_t three = 3;
+      out.write(reinterpret_cast<const char*>(&three), 1);
+      const std::int32_t idx[3] = {static_cast<std::int32_t>(t[0]), static_cast<std::int32_t>(t[1]), static_cast<std::int32_t>(t[2])};
+      out.write(reinterpret_cast<const char*>(idx), 12);
+    }
+  });
+}
+
+void write_vrml(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers) {
+  write_atomically(file, [&](std::ofstream& out) {
+    out << "#VRML V2.0 utf8\n";
+    out.setf(std::ios::fixed);
+    out.precision(4);
+    for (const auto& layer : layers) {
+      out << "# layer " << layer.name << ": " << layer.scalar_name << " colour range [" << layer.colors.min << ", "
+          << layer.colors.max << "] (" << layer.colors.name << "; grey: no data)\n";
+      out << "WorldInfo { title \"" << layer.name << "\" info [ \"" << layer.scalar_name << " " << layer.colors.min << " "
+          << layer.colors.max << "\" ] }\n";
+      out << "DEF " << layer.name << " Shape {\n  appearance Appearance { material Material { } }\n";
+      out << "  geometry IndexedFaceSet {\n    solid FALSE\n    colorPerVertex TRUE\n    coord Coordinate { point [\n";
+      for (const auto& p : layer.positions) out << "      " << p.x() << " " << p.y() << " " << p.z() << ",\n";
+      out << "    ] }\n    color Color { color [\n";
+      out.precision(3);
+      for (float v : layer.scalar) {
+        const Rgb c = layer.colors(v);
+        out << "      " << c[0] / 255.0 << " " << c[1] / 255.0 << " " << c[2] / 255.0 << ",\n";
+      }
+      out.precision(4);
+      out << "    ] }\n    coordIndex [\n";
+      for (const auto& t : mesh.triangles) out << "      " << t[0] << ", " << t[1] << ", " << t[2] << ", -1,\n";
+      out << "    ]\n  }\n}\n";
+    }
+  });
+}
+
+void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers) {
+  // glTF 2.0 specification, "GLB File Format Specification": a 12-byte header, a
+  // JSON chunk padded with spaces and a BIN chunk padded with zeros, each to 4 bytes.
+  std::string bin;
+  const auto append = [&bin](const void* data, std::size_t bytes) {
+    const std::size_t offset = bin.size();
+    bin.append(static_cast<const char*>(data), bytes);
+    while (bin.size() % 4 != 0) bin.push_back('\0');
+    return offset;
+  };
+  nlohmann::json gltf;
+  gltf["asset"] = {{"version", "2.0"}, {"generator", "thermocell"}};
+  gltf["scene"] = 0;
+  gltf["scenes"] = {{{"nodes", nlohmann::json::array()}}};
+  std::vector<std::uint32_t> indices;
+  indices.reserve(mesh.triangles.size() * 3);
+  for (const auto& t : mesh.triangles) indices.insert(indices.end(), t.begin(), t.end());
+  const std::size_t index_offset = append(indices.data(), indices.size() * 4);
+  gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", index_offset}, {"byteLength", indices.size() * 4}, {"target", 34963}});
+  gltf["accessors"].push_back({{"bufferView", 0}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}});
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const ExportLayer& layer = layers[l];
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
+    for (const auto& p : layer.positions) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    std::vector<std::uint8_t> rgba;
+    rgba.reserve(layer.scalar.size() * 4);
+    for (float v : layer.scalar) {
+      const Rgb c = layer.colors(v);
+      rgba.insert(rgba.end(), {c[0], c[1], c[2], 255});
+    }
+    const std::size_t position_offset = append(layer.positions.data(), layer.positions.size() * 12);
+    const std::size_t color_offset = append(rgba.data(), rgba.size());
+    const std::size_t view = gltf["bufferViews"].size();
+    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", position_offset}, {"byteLength", layer.positions.size() * 12}, {"target", 34962}});
+    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", color_offset}, {"byteLength", rgba.size()}, {"target", 34962}});
+    const std::size_t accessor = gltf["accessors"].size();
+    gltf["accessors"].push_back({{"bufferView", view}, {"componentType", 5126}, {"count", layer.positions.size()},
+                                 {"type", "VEC3"}, {"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}});
+    gltf["accessors"].push_back({{"bufferView", view + 1}, {"componentType", 5121}, {"normalized", true},
+                                 {"count", layer.scalar.size()}, {"type", "VEC4"}});
+    gltf["meshes"].push_back({{"name", layer.name},
+                              {"primitives", {{{"attributes", {{"POSITION", accessor}, {"COLOR_0", accessor + 1}}},
+                                               {"indices", 0}, {"mode", 4}}}}});
+    gltf["nodes"].push_back({{"name", layer.name}, {"mesh", l},
+                             {"extras", {{"scalar", layer.scalar_name}, {"legend_min", layer.colors.min},
+                                         {"legend_max", layer.colors.max}, {"colormap", layer.colors.name}}}});
+    gltf["scenes"][0]["nodes"].push_back(l);
+  }
+  gltf["buffers"] = {{{"byteLength", bin.size()}}};
+  std::string json = gltf.dump();
+  while (json.size() % 4 != 0) json.push_back(' ');
+  write_atomically(file, [&](std::ofstream& out) {
+    const auto u32 = [&out](std::uint32_t v) { out.write(reinterpret_cast<const char*>(&v), 4); };
+    u32(0x46546C67);  // "glTF"
+    u32(2);
+    u32(static_cast<std::uint32_t>(12 + 8 + json.size() + 8 + bin.size()));
+    u32(static_cast<std::uint32_t>(json.size()));
+    u32(0x4E4F534A);  // "JSON"
+    out.write(json.data(), static_cast<std::streamsize>(json.size()));
+    u32(static_cast<std::uint32_t>(bin.size()));
+    u32(0x004E4942);  // "BIN\0"
+    out.write(bin.data(), static_cast<std::streamsize>(bin.size()));
+  });
+}
+
+}  // namespace thermocell

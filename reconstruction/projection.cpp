@@ -1,0 +1,166 @@
+#include "reconstruction/projection.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <unordered_map>
+
+namespace thermocell {
+
+MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
+  Eigen::AlignedBox3f bounds;
+  for (const auto& v : mesh.vertices) bounds.extend(v);
+  if (cell_mm <= 0) {
+    // Mean edge length from the surface area per vertex, 32 of them per cell side.
+    double area = 0;
+    for (const auto& t : mesh.triangles) {
+      area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+    }
+    const double spacing = std::sqrt(2 * area / static_cast<double>(std::max<std::size_t>(1, mesh.triangles.size())));
+    cell_mm = static_cast<float>(std::max(1.0, 32 * spacing));
+  }
+  const Eigen::Vector3f origin = bounds.min();
+  const auto cell_of = [&](const Eigen::Vector3f& p) {
+    const Eigen::Vector3f c = ((p - origin) / cell_mm).array().floor();
+    return (static_cast<std::uint64_t>(c.x()) << 40) | (static_cast<std::uint64_t>(c.y()) << 20) | static_cast<std::uint64_t>(c.z());
+  };
+  std::unordered_map<std::uint64_t, std::size_t> slot;
+  const auto cell_for = [&](const Eigen::Vector3f& p) -> Cell& {
+    const auto [it, inserted] = slot.try_emplace(cell_of(p), cells_.size());
+    if (inserted) cells_.emplace_back();
+    return cells_[it->second];
+  };
+  for (std::uint32_t v = 0; v < mesh.vertices.size(); ++v) {
+    Cell& c = cell_for(mesh.vertices[v]);
+    c.vertices.push_back(v);
+    c.box.extend(mesh.vertices[v]);
+  }
+  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    const Eigen::Vector3f centroid = (mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0f;
+    Cell& c = cell_for(centroid);
+    c.triangles.push_back(t);
+    for (const auto v : tri) c.box.extend(mesh.vertices[v]);
+  }
+}
+
+FieldProjector::FieldProjector(const Mesh& mesh, const MeshIndex& index)
+    : mesh_(mesh), index_(index), stamp_(mesh.vertices.size(), 0), projected_(mesh.vertices.size()) {}
+
+bool FieldProjector::project_vertex(const ViewCamera& camera, std::uint32_t vertex) {
+  if (stamp_[vertex] == pass_) return projected_[vertex].z() > 0;
+  stamp_[vertex] = pass_;
+  const Eigen::Vector3d x = camera.cam_from_part * mesh_.vertices[vertex].cast<double>();
+  if (x.z() <= 1.0) {
+    projected_[vertex] = Eigen::Vector3f(0, 0, -1);
+    return false;
+  }
+  // Beyond about 1.5 x the image's half diagonal the polynomial lens model folds
+  // back; such points are outside the view anyway.
+  const Eigen::Vector2d n = x.head<2>() / x.z();
+  const double limit = 1.5 * std::hypot(camera.intrinsics.width_px / camera.intrinsics.fx,
+                                        camera.intrinsics.height_px / camera.intrinsics.fy) / 2;
+  if (n.norm() > limit) {
+    projected_[vertex] = Eigen::Vector3f(0, 0, -1);
+    return false;
+  }
+  const Eigen::Vector2d uv = normalized_to_pixel(camera.intrinsics, distort_normalized(camera.intrinsics, n));
+  projected_[vertex] = Eigen::Vector3f(static_cast<float>(uv.x()), static_cast<float>(uv.y()), static_cast<float>(x.z()));
+  return true;
+}
+
+void FieldProjector::render_depth(const ViewCamera& camera, const std::vector<std::uint32_t>& cells) {
+  const int w = camera.intrinsics.width_px, h = camera.intrinsics.height_px;
+  depth_.width = w;
+  depth_.height = h;
+  depth_.depth.assign(static_cast<std::size_t>(w) * h, std::numeric_limits<float>::infinity());
+  for (const auto c : cells) {
+    for (const auto t : index_.cells()[c].triangles) {
+      const auto& tri = mesh_.triangles[t];
+      if (!project_vertex(camera, tri[0]) || !project_vertex(camera, tri[1]) || !project_vertex(camera, tri[2])) continue;
+      const Eigen::Vector3f& a = projected_[tri[0]];
+      const Eigen::Vector3f& b = projected_[tri[1]];
+      const Eigen::Vector3f& p = projected_[tri[2]];
+      const int u0 = std::max(0, static_cast<int>(std::ceil(std::min({a.x(), b.x(), p.x()}))));
+      const int u1 = std::min(w - 1, static_cast<int>(std::floor(std::max({a.x(), b.x(), p.x()}))));
+      const int v0 = std::max(0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), p.y()}))));
+      const int v1 = std::min(h - 1, static_cast<int>(std::floor(std::max({a.y(), b.y(), p.y()}))));
+      if (u0 > u1 || v0 > v1) continue;
+      const float area = (b.x() - a.x()) * (p.y() - a.y()) - (b.y() - a.y()) * (p.x() - a.x());
+      if (std::abs(area) < 1e-12f) continue;
+      // Perspective-correct depth: 1/z is linear in the image.
+      const float ia = 1 / a.z(), ib = 1 / b.z(), ip = 1 / p.z();
+      for (int v = v0; v <= v1; ++v) {
+        const auto fv = static_cast<float>(v);
+        for (int u = u0; u <= u1; ++u) {
+          const auto fu = static_cast<float>(u);
+          const float wa = ((b.x() - fu) * (p.y() - fv) - (b.y() - fv) * (p.x() - fu)) / area;
+          const float wb = ((p.x() - fu) * (a.y() - fv) - (p.y() - fv) * (a.x() - fu)) / area;
+          const float wp = 1 - wa - wb;
+          if (wa < -1e-5f || wb < -1e-5f || wp < -1e-5f) continue;
+          const float z = 1 / (wa * ia + wb * ib + wp * ip);
+          float& d = depth_.depth[static_cast<std::size_t>(v) * w + u];
+          d = std::min(d, z);
+        }
+      }
+    }
+  }
+}
+
+std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& camera, float depth_tolerance_mm) {
+  if (++pass_ == 0) {  // the stamp wrapped: start afresh
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    pass_ = 1;
+  }
+  const CameraIntrinsics& k = camera.intrinsics;
+  // Frustum culling: a cell whose box lies wholly outside the image (pinhole, with
+  // a margin for the lens) or behind the camera is skipped.
+  std::vector<std::uint32_t> cells;
+  const double margin = 0.25 * std::max(k.width_px, k.height_px);
+  for (std::uint32_t c = 0; c < index_.cells().size(); ++c) {
+    const auto& box = index_.cells()[c].box;
+    double u_lo = INFINITY, u_hi = -INFINITY, v_lo = INFINITY, v_hi = -INFINITY;
+    bool straddles = false;
+    int behind = 0;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Eigen::Vector3d x = camera.cam_from_part * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(corner)).cast<double>();
+      if (x.z() <= 1.0) {
+        ++behind;
+        straddles = true;
+        continue;
+      }
+      const double u = k.fx * x.x() / x.z() + k.cx, v = k.fy * x.y() / x.z() + k.cy;
+      u_lo = std::min(u_lo, u);
+      u_hi = std::max(u_hi, u);
+      v_lo = std::min(v_lo, v);
+      v_hi = std::max(v_hi, v);
+    }
+    if (behind == 8) continue;
+    if (!straddles && (u_hi < -margin || u_lo > k.width_px + margin || v_hi < -margin || v_lo > k.height_px + margin)) continue;
+    cells.push_back(c);
+  }
+  render_depth(camera, cells);
+  std::vector<VisibleVertex> out;
+  const Eigen::Vector3d centre = camera.cam_from_part.inverse().translation();
+  const float pixel_angle = static_cast<float>(1 / (0.5 * (k.fx + k.fy)));
+  for (const auto c : cells) {
+    for (const auto vertex : index_.cells()[c].vertices) {
+      if (!project_vertex(camera, vertex)) continue;
+      const Eigen::Vector3f& p = projected_[vertex];
+      if (p.x() < 0 || p.y() < 0 || p.x() > static_cast<float>(k.width_px - 1) || p.y() > static_cast<float>(k.height_px - 1)) continue;
+      const Eigen::Vector3f to_camera = (centre.cast<float>() - mesh_.vertices[vertex]).normalized();
+      const float cos_incidence = mesh_.normals[vertex].dot(to_camera);
+      if (cos_incidence <= 0.02f) continue;  // facing away, or grazing beyond 89 deg
+      const int u = static_cast<int>(std::lround(p.x())), v = static_cast<int>(std::lround(p.y()));
+      // A pixel spans z * pixel_angle on a surface facing the camera, divided by
+      // cos(incidence) along the slope; the depth changes by that times tan.
+      const float slope = std::sqrt(std::max(0.0f, 1 - cos_incidence * cos_incidence)) / cos_incidence;
+      const float tolerance = depth_tolerance_mm + 1.5f * p.z() * pixel_angle * slope;
+      if (p.z() > depth_.at(u, v) + tolerance) continue;
+      out.push_back({vertex, p.x(), p.y(), p.z(), cos_incidence});
+    }
+  }
+  return out;
+}
+
+}  // namespace thermocell

@@ -1,0 +1,295 @@
+#include "reconstruction/texture.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <set>
+#include <unordered_map>
+
+#include "reconstruction/thermal.hpp"
+
+namespace thermocell {
+
+std::string_view to_string(StitchPolicy policy) {
+  switch (policy) {
+    case StitchPolicy::BestView: return "best_view";
+    case StitchPolicy::FirstWins: return "first_wins";
+    case StitchPolicy::Feathered: return "feathered";
+  }
+  return "unknown";
+}
+
+double view_score(const VisibleVertex& s, const CameraIntrinsics& camera) {
+  const double du = s.u - camera.cx, dv = s.v - camera.cy;
+  const double corner2 = std::pow(std::max(camera.cx, camera.width_px - camera.cx), 2) +
+                         std::pow(std::max(camera.cy, camera.height_px - camera.cy), 2);
+  return s.cos_incidence * (1 - 0.5 * (du * du + dv * dv) / corner2) / s.depth_mm;
+}
+
+float sample_bilinear(const cv::Mat& image, float u, float v) {
+  const int u0 = std::clamp(static_cast<int>(std::floor(u)), 0, image.cols - 2);
+  const int v0 = std::clamp(static_cast<int>(std::floor(v)), 0, image.rows - 2);
+  const float fu = u - static_cast<float>(u0), fv = v - static_cast<float>(v0);
+  const float* r0 = image.ptr<float>(v0);
+  const float* r1 = image.ptr<float>(v0 + 1);
+  return (1 - fv) * ((1 - fu) * r0[u0] + fu * r0[u0 + 1]) + fv * ((1 - fu) * r1[u0] + fu * r1[u0 + 1]);
+}
+
+namespace {
+
+// Phase sampled as a unit vector, so the interpolation does not cross the wrap.
+float sample_phase(const cv::Mat& phase, float u, float v) {
+  const int u0 = std::clamp(static_cast<int>(std::floor(u)), 0, phase.cols - 2);
+  const int v0 = std::clamp(static_cast<int>(std::floor(v)), 0, phase.rows - 2);
+  const float fu = u - static_cast<float>(u0), fv = v - static_cast<float>(v0);
+  float c = 0, s = 0;
+  const float w[4] = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
+  const float p[4] = {phase.at<float>(v0, u0), phase.at<float>(v0, u0 + 1), phase.at<float>(v0 + 1, u0),
+                      phase.at<float>(v0 + 1, u0 + 1)};
+  for (int k = 0; k < 4; ++k) {
+    c += w[k] * std::cos(p[k]);
+    s += w[k] * std::sin(p[k]);
+  }
+  return std::atan2(s, c);
+}
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+}  // namespace
+
+TexturedModel::TexturedModel(const Mesh& mesh, std::vector<double> frequencies_hz, StitchPolicy policy)
+    : vertex_count_(mesh.vertices.size()),
+      policy_(policy),
+      best_score_(vertex_count_, -INFINITY),
+      source_field_(vertex_count_, -1),
+      source_pixel_(vertex_count_, Eigen::Vector2f::Zero()),
+      fields_seen_(vertex_count_, 0) {
+  for (double f : frequencies_hz) {
+    layers_.push_back({f, std::vector<float>(vertex_count_, kNaN), std::vector<float>(vertex_count_, kNaN)});
+    if (policy == StitchPolicy::Feathered) feather_.emplace_back(vertex_count_, Eigen::Vector4f::Zero());
+  }
+}
+
+void TexturedModel::add_field(const FieldData& field, const std::vector<VisibleVertex>& visible) {
+  // Which of the field's images belongs to which layer.
+  std::vector<const LayerImages*> images(layers_.size(), nullptr);
+  for (const auto& image : field.layers) {
+    for (std::size_t l = 0; l < layers_.size(); ++l) {
+      if (std::abs(image.frequency_hz - layers_[l].frequency_hz) < 1e-9) images[l] = &image;
+    }
+  }
+  for (const VisibleVertex& s : visible) {
+    const auto v = s.vertex;
+    const auto score = static_cast<float>(view_score(s, field.camera.intrinsics));
+    if (fields_seen_[v] < std::numeric_limits<std::uint16_t>::max()) ++fields_seen_[v];
+    const bool take = policy_ == StitchPolicy::FirstWins ? source_field_[v] < 0 : score > best_score_[v];
+    if (policy_ == StitchPolicy::Feathered) {
+      for (std::size_t l = 0; l < layers_.size(); ++l) {
+        if (images[l] == nullptr) continue;
+        const float a = sample_bilinear(images[l]->amplitude, s.u, s.v);
+        const float p = sample_phase(images[l]->phase, s.u, s.v);
+        feather_[l][v] += Eigen::Vector4f(score * a, score * std::cos(p), score * std::sin(p), score);
+      }
+    } else if (take) {
+      for (std::size_t l = 0; l < layers_.size(); ++l) {
+        if (images[l] == nullptr) continue;
+        layers_[l].amplitude[v] = sample_bilinear(images[l]->amplitude, s.u, s.v);
+        layers_[l].phase[v] = sample_phase(images[l]->phase, s.u, s.v);
+      }
+    }
+    if (take) {
+      best_score_[v] = score;
+      source_field_[v] = field.field_id;
+      source_pixel_[v] = Eigen::Vector2f(s.u, s.v);
+    }
+  }
+}
+
+void TexturedModel::finish() {
+  if (policy_ != StitchPolicy::Feathered) return;
+  for (std::size_t l = 0; l < layers_.size(); ++l) {
+    for (std::size_t v = 0; v < vertex_count_; ++v) {
+      const Eigen::Vector4f& sum = feather_[l][v];
+      if (sum(3) <= 0) continue;
+      layers_[l].amplitude[v] = sum(0) / sum(3);
+      layers_[l].phase[v] = std::atan2(sum(2), sum(1));
+    }
+  }
+}
+
+Coverage TexturedModel::coverage(const std::vector<float>& vertex_areas) const {
+  Coverage c;
+  c.vertices = vertex_count_;
+  for (std::size_t v = 0; v < vertex_count_; ++v) {
+    c.area_mm2 += vertex_areas[v];
+    if (fields_seen_[v] == 0) {
+      ++c.unseen_vertices;
+      c.unseen_area_mm2 += vertex_areas[v];
+    }
+  }
+  return c;
+}
+
+std::vector<TomographyLayer> build_tomography(const Mesh& mesh, const TexturedModel& model, double diffusivity_mm2_s) {
+  std::vector<TomographyLayer> out;
+  for (const TextureLayer& layer : model.layers()) {
+    TomographyLayer t;
+    t.frequency_hz = layer.frequency_hz;
+    t.depth_mm = thermal_diffusion_length_mm(diffusivity_mm2_s, layer.frequency_hz);
+    t.positions.resize(mesh.vertices.size());
+    const auto depth = static_cast<float>(t.depth_mm);
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) t.positions[v] = mesh.vertices[v] - depth * mesh.normals[v];
+    t.values = &layer;
+    out.push_back(std::move(t));
+  }
+  // Shallowest first: highest frequency.
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.depth_mm < b.depth_mm; });
+  return out;
+}
+
+namespace {
+
+float median(std::vector<float>& values) {
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+// The sound-area background of a value on the mesh: medians over cells of
+// radius / 2, then at each vertex the median of the 27 cells around its own. A
+// defect smaller than about the radius does not move it.
+std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& values, double radius_mm) {
+  const float cell = static_cast<float>(radius_mm / 2);
+  const auto key_of = [&](const Eigen::Vector3f& p, int dx, int dy, int dz) {
+    const long x = std::lround(std::floor(p.x() / cell)) + dx, y = std::lround(std::floor(p.y() / cell)) + dy,
+               z = std::lround(std::floor(p.z() / cell)) + dz;
+    return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
+           static_cast<std::uint64_t>(z & 0x1FFFFF);
+  };
+  std::unordered_map<std::uint64_t, std::vector<float>> cells;
+  for (std::size_t v = 0; v < values.size(); ++v) {
+    if (std::isfinite(values[v])) cells[key_of(mesh.vertices[v], 0, 0, 0)].push_back(values[v]);
+  }
+  std::unordered_map<std::uint64_t, float> cell_median;
+  for (auto& [key, list] : cells) cell_median[key] = median(list);
+  std::vector<float> background(values.size(), kNaN);
+  std::unordered_map<std::uint64_t, float> memo;
+  std::vector<float> around;
+  for (std::size_t v = 0; v < values.size(); ++v) {
+    if (!std::isfinite(values[v])) continue;
+    const std::uint64_t own = key_of(mesh.vertices[v], 0, 0, 0);
+    const auto known = memo.find(own);
+    if (known != memo.end()) {
+      background[v] = known->second;
+      continue;
+    }
+    around.clear();
+    for (int dx = -1; dx <= 1; ++dx) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dz = -1; dz <= 1; ++dz) {
+          const auto it = cell_median.find(key_of(mesh.vertices[v], dx, dy, dz));
+          if (it != cell_median.end()) around.push_back(it->second);
+        }
+      }
+    }
+    background[v] = memo[own] = median(around);
+  }
+  return background;
+}
+
+}  // namespace
+
+std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adjacency, const std::vector<float>& areas,
+                                   const TexturedModel& model, const std::vector<TomographyLayer>& layers,
+                                   const DefectOptions& options) {
+  struct Component {
+    std::size_t layer;
+    std::vector<std::uint32_t> vertices;
+    Eigen::Vector3d centroid;
+    double area;
+    double contrast;
+  };
+  std::vector<Component> components;
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const std::vector<float>& phase = layers[l].values->phase;
+    const std::vector<float> background = local_background(mesh, phase, options.background_radius_mm);
+    std::vector<float> contrast(phase.size(), kNaN);
+    std::vector<float> magnitudes;
+    for (std::size_t v = 0; v < phase.size(); ++v) {
+      if (!std::isfinite(phase[v]) || !std::isfinite(background[v])) continue;
+      contrast[v] = std::remainder(phase[v] - background[v], static_cast<float>(2 * M_PI));
+      magnitudes.push_back(std::abs(contrast[v]));
+    }
+    if (magnitudes.empty()) continue;
+    // Robust sigma of the contrast: 1.4826 * median absolute value.
+    const double sigma = 1.4826 * median(magnitudes);
+    const double threshold = std::max(options.threshold_sigma * sigma, options.min_contrast_rad);
+    std::vector<char> flagged(phase.size(), 0), visited(phase.size(), 0);
+    for (std::size_t v = 0; v < phase.size(); ++v) flagged[v] = std::isfinite(contrast[v]) && std::abs(contrast[v]) > threshold;
+    for (std::uint32_t seed = 0; seed < phase.size(); ++seed) {
+      if (!flagged[seed] || visited[seed]) continue;
+      Component c{l, {}, Eigen::Vector3d::Zero(), 0, 0};
+      std::vector<std::uint32_t> stack{seed};
+      visited[seed] = 1;
+      // Same sign only: a bright and a dark blob touching are two things.
+      const bool positive = contrast[seed] > 0;
+      while (!stack.empty()) {
+        const auto v = stack.back();
+        stack.pop_back();
+        c.vertices.push_back(v);
+        for (auto k = adjacency.offsets[v]; k < adjacency.offsets[v + 1]; ++k) {
+          const auto n = adjacency.neighbours[k];
+          if (flagged[n] && !visited[n] && (contrast[n] > 0) == positive) {
+            visited[n] = 1;
+            stack.push_back(n);
+          }
+        }
+      }
+      for (const auto v : c.vertices) {
+        c.area += areas[v];
+        c.centroid += areas[v] * mesh.vertices[v].cast<double>();
+        c.contrast += areas[v] * contrast[v];
+      }
+      if (c.area < options.min_area_mm2) continue;
+      c.centroid /= c.area;
+      c.contrast /= c.area;
+      components.push_back(std::move(c));
+    }
+  }
+  // One defect per place: components on different layers whose centroids lie
+  // within the larger one's radius are the same defect seen at several depths.
+  std::vector<Defect> defects;
+  std::vector<char> merged(components.size(), 0);
+  for (std::size_t i = 0; i < components.size(); ++i) {
+    if (merged[i]) continue;
+    Defect d;
+    d.id = static_cast<int>(defects.size()) + 1;
+    const Component* shallowest = &components[i];
+    std::set<std::size_t> layer_set{components[i].layer};
+    std::set<int> field_set;
+    for (std::size_t j = i + 1; j < components.size(); ++j) {
+      if (merged[j] || components[j].layer == components[i].layer) continue;
+      const double radius = std::sqrt(std::max(components[i].area, components[j].area) / M_PI);
+      if ((components[j].centroid - components[i].centroid).norm() > radius) continue;
+      merged[j] = 1;
+      layer_set.insert(components[j].layer);
+      if (components[j].layer < shallowest->layer) shallowest = &components[j];
+    }
+    d.centroid_in_part = shallowest->centroid;
+    d.area_mm2 = shallowest->area;
+    d.equivalent_diameter_mm = 2 * std::sqrt(shallowest->area / M_PI);
+    for (const auto v : shallowest->vertices) {
+      d.bounds.extend(mesh.vertices[v].cast<double>());
+      if (model.source_field()[v] >= 0) field_set.insert(model.source_field()[v]);
+    }
+    d.depth_layer = shallowest->layer;
+    d.depth_mm = layers[shallowest->layer].depth_mm;
+    d.contrast_rad = shallowest->contrast;
+    d.layers.assign(layer_set.begin(), layer_set.end());
+    d.fields.assign(field_set.begin(), field_set.end());
+    defects.push_back(std::move(d));
+  }
+  return defects;
+}
+
+}  // namespace thermocell

@@ -1,0 +1,122 @@
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+#include <cstdint>
+#include <string_view>
+#include <vector>
+
+#include "reconstruction/mesh.hpp"
+#include "reconstruction/projection.hpp"
+
+// Every field's amplitude and phase images mapped onto the part's vertices and
+// stitched; one layer per lock-in frequency. Per vertex the model keeps which
+// field and pixel its value came from and how many fields saw it.
+namespace thermocell {
+
+struct LayerImages {
+  double frequency_hz = 0;
+  cv::Mat amplitude;  // CV_32FC1, the camera's resolution
+  cv::Mat phase;      // CV_32FC1, rad
+};
+
+struct FieldData {
+  int field_id = 0;
+  ViewCamera camera;
+  std::vector<LayerImages> layers;
+};
+
+enum class StitchPolicy {
+  BestView,   // the value from the field with the highest view_score
+  FirstWins,  // the seed thesis: the first field that saw the vertex
+  Feathered,  // view_score-weighted mean over every field (phase as a unit vector)
+};
+std::string_view to_string(StitchPolicy policy);
+
+// How well a field sees a vertex: cos(incidence) for the resolution along the
+// slope, 1 / depth for the resolution on the part, and 1 - 0.5 (r / r_corner)^2 so
+// the image centre (least distortion, most even lamp heating) wins over the edge.
+double view_score(const VisibleVertex& sample, const CameraIntrinsics& camera);
+
+struct TextureLayer {
+  double frequency_hz = 0;
+  std::vector<float> amplitude;  // NaN where no field saw the vertex
+  std::vector<float> phase;
+};
+
+struct Coverage {
+  std::size_t vertices = 0;
+  std::size_t unseen_vertices = 0;
+  double area_mm2 = 0;
+  double unseen_area_mm2 = 0;
+  double seen_fraction() const { return area_mm2 > 0 ? 1 - unseen_area_mm2 / area_mm2 : 0; }
+};
+
+class TexturedModel {
+ public:
+  TexturedModel(const Mesh& mesh, std::vector<double> frequencies_hz, StitchPolicy policy);
+
+  // `visible`: what FieldProjector found for this field's camera.
+  void add_field(const FieldData& field, const std::vector<VisibleVertex>& visible);
+  // Normalises the feathered sums; call once after the last field.
+  void finish();
+
+  const std::vector<TextureLayer>& layers() const { return layers_; }
+  const std::vector<int>& source_field() const { return source_field_; }  // -1: unseen
+  const std::vector<Eigen::Vector2f>& source_pixel() const { return source_pixel_; }
+  const std::vector<std::uint16_t>& fields_seen() const { return fields_seen_; }
+  Coverage coverage(const std::vector<float>& vertex_areas) const;
+
+ private:
+  std::size_t vertex_count_;
+  StitchPolicy policy_;
+  std::vector<TextureLayer> layers_;
+  std::vector<float> best_score_;
+  std::vector<int> source_field_;
+  std::vector<Eigen::Vector2f> source_pixel_;
+  std::vector<std::uint16_t> fields_seen_;
+  // Feathered: per layer, sum of w A, w cos(phi), w sin(phi), w.
+  std::vector<std::vector<Eigen::Vector4f>> feather_;
+};
+
+// Bilinear sample of a CV_32FC1 image at a pixel (OpenCV convention).
+float sample_bilinear(const cv::Mat& image, float u, float v);
+
+// Thermo-tomography: one layer per frequency, the surface offset inward by the
+// thermal diffusion length mu = sqrt(alpha / (pi f)) along the vertex normals.
+struct TomographyLayer {
+  double frequency_hz = 0;
+  double depth_mm = 0;
+  std::vector<Eigen::Vector3f> positions;
+  const TextureLayer* values = nullptr;
+};
+std::vector<TomographyLayer> build_tomography(const Mesh& mesh, const TexturedModel& model, double diffusivity_mm2_s);
+
+// Defects on the layers: phase contrast against the local sound-area background
+// (robust median over a grid of background_radius cells), threshold at
+// threshold_sigma robust standard deviations, connected components over the mesh.
+struct DefectOptions {
+  double background_radius_mm = 40;
+  double threshold_sigma = 5;
+  double min_contrast_rad = 0.005;  // below this a component is noise, whatever sigma says
+  double min_area_mm2 = 8;
+};
+
+struct Defect {
+  int id = 0;
+  Eigen::Vector3d centroid_in_part = Eigen::Vector3d::Zero();  // on the surface
+  double area_mm2 = 0;
+  double equivalent_diameter_mm = 0;
+  Eigen::AlignedBox3d bounds;
+  std::size_t depth_layer = 0;  // index of the shallowest layer (highest frequency) that shows it
+  double depth_mm = 0;          // that layer's depth
+  double contrast_rad = 0;      // mean phase contrast on that layer
+  std::vector<int> fields;      // the fields its values came from
+  std::vector<std::size_t> layers;  // every layer it appears on
+};
+
+std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adjacency, const std::vector<float>& areas,
+                                   const TexturedModel& model, const std::vector<TomographyLayer>& layers,
+                                   const DefectOptions& options);
+
+}  // namespace thermocell

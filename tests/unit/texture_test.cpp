@@ -1,0 +1,247 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "reconstruction/mesh.hpp"
+#include "reconstruction/projection.hpp"
+#include "reconstruction/texture.hpp"
+#include "reconstruction/thermal.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/synthetic.hpp"
+
+using namespace thermocell;
+
+namespace {
+
+FieldData field_of(int id, const Rigid3d& cam_from_part, const test::SurfaceHit& hit,
+                   const std::function<float(const Eigen::Vector3d&)>& amplitude,
+                   const std::function<float(const Eigen::Vector3d&)>& phase, double frequency = 0.1) {
+  FieldData f;
+  f.field_id = id;
+  f.camera = {test::thesis_camera(), cam_from_part};
+  f.layers.push_back({frequency, test::render_field(f.camera.intrinsics, cam_from_part, hit, amplitude),
+                      test::render_field(f.camera.intrinsics, cam_from_part, hit, phase)});
+  return f;
+}
+
+// Appends `other` to `mesh`.
+void append(Mesh& mesh, const Mesh& other) {
+  const auto base = static_cast<std::uint32_t>(mesh.vertices.size());
+  mesh.vertices.insert(mesh.vertices.end(), other.vertices.begin(), other.vertices.end());
+  mesh.normals.insert(mesh.normals.end(), other.normals.begin(), other.normals.end());
+  for (auto t : other.triangles) mesh.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+}
+
+}  // namespace
+
+TEST_CASE("A known pattern comes back at the vertices it was painted on", "[texture]") {
+  const Mesh plate = make_flat_plate(300, 200, 2);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  const Rigid3d camera = test::camera_above({10, -5, 0}, 550);
+  const auto amplitude = [](const Eigen::Vector3d& p) { return static_cast<float>(5 + 0.01 * p.x() + 0.02 * p.y()); };
+  const auto phase = [](const Eigen::Vector3d& p) { return static_cast<float>(0.004 * p.x() - 0.3); };
+  const FieldData field = field_of(7, camera, test::hit_plate, amplitude, phase);
+  const auto visible = projector.visible_vertices(field.camera);
+  // The calibrated camera (fx 1972 px over 640 px) sees 178 x 143 mm at 550 mm:
+  // about 90 x 72 vertices at 2 mm, a little more through the barrel distortion.
+  CHECK(visible.size() > 6300);
+  CHECK(visible.size() < 7200);
+  TexturedModel model(plate, {0.1}, StitchPolicy::BestView);
+  model.add_field(field, visible);
+  model.finish();
+  double worst = 0;
+  for (const auto& s : visible) {
+    const Eigen::Vector3d p = plate.vertices[s.vertex].cast<double>();
+    worst = std::max(worst, static_cast<double>(std::abs(model.layers()[0].amplitude[s.vertex] - amplitude(p))));
+    worst = std::max(worst, static_cast<double>(std::abs(model.layers()[0].phase[s.vertex] - phase(p))));
+    CHECK(model.source_field()[s.vertex] == 7);
+  }
+  // Bilinear sampling of a linear pattern is exact up to float rounding.
+  CHECK(worst < 2e-3);
+}
+
+TEST_CASE("A stringer hides the skin behind it, as exact ray casting says", "[texture][occlusion]") {
+  Mesh part = make_flat_plate(300, 300, 2);
+  // A 40 mm high wall along y at x = 0, spanning y in [-60, 60].
+  Mesh wall = make_flat_plate(40, 120, 2);  // x in [-20, 20] -> z, y -> y
+  for (auto& v : wall.vertices) v = Eigen::Vector3f(0, v.y(), v.x() + 20);
+  compute_normals(wall);
+  for (auto& n : wall.normals) n = -n;  // facing +x, towards the camera below
+  const std::size_t plate_vertices = part.vertex_count();
+  append(part, wall);
+  const MeshIndex index(part);
+  FieldProjector projector(part, index);
+  // Oblique view from +x: the wall shadows the skin at x < 0.
+  const Eigen::Vector3d centre(350, 0, 400);
+  const Eigen::Vector3d forward = (Eigen::Vector3d(-30, 0, 0) - centre).normalized();
+  const Eigen::Vector3d right = Eigen::Vector3d::UnitY().cross(forward).normalized();
+  Eigen::Matrix3d part_r_cam;
+  part_r_cam << right, forward.cross(right), forward;
+  const ViewCamera camera{test::thesis_camera(), Rigid3d(part_r_cam, centre).inverse()};
+  const auto visible = projector.visible_vertices(camera);
+  std::vector<char> seen(part.vertex_count(), 0);
+  for (const auto& s : visible) seen[s.vertex] = 1;
+  int in_view = 0, agree = 0, wrongly_visible = 0, hidden = 0;
+  for (std::size_t v = 0; v < plate_vertices; ++v) {
+    const Eigen::Vector3d p = part.vertices[v].cast<double>();
+    const Eigen::Vector3d x = camera.cam_from_part * p;
+    const Eigen::Vector2d uv = project(camera.intrinsics, x);
+    if (uv.x() < 2 || uv.y() < 2 || uv.x() > 637 || uv.y() > 509) continue;
+    ++in_view;
+    // Exact: does the segment from the camera to p cross the wall?
+    bool occluded = false;
+    if (p.x() < 0) {
+      const double s = centre.x() / (centre.x() - p.x());
+      const Eigen::Vector3d crossing = centre + s * (p - centre);
+      occluded = crossing.z() >= 0 && crossing.z() <= 40 && std::abs(crossing.y()) <= 60;
+    }
+    hidden += occluded;
+    if (seen[v] == !occluded) ++agree;
+    if (seen[v] && occluded) ++wrongly_visible;
+  }
+  CHECK(hidden > 500);  // the case really has an occluded region
+  CHECK(agree >= 0.985 * in_view);
+  CHECK(wrongly_visible <= 0.005 * in_view);
+}
+
+TEST_CASE("Stitching: the best view wins in the overlap, first-wins keeps the first, feathering blends", "[texture]") {
+  const Mesh plate = make_flat_plate(300, 200, 2);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  const auto constant = [](float c) { return [c](const Eigen::Vector3d&) { return c; }; };
+  const FieldData left = field_of(1, test::camera_above({-40, 0, 0}, 550), test::hit_plate, constant(1), constant(0.1f));
+  const FieldData right = field_of(2, test::camera_above({40, 0, 0}, 550), test::hit_plate, constant(2), constant(0.2f));
+  const auto left_visible = projector.visible_vertices(left.camera);
+  const auto right_visible = projector.visible_vertices(right.camera);
+  const auto vertex_at = [&](float x, float y) {
+    std::uint32_t best = 0;
+    for (std::uint32_t v = 0; v < plate.vertex_count(); ++v) {
+      if ((plate.vertices[v] - Eigen::Vector3f(x, y, 0)).norm() < (plate.vertices[best] - Eigen::Vector3f(x, y, 0)).norm()) best = v;
+    }
+    return best;
+  };
+  const auto near_left = vertex_at(-20, 0), near_right = vertex_at(20, 0);
+  for (StitchPolicy policy : {StitchPolicy::BestView, StitchPolicy::FirstWins, StitchPolicy::Feathered}) {
+    TexturedModel model(plate, {0.1}, policy);
+    model.add_field(left, left_visible);
+    model.add_field(right, right_visible);
+    model.finish();
+    INFO(to_string(policy));
+    CHECK(model.fields_seen()[near_left] == 2);
+    const float a_left = model.layers()[0].amplitude[near_left];
+    const float a_right = model.layers()[0].amplitude[near_right];
+    switch (policy) {
+      case StitchPolicy::BestView:
+        CHECK(a_left == Approx(1));
+        CHECK(a_right == Approx(2));
+        CHECK(model.source_field()[near_right] == 2);
+        break;
+      case StitchPolicy::FirstWins:
+        CHECK(a_left == Approx(1));
+        CHECK(a_right == Approx(1));
+        break;
+      case StitchPolicy::Feathered:
+        CHECK(a_left > 1.0f);
+        CHECK(a_left < 1.5f);
+        CHECK(a_right > 1.5f);
+        CHECK(a_right < 2.0f);
+        CHECK(model.layers()[0].phase[near_left] > 0.1f);
+        break;
+    }
+  }
+}
+
+TEST_CASE("Coverage shows the gap between two fields", "[texture]") {
+  const Mesh plate = make_flat_plate(300, 100, 2);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  TexturedModel model(plate, {0.1}, StitchPolicy::BestView);
+  const auto one = [](const Eigen::Vector3d&) { return 1.0f; };
+  // 300 mm standoff: footprints of 106 mm, centred 200 mm apart leave x in (-47, 47) unseen.
+  for (const auto& [id, x] : {std::pair{1, -100.0}, std::pair{2, 100.0}}) {
+    const FieldData f = field_of(id, test::camera_above({x, 0, 0}, 300), test::hit_plate, one, one);
+    model.add_field(f, projector.visible_vertices(f.camera));
+  }
+  const Coverage c = model.coverage(vertex_areas(plate));
+  CHECK(c.unseen_vertices > 0);
+  CHECK(c.seen_fraction() < 0.75);
+  for (std::uint32_t v = 0; v < plate.vertex_count(); ++v) {
+    const float x = plate.vertices[v].x();
+    if (std::abs(x) < 40) CHECK(model.fields_seen()[v] == 0);
+    if (std::abs(std::abs(x) - 100) < 30 && std::abs(plate.vertices[v].y()) < 30) CHECK(model.fields_seen()[v] == 1);
+  }
+}
+
+TEST_CASE("Tomography layers sit at the diffusion length below a curved shell", "[texture][tomography]") {
+  const Mesh cylinder = make_cylinder_sector(2000, 400, 200, 4);
+  TexturedModel model(cylinder, {0.4, 0.1, 0.05}, StitchPolicy::BestView);
+  const auto layers = build_tomography(cylinder, model, 0.4);
+  REQUIRE(layers.size() == 3);
+  CHECK(layers[0].frequency_hz == 0.4);  // shallowest first
+  for (const auto& layer : layers) {
+    const double mu = thermal_diffusion_length_mm(0.4, layer.frequency_hz);
+    CHECK(layer.depth_mm == Approx(mu));
+    for (std::size_t v = 0; v < cylinder.vertex_count(); v += 37) {
+      const Eigen::Vector3f& p = layer.positions[v];
+      // The offset surface of a cylinder is the cylinder of radius R - mu.
+      CHECK(std::hypot(p.x(), p.z() + 2000) == Approx(2000 - mu).epsilon(0.01 * mu / 2000));
+      CHECK((p - cylinder.vertices[v]).norm() == Approx(mu).epsilon(0.01));
+    }
+  }
+}
+
+TEST_CASE("Planted defects are found where they are, a sound part yields none", "[texture][defects]") {
+  const Mesh cylinder = make_cylinder_sector(2000, 220, 180, 1.5);
+  const MeshIndex index(cylinder);
+  FieldProjector projector(cylinder, index);
+  const VertexAdjacency adjacency = vertex_adjacency(cylinder);
+  const std::vector<float> areas = vertex_areas(cylinder);
+  struct Planted {
+    Eigen::Vector3d centre;
+    double radius;
+    float contrast;
+  };
+  const std::vector<Planted> planted = {{test::cylinder_point(-40, -30), 8, -0.08f},
+                                        {test::cylinder_point(35, 25), 5, -0.05f},
+                                        {test::cylinder_point(10, -40), 10, 0.06f}};
+  std::mt19937_64 rng(8);
+  std::normal_distribution<float> noise(0, 0.004f);
+  const auto phase_of = [&](bool with_defects) {
+    return [&, with_defects](const Eigen::Vector3d& p) {
+      // A gentle lamp-pattern gradient plus noise, and the defects' contrast.
+      float value = static_cast<float>(-0.6 + 0.0005 * p.x() + 0.0003 * p.y()) + noise(rng);
+      if (with_defects) {
+        for (const auto& d : planted) {
+          if ((p - d.centre).norm() < d.radius) value += d.contrast;
+        }
+      }
+      return value;
+    };
+  };
+  const auto amplitude = [](const Eigen::Vector3d&) { return 10.0f; };
+  for (const bool with_defects : {true, false}) {
+    std::mt19937_64 camera_rng(2);
+    const Rigid3d camera = test::field_camera(0, 0, 0.0, camera_rng);
+    const FieldData field = field_of(3, camera, test::hit_cylinder(2000), amplitude, phase_of(with_defects));
+    TexturedModel model(cylinder, {0.1}, StitchPolicy::BestView);
+    model.add_field(field, projector.visible_vertices(field.camera));
+    const auto layers = build_tomography(cylinder, model, 0.4);
+    const auto defects = detect_defects(cylinder, adjacency, areas, model, layers, {});
+    if (!with_defects) {
+      CHECK(defects.empty());
+      continue;
+    }
+    REQUIRE(defects.size() == planted.size());
+    for (const auto& d : planted) {
+      const auto match = std::min_element(defects.begin(), defects.end(), [&](const Defect& a, const Defect& b) {
+        return (a.centroid_in_part - d.centre).norm() < (b.centroid_in_part - d.centre).norm();
+      });
+      CHECK((match->centroid_in_part - d.centre).norm() < 1.0);
+      CHECK(match->equivalent_diameter_mm == Approx(2 * d.radius).epsilon(0.15));
+      CHECK(match->contrast_rad == Approx(d.contrast).epsilon(0.3));
+      CHECK(match->fields == std::vector<int>{3});
+    }
+  }
+}

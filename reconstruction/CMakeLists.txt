@@ -19,7 +19,8 @@ add_library(thermocell_reconstruction STATIC
   mesh.cpp
   mesh_io.cpp
   projection.cpp
-  texture.cpp)
+  texture.cpp
+  model_export.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PRIVATE nlohmann_json::nlohmann_json)

@@ -1,14 +1,18 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <fstream>
 #include <random>
 
 #include "reconstruction/mesh.hpp"
+#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/model_export.hpp"
 #include "reconstruction/projection.hpp"
 #include "reconstruction/texture.hpp"
 #include "reconstruction/thermal.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/synthetic.hpp"
+#include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
 
@@ -244,4 +248,66 @@ TEST_CASE("Planted defects are found where they are, a sound part yields none", 
       CHECK(match->fields == std::vector<int>{3});
     }
   }
+}
+
+namespace {
+
+// Runs `assimp info FILE` (Debian's assimp-utils, installed by tools/test) and
+// returns its output, or "" when it fails to import the file.
+std::string assimp_info(const std::filesystem::path& file) {
+  const std::string command = "assimp info '" + file.string() + "' 2>&1";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  std::string out;
+  char buffer[4096];
+  while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) out += buffer;
+  const int status = ::pclose(pipe);
+  return status == 0 ? out : "";
+}
+
+}  // namespace
+
+TEST_CASE("The model exports open in an independent reader", "[texture][export]") {
+  const Mesh plate = make_flat_plate(120, 80, 4);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  TexturedModel model(plate, {0.4, 0.1}, StitchPolicy::BestView);
+  const auto ramp = [](const Eigen::Vector3d& p) { return static_cast<float>(0.01 * p.x()); };
+  FieldData field = field_of(1, test::camera_above({0, 0, 0}, 550), test::hit_plate, ramp, ramp, 0.4);
+  field.layers.push_back({0.1, field.layers[0].amplitude, field.layers[0].phase});
+  model.add_field(field, projector.visible_vertices(field.camera));
+  const auto layers = build_tomography(plate, model, 0.4);
+  test::TempDir dir;
+  const ModelFiles files = write_model(dir.path(), plate, model, layers);
+  REQUIRE(files.layers.size() == 2);
+  CHECK(files.layers[0].filename() == "layers_0.56mm.ply");
+  CHECK(files.layers[1].filename() == "layers_1.13mm.ply");
+  // Our own reader gets the scalars back...
+  const LoadedMesh back = load_mesh(files.layers[1]);
+  CHECK(back.mesh.vertex_count() == plate.vertex_count());
+  CHECK(back.vertex_properties.count("phase_rad") == 1);
+  CHECK(back.mesh.vertices[0].z() == Approx(-layers[1].depth_mm).epsilon(1e-5));
+  // ...and assimp imports every file with the right counts.
+  const std::string vertices = std::to_string(plate.vertex_count());
+  const std::string faces = std::to_string(plate.triangles.size());
+  for (const auto& file : {files.layers[0], files.coverage}) {
+    const std::string info = assimp_info(file);
+    INFO(file << "\n" << info);
+    CHECK_THAT(info, Catch::Contains("Meshes:") && Catch::Contains(faces));
+  }
+  const std::string glb = assimp_info(files.glb);
+  INFO(glb);
+  CHECK_THAT(glb, Catch::Contains("Meshes:             2") || Catch::Contains("Meshes: 2"));
+  CHECK_THAT(glb, Catch::Contains(faces));
+  // Debian 12's assimp (5.2.5) has no VRML importer: check the VRML97 structure
+  // ourselves: one Shape per layer, every triangle closed by -1, a colour per point.
+  std::ifstream in(files.vrml);
+  const std::string wrl((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK(wrl.rfind("#VRML V2.0 utf8\n", 0) == 0);
+  std::size_t shapes = 0, closed = 0;
+  for (auto at = wrl.find("Shape {"); at != std::string::npos; at = wrl.find("Shape {", at + 1)) ++shapes;
+  for (auto at = wrl.find(", -1,"); at != std::string::npos; at = wrl.find(", -1,", at + 1)) ++closed;
+  CHECK(shapes == 2);
+  CHECK(closed == 2 * plate.triangles.size());
+  CHECK_THAT(wrl, Catch::Contains("colorPerVertex TRUE"));
 }

@@ -20,7 +20,8 @@ add_library(thermocell_reconstruction STATIC
   mesh_io.cpp
   projection.cpp
   texture.cpp
-  model_export.cpp)
+  model_export.cpp
+  field_io.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PRIVATE nlohmann_json::nlohmann_json)

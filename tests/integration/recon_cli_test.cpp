@@ -13,6 +13,9 @@
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "tests/support/dot_grid.hpp"
+#include "tests/support/field_render.hpp"
+#include "reconstruction/field_io.hpp"
+#include "reconstruction/mesh_io.hpp"
 #include "reconstruction/record.hpp"
 #include "tests/support/hand_eye_stations.hpp"
 #include "tests/support/lockin_record.hpp"
@@ -236,4 +239,40 @@ TEST_CASE("thermocell-recon spot prints the spot as JSON, or why there is none",
 
   const Run missing = run(recon() + " spot --frame " + (dir.path() / "nothing.tiff").string());
   CHECK(missing.exit_code == 2);
+}
+
+TEST_CASE("thermocell-recon texture rebuilds the model from saved fields", "[cli][texture]") {
+  test::TempDir dir;
+  const Mesh plate = make_flat_plate(290, 130, 2);  // inside the two 178 x 143 mm footprints
+  write_ply(dir.path() / "part.ply", plate, plate.vertices, {}, {}, {});
+  // Two fields of a phase ramp with a dark disc at (30, 10).
+  const auto phase = [](const Eigen::Vector3d& p) {
+    return static_cast<float>(-0.5 + 0.0004 * p.x() - ((p - Eigen::Vector3d(30, 10, 0)).norm() < 8 ? 0.1 : 0.0));
+  };
+  const auto amplitude = [](const Eigen::Vector3d&) { return 12.0f; };
+  for (const auto& [id, x] : {std::pair{1, -60.0}, std::pair{2, 60.0}}) {
+    FieldData field;
+    field.field_id = id;
+    field.camera = {test::thesis_camera(), test::camera_above({x, 0, 0}, 550)};
+    field.layers.push_back({0.1, test::render_field(field.camera.intrinsics, field.camera.cam_from_part, test::hit_plate, amplitude),
+                            test::render_field(field.camera.intrinsics, field.camera.cam_from_part, test::hit_plate, phase)});
+    write_field(dir.path() / "fields" / std::to_string(id), field);
+  }
+  const auto out = dir.path() / "model";
+  const Run r = run(recon() + " texture --mesh " + (dir.path() / "part.ply").string() + " --fields " +
+                    (dir.path() / "fields").string() + " --out " + out.string());
+  REQUIRE(r.exit_code == 0);
+  const json summary = json::parse(std::ifstream(out / "model.json"));
+  CHECK(summary["fields"].size() == 2);
+  CHECK(summary["coverage"]["seen_fraction"].get<double>() > 0.97);
+  REQUIRE(summary["defects"].size() == 1);
+  CHECK(std::abs(summary["defects"][0]["centroid_mm"][0].get<double>() - 30) < 1);
+  CHECK(std::abs(summary["defects"][0]["centroid_mm"][1].get<double>() - 10) < 1);
+  CHECK(std::filesystem::exists(out / "model.glb"));
+  CHECK(std::filesystem::exists(out / "layers_1.13mm.ply"));
+
+  const Run bad = run(recon() + " texture --mesh " + (dir.path() / "nothing.stl").string() + " --fields " +
+                      (dir.path() / "fields").string() + " --out " + out.string());
+  CHECK(bad.exit_code == 2);
+  CHECK_THAT(bad.out, Catch::Contains("no such mesh file"));
 }

@@ -12,7 +12,10 @@
 #include "config/error.hpp"
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
+#include "reconstruction/field_io.hpp"
 #include "reconstruction/lockin.hpp"
+#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/model_export.hpp"
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/record.hpp"
 #include "reconstruction/spots.hpp"
@@ -275,6 +278,69 @@ int spot_command(const std::string& frame_file, const std::string& background_fi
   return 0;
 }
 
+int texture_command(const std::string& mesh_file, const std::string& fields_dir, const std::string& out_dir,
+                    double diffusivity, const std::string& policy_name) {
+  thermocell::LoadedMesh loaded;
+  std::vector<thermocell::FieldData> fields;
+  try {
+    loaded = thermocell::load_mesh(mesh_file);
+    fields = thermocell::read_fields(fields_dir);
+    if (fields.empty()) throw std::runtime_error(fields_dir + ": no field folders with a pose.json");
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon texture: " << e.what() << "\n";
+    return kBadInput;
+  }
+  const thermocell::Mesh& mesh = loaded.mesh;
+  const thermocell::StitchPolicy policy = policy_name == "first_wins" ? thermocell::StitchPolicy::FirstWins
+                                          : policy_name == "feathered" ? thermocell::StitchPolicy::Feathered
+                                                                       : thermocell::StitchPolicy::BestView;
+  std::vector<double> frequencies;
+  for (const auto& field : fields) {
+    for (const auto& layer : field.layers) {
+      if (std::find(frequencies.begin(), frequencies.end(), layer.frequency_hz) == frequencies.end()) {
+        frequencies.push_back(layer.frequency_hz);
+      }
+    }
+  }
+  const thermocell::MeshIndex index(mesh);
+  thermocell::FieldProjector projector(mesh, index);
+  thermocell::TexturedModel model(mesh, frequencies, policy);
+  json summary;
+  for (const auto& field : fields) {
+    const auto visible = projector.visible_vertices(field.camera);
+    model.add_field(field, visible);
+    summary["fields"].push_back({{"field_id", field.field_id}, {"visible_vertices", visible.size()}});
+  }
+  model.finish();
+  const auto layers = thermocell::build_tomography(mesh, model, diffusivity);
+  const auto areas = thermocell::vertex_areas(mesh);
+  const auto defects = thermocell::detect_defects(mesh, thermocell::vertex_adjacency(mesh), areas, model, layers, {});
+  const auto files = thermocell::write_model(out_dir, mesh, model, layers);
+  const thermocell::Coverage coverage = model.coverage(areas);
+  summary["policy"] = std::string(thermocell::to_string(policy));
+  summary["coverage"] = {{"vertices", coverage.vertices}, {"unseen_vertices", coverage.unseen_vertices},
+                         {"area_mm2", coverage.area_mm2}, {"unseen_area_mm2", coverage.unseen_area_mm2},
+                         {"seen_fraction", coverage.seen_fraction()}};
+  for (const auto& layer : layers) summary["layers"].push_back({{"frequency_hz", layer.frequency_hz}, {"depth_mm", layer.depth_mm}});
+  summary["defects"] = json::array();
+  for (const auto& d : defects) {
+    summary["defects"].push_back({{"id", d.id},
+                                  {"centroid_mm", {d.centroid_in_part.x(), d.centroid_in_part.y(), d.centroid_in_part.z()}},
+                                  {"area_mm2", d.area_mm2},
+                                  {"equivalent_diameter_mm", d.equivalent_diameter_mm},
+                                  {"depth_mm", d.depth_mm},
+                                  {"contrast_rad", d.contrast_rad},
+                                  {"fields", d.fields}});
+  }
+  for (const auto& f : files.layers) summary["files"].push_back(f.string());
+  summary["files"].push_back(files.vrml.string());
+  summary["files"].push_back(files.glb.string());
+  summary["files"].push_back(files.coverage.string());
+  std::ofstream(std::filesystem::path(out_dir) / "model.json") << summary.dump(2) << "\n";
+  std::cout << summary.dump(2) << "\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -323,6 +389,16 @@ int main(int argc, char** argv) {
   spot->add_option("--saturation", spot_options.saturation_level, "saturation level in the frame's counts");
   spot->add_option("--min-snr", spot_options.min_peak_snr, "weakest peak accepted");
 
+  CLI::App* texture = app.add_subcommand("texture", "build the 3D model from saved field results");
+  std::string mesh_file, fields_dir, model_dir, policy = "best_view";
+  double diffusivity = 0.4;
+  texture->add_option("--mesh", mesh_file, "the part mesh (.stl or .ply, part coordinates in mm)")->required();
+  texture->add_option("--fields", fields_dir, "folder of field folders (pose.json, amplitude_<f>.tiff, phase_<f>.tiff)")->required();
+  texture->add_option("--out", model_dir, "folder for layers_<depth>mm.ply, model.wrl, model.glb, coverage.ply, model.json")->required();
+  texture->add_option("--diffusivity", diffusivity, "thermal diffusivity, mm^2/s (tomography depths)")->check(CLI::PositiveNumber);
+  texture->add_option("--policy", policy, "stitching: best_view, first_wins, feathered")
+      ->check(CLI::IsMember({"best_view", "first_wins", "feathered"}));
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -330,6 +406,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kBadInput;
   }
   if (pose->parsed()) return pose_command(intrinsics, correspondences, method, refine || method == "auto", keep_outliers, sigma_px);
+  if (texture->parsed()) return texture_command(mesh_file, fields_dir, model_dir, diffusivity, policy);
   if (spot->parsed()) return spot_command(frame_file, background_file, predict, spot_radius, expected_file, spot_options);
   if (lockin->parsed()) return lockin_command(record, frequency_hz, phase_ref_s, transient_periods, periods, out_dir);
   return kBadInput;

@@ -1,0 +1,22 @@
+#pragma once
+
+#include <filesystem>
+#include <vector>
+
+#include "reconstruction/texture.hpp"
+
+// A measured field on disk (ARCHITECTURE.md "Job directory", fields/<n>/):
+//   pose.json          {"field_id": n, "cam_from_part": 4x4 rows (mm), "camera": {width_px, height_px,
+//                       fx, fy, cx, cy, skew, distortion: [k1, k2, p1, p2, k3]}}
+//   amplitude_<f>.tiff, phase_<f>.tiff   32-bit float, one pair per lock-in frequency f in Hz
+//                                        as the shortest decimal ("0.4", "0.05")
+// Files are written to a temporary name and renamed.
+namespace thermocell {
+
+void write_field(const std::filesystem::path& dir, const FieldData& field);
+// Throws std::runtime_error naming the file and what is wrong.
+FieldData read_field(const std::filesystem::path& dir);
+// Every sub-folder of `fields_dir` holding a pose.json, in field-id order.
+std::vector<FieldData> read_fields(const std::filesystem::path& fields_dir);
+
+}  // namespace thermocell

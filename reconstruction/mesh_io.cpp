@@ -74,10 +74,61 @@ LoadedMesh load_stl(const fs::path& file) {
   return out;
 }
 
+enum class PlyType { Int8, Uint8, Int16, Uint16, Int32, Uint32, Float32, Float64 };
+
+PlyType ply_type(const std::string& t, const fs::path& file) {
+  if (t == "char" || t == "int8") return PlyType::Int8;
+  if (t == "uchar" || t == "uint8") return PlyType::Uint8;
+  if (t == "short" || t == "int16") return PlyType::Int16;
+  if (t == "ushort" || t == "uint16") return PlyType::Uint16;
+  if (t == "int" || t == "int32") return PlyType::Int32;
+  if (t == "uint" || t == "uint32") return PlyType::Uint32;
+  if (t == "float" || t == "float32") return PlyType::Float32;
+  if (t == "double" || t == "float64") return PlyType::Float64;
+  fail(file, "unknown PLY property type '" + t + "'");
+}
+
+std::size_t type_size(PlyType t) {
+  switch (t) {
+    case PlyType::Int8: case PlyType::Uint8: return 1;
+    case PlyType::Int16: case PlyType::Uint16: return 2;
+    case PlyType::Int32: case PlyType::Uint32: case PlyType::Float32: return 4;
+    case PlyType::Float64: return 8;
+  }
+  return 0;
+}
+
+template <class T>
+double take(const char*& p) {
+  T sample;
+  std::memcpy(&sample, p, sizeof(T));
+  p += sizeof(T);
+  return static_cast<double>(sample);
+}
+
+double read_binary(const char*& p, PlyType t) {
+  switch (t) {
+    case PlyType::Int8: return take<std::int8_t>(p);
+    case PlyType::Uint8: return take<std::uint8_t>(p);
+    case PlyType::Int16: return take<std::int16_t>(p);
+    case PlyType::Uint16: return take<std::uint16_t>(p);
+    case PlyType::Int32: return take<std::int32_t>(p);
+    case PlyType::Uint32: return take<std::uint32_t>(p);
+    case PlyType::Float32: return take<float>(p);
+    case PlyType::Float64: return take<double>(p);
+  }
+  return 0;
+}
+
 struct PlyProperty {
   std::string name;
   std::string type;       // scalar type, or the item type of a list
   std::string list_count;  // non-empty for a list
+  // Resolved once from the header, so the per-value loop compares no strings.
+  PlyType value_type = PlyType::Float32;
+  PlyType count_type = PlyType::Uint8;
+  int slot = -1;  // 0-2 x y z, 3-5 nx ny nz, 6 other vertex property, 7 face indices, -1 skipped
+  std::vector<float>* extra = nullptr;
 };
 
 struct PlyElement {
@@ -85,32 +136,6 @@ struct PlyElement {
   std::size_t count = 0;
   std::vector<PlyProperty> properties;
 };
-
-std::size_t type_size(const std::string& t, const fs::path& file) {
-  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
-  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
-  if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
-  if (t == "double" || t == "float64") return 8;
-  fail(file, "unknown PLY property type '" + t + "'");
-}
-
-double read_binary(const char*& p, const std::string& t) {
-  double v = 0;
-  const auto take = [&](auto sample) {
-    std::memcpy(&sample, p, sizeof(sample));
-    p += sizeof(sample);
-    return static_cast<double>(sample);
-  };
-  if (t == "char" || t == "int8") v = take(std::int8_t{});
-  else if (t == "uchar" || t == "uint8") v = take(std::uint8_t{});
-  else if (t == "short" || t == "int16") v = take(std::int16_t{});
-  else if (t == "ushort" || t == "uint16") v = take(std::uint16_t{});
-  else if (t == "int" || t == "int32") v = take(std::int32_t{});
-  else if (t == "uint" || t == "uint32") v = take(std::uint32_t{});
-  else if (t == "float" || t == "float32") v = take(float{});
-  else v = take(double{});
-  return v;
-}
 
 LoadedMesh load_ply(const fs::path& file) {
   const std::string data = read_all(file);
@@ -138,64 +163,78 @@ LoadedMesh load_ply(const fs::path& file) {
       if (elements.empty()) fail(file, "header line " + std::to_string(number) + ": property before any element");
       PlyProperty p;
       words >> p.type;
-      if (p.type == "list") words >> p.list_count >> p.type;
+      if (p.type == "list") {
+        words >> p.list_count >> p.type;
+        p.count_type = ply_type(p.list_count, file);
+      }
       words >> p.name;
-      type_size(p.type, file);
+      p.value_type = ply_type(p.type, file);
       elements.back().properties.push_back(p);
     }
   }
   if (format.empty()) fail(file, "no format line in the header");
   LoadedMesh out;
   Mesh& mesh = out.mesh;
-  const char* p = data.data() + header_end + std::string("end_header\n").size();
-  const char* end = data.data() + data.size();
-  std::istringstream ascii(format == "ascii" ? std::string(p, end) : std::string());
-  const auto next_value = [&](const std::string& type, const std::string& where) {
-    if (format == "ascii") {
-      double v = 0;
-      if (!(ascii >> v)) fail(file, where + ": expected a number");
-      return v;
-    }
-    if (p + type_size(type, file) > end) fail(file, where + ": the file ends early");
-    return read_binary(p, type);
-  };
   bool have_normals = false;
-  for (const PlyElement& e : elements) {
-    const bool is_vertex = e.name == "vertex";
-    const bool is_face = e.name == "face";
-    if (is_vertex) {
-      mesh.vertices.resize(e.count);
-      for (const auto& prop : e.properties) {
-        if (prop.name == "nx") have_normals = true;
-        if (prop.list_count.empty() && prop.name != "x" && prop.name != "y" && prop.name != "z" && prop.name != "nx" &&
-            prop.name != "ny" && prop.name != "nz") {
-          out.vertex_properties[prop.name].resize(e.count);
-        }
+  static const char* kSlots[6] = {"x", "y", "z", "nx", "ny", "nz"};
+  for (PlyElement& e : elements) {
+    for (PlyProperty& prop : e.properties) {
+      if (!prop.list_count.empty()) {
+        if (e.name == "face" && prop.name.find("vertex_ind") == 0) prop.slot = 7;
+        continue;
       }
+      if (e.name != "vertex") continue;
+      for (int k = 0; k < 6; ++k) {
+        if (prop.name == kSlots[k]) prop.slot = k;
+      }
+      if (prop.slot >= 3) have_normals = true;
+      if (prop.slot < 0) {
+        prop.slot = 6;
+        out.vertex_properties[prop.name].resize(e.count);
+      }
+    }
+  }
+  for (PlyElement& e : elements) {
+    for (PlyProperty& prop : e.properties) {
+      if (prop.slot == 6) prop.extra = &out.vertex_properties[prop.name];
+    }
+    if (e.name == "vertex") {
+      mesh.vertices.resize(e.count);
       if (have_normals) mesh.normals.resize(e.count);
     }
+  }
+  const char* p = data.data() + header_end + std::string("end_header\n").size();
+  const char* end = data.data() + data.size();
+  const bool ascii = format == "ascii";
+  std::istringstream text(ascii ? std::string(p, end) : std::string());
+  const auto next_value = [&](PlyType type, const PlyElement& e, std::size_t i) {
+    if (ascii) {
+      double v = 0;
+      if (!(text >> v)) fail(file, e.name + " " + std::to_string(i) + ": expected a number");
+      return v;
+    }
+    if (p + type_size(type) > end) fail(file, e.name + " " + std::to_string(i) + ": the file ends early");
+    return read_binary(p, type);
+  };
+  std::vector<std::uint32_t> items;
+  for (const PlyElement& e : elements) {
     for (std::size_t i = 0; i < e.count; ++i) {
-      const std::string where = e.name + " " + std::to_string(i);
       for (const auto& prop : e.properties) {
         if (!prop.list_count.empty()) {
-          const auto n = static_cast<std::size_t>(next_value(prop.list_count, where));
-          std::vector<std::uint32_t> items(n);
-          for (auto& item : items) item = static_cast<std::uint32_t>(next_value(prop.type, where));
-          if (is_face && prop.name.find("vertex_ind") == 0) {
-            if (n < 3) fail(file, where + ": a face with " + std::to_string(n) + " vertices");
+          const auto n = static_cast<std::size_t>(next_value(prop.count_type, e, i));
+          items.resize(n);
+          for (auto& item : items) item = static_cast<std::uint32_t>(next_value(prop.value_type, e, i));
+          if (prop.slot == 7) {
+            if (n < 3) fail(file, e.name + " " + std::to_string(i) + ": a face with " + std::to_string(n) + " vertices");
             for (std::size_t k = 1; k + 1 < n; ++k) mesh.triangles.push_back({items[0], items[k], items[k + 1]});
           }
           continue;
         }
-        const double v = next_value(prop.type, where);
-        if (!is_vertex) continue;
-        if (prop.name == "x") mesh.vertices[i].x() = static_cast<float>(v);
-        else if (prop.name == "y") mesh.vertices[i].y() = static_cast<float>(v);
-        else if (prop.name == "z") mesh.vertices[i].z() = static_cast<float>(v);
-        else if (prop.name == "nx") mesh.normals[i].x() = static_cast<float>(v);
-        else if (prop.name == "ny") mesh.normals[i].y() = static_cast<float>(v);
-        else if (prop.name == "nz") mesh.normals[i].z() = static_cast<float>(v);
-        else out.vertex_properties[prop.name][i] = static_cast<float>(v);
+        const auto v = static_cast<float>(next_value(prop.value_type, e, i));
+        if (prop.slot < 0) continue;
+        if (prop.slot < 3) mesh.vertices[i](prop.slot) = v;
+        else if (prop.slot < 6) mesh.normals[i](prop.slot - 3) = v;
+        else (*prop.extra)[i] = v;
       }
     }
   }
@@ -204,6 +243,9 @@ LoadedMesh load_ply(const fs::path& file) {
     for (const auto v : t) {
       if (v >= mesh.vertices.size()) fail(file, "a face refers to vertex " + std::to_string(v) + " of " + std::to_string(mesh.vertices.size()));
     }
+  }
+  for (const auto& v : mesh.vertices) {
+    if (!v.allFinite()) fail(file, "a vertex coordinate is not a finite number");
   }
   if (!have_normals) compute_normals(mesh);
   return out;

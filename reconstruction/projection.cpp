@@ -151,12 +151,16 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
       const Eigen::Vector3f to_camera = (centre.cast<float>() - mesh_.vertices[vertex]).normalized();
       const float cos_incidence = mesh_.normals[vertex].dot(to_camera);
       if (cos_incidence <= 0.02f) continue;  // facing away, or grazing beyond 89 deg
-      const int u = static_cast<int>(std::lround(p.x())), v = static_cast<int>(std::lround(p.y()));
+      // The nearest surface among the four pixel centres around the projection: an
+      // occluder's edge passing between the vertex and its nearest centre still counts.
+      const int u0 = static_cast<int>(std::floor(p.x())), v0 = static_cast<int>(std::floor(p.y()));
+      const int u1 = std::min(u0 + 1, k.width_px - 1), v1 = std::min(v0 + 1, k.height_px - 1);
+      const float nearest = std::min({depth_.at(u0, v0), depth_.at(u1, v0), depth_.at(u0, v1), depth_.at(u1, v1)});
       // A pixel spans z * pixel_angle on a surface facing the camera, divided by
       // cos(incidence) along the slope; the depth changes by that times tan.
       const float slope = std::sqrt(std::max(0.0f, 1 - cos_incidence * cos_incidence)) / cos_incidence;
-      const float tolerance = depth_tolerance_mm + 1.5f * p.z() * pixel_angle * slope;
-      if (p.z() > depth_.at(u, v) + tolerance) continue;
+      const float tolerance = depth_tolerance_mm + 1.0f * p.z() * pixel_angle * slope;
+      if (p.z() > nearest + tolerance) continue;
       out.push_back({vertex, p.x(), p.y(), p.z(), cos_incidence});
     }
   }

@@ -57,7 +57,7 @@ class FieldProjector {
   // The vertices the camera sees: in the image, facing the camera, and not behind
   // another part of the mesh (depth within `depth_tolerance_mm` plus the depth a
   // pixel spans at the vertex's incidence).
-  std::vector<VisibleVertex> visible_vertices(const ViewCamera& camera, float depth_tolerance_mm = 1.0f);
+  std::vector<VisibleVertex> visible_vertices(const ViewCamera& camera, float depth_tolerance_mm = 0.5f);
   const DepthBuffer& depth_buffer() const { return depth_; }
 
  private:

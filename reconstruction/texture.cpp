@@ -37,15 +37,18 @@ float sample_bilinear(const cv::Mat& image, float u, float v) {
 
 namespace {
 
-// Phase sampled as a unit vector, so the interpolation does not cross the wrap.
+// Phase sampled bilinearly, or as a unit vector where the four neighbours straddle
+// the wrap, so the interpolation never averages +pi and -pi into 0.
 float sample_phase(const cv::Mat& phase, float u, float v) {
   const int u0 = std::clamp(static_cast<int>(std::floor(u)), 0, phase.cols - 2);
   const int v0 = std::clamp(static_cast<int>(std::floor(v)), 0, phase.rows - 2);
   const float fu = u - static_cast<float>(u0), fv = v - static_cast<float>(v0);
-  float c = 0, s = 0;
   const float w[4] = {(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv};
   const float p[4] = {phase.at<float>(v0, u0), phase.at<float>(v0, u0 + 1), phase.at<float>(v0 + 1, u0),
                       phase.at<float>(v0 + 1, u0 + 1)};
+  const auto [lo, hi] = std::minmax({p[0], p[1], p[2], p[3]});
+  if (hi - lo < static_cast<float>(M_PI)) return w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
+  float c = 0, s = 0;
   for (int k = 0; k < 4; ++k) {
     c += w[k] * std::cos(p[k]);
     s += w[k] * std::sin(p[k]);

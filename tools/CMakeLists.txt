@@ -4,7 +4,7 @@ add_executable(thermocell-recon recon/thermocell_recon.cpp)
 thermocell_target_defaults(thermocell-recon)
 target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)
 
-add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp benchmarks/lockin_bench.cpp benchmarks/spots_bench.cpp)
+add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp benchmarks/lockin_bench.cpp benchmarks/spots_bench.cpp benchmarks/texture_bench.cpp)
 thermocell_target_defaults(thermocell-bench)
 target_link_libraries(thermocell-bench PRIVATE thermocell_reconstruction opencv_imgproc CLI11::CLI11 nlohmann_json::nlohmann_json)
 

@@ -9,6 +9,7 @@ namespace thermocell::bench {
 int run_pnp_bench(int trials);
 int run_lockin_bench(int trials);
 int run_spots_bench(int trials);
+int run_texture_bench(int trials);
 }
 
 int main(int argc, char** argv) {
@@ -16,11 +17,12 @@ int main(int argc, char** argv) {
       {"pnp", thermocell::bench::run_pnp_bench},
       {"lockin", thermocell::bench::run_lockin_bench},
       {"spots", thermocell::bench::run_spots_bench},
+      {"texture", thermocell::bench::run_texture_bench},
   };
   CLI::App app{"thermocell-bench: benchmarks printing one JSON figure a line"};
   std::string name;
   int trials = 500;
-  app.add_option("name", name, "benchmark: pnp, lockin, spots, or all")->required();
+  app.add_option("name", name, "benchmark: pnp, lockin, spots, texture, or all")->required();
   app.add_option("--trials", trials, "trials per configuration")->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
   if (name == "all") {

@@ -11,6 +11,7 @@
 
 #include "config/plan.hpp"
 #include "config/scene.hpp"
+#include "protocols/lamp_registers.hpp"
 #include "reconstruction/camera.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -48,6 +49,8 @@ struct LampsConfig {
   Endpoint endpoint;
   int unit_id = 1;
   Profile profile = Profile::Setpoint;
+  std::filesystem::path register_map_file;
+  LampRegisterMap register_map;  // its profile matches `profile`
   int response_timeout_ms = 200;
   int watchdog_ms = 1000;        // device sets 0 % power when no telegram arrives in this time
   double max_on_time_s = 1800;   // per lock-in run

@@ -117,6 +117,7 @@ std::string describe(const CellConfig& cell) {
   out << YAML::Key << "endpoint" << YAML::Value << l.endpoint.to_string();
   out << YAML::Key << "unit_id" << YAML::Value << l.unit_id;
   out << YAML::Key << "profile" << YAML::Value << to_string(l.profile);
+  out << YAML::Key << "register_map" << YAML::Value << l.register_map_file.string();
   out << YAML::Key << "response_timeout_ms" << YAML::Value << l.response_timeout_ms;
   out << YAML::Key << "watchdog_ms" << YAML::Value << l.watchdog_ms;
   out << YAML::Key << "max_on_time_s" << YAML::Value << l.max_on_time_s;

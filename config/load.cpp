@@ -84,7 +84,80 @@ PartConfig read_part(MapReader part) {
   return config;
 }
 
+modbus::Register read_register(MapReader registers, bool required_type_32 = false) {
+  modbus::Register r;
+  r.address = static_cast<std::uint16_t>(registers.integer("address", 0, 65535));
+  r.type = registers.choice_or<modbus::ValueType>("type", modbus::ValueType::U16,
+                                                  {{"u16", modbus::ValueType::U16}, {"s16", modbus::ValueType::S16},
+                                                   {"u32", modbus::ValueType::U32}, {"s32", modbus::ValueType::S32},
+                                                   {"f32", modbus::ValueType::F32}});
+  if (required_type_32 && modbus::word_count(r.type) != 2) registers.fail("type", "expected a 32-bit type (u32, s32, f32)");
+  r.scale = registers.real_or("scale", 1, -1e9, 1e9);
+  if (r.scale == 0) registers.fail("scale", "must not be 0");
+  r.offset = registers.real_or("offset", 0, -1e9, 1e9);
+  registers.done();
+  return r;
+}
+
 }  // namespace
+
+LampRegisterMap load_lamp_registers(const fs::path& file) {
+  const auto source = load_yaml(file);
+  MapReader top(source, source->root, "");
+  expect_format(top, "thermocell-lamp-registers-v1");
+  LampRegisterMap map;
+  map.name = top.text("name");
+  map.profile = top.choice<LampRegisterMap::Profile>(
+      "profile", {{"setpoint", LampRegisterMap::Profile::Setpoint}, {"generator", LampRegisterMap::Profile::Generator}});
+  map.word_order = top.choice_or<modbus::WordOrder>(
+      "word_order", modbus::WordOrder::HighFirst,
+      {{"high_first", modbus::WordOrder::HighFirst}, {"low_first", modbus::WordOrder::LowFirst}});
+  MapReader registers = top.map("registers");
+  map.power_setpoint = read_register(registers.map("power_setpoint"));
+  map.power_actual = read_register(registers.map("power_actual"));
+  map.status = read_register(registers.map("status"));
+  map.watchdog_ms = read_register(registers.map("watchdog_ms"));
+  const bool generator = map.profile == LampRegisterMap::Profile::Generator;
+  for (const auto& [key, slot] : {std::pair{"frequency_hz", &map.frequency_hz}, std::pair{"amplitude_pct", &map.amplitude_pct},
+                                  std::pair{"offset_pct", &map.offset_pct}, std::pair{"run", &map.run}}) {
+    if (generator) {
+      *slot = read_register(registers.map(key));
+    } else if (registers.has(key)) {
+      registers.fail(key, "only a generator profile has this register");
+    }
+  }
+  registers.done();
+  // Registers must not overlap: a write to one would change another.
+  std::vector<std::pair<int, std::string>> used;
+  const auto claim = [&](const modbus::Register& r, const std::string& name) {
+    for (std::size_t w = 0; w < modbus::word_count(r.type); ++w) {
+      for (const auto& [address, owner] : used) {
+        if (address == r.address + static_cast<int>(w)) {
+          top.fail("registers", "register " + std::to_string(address) + " is used by both " + owner + " and " + name);
+        }
+      }
+      used.emplace_back(r.address + static_cast<int>(w), name);
+    }
+  };
+  claim(map.power_setpoint, "power_setpoint");
+  claim(map.power_actual, "power_actual");
+  claim(map.status, "status");
+  claim(map.watchdog_ms, "watchdog_ms");
+  if (generator) {
+    claim(*map.frequency_hz, "frequency_hz");
+    claim(*map.amplitude_pct, "amplitude_pct");
+    claim(*map.offset_pct, "offset_pct");
+    claim(*map.run, "run");
+  }
+  MapReader bits = top.map("status_bits");
+  map.on_bit = to_int(bits.integer("on", 0, 15));
+  map.over_temperature_bit = to_int(bits.integer("over_temperature", 0, 15));
+  map.device_fault_bit = to_int(bits.integer("device_fault", 0, 15));
+  bits.done();
+  top.text_or("comment", "");
+  top.done();
+  return map;
+}
 
 // Our own camera file; load_intrinsics() (camera_file.cpp) also reads OpenCV's layout.
 CameraIntrinsics load_thermocell_intrinsics(const fs::path& file) {
@@ -336,6 +409,13 @@ CellConfig load_cell(const fs::path& file) {
     l.unit_id = to_int(lamps.integer_or("unit_id", 1, 0, 247));
     l.profile = lamps.choice<LampsConfig::Profile>(
         "profile", {{"setpoint", LampsConfig::Profile::Setpoint}, {"generator", LampsConfig::Profile::Generator}});
+    l.register_map_file = lamps.path("register_map", PathKind::File);
+    l.register_map = load_lamp_registers(l.register_map_file);
+    const bool generator_map = l.register_map.profile == LampRegisterMap::Profile::Generator;
+    if (generator_map != (l.profile == LampsConfig::Profile::Generator)) {
+      lamps.fail("register_map", "'" + l.register_map.name + "' is a " + (generator_map ? "generator" : "setpoint") +
+                                     " register map, but profile is " + std::string(to_string(l.profile)));
+    }
     l.response_timeout_ms = to_int(lamps.integer_or("response_timeout_ms", 200, 10, 10'000));
     l.watchdog_ms = to_int(lamps.integer_or("watchdog_ms", 1000, 50, 60'000));
     l.max_on_time_s = lamps.real_or("max_on_time_s", 1800, 1, 86'400);

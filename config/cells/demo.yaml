@@ -14,6 +14,7 @@ devices:
     host: 127.0.0.1
     port: 15020
     profile: setpoint
+    register_map: ../lamps/thyristor-setpoint.yaml
     watchdog_ms: 1000
   projector:
     mode: simulated

@@ -15,6 +15,7 @@ devices:
     port: 502
     unit_id: 1
     profile: setpoint
+    register_map: ../lamps/thyristor-setpoint.yaml
     response_timeout_ms: 200
     watchdog_ms: 1000
     max_on_time_s: 1800

@@ -29,7 +29,7 @@ class ConfigTree {
  public:
   ConfigTree() {
     fs::create_directories(root());
-    for (const char* sub : {"cells", "plans", "scenes", "calibration"}) {
+    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps"}) {
       fs::copy(thermocell::test::source_dir() / "config" / sub, root() / sub, fs::copy_options::recursive);
     }
   }
@@ -309,4 +309,30 @@ TEST_CASE("Camera files: ours round-trip, OpenCV's FileStorage layout is read", 
   const ConfigError e = error_of([&] { load_intrinsics(broken); });
   CHECK(e.key() == "camera_matrix");
   CHECK(e.problem() == "missing or too small (OpenCV FileStorage layout)");
+}
+
+TEST_CASE("Lamp register maps: both shipped profiles load; overlaps and mismatches are refused", "[config][lamps]") {
+  const auto setpoint = load_lamp_registers(thermocell::test::source_dir() / "config/lamps/thyristor-setpoint.yaml");
+  CHECK(setpoint.profile == thermocell::LampRegisterMap::Profile::Setpoint);
+  CHECK(setpoint.power_setpoint.scale == Approx(100.0 / 4096));
+  CHECK_FALSE(setpoint.frequency_hz.has_value());
+  CHECK(setpoint.span() == 4);
+  const auto generator = load_lamp_registers(thermocell::test::source_dir() / "config/lamps/sine-generator.yaml");
+  REQUIRE(generator.frequency_hz.has_value());
+  CHECK(generator.frequency_hz->type == thermocell::modbus::ValueType::U32);
+  CHECK(generator.span() == 15);
+
+  ConfigTree tree;
+  SECTION("overlapping registers") {
+    tree.replace("lamps/sine-generator.yaml", "amplitude_pct: {address: 12,", "amplitude_pct: {address: 11,");
+    const ConfigError e = error_of([&] { load_lamp_registers(tree.file("lamps/sine-generator.yaml")); });
+    CHECK(e.key() == "registers");
+    CHECK(e.problem() == "register 11 is used by both frequency_hz and amplitude_pct");
+  }
+  SECTION("a generator map for a setpoint profile") {
+    tree.replace("cells/demo.yaml", "../lamps/thyristor-setpoint.yaml", "../lamps/sine-generator.yaml");
+    const ConfigError e = error_of([&] { load_cell(tree.file("cells/demo.yaml")); });
+    CHECK(e.key() == "devices.lamps.register_map");
+    CHECK(e.problem() == "'sine-generator' is a generator register map, but profile is setpoint");
+  }
 }

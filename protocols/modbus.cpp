@@ -1,0 +1,131 @@
+#include "protocols/modbus.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+namespace thermocell::modbus {
+
+std::string_view to_string(WordOrder order) { return order == WordOrder::HighFirst ? "high_first" : "low_first"; }
+
+std::string_view to_string(ValueType type) {
+  switch (type) {
+    case ValueType::U16: return "u16";
+    case ValueType::S16: return "s16";
+    case ValueType::U32: return "u32";
+    case ValueType::S32: return "s32";
+    case ValueType::F32: return "f32";
+  }
+  return "unknown";
+}
+
+std::size_t word_count(ValueType type) {
+  return type == ValueType::U16 || type == ValueType::S16 ? 1 : 2;
+}
+
+namespace {
+
+void put32(std::uint32_t raw, WordOrder order, Encoded& out) {
+  const auto high = static_cast<std::uint16_t>(raw >> 16);
+  const auto low = static_cast<std::uint16_t>(raw & 0xFFFF);
+  out.words = order == WordOrder::HighFirst ? std::array<std::uint16_t, 2>{high, low} : std::array<std::uint16_t, 2>{low, high};
+  out.count = 2;
+}
+
+std::uint32_t get32(const std::uint16_t* words, WordOrder order) {
+  const std::uint32_t high = order == WordOrder::HighFirst ? words[0] : words[1];
+  const std::uint32_t low = order == WordOrder::HighFirst ? words[1] : words[0];
+  return (high << 16) | low;
+}
+
+}  // namespace
+
+Encoded encode(const Register& reg, double value, WordOrder order) {
+  Encoded out;
+  const auto refuse = [&](double lo, double hi) {
+    std::ostringstream why;
+    why << "value " << value << " at register " << reg.address << " (" << to_string(reg.type) << ", scale " << reg.scale
+        << ") is outside [" << lo * reg.scale + reg.offset << ", " << hi * reg.scale + reg.offset << "]";
+    out.error = why.str();
+    return out;
+  };
+  if (!std::isfinite(value) || reg.scale == 0) {
+    out.error = "value at register " + std::to_string(reg.address) + " is not a finite number";
+    return out;
+  }
+  const double raw = (value - reg.offset) / reg.scale;
+  switch (reg.type) {
+    case ValueType::U16: {
+      const double r = std::round(raw);
+      if (r < 0 || r > 65535) return refuse(0, 65535);
+      out.words[0] = static_cast<std::uint16_t>(r);
+      out.count = 1;
+      break;
+    }
+    case ValueType::S16: {
+      const double r = std::round(raw);
+      if (r < -32768 || r > 32767) return refuse(-32768, 32767);
+      out.words[0] = static_cast<std::uint16_t>(static_cast<std::int16_t>(r));
+      out.count = 1;
+      break;
+    }
+    case ValueType::U32: {
+      const double r = std::round(raw);
+      if (r < 0 || r > 4294967295.0) return refuse(0, 4294967295.0);
+      put32(static_cast<std::uint32_t>(r), order, out);
+      break;
+    }
+    case ValueType::S32: {
+      const double r = std::round(raw);
+      if (r < -2147483648.0 || r > 2147483647.0) return refuse(-2147483648.0, 2147483647.0);
+      put32(static_cast<std::uint32_t>(static_cast<std::int32_t>(r)), order, out);
+      break;
+    }
+    case ValueType::F32: {
+      const auto f = static_cast<float>(raw);
+      if (!std::isfinite(f)) return refuse(-std::numeric_limits<float>::max(), std::numeric_limits<float>::max());
+      std::uint32_t bits = 0;
+      std::memcpy(&bits, &f, 4);
+      put32(bits, order, out);
+      break;
+    }
+  }
+  out.ok = true;
+  return out;
+}
+
+double decode(const Register& reg, const std::uint16_t* words, WordOrder order) {
+  double raw = 0;
+  switch (reg.type) {
+    case ValueType::U16: raw = words[0]; break;
+    case ValueType::S16: raw = static_cast<std::int16_t>(words[0]); break;
+    case ValueType::U32: raw = get32(words, order); break;
+    case ValueType::S32: raw = static_cast<std::int32_t>(get32(words, order)); break;
+    case ValueType::F32: {
+      const std::uint32_t bits = get32(words, order);
+      float f = 0;
+      std::memcpy(&f, &bits, 4);
+      raw = f;
+      break;
+    }
+  }
+  return raw * reg.scale + reg.offset;
+}
+
+std::string_view to_string(ExceptionCode code) {
+  switch (code) {
+    case ExceptionCode::IllegalFunction: return "illegal function";
+    case ExceptionCode::IllegalDataAddress: return "illegal data address";
+    case ExceptionCode::IllegalDataValue: return "illegal data value";
+    case ExceptionCode::ServerDeviceFailure: return "server device failure";
+    case ExceptionCode::Acknowledge: return "acknowledge";
+    case ExceptionCode::ServerDeviceBusy: return "server device busy";
+    case ExceptionCode::MemoryParityError: return "memory parity error";
+    case ExceptionCode::GatewayPathUnavailable: return "gateway path unavailable";
+    case ExceptionCode::GatewayTargetFailedToRespond: return "gateway target failed to respond";
+  }
+  return "unknown";
+}
+
+}  // namespace thermocell::modbus

@@ -1,5 +1,7 @@
 # Simulators of every device, speaking the real wire protocols on loopback, and
-# the thermal scene renderer. They arrive with the device issues.
-add_library(thermocell_sim INTERFACE)
-target_include_directories(thermocell_sim INTERFACE ${THERMOCELL_ROOT})
-target_link_libraries(thermocell_sim INTERFACE thermocell_config thermocell_protocols thermocell_reconstruction)
+# the thermal scene renderer.
+add_library(thermocell_sim STATIC lamps/lamp_simulator.cpp)
+thermocell_target_defaults(thermocell_sim)
+target_link_libraries(thermocell_sim
+  PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
+  PRIVATE PkgConfig::MODBUS Threads::Threads)

@@ -44,3 +44,7 @@ target_compile_definitions(cli_tests PRIVATE
   THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>"
   THERMOCELL_CALIB_BINARY="$<TARGET_FILE:thermocell-calib>")
 add_dependencies(cli_tests thermocell-recon thermocell-calib)
+
+thermocell_test(sim_tests
+  SOURCES integration/lamp_simulator_test.cpp
+  LIBS thermocell_sim thermocell_config PkgConfig::MODBUS)

@@ -1,0 +1,192 @@
+#include "sim/lamps/lamp_simulator.hpp"
+
+#include <arpa/inet.h>
+#include <modbus.h>
+#include <netinet/in.h>
+#include <sys/select.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+#include <vector>
+
+#include "config/error.hpp"
+
+namespace thermocell::sim {
+namespace {
+
+modbus_t* ctx(void* p) { return static_cast<modbus_t*>(p); }
+modbus_mapping_t* regs(void* p) { return static_cast<modbus_mapping_t*>(p); }
+
+double read_value(modbus_mapping_t* m, const modbus::Register& r, modbus::WordOrder order) {
+  return modbus::decode(r, m->tab_registers + r.address, order);
+}
+
+void write_value(modbus_mapping_t* m, const modbus::Register& r, double value, modbus::WordOrder order) {
+  const modbus::Encoded e = modbus::encode(r, value, order);
+  if (!e.ok) return;  // a simulated device saturates silently, like the hardware's register
+  for (std::size_t w = 0; w < e.count; ++w) m->tab_registers[r.address + w] = e.words[w];
+}
+
+}  // namespace
+
+LampSimulator::LampSimulator(LampRegisterMap map, std::string host, std::uint16_t port, const Clock& clock,
+                             LampSimulatorOptions options)
+    : map_(std::move(map)), host_(std::move(host)), requested_port_(port), clock_(clock), options_(options) {}
+
+LampSimulator::~LampSimulator() { stop(); }
+
+void LampSimulator::start() {
+  context_ = modbus_new_tcp(host_.c_str(), requested_port_);
+  if (context_ == nullptr) throw Error("lamp simulator: cannot create a Modbus context for " + host_);
+  mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, map_.span(), 0, 0);
+  if (mapping_ == nullptr) throw Error("lamp simulator: cannot allocate the register map");
+  listen_socket_ = modbus_tcp_listen(ctx(context_), 4);
+  if (listen_socket_ < 0) {
+    const std::string why = modbus_strerror(errno);
+    throw Error("lamp simulator: cannot listen on " + host_ + ":" + std::to_string(requested_port_) + ": " + why);
+  }
+  sockaddr_in address{};
+  socklen_t length = sizeof(address);
+  getsockname(listen_socket_, reinterpret_cast<sockaddr*>(&address), &length);
+  bound_port_ = ntohs(address.sin_port);
+  last_step_ = last_telegram_ = clock_.now();
+  running_ = true;
+  thread_ = std::thread([this] { serve(); });
+}
+
+void LampSimulator::stop() {
+  if (running_.exchange(false) && thread_.joinable()) thread_.join();
+  if (listen_socket_ >= 0) {
+    ::close(listen_socket_);
+    listen_socket_ = -1;
+  }
+  if (mapping_ != nullptr) {
+    modbus_mapping_free(regs(mapping_));
+    mapping_ = nullptr;
+  }
+  if (context_ != nullptr) {
+    modbus_free(ctx(context_));
+    context_ = nullptr;
+  }
+}
+
+void LampSimulator::serve() {
+  std::vector<int> clients;
+  std::vector<std::uint8_t> query(MODBUS_TCP_MAX_ADU_LENGTH);
+  while (running_) {
+    fd_set readable;
+    FD_ZERO(&readable);
+    FD_SET(listen_socket_, &readable);
+    int highest = listen_socket_;
+    for (int c : clients) {
+      FD_SET(c, &readable);
+      highest = std::max(highest, c);
+    }
+    timeval timeout{0, static_cast<suseconds_t>(std::chrono::microseconds(options_.step).count())};
+    const int ready = ::select(highest + 1, &readable, nullptr, nullptr, &timeout);
+    if (ready > 0 && FD_ISSET(listen_socket_, &readable)) {
+      const int client = ::accept(listen_socket_, nullptr, nullptr);
+      if (client >= 0) clients.push_back(client);
+    }
+    for (auto it = clients.begin(); ready > 0 && it != clients.end();) {
+      if (!FD_ISSET(*it, &readable)) {
+        ++it;
+        continue;
+      }
+      modbus_set_socket(ctx(context_), *it);
+      const int length = modbus_receive(ctx(context_), query.data());
+      if (length > 0) {
+        const auto now = clock_.now();
+        step(now);  // registers current before the reply
+        modbus_reply(ctx(context_), query.data(), length, regs(mapping_));
+        ++telegrams_;
+        last_telegram_ = now;
+        after_request(now);
+        ++it;
+      } else if (length == -1) {
+        ::close(*it);
+        it = clients.erase(it);
+      } else {
+        ++it;  // a request for another unit: ignored, as a device on a gateway would
+      }
+    }
+    step(clock_.now());
+  }
+  for (int c : clients) ::close(c);
+}
+
+void LampSimulator::after_request(Clock::time_point now) {
+  modbus_mapping_t* m = regs(mapping_);
+  if (map_.run) {
+    const bool run = read_value(m, *map_.run, map_.word_order) >= 0.5;
+    if (run && !run_) {
+      std::lock_guard lock(history_mutex_);
+      run_started_ = now;  // the generator's sine starts at zero phase
+    }
+    run_ = run;
+  }
+}
+
+void LampSimulator::step(Clock::time_point now) {
+  modbus_mapping_t* m = regs(mapping_);
+  const double watchdog_ms = read_value(m, map_.watchdog_ms, map_.word_order);
+  if (watchdog_ms > 0 && now - last_telegram_ > std::chrono::duration<double, std::milli>(watchdog_ms)) {
+    // The device's communication watchdog: power to 0 % and the setpoint cleared.
+    if (commanded_.load() > 0 || run_) ++watchdog_trips_;
+    write_value(m, map_.power_setpoint, 0, map_.word_order);
+    if (map_.run) write_value(m, *map_.run, 0, map_.word_order);
+    run_ = false;
+    last_telegram_ = now;  // one trip per silence
+  }
+  double commanded = 0;
+  if (map_.profile == LampRegisterMap::Profile::Setpoint) {
+    commanded = read_value(m, map_.power_setpoint, map_.word_order);
+  } else if (run_ && run_started_) {
+    const double f = read_value(m, *map_.frequency_hz, map_.word_order);
+    const double amplitude = read_value(m, *map_.amplitude_pct, map_.word_order);
+    const double offset = read_value(m, *map_.offset_pct, map_.word_order);
+    commanded = offset + amplitude * std::cos(2 * std::numbers::pi * f * to_seconds(now - *run_started_));
+  }
+  if (over_temperature_ || device_fault_) commanded = 0;  // the controller switches off by itself
+  commanded = std::clamp(commanded, 0.0, 100.0);
+  commanded_ = commanded;
+  const double dt = std::max(0.0, to_seconds(now - last_step_));
+  last_step_ = now;
+  const double alpha = options_.time_constant_s > 0 ? 1 - std::exp(-dt / options_.time_constant_s) : 1.0;
+  const double radiated = radiated_.load() + alpha * (commanded - radiated_.load());
+  radiated_ = radiated;
+  write_value(m, map_.power_actual, radiated, map_.word_order);
+  std::uint16_t status = 0;
+  if (radiated > 0.5) status |= static_cast<std::uint16_t>(1u << map_.on_bit);
+  if (over_temperature_) status |= static_cast<std::uint16_t>(1u << map_.over_temperature_bit);
+  if (device_fault_) status |= static_cast<std::uint16_t>(1u << map_.device_fault_bit);
+  m->tab_registers[map_.status.address] = status;
+  std::lock_guard lock(history_mutex_);
+  history_.emplace_back(now, radiated);
+  if (history_.size() > options_.history_samples) history_.pop_front();
+}
+
+double LampSimulator::radiated_pct_at(Clock::time_point t) const {
+  std::lock_guard lock(history_mutex_);
+  if (history_.empty() || t < history_.front().first) return 0;
+  const auto after = std::lower_bound(history_.begin(), history_.end(), t,
+                                      [](const auto& sample, Clock::time_point time) { return sample.first < time; });
+  if (after == history_.end()) return history_.back().second;
+  if (after == history_.begin()) return after->second;
+  const auto before = std::prev(after);
+  const double span = to_seconds(after->first - before->first);
+  const double f = span > 0 ? to_seconds(t - before->first) / span : 0;
+  return before->second + f * (after->second - before->second);
+}
+
+std::optional<Clock::time_point> LampSimulator::generator_started_at() const {
+  std::lock_guard lock(history_mutex_);
+  return run_started_;
+}
+
+}  // namespace thermocell::sim

@@ -48,3 +48,6 @@ add_dependencies(cli_tests thermocell-recon thermocell-calib)
 thermocell_test(sim_tests
   SOURCES integration/lamp_simulator_test.cpp
   LIBS thermocell_sim thermocell_config PkgConfig::MODBUS)
+
+add_test(NAME "test names: no character that breaks ctest discovery"
+  COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})

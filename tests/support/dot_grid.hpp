@@ -1,6 +1,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -29,6 +30,15 @@ inline cv::Mat render_dot_grid(const CameraIntrinsics& camera, const CircleGrid&
           if (!ray) continue;
           const Eigen::Vector3d d(ray->x(), ray->y(), 1);
           const Eigen::Vector3d hit = target_from_cam * (normal_in_cam.dot(origin_in_cam) / normal_in_cam.dot(d) * d);
+          // The nearest dot of a symmetric grid by rounding; an asymmetric one is searched.
+          if (!grid.asymmetric) {
+            const double c = std::round(hit.x() / grid.spacing_mm), r = std::round(hit.y() / grid.spacing_mm);
+            if (c >= 0 && r >= 0 && c < grid.columns && r < grid.rows &&
+                (hit.head<2>() - grid.spacing_mm * Eigen::Vector2d(c, r)).squaredNorm() < dot_radius_mm * dot_radius_mm) {
+              ++inside;
+            }
+            continue;
+          }
           for (const auto& c : centres) {
             if ((hit.head<2>() - Eigen::Vector2d(c.x, c.y)).squaredNorm() < dot_radius_mm * dot_radius_mm) {
               ++inside;

@@ -311,7 +311,7 @@ TEST_CASE("Camera files: ours round-trip, OpenCV's FileStorage layout is read", 
   CHECK(e.problem() == "missing or too small (OpenCV FileStorage layout)");
 }
 
-TEST_CASE("Lamp register maps: both shipped profiles load; overlaps and mismatches are refused", "[config][lamps]") {
+TEST_CASE("Lamp register maps: both shipped profiles load, overlaps and mismatches are refused", "[config][lamps]") {
   const auto setpoint = load_lamp_registers(thermocell::test::source_dir() / "config/lamps/thyristor-setpoint.yaml");
   CHECK(setpoint.profile == thermocell::LampRegisterMap::Profile::Setpoint);
   CHECK(setpoint.power_setpoint.scale == Approx(100.0 / 4096));

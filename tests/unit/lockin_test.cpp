@@ -188,7 +188,7 @@ TEST_CASE("Four-point method on a hand-computed case", "[lockin]") {
   CHECK(averaged.amplitude[0] == Approx(10).epsilon(1e-5));
 }
 
-TEST_CASE("A plain DFT is biased by offset leakage on a non-integer record; the demodulator is not", "[lockin]") {
+TEST_CASE("A plain DFT is biased by offset leakage on a non-integer record, the demodulator is not", "[lockin]") {
   test::RecordSpec spec;
   spec.width = spec.height = 2;
   spec.measurement_periods = 10;

@@ -65,7 +65,7 @@ void write_binary_stl(const std::filesystem::path& file, const Mesh& mesh) {
 
 }  // namespace
 
-TEST_CASE("STL binary and ASCII load welded; PLY round-trips with its scalars", "[mesh][io]") {
+TEST_CASE("STL binary and ASCII load welded, PLY round-trips with its scalars", "[mesh][io]") {
   test::TempDir dir;
   const Mesh plate = make_flat_plate(30, 20, 2);
   write_binary_stl(dir.path() / "plate.stl", plate);

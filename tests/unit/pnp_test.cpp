@@ -81,7 +81,7 @@ TEST_CASE("PPnP converges to the exact pose from a rough seed, and mostly from z
   CHECK(unseeded_exact >= trials - 3);
 }
 
-TEST_CASE("Planar data: EPnP's planar variant, LHM and PPnP recover the pose; DLT refuses", "[pnp]") {
+TEST_CASE("Planar data: EPnP's planar variant, LHM and PPnP recover the pose, DLT refuses", "[pnp]") {
   std::mt19937_64 rng(11);
   for (int trial = 0; trial < 20; ++trial) {
     const Scene s = box_scene(rng, 8, true);

@@ -5,6 +5,7 @@
 
 #include "drivers/device.hpp"
 #include "protocols/packml.hpp"
+#include "protocols/plc_registers.hpp"
 
 namespace thermocell::drivers {
 
@@ -14,17 +15,8 @@ struct PlcRequest {
   int plan_number = 0;
 };
 
-enum class CommandResult : std::uint16_t {
-  None = 0,
-  Accepted = 1,
-  InvalidInState = 2,
-  BlockedByInterlock = 3,
-  Unknown = 4,
-};
-std::string_view to_string(CommandResult result);
-
-enum class JobResult : std::uint16_t { None = 0, Pass = 1, DefectsFound = 2, Aborted = 3 };
-std::string_view to_string(JobResult result);
+using plc::CommandResult;
+using plc::JobResult;
 
 struct Interlocks {
   bool door_closed = false;
@@ -32,16 +24,8 @@ struct Interlocks {
   bool all_ok() const { return door_closed && safety_circuit_ok; }
 };
 
-// What thermocell shows the PLC.
-struct CellStatus {
-  PackMlState state = PackMlState::Stopped;
-  std::uint16_t stop_reason = 0;
-  std::uint16_t warnings = 0;
-  int current_field = 0;
-  int total_fields = 0;
-  JobResult job_result = JobResult::None;
-  int defect_count = 0;
-};
+// What thermocell shows the PLC (the status block of the register map).
+using CellStatus = plc::StatusBlock;
 
 class PlcLink : public Device {
  public:

@@ -28,8 +28,9 @@ void check_names(E first, E last) {
 TEST_CASE("Status and state enums each have a distinct name", "[drivers]") {
   check_names(DeviceStatus::Ok, DeviceStatus::ConfigurationError);
   check_names(LifecycleState::Unconfigured, LifecycleState::Error);
-  check_names(CommandResult::None, CommandResult::Unknown);
-  check_names(JobResult::None, JobResult::Aborted);
+  check_names(plc::CommandResult::None, plc::CommandResult::Unknown);
+  check_names(plc::JobResult::None, plc::JobResult::Aborted);
+  check_names(plc::UnitMode::None, plc::UnitMode::Manual);
   check_names(PackMlState::Undefined, PackMlState::Complete);
   check_names(PackMlCommand::None, PackMlCommand::Clear);
   CHECK(to_string(static_cast<DeviceStatus>(99)) == "unknown");

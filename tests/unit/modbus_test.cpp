@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "protocols/modbus.hpp"
+#include "protocols/plc_registers.hpp"
 
 using namespace thermocell::modbus;
 
@@ -58,4 +59,46 @@ TEST_CASE("Exception codes have names", "[modbus]") {
   CHECK(to_string(ExceptionCode::IllegalDataAddress) == "illegal data address");
   CHECK(to_string(ExceptionCode::ServerDeviceFailure) == "server device failure");
   CHECK(to_string(static_cast<ExceptionCode>(99)) == "unknown");
+}
+
+TEST_CASE("PLC command and status blocks round-trip through their registers", "[modbus][plc]") {
+  using namespace thermocell::plc;
+  CommandBlock command;
+  command.plc_heartbeat = 4711;
+  command.command = thermocell::PackMlCommand::Start;
+  command.sequence = 65535;
+  command.unit_mode = UnitMode::Production;
+  command.plan_number = 3;
+  command.door_closed = true;
+  command.safety_circuit_ok = false;
+  const auto words = encode_command_block(command);
+  CHECK(words[1] == 2);  // Start, the PackML CntrlCmd number
+  CHECK(words[5] == 0x1);
+  const CommandBlock back = decode_command_block(words);
+  CHECK(back.plc_heartbeat == 4711);
+  CHECK(back.command == thermocell::PackMlCommand::Start);
+  CHECK(back.sequence == 65535);
+  CHECK(back.unit_mode == UnitMode::Production);
+  CHECK(back.plan_number == 3);
+  CHECK(back.door_closed);
+  CHECK_FALSE(back.safety_circuit_ok);
+
+  StatusBlock status;
+  status.heartbeat = 9;
+  status.state = thermocell::PackMlState::Execute;
+  status.acknowledged_sequence = 65535;
+  status.command_result = CommandResult::BlockedByInterlock;
+  status.current_field = 12;
+  status.total_fields = 30;
+  status.job_result = JobResult::DefectsFound;
+  status.defect_count = 6;
+  const auto out = encode_status_block(status);
+  CHECK(out[1] == 6);  // Execute, the PackML StateCurrent number
+  CHECK(out[3] == 3);
+  const StatusBlock read = decode_status_block(out);
+  CHECK(read.state == thermocell::PackMlState::Execute);
+  CHECK(read.current_field == 12);
+  CHECK(read.job_result == JobResult::DefectsFound);
+  CHECK(read.defect_count == 6);
+  CHECK(kStatusBlockStart >= kCommandBlockStart + kCommandBlockSize);
 }

@@ -1,6 +1,9 @@
 # Device interfaces (top-level headers, what the sequencer sees) and, in the
 # subfolders, the drivers doing I/O: kuka/, lamps/, projector/, camera/, plc/.
 add_library(thermocell_drivers STATIC
-  device.cpp)
+  device.cpp
+  lamps/modbus_lamps.cpp)
 thermocell_target_defaults(thermocell_drivers)
-target_link_libraries(thermocell_drivers PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction)
+target_link_libraries(thermocell_drivers
+  PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
+  PRIVATE PkgConfig::MODBUS)

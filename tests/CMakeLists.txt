@@ -7,12 +7,18 @@ target_link_libraries(thermocell_test_support PUBLIC Catch2::Catch2)
 target_compile_definitions(thermocell_test_support PUBLIC THERMOCELL_SOURCE_DIR="${THERMOCELL_ROOT}")
 
 # One executable per layer under test; ctest sees every Catch2 test case.
+# SERIAL: the tests time real network peers (phase reference within 1 ms,
+# watchdogs), so they do not share the two cores with other tests.
 function(thermocell_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "SERIAL" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   thermocell_target_defaults(${name})
   target_link_libraries(${name} PRIVATE thermocell_test_support ${ARG_LIBS})
-  catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120)
+  if(ARG_SERIAL)
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+  else()
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120)
+  endif()
 endfunction()
 
 thermocell_test(reconstruction_tests
@@ -45,9 +51,13 @@ target_compile_definitions(cli_tests PRIVATE
   THERMOCELL_CALIB_BINARY="$<TARGET_FILE:thermocell-calib>")
 add_dependencies(cli_tests thermocell-recon thermocell-calib)
 
-thermocell_test(sim_tests
+thermocell_test(sim_tests SERIAL
   SOURCES integration/lamp_simulator_test.cpp
   LIBS thermocell_sim thermocell_config PkgConfig::MODBUS)
 
 add_test(NAME "test names: no character that breaks ctest discovery"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})
+
+thermocell_test(drivers_integration_tests SERIAL
+  SOURCES integration/lamps_driver_test.cpp
+  LIBS thermocell_drivers thermocell_sim thermocell_config PkgConfig::MODBUS)

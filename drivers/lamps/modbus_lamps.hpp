@@ -1,0 +1,91 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include <deque>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "config/asio_clock.hpp"
+#include "config/cell.hpp"
+#include "drivers/lamps.hpp"
+
+// The lamp power controller over Modbus TCP, on the Asio event loop. libmodbus
+// frames the requests and parses the answers; the socket is Asio's, so a request
+// never blocks the loop: send, wait for readability, read the confirmation. One
+// request is in flight at a time, each with its deadline; the link is flushed
+// before every request so that a late answer cannot pass for the next one.
+namespace thermocell::drivers {
+
+class ModbusLamps final : public Lamps {
+ public:
+  ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock);
+  ~ModbusLamps() override;
+
+  std::string_view name() const override { return "lamps"; }
+  LifecycleState state() const override { return state_; }
+  // Connects and switches the lamps off at once: a crash may have left them on.
+  void configure(Deadline deadline, Completion<> done) override;
+  // Arms the device's communication watchdog and starts the keep-alive poll.
+  void activate(Deadline deadline, Completion<> done) override;
+  void deactivate(Deadline deadline, Completion<> done) override;
+  void make_safe(Deadline deadline, Completion<> done) override;
+  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+
+  void start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) override;
+  void off(Deadline deadline, Completion<LampReadback> done) override;
+  LampReadback last_readback() const override { return readback_; }
+
+  // Setpoints sent since start (setpoint profile), for the record.
+  std::uint64_t setpoints_sent() const { return setpoints_sent_; }
+
+ private:
+  struct Transaction {
+    std::vector<std::uint8_t> pdu;  // function code and data, without unit id
+    Deadline deadline;
+    std::function<void(Result<std::vector<std::uint16_t>>)> done;  // registers read (FC 3), empty for writes
+  };
+
+  void write(const modbus::Register& reg, double value, Deadline deadline, std::function<void(Result<>)> done);
+  void read_registers(std::uint16_t address, std::uint16_t count, Deadline deadline,
+                      std::function<void(Result<std::vector<std::uint16_t>>)> done);
+  void enqueue(Transaction t);
+  void pump();
+  void finish(Result<std::vector<std::uint16_t>> result);
+  void link_failed(DeviceStatus status, const std::string& detail);
+  void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
+  void schedule_keepalive();
+  void schedule_setpoint();
+  void fault(const DeviceError& error);
+  DeviceError error(DeviceStatus status, std::string detail) const { return {"lamps", status, std::move(detail)}; }
+
+  boost::asio::io_context& io_;
+  config::LampsConfig config_;
+  const Clock& clock_;
+  LifecycleState state_ = LifecycleState::Unconfigured;
+  std::function<void(const DeviceError&)> on_fault_;
+
+  void* modbus_ = nullptr;  // modbus_t, framing only; the socket below is the link
+  std::optional<boost::asio::ip::tcp::socket> socket_;
+  std::deque<Transaction> queue_;
+  bool in_flight_ = false;
+  AsioTimer request_timer_;
+  AsioTimer keepalive_timer_;
+  AsioTimer setpoint_timer_;
+  std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
+
+  // Excitation.
+  bool exciting_ = false;
+  ExcitationCommand command_;
+  Clock::time_point phase_reference_;
+  Clock::time_point next_setpoint_;
+  Clock::time_point excitation_deadline_;
+  std::uint64_t setpoints_sent_ = 0;
+  LampReadback readback_;
+};
+
+}  // namespace thermocell::drivers

@@ -1,0 +1,263 @@
+#include <catch2/catch.hpp>
+
+#include <modbus.h>
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/post.hpp>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <future>
+#include <numbers>
+#include <thread>
+
+#include "config/load.hpp"
+#include "drivers/lamps/modbus_lamps.hpp"
+#include "sim/lamps/lamp_simulator.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using namespace std::chrono_literals;
+using namespace thermocell;
+
+namespace {
+
+// The driver on its own event-loop thread, as in the daemon; calls are posted to it.
+class Loop {
+ public:
+  Loop() : work_(boost::asio::make_work_guard(io_)), thread_([this] { io_.run(); }) {}
+  ~Loop() {
+    work_.reset();
+    io_.stop();
+    thread_.join();
+  }
+  boost::asio::io_context& io() { return io_; }
+  template <class T, class Call>
+  drivers::Result<T> call(Call&& call) {
+    std::promise<drivers::Result<T>> promise;
+    boost::asio::post(io_, [&] { call([&](drivers::Result<T> r) { promise.set_value(std::move(r)); }); });
+    return promise.get_future().get();
+  }
+
+ private:
+  boost::asio::io_context io_;
+  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_;
+  std::thread thread_;
+};
+
+config::LampsConfig lamps_config(const char* map_file, std::uint16_t port, double rate_hz = 50) {
+  config::LampsConfig c;
+  c.mode = config::DeviceMode::Simulated;
+  c.endpoint = {"127.0.0.1", port};
+  c.register_map_file = test::source_dir() / "config/lamps" / map_file;
+  c.register_map = config::load_lamp_registers(c.register_map_file);
+  c.profile = c.register_map.profile == LampRegisterMap::Profile::Generator ? config::LampsConfig::Profile::Generator
+                                                                             : config::LampsConfig::Profile::Setpoint;
+  c.response_timeout_ms = 200;
+  c.watchdog_ms = 300;
+  c.setpoint_rate_hz = rate_hz;
+  return c;
+}
+
+Clock::time_point soon(const Clock& clock, std::chrono::milliseconds ms = 2000ms) { return clock.now() + ms; }
+
+// Phase of the recorded radiated power at f relative to t0, by least squares over [from, to].
+double fitted_delay_s(const sim::LampSimulator& lamps, Clock::time_point t0, double f, double from_s, double to_s,
+                      double* amplitude) {
+  Eigen::Matrix3d g = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (double t = from_s; t < to_s; t += 0.0005) {
+    const auto at = t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t));
+    const Eigen::Vector3d x(1, std::cos(2 * std::numbers::pi * f * t), std::sin(2 * std::numbers::pi * f * t));
+    g += x * x.transpose();
+    b += x * lamps.radiated_pct_at(at);
+  }
+  const Eigen::Vector3d beta = g.ldlt().solve(b);
+  *amplitude = std::hypot(beta(1), beta(2));
+  return std::atan2(beta(2), beta(1)) / (2 * std::numbers::pi * f);
+}
+
+}  // namespace
+
+TEST_CASE("Lamp driver: configure switches off what a previous run left on", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto config = lamps_config("thyristor-setpoint.yaml", 0);
+  sim::LampSimulator device(config.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  {
+    // The crashed daemon's last setpoint, written by a plain client.
+    modbus_t* left = modbus_new_tcp("127.0.0.1", device.port());
+    REQUIRE(modbus_connect(left) == 0);
+    REQUIRE(modbus_write_register(left, config.register_map.power_setpoint.address, 3000) == 1);
+    modbus_close(left);
+    modbus_free(left);
+  }
+  std::this_thread::sleep_for(20ms);
+  REQUIRE(device.commanded_pct() > 70);
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port()), clock);
+  const auto configured = loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); });
+  REQUIRE(configured.ok());
+  CHECK(device.commanded_pct() == 0);
+  CHECK(lamps.state() == drivers::LifecycleState::Inactive);
+}
+
+TEST_CASE("Lamp driver: a full sine run follows the phase reference within 1 ms", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port(), 50), clock);
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+  drivers::ExcitationCommand command;
+  command.frequency_hz = 1.0;
+  command.amplitude_pct = 20;
+  command.offset_pct = 50;
+  command.max_on_time = 60s;
+  const auto started = loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); });
+  REQUIRE(started.ok());
+  const Clock::time_point t0 = started.value().phase_reference;
+  std::this_thread::sleep_for(3200ms);
+  const auto off = loop.call<drivers::LampReadback>([&](auto done) { lamps.off(soon(clock), done); });
+  REQUIRE(off.ok());
+  CHECK(device.commanded_pct() == 0);
+  // 50 setpoints per period, each the value of its interval's middle: the held
+  // sine's fundamental has the phase of the reference and sinc(pi / 50) of the amplitude.
+  double amplitude = 0;
+  const double delay = fitted_delay_s(device, t0, 1.0, 0.5, 3.0, &amplitude);
+  INFO("delay " << delay * 1e3 << " ms, amplitude " << amplitude);
+  CHECK(std::abs(delay) < 0.001);
+  CHECK(amplitude == Approx(20 * std::sin(std::numbers::pi / 50) / (std::numbers::pi / 50)).epsilon(0.01));
+  CHECK(lamps.setpoints_sent() >= 150);
+}
+
+TEST_CASE("Lamp driver, generator profile: the phase reference is when the device started", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("sine-generator.yaml", 0);
+  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("sine-generator.yaml", device.port()), clock);
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+  drivers::ExcitationCommand command{0.5, 20, 50, 60s};
+  const auto started = loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); });
+  REQUIRE(started.ok());
+  REQUIRE(device.generator_started_at().has_value());
+  CHECK(std::abs(to_seconds(started.value().phase_reference - *device.generator_started_at())) < 0.001);
+  REQUIRE(loop.call<drivers::LampReadback>([&](auto done) { lamps.off(soon(clock), done); }).ok());
+  std::this_thread::sleep_for(20ms);
+  CHECK(device.commanded_pct() == 0);
+}
+
+TEST_CASE("Lamp driver: the device's watchdog trips when the driver falls silent", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  {
+    Loop loop;
+    drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port()), clock);
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+    drivers::ExcitationCommand command{0.5, 20, 50, 60s};
+    REQUIRE(loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); }).ok());
+    std::this_thread::sleep_for(200ms);
+    CHECK(device.commanded_pct() > 20);
+    // The daemon dies here: no off, no more telegrams.
+  }
+  std::this_thread::sleep_for(500ms);  // watchdog 300 ms
+  CHECK(device.watchdog_trips() == 1);
+  CHECK(device.commanded_pct() == 0);
+}
+
+TEST_CASE("Lamp driver: over-temperature and a dropped link reach the fault handler", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+  auto device = std::make_unique<sim::LampSimulator>(base.register_map, "127.0.0.1", 0, clock, sim::LampSimulatorOptions{0.0, 1ms});
+  device->start();
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device->port()), clock);
+  std::promise<drivers::DeviceError> first_fault;
+  bool reported = false;
+  lamps.set_fault_handler([&](const drivers::DeviceError& e) {
+    if (!reported) first_fault.set_value(e);
+    reported = true;
+  });
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+  SECTION("over-temperature") {
+    device->set_over_temperature(true);
+    auto fault = first_fault.get_future();
+    REQUIRE(fault.wait_for(2s) == std::future_status::ready);
+    const auto e = fault.get();
+    CHECK(e.status == drivers::DeviceStatus::DeviceFault);
+    CHECK(e.detail == "the device reports over-temperature");
+  }
+  SECTION("the device vanishes") {
+    drivers::ExcitationCommand command{0.5, 20, 50, 60s};
+    REQUIRE(loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); }).ok());
+    device.reset();  // the connection is killed
+    auto fault = first_fault.get_future();
+    REQUIRE(fault.wait_for(2s) == std::future_status::ready);
+    const auto e = fault.get();
+    CHECK((e.status == drivers::DeviceStatus::Disconnected || e.status == drivers::DeviceStatus::Timeout));
+    CHECK(lamps.state() == drivers::LifecycleState::Error);
+  }
+}
+
+TEST_CASE("Lamp driver: a Modbus exception becomes a typed error naming it", "[drivers][lamps]") {
+  const SteadyClock clock;
+  // The device serves the setpoint map; the driver is configured with registers it does not have.
+  const auto served = lamps_config("thyristor-setpoint.yaml", 0);
+  sim::LampSimulator device(served.register_map, "127.0.0.1", 0, clock);
+  device.start();
+  auto wrong = lamps_config("thyristor-setpoint.yaml", device.port());
+  wrong.register_map.power_setpoint.address = 40;
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), wrong, clock);
+  const auto r = loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); });
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == drivers::DeviceStatus::ProtocolError);
+  CHECK(r.error().detail == "the device answered function 16 with Modbus exception 2 (illegal data address)");
+}
+
+TEST_CASE("Lamp driver: no device at the address is a clear connection error", "[drivers][lamps]") {
+  const SteadyClock clock;
+  Loop loop;
+  // A loopback port with nothing listening (the simulator's, after it stopped).
+  std::uint16_t port = 0;
+  {
+    const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+    sim::LampSimulator gone(base.register_map, "127.0.0.1", 0, clock);
+    gone.start();
+    port = gone.port();
+  }
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", port), clock);
+  const auto r = loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); });
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == drivers::DeviceStatus::Disconnected);
+  CHECK_THAT(r.error().detail, Catch::StartsWith("cannot connect to 127.0.0.1:" + std::to_string(port)));
+}
+
+TEST_CASE("Lamp driver: the maximum on-time ends a run by itself", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port()), clock);
+  std::promise<drivers::DeviceError> fault;
+  lamps.set_fault_handler([&](const drivers::DeviceError& e) { fault.set_value(e); });
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+  drivers::ExcitationCommand command{0.5, 20, 50, 300ms};
+  REQUIRE(loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); }).ok());
+  auto reported = fault.get_future();
+  REQUIRE(reported.wait_for(2s) == std::future_status::ready);
+  CHECK(reported.get().detail == "the maximum on-time of the run was reached");
+  std::this_thread::sleep_for(50ms);
+  CHECK(device.commanded_pct() == 0);
+}

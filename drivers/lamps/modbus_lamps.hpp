@@ -21,6 +21,8 @@
 // before every request so that a late answer cannot pass for the next one.
 namespace thermocell::drivers {
 
+// Lives on one event loop: call it from the loop's thread, and destroy it only
+// after that loop has stopped.
 class ModbusLamps final : public Lamps {
  public:
   ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock);

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <future>
 #include <numbers>
+#include <optional>
 #include <thread>
 
 #include "config/load.hpp"
@@ -26,10 +27,12 @@ namespace {
 class Loop {
  public:
   Loop() : work_(boost::asio::make_work_guard(io_)), thread_([this] { io_.run(); }) {}
-  ~Loop() {
+  ~Loop() { stop(); }
+  // Drivers are destroyed only after their loop has stopped (as in the daemon).
+  void stop() {
     work_.reset();
     io_.stop();
-    thread_.join();
+    if (thread_.joinable()) thread_.join();
   }
   boost::asio::io_context& io() { return io_; }
   template <class T, class Call>
@@ -77,6 +80,24 @@ double fitted_delay_s(const sim::LampSimulator& lamps, Clock::time_point t0, dou
   return std::atan2(beta(2), beta(1)) / (2 * std::numbers::pi * f);
 }
 
+// A simulated device and a driver connected to it and activated.
+struct ActiveLamps {
+  ActiveLamps(const SteadyClock& clock, const char* map, double rate_hz = 50)
+      : device(lamps_config(map, 0).register_map, "127.0.0.1", 0, clock, {0.0, std::chrono::milliseconds(1)}) {
+    device.start();
+    lamps.emplace(loop.io(), lamps_config(map, device.port(), rate_hz), clock);
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps->configure(soon(clock), done); }).ok());
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps->activate(soon(clock), done); }).ok());
+  }
+  drivers::Result<drivers::ExcitationStarted> start(const drivers::ExcitationCommand& command, const Clock& clock) {
+    return loop.call<drivers::ExcitationStarted>([&](auto done) { lamps->start(command, soon(clock), done); });
+  }
+  ~ActiveLamps() { loop.stop(); }
+  sim::LampSimulator device;
+  Loop loop;
+  std::optional<drivers::ModbusLamps> lamps;
+};
+
 }  // namespace
 
 TEST_CASE("Lamp driver: configure switches off what a previous run left on", "[drivers][lamps]") {
@@ -100,28 +121,20 @@ TEST_CASE("Lamp driver: configure switches off what a previous run left on", "[d
   REQUIRE(configured.ok());
   CHECK(device.commanded_pct() == 0);
   CHECK(lamps.state() == drivers::LifecycleState::Inactive);
+  loop.stop();
 }
 
 TEST_CASE("Lamp driver: a full sine run follows the phase reference within 1 ms", "[drivers][lamps]") {
   const SteadyClock clock;
-  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
-  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
-  device.start();
-  Loop loop;
-  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port(), 50), clock);
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
-  drivers::ExcitationCommand command;
-  command.frequency_hz = 1.0;
-  command.amplitude_pct = 20;
-  command.offset_pct = 50;
-  command.max_on_time = 60s;
-  const auto started = loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); });
+  ActiveLamps cell(clock, "thyristor-setpoint.yaml", 50);
+  const auto started = cell.start({1.0, 20, 50, 60s}, clock);
   REQUIRE(started.ok());
   const Clock::time_point t0 = started.value().phase_reference;
   std::this_thread::sleep_for(3200ms);
-  const auto off = loop.call<drivers::LampReadback>([&](auto done) { lamps.off(soon(clock), done); });
+  const auto off = cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); });
   REQUIRE(off.ok());
+  sim::LampSimulator& device = cell.device;
+  drivers::ModbusLamps& lamps = *cell.lamps;
   CHECK(device.commanded_pct() == 0);
   // 50 setpoints per period, each the value of its interval's middle: the held
   // sine's fundamental has the phase of the reference and sinc(pi / 50) of the amplitude.
@@ -135,21 +148,14 @@ TEST_CASE("Lamp driver: a full sine run follows the phase reference within 1 ms"
 
 TEST_CASE("Lamp driver, generator profile: the phase reference is when the device started", "[drivers][lamps]") {
   const SteadyClock clock;
-  const auto base = lamps_config("sine-generator.yaml", 0);
-  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
-  device.start();
-  Loop loop;
-  drivers::ModbusLamps lamps(loop.io(), lamps_config("sine-generator.yaml", device.port()), clock);
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
-  drivers::ExcitationCommand command{0.5, 20, 50, 60s};
-  const auto started = loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); });
+  ActiveLamps cell(clock, "sine-generator.yaml");
+  const auto started = cell.start({0.5, 20, 50, 60s}, clock);
   REQUIRE(started.ok());
-  REQUIRE(device.generator_started_at().has_value());
-  CHECK(std::abs(to_seconds(started.value().phase_reference - *device.generator_started_at())) < 0.001);
-  REQUIRE(loop.call<drivers::LampReadback>([&](auto done) { lamps.off(soon(clock), done); }).ok());
+  REQUIRE(cell.device.generator_started_at().has_value());
+  CHECK(std::abs(to_seconds(started.value().phase_reference - *cell.device.generator_started_at())) < 0.001);
+  REQUIRE(cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); }).ok());
   std::this_thread::sleep_for(20ms);
-  CHECK(device.commanded_pct() == 0);
+  CHECK(cell.device.commanded_pct() == 0);
 }
 
 TEST_CASE("Lamp driver: the device's watchdog trips when the driver falls silent", "[drivers][lamps]") {
@@ -167,6 +173,7 @@ TEST_CASE("Lamp driver: the device's watchdog trips when the driver falls silent
     std::this_thread::sleep_for(200ms);
     CHECK(device.commanded_pct() > 20);
     // The daemon dies here: no off, no more telegrams.
+    loop.stop();
   }
   std::this_thread::sleep_for(500ms);  // watchdog 300 ms
   CHECK(device.watchdog_trips() == 1);
@@ -206,6 +213,7 @@ TEST_CASE("Lamp driver: over-temperature and a dropped link reach the fault hand
     CHECK((e.status == drivers::DeviceStatus::Disconnected || e.status == drivers::DeviceStatus::Timeout));
     CHECK(lamps.state() == drivers::LifecycleState::Error);
   }
+  loop.stop();
 }
 
 TEST_CASE("Lamp driver: a Modbus exception becomes a typed error naming it", "[drivers][lamps]") {
@@ -222,6 +230,7 @@ TEST_CASE("Lamp driver: a Modbus exception becomes a typed error naming it", "[d
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().status == drivers::DeviceStatus::ProtocolError);
   CHECK(r.error().detail == "the device answered function 16 with Modbus exception 2 (illegal data address)");
+  loop.stop();
 }
 
 TEST_CASE("Lamp driver: no device at the address is a clear connection error", "[drivers][lamps]") {
@@ -240,24 +249,18 @@ TEST_CASE("Lamp driver: no device at the address is a clear connection error", "
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().status == drivers::DeviceStatus::Disconnected);
   CHECK_THAT(r.error().detail, Catch::StartsWith("cannot connect to 127.0.0.1:" + std::to_string(port)));
+  loop.stop();
 }
 
 TEST_CASE("Lamp driver: the maximum on-time ends a run by itself", "[drivers][lamps]") {
   const SteadyClock clock;
-  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
-  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
-  device.start();
-  Loop loop;
-  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device.port()), clock);
+  ActiveLamps cell(clock, "thyristor-setpoint.yaml");
   std::promise<drivers::DeviceError> fault;
-  lamps.set_fault_handler([&](const drivers::DeviceError& e) { fault.set_value(e); });
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
-  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
-  drivers::ExcitationCommand command{0.5, 20, 50, 300ms};
-  REQUIRE(loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, soon(clock), done); }).ok());
+  cell.lamps->set_fault_handler([&](const drivers::DeviceError& e) { fault.set_value(e); });
+  REQUIRE(cell.start({0.5, 20, 50, 300ms}, clock).ok());
   auto reported = fault.get_future();
   REQUIRE(reported.wait_for(2s) == std::future_status::ready);
   CHECK(reported.get().detail == "the maximum on-time of the run was reached");
   std::this_thread::sleep_for(50ms);
-  CHECK(device.commanded_pct() == 0);
+  CHECK(cell.device.commanded_pct() == 0);
 }

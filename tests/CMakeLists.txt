@@ -59,5 +59,5 @@ add_test(NAME "test names: no character that breaks ctest discovery"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})
 
 thermocell_test(drivers_integration_tests SERIAL
-  SOURCES integration/lamps_driver_test.cpp
+  SOURCES integration/lamps_driver_test.cpp integration/plc_server_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config PkgConfig::MODBUS)

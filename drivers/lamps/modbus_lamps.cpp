@@ -109,6 +109,7 @@ void ModbusLamps::pump() {
   std::vector<std::uint8_t> raw;
   raw.push_back(static_cast<std::uint8_t>(config_.unit_id));
   raw.insert(raw.end(), t.pdu.begin(), t.pdu.end());
+  sent_at_ = clock_.now();
   if (modbus_send_raw_request(ctx(modbus_), raw.data(), static_cast<int>(raw.size())) < 0) {
     link_failed(DeviceStatus::Disconnected, std::string("sending to ") + config_.endpoint.to_string() + " failed: " +
                                                 modbus_strerror(errno));
@@ -164,6 +165,7 @@ void ModbusLamps::pump() {
 
 void ModbusLamps::finish(Result<std::vector<std::uint16_t>> result) {
   in_flight_ = false;
+  if (result.ok()) min_round_trip_ = std::min(min_round_trip_, clock_.now() - sent_at_);
   Transaction t = std::move(queue_.front());
   queue_.pop_front();
   t.done(std::move(result));
@@ -307,12 +309,12 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
       if (!a.ok()) return done(a.error());
       write(*config_.register_map.offset_pct, command_.offset_pct, deadline, [this, deadline, done](Result<> o) {
         if (!o.ok()) return done(o.error());
-        const auto sent = clock_.now();
-        write(*config_.register_map.run, 1, deadline, [this, sent, done](Result<> run) {
+        write(*config_.register_map.run, 1, deadline, [this, done](Result<> run) {
           if (!run.ok()) return done(run.error());
-          // The device starts its sine when the request arrives: between sending
-          // and the acknowledgement, taken as the middle.
-          phase_reference_ = sent + (clock_.now() - sent) / 2;
+          // The device starts its sine when the request arrives: half the fastest
+          // round trip of this link after sending (a slow acknowledgement says
+          // nothing about the way there).
+          phase_reference_ = sent_at_ + min_round_trip_ / 2;
           exciting_ = true;
           done(ExcitationStarted{phase_reference_});
         });

@@ -79,6 +79,8 @@ class ModbusLamps final : public Lamps {
   AsioTimer keepalive_timer_;
   AsioTimer setpoint_timer_;
   std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
+  Clock::time_point sent_at_;     // of the request in flight
+  Clock::duration min_round_trip_ = Clock::duration::max();
 
   // Excitation.
   bool exciting_ = false;

@@ -1,0 +1,213 @@
+#include "drivers/plc/modbus_plc_server.hpp"
+
+#include <modbus.h>
+
+#include <algorithm>
+#include <boost/asio/ip/address.hpp>
+
+#include "config/logging.hpp"
+#include "protocols/plc_registers.hpp"
+
+namespace thermocell::drivers {
+namespace {
+
+modbus_t* ctx(void* p) { return static_cast<modbus_t*>(p); }
+modbus_mapping_t* table(void* p) { return static_cast<modbus_mapping_t*>(p); }
+
+bool in_command_block(int first, int count) {
+  return first >= plc::kCommandBlockStart && first + count <= plc::kCommandBlockStart + plc::kCommandBlockSize;
+}
+bool in_status_block(int first, int count) {
+  return first >= plc::kStatusBlockStart && first + count <= plc::kStatusBlockStart + plc::kStatusBlockSize;
+}
+
+bool known_command(PackMlCommand c) {
+  return static_cast<std::uint16_t>(c) >= 1 && static_cast<std::uint16_t>(c) <= 9;
+}
+
+}  // namespace
+
+ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock)
+    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io) {
+  modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
+  mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
+  if (modbus_ == nullptr || mapping_ == nullptr) {
+    throw DeviceException({"plc", DeviceStatus::ConfigurationError, "cannot create the Modbus server context"});
+  }
+  modbus_set_slave(ctx(modbus_), config_.unit_id);
+  write_status();
+}
+
+ModbusPlcServer::~ModbusPlcServer() {
+  if (modbus_ != nullptr) {
+    modbus_set_socket(ctx(modbus_), -1);
+    modbus_free(ctx(modbus_));
+  }
+  if (mapping_ != nullptr) modbus_mapping_free(table(mapping_));
+}
+
+void ModbusPlcServer::configure(Deadline, Completion<> done) {
+  boost::system::error_code ec;
+  const auto address = boost::asio::ip::make_address(config_.listen.host, ec);
+  const boost::asio::ip::tcp::endpoint endpoint(address, config_.listen.port);
+  acceptor_.open(endpoint.protocol(), ec);
+  if (!ec) acceptor_.set_option(boost::asio::socket_base::reuse_address(true), ec);
+  if (!ec) acceptor_.bind(endpoint, ec);
+  if (!ec) acceptor_.listen(8, ec);
+  if (ec) {
+    return done(DeviceError{"plc", DeviceStatus::ConfigurationError,
+                            "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
+  }
+  bound_port_ = acceptor_.local_endpoint().port();
+  state_ = LifecycleState::Inactive;
+  logging::get("plc")->info("Modbus TCP server for the PLC on {}:{}", config_.listen.host, bound_port_);
+  accept();
+  done(Done{});
+}
+
+void ModbusPlcServer::accept() {
+  acceptor_.async_accept([this](const boost::system::error_code& ec, boost::asio::ip::tcp::socket socket) {
+    if (ec) return;  // closed
+    const std::string peer = socket.remote_endpoint().address().to_string();
+    if (std::find(config_.allowed_clients.begin(), config_.allowed_clients.end(), peer) == config_.allowed_clients.end()) {
+      ++refused_;
+      logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients", peer);
+      socket.close();
+    } else {
+      sessions_.push_back({std::move(socket)});
+      wait(std::prev(sessions_.end()));
+    }
+    accept();
+  });
+}
+
+void ModbusPlcServer::wait(std::list<Session>::iterator session) {
+  session->socket.async_wait(boost::asio::socket_base::wait_read, [this, session](const boost::system::error_code& ec) {
+    if (ec) return;
+    handle(session);
+  });
+}
+
+void ModbusPlcServer::handle(std::list<Session>::iterator session) {
+  std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH];
+  modbus_set_socket(ctx(modbus_), session->socket.native_handle());
+  const int length = modbus_receive(ctx(modbus_), query);
+  if (length <= 0) {
+    if (length < 0) {
+      boost::system::error_code ignored;
+      session->socket.close(ignored);
+      sessions_.erase(session);
+      return;
+    }
+    wait(session);  // a request for another unit id
+    return;
+  }
+  const int header = modbus_get_header_length(ctx(modbus_));
+  const int function = query[header];
+  const int address = query[header + 1] << 8 | query[header + 2];
+  const int count = function == 0x06 ? 1 : (query[header + 3] << 8 | query[header + 4]);
+  const bool is_write = function == 0x06 || function == 0x10;
+  if (function != 0x03 && !is_write) {
+    modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+  } else if (is_write ? !in_command_block(address, count) : !(in_command_block(address, count) || in_status_block(address, count))) {
+    // The status block is thermocell's; the gap between the blocks is nobody's.
+    modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+  } else {
+    if (is_write) {
+      // Apply the write and run the command before answering, so that the reply
+      // already finds the acknowledgement in the status block; modbus_reply then
+      // writes the same values again.
+      std::uint16_t* registers = table(mapping_)->tab_registers;
+      if (function == 0x06) {
+        registers[address] = static_cast<std::uint16_t>(query[header + 3] << 8 | query[header + 4]);
+      } else {
+        for (int i = 0; i < count; ++i) {
+          registers[address + i] = static_cast<std::uint16_t>(query[header + 6 + 2 * i] << 8 | query[header + 7 + 2 * i]);
+        }
+      }
+      after_write();
+    }
+    modbus_reply(ctx(modbus_), query, length, table(mapping_));
+  }
+  wait(session);
+}
+
+void ModbusPlcServer::after_write() {
+  std::array<std::uint16_t, plc::kCommandBlockSize> words{};
+  std::copy_n(table(mapping_)->tab_registers + plc::kCommandBlockStart, words.size(), words.begin());
+  const plc::CommandBlock block = plc::decode_command_block(words);
+  if (block.plc_heartbeat != last_heartbeat_) {
+    last_heartbeat_ = block.plc_heartbeat;
+    heartbeat_changed_at_ = clock_.now();
+  }
+  if (block.command == PackMlCommand::None || (have_sequence_ && block.sequence == last_sequence_)) return;
+  have_sequence_ = true;
+  last_sequence_ = block.sequence;
+  CommandResult result = CommandResult::Unknown;
+  if (known_command(block.command)) {
+    result = on_command_ ? on_command_({block.command, block.sequence, block.plan_number}) : CommandResult::InvalidInState;
+  }
+  logging::get("plc")->info("PLC command {} (sequence {}): {}", to_string(block.command), block.sequence, plc::to_string(result));
+  status_.acknowledged_sequence = block.sequence;
+  status_.command_result = result;
+  write_status();
+}
+
+void ModbusPlcServer::publish(const CellStatus& status) {
+  // The heartbeat and the command acknowledgement are the server's own.
+  const std::uint16_t beat = status_.heartbeat;
+  const std::uint16_t ack = status_.acknowledged_sequence;
+  const CommandResult result = status_.command_result;
+  status_ = status;
+  status_.heartbeat = static_cast<std::uint16_t>(beat + 1);
+  status_.acknowledged_sequence = ack;
+  status_.command_result = result;
+  write_status();
+}
+
+void ModbusPlcServer::write_status() {
+  const auto words = plc::encode_status_block(status_);
+  std::copy(words.begin(), words.end(), table(mapping_)->tab_registers + plc::kStatusBlockStart);
+}
+
+Interlocks ModbusPlcServer::interlocks() const {
+  const std::uint16_t bits = table(mapping_)->tab_registers[plc::kCommandBlockStart + 5];
+  return {(bits & 0x1) != 0, (bits & 0x2) != 0};
+}
+
+void ModbusPlcServer::activate(Deadline, Completion<> done) {
+  if (state_ != LifecycleState::Inactive) {
+    return done(DeviceError{"plc", DeviceStatus::InvalidState, "activate needs a listening server"});
+  }
+  state_ = LifecycleState::Active;
+  heartbeat_changed_at_ = clock_.now();
+  watch_heartbeat();
+  done(Done{});
+}
+
+void ModbusPlcServer::watch_heartbeat() {
+  heartbeat_timer_.expires_after(std::chrono::milliseconds(std::max(10, config_.heartbeat_timeout_ms / 4)));
+  heartbeat_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || state_ != LifecycleState::Active) return;
+    const auto stale = clock_.now() - heartbeat_changed_at_;
+    if (stale > std::chrono::milliseconds(config_.heartbeat_timeout_ms)) {
+      const DeviceError e{"plc", DeviceStatus::Timeout,
+                          "the PLC heartbeat (register 0) has not changed for " +
+                              std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(stale).count()) + " ms"};
+      logging::get("plc")->error("{}; aborting to a safe state", e.to_string());
+      heartbeat_changed_at_ = clock_.now();  // one report per stale period
+      if (on_fault_) on_fault_(e);
+    }
+    watch_heartbeat();
+  });
+}
+
+void ModbusPlcServer::deactivate(Deadline, Completion<> done) {
+  heartbeat_timer_.cancel();
+  if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
+  done(Done{});
+}
+
+void ModbusPlcServer::make_safe(Deadline, Completion<> done) { done(Done{}); }
+
+}  // namespace thermocell::drivers

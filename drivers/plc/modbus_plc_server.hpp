@@ -1,0 +1,79 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+
+#include <list>
+#include <memory>
+
+#include "config/asio_clock.hpp"
+#include "config/cell.hpp"
+#include "drivers/plc_link.hpp"
+
+// thermocell's Modbus TCP server for the cell PLC (register map: REGISTER_MAP.md
+// beside this file). Asio accepts and waits for requests; libmodbus parses each
+// request and builds the reply from the register table. Only clients in the
+// allow-list are served; writes to the status block are answered with exception
+// 2; a command executes once per new sequence number.
+namespace thermocell::drivers {
+
+// Lives on one event loop: call it from the loop's thread, and destroy it only
+// after that loop has stopped.
+class ModbusPlcServer final : public PlcLink {
+ public:
+  ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock);
+  ~ModbusPlcServer() override;
+
+  std::string_view name() const override { return "plc"; }
+  LifecycleState state() const override { return state_; }
+  // Binds the listening socket.
+  void configure(Deadline deadline, Completion<> done) override;
+  // Starts watching the PLC heartbeat: stale for heartbeat_timeout_ms is a fault.
+  void activate(Deadline deadline, Completion<> done) override;
+  void deactivate(Deadline deadline, Completion<> done) override;
+  // The server keeps answering (the PLC must see the Aborted state); nothing to switch off.
+  void make_safe(Deadline deadline, Completion<> done) override;
+  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+
+  void set_command_handler(std::function<CommandResult(const PlcRequest&)> handler) override { on_command_ = std::move(handler); }
+  void publish(const CellStatus& status) override;
+  Interlocks interlocks() const override;
+
+  std::uint16_t port() const { return bound_port_; }
+  std::size_t clients() const { return sessions_.size(); }
+  std::uint64_t refused_connections() const { return refused_; }
+
+ private:
+  struct Session {
+    boost::asio::ip::tcp::socket socket;
+  };
+  void accept();
+  void wait(std::list<Session>::iterator session);
+  void handle(std::list<Session>::iterator session);
+  void after_write();
+  void watch_heartbeat();
+  void write_status();
+
+  boost::asio::io_context& io_;
+  config::PlcConfig config_;
+  const Clock& clock_;
+  LifecycleState state_ = LifecycleState::Unconfigured;
+  std::function<void(const DeviceError&)> on_fault_;
+  std::function<CommandResult(const PlcRequest&)> on_command_;
+
+  void* modbus_ = nullptr;   // modbus_t, parsing and replies only
+  void* mapping_ = nullptr;  // modbus_mapping_t: registers 0-109
+  boost::asio::ip::tcp::acceptor acceptor_;
+  std::list<Session> sessions_;
+  std::uint16_t bound_port_ = 0;
+  std::uint64_t refused_ = 0;
+
+  CellStatus status_;
+  bool have_sequence_ = false;
+  std::uint16_t last_sequence_ = 0;
+  std::uint16_t last_heartbeat_ = 0;
+  Clock::time_point heartbeat_changed_at_;
+  AsioTimer heartbeat_timer_;
+};
+
+}  // namespace thermocell::drivers

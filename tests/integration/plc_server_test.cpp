@@ -1,0 +1,201 @@
+#include <catch2/catch.hpp>
+
+#include <modbus.h>
+
+#include <boost/asio/executor_work_guard.hpp>
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/post.hpp>
+
+#include <atomic>
+#include <cerrno>
+#include <future>
+#include <thread>
+
+#include "drivers/plc/modbus_plc_server.hpp"
+#include "protocols/plc_registers.hpp"
+
+using namespace std::chrono_literals;
+using namespace thermocell;
+
+namespace {
+
+config::PlcConfig plc_config(std::vector<std::string> allowed = {"127.0.0.1"}) {
+  config::PlcConfig c;
+  c.mode = config::DeviceMode::Simulated;
+  c.listen = {"127.0.0.1", 0};
+  c.allowed_clients = std::move(allowed);
+  c.heartbeat_timeout_ms = 200;
+  return c;
+}
+
+// The server on its event loop, configured and activated.
+class Server {
+ public:
+  explicit Server(config::PlcConfig config)
+      : work_(boost::asio::make_work_guard(io_)), server_(io_, std::move(config), clock_) {
+    server_.set_command_handler([this](const drivers::PlcRequest& r) {
+      ++commands;
+      last_command = r.command;
+      return r.command == PackMlCommand::Start && !server_.interlocks().all_ok() ? drivers::CommandResult::BlockedByInterlock
+                                                                                  : drivers::CommandResult::Accepted;
+    });
+    server_.set_fault_handler([this](const drivers::DeviceError& e) {
+      if (!faulted.exchange(true)) fault = e;
+    });
+    thread_ = std::thread([this] { io_.run(); });
+    std::promise<drivers::Result<>> ready;
+    boost::asio::post(io_, [&] {
+      server_.configure(clock_.now() + 1s, [&, this](drivers::Result<> r) {
+        if (r.ok()) server_.activate(clock_.now() + 1s, [&](drivers::Result<> a) { ready.set_value(a); });
+        else ready.set_value(r);
+      });
+    });
+    REQUIRE(ready.get_future().get().ok());
+  }
+  ~Server() {
+    work_.reset();
+    io_.stop();
+    thread_.join();
+  }
+  std::uint16_t port() const { return server_.port(); }
+  void publish(const drivers::CellStatus& s) {
+    std::promise<void> done;
+    boost::asio::post(io_, [&] {
+      server_.publish(s);
+      done.set_value();
+    });
+    done.get_future().get();
+  }
+  drivers::ModbusPlcServer& raw() { return server_; }
+
+  std::atomic<int> commands{0};
+  std::atomic<PackMlCommand> last_command{PackMlCommand::None};
+  std::atomic<bool> faulted{false};
+  drivers::DeviceError fault;
+
+ private:
+  SteadyClock clock_;
+  boost::asio::io_context io_;
+  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_;
+  drivers::ModbusPlcServer server_;
+  std::thread thread_;
+};
+
+class Plc {
+ public:
+  explicit Plc(std::uint16_t port) : ctx_(modbus_new_tcp("127.0.0.1", port)) {
+    modbus_set_response_timeout(ctx_, 1, 0);
+    connected_ = modbus_connect(ctx_) == 0;
+  }
+  ~Plc() {
+    modbus_close(ctx_);
+    modbus_free(ctx_);
+  }
+  bool connected() const { return connected_; }
+  int command(PackMlCommand c, std::uint16_t sequence) {
+    const std::uint16_t words[2] = {static_cast<std::uint16_t>(c), sequence};
+    return modbus_write_registers(ctx_, 1, 2, words);
+  }
+  int write(int address, std::uint16_t value) { return modbus_write_register(ctx_, address, value); }
+  plc::StatusBlock status() {
+    std::array<std::uint16_t, plc::kStatusBlockSize> words{};
+    REQUIRE(modbus_read_registers(ctx_, plc::kStatusBlockStart, plc::kStatusBlockSize, words.data()) == plc::kStatusBlockSize);
+    return plc::decode_status_block(words);
+  }
+  modbus_t* raw() { return ctx_; }
+
+ private:
+  modbus_t* ctx_;
+  bool connected_ = false;
+};
+
+}  // namespace
+
+TEST_CASE("PLC server: a command runs once per sequence number and is acknowledged", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc plc(server.port());
+  REQUIRE(plc.connected());
+  REQUIRE(plc.write(5, 0x3) == 1);  // door closed, safety circuit OK
+  REQUIRE(plc.command(PackMlCommand::Reset, 41) == 2);
+  CHECK(server.commands == 1);
+  CHECK(server.last_command == PackMlCommand::Reset);
+  auto status = plc.status();
+  CHECK(status.acknowledged_sequence == 41);
+  CHECK(status.command_result == plc::CommandResult::Accepted);
+  // The same request again (a PLC retry): acknowledged, not executed twice.
+  REQUIRE(plc.command(PackMlCommand::Reset, 41) == 2);
+  CHECK(server.commands == 1);
+  REQUIRE(plc.command(PackMlCommand::Start, 42) == 2);
+  CHECK(server.commands == 2);
+  CHECK(plc.status().acknowledged_sequence == 42);
+}
+
+TEST_CASE("PLC server: interlocks block Start, unknown commands are answered as such", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc plc(server.port());
+  REQUIRE(plc.write(5, 0x1) == 1);  // door closed, safety circuit open
+  REQUIRE(plc.command(PackMlCommand::Start, 7) == 2);
+  CHECK(plc.status().command_result == plc::CommandResult::BlockedByInterlock);
+  CHECK_FALSE(server.raw().interlocks().safety_circuit_ok);
+  REQUIRE(plc.command(static_cast<PackMlCommand>(77), 8) == 2);
+  CHECK(plc.status().command_result == plc::CommandResult::Unknown);
+  CHECK(server.commands == 1);  // the unknown one never reached the sequencer
+}
+
+TEST_CASE("PLC server: the status block is read-only and shows what thermocell publishes", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc plc(server.port());
+  drivers::CellStatus status;
+  status.state = PackMlState::Execute;
+  status.current_field = 12;
+  status.total_fields = 30;
+  server.publish(status);
+  const auto seen = plc.status();
+  CHECK(seen.state == PackMlState::Execute);
+  CHECK(seen.current_field == 12);
+  CHECK(seen.heartbeat == 1);
+  server.publish(status);
+  CHECK(plc.status().heartbeat == 2);
+  CHECK(plc.write(plc::kStatusBlockStart + 1, 4) == -1);
+  CHECK(errno == EMBXILADD);
+  CHECK(plc.write(50, 1) == -1);  // the gap between the blocks
+  CHECK(errno == EMBXILADD);
+  std::uint16_t coil_words[1];
+  CHECK(modbus_read_input_registers(plc.raw(), 0, 1, coil_words) == -1);
+  CHECK(errno == EMBXILFUN);
+}
+
+TEST_CASE("PLC server: clients outside the allow-list are refused", "[drivers][plc]") {
+  Server server(plc_config({"127.0.0.2"}));
+  Plc plc(server.port());
+  std::uint16_t words[1];
+  // The TCP connection is accepted and closed at once; no request gets an answer.
+  CHECK((!plc.connected() || modbus_read_registers(plc.raw(), 0, 1, words) == -1));
+  for (int i = 0; i < 100 && server.raw().refused_connections() == 0; ++i) std::this_thread::sleep_for(5ms);
+  CHECK(server.raw().refused_connections() == 1);
+}
+
+TEST_CASE("PLC server: a stale PLC heartbeat is a fault", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc plc(server.port());
+  for (std::uint16_t beat = 1; beat <= 6; ++beat) {
+    REQUIRE(plc.write(0, beat) == 1);
+    std::this_thread::sleep_for(50ms);
+  }
+  CHECK_FALSE(server.faulted);
+  std::this_thread::sleep_for(400ms);  // silence: 200 ms timeout
+  REQUIRE(server.faulted);
+  CHECK(server.fault.status == drivers::DeviceStatus::Timeout);
+  CHECK_THAT(server.fault.detail, Catch::StartsWith("the PLC heartbeat (register 0) has not changed for"));
+}
+
+TEST_CASE("PLC server: several clients at once", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc first(server.port());
+  Plc second(server.port());
+  REQUIRE(first.command(PackMlCommand::Reset, 1) == 2);
+  CHECK(second.status().acknowledged_sequence == 1);
+  REQUIRE(second.command(PackMlCommand::Start, 2) == 2);
+  CHECK(first.status().acknowledged_sequence == 2);
+  CHECK(server.commands == 2);
+}

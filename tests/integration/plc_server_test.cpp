@@ -6,6 +6,8 @@
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/post.hpp>
 
+#include <sys/wait.h>
+
 #include <atomic>
 #include <cerrno>
 #include <future>
@@ -13,6 +15,7 @@
 
 #include "drivers/plc/modbus_plc_server.hpp"
 #include "protocols/plc_registers.hpp"
+#include "sim/plc/plc_simulator.hpp"
 
 using namespace std::chrono_literals;
 using namespace thermocell;
@@ -198,4 +201,69 @@ TEST_CASE("PLC server: several clients at once", "[drivers][plc]") {
   REQUIRE(second.command(PackMlCommand::Start, 2) == 2);
   CHECK(first.status().acknowledged_sequence == 2);
   CHECK(server.commands == 2);
+}
+
+TEST_CASE("PLC server against the PLC simulator: handshake, interlocks, heartbeat", "[drivers][plc][sim]") {
+  Server server(plc_config());
+  sim::PlcSimulator plc("127.0.0.1", server.port(), 50ms);
+  plc.connect();
+  plc.start_heartbeat();
+  plc.set_plan(1);
+  plc.set_interlocks(true, false);
+  auto answer = plc.command(PackMlCommand::Start);
+  REQUIRE(answer.acknowledged);
+  CHECK(answer.result == plc::CommandResult::BlockedByInterlock);
+  plc.set_interlocks(true, true);
+  answer = plc.command(PackMlCommand::Start);
+  REQUIRE(answer.acknowledged);
+  CHECK(answer.result == plc::CommandResult::Accepted);
+  CHECK(server.commands == 2);
+  std::this_thread::sleep_for(400ms);
+  CHECK_FALSE(server.faulted);  // the heartbeat keeps coming
+  plc.stop_heartbeat();
+  std::this_thread::sleep_for(400ms);
+  CHECK(server.faulted);
+}
+
+namespace {
+
+struct Command {
+  int exit_code = -1;
+  std::string out;
+};
+
+Command mbpoll(const std::string& arguments) {
+  Command c;
+  FILE* pipe = ::popen(("mbpoll -m tcp -a 1 -0 -1 -o 1 " + arguments + " 2>&1").c_str(), "r");
+  REQUIRE(pipe != nullptr);
+  char buffer[512];
+  while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) c.out += buffer;
+  const int status = ::pclose(pipe);
+  c.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("PLC server against mbpoll, an independent Modbus client", "[drivers][plc][mbpoll]") {
+  Server server(plc_config());
+  const std::string at = " -p " + std::to_string(server.port()) + " 127.0.0.1";
+  // Interlocks, then Reset with sequence 9 in one write of registers 1-2.
+  Command c = mbpoll("-r 5" + at + " 3");
+  INFO(c.out);
+  REQUIRE(c.exit_code == 0);
+  c = mbpoll("-r 1" + at + " 1 9");
+  INFO(c.out);
+  REQUIRE(c.exit_code == 0);
+  CHECK(server.commands == 1);
+  CHECK(server.last_command == PackMlCommand::Reset);
+  c = mbpoll("-r 102 -c 2" + at);
+  INFO(c.out);
+  REQUIRE(c.exit_code == 0);
+  CHECK_THAT(c.out, Catch::Contains("[102]: \t9") && Catch::Contains("[103]: \t1"));
+  // The status block is read-only: mbpoll reports the exception.
+  c = mbpoll("-r 101" + at + " 6");
+  INFO(c.out);
+  CHECK(c.exit_code != 0);
+  CHECK_THAT(c.out, Catch::Contains("Illegal data address"));
 }

@@ -105,6 +105,12 @@ void LampSimulator::serve() {
         step(now);  // registers current before the reply
         modbus_reply(ctx(context_), query.data(), length, regs(mapping_));
         ++telegrams_;
+        const int function = query[static_cast<std::size_t>(modbus_get_header_length(ctx(context_)))];
+        if (function == 0x06 || function == 0x10) {
+          std::lock_guard lock(history_mutex_);
+          write_times_.push_back(now);
+          if (write_times_.size() > options_.history_samples) write_times_.pop_front();
+        }
         last_telegram_ = now;
         after_request(now);
         ++it;
@@ -182,6 +188,11 @@ double LampSimulator::radiated_pct_at(Clock::time_point t) const {
   const double span = to_seconds(after->first - before->first);
   const double f = span > 0 ? to_seconds(t - before->first) / span : 0;
   return before->second + f * (after->second - before->second);
+}
+
+std::vector<Clock::time_point> LampSimulator::write_times() const {
+  std::lock_guard lock(history_mutex_);
+  return {write_times_.begin(), write_times_.end()};
 }
 
 std::optional<Clock::time_point> LampSimulator::generator_started_at() const {

@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "config/clock.hpp"
 #include "protocols/lamp_registers.hpp"
@@ -46,6 +47,9 @@ class LampSimulator {
   std::uint64_t telegrams() const { return telegrams_.load(); }
   std::uint64_t watchdog_trips() const { return watchdog_trips_.load(); }
 
+  // Receipt times of the write requests (setpoints, commands), the latest first out.
+  std::vector<Clock::time_point> write_times() const;
+
   void set_over_temperature(bool on) { over_temperature_ = on; }
   void set_device_fault(bool on) { device_fault_ = on; }
 
@@ -81,6 +85,7 @@ class LampSimulator {
 
   mutable std::mutex history_mutex_;
   std::deque<std::pair<Clock::time_point, double>> history_;
+  std::deque<Clock::time_point> write_times_;
   std::optional<Clock::time_point> run_started_;
 };
 

@@ -61,3 +61,5 @@ add_test(NAME "test names: no character that breaks ctest discovery"
 thermocell_test(drivers_integration_tests SERIAL
   SOURCES integration/lamps_driver_test.cpp integration/plc_server_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config PkgConfig::MODBUS)
+target_compile_definitions(drivers_integration_tests PRIVATE THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
+add_dependencies(drivers_integration_tests thermocell-sim)

@@ -13,3 +13,7 @@ target_link_libraries(thermocell-bench PRIVATE thermocell_reconstruction thermoc
 add_executable(thermocell-calib recon/thermocell_calib.cpp)
 thermocell_target_defaults(thermocell-calib)
 target_link_libraries(thermocell-calib PRIVATE thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(thermocell-sim sim/thermocell_sim.cpp)
+thermocell_target_defaults(thermocell-sim)
+target_link_libraries(thermocell-sim PRIVATE thermocell_sim thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -31,6 +31,9 @@ void PlcSimulator::connect() {
     throw std::runtime_error("PLC simulator: cannot connect to " + host_ + ":" + std::to_string(port_) + ": " +
                              modbus_strerror(errno));
   }
+  // Go on from the sequence number thermocell last acknowledged, so that a new
+  // simulator (or a restarted PLC) is not taken for a repeat of the last command.
+  sequence_ = status().acknowledged_sequence;
 }
 
 void PlcSimulator::write_register(int address, std::uint16_t value) {

@@ -267,3 +267,30 @@ TEST_CASE("PLC server against mbpoll, an independent Modbus client", "[drivers][
   CHECK(c.exit_code != 0);
   CHECK_THAT(c.out, Catch::Contains("Illegal data address"));
 }
+
+TEST_CASE("thermocell-sim plc sends a command and reports the answer", "[drivers][plc][cli]") {
+  Server server(plc_config());
+  const std::string sim = std::string(THERMOCELL_SIM_BINARY) + " plc --port " + std::to_string(server.port());
+  const auto run = [](const std::string& command) {
+    Command c;
+    FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+    REQUIRE(pipe != nullptr);
+    char buffer[512];
+    while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) c.out += buffer;
+    const int status = ::pclose(pipe);
+    c.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return c;
+  };
+  Command c = run(sim + " start --plan 1");
+  INFO(c.out);
+  CHECK(c.exit_code == 0);
+  CHECK_THAT(c.out, Catch::Contains("\"result\": \"accepted\""));
+  CHECK(server.last_command == PackMlCommand::Start);
+  c = run(sim + " start --safety-open");
+  INFO(c.out);
+  CHECK(c.exit_code == 3);
+  CHECK_THAT(c.out, Catch::Contains("\"result\": \"blocked by interlock\""));
+  c = run(std::string(THERMOCELL_SIM_BINARY) + " plc status --port 1");
+  CHECK(c.exit_code == 2);
+  CHECK_THAT(c.out, Catch::Contains("cannot connect to 127.0.0.1:1"));
+}

@@ -232,9 +232,9 @@ struct Command {
   std::string out;
 };
 
-Command mbpoll(const std::string& arguments) {
+Command run(const std::string& command) {
   Command c;
-  FILE* pipe = ::popen(("mbpoll -m tcp -a 1 -0 -1 -o 1 " + arguments + " 2>&1").c_str(), "r");
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
   REQUIRE(pipe != nullptr);
   char buffer[512];
   while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) c.out += buffer;
@@ -242,6 +242,8 @@ Command mbpoll(const std::string& arguments) {
   c.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return c;
 }
+
+Command mbpoll(const std::string& arguments) { return run("mbpoll -m tcp -a 1 -0 -1 -o 1 " + arguments); }
 
 }  // namespace
 
@@ -271,16 +273,6 @@ TEST_CASE("PLC server against mbpoll, an independent Modbus client", "[drivers][
 TEST_CASE("thermocell-sim plc sends a command and reports the answer", "[drivers][plc][cli]") {
   Server server(plc_config());
   const std::string sim = std::string(THERMOCELL_SIM_BINARY) + " plc --port " + std::to_string(server.port());
-  const auto run = [](const std::string& command) {
-    Command c;
-    FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-    REQUIRE(pipe != nullptr);
-    char buffer[512];
-    while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) c.out += buffer;
-    const int status = ::pclose(pipe);
-    c.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    return c;
-  };
   Command c = run(sim + " start --plan 1");
   INFO(c.out);
   CHECK(c.exit_code == 0);

@@ -54,7 +54,7 @@ struct LampsConfig {
   int response_timeout_ms = 200;
   int watchdog_ms = 1000;        // device sets 0 % power when no telegram arrives in this time
   double max_on_time_s = 1800;   // per lock-in run
-  double setpoint_rate_hz = 20;  // setpoint profile: telegrams per second
+  double setpoint_rate_hz = 50;  // setpoint profile: telegrams per second, >= 50 per period
 };
 
 struct ProjectorConfig {

@@ -419,7 +419,7 @@ CellConfig load_cell(const fs::path& file) {
     l.response_timeout_ms = to_int(lamps.integer_or("response_timeout_ms", 200, 10, 10'000));
     l.watchdog_ms = to_int(lamps.integer_or("watchdog_ms", 1000, 50, 60'000));
     l.max_on_time_s = lamps.real_or("max_on_time_s", 1800, 1, 86'400);
-    l.setpoint_rate_hz = lamps.real_or("setpoint_rate_hz", 20, 1, 1000);
+    l.setpoint_rate_hz = lamps.real_or("setpoint_rate_hz", 50, 1, 1000);
     if (l.watchdog_ms <= l.response_timeout_ms) {
       lamps.fail("watchdog_ms", "must be longer than response_timeout_ms, or one slow reply trips the lamps");
     }

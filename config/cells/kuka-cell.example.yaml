@@ -19,7 +19,7 @@ devices:
     response_timeout_ms: 200
     watchdog_ms: 1000
     max_on_time_s: 1800
-    setpoint_rate_hz: 20
+    setpoint_rate_hz: 50
   projector:
     mode: hardware
     host: 192.0.2.30

@@ -38,7 +38,13 @@ Clock::duration seconds(double s) {
 }  // namespace
 
 ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock)
-    : io_(io), config_(std::move(config)), clock_(clock), request_timer_(io), keepalive_timer_(io), setpoint_timer_(io) {
+    : io_(io),
+      config_(std::move(config)),
+      clock_(clock),
+      request_timer_(io),
+      keepalive_timer_(io),
+      setpoint_timer_(io),
+      reconnect_timer_(io) {
   // The context frames requests and parses answers; it never opens a socket itself.
   modbus_ = modbus_new_tcp(config_.endpoint.host.c_str(), config_.endpoint.port);
   if (modbus_ == nullptr) throw DeviceException(error(DeviceStatus::ConfigurationError, "cannot create a Modbus context"));
@@ -49,6 +55,7 @@ ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config
 
 ModbusLamps::~ModbusLamps() {
   ++generation_;
+  state_ = LifecycleState::Unconfigured;  // no reconnection from a pending timer
   if (modbus_ != nullptr) {
     modbus_set_socket(ctx(modbus_), -1);  // the socket belongs to Asio
     modbus_free(ctx(modbus_));
@@ -79,6 +86,30 @@ void ModbusLamps::link_failed(DeviceStatus status, const std::string& detail) {
   queue_.clear();
   for (auto& t : pending) t.done(e);
   fault(e);
+  reconnect_backoff_ = std::chrono::milliseconds(100);
+  schedule_reconnect();
+}
+
+void ModbusLamps::schedule_reconnect() {
+  // Our own reconnection with a doubling backoff up to 5 s (not libmodbus'
+  // MODBUS_ERROR_RECOVERY_LINK, which retries inside a blocking call). A
+  // reconnected link switches the lamps off and stays Inactive until the
+  // sequencer activates it again.
+  reconnect_timer_.expires_after(reconnect_backoff_);
+  reconnect_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || state_ != LifecycleState::Error || socket_) return;
+    configure(clock_.now() + std::chrono::milliseconds(config_.response_timeout_ms * 5), [this](Result<> r) {
+      if (r.ok()) {
+        ++reconnects_;
+        logging::get("lamps")->info("link to {} restored after a drop; lamps off, waiting to be activated",
+                                    config_.endpoint.to_string());
+        return;
+      }
+      state_ = LifecycleState::Error;
+      reconnect_backoff_ = std::min(reconnect_backoff_ * 2, std::chrono::milliseconds(5000));
+      schedule_reconnect();
+    });
+  });
 }
 
 void ModbusLamps::enqueue(Transaction t) {
@@ -291,6 +322,12 @@ void ModbusLamps::schedule_keepalive() {
 
 void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) {
   if (state_ != LifecycleState::Active) return done(error(DeviceStatus::InvalidState, "start needs active lamps"));
+  if (config_.register_map.profile == LampRegisterMap::Profile::Setpoint &&
+      config_.setpoint_rate_hz < kMinSetpointsPerPeriod * command.frequency_hz) {
+    return done(error(DeviceStatus::ConfigurationError,
+                      "setpoint_rate_hz " + std::to_string(config_.setpoint_rate_hz) + " gives fewer than 50 setpoints per period at " +
+                          std::to_string(command.frequency_hz) + " Hz"));
+  }
   command_ = command;
   const LampRegisterMap& map = config_.register_map;
   excitation_deadline_ = clock_.now() + command.max_on_time;

@@ -44,6 +44,11 @@ class ModbusLamps final : public Lamps {
 
   // Setpoints sent since start (setpoint profile), for the record.
   std::uint64_t setpoints_sent() const { return setpoints_sent_; }
+  // Reconnections after a dropped link (each leaves the lamps off and the driver Inactive).
+  std::uint64_t reconnects() const { return reconnects_; }
+
+  // The fewest setpoints per excitation period the setpoint profile streams.
+  static constexpr double kMinSetpointsPerPeriod = 50;
 
  private:
   struct Transaction {
@@ -63,6 +68,7 @@ class ModbusLamps final : public Lamps {
   void schedule_keepalive();
   void schedule_setpoint();
   void fault(const DeviceError& error);
+  void schedule_reconnect();
   DeviceError error(DeviceStatus status, std::string detail) const { return {"lamps", status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
@@ -78,6 +84,8 @@ class ModbusLamps final : public Lamps {
   AsioTimer request_timer_;
   AsioTimer keepalive_timer_;
   AsioTimer setpoint_timer_;
+  AsioTimer reconnect_timer_;
+  std::chrono::milliseconds reconnect_backoff_{100};
   std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
   Clock::time_point sent_at_;     // of the request in flight
   Clock::duration min_round_trip_ = Clock::duration::max();
@@ -89,6 +97,7 @@ class ModbusLamps final : public Lamps {
   Clock::time_point next_setpoint_;
   Clock::time_point excitation_deadline_;
   std::uint64_t setpoints_sent_ = 0;
+  std::uint64_t reconnects_ = 0;
   LampReadback readback_;
 };
 

@@ -8,6 +8,7 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <atomic>
 #include <future>
 #include <numbers>
 #include <optional>
@@ -263,4 +264,37 @@ TEST_CASE("Lamp driver: the maximum on-time ends a run by itself", "[drivers][la
   CHECK(reported.get().detail == "the maximum on-time of the run was reached");
   std::this_thread::sleep_for(50ms);
   CHECK(cell.device.commanded_pct() == 0);
+}
+
+TEST_CASE("Lamp driver: it reconnects by itself after the device comes back, lamps off", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("thyristor-setpoint.yaml", 0);
+  auto device = std::make_unique<sim::LampSimulator>(base.register_map, "127.0.0.1", 0, clock, sim::LampSimulatorOptions{0.0, 1ms});
+  device->start();
+  const std::uint16_t port = device->port();
+  Loop loop;
+  drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", port), clock);
+  std::atomic<int> faults{0};
+  lamps.set_fault_handler([&](const drivers::DeviceError&) { ++faults; });
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+  REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+  device.reset();  // power cycle of the controller
+  for (int i = 0; i < 200 && faults == 0; ++i) std::this_thread::sleep_for(5ms);
+  REQUIRE(faults >= 1);
+  device = std::make_unique<sim::LampSimulator>(base.register_map, "127.0.0.1", port, clock, sim::LampSimulatorOptions{0.0, 1ms});
+  device->start();
+  for (int i = 0; i < 400 && lamps.reconnects() == 0; ++i) std::this_thread::sleep_for(10ms);
+  CHECK(lamps.reconnects() == 1);
+  CHECK(device->commanded_pct() == 0);
+  loop.stop();
+  CHECK(lamps.state() == drivers::LifecycleState::Inactive);
+}
+
+TEST_CASE("Lamp driver refuses a setpoint stream with fewer than 50 setpoints per period", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "thyristor-setpoint.yaml", 20);
+  const auto r = cell.start({0.5, 20, 50, 60s}, clock);
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == drivers::DeviceStatus::ConfigurationError);
+  CHECK_THAT(r.error().detail, Catch::Contains("gives fewer than 50 setpoints per period"));
 }

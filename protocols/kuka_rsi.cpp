@@ -1,0 +1,279 @@
+#include "protocols/kuka_rsi.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <cstring>
+
+namespace thermocell::rsi {
+
+std::string_view to_string(ParseError error) {
+  switch (error) {
+    case ParseError::None: return "none";
+    case ParseError::TooLarge: return "datagram larger than 4096 bytes";
+    case ParseError::NotRob: return "not a <Rob> packet";
+    case ParseError::Truncated: return "truncated or malformed XML";
+    case ParseError::MissingIpoc: return "no IPOC";
+    case ParseError::BadNumber: return "a value is not a number";
+    case ParseError::NotFinite: return "a value is not finite";
+    case ParseError::Duplicate: return "an element appears twice";
+  }
+  return "unknown";
+}
+
+namespace {
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+
+// A cursor over the datagram; every read checks the end, nothing allocates.
+struct Cursor {
+  const char* p;
+  const char* end;
+  void skip_space() {
+    while (p < end && is_space(*p)) ++p;
+  }
+  bool starts(std::string_view s) const { return static_cast<std::size_t>(end - p) >= s.size() && std::memcmp(p, s.data(), s.size()) == 0; }
+};
+
+ParseError parse_number(std::string_view text, double& out) {
+  while (!text.empty() && is_space(text.front())) text.remove_prefix(1);
+  while (!text.empty() && is_space(text.back())) text.remove_suffix(1);
+  if (text.empty()) return ParseError::BadNumber;
+  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), out);
+  if (ec != std::errc() || ptr != text.data() + text.size()) return ParseError::BadNumber;
+  if (!std::isfinite(out)) return ParseError::NotFinite;
+  return ParseError::None;
+}
+
+template <class Int>
+ParseError parse_integer(std::string_view text, Int& out) {
+  while (!text.empty() && is_space(text.front())) text.remove_prefix(1);
+  while (!text.empty() && is_space(text.back())) text.remove_suffix(1);
+  if (text.empty()) return ParseError::BadNumber;
+  const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), out);
+  if (ec != std::errc() || ptr != text.data() + text.size()) return ParseError::BadNumber;
+  return ParseError::None;
+}
+
+struct Attribute {
+  std::string_view name;
+  std::string_view value;
+};
+
+// Reads `name="value"` pairs up to the end of the tag; `self_closing` tells "/>".
+ParseError read_attributes(Cursor& c, Attribute* attributes, std::size_t capacity, std::size_t& count, bool& self_closing) {
+  count = 0;
+  while (true) {
+    c.skip_space();
+    if (c.p >= c.end) return ParseError::Truncated;
+    if (*c.p == '>') {
+      ++c.p;
+      self_closing = false;
+      return ParseError::None;
+    }
+    if (c.starts("/>")) {
+      c.p += 2;
+      self_closing = true;
+      return ParseError::None;
+    }
+    const char* name = c.p;
+    while (c.p < c.end && !is_space(*c.p) && *c.p != '=' && *c.p != '>' && *c.p != '/') ++c.p;
+    const std::string_view attribute_name(name, static_cast<std::size_t>(c.p - name));
+    c.skip_space();
+    if (c.p >= c.end || *c.p != '=' || attribute_name.empty()) return ParseError::Truncated;
+    ++c.p;
+    c.skip_space();
+    if (c.p >= c.end || (*c.p != '"' && *c.p != '\'')) return ParseError::Truncated;
+    const char quote = *c.p++;
+    const char* value = c.p;
+    while (c.p < c.end && *c.p != quote) ++c.p;
+    if (c.p >= c.end) return ParseError::Truncated;
+    const std::string_view attribute_value(value, static_cast<std::size_t>(c.p - value));
+    ++c.p;
+    if (count < capacity) attributes[count++] = {attribute_name, attribute_value};
+  }
+}
+
+ParseError read_cartesian(const Attribute* attributes, std::size_t count, Cartesian& out) {
+  double* slots[6] = {&out.x, &out.y, &out.z, &out.a, &out.b, &out.c};
+  static constexpr std::string_view kNames[6] = {"X", "Y", "Z", "A", "B", "C"};
+  for (std::size_t i = 0; i < count; ++i) {
+    for (int k = 0; k < 6; ++k) {
+      if (attributes[i].name == kNames[k]) {
+        if (const ParseError e = parse_number(attributes[i].value, *slots[k]); e != ParseError::None) return e;
+      }
+    }
+  }
+  return ParseError::None;
+}
+
+ParseError read_axes(const Attribute* attributes, std::size_t count, Axes& out) {
+  static constexpr std::string_view kNames[6] = {"A1", "A2", "A3", "A4", "A5", "A6"};
+  for (std::size_t i = 0; i < count; ++i) {
+    for (int k = 0; k < 6; ++k) {
+      if (attributes[i].name == kNames[k]) {
+        if (const ParseError e = parse_number(attributes[i].value, out[static_cast<std::size_t>(k)]); e != ParseError::None) return e;
+      }
+    }
+  }
+  return ParseError::None;
+}
+
+}  // namespace
+
+ParseError parse_robot(std::string_view datagram, RobotPacket& packet) {
+  if (datagram.size() > kMaxPacketBytes) return ParseError::TooLarge;
+  packet = RobotPacket{};
+  Cursor c{datagram.data(), datagram.data() + datagram.size()};
+  c.skip_space();
+  if (c.starts("<?xml")) {
+    while (c.p < c.end && !c.starts("?>")) ++c.p;
+    if (c.p >= c.end) return ParseError::Truncated;
+    c.p += 2;
+    c.skip_space();
+  }
+  if (!c.starts("<Rob")) return ParseError::NotRob;
+  c.p += 4;
+  Attribute attributes[16];
+  std::size_t count = 0;
+  bool self_closing = false;
+  if (const ParseError e = read_attributes(c, attributes, 16, count, self_closing); e != ParseError::None) return e;
+  if (self_closing) return ParseError::MissingIpoc;
+  for (std::size_t i = 0; i < count; ++i) {
+    if (attributes[i].name == "Type" || attributes[i].name == "TYPE") {
+      const std::size_t n = std::min(attributes[i].value.size(), packet.type.size() - 1);
+      std::memcpy(packet.type.data(), attributes[i].value.data(), n);
+    }
+  }
+  bool has_ipoc = false;
+  while (true) {
+    c.skip_space();
+    if (c.p >= c.end) return ParseError::Truncated;
+    if (c.starts("</Rob")) break;
+    if (*c.p != '<') {  // text between elements
+      ++c.p;
+      continue;
+    }
+    ++c.p;
+    const char* name = c.p;
+    while (c.p < c.end && !is_space(*c.p) && *c.p != '>' && *c.p != '/') ++c.p;
+    const std::string_view element(name, static_cast<std::size_t>(c.p - name));
+    if (const ParseError e = read_attributes(c, attributes, 16, count, self_closing); e != ParseError::None) return e;
+    std::string_view text;
+    if (!self_closing) {
+      const char* start = c.p;
+      while (c.p < c.end && *c.p != '<') ++c.p;
+      text = std::string_view(start, static_cast<std::size_t>(c.p - start));
+      // The closing tag of this element.
+      if (!c.starts("</")) return ParseError::Truncated;
+      c.p += 2;
+      if (!c.starts(element)) return ParseError::Truncated;
+      c.p += element.size();
+      c.skip_space();
+      if (c.p >= c.end || *c.p != '>') return ParseError::Truncated;
+      ++c.p;
+    }
+    const auto once = [](bool& seen) {
+      const bool first = !seen;
+      seen = true;
+      return first;
+    };
+    ParseError e = ParseError::None;
+    if (element == "RIst") {
+      if (!once(packet.has_actual)) return ParseError::Duplicate;
+      e = read_cartesian(attributes, count, packet.actual);
+    } else if (element == "RSol") {
+      if (!once(packet.has_commanded)) return ParseError::Duplicate;
+      e = read_cartesian(attributes, count, packet.commanded);
+    } else if (element == "AIPos") {
+      if (!once(packet.has_axes_actual)) return ParseError::Duplicate;
+      e = read_axes(attributes, count, packet.axes_actual);
+    } else if (element == "ASPos") {
+      if (!once(packet.has_axes_commanded)) return ParseError::Duplicate;
+      e = read_axes(attributes, count, packet.axes_commanded);
+    } else if (element == "Delay") {
+      if (!once(packet.has_delay)) return ParseError::Duplicate;
+      for (std::size_t i = 0; i < count; ++i) {
+        if (attributes[i].name == "D") e = parse_integer(attributes[i].value, packet.delay);
+      }
+    } else if (element == "Digin") {
+      if (!once(packet.has_digital_in)) return ParseError::Duplicate;
+      e = parse_integer(text, packet.digital_in);
+    } else if (element == "IPOC") {
+      if (!once(has_ipoc)) return ParseError::Duplicate;
+      e = parse_integer(text, packet.ipoc);
+    }
+    if (e != ParseError::None) return e;
+  }
+  return has_ipoc ? ParseError::None : ParseError::MissingIpoc;
+}
+
+namespace {
+
+// Appends to a fixed buffer; `ok` turns false once it would overflow.
+struct Writer {
+  char* p;
+  char* end;
+  bool ok = true;
+  void text(std::string_view s) {
+    if (static_cast<std::size_t>(end - p) < s.size()) {
+      ok = false;
+      return;
+    }
+    std::memcpy(p, s.data(), s.size());
+    p += s.size();
+  }
+  void number(double v) {
+    const auto [ptr, ec] = std::to_chars(p, end, v, std::chars_format::fixed, 4);
+    if (ec != std::errc()) {
+      ok = false;
+      return;
+    }
+    p = ptr;
+  }
+  void integer(std::uint64_t v) {
+    const auto [ptr, ec] = std::to_chars(p, end, v);
+    if (ec != std::errc()) {
+      ok = false;
+      return;
+    }
+    p = ptr;
+  }
+};
+
+}  // namespace
+
+std::size_t write_sensor(const SensorReply& reply, char* buffer, std::size_t capacity) {
+  Writer w{buffer, buffer + capacity};
+  w.text("<Sen Type=\"");
+  w.text(reply.type);
+  w.text("\">");
+  if (reply.correction == SensorReply::Correction::CartesianRKorr) {
+    const Cartesian& k = reply.cartesian;
+    const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
+    static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
+    w.text("<RKorr");
+    for (int i = 0; i < 6; ++i) {
+      w.text(kNames[i]);
+      w.number(values[i]);
+    }
+    w.text("\"/>");
+  } else if (reply.correction == SensorReply::Correction::AxesAKorr) {
+    static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
+    w.text("<AKorr");
+    for (int i = 0; i < 6; ++i) {
+      w.text(kNames[i]);
+      w.number(reply.axes[static_cast<std::size_t>(i)]);
+    }
+    w.text("\"/>");
+  }
+  w.text("<Stop>");
+  w.text(reply.stop ? "1" : "0");
+  w.text("</Stop><Digout>");
+  w.integer(reply.digital_out);
+  w.text("</Digout><IPOC>");
+  w.integer(reply.ipoc);
+  w.text("</IPOC></Sen>");
+  return w.ok ? static_cast<std::size_t>(w.p - buffer) : 0;
+}
+
+}  // namespace thermocell::rsi

@@ -31,7 +31,7 @@ thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/clock_test.cpp unit/logging_test.cpp
   LIBS thermocell_config)
 thermocell_test(protocols_tests
-  SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp
+  SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp
   LIBS thermocell_protocols)
 thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp

@@ -73,7 +73,8 @@ TEST_CASE("Lamp simulator, setpoint profile: power follows the setpoint through 
   const auto status = static_cast<int>(plc.read(map.status, map.word_order));
   CHECK((status & (1 << map.on_bit)) != 0);
   CHECK(lamps.telegrams() >= 2);
-  // The renderer sees the lag: shortly after a step the power is still rising.
+  // Back to 0 %: the power decays through the lag; before the first step the
+  // renderer's history reads 0.
   plc.write(map.power_setpoint, 0, map.word_order);
   CHECK(eventually([&] { return lamps.radiated_pct() < 0.1; }));
   CHECK(lamps.radiated_pct_at(clock.now() - 10s) == 0);

@@ -59,13 +59,24 @@ bool eventually(F&& done) {
   return done();
 }
 
+// A simulator of one shipped register map, serving on loopback.
+struct Served {
+  Served(const char* map_file, sim::LampSimulatorOptions options)
+      : map(shipped(map_file)), lamps(map, "127.0.0.1", 0, clock, options) {
+    lamps.start();
+  }
+  const SteadyClock clock;
+  const LampRegisterMap map;
+  sim::LampSimulator lamps;
+};
+
 }  // namespace
 
 TEST_CASE("Lamp simulator, setpoint profile: power follows the setpoint through the filament lag", "[sim][lamps]") {
-  const SteadyClock clock;
-  const LampRegisterMap map = shipped("thyristor-setpoint.yaml");
-  sim::LampSimulator lamps(map, "127.0.0.1", 0, clock, {0.05, 2ms});
-  lamps.start();
+  Served served("thyristor-setpoint.yaml", {0.05, 2ms});
+  const SteadyClock& clock = served.clock;
+  const LampRegisterMap& map = served.map;
+  sim::LampSimulator& lamps = served.lamps;
   Client plc(lamps.port());
   plc.write(map.power_setpoint, 50, map.word_order);
   CHECK(eventually([&] { return std::abs(plc.read(map.power_actual, map.word_order) - 50) < 0.1; }));
@@ -81,10 +92,9 @@ TEST_CASE("Lamp simulator, setpoint profile: power follows the setpoint through 
 }
 
 TEST_CASE("Lamp simulator: the watchdog cuts the power when the driver stops talking", "[sim][lamps]") {
-  const SteadyClock clock;
-  const LampRegisterMap map = shipped("thyristor-setpoint.yaml");
-  sim::LampSimulator lamps(map, "127.0.0.1", 0, clock, {0.02, 2ms});
-  lamps.start();
+  Served served("thyristor-setpoint.yaml", {0.02, 2ms});
+  const LampRegisterMap& map = served.map;
+  sim::LampSimulator& lamps = served.lamps;
   Client driver(lamps.port());
   driver.write(map.watchdog_ms, 100, map.word_order);
   driver.write(map.power_setpoint, 40, map.word_order);
@@ -95,10 +105,9 @@ TEST_CASE("Lamp simulator: the watchdog cuts the power when the driver stops tal
 }
 
 TEST_CASE("Lamp simulator: over-temperature and device faults switch off and show in the status", "[sim][lamps]") {
-  const SteadyClock clock;
-  const LampRegisterMap map = shipped("thyristor-setpoint.yaml");
-  sim::LampSimulator lamps(map, "127.0.0.1", 0, clock, {0.02, 2ms});
-  lamps.start();
+  Served served("thyristor-setpoint.yaml", {0.02, 2ms});
+  const LampRegisterMap& map = served.map;
+  sim::LampSimulator& lamps = served.lamps;
   Client driver(lamps.port());
   driver.write(map.power_setpoint, 60, map.word_order);
   CHECK(eventually([&] { return lamps.radiated_pct() > 59; }));
@@ -114,10 +123,9 @@ TEST_CASE("Lamp simulator: over-temperature and device faults switch off and sho
 }
 
 TEST_CASE("Lamp simulator, generator profile: the sine starts at zero phase on run", "[sim][lamps]") {
-  const SteadyClock clock;
-  const LampRegisterMap map = shipped("sine-generator.yaml");
-  sim::LampSimulator lamps(map, "127.0.0.1", 0, clock, {0.0, 1ms});
-  lamps.start();
+  Served served("sine-generator.yaml", {0.0, 1ms});
+  const LampRegisterMap& map = served.map;
+  sim::LampSimulator& lamps = served.lamps;
   Client driver(lamps.port());
   driver.write(*map.frequency_hz, 2.0, map.word_order);
   driver.write(*map.amplitude_pct, 20, map.word_order);
@@ -139,10 +147,8 @@ TEST_CASE("Lamp simulator, generator profile: the sine starts at zero phase on r
 }
 
 TEST_CASE("Lamp simulator answers a read outside its map with an illegal-address exception", "[sim][lamps]") {
-  const SteadyClock clock;
-  const LampRegisterMap map = shipped("thyristor-setpoint.yaml");
-  sim::LampSimulator lamps(map, "127.0.0.1", 0, clock);
-  lamps.start();
+  Served served("thyristor-setpoint.yaml", {});
+  sim::LampSimulator& lamps = served.lamps;
   Client driver(lamps.port());
   std::uint16_t words[4];
   CHECK(modbus_read_registers(driver.raw(), 100, 2, words) == -1);

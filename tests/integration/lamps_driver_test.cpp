@@ -17,6 +17,7 @@
 #include "config/load.hpp"
 #include "drivers/lamps/modbus_lamps.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
+#include "tests/support/event_loop.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace std::chrono_literals;
@@ -24,30 +25,7 @@ using namespace thermocell;
 
 namespace {
 
-// The driver on its own event-loop thread, as in the daemon; calls are posted to it.
-class Loop {
- public:
-  Loop() : work_(boost::asio::make_work_guard(io_)), thread_([this] { io_.run(); }) {}
-  ~Loop() { stop(); }
-  // Drivers are destroyed only after their loop has stopped (as in the daemon).
-  void stop() {
-    work_.reset();
-    io_.stop();
-    if (thread_.joinable()) thread_.join();
-  }
-  boost::asio::io_context& io() { return io_; }
-  template <class T, class Call>
-  drivers::Result<T> call(Call&& call) {
-    std::promise<drivers::Result<T>> promise;
-    boost::asio::post(io_, [&] { call([&](drivers::Result<T> r) { promise.set_value(std::move(r)); }); });
-    return promise.get_future().get();
-  }
-
- private:
-  boost::asio::io_context io_;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_;
-  std::thread thread_;
-};
+using Loop = test::EventLoop;
 
 config::LampsConfig lamps_config(const char* map_file, std::uint16_t port, double rate_hz = 50) {
   config::LampsConfig c;

@@ -2,10 +2,6 @@
 
 #include <modbus.h>
 
-#include <boost/asio/executor_work_guard.hpp>
-#include <boost/asio/io_context.hpp>
-#include <boost/asio/post.hpp>
-
 #include <sys/wait.h>
 
 #include <atomic>
@@ -16,6 +12,8 @@
 #include "drivers/plc/modbus_plc_server.hpp"
 #include "protocols/plc_registers.hpp"
 #include "sim/plc/plc_simulator.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tests/support/run_command.hpp"
 
 using namespace std::chrono_literals;
 using namespace thermocell;
@@ -34,8 +32,7 @@ config::PlcConfig plc_config(std::vector<std::string> allowed = {"127.0.0.1"}) {
 // The server on its event loop, configured and activated.
 class Server {
  public:
-  explicit Server(config::PlcConfig config)
-      : work_(boost::asio::make_work_guard(io_)), server_(io_, std::move(config), clock_) {
+  explicit Server(config::PlcConfig config) : server_(loop_.io(), std::move(config), clock_) {
     server_.set_command_handler([this](const drivers::PlcRequest& r) {
       ++commands;
       last_command = r.command;
@@ -45,29 +42,13 @@ class Server {
     server_.set_fault_handler([this](const drivers::DeviceError& e) {
       if (!faulted.exchange(true)) fault = e;
     });
-    thread_ = std::thread([this] { io_.run(); });
-    std::promise<drivers::Result<>> ready;
-    boost::asio::post(io_, [&] {
-      server_.configure(clock_.now() + 1s, [&, this](drivers::Result<> r) {
-        if (r.ok()) server_.activate(clock_.now() + 1s, [&](drivers::Result<> a) { ready.set_value(a); });
-        else ready.set_value(r);
-      });
-    });
-    REQUIRE(ready.get_future().get().ok());
+    REQUIRE(loop_.call<drivers::Done>([&](auto done) { server_.configure(clock_.now() + 1s, done); }).ok());
+    REQUIRE(loop_.call<drivers::Done>([&](auto done) { server_.activate(clock_.now() + 1s, done); }).ok());
   }
-  ~Server() {
-    work_.reset();
-    io_.stop();
-    thread_.join();
-  }
+  ~Server() { loop_.stop(); }
   std::uint16_t port() const { return server_.port(); }
   void publish(const drivers::CellStatus& s) {
-    std::promise<void> done;
-    boost::asio::post(io_, [&] {
-      server_.publish(s);
-      done.set_value();
-    });
-    done.get_future().get();
+    loop_.run([&] { server_.publish(s); });
   }
   drivers::ModbusPlcServer& raw() { return server_; }
 
@@ -78,10 +59,8 @@ class Server {
 
  private:
   SteadyClock clock_;
-  boost::asio::io_context io_;
-  boost::asio::executor_work_guard<boost::asio::io_context::executor_type> work_;
+  test::EventLoop loop_;
   drivers::ModbusPlcServer server_;
-  std::thread thread_;
 };
 
 class Plc {
@@ -227,21 +206,9 @@ TEST_CASE("PLC server against the PLC simulator: handshake, interlocks, heartbea
 
 namespace {
 
-struct Command {
-  int exit_code = -1;
-  std::string out;
-};
+using Command = test::CommandRun;
 
-Command run(const std::string& command) {
-  Command c;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  char buffer[512];
-  while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) c.out += buffer;
-  const int status = ::pclose(pipe);
-  c.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return c;
-}
+Command run(const std::string& command) { return test::run_command(command); }
 
 Command mbpoll(const std::string& arguments) { return run("mbpoll -m tcp -a 1 -0 -1 -o 1 " + arguments); }
 

@@ -21,6 +21,7 @@
 #include "tests/support/lockin_record.hpp"
 #include "tests/support/spot_render.hpp"
 #include "tests/support/synthetic.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using nlohmann::json;
@@ -28,22 +29,9 @@ using namespace thermocell;
 
 namespace {
 
-struct Run {
-  int exit_code = -1;
-  std::string out;
-};
+using Run = test::CommandRun;
 
-// Runs a command with stderr folded into the captured output.
-Run run(const std::string& command) {
-  Run r;
-  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe) != nullptr) r.out += buffer.data();
-  const int status = ::pclose(pipe);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+Run run(const std::string& command) { return test::run_command(command); }
 
 std::string recon() { return THERMOCELL_RECON_BINARY; }
 std::string camera_file() { return (test::source_dir() / "config/calibration/thesis-camera.yaml").string(); }

@@ -10,6 +10,16 @@ using namespace thermocell;
 
 namespace {
 
+// Demodulates the record, handing each frame to `feed` (which may drop, renumber
+// or report frames) instead of straight to the demodulator.
+template <class Feed>
+LockInResult demodulate_with(const test::RecordSpec& spec, Feed&& feed) {
+  std::mt19937_64 rng(1);
+  LockInDemodulator d(test::settings_for(spec));
+  test::generate_record(spec, rng, [&](const test::RecordFrame& f) { feed(d, f); });
+  return d.finish();
+}
+
 LockInResult demodulate(const test::RecordSpec& spec, std::uint64_t seed = 1, bool use_float = true) {
   std::mt19937_64 rng(seed);
   LockInDemodulator d(test::settings_for(spec));
@@ -120,12 +130,9 @@ TEST_CASE("A dropped frame, a too slow camera or a short record make the result 
   SECTION("frame-id gap") {
     test::RecordSpec spec;
     spec.width = spec.height = 4;
-    std::mt19937_64 rng(1);
-    LockInDemodulator d(test::settings_for(spec));
-    test::generate_record(spec, rng, [&](const test::RecordFrame& f) {
+    const LockInResult r = demodulate_with(spec, [&](LockInDemodulator& d, const test::RecordFrame& f) {
       if (f.id != 120) d.add_frame(f.value.data(), spec.width, f.id, f.time_s);
     });
-    const LockInResult r = d.finish();
     CHECK_FALSE(r.valid);
     CHECK(r.invalid_reason == "frame ids jump from 119 to 121: 1 frame(s) missing");
     CHECK(r.stats.gaps == 1);
@@ -133,13 +140,10 @@ TEST_CASE("A dropped frame, a too slow camera or a short record make the result 
   SECTION("the camera reports a lost frame") {
     test::RecordSpec spec;
     spec.width = spec.height = 4;
-    std::mt19937_64 rng(1);
-    LockInDemodulator d(test::settings_for(spec));
-    test::generate_record(spec, rng, [&](const test::RecordFrame& f) {
+    const LockInResult r = demodulate_with(spec, [&](LockInDemodulator& d, const test::RecordFrame& f) {
       d.add_frame(f.value.data(), spec.width, f.id, f.time_s);
       if (f.id == 50) d.frame_lost(51, 52);
     });
-    const LockInResult r = d.finish();
     CHECK_FALSE(r.valid);
     CHECK(r.invalid_reason == "frame 51 was lost (the camera delivered 52 next)");
   }
@@ -162,14 +166,11 @@ TEST_CASE("A dropped frame, a too slow camera or a short record make the result 
   SECTION("a silent gap in the timestamps") {
     test::RecordSpec spec;
     spec.width = spec.height = 4;
-    std::mt19937_64 rng(1);
-    LockInDemodulator d(test::settings_for(spec));
     std::uint64_t id = 0;
-    test::generate_record(spec, rng, [&](const test::RecordFrame& f) {
+    const LockInResult r = demodulate_with(spec, [&](LockInDemodulator& d, const test::RecordFrame& f) {
       if (f.id >= 600 && f.id < 603) return;  // three frames vanish, ids renumbered
       d.add_frame(f.value.data(), spec.width, ++id, f.time_s);
     });
-    const LockInResult r = d.finish();
     CHECK_FALSE(r.valid);
     CHECK_THAT(r.invalid_reason, Catch::Contains("frames are missing"));
   }

@@ -12,6 +12,7 @@
 #include "reconstruction/thermal.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/synthetic.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
@@ -255,14 +256,8 @@ namespace {
 // Runs `assimp info FILE` (Debian's assimp-utils, installed by tools/test) and
 // returns its output, or "" when it fails to import the file.
 std::string assimp_info(const std::filesystem::path& file) {
-  const std::string command = "assimp info '" + file.string() + "' 2>&1";
-  FILE* pipe = ::popen(command.c_str(), "r");
-  REQUIRE(pipe != nullptr);
-  std::string out;
-  char buffer[4096];
-  while (std::fgets(buffer, sizeof(buffer), pipe) != nullptr) out += buffer;
-  const int status = ::pclose(pipe);
-  return status == 0 ? out : "";
+  const test::CommandRun r = test::run_command("assimp info '" + file.string() + "'");
+  return r.exit_code == 0 ? r.out : "";
 }
 
 }  // namespace

@@ -1,10 +1,6 @@
 // tools/bench modbus: the stop path from the PLC's Stop write to 0 % lamp power at
 // the simulated device (through thermocell's PLC server and lamp driver on one
 // event loop, as in the daemon), and the setpoint stream's timing at the device.
-#include <boost/asio/executor_work_guard.hpp>
-#include <boost/asio/io_context.hpp>
-#include <boost/asio/post.hpp>
-
 #include <chrono>
 #include <cmath>
 #include <future>
@@ -15,6 +11,7 @@
 #include "drivers/plc/modbus_plc_server.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"
+#include "tests/support/event_loop.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 
 namespace thermocell::bench {
@@ -22,20 +19,13 @@ namespace {
 
 using namespace std::chrono_literals;
 
-template <class T, class Call>
-drivers::Result<T> on_loop(boost::asio::io_context& io, Call&& call) {
-  std::promise<drivers::Result<T>> promise;
-  boost::asio::post(io, [&] { call([&](drivers::Result<T> r) { promise.set_value(std::move(r)); }); });
-  return promise.get_future().get();
-}
 
 }  // namespace
 
 int run_modbus_bench(int trials, const std::string& map_file) {
   const SteadyClock clock;
-  boost::asio::io_context io;
-  auto work = boost::asio::make_work_guard(io);
-  std::thread loop([&] { io.run(); });
+  test::EventLoop loop;
+  boost::asio::io_context& io = loop.io();
 
   config::LampsConfig lamps_config;
   lamps_config.mode = config::DeviceMode::Simulated;
@@ -61,16 +51,16 @@ int run_modbus_bench(int trials, const std::string& map_file) {
   const auto ready = [](const drivers::Result<>& r) {
     if (!r.ok()) throw std::runtime_error(r.error().to_string());
   };
-  ready(on_loop<drivers::Done>(io, [&](auto done) { lamps.configure(clock.now() + 2s, done); }));
-  ready(on_loop<drivers::Done>(io, [&](auto done) { lamps.activate(clock.now() + 2s, done); }));
-  ready(on_loop<drivers::Done>(io, [&](auto done) { server.configure(clock.now() + 2s, done); }));
+  ready(loop.call<drivers::Done>([&](auto done) { lamps.configure(clock.now() + 2s, done); }));
+  ready(loop.call<drivers::Done>([&](auto done) { lamps.activate(clock.now() + 2s, done); }));
+  ready(loop.call<drivers::Done>([&](auto done) { server.configure(clock.now() + 2s, done); }));
   sim::PlcSimulator plc("127.0.0.1", server.port());
   plc.connect();
 
   const drivers::ExcitationCommand command{0.5, 20, 50, 3600s};
   std::vector<double> latency_ms;
   for (int t = 0; t < trials; ++t) {
-    if (!on_loop<drivers::ExcitationStarted>(io, [&](auto done) { lamps.start(command, clock.now() + 2s, done); }).ok()) {
+    if (!loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, clock.now() + 2s, done); }).ok()) {
       emit("modbus", "stop latency", "error_start_failed", 1, "trials");
       break;
     }
@@ -88,11 +78,11 @@ int run_modbus_bench(int trials, const std::string& map_file) {
   emit("modbus", c, "ratio_stop_latency_p99_vs_target_100ms", percentile(latency_ms, 99) / 100, "ratio");
 
   // Setpoint stream: 3 s at 50 Hz; arrival times at the device against the schedule.
-  const auto started = on_loop<drivers::ExcitationStarted>(io, [&](auto done) { lamps.start(command, clock.now() + 2s, done); });
+  const auto started = loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start(command, clock.now() + 2s, done); });
   if (started.ok()) {
     const auto t0 = started.value().phase_reference;
     std::this_thread::sleep_for(3s);
-    on_loop<drivers::LampReadback>(io, [&](auto done) { lamps.off(clock.now() + 2s, done); });
+    loop.call<drivers::LampReadback>([&](auto done) { lamps.off(clock.now() + 2s, done); });
     std::vector<double> lateness_ms, interval_ms;
     std::optional<Clock::time_point> previous;
     for (const auto& at : device.write_times()) {
@@ -115,9 +105,7 @@ int run_modbus_bench(int trials, const std::string& map_file) {
     emit("modbus", s, "arrival_after_schedule_ms_p50", percentile(lateness_ms, 50), "ms");
     emit("modbus", s, "arrival_after_schedule_ms_p99", percentile(lateness_ms, 99), "ms");
   }
-  work.reset();
-  io.stop();
-  loop.join();
+  loop.stop();
   return 0;
 }
 

@@ -19,12 +19,6 @@ std::string frequency_text(double f) {
   return s.str();
 }
 
-void write_tiff(const fs::path& file, const cv::Mat& image) {
-  const fs::path temporary = file.string() + ".tmp.tiff";
-  if (!cv::imwrite(temporary.string(), image)) throw std::runtime_error(temporary.string() + ": cannot write");
-  fs::rename(temporary, file);
-}
-
 cv::Mat read_tiff(const fs::path& file, const CameraIntrinsics& camera) {
   cv::Mat image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
   if (image.empty()) throw std::runtime_error(file.string() + ": cannot read the image");
@@ -39,11 +33,17 @@ cv::Mat read_tiff(const fs::path& file, const CameraIntrinsics& camera) {
 
 }  // namespace
 
+void write_float_tiff(const fs::path& file, const cv::Mat& image) {
+  const fs::path temporary = file.string() + ".tmp.tiff";
+  if (!cv::imwrite(temporary.string(), image)) throw std::runtime_error(temporary.string() + ": cannot write");
+  fs::rename(temporary, file);
+}
+
 void write_field(const fs::path& dir, const FieldData& field) {
   fs::create_directories(dir);
   for (const LayerImages& layer : field.layers) {
-    write_tiff(dir / ("amplitude_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.amplitude);
-    write_tiff(dir / ("phase_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.phase);
+    write_float_tiff(dir / ("amplitude_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.amplitude);
+    write_float_tiff(dir / ("phase_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.phase);
   }
   const CameraIntrinsics& c = field.camera.intrinsics;
   json pose;

@@ -14,6 +14,8 @@
 namespace thermocell {
 
 void write_field(const std::filesystem::path& dir, const FieldData& field);
+// A 32-bit float TIFF written under a temporary name and renamed.
+void write_float_tiff(const std::filesystem::path& file, const cv::Mat& image);
 // Throws std::runtime_error naming the file and what is wrong.
 FieldData read_field(const std::filesystem::path& dir);
 // Every sub-folder of `fields_dir` holding a pose.json, in field-id order.

@@ -135,10 +135,7 @@ int pose_command(const std::string& intrinsics_file, const std::string& correspo
 }
 
 void write_float_tiff(const std::filesystem::path& file, const std::vector<float>& values, int width, int height) {
-  const cv::Mat image(height, width, CV_32FC1, const_cast<float*>(values.data()));
-  const std::filesystem::path temporary = file.string() + ".tmp.tiff";
-  if (!cv::imwrite(temporary.string(), image)) throw std::runtime_error("cannot write " + temporary.string());
-  std::filesystem::rename(temporary, file);
+  thermocell::write_float_tiff(file, cv::Mat(height, width, CV_32FC1, const_cast<float*>(values.data())));
 }
 
 int lockin_command(const std::string& record_file, double frequency_hz, double phase_ref_s, int transient_periods,

@@ -32,9 +32,14 @@ std::string to_text(const pugi::xml_document& doc) {
   return out.str();
 }
 
-pugi::xml_document command_root(const char* name, std::uint32_t sequence, pugi::xml_node& element) {
+pugi::xml_document message_root(const char* root, const char* name, pugi::xml_node& element) {
   pugi::xml_document doc;
-  element = doc.append_child("Thermocell").append_child(name);
+  element = doc.append_child(root).append_child(name);
+  return doc;
+}
+
+pugi::xml_document command_root(const char* name, std::uint32_t sequence, pugi::xml_node& element) {
+  pugi::xml_document doc = message_root("Thermocell", name, element);
   element.append_attribute("Seq") = sequence;
   return doc;
 }
@@ -107,38 +112,87 @@ std::string encode(const StateQuery& q) {
   return to_text(doc);
 }
 
-Decoded decode_robot(std::string_view xml) {
-  Decoded out;
-  pugi::xml_document doc;
+namespace {
+
+// Parses one message: `root` holding exactly one element without duplicated
+// attributes (pugixml would quietly take the first). Returns that element, or an
+// empty node with `error` set.
+pugi::xml_node message_body(pugi::xml_document& doc, std::string_view xml, const char* root, std::string& error) {
   const pugi::xml_parse_result parsed = doc.load_buffer(xml.data(), xml.size(), pugi::parse_default, pugi::encoding_utf8);
   if (!parsed) {
-    out.error = std::string("malformed XML at byte ") + std::to_string(parsed.offset) + ": " + parsed.description();
-    return out;
+    error = std::string("malformed XML at byte ") + std::to_string(parsed.offset) + ": " + parsed.description();
+    return {};
   }
-  const pugi::xml_node root = doc.document_element();
-  if (std::string_view(root.name()) != "Robot") {
-    out.error = std::string("expected a <Robot> message, got <") + root.name() + ">";
-    return out;
+  const pugi::xml_node top = doc.document_element();
+  if (std::string_view(top.name()) != root) {
+    error = std::string("expected a <") + root + "> message, got <" + top.name() + ">";
+    return {};
   }
-  const pugi::xml_node body = root.first_child();
+  const pugi::xml_node body = top.first_child();
   if (!body || body.next_sibling()) {
-    out.error = "a <Robot> message holds exactly one element";
-    return out;
+    error = std::string("a <") + root + "> message holds exactly one element";
+    return {};
   }
-  // Duplicated attributes are an error: pugixml would quietly take the first.
-  for (pugi::xml_node n : {body, body.child("Pos"), body.child("Axis")}) {
+  for (pugi::xml_node n : {body, body.first_child(), body.first_child().next_sibling()}) {
     if (!n) continue;
     for (pugi::xml_attribute a = n.first_attribute(); a; a = a.next_attribute()) {
       for (pugi::xml_attribute b = a.next_attribute(); b; b = b.next_attribute()) {
         if (std::string_view(a.name()) == b.name()) {
-          out.error = std::string("<") + n.name() + "> has attribute " + a.name() + " twice";
-          return out;
+          error = std::string("<") + n.name() + "> has attribute " + a.name() + " twice";
+          return {};
         }
       }
     }
   }
-  const std::string_view name = body.name();
+  return body;
+}
+
+}  // namespace
+
+std::string encode(const Accepted& a) {
+  pugi::xml_node e;
+  pugi::xml_document doc = message_root("Robot", "Accepted", e);
+  e.append_attribute("Seq") = a.sequence;
+  return to_text(doc);
+}
+
+std::string encode(const InPosition& p) {
+  pugi::xml_node e;
+  pugi::xml_document doc = message_root("Robot", "InPosition", e);
+  e.append_attribute("Seq") = p.sequence;
+  put_frame(e.append_child("Pos"), p.actual);
+  pugi::xml_node axis = e.append_child("Axis");
+  for (int k = 0; k < 6; ++k) put_fixed(axis, ("A" + std::to_string(k + 1)).c_str(), p.axes[static_cast<std::size_t>(k)]);
+  return to_text(doc);
+}
+
+std::string encode(const RobotError& r) {
+  pugi::xml_node e;
+  pugi::xml_document doc = message_root("Robot", "Error", e);
+  e.append_attribute("Seq") = r.sequence;
+  e.append_attribute("Code") = r.code;
+  e.text().set(r.text.c_str());
+  return to_text(doc);
+}
+
+std::string encode(const RobotState& s) {
+  pugi::xml_node e;
+  pugi::xml_document doc = message_root("Robot", "State", e);
+  static constexpr const char* kModes[] = {"T1", "T2", "AUT", "EXT"};
+  e.append_attribute("Mode") = kModes[static_cast<int>(s.mode)];
+  e.append_attribute("Drives") = s.drives_on ? 1 : 0;
+  e.append_attribute("Program") = s.program_running ? "RUNNING" : "STOPPED";
+  e.append_attribute("EStop") = s.emergency_stop ? 1 : 0;
+  return to_text(doc);
+}
+
+Decoded decode_robot(std::string_view xml) {
+  Decoded out;
+  pugi::xml_document doc;
   std::string& error = out.error;
+  const pugi::xml_node body = message_body(doc, xml, "Robot", error);
+  if (!body) return out;
+  const std::string_view name = body.name();
   if (name == "Accepted") {
     Accepted a;
     if (sequence(body, a.sequence, error)) out.message = a;
@@ -184,26 +238,73 @@ Decoded decode_robot(std::string_view xml) {
   return out;
 }
 
+DecodedAs<Command> decode_command(std::string_view xml) {
+  DecodedAs<Command> out;
+  pugi::xml_document doc;
+  std::string& error = out.error;
+  const pugi::xml_node body = message_body(doc, xml, "Thermocell", error);
+  if (!body) return out;
+  const std::string_view name = body.name();
+  if (name == "Move") {
+    MoveCommand m;
+    const std::string_view type = body.attribute("Type").value();
+    long long base = 0, tool = 0;
+    if (type == "PTP") m.motion = MoveCommand::Motion::Ptp;
+    else if (type == "LIN") m.motion = MoveCommand::Motion::Lin;
+    else {
+      error = "<Move> Type=\"" + std::string(type) + "\" is not PTP or LIN";
+      return out;
+    }
+    if (!sequence(body, m.sequence, error) || !integer(body, "Base", base, error) || !integer(body, "Tool", tool, error) ||
+        !number(body, "Vel", m.speed_pct, error)) {
+      return out;
+    }
+    if (!body.child("Target")) {
+      error = "<Move> needs <Target>";
+      return out;
+    }
+    if (!frame(body.child("Target"), m.target, error)) return out;
+    if (m.speed_pct <= 0 || m.speed_pct > 100) {
+      error = "<Move> Vel must be in (0, 100] %";
+      return out;
+    }
+    m.base = static_cast<int>(base);
+    m.tool = static_cast<int>(tool);
+    out.message = m;
+  } else if (name == "Stop") {
+    StopCommand c;
+    if (sequence(body, c.sequence, error)) out.message = c;
+  } else if (name == "State") {
+    StateQuery q;
+    if (sequence(body, q.sequence, error)) out.message = q;
+  } else {
+    error = "unknown command <" + std::string(name) + ">";
+  }
+  return out;
+}
+
+Framer::Framer(std::string_view root) : open_("<" + std::string(root)), close_("</" + std::string(root) + ">") {}
+
 Framer::Output Framer::feed(std::string_view bytes) {
   Output out;
   buffer_.append(bytes);
-  static constexpr std::string_view kOpen = "<Robot", kClose = "</Robot>";
+  const std::string_view open = open_, close = close_;
   while (true) {
-    const auto start = buffer_.find(kOpen);
+    const auto start = buffer_.find(open);
     if (start == std::string::npos) {
       // Only whitespace may stand between messages.
-      if (buffer_.find_first_not_of(" \t\r\n") != std::string::npos && buffer_.size() > kOpen.size()) {
-        out.error = "bytes that are no <Robot> message: '" + buffer_.substr(0, 40) + "'";
+      if (buffer_.find_first_not_of(" \t\r\n") != std::string::npos && buffer_.size() > open.size()) {
+        out.error = "bytes that are no " + open_ + "> message: '" + buffer_.substr(0, 40) + "'";
         buffer_.clear();
       }
       break;
     }
     if (buffer_.find_first_not_of(" \t\r\n") < start) {
-      out.error = "bytes before a <Robot> message: '" + buffer_.substr(0, std::min<std::size_t>(start, 40)) + "'";
+      out.error = "bytes before a " + open_ + "> message: '" + buffer_.substr(0, std::min<std::size_t>(start, 40)) + "'";
       buffer_.erase(0, start);
       continue;
     }
-    const auto end = buffer_.find(kClose, start);
+    const auto end = buffer_.find(close, start);
     if (end == std::string::npos) {
       if (buffer_.size() - start > kMaxMessageBytes) {
         out.error = "a message longer than " + std::to_string(kMaxMessageBytes) + " bytes";
@@ -211,8 +312,8 @@ Framer::Output Framer::feed(std::string_view bytes) {
       }
       break;
     }
-    out.messages.push_back(buffer_.substr(start, end + kClose.size() - start));
-    buffer_.erase(0, end + kClose.size());
+    out.messages.push_back(buffer_.substr(start, end + close.size() - start));
+    buffer_.erase(0, end + close.size());
   }
   return out;
 }

@@ -39,6 +39,7 @@ struct StateQuery {
 std::string encode(const MoveCommand& m);
 std::string encode(const StopCommand& s);
 std::string encode(const StateQuery& q);
+using Command = std::variant<MoveCommand, StopCommand, StateQuery>;
 
 // robot -> thermocell
 struct Accepted {
@@ -61,16 +62,27 @@ struct RobotState {
   bool emergency_stop = false;
 };
 using RobotMessage = std::variant<Accepted, InPosition, RobotError, RobotState>;
+// The robot side's messages, as the KRL program sends them (the simulator uses these).
+std::string encode(const Accepted& a);
+std::string encode(const InPosition& p);
+std::string encode(const RobotError& e);
+std::string encode(const RobotState& s);
 
-struct Decoded {
-  std::optional<RobotMessage> message;
+template <class Message>
+struct DecodedAs {
+  std::optional<Message> message;
   std::string error;  // what is wrong and where, when !message
 };
+using Decoded = DecodedAs<RobotMessage>;
 Decoded decode_robot(std::string_view xml);
+// thermocell's commands, as the KRL program reads them.
+DecodedAs<Command> decode_command(std::string_view xml);
 
-// Cuts a byte stream into complete <Robot>...</Robot> messages.
+// Cuts a byte stream into complete <Root>...</Root> messages: <Robot> on our side,
+// <Thermocell> on the robot's.
 class Framer {
  public:
+  explicit Framer(std::string_view root = "Robot");
   // Appends bytes; complete messages are returned in order. An error (oversize,
   // bytes that are no message) clears the buffer and is reported once.
   struct Output {
@@ -81,6 +93,8 @@ class Framer {
   std::size_t buffered() const { return buffer_.size(); }
 
  private:
+  std::string open_;   // "<Root"
+  std::string close_;  // "</Root>"
   std::string buffer_;
 };
 

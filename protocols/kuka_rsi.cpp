@@ -10,7 +10,7 @@ std::string_view to_string(ParseError error) {
   switch (error) {
     case ParseError::None: return "none";
     case ParseError::TooLarge: return "datagram larger than 4096 bytes";
-    case ParseError::NotRob: return "not a <Rob> packet";
+    case ParseError::NotRob: return "not the expected root element (<Rob> or <Sen>)";
     case ParseError::Truncated: return "truncated or malformed XML";
     case ParseError::MissingIpoc: return "no IPOC";
     case ParseError::BadNumber: return "a value is not a number";
@@ -120,9 +120,14 @@ ParseError read_axes(const Attribute* attributes, std::size_t count, Axes& out) 
 
 }  // namespace
 
-ParseError parse_robot(std::string_view datagram, RobotPacket& packet) {
+namespace {
+
+// Walks `<Root attributes>` and its child elements up to `</Root>`: `on_root` sees the
+// root's attributes, `on_element` each child's name, attributes and text. Both
+// packets are flat, so nested elements are not expected.
+template <class OnRoot, class OnElement>
+ParseError walk(std::string_view datagram, std::string_view root, OnRoot on_root, OnElement on_element) {
   if (datagram.size() > kMaxPacketBytes) return ParseError::TooLarge;
-  packet = RobotPacket{};
   Cursor c{datagram.data(), datagram.data() + datagram.size()};
   c.skip_space();
   if (c.starts("<?xml")) {
@@ -131,24 +136,24 @@ ParseError parse_robot(std::string_view datagram, RobotPacket& packet) {
     c.p += 2;
     c.skip_space();
   }
-  if (!c.starts("<Rob")) return ParseError::NotRob;
-  c.p += 4;
+  if (!c.starts("<") || (c.p + 1 + root.size() > c.end) || std::memcmp(c.p + 1, root.data(), root.size()) != 0) {
+    return ParseError::NotRob;
+  }
+  c.p += 1 + root.size();
   Attribute attributes[16];
   std::size_t count = 0;
   bool self_closing = false;
   if (const ParseError e = read_attributes(c, attributes, 16, count, self_closing); e != ParseError::None) return e;
   if (self_closing) return ParseError::MissingIpoc;
-  for (std::size_t i = 0; i < count; ++i) {
-    if (attributes[i].name == "Type" || attributes[i].name == "TYPE") {
-      const std::size_t n = std::min(attributes[i].value.size(), packet.type.size() - 1);
-      std::memcpy(packet.type.data(), attributes[i].value.data(), n);
-    }
-  }
-  bool has_ipoc = false;
+  on_root(attributes, count);
   while (true) {
     c.skip_space();
     if (c.p >= c.end) return ParseError::Truncated;
-    if (c.starts("</Rob")) break;
+    if (c.starts("</")) {
+      c.p += 2;
+      if (!c.starts(root)) return ParseError::Truncated;
+      break;
+    }
     if (*c.p != '<') {  // text between elements
       ++c.p;
       continue;
@@ -172,38 +177,103 @@ ParseError parse_robot(std::string_view datagram, RobotPacket& packet) {
       if (c.p >= c.end || *c.p != '>') return ParseError::Truncated;
       ++c.p;
     }
-    const auto once = [](bool& seen) {
-      const bool first = !seen;
-      seen = true;
-      return first;
-    };
-    ParseError e = ParseError::None;
-    if (element == "RIst") {
-      if (!once(packet.has_actual)) return ParseError::Duplicate;
-      e = read_cartesian(attributes, count, packet.actual);
-    } else if (element == "RSol") {
-      if (!once(packet.has_commanded)) return ParseError::Duplicate;
-      e = read_cartesian(attributes, count, packet.commanded);
-    } else if (element == "AIPos") {
-      if (!once(packet.has_axes_actual)) return ParseError::Duplicate;
-      e = read_axes(attributes, count, packet.axes_actual);
-    } else if (element == "ASPos") {
-      if (!once(packet.has_axes_commanded)) return ParseError::Duplicate;
-      e = read_axes(attributes, count, packet.axes_commanded);
-    } else if (element == "Delay") {
-      if (!once(packet.has_delay)) return ParseError::Duplicate;
-      for (std::size_t i = 0; i < count; ++i) {
-        if (attributes[i].name == "D") e = parse_integer(attributes[i].value, packet.delay);
-      }
-    } else if (element == "Digin") {
-      if (!once(packet.has_digital_in)) return ParseError::Duplicate;
-      e = parse_integer(text, packet.digital_in);
-    } else if (element == "IPOC") {
-      if (!once(has_ipoc)) return ParseError::Duplicate;
-      e = parse_integer(text, packet.ipoc);
-    }
-    if (e != ParseError::None) return e;
+    if (const ParseError e = on_element(element, attributes, count, text); e != ParseError::None) return e;
   }
+  return ParseError::None;
+}
+
+void read_type(const Attribute* attributes, std::size_t count, std::array<char, 32>& type) {
+  for (std::size_t i = 0; i < count; ++i) {
+    if (attributes[i].name == "Type" || attributes[i].name == "TYPE") {
+      const std::size_t n = std::min(attributes[i].value.size(), type.size() - 1);
+      std::memcpy(type.data(), attributes[i].value.data(), n);
+    }
+  }
+}
+
+bool once(bool& seen) {
+  const bool first = !seen;
+  seen = true;
+  return first;
+}
+
+}  // namespace
+
+ParseError parse_robot(std::string_view datagram, RobotPacket& packet) {
+  packet = RobotPacket{};
+  bool has_ipoc = false;
+  const ParseError e = walk(
+      datagram, "Rob", [&](const Attribute* a, std::size_t n) { read_type(a, n, packet.type); },
+      [&](std::string_view element, const Attribute* attributes, std::size_t count, std::string_view text) {
+        if (element == "RIst") {
+          if (!once(packet.has_actual)) return ParseError::Duplicate;
+          return read_cartesian(attributes, count, packet.actual);
+        }
+        if (element == "RSol") {
+          if (!once(packet.has_commanded)) return ParseError::Duplicate;
+          return read_cartesian(attributes, count, packet.commanded);
+        }
+        if (element == "AIPos") {
+          if (!once(packet.has_axes_actual)) return ParseError::Duplicate;
+          return read_axes(attributes, count, packet.axes_actual);
+        }
+        if (element == "ASPos") {
+          if (!once(packet.has_axes_commanded)) return ParseError::Duplicate;
+          return read_axes(attributes, count, packet.axes_commanded);
+        }
+        if (element == "Delay") {
+          if (!once(packet.has_delay)) return ParseError::Duplicate;
+          for (std::size_t i = 0; i < count; ++i) {
+            if (attributes[i].name == "D") return parse_integer(attributes[i].value, packet.delay);
+          }
+          return ParseError::None;
+        }
+        if (element == "Digin") {
+          if (!once(packet.has_digital_in)) return ParseError::Duplicate;
+          return parse_integer(text, packet.digital_in);
+        }
+        if (element == "IPOC") {
+          if (!once(has_ipoc)) return ParseError::Duplicate;
+          return parse_integer(text, packet.ipoc);
+        }
+        return ParseError::None;
+      });
+  if (e != ParseError::None) return e;
+  return has_ipoc ? ParseError::None : ParseError::MissingIpoc;
+}
+
+ParseError parse_sensor(std::string_view datagram, SensorPacket& packet) {
+  packet = SensorPacket{};
+  bool has_ipoc = false, has_stop = false, has_digital_out = false;
+  const ParseError e = walk(
+      datagram, "Sen", [&](const Attribute* a, std::size_t n) { read_type(a, n, packet.type); },
+      [&](std::string_view element, const Attribute* attributes, std::size_t count, std::string_view text) {
+        if (element == "RKorr") {
+          if (!once(packet.has_cartesian)) return ParseError::Duplicate;
+          return read_cartesian(attributes, count, packet.cartesian);
+        }
+        if (element == "AKorr") {
+          if (!once(packet.has_axes)) return ParseError::Duplicate;
+          return read_axes(attributes, count, packet.axes);
+        }
+        if (element == "Stop") {
+          if (!once(has_stop)) return ParseError::Duplicate;
+          int stop = 0;
+          const ParseError s = parse_integer(text, stop);
+          packet.stop = stop != 0;
+          return s;
+        }
+        if (element == "Digout") {
+          if (!once(has_digital_out)) return ParseError::Duplicate;
+          return parse_integer(text, packet.digital_out);
+        }
+        if (element == "IPOC") {
+          if (!once(has_ipoc)) return ParseError::Duplicate;
+          return parse_integer(text, packet.ipoc);
+        }
+        return ParseError::None;
+      });
+  if (e != ParseError::None) return e;
   return has_ipoc ? ParseError::None : ParseError::MissingIpoc;
 }
 
@@ -273,6 +343,50 @@ std::size_t write_sensor(const SensorReply& reply, char* buffer, std::size_t cap
   w.text("</Digout><IPOC>");
   w.integer(reply.ipoc);
   w.text("</IPOC></Sen>");
+  return w.ok ? static_cast<std::size_t>(w.p - buffer) : 0;
+}
+
+std::size_t write_robot(const RobotPacket& packet, char* buffer, std::size_t capacity) {
+  Writer w{buffer, buffer + capacity};
+  w.text("<Rob Type=\"");
+  w.text(std::string_view(packet.type.data()));
+  w.text("\">");
+  const auto cartesian = [&](std::string_view name, const Cartesian& k) {
+    const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
+    static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
+    w.text(name);
+    for (int i = 0; i < 6; ++i) {
+      w.text(kNames[i]);
+      w.number(values[i]);
+    }
+    w.text("\"/>");
+  };
+  const auto axes = [&](std::string_view name, const Axes& a) {
+    static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
+    w.text(name);
+    for (int i = 0; i < 6; ++i) {
+      w.text(kNames[i]);
+      w.number(a[static_cast<std::size_t>(i)]);
+    }
+    w.text("\"/>");
+  };
+  if (packet.has_actual) cartesian("<RIst", packet.actual);
+  if (packet.has_commanded) cartesian("<RSol", packet.commanded);
+  if (packet.has_axes_actual) axes("<AIPos", packet.axes_actual);
+  if (packet.has_axes_commanded) axes("<ASPos", packet.axes_commanded);
+  if (packet.has_delay) {
+    w.text("<Delay D=\"");
+    w.integer(static_cast<std::uint64_t>(packet.delay < 0 ? 0 : packet.delay));
+    w.text("\"/>");
+  }
+  if (packet.has_digital_in) {
+    w.text("<Digin>");
+    w.integer(packet.digital_in);
+    w.text("</Digin>");
+  }
+  w.text("<IPOC>");
+  w.integer(packet.ipoc);
+  w.text("</IPOC></Rob>");
   return w.ok ? static_cast<std::size_t>(w.p - buffer) : 0;
 }
 

@@ -35,6 +35,7 @@ struct RobotPacket {
   std::uint64_t ipoc = 0;        // required
 };
 
+// NotRob: the root element is not the expected one (<Rob>, or <Sen> for parse_sensor).
 enum class ParseError { None, TooLarge, NotRob, Truncated, MissingIpoc, BadNumber, NotFinite, Duplicate };
 std::string_view to_string(ParseError error);
 
@@ -54,5 +55,20 @@ struct SensorReply {
 
 // Writes the <Sen> datagram into `buffer`; returns its length, or 0 when it does not fit.
 std::size_t write_sensor(const SensorReply& reply, char* buffer, std::size_t capacity);
+
+// The robot's side, for the simulator and for tests: a <Sen> answer as the KRC reads
+// it, and the <Rob> packet as the KRC writes it (only the elements marked present).
+struct SensorPacket {
+  std::array<char, 32> type{};
+  Cartesian cartesian;  // RKorr
+  bool has_cartesian = false;
+  Axes axes{};          // AKorr
+  bool has_axes = false;
+  bool stop = false;
+  std::uint64_t digital_out = 0;
+  std::uint64_t ipoc = 0;  // required
+};
+ParseError parse_sensor(std::string_view datagram, SensorPacket& packet);
+std::size_t write_robot(const RobotPacket& packet, char* buffer, std::size_t capacity);
 
 }  // namespace thermocell::rsi

@@ -88,3 +88,60 @@ TEST_CASE("EKI: the framer cuts the stream at message ends", "[eki]") {
   CHECK(out.error == "a message longer than 16384 bytes");
   CHECK(framer.buffered() == 0);
 }
+
+TEST_CASE("EKI: the robot side reads our commands and writes its answers, round trip", "[eki]") {
+  MoveCommand move;
+  move.sequence = 7;
+  move.motion = MoveCommand::Motion::Lin;
+  move.base = 3;
+  move.tool = 4;
+  move.speed_pct = 12.5;
+  move.target = {1, 2, 3, 4, 5, 6};
+  auto c = decode_command(encode(move));
+  REQUIRE(c.message);
+  const auto& m = std::get<MoveCommand>(*c.message);
+  CHECK(m.sequence == 7);
+  CHECK(m.motion == MoveCommand::Motion::Lin);
+  CHECK(m.base == 3);
+  CHECK(m.tool == 4);
+  CHECK(m.speed_pct == 12.5);
+  CHECK(m.target.c == 6);
+  c = decode_command(encode(StopCommand{8}));
+  REQUIRE(c.message);
+  CHECK(std::get<StopCommand>(*c.message).sequence == 8);
+  CHECK(decode_command("<Thermocell><Move Seq=\"1\" Type=\"CIRC\" Base=\"1\" Tool=\"0\" Vel=\"10\"/></Thermocell>").error ==
+        "<Move> Type=\"CIRC\" is not PTP or LIN");
+  CHECK(decode_command("<Thermocell><Move Seq=\"1\" Type=\"PTP\" Base=\"1\" Tool=\"0\" Vel=\"10\"/></Thermocell>").error ==
+        "<Move> needs <Target>");
+  CHECK(decode_command("<Thermocell><Move Seq=\"1\" Type=\"PTP\" Base=\"1\" Tool=\"0\" Vel=\"150\"><Target X=\"0\" "
+                       "Y=\"0\" Z=\"0\" A=\"0\" B=\"0\" C=\"0\"/></Move></Thermocell>")
+            .error == "<Move> Vel must be in (0, 100] %");
+  CHECK(decode_command("<Robot><Stop Seq=\"1\"/></Robot>").error == "expected a <Thermocell> message, got <Robot>");
+
+  InPosition p;
+  p.sequence = 7;
+  p.actual = {1200.4, -35.3, 980.1, 179.9, -0.5, -179.7};
+  p.axes = {10, -90, 90, 0, 45, -30.5};
+  auto r = decode_robot(encode(p));
+  REQUIRE(r.message);
+  CHECK(std::get<InPosition>(*r.message).actual.x == 1200.4);
+  CHECK(std::get<InPosition>(*r.message).axes[5] == -30.5);
+  r = decode_robot(encode(RobotError{7, 1402, "Software limit switch A3 & <more>"}));
+  REQUIRE(r.message);
+  CHECK(std::get<RobotError>(*r.message).text == "Software limit switch A3 & <more>");
+  RobotState s;
+  s.mode = RobotState::Mode::Ext;
+  s.drives_on = true;
+  s.program_running = true;
+  s.emergency_stop = true;
+  r = decode_robot(encode(s));
+  REQUIRE(r.message);
+  CHECK(std::get<RobotState>(*r.message).mode == RobotState::Mode::Ext);
+  CHECK(std::get<RobotState>(*r.message).emergency_stop);
+  CHECK(decode_robot(encode(Accepted{9})).message);
+
+  Framer robot_side("Thermocell");
+  const auto out = robot_side.feed(encode(StopCommand{1}) + encode(StateQuery{2}));
+  CHECK(out.messages.size() == 2);
+  CHECK(out.error.empty());
+}

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <cstdio>
 #include <string>
 
 #include "protocols/kuka_rsi.hpp"
@@ -75,4 +76,51 @@ TEST_CASE("RSI: the answer echoes the IPOC and carries the correction", "[rsi]")
         "<Sen Type=\"ImFree\"><RKorr X=\"0.1000\" Y=\"-0.2000\" Z=\"0.0000\" A=\"0.0000\" B=\"0.0000\" C=\"0.0500\"/>"
         "<Stop>1</Stop><Digout>0</Digout><IPOC>4208453180</IPOC></Sen>");
   CHECK(write_sensor(reply, buffer, 40) == 0);  // does not fit: nothing half-written is reported as sent
+}
+
+TEST_CASE("RSI: the robot's side writes <Rob> and reads <Sen>, round trip", "[rsi]") {
+  RobotPacket sent;
+  std::snprintf(sent.type.data(), sent.type.size(), "%s", "ImFree");
+  sent.actual = {1200.5, -35.25, 980, 179.9, -0.5, -179.75};
+  sent.has_actual = true;
+  sent.axes_actual = {10, -90, 90, 0, 45, -30.5};
+  sent.has_axes_actual = true;
+  sent.delay = 3;
+  sent.has_delay = true;
+  sent.ipoc = 123456;
+  char buffer[1024];
+  const std::size_t n = write_robot(sent, buffer, sizeof(buffer));
+  REQUIRE(n > 0);
+  RobotPacket read;
+  REQUIRE(parse_robot(std::string_view(buffer, n), read) == ParseError::None);
+  CHECK(std::string(read.type.data()) == "ImFree");
+  CHECK(read.actual.c == -179.75);
+  CHECK(read.axes_actual[5] == -30.5);
+  CHECK_FALSE(read.has_commanded);
+  CHECK(read.delay == 3);
+  CHECK(read.ipoc == 123456);
+  CHECK(write_robot(sent, buffer, 60) == 0);
+
+  SensorReply reply;
+  reply.type = "ImFree";
+  reply.correction = SensorReply::Correction::AxesAKorr;
+  reply.axes = {0.01, 0, 0, 0, 0, -0.02};
+  reply.stop = true;
+  reply.digital_out = 6;
+  reply.ipoc = 123456;
+  const std::size_t m = write_sensor(reply, buffer, sizeof(buffer));
+  SensorPacket answer;
+  REQUIRE(parse_sensor(std::string_view(buffer, m), answer) == ParseError::None);
+  CHECK(std::string(answer.type.data()) == "ImFree");
+  CHECK(answer.has_axes);
+  CHECK_FALSE(answer.has_cartesian);
+  CHECK(answer.axes[5] == -0.02);
+  CHECK(answer.stop);
+  CHECK(answer.digital_out == 6);
+  CHECK(answer.ipoc == 123456);
+
+  CHECK(parse_sensor("<Sen Type=\"x\"><Stop>1</Stop></Sen>", answer) == ParseError::MissingIpoc);
+  CHECK(parse_sensor("<Sen><Stop>1</Stop><Stop>0</Stop><IPOC>1</IPOC></Sen>", answer) == ParseError::Duplicate);
+  CHECK(parse_sensor("<Rob><IPOC>1</IPOC></Rob>", answer) == ParseError::NotRob);
+  CHECK(parse_sensor("<Sen><RKorr X=\"inf\"/><IPOC>1</IPOC></Sen>", answer) == ParseError::NotFinite);
 }

@@ -29,6 +29,10 @@ enum class DeviceMode { Simulated, Hardware };
 
 struct RobotLinkConfig {
   enum class EkiRole { Client, Server };
+  // The POSCORR limits set in the RSI context of drivers/kuka/krc; the robot refuses
+  // larger corrections itself, we refuse to configure them.
+  static constexpr double kPosCorrLimitMm = 5;
+  static constexpr double kPosCorrLimitDeg = 0.5;
   DeviceMode mode = DeviceMode::Simulated;
   EkiRole eki_role = EkiRole::Client;
   Endpoint eki;  // the robot's EKI socket (client role) or ours (server role)
@@ -39,6 +43,12 @@ struct RobotLinkConfig {
   Endpoint rsi;                        // where thermocell listens for the robot's <Rob> packets
   int rsi_cycle_ms = 4;                // 4 (IPO_FAST) or 12 (IPO)
   std::string rsi_sensor_type = "ImFree";
+  // Corrections thermocell may send (RKorr, mm and degrees per cycle), zero unless
+  // asked for; never above kPosCorrLimitMm / kPosCorrLimitDeg.
+  double rsi_max_correction_mm = 0.5;
+  double rsi_max_correction_deg = 0.05;
+  int rsi_late_reply_us = 1000;  // an answer later than this after the receive counts as late
+  int rsi_silence_ms = 100;      // no packet for this long: the robot stopped RSI
   double standstill_tolerance_mm = 0.05;
   double standstill_tolerance_deg = 0.01;
 };

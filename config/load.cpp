@@ -345,6 +345,25 @@ SceneConfig load_scene(const fs::path& file) {
     scene.robot_error.thermal_drift_mm_per_h = robot->real_or("thermal_drift_mm_per_h", 0.25, 0, 100);
     robot->done();
   }
+  if (auto robot = top.map_if_present("robot")) {
+    RobotSimulation& r = scene.robot;
+    r.max_speed_mm_s = robot->real_or("max_speed_mm_s", 2000, 1, 10000);
+    r.max_accel_mm_s2 = robot->real_or("max_accel_mm_s2", 2000, 1, 100000);
+    r.max_rotation_deg_s = robot->real_or("max_rotation_deg_s", 120, 1, 1000);
+    r.rsi_timeout_packets = to_int(robot->integer_or("rsi_timeout_packets", 100, 1, 100000));
+    if (auto faults = robot->map_if_present("faults")) {
+      RobotFaults& f = r.faults;
+      f.rsi_drop_every = to_int(faults->integer_or("rsi_drop_every", 0, 0, 1'000'000));
+      f.rsi_garble_every = to_int(faults->integer_or("rsi_garble_every", 0, 0, 1'000'000));
+      f.rsi_late_every = to_int(faults->integer_or("rsi_late_every", 0, 0, 1'000'000));
+      f.rsi_late_ms = faults->real_or("rsi_late_ms", 0, 0, 1000);
+      f.refuse_move = to_int(faults->integer_or("refuse_move", 0, 0, 1'000'000));
+      f.disconnect_in_move = to_int(faults->integer_or("disconnect_in_move", 0, 0, 1'000'000));
+      f.estop_in_move = to_int(faults->integer_or("estop_in_move", 0, 0, 1'000'000));
+      faults->done();
+    }
+    robot->done();
+  }
 
   MapReader camera = top.map("camera");
   scene.camera.intrinsics_file = camera.path("intrinsics", PathKind::File);
@@ -396,6 +415,14 @@ CellConfig load_cell(const fs::path& file) {
       rsi.fail("cycle_ms", "expected 4 (IPO_FAST) or 12 (IPO), got " + std::to_string(r.rsi_cycle_ms));
     }
     r.rsi_sensor_type = rsi.text_or("sensor_type", "ImFree");
+    if (r.rsi_sensor_type.empty() || r.rsi_sensor_type.size() > 31 ||
+        r.rsi_sensor_type.find_first_of("\"<>&' ") != std::string::npos) {
+      rsi.fail("sensor_type", "expected 1-31 characters without quotes, spaces or markup");
+    }
+    r.rsi_max_correction_mm = rsi.real_or("max_correction_mm", 0.5, 0, RobotLinkConfig::kPosCorrLimitMm);
+    r.rsi_max_correction_deg = rsi.real_or("max_correction_deg", 0.05, 0, RobotLinkConfig::kPosCorrLimitDeg);
+    r.rsi_late_reply_us = to_int(rsi.integer_or("late_reply_us", 1000, 50, r.rsi_cycle_ms * 1000));
+    r.rsi_silence_ms = to_int(rsi.integer_or("silence_ms", 100, 3 * r.rsi_cycle_ms, 10000));
     rsi.done();
     r.standstill_tolerance_mm = robot.real_or("standstill_tolerance_mm", 0.05, 0.001, 10);
     r.standstill_tolerance_deg = robot.real_or("standstill_tolerance_deg", 0.01, 0.0001, 1);

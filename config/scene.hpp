@@ -43,6 +43,28 @@ struct RobotErrorModel {
   double thermal_drift_mm_per_h = 0.25;
 };
 
+// Faults the robot simulator injects, by the count of RSI cycles or of moves
+// (0: never). Moves count from 1 in the order the simulator receives them.
+struct RobotFaults {
+  int rsi_drop_every = 0;      // the robot's packet is lost
+  int rsi_garble_every = 0;    // the robot sends a malformed packet
+  int rsi_late_every = 0;      // the robot sends a packet late by rsi_late_ms
+  double rsi_late_ms = 0;
+  int refuse_move = 0;         // answered with an error instead of moving
+  int disconnect_in_move = 0;  // the EKI link drops halfway through this move
+  int estop_in_move = 0;       // E-stop halfway through this move
+};
+
+// The simulated KRC: its motion limits and its RSI timeout (the ETHERNET object's
+// Timeout: late answers in a row after which RSI stops and the robot with it).
+struct RobotSimulation {
+  double max_speed_mm_s = 2000;   // at 100 % velocity
+  double max_accel_mm_s2 = 2000;
+  double max_rotation_deg_s = 120;
+  int rsi_timeout_packets = 100;
+  RobotFaults faults;
+};
+
 struct SceneCamera {
   std::filesystem::path intrinsics_file;
   CameraIntrinsics true_intrinsics;
@@ -66,6 +88,7 @@ struct SceneConfig {
   ThermalMaterial material;
   std::vector<PlantedDefect> defects;
   RobotErrorModel robot_error;
+  RobotSimulation robot;
   SceneCamera camera;
   SceneLamps lamps;
   std::uint64_t seed = 1;

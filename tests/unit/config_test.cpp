@@ -192,6 +192,13 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
     CHECK(e.line() >= line);
     CHECK_THAT(e.problem(), Catch::StartsWith("YAML syntax error: "));
   }
+  SECTION("an RSI correction above the robot's POSCORR limit") {
+    const int line = tree.replace("cells/demo.yaml", "sensor_type: ImFree}", "sensor_type: ImFree, max_correction_mm: 6}");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "devices.robot.rsi.max_correction_mm");
+    CHECK(e.problem() == "expected a number in [0, 5], got 6");
+  }
   SECTION("a scaled clock on hardware") {
     tree.replace("cells/demo.yaml", "  robot:\n    mode: simulated", "  robot:\n    mode: hardware");
     const ConfigError e = error_of([&] { load_cell(cell); });

@@ -40,6 +40,9 @@ struct RobotLinkConfig {
   int eki_heartbeat_ms = 1000;
   int eki_max_in_flight = 1;
   double move_deadline_margin_s = 10;  // added to distance / speed
+  // What the robot does at 100 % velocity, for move deadlines only (KR C4 CP defaults).
+  double speed_at_100pct_mm_s = 2000;
+  double rotation_at_100pct_deg_s = 120;
   Endpoint rsi;                        // where thermocell listens for the robot's <Rob> packets
   int rsi_cycle_ms = 4;                // 4 (IPO_FAST) or 12 (IPO)
   std::string rsi_sensor_type = "ImFree";

@@ -351,6 +351,7 @@ SceneConfig load_scene(const fs::path& file) {
     r.max_accel_mm_s2 = robot->real_or("max_accel_mm_s2", 2000, 1, 100000);
     r.max_rotation_deg_s = robot->real_or("max_rotation_deg_s", 120, 1, 1000);
     r.rsi_timeout_packets = to_int(robot->integer_or("rsi_timeout_packets", 100, 1, 100000));
+    r.rsi_reply_window_ms = robot->real_or("rsi_reply_window_ms", 0, 0, 100);
     if (auto faults = robot->map_if_present("faults")) {
       RobotFaults& f = r.faults;
       f.rsi_drop_every = to_int(faults->integer_or("rsi_drop_every", 0, 0, 1'000'000));
@@ -360,6 +361,7 @@ SceneConfig load_scene(const fs::path& file) {
       f.refuse_move = to_int(faults->integer_or("refuse_move", 0, 0, 1'000'000));
       f.disconnect_in_move = to_int(faults->integer_or("disconnect_in_move", 0, 0, 1'000'000));
       f.estop_in_move = to_int(faults->integer_or("estop_in_move", 0, 0, 1'000'000));
+      f.creep_mm_s = faults->real_or("creep_mm_s", 0, 0, 100);
       faults->done();
     }
     robot->done();
@@ -407,6 +409,8 @@ CellConfig load_cell(const fs::path& file) {
     r.eki_heartbeat_ms = to_int(eki.integer_or("heartbeat_ms", 1000, 10, kMaxTimeoutMs));
     r.eki_max_in_flight = to_int(eki.integer_or("max_in_flight", 1, 1, 16));
     r.move_deadline_margin_s = eki.real_or("move_deadline_margin_s", 10, 0, 600);
+    r.speed_at_100pct_mm_s = eki.real_or("speed_at_100pct_mm_s", 2000, 1, 10000);
+    r.rotation_at_100pct_deg_s = eki.real_or("rotation_at_100pct_deg_s", 120, 1, 1000);
     eki.done();
     MapReader rsi = robot.map("rsi");
     r.rsi = read_endpoint(rsi, r.mode);

@@ -53,6 +53,7 @@ struct RobotFaults {
   int refuse_move = 0;         // answered with an error instead of moving
   int disconnect_in_move = 0;  // the EKI link drops halfway through this move
   int estop_in_move = 0;       // E-stop halfway through this move
+  double creep_mm_s = 0;       // the reported pose creeps while standing (a slipping brake)
 };
 
 // The simulated KRC: its motion limits and its RSI timeout (the ETHERNET object's
@@ -62,6 +63,7 @@ struct RobotSimulation {
   double max_accel_mm_s2 = 2000;
   double max_rotation_deg_s = 120;
   int rsi_timeout_packets = 100;
+  double rsi_reply_window_ms = 0;  // an answer later than this counts as late; 0: the cycle
   RobotFaults faults;
 };
 

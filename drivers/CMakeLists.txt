@@ -2,9 +2,11 @@
 # subfolders, the drivers doing I/O: kuka/, lamps/, projector/, camera/, plc/.
 add_library(thermocell_drivers STATIC
   device.cpp
+  kuka/kuka_robot.cpp
+  kuka/rsi_server.cpp
   lamps/modbus_lamps.cpp
   plc/modbus_plc_server.cpp)
 thermocell_target_defaults(thermocell_drivers)
 target_link_libraries(thermocell_drivers
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
-  PRIVATE PkgConfig::MODBUS)
+  PRIVATE PkgConfig::MODBUS Threads::Threads)

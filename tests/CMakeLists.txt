@@ -59,7 +59,7 @@ add_test(NAME "test names: no character that breaks ctest discovery"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})
 
 thermocell_test(drivers_integration_tests SERIAL
-  SOURCES integration/lamps_driver_test.cpp integration/plc_server_test.cpp
+  SOURCES integration/lamps_driver_test.cpp integration/plc_server_test.cpp integration/robot_link_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config PkgConfig::MODBUS)
 target_compile_definitions(drivers_integration_tests PRIVATE THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(drivers_integration_tests thermocell-sim)

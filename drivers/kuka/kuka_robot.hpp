@@ -1,0 +1,137 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "config/asio_clock.hpp"
+#include "config/cell.hpp"
+#include "drivers/kuka/rsi_server.hpp"
+#include "drivers/robot.hpp"
+#include "protocols/kuka_eki.hpp"
+
+// The KUKA robot: commands over EthernetKRL (XML over TCP, the KRL program of
+// drivers/kuka/krc) on the Asio event loop, the live pose over RSI on its own
+// thread (RsiServer). Every command carries a sequence number and a deadline; the
+// link reconnects with a doubling backoff; a command that loses its link fails with
+// Disconnected and is never sent again by the driver (the sequencer decides), so a
+// reconnect cannot repeat a move.
+namespace thermocell::drivers::kuka {
+
+struct KukaRobotStatistics {
+  RsiStatistics rsi;
+  std::uint64_t eki_connections = 0;
+  std::uint64_t eki_link_drops = 0;
+  std::uint64_t heartbeat_timeouts = 0;
+  std::uint64_t stale_answers = 0;  // answers to commands no longer pending (after a timeout or stop)
+  std::uint64_t protocol_errors = 0;
+  std::uint64_t moves_sent = 0;
+  std::uint64_t moves_done = 0;
+  double last_move_round_trip_s = 0;  // send to Accepted, real time
+};
+
+// Lives on one event loop: call it from the loop's thread and destroy it only after
+// the loop has stopped.
+class KukaRobot final : public Robot {
+ public:
+  KukaRobot(boost::asio::io_context& io, config::RobotLinkConfig link, config::RealtimeConfig realtime, const Clock& clock);
+  ~KukaRobot() override;
+
+  std::string_view name() const override { return "robot"; }
+  LifecycleState state() const override { return state_; }
+  // Starts RSI, opens the EKI link and waits for the robot's first state message.
+  void configure(Deadline deadline, Completion<> done) override;
+  // Needs the RSI stream flowing, drives on, the program running and no E-stop.
+  void activate(Deadline deadline, Completion<> done) override;
+  void deactivate(Deadline deadline, Completion<> done) override;
+  // Stops the robot if the link allows, cancels every pending move, zero correction.
+  void make_safe(Deadline deadline, Completion<> done) override;
+  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+
+  void move(const MoveCommand& command, Deadline deadline, Completion<MoveDone> done) override;
+  void stop(Deadline deadline, Completion<> done) override;
+  std::optional<PoseSample> latest_pose() const override;
+  void mark_standstill_reference() override { rsi_.mark_standstill(); }
+  StandstillReport standstill_report() const override;
+
+  KukaRobotStatistics statistics() const;
+  std::optional<eki::RobotState> robot_state() const { return robot_state_; }
+  RsiServer& rsi() { return rsi_; }
+  // The EKI port we listen on in the server role (port 0 in the configuration: the system picks).
+  std::uint16_t eki_listen_port() const;
+
+ private:
+  struct Pending {
+    enum class Kind { Move, Stop } kind = Kind::Move;
+    Completion<MoveDone> move_done;
+    Completion<> stop_done;
+    std::unique_ptr<AsioTimer> deadline;
+    std::chrono::steady_clock::time_point sent_real;
+    bool accepted = false;
+  };
+
+  void open_link();
+  void close_link();
+  void connect();
+  void accept();
+  void on_connected(boost::asio::ip::tcp::socket socket);
+  void read();
+  void send(std::string message);
+  void write_next();
+  void link_lost(const std::string& why);
+  void schedule_reconnect();
+  void heartbeat();
+  void watch_rsi();
+  void on_message(const eki::RobotMessage& message);
+  void complete(std::uint32_t sequence, const DeviceError* error, const eki::InPosition* in_position);
+  void fail_pending(DeviceStatus status, const std::string& why, bool moves_only);
+  void expire(std::uint32_t sequence);
+  std::size_t moves_in_flight() const;
+  Clock::time_point move_deadline(const MoveCommand& command) const;
+  void fault(const DeviceError& error);
+  DeviceError error(DeviceStatus status, std::string detail) const { return {"robot", status, std::move(detail)}; }
+
+  boost::asio::io_context& io_;
+  config::RobotLinkConfig link_;
+  const Clock& clock_;
+  RsiServer rsi_;
+  LifecycleState state_ = LifecycleState::Unconfigured;
+  std::function<void(const DeviceError&)> on_fault_;
+
+  // EKI link. Connect, heartbeat and backoff run in real time (steady_timer): a
+  // network peer's responsiveness does not scale with a simulated clock. Command
+  // deadlines run on the injected clock, like the motion they wait for.
+  bool want_link_ = false;
+  bool accepting_ = false;
+  std::optional<boost::asio::ip::tcp::acceptor> acceptor_;
+  std::optional<boost::asio::ip::tcp::socket> socket_;
+  std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
+  eki::Framer framer_;
+  std::array<char, 4096> read_buffer_{};
+  std::deque<std::string> write_queue_;
+  boost::asio::steady_timer connect_timer_;
+  boost::asio::steady_timer reconnect_timer_;
+  boost::asio::steady_timer heartbeat_timer_;
+  boost::asio::steady_timer rsi_watch_timer_;
+  std::chrono::milliseconds backoff_{100};
+  std::chrono::steady_clock::time_point last_message_real_;
+  std::function<void()> on_first_state_;  // configure's completion, waiting for the first <State>
+
+  std::uint32_t next_sequence_ = 1;
+  std::map<std::uint32_t, Pending> pending_;
+  std::optional<eki::RobotState> robot_state_;
+  std::optional<eki::InPosition> last_in_position_;
+  bool rsi_was_sending_ = false;
+  KukaRobotStatistics stats_;
+};
+
+}  // namespace thermocell::drivers::kuka

@@ -1,0 +1,301 @@
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <future>
+#include <optional>
+#include <thread>
+
+#include <boost/asio/ip/tcp.hpp>
+
+#include "config/asio_clock.hpp"
+#include "drivers/kuka/kuka_robot.hpp"
+#include "reconstruction/frames.hpp"
+#include "sim/robot/robot_simulator.hpp"
+#include "tests/support/event_loop.hpp"
+
+using namespace std::chrono_literals;
+using namespace thermocell;
+using drivers::DeviceStatus;
+using drivers::Done;
+using drivers::MoveDone;
+
+namespace {
+
+// The simulated clock runs 10x: moves of a second take a tenth.
+constexpr double kScale = 10;
+
+config::RobotLinkConfig link_config(config::RobotLinkConfig::EkiRole role = config::RobotLinkConfig::EkiRole::Client) {
+  config::RobotLinkConfig link;
+  link.eki_role = role;
+  link.eki = {"127.0.0.1", 0};
+  link.rsi = {"127.0.0.1", 0};
+  link.eki_heartbeat_ms = 200;
+  link.move_deadline_margin_s = 5;
+  return link;
+}
+
+config::RealtimeConfig no_realtime() {
+  config::RealtimeConfig rt;
+  rt.policy = config::RealtimeConfig::Policy::Off;
+  return rt;
+}
+
+Rigid3d pose(double x, double y, double z, double a = 180, double b = 0, double c = 180) {
+  return from_kuka({x, y, z, a, b, c});
+}
+
+// Waits up to `timeout` of real time for `condition`.
+template <class F>
+bool eventually(F condition, std::chrono::milliseconds timeout = 3000ms) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(2ms);
+  }
+  return condition();
+}
+
+// A TCP port free on loopback now (the system's pick), for the EKI endpoint that
+// both sides must know before either starts.
+std::uint16_t free_tcp_port() {
+  boost::asio::io_context io;
+  boost::asio::ip::tcp::acceptor a(io, {boost::asio::ip::make_address("127.0.0.1"), 0});
+  return a.local_endpoint().port();
+}
+
+// The driver on its event loop and the simulated KRC, connected on loopback.
+struct RobotCell {
+  explicit RobotCell(config::RobotSimulation simulation = {},
+                     config::RobotLinkConfig::EkiRole role = config::RobotLinkConfig::EkiRole::Client)
+      : clock(kScale), binding(clock), link(link_config(role)) {
+    link.eki.port = free_tcp_port();
+    robot.emplace(loop.io(), link, no_realtime(), clock);
+    robot->set_fault_handler([this](const drivers::DeviceError& e) {
+      faults.fetch_add(1);
+      last_fault_status.store(static_cast<int>(e.status));
+    });
+    robot->rsi().start();  // binds port 0 first, so the simulator knows where to send
+    sim::RobotSimulatorOptions options;
+    options.link = link;
+    options.link.rsi.port = robot->rsi().port();
+    options.robot = simulation;
+    options.home = pose(1000, 0, 1200);
+    simulator.emplace(options, clock);
+    simulator->start();
+  }
+  ~RobotCell() {
+    loop.stop();
+    if (simulator) simulator->stop();
+  }
+
+  drivers::Deadline soon(std::chrono::milliseconds ms = 3000ms) const { return clock.now() + ms * static_cast<int>(kScale); }
+  drivers::Result<Done> configure() { return loop.call<Done>([&](auto done) { robot->configure(soon(), done); }); }
+  drivers::Result<Done> activate() { return loop.call<Done>([&](auto done) { robot->activate(soon(), done); }); }
+  void bring_up() {
+    REQUIRE(configure().ok());
+    REQUIRE(activate().ok());
+  }
+  drivers::Result<MoveDone> move(const Rigid3d& target, double speed_pct = 50) {
+    drivers::MoveCommand m;
+    m.base_from_tool_target = target;
+    m.speed_pct = speed_pct;
+    return loop.call<MoveDone>([&](auto done) { robot->move(m, soon(10000ms), done); });
+  }
+
+  ScaledClock clock;
+  ClockBinding binding;
+  config::RobotLinkConfig link;
+  test::EventLoop loop;
+  std::optional<drivers::kuka::KukaRobot> robot;
+  std::optional<sim::RobotSimulator> simulator;
+  std::atomic<int> faults{0};
+  std::atomic<int> last_fault_status{0};
+};
+
+}  // namespace
+
+TEST_CASE("Robot link: a move sequence against the simulated KRC, pose live over RSI", "[robot]") {
+  RobotCell cell;
+  cell.bring_up();
+  const Rigid3d targets[] = {pose(1200, 100, 1100), pose(1200, -150, 1000, 170, 5, 175), pose(900, 0, 1250)};
+  for (const Rigid3d& target : targets) {
+    const auto done = cell.move(target);
+    REQUIRE(done.ok());
+    // $POS_ACT in position is the target, to the 4 decimals of the EKI message.
+    CHECK((done.value().base_from_tool_actual.translation() - target.translation()).norm() < 1e-3);
+    CHECK(rotation_angle_between(done.value().base_from_tool_actual, target) < 1e-5);
+    // The RSI stream shows the robot there within a few cycles.
+    CHECK(eventually([&] {
+      const auto p = cell.robot->latest_pose();
+      return p && (p->base_from_tool.translation() - target.translation()).norm() < 1e-3;
+    }));
+  }
+  // Standing still: every RSI sample since the mark agrees.
+  cell.robot->mark_standstill_reference();
+  REQUIRE(eventually([&] { return cell.robot->standstill_report().samples >= 20; }));
+  const auto still = cell.robot->standstill_report();
+  CHECK(still.still);
+  CHECK(still.max_translation_mm < 1e-3);
+
+  const auto status = cell.simulator->status();
+  CHECK(status.moves_received == 3);
+  CHECK(status.moves_completed == 3);
+  CHECK_FALSE(status.rsi_timed_out);
+  const auto stats = cell.robot->statistics();
+  CHECK(stats.moves_done == 3);
+  CHECK(stats.rsi.packets > 20);
+  CHECK(stats.rsi.answered > 20);
+  CHECK(stats.rsi.parse_errors == 0);
+  CHECK(stats.rsi.wrong_type == 0);
+  CHECK(cell.faults == 0);
+  // The simulated robot's true pose differs from the reported one by the thesis'
+  // absolute error: 0.5-2.6 mm, plus a little drift.
+  const double error_mm = (cell.simulator->true_pose().translation() - cell.simulator->reported_pose().translation()).norm();
+  CHECK(error_mm >= 0.5 - 1e-6);
+  CHECK(error_mm <= 2.7);
+}
+
+TEST_CASE("Robot link: the robot connects to us in the server role", "[robot]") {
+  RobotCell cell({}, config::RobotLinkConfig::EkiRole::Server);
+  cell.bring_up();
+  CHECK(cell.move(pose(1100, 50, 1150)).ok());
+  CHECK(cell.simulator->status().eki_connections == 1);
+}
+
+TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes back, the move is not repeated", "[robot]") {
+  config::RobotSimulation simulation;
+  simulation.faults.disconnect_in_move = 2;
+  RobotCell cell(simulation);
+  cell.bring_up();
+  REQUIRE(cell.move(pose(1200, 0, 1200)).ok());
+  const auto lost = cell.move(pose(1200, 400, 1200), 20);
+  REQUIRE_FALSE(lost.ok());
+  CHECK(lost.error().status == DeviceStatus::Disconnected);
+  CHECK_THAT(lost.error().detail, Catch::Contains("not resent"));
+  CHECK(cell.faults >= 1);
+  CHECK(cell.robot->state() == drivers::LifecycleState::Error);
+  // The driver reconnects on its own; the sequencer configures and activates again.
+  REQUIRE(eventually([&] { return cell.robot->statistics().eki_connections == 2; }));
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  REQUIRE(cell.move(pose(1000, 0, 1200)).ok());
+  // Three moves reached the robot: the interrupted one was not sent again.
+  CHECK(cell.simulator->status().moves_received == 3);
+}
+
+TEST_CASE("Robot link: stop works while a move is pending", "[robot]") {
+  RobotCell cell;
+  cell.bring_up();
+  std::promise<drivers::Result<MoveDone>> moved;
+  drivers::MoveCommand m;
+  m.base_from_tool_target = pose(1200, 900, 1200);
+  m.speed_pct = 5;  // seconds of motion
+  cell.loop.run([&] { cell.robot->move(m, cell.soon(20000ms), [&](auto r) { moved.set_value(r); }); });
+  REQUIRE(eventually([&] { return cell.simulator->status().moving; }));
+  const auto stopped = cell.loop.call<Done>([&](auto done) { cell.robot->stop(cell.soon(), done); });
+  CHECK(stopped.ok());
+  const auto move = moved.get_future().get();
+  REQUIRE_FALSE(move.ok());
+  CHECK(move.error().status == DeviceStatus::Cancelled);
+  CHECK_FALSE(cell.simulator->status().moving);
+  CHECK(cell.simulator->status().moves_completed == 0);
+  // Stopped on the way: neither at the start nor at the target.
+  const double y = cell.simulator->reported_pose().translation().y();
+  CHECK(y > 0);
+  CHECK(y < 900);
+}
+
+TEST_CASE("Robot link: a refused move and an E-stop are typed errors", "[robot]") {
+  SECTION("refused") {
+    config::RobotSimulation simulation;
+    simulation.faults.refuse_move = 1;
+    RobotCell cell(simulation);
+    cell.bring_up();
+    const auto r = cell.move(pose(1200, 0, 1200));
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().status == DeviceStatus::Refused);
+    CHECK_THAT(r.error().detail, Catch::Contains("Software limit switch A3"));
+    CHECK(cell.move(pose(1200, 0, 1200)).ok());  // the next one goes
+  }
+  SECTION("E-stop during the move") {
+    config::RobotSimulation simulation;
+    simulation.faults.estop_in_move = 1;
+    RobotCell cell(simulation);
+    cell.bring_up();
+    const auto r = cell.move(pose(1200, 300, 1200), 20);
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().status == DeviceStatus::SafetyStop);
+    REQUIRE(eventually([&] { return cell.faults > 0; }));
+    CHECK(cell.last_fault_status == static_cast<int>(DeviceStatus::SafetyStop));
+    CHECK(cell.robot->state() == drivers::LifecycleState::Error);
+    // With the E-stop still pressed, the robot cannot be activated.
+    REQUIRE(cell.configure().ok());
+    CHECK(cell.activate().error().status == DeviceStatus::SafetyStop);
+  }
+}
+
+TEST_CASE("Robot link: late RSI answers stop the robot after the KRC's timeout count", "[robot]") {
+  config::RobotSimulation simulation;
+  // Every answer is late for this robot (1 us window), so RSI stops after 100 in a row.
+  simulation.rsi_reply_window_ms = 0.001;
+  simulation.rsi_timeout_packets = 100;
+  RobotCell cell(simulation);
+  REQUIRE(cell.configure().ok());
+  // Activation may already find the program stopped; either way nothing moves.
+  const auto activated = cell.activate();
+  if (activated.ok()) {
+    const auto r = cell.move(pose(1200, 900, 1200), 5);
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().status == DeviceStatus::DeviceFault);
+    CHECK_THAT(r.error().detail, Catch::Contains("RSI"));
+    REQUIRE(eventually([&] { return cell.faults > 0; }));
+  }
+  REQUIRE(eventually([&] { return cell.simulator->status().rsi_timed_out; }));
+  const auto status = cell.simulator->status();
+  CHECK(status.rsi_delay == 100);  // exactly the timeout count, then RSI stopped
+  CHECK_FALSE(status.rsi_running);
+  CHECK_FALSE(status.moving);
+  // Our side sees the robot fall silent.
+  CHECK(eventually([&] { return !cell.robot->rsi().robot_sending(); }));
+  CHECK(cell.robot->statistics().rsi.silences >= 1);
+}
+
+TEST_CASE("Robot link: RSI corrections are clamped to the configured limits", "[robot]") {
+  RobotCell cell;
+  cell.bring_up();
+  const std::uint64_t before = cell.simulator->status().rsi_answers;
+  CHECK_FALSE(cell.robot->rsi().set_correction({10, 0, 0, 0, 0, 0}));  // 10 mm asked, 0.5 mm allowed
+  REQUIRE(eventually([&] { return cell.simulator->status().last_correction_norm_mm > 0; }));
+  CHECK(cell.simulator->status().last_correction_norm_mm == Approx(cell.link.rsi_max_correction_mm));
+  CHECK(cell.simulator->status().rsi_answers > before);
+  CHECK(cell.robot->statistics().rsi.clamped_corrections == 1);
+  CHECK(cell.robot->rsi().set_correction({0.1, 0, 0, 0, 0, 0}));  // within the limit: sent as asked
+  REQUIRE(eventually([&] { return std::abs(cell.simulator->status().last_correction_norm_mm - 0.1) < 1e-9; }));
+}
+
+TEST_CASE("Robot link: the standstill check fails when the robot creeps", "[robot]") {
+  config::RobotSimulation simulation;
+  simulation.faults.creep_mm_s = 0.5;  // simulated time, 10x: 5 mm per real second
+  RobotCell cell(simulation);
+  cell.bring_up();
+  REQUIRE(cell.move(pose(1200, 0, 1200)).ok());
+  cell.robot->mark_standstill_reference();
+  REQUIRE(eventually([&] { return cell.robot->standstill_report().max_translation_mm > 0.2; }));
+  const auto report = cell.robot->standstill_report();
+  CHECK_FALSE(report.still);
+  CHECK(report.samples > 0);
+}
+
+TEST_CASE("Robot link: lost and garbled RSI packets are counted, never answered twice", "[robot]") {
+  config::RobotSimulation simulation;
+  simulation.faults.rsi_drop_every = 10;
+  simulation.faults.rsi_garble_every = 7;  // a cycle both dropped and garbled is dropped
+  RobotCell cell(simulation);
+  cell.bring_up();
+  REQUIRE(eventually([&] { return cell.robot->statistics().rsi.packets > 120; }));
+  const auto stats = cell.robot->statistics().rsi;
+  CHECK(stats.missed_cycles >= 10);  // every 10th IPOC never arrived
+  CHECK(stats.parse_errors >= 10);   // every 7th was cut short
+  CHECK(stats.answered <= stats.packets);
+}

@@ -250,6 +250,8 @@ struct RobotSimulator::Impl {
     });
   }
   void connected() {
+    boost::system::error_code ignored;
+    socket.set_option(tcp::no_delay(true), ignored);  // small XML messages: no Nagle delay
     framer = eki::Framer("Thermocell");
     {
       std::lock_guard lock(mutex);

@@ -1,4 +1,5 @@
-// thermocell-bench NAME [--trials N]: one benchmark, JSON lines on stdout.
+// thermocell-bench NAME [--trials N] [--cycles N] [--listen PORT] [--cycle-ms 4|12]:
+// one benchmark, JSON lines on stdout.
 #include <CLI/CLI.hpp>
 
 #include <functional>
@@ -12,11 +13,13 @@ int run_lockin_bench(int trials);
 int run_spots_bench(int trials);
 int run_texture_bench(int trials);
 int run_modbus_bench(int trials, const std::string& map_file);
+int run_rsi_bench(long cycles, int cycle_ms);
+int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms);
 }
 
 int main(int argc, char** argv) {
   const std::string map = std::string(THERMOCELL_SOURCE_DIR) + "/config/lamps/thyristor-setpoint.yaml";
-  const std::map<std::string, std::function<int(int)>> benches = {
+  std::map<std::string, std::function<int(int)>> benches = {
       {"pnp", thermocell::bench::run_pnp_bench},
       {"lockin", thermocell::bench::run_lockin_bench},
       {"spots", thermocell::bench::run_spots_bench},
@@ -26,9 +29,17 @@ int main(int argc, char** argv) {
   CLI::App app{"thermocell-bench: benchmarks printing one JSON figure a line"};
   std::string name;
   int trials = 500;
-  app.add_option("name", name, "benchmark: pnp, lockin, spots, texture, modbus, or all")->required();
+  long cycles = 100'000;
+  int cycle_ms = 4;
+  std::uint16_t listen = 0;
+  app.add_option("name", name, "benchmark: pnp, lockin, spots, texture, modbus, rsi, or all")->required();
   app.add_option("--trials", trials, "trials per configuration")->check(CLI::PositiveNumber);
+  app.add_option("--cycles", cycles, "rsi: RSI cycles to measure")->check(CLI::PositiveNumber);
+  app.add_option("--cycle-ms", cycle_ms, "rsi: 4 (IPO_FAST) or 12 (IPO)")->check(CLI::IsMember({4, 12}));
+  app.add_option("--listen", listen, "rsi: serve RSI on this UDP port to an external robot-side peer instead of the simulator");
   CLI11_PARSE(app, argc, argv);
+  if (name == "rsi" && listen != 0) return thermocell::bench::run_rsi_listen(listen, cycles, cycle_ms);
+  benches.emplace("rsi", [&](int) { return thermocell::bench::run_rsi_bench(cycles, cycle_ms); });
   if (name == "all") {
     int status = 0;
     for (const auto& [bench, run] : benches) status |= run(trials);

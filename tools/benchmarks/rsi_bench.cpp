@@ -1,0 +1,169 @@
+// tools/bench rsi: thermocell's RSI answer against the robot simulator (or, with
+// --listen, any robot-side peer such as a real KRC): receive-to-send latency
+// percentiles, late answers, missed cycles, the robot's own Delay count, with the
+// other core kept busy; and the EKI command round trip (move sent to Accepted).
+#include <pthread.h>
+#include <sched.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <thread>
+
+#include "drivers/kuka/kuka_robot.hpp"
+#include "reconstruction/frames.hpp"
+#include "sim/robot/robot_simulator.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tools/benchmarks/bench_output.hpp"
+
+namespace thermocell::bench {
+namespace {
+
+using namespace std::chrono_literals;
+
+// Keeps one core busy for the run: the RSI answer must not depend on an idle machine.
+class CoreLoad {
+ public:
+  explicit CoreLoad(int cpu) {
+    thread_ = std::thread([this, cpu] {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(static_cast<unsigned>(cpu), &set);
+      pthread_setaffinity_np(pthread_self(), sizeof(set), &set);
+      double x = 1;
+      while (!done_.load(std::memory_order_relaxed)) x = std::sqrt(x + 1.0);
+      sink_ = x;
+    });
+  }
+  ~CoreLoad() {
+    done_ = true;
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+  volatile double sink_ = 0;
+};
+
+void emit_rsi(const std::string& case_name, const drivers::kuka::RsiServer& rsi) {
+  const auto stats = rsi.statistics();
+  const auto latency = rsi.latency();
+  emit("rsi", case_name, "packets", static_cast<double>(stats.packets), "packets");
+  emit("rsi", case_name, "latency_p50_us", latency.percentile_us(0.5), "us");
+  emit("rsi", case_name, "latency_p99_us", latency.percentile_us(0.99), "us");
+  emit("rsi", case_name, "latency_p999_us", latency.percentile_us(0.999), "us");
+  emit("rsi", case_name, "latency_max_us", static_cast<double>(latency.max_us), "us");
+  emit("rsi", case_name, "late_replies", static_cast<double>(stats.late_replies), "packets");
+  emit("rsi", case_name, "missed_cycles", static_cast<double>(stats.missed_cycles), "cycles");
+  emit("rsi", case_name, "parse_errors", static_cast<double>(stats.parse_errors), "packets");
+  emit("rsi", case_name, "robot_delay_max", static_cast<double>(stats.max_robot_delay), "packets");
+  emit("rsi", case_name, "sched_fifo", stats.realtime ? 1 : 0, "bool");
+  // The target of issue 6: p99.9 under 1 ms on this machine.
+  emit("rsi", case_name, "ratio_p999_to_1ms", latency.percentile_us(0.999) / 1000.0, "ratio");
+}
+
+config::RealtimeConfig bench_realtime() {
+  config::RealtimeConfig rt;
+  rt.policy = config::RealtimeConfig::Policy::BestEffort;  // SCHED_FIFO when the user may have it
+  rt.lock_memory = true;
+  return rt;
+}
+
+}  // namespace
+
+int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms) {
+  const SteadyClock clock;
+  config::RobotLinkConfig link;
+  link.rsi = {"0.0.0.0", port};
+  link.rsi_cycle_ms = cycle_ms;
+  drivers::kuka::RsiServer rsi(link, bench_realtime(), clock);
+  rsi.start();
+  std::cerr << "thermocell-bench rsi: serving RSI on UDP port " << rsi.port() << ", waiting for " << cycles << " packets\n";
+  auto last_progress = std::chrono::steady_clock::now();
+  std::uint64_t last_packets = 0;
+  while (rsi.statistics().packets < static_cast<std::uint64_t>(cycles)) {
+    std::this_thread::sleep_for(100ms);
+    const std::uint64_t packets = rsi.statistics().packets;
+    if (packets != last_packets) {
+      last_packets = packets;
+      last_progress = std::chrono::steady_clock::now();
+    } else if (std::chrono::steady_clock::now() - last_progress > 60s) {
+      std::cerr << "thermocell-bench rsi: no packet for 60 s after " << packets << "; giving up\n";
+      break;
+    }
+  }
+  rsi.stop();
+  emit_rsi("external peer, " + std::to_string(cycle_ms) + " ms", rsi);
+  return 0;
+}
+
+int run_rsi_bench(long cycles, int cycle_ms) {
+  const SteadyClock clock;
+  test::EventLoop loop;
+  config::RobotLinkConfig link;
+  link.eki = {"127.0.0.1", 0};
+  link.rsi = {"127.0.0.1", 0};
+  link.rsi_cycle_ms = cycle_ms;
+  {
+    // The EKI port must be known to both sides before either starts.
+    boost::asio::ip::tcp::acceptor probe(loop.io(), {boost::asio::ip::make_address("127.0.0.1"), 0});
+    link.eki.port = probe.local_endpoint().port();
+  }
+  drivers::kuka::KukaRobot robot(loop.io(), link, bench_realtime(), clock);
+  robot.rsi().start();
+  sim::RobotSimulatorOptions options;
+  options.link = link;
+  options.link.rsi.port = robot.rsi().port();
+  options.home = from_kuka({1000, 0, 1200, 180, 0, 180});
+  sim::RobotSimulator simulator(options, clock);
+  simulator.start();
+  const auto ok = [](const drivers::Result<>& r, const char* what) {
+    if (!r.ok()) {
+      std::cerr << "thermocell-bench rsi: " << what << ": " << r.error().to_string() << "\n";
+      return false;
+    }
+    return true;
+  };
+  if (!ok(loop.call<drivers::Done>([&](auto done) { robot.configure(clock.now() + 5s, done); }), "configure") ||
+      !ok(loop.call<drivers::Done>([&](auto done) { robot.activate(clock.now() + 5s, done); }), "activate")) {
+    return 1;
+  }
+
+  // EKI round trip: small moves at full speed, move sent to Accepted.
+  std::vector<double> round_trip_ms;
+  for (int i = 0; i < 50; ++i) {
+    drivers::MoveCommand m;
+    m.base_from_tool_target = from_kuka({1000.0 + (i % 2), 0, 1200, 180, 0, 180});
+    m.speed_pct = 100;
+    const auto r = loop.call<drivers::MoveDone>([&](auto done) { robot.move(m, clock.now() + 5s, done); });
+    if (!r.ok()) {
+      std::cerr << "thermocell-bench rsi: move: " << r.error().to_string() << "\n";
+      return 1;
+    }
+    round_trip_ms.push_back(robot.statistics().last_move_round_trip_s * 1000);
+  }
+  emit("rsi", "eki move to Accepted", "round_trip_p50_ms", percentile(round_trip_ms, 50), "ms");
+  emit("rsi", "eki move to Accepted", "round_trip_p99_ms", percentile(round_trip_ms, 99), "ms");
+
+  // RSI for `cycles` cycles with the other core loaded.
+  const std::uint64_t start_packets = robot.rsi().statistics().packets;
+  {
+    const CoreLoad load(std::thread::hardware_concurrency() > 1 ? 1 : 0);
+    while (robot.rsi().statistics().packets - start_packets < static_cast<std::uint64_t>(cycles) &&
+           !simulator.status().rsi_timed_out) {
+      std::this_thread::sleep_for(50ms);
+    }
+  }
+  const auto status = simulator.status();
+  const std::string case_name = "simulator, " + std::to_string(cycle_ms) + " ms, other core loaded";
+  emit_rsi(case_name, robot.rsi());
+  emit("rsi", case_name, "robot_counted_late", static_cast<double>(status.rsi_delay), "packets");
+  emit("rsi", case_name, "robot_rsi_timed_out", status.rsi_timed_out ? 1 : 0, "bool");
+  loop.stop();
+  simulator.stop();
+  return 0;
+}
+
+}  // namespace thermocell::bench

@@ -31,8 +31,8 @@ thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/clock_test.cpp unit/logging_test.cpp
   LIBS thermocell_config)
 thermocell_test(protocols_tests
-  SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp
-  LIBS thermocell_protocols)
+  SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp unit/krc_package_test.cpp
+  LIBS thermocell_protocols pugixml::pugixml)
 thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp
   LIBS thermocell_drivers)

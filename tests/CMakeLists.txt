@@ -52,7 +52,7 @@ target_compile_definitions(cli_tests PRIVATE
 add_dependencies(cli_tests thermocell-recon thermocell-calib)
 
 thermocell_test(sim_tests SERIAL
-  SOURCES integration/lamp_simulator_test.cpp
+  SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp
   LIBS thermocell_sim thermocell_config PkgConfig::MODBUS)
 
 add_test(NAME "test names: no character that breaks ctest discovery"

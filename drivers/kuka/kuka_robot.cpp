@@ -95,13 +95,12 @@ void KukaRobot::configure(Deadline deadline, Completion<> done) {
     std::exchange(*once, nullptr)(error(DeviceStatus::Timeout, "no EKI state message from the robot at " + link_.eki.to_string() +
                                                                    " before the deadline; is the KRL program running?"));
   });
-  if (robot_state_ && socket_) {
-    asio::post(io_, [this] {
-      if (on_first_state_) std::exchange(on_first_state_, nullptr)();
-    });
+  if (socket_) {
+    send(eki::encode(eki::StateQuery{next_sequence_++}));  // the answer completes configure
     return;
   }
-  open_link();
+  // Not connected: open the link, unless a reconnection is already under way.
+  if (!want_link_) open_link();
 }
 
 void KukaRobot::activate(Deadline deadline, Completion<> done) {

@@ -299,3 +299,72 @@ TEST_CASE("Robot link: lost and garbled RSI packets are counted, never answered 
   CHECK(stats.parse_errors >= 10);   // every 7th was cut short
   CHECK(stats.answered <= stats.packets);
 }
+
+TEST_CASE("Robot link: a move past its deadline is a Timeout and the robot is stopped", "[robot]") {
+  config::RobotSimulation simulation;
+  simulation.max_speed_mm_s = 20;  // far slower than the driver's 2000 mm/s at 100 %
+  RobotCell cell(simulation);
+  cell.bring_up();
+  // 300 mm at 50 %: the driver allows 0.3 s + 5 s margin (simulated), the robot needs 30 s.
+  const auto r = cell.move(pose(1300, 0, 1200));
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == DeviceStatus::Timeout);
+  CHECK_THAT(r.error().detail, Catch::Contains("stopping the robot"));
+  CHECK(eventually([&] { return !cell.simulator->status().moving; }));
+  CHECK(cell.simulator->status().moves_completed == 0);
+}
+
+TEST_CASE("Robot link: a peer that never answers fails configure with Timeout, never a hang", "[robot]") {
+  const ScaledClock clock(kScale);
+  const ClockBinding binding(clock);
+  // A TCP server that accepts and stays silent, like a KRC whose program is not running.
+  boost::asio::io_context silent_io;
+  boost::asio::ip::tcp::acceptor silent(silent_io, {boost::asio::ip::make_address("127.0.0.1"), 0});
+  boost::asio::ip::tcp::socket peer(silent_io);
+  silent.async_accept(peer, [](const boost::system::error_code&) {});
+  std::thread silent_thread([&] { silent_io.run(); });
+  config::RobotLinkConfig link = link_config();
+  link.eki.port = silent.local_endpoint().port();
+  test::EventLoop loop;
+  std::optional<drivers::kuka::KukaRobot> robot;
+  robot.emplace(loop.io(), link, no_realtime(), clock);
+  const auto r = loop.call<Done>([&](auto done) { robot->configure(clock.now() + 5s, done); });  // 0.5 s real
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == DeviceStatus::Timeout);
+  CHECK_THAT(r.error().detail, Catch::Contains("is the KRL program running?"));
+  CHECK(robot->state() == drivers::LifecycleState::Error);
+  loop.stop();
+  silent_io.stop();
+  silent_thread.join();
+}
+
+TEST_CASE("RSI server: a taken port and a refused real-time policy are configuration errors naming the cause", "[robot]") {
+  const SteadyClock clock;
+  config::RobotLinkConfig link = link_config();
+  drivers::kuka::RsiServer first(link, no_realtime(), clock);
+  first.start();
+  link.rsi.port = first.port();
+  drivers::kuka::RsiServer second(link, no_realtime(), clock);
+  try {
+    second.start();
+    FAIL("a second server bound the same port");
+  } catch (const drivers::DeviceException& e) {
+    CHECK(e.error().status == DeviceStatus::ConfigurationError);
+    CHECK_THAT(e.error().detail, Catch::Contains("cannot listen on 127.0.0.1:" + std::to_string(first.port())));
+  }
+  // Enforce: a CPU the machine does not have is refused, and start() says so.
+  config::RealtimeConfig enforce;
+  enforce.policy = config::RealtimeConfig::Policy::Enforce;
+  enforce.lock_memory = false;
+  enforce.rsi_cpu = 1023;
+  link.rsi.port = 0;
+  drivers::kuka::RsiServer strict(link, enforce, clock);
+  try {
+    strict.start();
+    FAIL("enforce accepted CPU 1023");
+  } catch (const drivers::DeviceException& e) {
+    CHECK_THAT(e.error().detail, Catch::Contains("CPU 1023 refused"));
+    CHECK_THAT(e.error().detail, Catch::Contains("enforce"));
+  }
+  CHECK_FALSE(strict.running());
+}

@@ -51,7 +51,7 @@ double RsiLatency::percentile_us(double p) const {
   std::uint64_t seen = 0;
   for (std::size_t i = 0; i < kBuckets; ++i) {
     seen += buckets[i];
-    if (seen >= std::max<std::uint64_t>(rank, 1)) return static_cast<double>(i + 1);
+    if (seen >= std::max<std::uint64_t>(rank, 1)) return static_cast<double>(std::min<std::uint64_t>(i + 1, std::max<std::uint64_t>(max_us, 1)));
   }
   return static_cast<double>(max_us);
 }

@@ -2,6 +2,7 @@
 // and for poking a running daemon.
 //   thermocell-sim plc reset|start|stop|hold|unhold|abort|clear|status --port P [--host H] [--plan N]
 //   thermocell-sim lamps --map config/lamps/thyristor-setpoint.yaml --port P [--host H]   (until Ctrl-C)
+//   thermocell-sim robot --cell config/cells/demo.yaml   (the cell's robot link and scene, until Ctrl-C)
 // Exit codes: 0 done (a command acknowledged and accepted), 2 bad input or no
 // connection, 3 a command refused or not acknowledged.
 #include <CLI/CLI.hpp>
@@ -13,7 +14,9 @@
 
 #include "config/clock.hpp"
 #include "config/load.hpp"
+#include "reconstruction/frames.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
+#include "sim/robot/robot_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"
 
 namespace {
@@ -61,26 +64,69 @@ int plc_command(const std::string& action, const std::string& host, int port, in
   }
 }
 
+// Blocks SIGINT and SIGTERM (before `start` creates threads, so they inherit the
+// mask), starts the simulator and waits for one of them.
+template <class Start>
+void serve_until_signal(Start start) {
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  start();
+  int received = 0;
+  sigwait(&signals, &received);
+}
+
 int lamps_command(const std::string& map_file, const std::string& host, int port) {
   try {
     const thermocell::SteadyClock clock;
     thermocell::sim::LampSimulator lamps(thermocell::config::load_lamp_registers(map_file), host,
                                          static_cast<std::uint16_t>(port), clock);
-    sigset_t signals;
-    sigemptyset(&signals);
-    sigaddset(&signals, SIGINT);
-    sigaddset(&signals, SIGTERM);
-    pthread_sigmask(SIG_BLOCK, &signals, nullptr);  // before the server thread starts, so it inherits the mask
-    lamps.start();
-    std::cerr << "thermocell-sim lamps: serving " << map_file << " on " << host << ":" << lamps.port()
-              << "; Ctrl-C ends it\n";
-    int received = 0;
-    sigwait(&signals, &received);
+    serve_until_signal([&] {
+      lamps.start();
+      std::cerr << "thermocell-sim lamps: serving " << map_file << " on " << host << ":" << lamps.port()
+                << "; Ctrl-C ends it\n";
+    });
     std::cerr << "thermocell-sim lamps: " << lamps.telegrams() << " telegrams, " << lamps.watchdog_trips()
               << " watchdog trips\n";
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "thermocell-sim lamps: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
+int robot_command(const std::string& cell_file) {
+  try {
+    const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
+    if (cell.robot.mode != thermocell::config::DeviceMode::Simulated || !cell.scene) {
+      std::cerr << "thermocell-sim robot: " << cell_file << ": devices.robot must be simulated, with simulation.scene\n";
+      return kBadInput;
+    }
+    const thermocell::ScaledClock clock(cell.clock.kind == thermocell::config::ClockConfig::Kind::Scaled ? cell.clock.scale : 1);
+    thermocell::sim::RobotSimulatorOptions options;
+    options.link = cell.robot;
+    options.robot = cell.scene->robot;
+    options.error = cell.scene->robot_error;
+    options.seed = cell.scene->seed;
+    options.home = thermocell::from_kuka({1000, 0, 1200, 180, 0, 180});
+    thermocell::sim::RobotSimulator robot(options, clock);
+    serve_until_signal([&] {
+      robot.start();
+      std::cerr << "thermocell-sim robot: EKI port " << robot.eki_port() << ", RSI to " << cell.robot.rsi.to_string()
+                << " every " << cell.robot.rsi_cycle_ms << " ms, clock x" << clock.scale() << "; Ctrl-C ends it\n";
+    });
+    const auto s = robot.status();
+    nlohmann::json out = {{"moves_received", s.moves_received}, {"moves_completed", s.moves_completed},
+                          {"rsi_packets_sent", s.rsi_packets_sent}, {"rsi_answers", s.rsi_answers},
+                          {"rsi_delay", s.rsi_delay}, {"rsi_timed_out", s.rsi_timed_out},
+                          {"eki_connections", s.eki_connections}, {"eki_errors", s.eki_errors}};
+    std::cout << out.dump(2) << "\n";
+    robot.stop();
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-sim robot: " << e.what() << "\n";
     return kBadInput;
   }
 }
@@ -112,11 +158,16 @@ int main(int argc, char** argv) {
   lamps->add_option("--host", host, "address to listen on (loopback)");
   lamps->add_option("--port", port, "port to listen on; 0 picks one")->check(CLI::Range(0, 65535));
 
+  CLI::App* robot = app.add_subcommand("robot", "play the cell's KRC (EKI peer and RSI client) until Ctrl-C");
+  std::string cell_file;
+  robot->add_option("--cell", cell_file, "cell configuration with a simulated robot")->required()->check(CLI::ExistingFile);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : kBadInput;
   }
   if (plc->parsed()) return plc_command(action, host, port, plan, !no_door, !no_safety);
+  if (robot->parsed()) return robot_command(cell_file);
   return lamps_command(map_file, host, port);
 }

@@ -11,7 +11,8 @@ add_library(thermocell_config STATIC
   cell.cpp
   plan.cpp
   scene.cpp
-  camera_file.cpp)
+  camera_file.cpp
+  part_mesh.cpp)
 thermocell_target_defaults(thermocell_config)
 target_link_libraries(thermocell_config
   PUBLIC thermocell_reconstruction thermocell_protocols yaml-cpp spdlog::spdlog Boost::headers Threads::Threads opencv_core)

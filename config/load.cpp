@@ -380,7 +380,13 @@ SceneConfig load_scene(const fs::path& file) {
   MapReader lamps = top.map("lamps");
   scene.lamps.irradiance_w_m2 = lamps.real("irradiance_w_m2", 1, 1e6);
   scene.lamps.time_constant_s = lamps.real("time_constant_s", 0, 60);
+  scene.lamps.edge_falloff = lamps.real_or("edge_falloff", 0.25, 0, 0.9);
   lamps.done();
+  if (auto projector = top.map_if_present("projector")) {
+    scene.projector.alignment_residual_mm = projector->real_or("alignment_residual_mm", 0.2, 0, 10);
+    scene.projector.spot_delta_k = projector->real_or("spot_delta_k", 2.0, 0.01, 100);
+    projector->done();
+  }
 
   top.text_or("comment", "");
   top.done();

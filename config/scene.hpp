@@ -81,6 +81,13 @@ struct SceneCamera {
 struct SceneLamps {
   double irradiance_w_m2 = 0;  // on the part at 100 % power and normal incidence
   double time_constant_s = 0;  // first-order lag of the halogen filament
+  double edge_falloff = 0.25;  // irradiance lost at the image corners (the lamps' pattern)
+};
+
+// The laser projector as the simulated world sees it.
+struct SceneProjector {
+  double alignment_residual_mm = 0.2;  // of its fit to the jig's reflectors (thesis: 0.12-0.4)
+  double spot_delta_k = 2.0;           // heating of a lit mark's centre
 };
 
 struct SceneConfig {
@@ -93,6 +100,7 @@ struct SceneConfig {
   RobotSimulation robot;
   SceneCamera camera;
   SceneLamps lamps;
+  SceneProjector projector;
   std::uint64_t seed = 1;
 };
 

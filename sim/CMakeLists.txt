@@ -1,6 +1,10 @@
 # Simulators of every device, speaking the real wire protocols on loopback, and
 # the thermal scene renderer.
-add_library(thermocell_sim STATIC lamps/lamp_simulator.cpp plc/plc_simulator.cpp robot/robot_simulator.cpp)
+add_library(thermocell_sim STATIC
+  lamps/lamp_simulator.cpp
+  plc/plc_simulator.cpp
+  robot/robot_simulator.cpp
+  scene/thermal_scene.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction

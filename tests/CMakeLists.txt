@@ -52,8 +52,8 @@ target_compile_definitions(cli_tests PRIVATE
 add_dependencies(cli_tests thermocell-recon thermocell-calib)
 
 thermocell_test(sim_tests SERIAL
-  SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp
-  LIBS thermocell_sim thermocell_config PkgConfig::MODBUS)
+  SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp
+  LIBS thermocell_sim thermocell_config thermocell_reconstruction PkgConfig::MODBUS)
 
 add_test(NAME "test names: no character that breaks ctest discovery"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})

@@ -1,0 +1,136 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <complex>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <vector>
+
+#include "config/clock.hpp"
+#include "config/scene.hpp"
+#include "reconstruction/mesh.hpp"
+#include "reconstruction/projection.hpp"
+#include "reconstruction/rigid.hpp"
+
+// What the IR camera of the simulated cell sees: the part seen from the robot's
+// true pose through the true lens, heated by the lamps' radiated power, with the
+// scene's subsurface defects in it by one-dimensional thermal-wave theory, the
+// projector's laser marks, a slow warm-up, sensor noise and 14-bit digitisation.
+//
+// Geometry, visibility and each pixel's complex response at the excitation
+// frequency are computed once per field and frequency; a frame is one pass over
+// the pixels: T = ambient + dc * W(t) + Re{H * c(t)} + marks + noise, where c(t) is
+// the lamps' power phasor at t and W(t) the mean-power warm-up (superposed
+// constant-flux rises of a semi-infinite body).
+namespace thermocell::sim {
+
+struct LitMark {
+  Eigen::Vector3d point_in_part = Eigen::Vector3d::Zero();
+  double size_mm = 2;  // diameter of the projected circle or cross
+};
+
+// The world around the camera, in-process; an empty function means "absent".
+struct SceneSources {
+  std::function<Rigid3d(Clock::time_point)> base_from_flange;  // the robot's true pose
+  std::function<double(Clock::time_point)> lamp_power_pct;      // radiated power
+  std::function<std::vector<LitMark>()> lit_marks;               // what the projector shows
+};
+
+struct SceneStatistics {
+  std::uint64_t frames = 0;
+  std::uint64_t field_builds = 0;      // geometry computed (a new pose)
+  std::uint64_t frequency_builds = 0;  // responses computed (a new pose or frequency)
+  double last_build_ms = 0;
+  double last_frame_ms = 0;
+};
+
+class ThermalScene {
+ public:
+  // Part coordinates are the robot's base frame (as in plans); the true
+  // flange_from_cam is the calibrated one times the scene's calibration error.
+  ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_flange_from_cam, SceneSources sources,
+               const Clock& clock);
+
+  // The one input the simulated world takes from the plan rather than from the
+  // wire: in the setpoint profile the lamp controller sees only setpoints, and the
+  // thermal-wave response depends on the frequency. 0: no periodic response.
+  void set_excitation_frequency(double frequency_hz);
+  // Without a robot source: a camera fixed at this pose (tests, the bench).
+  void set_fixed_camera(const Rigid3d& cam_from_part);
+
+  int width() const { return scene_.camera.true_intrinsics.width_px; }
+  int height() const { return scene_.camera.true_intrinsics.height_px; }
+
+  // The frame at time t, Mono16, `width` x `height` pixels written with `stride_px`
+  // (pixels outside the intrinsics' size are ambient). Thread-safe.
+  void render(Clock::time_point t, std::uint16_t* pixels, int width, int height, std::size_t stride_px);
+
+  // Truth, for tests and the dry-run report.
+  Rigid3d true_cam_from_part(Clock::time_point t) const;
+  std::optional<Eigen::Vector2d> true_pixel_of(const Eigen::Vector3d& point_in_part, Clock::time_point t) const;
+  // Apparent temperature phasor of a pixel per % of lamp power swing, at the
+  // frequency and pose of the last frame (K); 0 off the part.
+  std::complex<double> pixel_response(int u, int v) const;
+  // The planted defect a pixel shows (index into scene.defects) and its weight, at the last frame's pose.
+  std::optional<std::pair<std::size_t, double>> defect_at_pixel(int u, int v) const;
+  double counts_per_kelvin() const { return scene_.camera.counts_per_kelvin; }
+  double counts_at_ambient() const { return kAmbientCounts; }
+  SceneStatistics statistics() const;
+  const config::SceneConfig& scene() const { return scene_; }
+  const Mesh& mesh() const { return mesh_; }
+
+  static constexpr double kAmbientCounts = 2000;  // ambient sits here, leaving room for cold and hot
+
+ private:
+  struct Defect {
+    Eigen::Vector3d center, normal, along, across;  // on the surface; along = fibre direction in the tangent plane
+    double half_size_mm = 0;
+    double depth_mm = 0;
+    double reflection = 0;
+    bool square = false;
+  };
+  struct WarmInterval {
+    Clock::time_point on, off;  // off == on: still on
+    double mean_pct = 0;
+    std::uint64_t samples = 0;
+  };
+
+  void build_field(const Rigid3d& cam_from_part);  // mutex held
+  void build_frequency();                          // mutex held
+  void update_lamps(Clock::time_point t, double power_pct);
+  double warm_up(Clock::time_point t) const;       // W(t): sum of mean % * sqrt-time terms, s^0.5
+  Rigid3d camera_pose(Clock::time_point t) const;
+
+  config::SceneConfig scene_;
+  Rigid3d true_flange_from_cam_;
+  SceneSources sources_;
+  const Clock& clock_;
+  Mesh mesh_;
+  MeshIndex index_;
+  double effusivity_ = 0;
+  double back_reflection_ = 0;
+  std::vector<Defect> defects_;
+  std::vector<float> noise_;  // N(0, 1), read at a random offset each frame
+  std::vector<Eigen::Vector2f> rays_;  // undistorted normalised ray of each pixel; NaN outside the lens model
+
+  mutable std::mutex mutex_;
+  FieldProjector projector_;
+  std::optional<Rigid3d> fixed_cam_from_part_;
+  std::optional<Rigid3d> field_pose_;  // cam_from_part of the built field
+  double frequency_hz_ = 0;
+  double built_frequency_hz_ = -1;
+  // Per pixel, for the built field.
+  std::vector<float> gain_;         // apparent K per W/m^2 of flux per % of lamp power (0 off the part)
+  std::vector<std::int16_t> defect_;
+  std::vector<float> weight_;
+  std::vector<float> depth_mm_;     // camera distance, for the marks' size
+  // Per pixel, for the built field and frequency.
+  std::vector<float> re_, im_;
+  std::vector<WarmInterval> warm_;
+  std::uint64_t frame_counter_ = 0;
+  SceneStatistics stats_;
+};
+
+}  // namespace thermocell::sim

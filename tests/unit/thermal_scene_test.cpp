@@ -1,0 +1,183 @@
+// The thermal scene simulator, checked with thermocell's own demodulator and spot
+// detector: a scene no code knows (a flat plate with three air gaps at 0.4, 1.0
+// and 3.5 mm) is rendered from a fixed camera and demodulated; each defect must
+// appear at the pixel its 3D position projects to, with the phase contrast that
+// one-dimensional thermal-wave theory predicts, deeper ones fainter, and the one
+// beyond 3 mu invisible.
+#include <catch2/catch.hpp>
+
+#include <opencv2/core.hpp>
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "config/load.hpp"
+#include "reconstruction/camera.hpp"
+#include "reconstruction/frames.hpp"
+#include "reconstruction/lockin.hpp"
+#include "reconstruction/spots.hpp"
+#include "reconstruction/thermal.hpp"
+#include "sim/scene/thermal_scene.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using namespace thermocell;
+
+namespace {
+
+constexpr double kFrequency = 0.1;  // mu = 1.13 mm in this CFRP
+
+config::SceneConfig plate_scene() {
+  config::SceneConfig s;
+  s.name = "three air gaps";
+  s.seed = 5;
+  s.part.kind = config::PartConfig::Kind::FlatPlate;
+  s.part.length_mm = 240;
+  s.part.width_mm = 120;
+  s.part.vertex_spacing_mm = 2;
+  s.material = {"CFRP", 0.4, 0.6, 5.0, 0.92, 1.0, Eigen::Vector3d::UnitX()};
+  const double depths[] = {0.4, 1.0, 3.5};
+  for (int i = 0; i < 3; ++i) {
+    config::PlantedDefect d;
+    d.id = "D" + std::to_string(i + 1);
+    d.shape = config::PlantedDefect::Shape::Circle;
+    d.size_mm = 16;
+    d.center_in_part = Eigen::Vector3d(-55 + 55 * i, 10, 0);
+    d.depth_mm = depths[i];
+    d.kind = config::PlantedDefect::Kind::AirGap;
+    s.defects.push_back(d);
+  }
+  s.camera.true_intrinsics = config::load_intrinsics(test::source_dir() / "config/calibration/thesis-camera.yaml");
+  s.camera.netd_mk = 22;
+  s.camera.bits = 14;
+  s.camera.counts_per_kelvin = 100;
+  s.lamps.irradiance_w_m2 = 1500;
+  s.lamps.edge_falloff = 0.25;
+  return s;
+}
+
+double wrap(double a) { return std::remainder(a, 2 * std::numbers::pi); }
+
+}  // namespace
+
+TEST_CASE("Thermal scene: defects appear where they project, with the thermal-wave contrast, deeper ones fainter", "[scene]") {
+  const ManualClock clock;
+  sim::SceneSources sources;
+  sources.lamp_power_pct = [](Clock::time_point t) {
+    const double s = to_seconds(t);
+    return s < 0 ? 0.0 : 50 + 40 * std::cos(2 * std::numbers::pi * kFrequency * s);
+  };
+  sim::ThermalScene scene(plate_scene(), Rigid3d(), sources, clock);
+  const Rigid3d cam_from_part = test::camera_above(Eigen::Vector3d(0, 0, 0), 550);
+  scene.set_fixed_camera(cam_from_part);
+  scene.set_excitation_frequency(kFrequency);
+  const int w = scene.width(), h = scene.height();
+
+  LockInSettings settings;
+  settings.width = w;
+  settings.height = h;
+  settings.frequency_hz = kFrequency;
+  settings.phase_reference_s = 0;
+  settings.transient_periods = 3;  // the thesis plan at 0.1 Hz: the warm-up curvature has settled
+  settings.measurement_periods = 3;
+  LockInDemodulator demodulator(settings);
+  std::vector<std::uint16_t> frame(static_cast<std::size_t>(w) * h);
+  const double fps = 20 * kFrequency;
+  std::uint16_t max_count = 0;
+  for (int k = 0; k <= 120; ++k) {
+    const double t = k / fps;
+    scene.render(Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t))),
+                 frame.data(), w, h, static_cast<std::size_t>(w));
+    max_count = std::max(max_count, *std::max_element(frame.begin(), frame.end()));
+    demodulator.add_frame(frame.data(), static_cast<std::size_t>(w), static_cast<std::uint64_t>(k + 1), t);
+  }
+  CHECK(max_count <= 16383);  // 14-bit digitisation
+  const LockInResult result = demodulator.finish();
+  REQUIRE(result.valid);
+  const auto phase_at = [&](double u, double v) {
+    return static_cast<double>(result.phase[static_cast<std::size_t>(std::lround(v)) * w + std::lround(u)]);
+  };
+  CHECK(scene.statistics().field_builds == 1);  // one pose: geometry computed once
+
+  // Sound material, between the defects: the semi-infinite 45 degrees corrected for
+  // the back wall at 5 mm (4.4 mu: negligible).
+  const config::ThermalMaterial& m = scene.scene().material;
+  const double e = effusivity(m.conductivity_w_mk, m.diffusivity_mm2_s);
+  const double r_air = thermal_reflection(e, effusivity(0.026, 22));
+  const double sound_lag = -std::arg(thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s, kFrequency,
+                                                                   m.thickness_mm, r_air));
+  const auto sound_px = scene.true_pixel_of(Eigen::Vector3d(-27.5, -30, 0), {});
+  REQUIRE(sound_px);
+  CHECK(std::abs(wrap(phase_at(sound_px->x(), sound_px->y()) - sound_lag)) < 1.0 * std::numbers::pi / 180);
+
+  double last_contrast = 1e9;
+  for (const auto& d : scene.scene().defects) {
+    INFO(d.id << " at depth " << d.depth_mm << " mm");
+    const auto px = scene.true_pixel_of(d.center_in_part, {});
+    REQUIRE(px);
+    const double predicted = -std::arg(thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s,
+                                                                     kFrequency, d.depth_mm, r_air)) - sound_lag;
+    // Mean contrast over the central 3 x 3 pixels.
+    double measured = 0;
+    for (int dv = -1; dv <= 1; ++dv) {
+      for (int du = -1; du <= 1; ++du) measured += wrap(phase_at(px->x() + du, px->y() + dv) - sound_lag) / 9;
+    }
+    const double measured_deg = std::abs(measured) * 180 / std::numbers::pi;
+    if (d.depth_mm < 2) {
+      // 8 mm radius over 0.4 or 1 mm depth: the one-dimensional contrast, within 15 % and the noise.
+      CHECK(std::abs(measured - predicted) < 0.15 * std::abs(predicted) + 0.5 * std::numbers::pi / 180);
+      CHECK(measured_deg < last_contrast);
+      last_contrast = measured_deg;
+      // Where: the centroid of the pixels above half the contrast lies on the projected centre.
+      double su = 0, sv = 0, sw = 0;
+      for (int v = static_cast<int>(px->y()) - 50; v <= px->y() + 50; ++v) {
+        for (int u = static_cast<int>(px->x()) - 50; u <= px->x() + 50; ++u) {
+          const double c = std::abs(wrap(phase_at(u, v) - sound_lag));
+          if (c > 0.5 * std::abs(predicted)) {
+            su += u;
+            sv += v;
+            sw += 1;
+          }
+        }
+      }
+      REQUIRE(sw > 100);
+      CHECK(std::hypot(su / sw - px->x(), sv / sw - px->y()) < 1.0);
+    } else {
+      // 3.1 mu deep: lost in the noise.
+      CHECK(measured_deg < 0.5);
+    }
+  }
+}
+
+TEST_CASE("Thermal scene: a laser mark shows before the lamps heat, where its 3D point projects", "[scene]") {
+  const ManualClock clock;
+  const Eigen::Vector3d point(31.5, -22.25, 0);
+  sim::SceneSources sources;
+  sources.lit_marks = [&] { return std::vector<sim::LitMark>{{point, 2.0}}; };
+  config::SceneConfig s = plate_scene();
+  s.camera.calibration_error = from_kuka({0.4, -0.3, 0.2, 0.03, -0.02, 0.01});
+  // The camera on a flange: the true flange_from_cam carries the calibration error.
+  const Rigid3d flange_from_cam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+  const Rigid3d base_from_cam = test::camera_above(Eigen::Vector3d(10, 0, 0), 550).inverse();
+  const Rigid3d base_from_flange = base_from_cam * flange_from_cam.inverse();
+  sources.base_from_flange = [&](Clock::time_point) { return base_from_flange; };
+  sim::ThermalScene scene(s, flange_from_cam, sources, clock);
+  const int w = scene.width(), h = scene.height();
+  cv::Mat frame(h, w, CV_16UC1);
+  scene.render({}, frame.ptr<std::uint16_t>(), w, h, static_cast<std::size_t>(w));
+
+  const auto truth = scene.true_pixel_of(point, {});
+  REQUIRE(truth);
+  // The calibration error moves the mark away from where the calibrated camera would put it.
+  const Eigen::Vector3d nominal = base_from_cam.inverse() * point;
+  const Eigen::Vector2d nominal_px = project(s.camera.true_intrinsics, nominal);
+  CHECK((nominal_px - *truth).norm() > 0.5);
+
+  SpotOptions options;
+  options.predicted_px = *truth;
+  options.search_radius_px = 20;
+  const SpotDetection found = detect_spot(frame, cv::Mat(), options);
+  REQUIRE(found.found);
+  CHECK((found.spot.pixel - *truth).norm() < 0.2);
+}

@@ -86,6 +86,13 @@ struct CameraConfig {
   int buffer_count = 32;
   int packet_size_bytes = 0;   // 0: negotiate, never above the path MTU
   int frame_timeout_ms = 1000;
+  // Opening by serial number or Aravis id needs discovery (a broadcast on every
+  // interface); by IP address it never happens unless this is set.
+  bool discovery = false;
+  // GVSP socket receive buffer, fixed (not grown by Aravis); must not exceed
+  // net.core.rmem_max or the kernel silently caps it.
+  int socket_buffer_bytes = 8 * 1024 * 1024;
+  bool packet_resend = true;  // ask the camera to resend lost GVSP packets
   // Camera-specific GenICam features set after connecting, in this order, and
   // recorded with every dataset (for example FLIR IRFormat: TemperatureLinear10mK).
   std::vector<std::pair<std::string, std::string>> features;

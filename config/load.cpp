@@ -486,6 +486,9 @@ CellConfig load_cell(const fs::path& file) {
       camera.fail("packet_size_bytes", "expected 0 (negotiate) or 576-9000");
     }
     c.frame_timeout_ms = to_int(camera.integer_or("frame_timeout_ms", 1000, 10, kMaxTimeoutMs));
+    c.discovery = camera.boolean_or("discovery", false);
+    c.packet_resend = camera.boolean_or("packet_resend", true);
+    c.socket_buffer_bytes = to_int(camera.integer_or("socket_buffer_bytes", 8 * 1024 * 1024, 256 * 1024, 256 * 1024 * 1024));
     if (camera.has("features")) {
       SequenceReader features = camera.sequence("features");
       for (std::size_t i = 0; i < features.size(); ++i) {

@@ -2,6 +2,7 @@
 # subfolders, the drivers doing I/O: kuka/, lamps/, projector/, camera/, plc/.
 add_library(thermocell_drivers STATIC
   device.cpp
+  camera/aravis_camera.cpp
   kuka/kuka_robot.cpp
   kuka/rsi_server.cpp
   lamps/modbus_lamps.cpp
@@ -9,4 +10,4 @@ add_library(thermocell_drivers STATIC
 thermocell_target_defaults(thermocell_drivers)
 target_link_libraries(thermocell_drivers
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
-  PRIVATE PkgConfig::MODBUS Threads::Threads)
+  PRIVATE PkgConfig::MODBUS PkgConfig::ARAVIS Threads::Threads)

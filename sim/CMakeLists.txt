@@ -4,8 +4,9 @@ add_library(thermocell_sim STATIC
   lamps/lamp_simulator.cpp
   plc/plc_simulator.cpp
   robot/robot_simulator.cpp
-  scene/thermal_scene.cpp)
+  scene/thermal_scene.cpp
+  scene/simulated_camera.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
-  PRIVATE PkgConfig::MODBUS Threads::Threads)
+  PRIVATE PkgConfig::MODBUS PkgConfig::ARAVIS Threads::Threads)

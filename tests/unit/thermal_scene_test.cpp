@@ -20,42 +20,16 @@
 #include "reconstruction/thermal.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/field_render.hpp"
+#include "tests/support/plate_scene.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
 
 namespace {
 
-constexpr double kFrequency = 0.1;  // mu = 1.13 mm in this CFRP
+constexpr double kFrequency = 0.1;  // mu = 1.13 mm in the plate scene
 
-config::SceneConfig plate_scene() {
-  config::SceneConfig s;
-  s.name = "three air gaps";
-  s.seed = 5;
-  s.part.kind = config::PartConfig::Kind::FlatPlate;
-  s.part.length_mm = 240;
-  s.part.width_mm = 120;
-  s.part.vertex_spacing_mm = 2;
-  s.material = {"CFRP", 0.4, 0.6, 5.0, 0.92, 1.0, Eigen::Vector3d::UnitX()};
-  const double depths[] = {0.4, 1.0, 3.5};
-  for (int i = 0; i < 3; ++i) {
-    config::PlantedDefect d;
-    d.id = "D" + std::to_string(i + 1);
-    d.shape = config::PlantedDefect::Shape::Circle;
-    d.size_mm = 16;
-    d.center_in_part = Eigen::Vector3d(-55 + 55 * i, 10, 0);
-    d.depth_mm = depths[i];
-    d.kind = config::PlantedDefect::Kind::AirGap;
-    s.defects.push_back(d);
-  }
-  s.camera.true_intrinsics = config::load_intrinsics(test::source_dir() / "config/calibration/thesis-camera.yaml");
-  s.camera.netd_mk = 22;
-  s.camera.bits = 14;
-  s.camera.counts_per_kelvin = 100;
-  s.lamps.irradiance_w_m2 = 1500;
-  s.lamps.edge_falloff = 0.25;
-  return s;
-}
+using test::plate_scene;
 
 double wrap(double a) { return std::remainder(a, 2 * std::numbers::pi); }
 

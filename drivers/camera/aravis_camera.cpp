@@ -1,0 +1,562 @@
+#include "drivers/camera/aravis_camera.hpp"
+
+#include <arpa/inet.h>
+#include <arv.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <boost/asio/post.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+
+#include "config/logging.hpp"
+
+namespace thermocell::drivers {
+namespace {
+
+ArvCamera* cam(void* p) { return static_cast<ArvCamera*>(p); }
+ArvStream* stm(void* p) { return static_cast<ArvStream*>(p); }
+
+std::string take(GError*& e) {
+  std::string message = e != nullptr ? e->message : "unknown error";
+  g_clear_error(&e);
+  return message;
+}
+
+bool is_ipv4(const std::string& s) {
+  in_addr a{};
+  return inet_pton(AF_INET, s.c_str(), &a) == 1;
+}
+
+// The local address and path MTU towards `camera_ip`, from a connected UDP socket
+// (nothing is sent): how a camera is opened by address without any discovery.
+bool route_to(const std::string& camera_ip, std::string& local_ip, int& mtu) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(3956);  // GVCP
+  inet_pton(AF_INET, camera_ip.c_str(), &to.sin_addr);
+  bool ok = ::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == 0;
+  sockaddr_in local{};
+  socklen_t length = sizeof(local);
+  ok = ok && getsockname(fd, reinterpret_cast<sockaddr*>(&local), &length) == 0;
+  char text[INET_ADDRSTRLEN] = {};
+  if (ok) inet_ntop(AF_INET, &local.sin_addr, text, sizeof(text));
+  local_ip = text;
+  socklen_t mtu_length = sizeof(mtu);
+  if (getsockopt(fd, IPPROTO_IP, IP_MTU, &mtu, &mtu_length) != 0) mtu = 1500;
+  ::close(fd);
+  return ok;
+}
+
+long rmem_max() {
+  std::ifstream in("/proc/sys/net/core/rmem_max");
+  long value = 0;
+  in >> value;
+  return value;
+}
+
+void on_control_lost(ArvDevice*, gpointer flag) { static_cast<std::atomic<bool>*>(flag)->store(true); }
+
+// GigE Vision 1.x block ids are 16 bits and wrap 65535 -> 1 (0 is never used);
+// extended ids (GigE Vision 2) count on.
+std::uint64_t next_frame_id(std::uint64_t last) { return last == 65535 ? 1 : last + 1; }
+
+}  // namespace
+
+AravisCamera::AravisCamera(boost::asio::io_context& io, config::CameraConfig config, int width, int height,
+                           const Clock& clock)
+    : io_(io), config_(std::move(config)), width_(width), height_(height), clock_(clock) {
+  thread_ = std::thread([this] { camera_thread(); });
+}
+
+AravisCamera::~AravisCamera() {
+  {
+    const std::lock_guard lock(mutex_);
+    quit_ = true;
+  }
+  wake_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void AravisCamera::post_to_camera(std::function<void()> task) {
+  {
+    const std::lock_guard lock(mutex_);
+    tasks_.push_back(std::move(task));
+  }
+  wake_.notify_all();
+}
+
+template <class T>
+void AravisCamera::reply(Completion<T> done, Result<T> result) {
+  boost::asio::post(io_, [done = std::move(done), result = std::move(result)]() mutable { done(std::move(result)); });
+}
+
+// ---- camera thread ----
+
+void AravisCamera::camera_thread() {
+  for (;;) {
+    std::deque<std::function<void()>> tasks;
+    {
+      std::unique_lock lock(mutex_);
+      if (!streaming_ && !averaging_ && !reconnecting_) {
+        wake_.wait(lock, [&] { return quit_ || !tasks_.empty(); });
+      }
+      if (quit_) break;
+      tasks.swap(tasks_);
+    }
+    for (auto& task : tasks) task();
+    if (camera_ != nullptr && control_lost_.exchange(false)) lost_camera("control lost (the camera stopped answering GVCP)");
+    if (streaming_ || averaging_) pump_stream();
+    if (reconnecting_ && std::chrono::steady_clock::now() >= next_reconnect_) {
+      std::string why;
+      if (open(why)) {
+        reconnecting_ = false;
+        reconnect_backoff_ = std::chrono::milliseconds(200);
+        {
+          const std::lock_guard lock(stats_mutex_);
+          ++stats_.reconnects;
+        }
+        state_ = LifecycleState::Inactive;
+        logging::get("camera")->info("camera {} back, configuration restored; waiting to be activated", config_.device);
+      } else {
+        reconnect_backoff_ = std::min(reconnect_backoff_ * 2, std::chrono::milliseconds(5000));
+        next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
+      }
+    }
+    if (reconnecting_ && !streaming_) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  close();
+}
+
+bool AravisCamera::open(std::string& why) {
+  close();
+  GError* e = nullptr;
+  ArvCamera* camera = nullptr;
+  int mtu = 1500;
+  if (is_ipv4(config_.device)) {
+    std::string local;
+    if (!route_to(config_.device, local, mtu)) {
+      why = "no route to " + config_.device;
+      return false;
+    }
+    GInetAddress* interface_address = g_inet_address_new_from_string(local.c_str());
+    GInetAddress* device_address = g_inet_address_new_from_string(config_.device.c_str());
+    ArvDevice* device = arv_gv_device_new(interface_address, device_address, &e);
+    g_object_unref(interface_address);
+    g_object_unref(device_address);
+    if (device == nullptr) {
+      why = "no GigE Vision camera answers at " + config_.device + ": " + take(e);
+      return false;
+    }
+    camera = arv_camera_new_with_device(device, &e);
+    g_object_unref(device);
+  } else if (config_.discovery) {
+    arv_update_device_list();
+    camera = arv_camera_new(config_.device.c_str(), &e);
+  } else {
+    why = "'" + config_.device + "' is not an IP address; opening by serial number or id needs camera.discovery: true";
+    return false;
+  }
+  if (camera == nullptr) {
+    why = "cannot open camera '" + config_.device + "': " + take(e);
+    return false;
+  }
+  camera_ = camera;
+  ArvDevice* device = arv_camera_get_device(camera);
+  control_lost_ = false;
+  control_lost_handler_ = g_signal_connect(device, "control-lost", G_CALLBACK(on_control_lost), &control_lost_);
+
+  const auto fail = [&](const std::string& what) {
+    why = what + ": " + take(e);
+    close();
+    return false;
+  };
+  arv_camera_set_pixel_format(camera, ARV_PIXEL_FORMAT_MONO_16, &e);
+  if (e != nullptr) return fail("Mono16 refused");
+  arv_camera_set_region(camera, 0, 0, width_, height_, &e);
+  if (e != nullptr) return fail("region " + std::to_string(width_) + "x" + std::to_string(height_) + " refused");
+  for (const auto& [name, value] : config_.features) {
+    arv_device_set_features_from_string(device, (name + "=" + value).c_str(), &e);
+    if (e != nullptr) return fail("feature " + name + "=" + value);
+  }
+  // Packet size: explicit and never above the path MTU (IP 20 + UDP 8 bytes), or negotiated.
+  unsigned packet = 0;
+  if (ARV_IS_GV_DEVICE(device)) {
+    const int path_limit = mtu - 28;
+    if (config_.packet_size_bytes > 0) {
+      const int wanted = std::min(config_.packet_size_bytes, path_limit);
+      if (wanted < config_.packet_size_bytes) {
+        logging::get("camera")->warn("packet size {} above the path MTU {}; using {}", config_.packet_size_bytes, mtu, wanted);
+      }
+      arv_camera_gv_set_packet_size(camera, wanted, &e);
+      if (e != nullptr) return fail("packet size " + std::to_string(wanted));
+      packet = static_cast<unsigned>(wanted);
+    } else {
+      packet = arv_camera_gv_auto_packet_size(camera, &e);
+      if (e != nullptr || packet == 0 || static_cast<int>(packet) > path_limit) {
+        // Negotiation failed: the size every GigE path carries.
+        if (e != nullptr) g_clear_error(&e);
+        packet = 1400;
+        arv_camera_gv_set_packet_size(camera, static_cast<gint>(packet), &e);
+        if (e != nullptr) return fail("fallback packet size 1400");
+      }
+    }
+  }
+  ArvStream* stream = arv_camera_create_stream(camera, nullptr, nullptr, &e);
+  if (stream == nullptr) return fail("cannot create the stream");
+  stream_ = stream;
+  if (ARV_IS_GV_STREAM(stream)) {
+    g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
+                 config_.socket_buffer_bytes, "packet-resend",
+                 config_.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS : ARV_GV_STREAM_PACKET_RESEND_NEVER, nullptr);
+    const long limit = rmem_max();
+    if (limit > 0 && limit < config_.socket_buffer_bytes) {
+      logging::get("camera")->warn(
+          "net.core.rmem_max is {} bytes, below camera.socket_buffer_bytes {}: the kernel caps the buffer and frames "
+          "may be lost; run sysctl -w net.core.rmem_max={}",
+          limit, config_.socket_buffer_bytes, config_.socket_buffer_bytes);
+    }
+  }
+  const gint payload = arv_camera_get_payload(camera, &e);
+  if (e != nullptr) return fail("payload size");
+  for (int i = 0; i < config_.buffer_count; ++i) arv_stream_push_buffer(stream, arv_buffer_new(static_cast<std::size_t>(payload), nullptr));
+
+  // The record of what the camera runs with.
+  std::map<std::string, std::string> recorded;
+  recorded["DeviceModelName"] = arv_camera_get_model_name(camera, nullptr) ? arv_camera_get_model_name(camera, nullptr) : "";
+  recorded["DeviceSerialNumber"] =
+      arv_camera_get_device_serial_number(camera, nullptr) ? arv_camera_get_device_serial_number(camera, nullptr) : "";
+  recorded["PixelFormat"] = "Mono16";
+  recorded["Width"] = std::to_string(width_);
+  recorded["Height"] = std::to_string(height_);
+  recorded["PacketSize"] = std::to_string(packet);
+  for (const auto& [name, value] : config_.features) {
+    const char* read_back = arv_device_get_string_feature_value(device, name.c_str(), &e);
+    recorded[name] = e == nullptr && read_back != nullptr ? read_back : value;
+    if (e != nullptr) g_clear_error(&e);
+  }
+  {
+    const std::lock_guard lock(stats_mutex_);
+    recorded_ = std::move(recorded);
+    stats_.packet_size = packet;
+    stats_.socket_buffer_bytes = config_.socket_buffer_bytes;
+  }
+  return true;
+}
+
+void AravisCamera::close() {
+  if (camera_ != nullptr && streaming_) arv_camera_stop_acquisition(cam(camera_), nullptr);
+  if (stream_ != nullptr) {
+    g_object_unref(stm(stream_));
+    stream_ = nullptr;
+  }
+  if (camera_ != nullptr) {
+    ArvDevice* device = arv_camera_get_device(cam(camera_));
+    if (control_lost_handler_ != 0) g_signal_handler_disconnect(device, control_lost_handler_);
+    control_lost_handler_ = 0;
+    g_object_unref(cam(camera_));
+    camera_ = nullptr;
+  }
+}
+
+void AravisCamera::lost_camera(const std::string& why) {
+  const DeviceError e = error(DeviceStatus::Disconnected, "camera " + config_.device + ": " + why);
+  logging::get("camera")->error("{}; the current field fails, reconnecting", e.to_string());
+  if (streaming_ && sink_ != nullptr) {
+    const std::uint64_t expected = last_frame_id_ ? next_frame_id(*last_frame_id_) : 0;
+    sink_->on_frame_lost(expected, 0);
+  }
+  if (averaging_ && average_done_) {
+    auto done = std::move(average_done_);
+    boost::asio::post(io_, [done = std::move(done), e] { done(e); });
+  }
+  streaming_ = averaging_ = false;
+  sink_ = nullptr;
+  state_ = LifecycleState::Error;
+  // The sequencer hears of it first: tearing down a vanished camera waits for
+  // Aravis' GVCP timeouts.
+  boost::asio::post(io_, [this, e] {
+    if (on_fault_) on_fault_(e);
+  });
+  const auto started = std::chrono::steady_clock::now();
+  close();
+  logging::get("camera")->debug("camera torn down in {:.0f} ms",
+                                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count());
+  reconnecting_ = true;
+  next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
+}
+
+void AravisCamera::pump_stream() {
+  ArvBuffer* buffer = arv_stream_timeout_pop_buffer(stm(stream_), 20'000);  // 20 ms: tasks stay responsive
+  if (buffer == nullptr) {
+    const auto now = std::chrono::steady_clock::now();
+    if (averaging_ && now > average_deadline_) {
+      auto done = std::move(average_done_);
+      averaging_ = false;
+      arv_camera_stop_acquisition(cam(camera_), nullptr);
+      const DeviceError e = error(DeviceStatus::Timeout, "averaging: " + std::to_string(average_got_) + " of " +
+                                                            std::to_string(average_wanted_) + " frames before the deadline");
+      boost::asio::post(io_, [done = std::move(done), e] { done(e); });
+      return;
+    }
+    // Repeated pop timeouts while frames are due: the camera froze.
+    consecutive_timeouts_ += 20;
+    if (consecutive_timeouts_ >= 3 * config_.frame_timeout_ms) {
+      lost_camera("no frame for " + std::to_string(consecutive_timeouts_) + " ms");
+    }
+    return;
+  }
+  consecutive_timeouts_ = 0;
+  on_buffer(buffer);
+  if (stream_ != nullptr) arv_stream_push_buffer(stm(stream_), buffer);
+}
+
+void AravisCamera::fit_clock(double device_s, double host_s) {
+  if (fit_n_ == 0) {
+    fit_device0_ = device_s;
+    fit_host0_ = host_s;
+  }
+  const double x = device_s - fit_device0_, y = host_s - fit_host0_;
+  fit_n_ += 1;
+  fit_sx_ += x;
+  fit_sy_ += y;
+  fit_sxx_ += x * x;
+  fit_sxy_ += x * y;
+  fit_syy_ += y * y;
+}
+
+void AravisCamera::on_buffer(void* raw) {
+  auto* buffer = static_cast<ArvBuffer*>(raw);
+  const std::uint64_t id = arv_buffer_get_frame_id(buffer);
+  const ArvBufferStatus status = arv_buffer_get_status(buffer);
+  const double host_s = to_seconds(clock_.now());
+  StreamStats s;
+  {
+    const std::lock_guard lock(stats_mutex_);
+    s = stats_.stream;
+  }
+  // Frame-id gaps: every frame not delivered is reported, never skipped silently.
+  if (last_frame_id_ && id != next_frame_id(*last_frame_id_)) {
+    const std::uint64_t expected = next_frame_id(*last_frame_id_);
+    const std::uint64_t missing = id > expected ? id - expected : id + 65535 - expected;
+    s.lost += missing;
+    if (sink_ != nullptr && streaming_) sink_->on_frame_lost(expected, id);
+  }
+  last_frame_id_ = id;
+  if (status != ARV_BUFFER_STATUS_SUCCESS) {
+    ++s.incomplete;
+    if (sink_ != nullptr && streaming_) sink_->on_frame_lost(id, id);
+    const std::lock_guard lock(stats_mutex_);
+    stats_.stream = s;
+    return;
+  }
+  ++s.frames;
+  const std::uint64_t device_ns = arv_buffer_get_timestamp(buffer);
+  // Camera clock to daemon clock: least squares over the stream (the pop time
+  // jitters, the camera's timestamps do not); offset on the lower envelope is left
+  // to the fit's mean, a few ms of transport that is the same for every frame.
+  Clock::time_point host_time = clock_.now();
+  if (device_ns != 0) {
+    const double device_s = static_cast<double>(device_ns) * 1e-9;
+    fit_clock(device_s, host_s);
+    if (fit_n_ >= 8) {
+      const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
+      const double rate = det > 0 ? (fit_n_ * fit_sxy_ - fit_sx_ * fit_sy_) / det : 1;
+      const double offset = (fit_sy_ - rate * fit_sx_) / fit_n_;
+      const double predicted = fit_host0_ + offset + rate * (device_s - fit_device0_);
+      host_time = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(predicted)));
+      const double residual2 = std::max(0.0, (fit_syy_ - offset * fit_sy_ - rate * fit_sxy_) / fit_n_);
+      const std::lock_guard lock(stats_mutex_);
+      stats_.clock_rate = rate;
+      stats_.clock_offset_s = fit_host0_ + offset - rate * fit_device0_;
+      stats_.clock_residual_rms_s = std::sqrt(residual2);
+    }
+  }
+  std::size_t size = 0;
+  const auto* pixels = static_cast<const std::uint16_t*>(arv_buffer_get_data(buffer, &size));
+  const int width = static_cast<int>(arv_buffer_get_image_width(buffer));
+  const int height = static_cast<int>(arv_buffer_get_image_height(buffer));
+  if (streaming_ && sink_ != nullptr) {
+    FrameView view;
+    view.pixels = pixels;
+    view.width = width;
+    view.height = height;
+    view.stride_px = static_cast<std::size_t>(width);
+    view.frame_id = id;
+    view.device_timestamp_ns = device_ns;
+    view.host_time = host_time;
+    sink_->on_frame(view);
+  }
+  if (averaging_) {
+    const std::size_t n = static_cast<std::size_t>(width) * height;
+    if (average_sum_.size() != n) average_sum_.assign(n, 0.0);
+    for (std::size_t i = 0; i < n; ++i) average_sum_[i] += pixels[i];
+    if (average_got_++ == 0) average_.first = host_time;
+    average_.last = host_time;
+    average_.width = width;
+    average_.height = height;
+    if (average_got_ == average_wanted_) {
+      averaging_ = false;
+      arv_camera_stop_acquisition(cam(camera_), nullptr);
+      average_.pixels.resize(n);
+      for (std::size_t i = 0; i < n; ++i) average_.pixels[i] = static_cast<float>(average_sum_[i] / average_got_);
+      average_.frames = average_got_;
+      auto done = std::move(average_done_);
+      boost::asio::post(io_, [done = std::move(done), frame = std::move(average_)]() mutable { done(std::move(frame)); });
+      average_ = {};
+    }
+  }
+  const std::lock_guard lock(stats_mutex_);
+  stats_.stream = s;
+}
+
+void AravisCamera::set_frame_rate(double real_hz, std::string& why) {
+  GError* e = nullptr;
+  arv_camera_set_frame_rate(cam(camera_), real_hz, &e);
+  if (e != nullptr) why = "frame rate " + std::to_string(real_hz) + " Hz refused: " + take(e);
+}
+
+// ---- the event loop's side ----
+
+void AravisCamera::configure(Deadline deadline, Completion<> done) {
+  (void)deadline;  // opening blocks inside Aravis with its own GVCP timeouts (a few hundred ms)
+  post_to_camera([this, done = std::move(done)]() mutable {
+    std::string why;
+    reconnecting_ = false;
+    if (!open(why)) {
+      state_ = LifecycleState::Error;
+      reply<Done>(std::move(done), error(DeviceStatus::Disconnected, why));
+      return;
+    }
+    state_ = LifecycleState::Inactive;
+    logging::get("camera")->info("camera {} open: {}x{} Mono16, packet {} bytes, {} buffers", config_.device, width_,
+                                 height_, statistics().packet_size, config_.buffer_count);
+    reply<Done>(std::move(done), Done{});
+  });
+}
+
+void AravisCamera::activate(Deadline, Completion<> done) {
+  if (state_ != LifecycleState::Inactive) {
+    done(error(DeviceStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_.load()))));
+    return;
+  }
+  state_ = LifecycleState::Active;
+  done(Done{});
+}
+
+void AravisCamera::deactivate(Deadline deadline, Completion<> done) {
+  stop_stream(deadline, [this, done = std::move(done)](Result<StreamStats>) {
+    if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
+    done(Done{});
+  });
+}
+
+void AravisCamera::make_safe(Deadline deadline, Completion<> done) { deactivate(deadline, std::move(done)); }
+
+void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, Deadline, Completion<> done) {
+  if (state_ != LifecycleState::Active) {
+    done(error(DeviceStatus::InvalidState, std::string("stream in state ") + std::string(to_string(state_.load()))));
+    return;
+  }
+  // The camera runs in real time; the plan's rate is on the injected clock.
+  const auto one_second = std::chrono::duration_cast<Clock::duration>(std::chrono::seconds(1));
+  const double real_per_sim = std::chrono::duration<double>(clock_.real_wait(one_second)).count();
+  const double real_hz = request.frame_rate_hz / real_per_sim;
+  post_to_camera([this, real_hz, &sink, done = std::move(done)]() mutable {
+    if (camera_ == nullptr || streaming_ || averaging_) {
+      reply<Done>(std::move(done), error(DeviceStatus::InvalidState, camera_ == nullptr ? "no camera" : "already streaming"));
+      return;
+    }
+    std::string why;
+    set_frame_rate(real_hz, why);
+    if (!why.empty()) {
+      reply<Done>(std::move(done), error(DeviceStatus::Refused, why));
+      return;
+    }
+    {
+      const std::lock_guard lock(stats_mutex_);
+      stats_.stream = {};
+    }
+    fit_n_ = fit_sx_ = fit_sy_ = fit_sxx_ = fit_sxy_ = fit_syy_ = 0;
+    last_frame_id_.reset();
+    consecutive_timeouts_ = 0;
+    sink_ = &sink;
+    GError* e = nullptr;
+    arv_camera_start_acquisition(cam(camera_), &e);
+    if (e != nullptr) {
+      sink_ = nullptr;
+      reply<Done>(std::move(done), error(DeviceStatus::DeviceFault, "acquisition start refused: " + take(e)));
+      return;
+    }
+    streaming_ = true;
+    reply<Done>(std::move(done), Done{});
+  });
+}
+
+void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
+  post_to_camera([this, done = std::move(done)]() mutable {
+    if (streaming_ && camera_ != nullptr) arv_camera_stop_acquisition(cam(camera_), nullptr);
+    streaming_ = false;
+    sink_ = nullptr;
+    if (stream_ != nullptr) {
+      guint64 completed = 0, failures = 0, underruns = 0;
+      arv_stream_get_statistics(stm(stream_), &completed, &failures, &underruns);
+      guint64 resent = 0, missing = 0;
+      if (ARV_IS_GV_STREAM(stm(stream_))) arv_gv_stream_get_statistics(ARV_GV_STREAM(stm(stream_)), &resent, &missing);
+      const std::lock_guard lock(stats_mutex_);
+      stats_.completed = completed;
+      stats_.failures = failures;
+      stats_.underruns = underruns;
+      stats_.stream.underruns = underruns;
+      stats_.resent_packets = resent;
+      stats_.missing_packets = missing;
+    }
+    reply<StreamStats>(std::move(done), statistics().stream);
+  });
+}
+
+void AravisCamera::grab_average(int frames, Deadline deadline, Completion<AveragedFrame> done) {
+  if (state_ != LifecycleState::Active) {
+    done(error(DeviceStatus::InvalidState, std::string("grab in state ") + std::string(to_string(state_.load()))));
+    return;
+  }
+  const auto real_left = clock_.real_wait(deadline - clock_.now());
+  post_to_camera([this, frames, real_left, done = std::move(done)]() mutable {
+    if (camera_ == nullptr || streaming_ || averaging_) {
+      reply<AveragedFrame>(std::move(done), error(DeviceStatus::InvalidState, camera_ == nullptr ? "no camera" : "camera busy"));
+      return;
+    }
+    average_sum_.clear();
+    average_wanted_ = std::max(1, frames);
+    average_got_ = 0;
+    average_ = {};
+    average_done_ = std::move(done);
+    average_deadline_ = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(real_left);
+    last_frame_id_.reset();
+    GError* e = nullptr;
+    arv_camera_start_acquisition(cam(camera_), &e);
+    if (e != nullptr) {
+      auto d = std::move(average_done_);
+      reply<AveragedFrame>(std::move(d), error(DeviceStatus::DeviceFault, "acquisition start refused: " + take(e)));
+      return;
+    }
+    averaging_ = true;
+  });
+}
+
+std::map<std::string, std::string> AravisCamera::recorded_features() const {
+  const std::lock_guard lock(stats_mutex_);
+  return recorded_;
+}
+
+CameraStatistics AravisCamera::statistics() const {
+  const std::lock_guard lock(stats_mutex_);
+  return stats_;
+}
+
+}  // namespace thermocell::drivers

@@ -1,0 +1,208 @@
+// The camera driver against the thermal scene served as a GigE Vision camera on
+// loopback (Aravis' fake GigE camera): the same Aravis code path as a real camera.
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <numbers>
+#include <thread>
+#include <vector>
+
+#include "drivers/camera/aravis_camera.hpp"
+#include "sim/scene/simulated_camera.hpp"
+#include "sim/scene/thermal_scene.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/plate_scene.hpp"
+
+using namespace std::chrono_literals;
+using namespace thermocell;
+using drivers::DeviceStatus;
+using drivers::Done;
+
+namespace {
+
+struct CollectingSink final : drivers::FrameSink {
+  void on_frame(const drivers::FrameView& f) override {
+    const std::lock_guard lock(mutex);
+    ids.push_back(f.frame_id);
+    times.push_back(to_seconds(f.host_time));
+    centre.push_back(f.pixels[static_cast<std::size_t>(f.height / 2) * f.stride_px + f.width / 2]);
+    width = f.width;
+  }
+  void on_frame_lost(std::uint64_t, std::uint64_t) override { ++lost; }
+  std::size_t frames() {
+    const std::lock_guard lock(mutex);
+    return ids.size();
+  }
+  std::mutex mutex;
+  std::vector<std::uint64_t> ids;
+  std::vector<double> times;
+  std::vector<std::uint16_t> centre;
+  int width = 0;
+  std::atomic<int> lost{0};
+};
+
+config::CameraConfig camera_config() {
+  config::CameraConfig c;
+  c.device = "127.0.0.1";
+  c.buffer_count = 32;
+  c.frame_timeout_ms = 200;
+  c.features = {{"IRFormat", "TemperatureLinear10mK"}};
+  return c;
+}
+
+template <class F>
+bool eventually(F condition, std::chrono::milliseconds timeout = 5000ms) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return condition();
+}
+
+// The scene, its GigE Vision camera, and the driver on its event loop.
+struct CameraCell {
+  explicit CameraCell(config::CameraConfig config = camera_config())
+      : scene(test::plate_scene(), Rigid3d(), lamps(), clock), device(scene, clock) {
+    scene.set_fixed_camera(test::camera_above(Eigen::Vector3d::Zero(), 550));
+    scene.set_excitation_frequency(0.1);
+    device.start();
+    camera.emplace(loop.io(), config, scene.width(), scene.height(), clock);
+    camera->set_fault_handler([this](const drivers::DeviceError& e) {
+      faults.fetch_add(1);
+      fault_status = static_cast<int>(e.status);
+    });
+  }
+  ~CameraCell() {
+    loop.stop();
+    camera.reset();
+    device.stop();
+  }
+  static sim::SceneSources lamps() {
+    sim::SceneSources s;
+    s.lamp_power_pct = [](Clock::time_point t) { return 50 + 40 * std::cos(2 * std::numbers::pi * 0.1 * to_seconds(t)); };
+    return s;
+  }
+  drivers::Result<Done> configure() { return loop.call<Done>([&](auto done) { camera->configure(clock.now() + 5s, done); }); }
+  drivers::Result<Done> activate() { return loop.call<Done>([&](auto done) { camera->activate(clock.now() + 5s, done); }); }
+  drivers::Result<Done> start(CollectingSink& sink, double hz) {
+    return loop.call<Done>([&](auto done) { camera->start_stream({hz}, sink, clock.now() + 5s, done); });
+  }
+  drivers::Result<drivers::StreamStats> stop() {
+    return loop.call<drivers::StreamStats>([&](auto done) { camera->stop_stream(clock.now() + 5s, done); });
+  }
+
+  SteadyClock clock;
+  sim::ThermalScene scene;
+  sim::SimulatedGigECamera device;
+  test::EventLoop loop;
+  std::optional<drivers::AravisCamera> camera;
+  std::atomic<int> faults{0};
+  std::atomic<int> fault_status{0};
+};
+
+}  // namespace
+
+TEST_CASE("Camera: configured over GigE Vision, features recorded, frames streamed without loss", "[camera]") {
+  CameraCell cell;
+  REQUIRE(cell.configure().ok());
+  const auto recorded = cell.camera->recorded_features();
+  CHECK(recorded.at("IRFormat") == "TemperatureLinear10mK");
+  CHECK(recorded.at("PixelFormat") == "Mono16");
+  CHECK(recorded.at("DeviceSerialNumber") == "THERMOCELL-SIM");
+  REQUIRE(cell.activate().ok());
+
+  CollectingSink sink;
+  REQUIRE(cell.start(sink, 100).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 60; }));
+  const auto stats = cell.stop();
+  REQUIRE(stats.ok());
+  CHECK(stats.value().lost == 0);
+  CHECK(stats.value().incomplete == 0);
+  CHECK(sink.lost == 0);
+  CHECK(sink.width == 640);
+  const std::lock_guard lock(sink.mutex);
+  for (std::size_t i = 1; i < sink.ids.size(); ++i) {
+    INFO("frame " << i);
+    CHECK(sink.ids[i] == (sink.ids[i - 1] == 65535 ? 1 : sink.ids[i - 1] + 1));
+    CHECK(sink.times[i] > sink.times[i - 1]);
+  }
+  // The rendered scene, not a test pattern: the plate at ambient, swinging with the
+  // lamps by their 0.65 K (65 counts) amplitude, plus the warm-up.
+  for (std::uint16_t c : sink.centre) {
+    CHECK(c > sim::ThermalScene::kAmbientCounts - 100);
+    CHECK(c < sim::ThermalScene::kAmbientCounts + 3000);
+  }
+  // 100 frames per second of real time, seen through the camera clock fit.
+  const double span = sink.times.back() - sink.times.front();
+  CHECK(static_cast<double>(sink.ids.size() - 1) / span == Approx(100).epsilon(0.05));
+  CHECK(cell.camera->statistics().clock_rate == Approx(1).epsilon(0.01));
+}
+
+TEST_CASE("Camera: a feature the camera does not have fails configure and names it", "[camera]") {
+  config::CameraConfig c = camera_config();
+  c.features.push_back({"NoSuchFeature", "1"});
+  CameraCell cell(c);
+  const auto r = cell.configure();
+  REQUIRE_FALSE(r.ok());
+  CHECK_THAT(r.error().detail, Catch::Contains("NoSuchFeature"));
+  CHECK(cell.camera->state() == drivers::LifecycleState::Error);
+}
+
+TEST_CASE("Camera: lost stream packets without resend are reported frames, never skipped", "[camera]") {
+  config::CameraConfig c = camera_config();
+  c.packet_resend = false;
+  CameraCell cell(c);
+  cell.device.set_packet_loss(0.002);  // about one frame in three loses a packet (470 packets a frame)
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  CollectingSink sink;
+  REQUIRE(cell.start(sink, 100).ok());
+  REQUIRE(eventually([&] { return sink.lost >= 5; }));
+  const auto stats = cell.stop();
+  REQUIRE(stats.ok());
+  CHECK(stats.value().lost + stats.value().incomplete >= 5);
+}
+
+TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with its configuration", "[camera]") {
+  CameraCell cell;
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  CollectingSink sink;
+  REQUIRE(cell.start(sink, 100).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 10; }));
+  cell.device.stop();
+  REQUIRE(eventually([&] { return cell.faults > 0; }));
+  CHECK(cell.fault_status == static_cast<int>(DeviceStatus::Disconnected));
+  CHECK(sink.lost >= 1);
+  CHECK(cell.camera->state() == drivers::LifecycleState::Error);
+  cell.device.start();
+  REQUIRE(eventually([&] { return cell.camera->statistics().reconnects == 1; }, 15000ms));
+  CHECK(cell.camera->state() == drivers::LifecycleState::Inactive);
+  CHECK(cell.camera->recorded_features().at("IRFormat") == "TemperatureLinear10mK");
+  REQUIRE(cell.activate().ok());
+  CollectingSink again;
+  REQUIRE(cell.start(again, 100).ok());
+  CHECK(eventually([&] { return again.frames() >= 10; }));
+  CHECK(cell.stop().ok());
+}
+
+TEST_CASE("Camera: frames averaged for laser spot detection", "[camera]") {
+  CameraCell cell;
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  const auto r = cell.loop.call<drivers::AveragedFrame>(
+      [&](auto done) { cell.camera->grab_average(8, cell.clock.now() + 5s, done); });
+  REQUIRE(r.ok());
+  const drivers::AveragedFrame& f = r.value();
+  CHECK(f.frames == 8);
+  CHECK(f.width == 640);
+  CHECK(f.height == 512);
+  CHECK(f.last > f.first);
+  const float centre = f.pixels[static_cast<std::size_t>(256) * 640 + 320];
+  CHECK(centre > sim::ThermalScene::kAmbientCounts - 100);
+}

@@ -1,0 +1,40 @@
+#pragma once
+
+#include "config/load.hpp"
+#include "config/scene.hpp"
+#include "tests/support/temp_dir.hpp"
+
+// A scene no shipped file describes: a flat CFRP plate (240 x 120 mm) with three
+// 16 mm air gaps at 0.4, 1.0 and 3.5 mm along y = 10, the thesis camera.
+namespace thermocell::test {
+
+inline config::SceneConfig plate_scene() {
+  config::SceneConfig s;
+  s.name = "three air gaps";
+  s.seed = 5;
+  s.part.kind = config::PartConfig::Kind::FlatPlate;
+  s.part.length_mm = 240;
+  s.part.width_mm = 120;
+  s.part.vertex_spacing_mm = 2;
+  s.material = {"CFRP", 0.4, 0.6, 5.0, 0.92, 1.0, Eigen::Vector3d::UnitX()};
+  const double depths[] = {0.4, 1.0, 3.5};
+  for (int i = 0; i < 3; ++i) {
+    config::PlantedDefect d;
+    d.id = "D" + std::to_string(i + 1);
+    d.shape = config::PlantedDefect::Shape::Circle;
+    d.size_mm = 16;
+    d.center_in_part = Eigen::Vector3d(-55 + 55 * i, 10, 0);
+    d.depth_mm = depths[i];
+    d.kind = config::PlantedDefect::Kind::AirGap;
+    s.defects.push_back(d);
+  }
+  s.camera.true_intrinsics = config::load_intrinsics(test::source_dir() / "config/calibration/thesis-camera.yaml");
+  s.camera.netd_mk = 22;
+  s.camera.bits = 14;
+  s.camera.counts_per_kelvin = 100;
+  s.lamps.irradiance_w_m2 = 1500;
+  s.lamps.edge_falloff = 0.25;
+  return s;
+}
+
+}  // namespace thermocell::test

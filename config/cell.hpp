@@ -12,6 +12,7 @@
 #include "config/plan.hpp"
 #include "config/scene.hpp"
 #include "protocols/lamp_registers.hpp"
+#include "protocols/projector_dialect.hpp"
 #include "reconstruction/camera.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -78,6 +79,8 @@ struct ProjectorConfig {
   double max_alignment_residual_mm = 0.4;  // refuse to project above (thesis saw 0.12-0.4)
   Mark mark = Mark::Circle;
   double mark_size_mm = 2;
+  std::filesystem::path dialect_file;
+  projector::Dialect dialect;  // command templates and reply patterns (config/projectors/)
 };
 
 struct CameraConfig {

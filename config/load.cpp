@@ -101,6 +101,43 @@ modbus::Register read_register(MapReader registers, bool required_type_32 = fals
 
 }  // namespace
 
+projector::Dialect load_projector_dialect(const fs::path& file) {
+  const auto source = load_yaml(file);
+  MapReader top(source, source->root, "");
+  expect_format(top, "thermocell-projector-dialect-v1");
+  projector::Dialect d;
+  d.name = top.text("name");
+  top.text_or("comment", "");
+  d.line_end = top.text_or("line_end", "\r\n");
+  if (d.line_end.empty()) top.fail("line_end", "must not be empty");
+  MapReader commands = top.map("commands");
+  for (auto [key, slot] : std::initializer_list<std::pair<const char*, std::string*>>{
+           {"hello", &d.hello}, {"alignment", &d.alignment}, {"circle", &d.circle}, {"cross", &d.cross},
+           {"polyline_begin", &d.polyline_begin}, {"polyline_point", &d.polyline_point},
+           {"polyline_end", &d.polyline_end}, {"blank", &d.blank}, {"status", &d.status}}) {
+    *slot = commands.text(key);
+    // Every placeholder must be one the driver fills.
+    try {
+      projector::format_command(*slot, {{"x", 0}, {"y", 0}, {"z", 0}, {"size", 0}, {"n", 0}});
+    } catch (const std::invalid_argument& e) {
+      commands.fail(key, e.what());
+    }
+  }
+  commands.done();
+  MapReader replies = top.map("replies");
+  d.ok = replies.text("ok");
+  d.error = replies.text("error");
+  d.alignment_reply = replies.text("alignment");
+  try {
+    const projector::ReplyParser check(d);
+  } catch (const std::invalid_argument& e) {
+    replies.fail("ok", e.what());
+  }
+  replies.done();
+  top.done();
+  return d;
+}
+
 LampRegisterMap load_lamp_registers(const fs::path& file) {
   const auto source = load_yaml(file);
   MapReader top(source, source->root, "");
@@ -473,6 +510,8 @@ CellConfig load_cell(const fs::path& file) {
         "mark", ProjectorConfig::Mark::Circle,
         {{"circle", ProjectorConfig::Mark::Circle}, {"cross", ProjectorConfig::Mark::Cross}});
     p.mark_size_mm = projector.real_or("mark_size_mm", 2, 0.1, 100);
+    p.dialect_file = projector.path("dialect", PathKind::File);
+    p.dialect = load_projector_dialect(p.dialect_file);
     projector.done();
   }
   {

@@ -27,6 +27,7 @@ void save_intrinsics(const std::filesystem::path& file, const CameraIntrinsics& 
                      const std::string& comment);
 Rigid3d load_hand_eye(const std::filesystem::path& file);
 LampRegisterMap load_lamp_registers(const std::filesystem::path& file);
+projector::Dialect load_projector_dialect(const std::filesystem::path& file);
 void save_hand_eye(const std::filesystem::path& file, const Rigid3d& flange_from_cam, double standoff_mm,
                    const std::string& comment);
 

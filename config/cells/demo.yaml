@@ -20,6 +20,7 @@ devices:
     mode: simulated
     host: 127.0.0.1
     port: 15022
+    dialect: ../projectors/lap-default.yaml
   camera:
     mode: simulated
     device: 127.0.0.1

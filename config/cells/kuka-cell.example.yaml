@@ -24,6 +24,7 @@ devices:
     mode: hardware
     host: 192.0.2.30
     port: 50000
+    dialect: ../projectors/lap-default.yaml
     max_alignment_residual_mm: 0.4
     mark: circle
     mark_size_mm: 2

@@ -29,7 +29,7 @@ class ConfigTree {
  public:
   ConfigTree() {
     fs::create_directories(root());
-    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps"}) {
+    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps", "projectors"}) {
       fs::copy(thermocell::test::source_dir() / "config" / sub, root() / sub, fs::copy_options::recursive);
     }
   }
@@ -191,6 +191,20 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
     const ConfigError e = error_of([&] { load_cell(cell); });
     CHECK(e.line() >= line);
     CHECK_THAT(e.problem(), Catch::StartsWith("YAML syntax error: "));
+  }
+  SECTION("a projector dialect with a placeholder the driver does not fill") {
+    const int line = tree.replace("projectors/lap-default.yaml", "\"BLANK\"", "\"BLANK {power}\"");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == tree.file("projectors/lap-default.yaml"));
+    CHECK(e.line() == line);
+    CHECK(e.key() == "commands.blank");
+    CHECK(e.problem() == "unknown placeholder {power} in 'BLANK {power}'");
+  }
+  SECTION("a projector dialect with a reply pattern that does not compile") {
+    tree.replace("projectors/lap-default.yaml", "\"^OK ALIGN ([0-9.]+)$\"", "\"^OK ALIGN ([0-9.]+$\"");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.file() == tree.file("projectors/lap-default.yaml"));
+    CHECK_THAT(e.problem(), Catch::Contains("reply pattern 'alignment'"));
   }
   SECTION("an RSI correction above the robot's POSCORR limit") {
     const int line = tree.replace("cells/demo.yaml", "sensor_type: ImFree}", "sensor_type: ImFree, max_correction_mm: 6}");

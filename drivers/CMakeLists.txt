@@ -3,6 +3,7 @@
 add_library(thermocell_drivers STATIC
   device.cpp
   camera/aravis_camera.cpp
+  projector/lap_projector.cpp
   kuka/kuka_robot.cpp
   kuka/rsi_server.cpp
   lamps/modbus_lamps.cpp

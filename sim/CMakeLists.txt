@@ -5,7 +5,8 @@ add_library(thermocell_sim STATIC
   plc/plc_simulator.cpp
   robot/robot_simulator.cpp
   scene/thermal_scene.cpp
-  scene/simulated_camera.cpp)
+  scene/simulated_camera.cpp
+  projector/projector_simulator.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction

@@ -65,7 +65,8 @@ thermocell_test(drivers_integration_tests SERIAL
 target_compile_definitions(drivers_integration_tests PRIVATE THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(drivers_integration_tests thermocell-sim)
 
-# GigE Vision on loopback: GVCP's port 3956 is fixed, so one camera test at a time.
+# The camera, the projector and the scene they serve. GigE Vision on loopback:
+# GVCP's port 3956 is fixed, so one camera test at a time.
 thermocell_test(camera_tests SERIAL
-  SOURCES integration/camera_test.cpp
+  SOURCES integration/camera_test.cpp integration/projector_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config)

@@ -1,0 +1,171 @@
+// The projector driver against the projector simulator on loopback, and the
+// simulated world seeing what the projector lights.
+#include <catch2/catch.hpp>
+
+#include <opencv2/core.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <optional>
+#include <thread>
+
+#include "config/load.hpp"
+#include "drivers/projector/lap_projector.hpp"
+#include "reconstruction/spots.hpp"
+#include "sim/projector/projector_simulator.hpp"
+#include "sim/scene/thermal_scene.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/plate_scene.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using namespace std::chrono_literals;
+using namespace thermocell;
+using drivers::DeviceStatus;
+using drivers::Done;
+
+namespace {
+
+template <class F>
+bool eventually(F condition, std::chrono::milliseconds timeout = 3000ms) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (condition()) return true;
+    std::this_thread::sleep_for(2ms);
+  }
+  return condition();
+}
+
+struct ProjectorCell {
+  explicit ProjectorCell(double residual_mm = 0.2) : simulator("127.0.0.1", 0, residual_mm) {
+    simulator.start();
+    config::ProjectorConfig c;
+    c.endpoint = {"127.0.0.1", simulator.port()};
+    c.timeout_ms = 500;
+    c.max_alignment_residual_mm = 0.4;
+    c.mark_size_mm = 2;
+    c.dialect_file = test::source_dir() / "config/projectors/lap-default.yaml";
+    c.dialect = config::load_projector_dialect(c.dialect_file);
+    projector.emplace(loop.io(), c, clock);
+    projector->set_fault_handler([this](const drivers::DeviceError&) { faults.fetch_add(1); });
+  }
+  ~ProjectorCell() { loop.stop(); }
+  drivers::Result<Done> call(const std::function<void(drivers::Completion<>)>& f) { return loop.call<Done>(f); }
+  drivers::Deadline soon() const { return clock.now() + 2s; }
+  void bring_up() {
+    REQUIRE(call([&](auto done) { projector->configure(soon(), done); }).ok());
+    REQUIRE(call([&](auto done) { projector->activate(soon(), done); }).ok());
+  }
+  drivers::Result<drivers::AlignmentReport> align() {
+    return loop.call<drivers::AlignmentReport>([&](auto done) { projector->check_alignment(soon(), done); });
+  }
+  drivers::Result<Done> point(const Eigen::Vector3d& p) {
+    return call([&](auto done) { projector->project_point(p, soon(), done); });
+  }
+
+  SteadyClock clock;
+  sim::ProjectorSimulator simulator;
+  test::EventLoop loop;
+  std::optional<drivers::LapProjector> projector;
+  std::atomic<int> faults{0};
+};
+
+}  // namespace
+
+TEST_CASE("Projector: aligned, a point and an outline lit, blanked", "[projector]") {
+  ProjectorCell cell;
+  cell.bring_up();
+  CHECK_THAT(cell.projector->version(), Catch::Contains("projector simulator"));
+  // Not yet checked: refused.
+  const auto early = cell.point({10, 20, 0});
+  REQUIRE_FALSE(early.ok());
+  CHECK(early.error().status == DeviceStatus::Refused);
+  const auto report = cell.align();
+  REQUIRE(report.ok());
+  CHECK(report.value().residual_mm == Approx(0.2));
+  CHECK(report.value().within_limit);
+  REQUIRE(cell.point({10.25, -20.5, 0.125}).ok());
+  auto lit = cell.simulator.lit_marks();
+  REQUIRE(lit.size() == 1);
+  CHECK(lit[0].point_in_part.x() == Approx(10.25));
+  CHECK(lit[0].point_in_part.z() == Approx(0.125));
+  CHECK(lit[0].size_mm == Approx(2));
+  REQUIRE(cell.call([&](auto done) {
+                  cell.projector->project_polyline({{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}}, cell.soon(), done);
+                }).ok());
+  REQUIRE(cell.simulator.lit_polylines().size() == 1);
+  CHECK(cell.simulator.lit_polylines()[0].size() == 4);
+  REQUIRE(cell.call([&](auto done) { cell.projector->blank(cell.soon(), done); }).ok());
+  CHECK(cell.simulator.lit_marks().empty());
+  CHECK(cell.simulator.lit_polylines().empty());
+  // Deactivating blanks too.
+  REQUIRE(cell.point({1, 2, 3}).ok());
+  REQUIRE(cell.call([&](auto done) { cell.projector->deactivate(cell.soon(), done); }).ok());
+  CHECK(cell.simulator.lit_marks().empty());
+  CHECK(cell.simulator.status().errors == 0);
+}
+
+TEST_CASE("Projector: refuses to project above the alignment limit", "[projector]") {
+  ProjectorCell cell(0.55);
+  cell.bring_up();
+  const auto report = cell.align();
+  REQUIRE(report.ok());
+  CHECK_FALSE(report.value().within_limit);
+  const auto r = cell.point({0, 0, 0});
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == DeviceStatus::Refused);
+  CHECK_THAT(r.error().detail, Catch::Contains("above the limit"));
+  CHECK(cell.simulator.lit_marks().empty());
+  // Realigned: allowed again after a new check.
+  cell.simulator.set_alignment_residual(0.15);
+  REQUIRE(cell.align().value().within_limit);
+  CHECK(cell.point({0, 0, 0}).ok());
+}
+
+TEST_CASE("Projector: a dropped link blanks the projector, is a fault, and comes back blank", "[projector]") {
+  ProjectorCell cell;
+  cell.bring_up();
+  REQUIRE(cell.align().ok());
+  REQUIRE(cell.point({5, 5, 0}).ok());
+  REQUIRE(cell.simulator.lit_marks().size() == 1);
+  cell.simulator.drop_client();
+  // The simulator blanks on disconnect; the driver notices at its next command or read.
+  REQUIRE(eventually([&] { return cell.simulator.lit_marks().empty(); }));
+  const auto r = cell.point({6, 6, 0});
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == DeviceStatus::Disconnected);
+  CHECK(cell.faults >= 1);
+  // Reconnected by itself, blank, and the alignment must be checked again.
+  REQUIRE(eventually([&] { return cell.projector->statistics().reconnects == 1; }));
+  REQUIRE(cell.call([&](auto done) { cell.projector->activate(cell.soon(), done); }).ok());
+  const auto unchecked = cell.point({6, 6, 0});
+  REQUIRE_FALSE(unchecked.ok());
+  CHECK_THAT(unchecked.error().detail, Catch::Contains("not checked"));
+  CHECK(cell.simulator.status().connections == 2);
+}
+
+TEST_CASE("Projector: a lit point is a laser spot where it projects through the true pose", "[projector][scene]") {
+  ProjectorCell cell;
+  cell.bring_up();
+  REQUIRE(cell.align().ok());
+  const Eigen::Vector3d point(-12.5, 18.75, 0);
+  REQUIRE(cell.point(point).ok());
+  sim::SceneSources sources;
+  sources.lit_marks = [&] { return cell.simulator.lit_marks(); };
+  sim::ThermalScene scene(test::plate_scene(), Rigid3d(), sources, cell.clock);
+  scene.set_fixed_camera(test::camera_above(Eigen::Vector3d(0, 0, 0), 550));
+  cv::Mat frame(scene.height(), scene.width(), CV_16UC1);
+  scene.render(cell.clock.now(), frame.ptr<std::uint16_t>(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
+  const auto truth = scene.true_pixel_of(point, cell.clock.now());
+  REQUIRE(truth);
+  SpotOptions options;
+  options.predicted_px = *truth;
+  options.search_radius_px = 25;
+  const SpotDetection found = detect_spot(frame, cv::Mat(), options);
+  REQUIRE(found.found);
+  CHECK((found.spot.pixel - *truth).norm() < 0.2);
+  // Blanked: no spot left.
+  REQUIRE(cell.call([&](auto done) { cell.projector->blank(cell.soon(), done); }).ok());
+  scene.render(cell.clock.now(), frame.ptr<std::uint16_t>(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
+  CHECK_FALSE(detect_spot(frame, cv::Mat(), options).found);
+}

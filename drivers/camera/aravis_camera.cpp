@@ -156,6 +156,8 @@ bool AravisCamera::open(std::string& why) {
     camera = arv_camera_new_with_device(device, &e);
     g_object_unref(device);
   } else if (config_.discovery) {
+    // Aravis' in-process fake camera ("Fake_1"), for tests without any network.
+    if (config_.device.rfind("Fake_", 0) == 0) arv_enable_interface("Fake");
     arv_update_device_list();
     camera = arv_camera_new(config_.device.c_str(), &e);
   } else {

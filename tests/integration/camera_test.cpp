@@ -206,3 +206,35 @@ TEST_CASE("Camera: frames averaged for laser spot detection", "[camera]") {
   const float centre = f.pixels[static_cast<std::size_t>(256) * 640 + 320];
   CHECK(centre > sim::ThermalScene::kAmbientCounts - 100);
 }
+
+TEST_CASE("Camera: Aravis' in-process fake camera streams through the same driver, no network", "[camera]") {
+  const SteadyClock clock;
+  test::EventLoop loop;
+  config::CameraConfig c = camera_config();
+  c.device = "Fake_1";
+  c.discovery = true;
+  c.features.clear();
+  drivers::AravisCamera camera(loop.io(), c, 640, 512, clock);
+  REQUIRE(loop.call<Done>([&](auto done) { camera.configure(clock.now() + 5s, done); }).ok());
+  REQUIRE(loop.call<Done>([&](auto done) { camera.activate(clock.now() + 5s, done); }).ok());
+  CollectingSink sink;
+  REQUIRE(loop.call<Done>([&](auto done) { camera.start_stream({100}, sink, clock.now() + 5s, done); }).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 20; }));
+  const auto stats = loop.call<drivers::StreamStats>([&](auto done) { camera.stop_stream(clock.now() + 5s, done); });
+  REQUIRE(stats.ok());
+  CHECK(stats.value().lost == 0);
+  CHECK(sink.lost == 0);
+  loop.stop();
+}
+
+TEST_CASE("Camera: a serial number without discovery is a configuration error that says what to set", "[camera]") {
+  const SteadyClock clock;
+  test::EventLoop loop;
+  config::CameraConfig c = camera_config();
+  c.device = "FLIR-12345";
+  drivers::AravisCamera camera(loop.io(), c, 640, 512, clock);
+  const auto r = loop.call<Done>([&](auto done) { camera.configure(clock.now() + 5s, done); });
+  REQUIRE_FALSE(r.ok());
+  CHECK_THAT(r.error().detail, Catch::Contains("camera.discovery: true"));
+  loop.stop();
+}

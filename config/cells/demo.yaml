@@ -24,6 +24,8 @@ devices:
   camera:
     mode: simulated
     device: 127.0.0.1
+    # Loopback carries 64 KiB datagrams: large packets keep 300 frames/s without loss.
+    packet_size_bytes: 8000
   plc:
     mode: simulated
     host: 127.0.0.1

@@ -283,18 +283,27 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   }
   const double dc = warm_up(t) * 2 / (effusivity_ * std::sqrt(std::numbers::pi));
 
-  // Marks: a Gaussian heat spot of the mark's size where its point projects.
+  // Marks: a Gaussian heat spot of the mark's size where its point projects,
+  // elongated along the fibres (faster lateral diffusion: the spot's width grows
+  // with the diffusion length, sqrt(alpha), so by anisotropy^(1/4)).
   struct Spot {
     double u, v, sigma_px;
+    Eigen::Vector2d along;  // unit, the fibres' direction in the image
+    double sigma_along_px;
   };
   std::vector<Spot> spots;
   const CameraIntrinsics& k = scene_.camera.true_intrinsics;
+  const Eigen::Vector3d fibre = scene_.material.fibre_direction_in_part.normalized();
   for (const LitMark& mark : marks) {
     const Eigen::Vector3d p = cam_from_part * mark.point_in_part;
     if (p.z() <= 0) continue;
     const Eigen::Vector2d uv = project(k, p);
+    const Eigen::Vector2d next = project(k, cam_from_part * (mark.point_in_part + fibre));
+    Eigen::Vector2d along = next - uv;
+    along = along.norm() > 1e-9 ? along.normalized() : Eigen::Vector2d::UnitX();
     const double mm_per_px = p.z() / k.fx;
-    spots.push_back({uv.x(), uv.y(), std::max(0.7, mark.size_mm / 2 / mm_per_px)});
+    const double sigma = std::max(0.7, mark.size_mm / 2 / mm_per_px);
+    spots.push_back({uv.x(), uv.y(), sigma, along, sigma * std::pow(scene_.material.in_plane_anisotropy, 0.25)});
   }
 
   const double netd_k = scene_.camera.netd_mk / 1000;
@@ -318,13 +327,15 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
     }
   }
   for (const Spot& s : spots) {
-    const double reach = 3 * s.sigma_px;
+    const double reach = 3 * std::max(s.sigma_px, s.sigma_along_px);
     const int u0 = std::max(0, static_cast<int>(std::floor(s.u - reach))), u1 = std::min(width - 1, static_cast<int>(std::ceil(s.u + reach)));
     const int v0 = std::max(0, static_cast<int>(std::floor(s.v - reach))), v1 = std::min(height - 1, static_cast<int>(std::ceil(s.v + reach)));
     for (int v = v0; v <= v1; ++v) {
       for (int u = u0; u <= u1; ++u) {
-        const double r2 = (u - s.u) * (u - s.u) + (v - s.v) * (v - s.v);
-        const double add = scene_.projector.spot_delta_k * std::exp(-r2 / (2 * s.sigma_px * s.sigma_px)) * cpk;
+        const double du = u - s.u, dv = v - s.v;
+        const double a = du * s.along.x() + dv * s.along.y(), c = -du * s.along.y() + dv * s.along.x();
+        const double e = a * a / (s.sigma_along_px * s.sigma_along_px) + c * c / (s.sigma_px * s.sigma_px);
+        const double add = scene_.projector.spot_delta_k * std::exp(-e / 2) * cpk;
         std::uint16_t& px = pixels[static_cast<std::size_t>(v) * stride_px + u];
         px = static_cast<std::uint16_t>(std::min(max_count, px + std::round(add)));
       }

@@ -18,6 +18,7 @@
 #include "reconstruction/lockin.hpp"
 #include "reconstruction/spots.hpp"
 #include "reconstruction/thermal.hpp"
+#include "sim/robot/robot_simulator.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/plate_scene.hpp"
@@ -154,4 +155,39 @@ TEST_CASE("Thermal scene: a laser mark shows before the lamps heat, where its 3D
   const SpotDetection found = detect_spot(frame, cv::Mat(), options);
   REQUIRE(found.found);
   CHECK((found.spot.pixel - *truth).norm() < 0.2);
+}
+
+TEST_CASE("Thermal scene: seen from the simulated robot's true pose, not the one it reports", "[scene]") {
+  const ManualClock clock;
+  config::SceneConfig s = plate_scene();
+  s.material.in_plane_anisotropy = 4;  // elliptical spots along x
+  const Rigid3d flange_from_cam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+  // Put the robot where its camera looks down at the plate from 550 mm.
+  const Rigid3d base_from_cam = test::camera_above(Eigen::Vector3d(0, 0, 0), 550).inverse();
+  sim::RobotSimulatorOptions options;
+  options.home = base_from_cam * flange_from_cam.inverse();
+  const sim::RobotSimulator robot(options, clock);  // not started: no network needed for its poses
+  const Eigen::Vector3d point(20, -15, 0);
+  sim::SceneSources sources;
+  sources.base_from_flange = [&](Clock::time_point t) { return robot.true_pose_at(t); };
+  sources.lit_marks = [&] { return std::vector<sim::LitMark>{{point, 2.0}}; };
+  sim::ThermalScene scene(s, flange_from_cam, sources, clock);
+  cv::Mat frame(scene.height(), scene.width(), CV_16UC1);
+  scene.render(clock.now(), frame.ptr<std::uint16_t>(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
+
+  const auto truth = scene.true_pixel_of(point, clock.now());
+  REQUIRE(truth);
+  const Eigen::Vector2d believed = project(s.camera.true_intrinsics, base_from_cam.inverse() * point);
+  // 0.5-2.6 mm of robot error at 0.28 mm per pixel: the spot is pixels away from where
+  // the robot's own pose puts it.
+  CHECK((believed - *truth).norm() > 1.5);
+  SpotOptions options_spot;
+  options_spot.predicted_px = *truth;
+  options_spot.search_radius_px = 25;
+  const SpotDetection found = detect_spot(frame, cv::Mat(), options_spot);
+  REQUIRE(found.found);
+  CHECK((found.spot.pixel - *truth).norm() < 0.2);
+  // Elongated along the fibres (x in the part, u in this image).
+  CHECK(found.spot.sigma_major_px > 1.2 * found.spot.sigma_minor_px);
+  CHECK(std::abs(std::cos(found.spot.angle_rad)) > 0.95);
 }

@@ -12,7 +12,8 @@ add_library(thermocell_config STATIC
   plan.cpp
   scene.cpp
   camera_file.cpp
-  part_mesh.cpp)
+  part_mesh.cpp
+  asio_listen.cpp)
 thermocell_target_defaults(thermocell_config)
 target_link_libraries(thermocell_config
   PUBLIC thermocell_reconstruction thermocell_protocols yaml-cpp spdlog::spdlog Boost::headers Threads::Threads opencv_core)

@@ -310,6 +310,29 @@ struct Writer {
   }
 };
 
+// <Name X="" Y="" Z="" A="" B="" C=""/>, `open` being "<Name".
+void put_cartesian(Writer& w, std::string_view open, const Cartesian& k) {
+  const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
+  static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
+  w.text(open);
+  for (int i = 0; i < 6; ++i) {
+    w.text(kNames[i]);
+    w.number(values[i]);
+  }
+  w.text("\"/>");
+}
+
+// <Name A1="" ... A6=""/>.
+void put_axes(Writer& w, std::string_view open, const Axes& a) {
+  static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
+  w.text(open);
+  for (int i = 0; i < 6; ++i) {
+    w.text(kNames[i]);
+    w.number(a[static_cast<std::size_t>(i)]);
+  }
+  w.text("\"/>");
+}
+
 }  // namespace
 
 std::size_t write_sensor(const SensorReply& reply, char* buffer, std::size_t capacity) {
@@ -317,25 +340,8 @@ std::size_t write_sensor(const SensorReply& reply, char* buffer, std::size_t cap
   w.text("<Sen Type=\"");
   w.text(reply.type);
   w.text("\">");
-  if (reply.correction == SensorReply::Correction::CartesianRKorr) {
-    const Cartesian& k = reply.cartesian;
-    const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
-    static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
-    w.text("<RKorr");
-    for (int i = 0; i < 6; ++i) {
-      w.text(kNames[i]);
-      w.number(values[i]);
-    }
-    w.text("\"/>");
-  } else if (reply.correction == SensorReply::Correction::AxesAKorr) {
-    static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
-    w.text("<AKorr");
-    for (int i = 0; i < 6; ++i) {
-      w.text(kNames[i]);
-      w.number(reply.axes[static_cast<std::size_t>(i)]);
-    }
-    w.text("\"/>");
-  }
+  if (reply.correction == SensorReply::Correction::CartesianRKorr) put_cartesian(w, "<RKorr", reply.cartesian);
+  if (reply.correction == SensorReply::Correction::AxesAKorr) put_axes(w, "<AKorr", reply.axes);
   w.text("<Stop>");
   w.text(reply.stop ? "1" : "0");
   w.text("</Stop><Digout>");
@@ -351,29 +357,10 @@ std::size_t write_robot(const RobotPacket& packet, char* buffer, std::size_t cap
   w.text("<Rob Type=\"");
   w.text(std::string_view(packet.type.data()));
   w.text("\">");
-  const auto cartesian = [&](std::string_view name, const Cartesian& k) {
-    const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
-    static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
-    w.text(name);
-    for (int i = 0; i < 6; ++i) {
-      w.text(kNames[i]);
-      w.number(values[i]);
-    }
-    w.text("\"/>");
-  };
-  const auto axes = [&](std::string_view name, const Axes& a) {
-    static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
-    w.text(name);
-    for (int i = 0; i < 6; ++i) {
-      w.text(kNames[i]);
-      w.number(a[static_cast<std::size_t>(i)]);
-    }
-    w.text("\"/>");
-  };
-  if (packet.has_actual) cartesian("<RIst", packet.actual);
-  if (packet.has_commanded) cartesian("<RSol", packet.commanded);
-  if (packet.has_axes_actual) axes("<AIPos", packet.axes_actual);
-  if (packet.has_axes_commanded) axes("<ASPos", packet.axes_commanded);
+  if (packet.has_actual) put_cartesian(w, "<RIst", packet.actual);
+  if (packet.has_commanded) put_cartesian(w, "<RSol", packet.commanded);
+  if (packet.has_axes_actual) put_axes(w, "<AIPos", packet.axes_actual);
+  if (packet.has_axes_commanded) put_axes(w, "<ASPos", packet.axes_commanded);
   if (packet.has_delay) {
     w.text("<Delay D=\"");
     w.integer(static_cast<std::uint64_t>(packet.delay < 0 ? 0 : packet.delay));

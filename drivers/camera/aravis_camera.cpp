@@ -359,25 +359,32 @@ void AravisCamera::on_buffer(void* raw) {
   }
   ++s.frames;
   const std::uint64_t device_ns = arv_buffer_get_timestamp(buffer);
-  // Camera clock to daemon clock: least squares over the stream (the pop time
-  // jitters, the camera's timestamps do not); offset on the lower envelope is left
-  // to the fit's mean, a few ms of transport that is the same for every frame.
+  // Camera clock to daemon clock: host = offset + rate * device. The offset is the
+  // lower envelope of (pop time - rate * device), the frames that waited least
+  // between camera and driver; the rate is the clock's nominal ratio (1, or the
+  // simulated clock's scale) until 10 s and 200 frames allow a least-squares fit
+  // of the camera's drift. Lock-in times then follow the camera's steady
+  // timestamps, not the jitter of the pop.
   Clock::time_point host_time = clock_.now();
   if (device_ns != 0) {
     const double device_s = static_cast<double>(device_ns) * 1e-9;
     fit_clock(device_s, host_s);
-    if (fit_n_ >= 8) {
-      const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
-      const double rate = det > 0 ? (fit_n_ * fit_sxy_ - fit_sx_ * fit_sy_) / det : 1;
-      const double offset = (fit_sy_ - rate * fit_sx_) / fit_n_;
-      const double predicted = fit_host0_ + offset + rate * (device_s - fit_device0_);
-      host_time = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(predicted)));
-      const double residual2 = std::max(0.0, (fit_syy_ - offset * fit_sy_ - rate * fit_sxy_) / fit_n_);
-      const std::lock_guard lock(stats_mutex_);
-      stats_.clock_rate = rate;
-      stats_.clock_offset_s = fit_host0_ + offset - rate * fit_device0_;
-      stats_.clock_residual_rms_s = std::sqrt(residual2);
-    }
+    double rate = nominal_rate_;
+    const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
+    if (fit_n_ >= 200 && device_s - fit_device0_ >= 10 && det > 0) rate = (fit_n_ * fit_sxy_ - fit_sx_ * fit_sy_) / det;
+    const double lag = (host_s - fit_host0_) - rate * (device_s - fit_device0_);
+    envelope_ = fit_n_ == 1 ? lag : std::min(envelope_, lag);
+    double mapped = fit_host0_ + envelope_ + rate * (device_s - fit_device0_);
+    // The envelope only moves earlier, by the pop jitter: keep the times increasing.
+    if (last_host_s_ && mapped <= *last_host_s_) mapped = *last_host_s_ + 1e-9;
+    last_host_s_ = mapped;
+    host_time = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(mapped)));
+    const double mean_lag = (fit_sy_ - rate * fit_sx_) / fit_n_;
+    const std::lock_guard lock(stats_mutex_);
+    stats_.clock_rate = rate;
+    stats_.clock_offset_s = fit_host0_ + envelope_ - rate * fit_device0_;
+    stats_.clock_residual_rms_s = std::sqrt(std::max(0.0, (fit_syy_ - 2 * rate * fit_sxy_ + rate * rate * fit_sxx_) / fit_n_ -
+                                                               mean_lag * mean_lag));
   }
   std::size_t size = 0;
   const auto* pixels = static_cast<const std::uint16_t*>(arv_buffer_get_data(buffer, &size));
@@ -469,7 +476,7 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
   const auto one_second = std::chrono::duration_cast<Clock::duration>(std::chrono::seconds(1));
   const double real_per_sim = std::chrono::duration<double>(clock_.real_wait(one_second)).count();
   const double real_hz = request.frame_rate_hz / real_per_sim;
-  post_to_camera([this, real_hz, &sink, done = std::move(done)]() mutable {
+  post_to_camera([this, real_hz, real_per_sim, &sink, done = std::move(done)]() mutable {
     if (camera_ == nullptr || streaming_ || averaging_) {
       reply<Done>(std::move(done), error(DeviceStatus::InvalidState, camera_ == nullptr ? "no camera" : "already streaming"));
       return;
@@ -485,6 +492,9 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
       stats_.stream = {};
     }
     fit_n_ = fit_sx_ = fit_sy_ = fit_sxx_ = fit_sxy_ = fit_syy_ = 0;
+    envelope_ = 0;
+    last_host_s_.reset();
+    nominal_rate_ = 1 / real_per_sim;
     last_frame_id_.reset();
     consecutive_timeouts_ = 0;
     sink_ = &sink;
@@ -540,6 +550,9 @@ void AravisCamera::grab_average(int frames, Deadline deadline, Completion<Averag
     average_done_ = std::move(done);
     average_deadline_ = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(real_left);
     last_frame_id_.reset();
+    fit_n_ = fit_sx_ = fit_sy_ = fit_sxx_ = fit_sxy_ = fit_syy_ = 0;
+    envelope_ = 0;
+    last_host_s_.reset();
     GError* e = nullptr;
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {

@@ -35,7 +35,7 @@ struct CameraStatistics {
   std::uint64_t reconnects = 0;
   unsigned packet_size = 0;
   int socket_buffer_bytes = 0;
-  // Camera clock to daemon clock: host = offset + rate * device, fitted over the stream.
+  // Camera clock to daemon clock: host = offset + rate * device (see on_buffer).
   double clock_rate = 1;
   double clock_offset_s = 0;
   double clock_residual_rms_s = 0;
@@ -118,6 +118,9 @@ class AravisCamera final : public Camera {
   // Clock fit: sums over the stream of (device, host) in seconds, relative to the first.
   double fit_device0_ = 0, fit_host0_ = 0;
   double fit_n_ = 0, fit_sx_ = 0, fit_sy_ = 0, fit_sxx_ = 0, fit_sxy_ = 0, fit_syy_ = 0;
+  double envelope_ = 0;            // lower envelope of host - rate * device (relative to the first frame)
+  double nominal_rate_ = 1;        // daemon-clock seconds per camera second (a simulated clock's scale)
+  std::optional<double> last_host_s_;
 
   mutable std::mutex stats_mutex_;
   CameraStatistics stats_;

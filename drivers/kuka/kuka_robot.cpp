@@ -8,6 +8,7 @@
 #include <cmath>
 #include <numbers>
 
+#include "config/asio_listen.hpp"
 #include "config/logging.hpp"
 #include "reconstruction/frames.hpp"
 
@@ -347,13 +348,8 @@ void KukaRobot::open_link() {
   want_link_ = true;
   if (link_.eki_role == config::RobotLinkConfig::EkiRole::Server) {
     if (!acceptor_) {
-      const tcp::endpoint ours(asio::ip::make_address(link_.eki.host), link_.eki.port);
       acceptor_.emplace(io_);
-      boost::system::error_code ec;
-      acceptor_->open(ours.protocol(), ec);
-      if (!ec) acceptor_->set_option(tcp::acceptor::reuse_address(true), ec);
-      if (!ec) acceptor_->bind(ours, ec);
-      if (!ec) acceptor_->listen(1, ec);
+      const boost::system::error_code ec = listen_on(*acceptor_, link_.eki);
       if (ec) {
         acceptor_.reset();
         fault(error(DeviceStatus::ConfigurationError, "cannot listen for EKI on " + link_.eki.to_string() + ": " + ec.message()));

@@ -13,6 +13,7 @@
 #include <deque>
 #include <sstream>
 
+#include "config/asio_listen.hpp"
 #include "config/error.hpp"
 #include "config/logging.hpp"
 
@@ -205,12 +206,7 @@ ProjectorSimulator::~ProjectorSimulator() { stop(); }
 
 void ProjectorSimulator::start() {
   Impl& s = *impl_;
-  const tcp::endpoint endpoint(asio::ip::make_address(s.host), s.port);
-  boost::system::error_code ec;
-  s.acceptor.open(endpoint.protocol(), ec);
-  if (!ec) s.acceptor.set_option(tcp::acceptor::reuse_address(true), ec);
-  if (!ec) s.acceptor.bind(endpoint, ec);
-  if (!ec) s.acceptor.listen(1, ec);
+  const boost::system::error_code ec = listen_on(s.acceptor, {s.host, s.port});
   if (ec) throw Error("projector simulator: cannot listen on " + s.host + ":" + std::to_string(s.port) + ": " + ec.message());
   port_ = s.acceptor.local_endpoint().port();
   s.accept();

@@ -23,6 +23,7 @@
 #include <random>
 #include <string>
 
+#include "config/asio_listen.hpp"
 #include "config/error.hpp"
 #include "config/logging.hpp"
 #include "protocols/kuka_rsi.hpp"
@@ -578,12 +579,7 @@ void RobotSimulator::start() {
   if (s.running) return;
   if (s.options.link.eki_role == config::RobotLinkConfig::EkiRole::Client) {
     // thermocell is the client: the simulated KRC listens.
-    const tcp::endpoint endpoint(asio::ip::make_address(s.options.link.eki.host), s.options.link.eki.port);
-    boost::system::error_code ec;
-    s.acceptor.open(endpoint.protocol(), ec);
-    if (!ec) s.acceptor.set_option(tcp::acceptor::reuse_address(true), ec);
-    if (!ec) s.acceptor.bind(endpoint, ec);
-    if (!ec) s.acceptor.listen(1, ec);
+    const boost::system::error_code ec = listen_on(s.acceptor, s.options.link.eki);
     if (ec) throw Error("robot simulator: cannot listen for EKI on " + s.options.link.eki.to_string() + ": " + ec.message());
     eki_port_ = s.acceptor.local_endpoint().port();
     s.accept();

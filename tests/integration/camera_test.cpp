@@ -14,6 +14,7 @@
 #include "sim/scene/simulated_camera.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/plate_scene.hpp"
 
@@ -21,6 +22,8 @@ using namespace std::chrono_literals;
 using namespace thermocell;
 using drivers::DeviceStatus;
 using drivers::Done;
+
+using test::eventually;
 
 namespace {
 
@@ -52,16 +55,6 @@ config::CameraConfig camera_config() {
   c.frame_timeout_ms = 200;
   c.features = {{"IRFormat", "TemperatureLinear10mK"}};
   return c;
-}
-
-template <class F>
-bool eventually(F condition, std::chrono::milliseconds timeout = 5000ms) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (condition()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return condition();
 }
 
 // The scene, its GigE Vision camera, and the driver on its event loop.
@@ -176,7 +169,7 @@ TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with
   REQUIRE(cell.start(sink, 100).ok());
   REQUIRE(eventually([&] { return sink.frames() >= 10; }));
   cell.device.stop();
-  REQUIRE(eventually([&] { return cell.faults > 0; }));
+  REQUIRE(eventually([&] { return cell.faults > 0; }, 5000ms));
   CHECK(cell.fault_status == static_cast<int>(DeviceStatus::Disconnected));
   CHECK(sink.lost >= 1);
   CHECK(cell.camera->state() == drivers::LifecycleState::Error);

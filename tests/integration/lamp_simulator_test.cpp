@@ -9,10 +9,13 @@
 
 #include "config/load.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
+#include "tests/support/eventually.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace std::chrono_literals;
 using namespace thermocell;
+
+using thermocell::test::eventually;
 
 namespace {
 
@@ -50,15 +53,6 @@ class Client {
 };
 
 // Polls until `done` or two seconds of real time pass.
-template <class F>
-bool eventually(F&& done) {
-  for (int i = 0; i < 400; ++i) {
-    if (done()) return true;
-    std::this_thread::sleep_for(5ms);
-  }
-  return done();
-}
-
 // A simulator of one shipped register map, serving on loopback.
 struct Served {
   Served(const char* map_file, sim::LampSimulatorOptions options)

@@ -15,6 +15,7 @@
 #include "sim/projector/projector_simulator.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/plate_scene.hpp"
 #include "tests/support/temp_dir.hpp"
@@ -24,17 +25,9 @@ using namespace thermocell;
 using drivers::DeviceStatus;
 using drivers::Done;
 
-namespace {
+using test::eventually;
 
-template <class F>
-bool eventually(F condition, std::chrono::milliseconds timeout = 3000ms) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (condition()) return true;
-    std::this_thread::sleep_for(2ms);
-  }
-  return condition();
-}
+namespace {
 
 struct ProjectorCell {
   explicit ProjectorCell(double residual_mm = 0.2) : simulator("127.0.0.1", 0, residual_mm) {
@@ -158,14 +151,11 @@ TEST_CASE("Projector: a lit point is a laser spot where it projects through the 
   scene.render(cell.clock.now(), frame.ptr<std::uint16_t>(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
   const auto truth = scene.true_pixel_of(point, cell.clock.now());
   REQUIRE(truth);
-  SpotOptions options;
-  options.predicted_px = *truth;
-  options.search_radius_px = 25;
-  const SpotDetection found = detect_spot(frame, cv::Mat(), options);
+  const SpotDetection found = test::detect_near(frame, *truth);
   REQUIRE(found.found);
   CHECK((found.spot.pixel - *truth).norm() < 0.2);
   // Blanked: no spot left.
   REQUIRE(cell.call([&](auto done) { cell.projector->blank(cell.soon(), done); }).ok());
   scene.render(cell.clock.now(), frame.ptr<std::uint16_t>(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
-  CHECK_FALSE(detect_spot(frame, cv::Mat(), options).found);
+  CHECK_FALSE(test::detect_near(frame, *truth).found);
 }

@@ -13,12 +13,15 @@
 #include "reconstruction/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
 
 using namespace std::chrono_literals;
 using namespace thermocell;
 using drivers::DeviceStatus;
 using drivers::Done;
 using drivers::MoveDone;
+
+using test::eventually;
 
 namespace {
 
@@ -43,17 +46,6 @@ config::RealtimeConfig no_realtime() {
 
 Rigid3d pose(double x, double y, double z, double a = 180, double b = 0, double c = 180) {
   return from_kuka({x, y, z, a, b, c});
-}
-
-// Waits up to `timeout` of real time for `condition`.
-template <class F>
-bool eventually(F condition, std::chrono::milliseconds timeout = 3000ms) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    if (condition()) return true;
-    std::this_thread::sleep_for(2ms);
-  }
-  return condition();
 }
 
 // A TCP port free on loopback now (the system's pick), for the EKI endpoint that

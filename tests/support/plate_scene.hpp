@@ -1,6 +1,9 @@
 #pragma once
 
+#include <opencv2/core.hpp>
+
 #include "config/load.hpp"
+#include "reconstruction/spots.hpp"
 #include "config/scene.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -35,6 +38,14 @@ inline config::SceneConfig plate_scene() {
   s.lamps.irradiance_w_m2 = 1500;
   s.lamps.edge_falloff = 0.25;
   return s;
+}
+
+// A rendered laser mark, searched around where the truth says it is.
+inline SpotDetection detect_near(const cv::Mat& frame, const Eigen::Vector2d& truth_px, double radius_px = 25) {
+  SpotOptions options;
+  options.predicted_px = truth_px;
+  options.search_radius_px = radius_px;
+  return detect_spot(frame, cv::Mat(), options);
 }
 
 }  // namespace thermocell::test

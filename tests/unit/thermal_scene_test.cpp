@@ -149,10 +149,7 @@ TEST_CASE("Thermal scene: a laser mark shows before the lamps heat, where its 3D
   const Eigen::Vector2d nominal_px = project(s.camera.true_intrinsics, nominal);
   CHECK((nominal_px - *truth).norm() > 0.5);
 
-  SpotOptions options;
-  options.predicted_px = *truth;
-  options.search_radius_px = 20;
-  const SpotDetection found = detect_spot(frame, cv::Mat(), options);
+  const SpotDetection found = test::detect_near(frame, *truth, 20);
   REQUIRE(found.found);
   CHECK((found.spot.pixel - *truth).norm() < 0.2);
 }
@@ -181,10 +178,7 @@ TEST_CASE("Thermal scene: seen from the simulated robot's true pose, not the one
   // 0.5-2.6 mm of robot error at 0.28 mm per pixel: the spot is pixels away from where
   // the robot's own pose puts it.
   CHECK((believed - *truth).norm() > 1.5);
-  SpotOptions options_spot;
-  options_spot.predicted_px = *truth;
-  options_spot.search_radius_px = 25;
-  const SpotDetection found = detect_spot(frame, cv::Mat(), options_spot);
+  const SpotDetection found = test::detect_near(frame, *truth);
   REQUIRE(found.found);
   CHECK((found.spot.pixel - *truth).norm() < 0.2);
   // Elongated along the fibres (x in the part, u in this image).

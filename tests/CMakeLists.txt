@@ -32,7 +32,7 @@ thermocell_test(config_tests
   LIBS thermocell_config)
 thermocell_test(protocols_tests
   SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp unit/krc_package_test.cpp
-    unit/projector_dialect_test.cpp
+    unit/projector_dialect_test.cpp unit/codec_robustness_test.cpp
   LIBS thermocell_protocols pugixml::pugixml)
 thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp

@@ -37,6 +37,9 @@ thermocell_test(protocols_tests
 thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp
   LIBS thermocell_drivers)
+thermocell_test(sequencer_tests
+  SOURCES unit/packml_machine_test.cpp
+  LIBS thermocell_sequencer)
 
 add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})

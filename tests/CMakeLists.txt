@@ -40,6 +40,9 @@ thermocell_test(drivers_tests
 thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp
   LIBS thermocell_sequencer)
+thermocell_test(controller_tests
+  SOURCES unit/job_store_test.cpp
+  LIBS thermocell_controller)
 
 add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})

@@ -1,0 +1,129 @@
+#include <catch2/catch.hpp>
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "controller/job_store.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using namespace thermocell;
+using namespace thermocell::controller;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string read_file(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+const fs::path kPlan = test::source_dir() / "config/plans/demo.yaml";
+
+}  // namespace
+
+TEST_CASE("Job store: a job's folder, plan copy and journal; completed fields survive a reopen", "[jobs]") {
+  test::TempDir dir;
+  JobStore store(dir.path() / "jobs");
+  const ManualClock clock;
+  Job job = store.create(kPlan, "demo panel", {1, 2, 3, 4}, clock.now(), 1797163200);
+  CHECK(job.id() == "20261213T120000Z-demo_panel");
+  CHECK(read_file(job.dir() / "plan.yaml") == read_file(kPlan));
+  REQUIRE(job.records().size() == 1);
+  CHECK(job.records()[0]["event"] == "created");
+  CHECK(job.records()[0]["fields"].size() == 4);
+
+  for (int field : {1, 2, 3}) {
+    std::ofstream(job.field_dir(field) / "spots.json") << "{}";
+    job.field_complete(field, clock.now(), {{"pose_method", "pnp"}});
+  }
+  const Job again = store.open(job.id());
+  CHECK(again.completed_fields() == std::set<int>{1, 2, 3});
+  CHECK(again.last_event() == "field_complete");
+  CHECK_FALSE(again.finished());
+  const auto jobs = store.list();
+  REQUIRE(jobs.size() == 1);
+  CHECK(jobs[0].plan_name == "demo panel");
+  CHECK(jobs[0].fields_total == 4);
+  CHECK(jobs[0].fields_complete == 3);
+  CHECK(jobs[0].resumable);
+  // The same second and plan: a second job gets its own folder.
+  const Job second = store.create(kPlan, "demo panel", {1}, clock.now(), 1797163200);
+  CHECK(second.id() == "20261213T120000Z-demo_panel-2");
+  CHECK_THROWS_AS(store.open("no-such-job"), StorageError);
+}
+
+TEST_CASE("Job store: a journal line cut by a crash is dropped; damage elsewhere is an error naming the line", "[jobs]") {
+  test::TempDir dir;
+  const fs::path file = dir.path() / "journal.jsonl";
+  {
+    Journal j(file);
+    j.append({{"event", "created"}});
+    j.append({{"event", "field_complete"}, {"field", 1}});
+  }
+  {
+    std::ofstream(file, std::ios::app) << R"({"event":"field_complete","fi)";  // the process died here
+  }
+  {
+    Journal j(file);
+    CHECK(j.dropped_torn_line());
+    REQUIRE(j.records().size() == 2);
+    j.append({{"event", "resumed"}});
+  }
+  const Journal clean(file);
+  CHECK_FALSE(clean.dropped_torn_line());
+  REQUIRE(clean.records().size() == 3);
+  CHECK(clean.records()[2]["event"] == "resumed");
+
+  std::ofstream(file) << "{\"event\":\"created\"}\nnot json\n{\"event\":\"field_complete\"}\n";
+  try {
+    const Journal damaged(file);
+    FAIL("a damaged journal was read");
+  } catch (const StorageError& e) {
+    CHECK_THAT(std::string(e.what()), Catch::StartsWith(file.string() + ":2: "));
+  }
+}
+
+TEST_CASE("Job store: files are replaced whole, never left half written", "[jobs]") {
+  test::TempDir dir;
+  const fs::path file = dir.path() / "report.json";
+  write_atomically(file, "first");
+  write_atomically(file, "second, longer");
+  CHECK(read_file(file) == "second, longer");
+  CHECK_FALSE(fs::exists(file.string() + ".tmp"));
+  CHECK_THROWS_AS(write_atomically(dir.path() / "no-such-folder" / "x.json", "x"), StorageError);
+}
+
+TEST_CASE("Job store: kill -9 while appending keeps every acknowledged record", "[jobs]") {
+  test::TempDir dir;
+  const fs::path file = dir.path() / "journal.jsonl";
+  int acks[2];
+  REQUIRE(pipe(acks) == 0);
+  const pid_t child = fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    ::close(acks[0]);
+    Journal j(file);
+    for (int i = 0;; ++i) {
+      j.append({{"event", "frame"}, {"i", i}, {"padding", std::string(200, 'x')}});
+      if (::write(acks[1], &i, sizeof(i)) != sizeof(i)) _exit(1);
+    }
+  }
+  ::close(acks[1]);
+  int last = -1, i = 0;
+  while (last < 200 && ::read(acks[0], &i, sizeof(i)) == sizeof(i)) last = i;
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ::close(acks[0]);
+  REQUIRE(WIFSIGNALED(status));
+  const Journal j(file);
+  // Every record the child was told is on disk is there, in order, whole.
+  REQUIRE(static_cast<int>(j.records().size()) > last);
+  for (std::size_t k = 0; k < j.records().size(); ++k) CHECK(j.records()[k]["i"] == static_cast<int>(k));
+}

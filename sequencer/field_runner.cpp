@@ -304,6 +304,10 @@ void FieldRunner::finish_lockin() {
   });
 }
 
+void FieldRunner::abort(const std::string& why) {
+  if (run_) fail(DeviceError{"sequencer", DeviceStatus::Cancelled, why});
+}
+
 void FieldRunner::succeed() {
   phase_ = FieldPhase::Done;
   auto run = std::move(run_);

@@ -81,6 +81,10 @@ class FieldRunner {
   // Runs one field of `plan`; `done` gets the result or the first error. One field at a time.
   void run(const config::PlanConfig& plan, const config::FieldPlan& field, drivers::Completion<FieldResult> done);
   FieldPhase phase() const { return phase_; }
+  bool running() const { return run_ != nullptr; }
+  // Abandons the running field at once (Abort): its cleanup runs, then its
+  // completion gets Cancelled with `why`.
+  void abort(const std::string& why);
 
  private:
   struct Run;

@@ -38,7 +38,7 @@ thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
-  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp
+  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/sequencer_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 thermocell_test(controller_tests
   SOURCES unit/job_store_test.cpp

@@ -27,7 +27,7 @@ const fs::path kPlan = test::source_dir() / "config/plans/demo.yaml";
 
 }  // namespace
 
-TEST_CASE("Job store: a job's folder, plan copy and journal; completed fields survive a reopen", "[jobs]") {
+TEST_CASE("Job store: a job's folder, plan copy and journal, completed fields survive a reopen", "[jobs]") {
   test::TempDir dir;
   JobStore store(dir.path() / "jobs");
   const ManualClock clock;
@@ -58,7 +58,7 @@ TEST_CASE("Job store: a job's folder, plan copy and journal; completed fields su
   CHECK_THROWS_AS(store.open("no-such-job"), StorageError);
 }
 
-TEST_CASE("Job store: a journal line cut by a crash is dropped; damage elsewhere is an error naming the line", "[jobs]") {
+TEST_CASE("Job store: a journal line cut by a crash is dropped, damage elsewhere is an error naming the line", "[jobs]") {
   test::TempDir dir;
   const fs::path file = dir.path() / "journal.jsonl";
   {

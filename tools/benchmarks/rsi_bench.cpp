@@ -60,14 +60,18 @@ void emit_rsi(const std::string& case_name, const drivers::kuka::RsiServer& rsi)
   emit("rsi", case_name, "parse_errors", static_cast<double>(stats.parse_errors), "packets");
   emit("rsi", case_name, "robot_delay_max", static_cast<double>(stats.max_robot_delay), "packets");
   emit("rsi", case_name, "sched_fifo", stats.realtime ? 1 : 0, "bool");
+  emit("rsi", case_name, "memory_locked", stats.memory_locked ? 1 : 0, "bool");
   // The target of issue 6: p99.9 under 1 ms on this machine.
   emit("rsi", case_name, "ratio_p999_to_1ms", latency.percentile_us(0.999) / 1000.0, "ratio");
 }
 
+// As a cell would run it: SCHED_FIFO when the user may have it, memory locked, and
+// the RSI thread on core 0 while the load runs on the other core.
 config::RealtimeConfig bench_realtime() {
   config::RealtimeConfig rt;
-  rt.policy = config::RealtimeConfig::Policy::BestEffort;  // SCHED_FIFO when the user may have it
+  rt.policy = config::RealtimeConfig::Policy::BestEffort;
   rt.lock_memory = true;
+  rt.rsi_cpu = std::thread::hardware_concurrency() > 1 ? 0 : -1;
   return rt;
 }
 

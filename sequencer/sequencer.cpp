@@ -1,0 +1,265 @@
+#include "sequencer/sequencer.hpp"
+
+#include <boost/asio/post.hpp>
+
+#include <memory>
+
+#include "config/logging.hpp"
+
+namespace thermocell::sequencer {
+
+using drivers::DeviceError;
+using drivers::DeviceStatus;
+using drivers::Result;
+using S = PackMlState;
+
+Sequencer::Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock)
+    : io_(io),
+      devices_(devices),
+      settings_(std::move(settings)),
+      clock_(clock),
+      runner_(io, FieldRunner::Devices{devices.robot, devices.lamps, devices.projector, devices.camera}, settings_, clock) {
+  for (drivers::Device* d : this->devices()) {
+    d->set_fault_handler([this](const DeviceError& e) { fault(e); });
+  }
+}
+
+std::vector<drivers::Device*> Sequencer::devices() const {
+  // The lamps first: with 5 kW of halogen, switching them off is the first safe step.
+  return {&devices_.lamps, &devices_.projector, &devices_.robot, &devices_.camera};
+}
+
+SequencerStatus Sequencer::status() const {
+  SequencerStatus s;
+  s.state = machine_.state();
+  s.phase = runner_.phase();
+  s.current_field = current_field_;
+  s.fields_done = fields_done_;
+  s.fields_total = plan_ ? plan_->fields.size() : 0;
+  s.stop_reason = stop_reason_;
+  return s;
+}
+
+Transition Sequencer::select(const config::PlanConfig& plan, JobRecorder& recorder) {
+  const S s = machine_.state();
+  if (s != S::Idle && s != S::Stopped && s != S::Complete && s != S::Aborted) {
+    return {false, s, s, "a plan is selected only before Start (state " + std::string(to_string(s)) + ")"};
+  }
+  plan_ = plan;
+  recorder_ = &recorder;
+  return {true, s, s, ""};
+}
+
+Transition Sequencer::command(PackMlCommand command) {
+  if (command == PackMlCommand::Start && !plan_) {
+    return {false, machine_.state(), machine_.state(), "Start refused: no plan selected"};
+  }
+  if (command == PackMlCommand::Abort) stop_reason_ = "aborted by command";
+  const Transition t = machine_.command(command);
+  if (t.accepted) {
+    enter(t);
+  } else {
+    logging::get("sequencer")->warn("{}", t.reason);
+  }
+  return t;
+}
+
+void Sequencer::enter(const Transition& t) {
+  ++epoch_;
+  logging::get("sequencer")->info("{} -> {}{}", to_string(t.from), to_string(t.to), t.reason.empty() ? "" : " (" + t.reason + ")");
+  if (listener_) listener_(status());
+  if (is_acting(machine_.state())) act();
+}
+
+void Sequencer::complete_state() {
+  const Transition t = machine_.state_complete();
+  if (t.accepted) enter(t);
+}
+
+void Sequencer::fault(const DeviceError& e) {
+  const Transition t = machine_.fault(e.to_string());
+  if (!t.accepted) {
+    logging::get("sequencer")->warn("while {}: {}", to_string(machine_.state()), e.to_string());
+    return;
+  }
+  stop_reason_ = e.to_string();
+  if (recorder_ != nullptr) recorder_->event("aborting", stop_reason_);
+  enter(t);
+}
+
+void Sequencer::act() {
+  const std::uint64_t epoch = epoch_;
+  switch (machine_.state()) {
+    case S::Resetting:
+      stop_reason_.clear();
+      bring_up(0, [this, epoch](std::optional<DeviceError> e) {
+        if (epoch != epoch_) return;
+        if (e) {
+          fault(*e);
+          return;
+        }
+        devices_.projector.check_alignment(soon(), [this, epoch](Result<drivers::AlignmentReport> r) {
+          if (epoch != epoch_) return;
+          if (!r.ok()) {
+            fault(r.error());
+          } else if (!r.value().within_limit) {
+            fault(DeviceError{"projector", DeviceStatus::Refused,
+                              "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
+          } else {
+            complete_state();
+          }
+        });
+      });
+      return;
+    case S::Starting: {
+      const std::set<int> done = recorder_->completed_fields();
+      todo_.clear();
+      for (const auto& f : plan_->fields) {
+        if (done.count(f.id) == 0) todo_.push_back(f.id);
+      }
+      next_ = 0;
+      fields_done_ = plan_->fields.size() - todo_.size();
+      recorder_->event(done.empty() ? "started" : "resumed", std::to_string(todo_.size()) + " fields to measure");
+      complete_state();
+      return;
+    }
+    case S::Execute:
+      if (!field_running_) run_next_field();
+      return;
+    case S::Holding:
+      if (!field_running_) complete_state();  // otherwise when the field ends
+      return;
+    case S::Unholding:
+      complete_state();
+      return;
+    case S::Stopping:
+      if (!field_running_) {
+        make_all_safe([this, epoch](const std::string&) {
+          if (epoch == epoch_) complete_state();
+        });
+      }
+      return;
+    case S::Aborting:
+      runner_.abort(stop_reason_.empty() ? "aborted" : stop_reason_);
+      make_all_safe([this, epoch](const std::string& problems) {
+        if (epoch != epoch_) return;
+        if (!problems.empty()) stop_reason_ += "; while making safe: " + problems;
+        if (recorder_ != nullptr) recorder_->event("aborted", stop_reason_);
+        complete_state();
+      });
+      return;
+    case S::Completing:
+      recorder_->finish([this, epoch](Result<> r) {
+        if (epoch != epoch_) return;
+        if (!r.ok()) {
+          fault(r.error());
+          return;
+        }
+        recorder_->event("complete", std::to_string(fields_done_) + " fields");
+        complete_state();
+      });
+      return;
+    case S::Clearing:
+      complete_state();
+      return;
+    default: return;
+  }
+}
+
+void Sequencer::run_next_field() {
+  if (next_ == todo_.size()) {
+    complete_state();  // Execute is done: Completing
+    return;
+  }
+  const int id = todo_[next_];
+  const config::FieldPlan* field = nullptr;
+  for (const auto& f : plan_->fields) {
+    if (f.id == id) field = &f;
+  }
+  field_running_ = true;
+  current_field_ = id;
+  recorder_->event("field_started", std::to_string(id));
+  if (listener_) listener_(status());
+  runner_.run(*plan_, *field, [this](Result<FieldResult> r) {
+    if (!r.ok()) {
+      field_running_ = false;
+      // Abandoned by an abort, which already makes the cell safe; any other error aborts.
+      if (machine_.state() != S::Aborting && machine_.state() != S::Aborted) fault(r.error());
+      return;
+    }
+    recorder_->persist(r.value(), [this](Result<> persisted) {
+      field_running_ = false;
+      if (!persisted.ok()) {
+        fault(persisted.error());
+        return;
+      }
+      ++fields_done_;
+      ++next_;
+      field_finished();
+    });
+  });
+}
+
+void Sequencer::field_finished() {
+  if (listener_) listener_(status());
+  switch (machine_.state()) {
+    case S::Execute: run_next_field(); return;
+    case S::Holding: complete_state(); return;
+    case S::Stopping: {
+      const std::uint64_t epoch = epoch_;
+      make_all_safe([this, epoch](const std::string&) {
+        if (epoch == epoch_) complete_state();
+      });
+      return;
+    }
+    default: return;
+  }
+}
+
+void Sequencer::make_all_safe(std::function<void(std::string)> done) {
+  // Every device in turn, whatever the previous one answered; then the lamps'
+  // read-back must show them off.
+  auto problems = std::make_shared<std::string>();
+  auto list = std::make_shared<std::vector<drivers::Device*>>(devices());
+  auto step = std::make_shared<std::function<void(std::size_t)>>();
+  *step = [this, problems, list, step, done = std::move(done)](std::size_t i) mutable {
+    if (i == list->size()) {
+      devices_.lamps.off(soon(), [problems, step, done](Result<drivers::LampReadback> r) mutable {
+        if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + std::string("lamps not confirmed off: ") + r.error().to_string();
+        auto finish = std::move(done);
+        *step = nullptr;
+        finish(*problems);
+      });
+      return;
+    }
+    (*list)[i]->make_safe(soon(), [problems, step, i, list](Result<> r) {
+      if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + r.error().to_string();
+      (*step)(i + 1);
+    });
+  };
+  (*step)(0);
+}
+
+void Sequencer::bring_up(std::size_t index, std::function<void(std::optional<DeviceError>)> done) {
+  const auto list = devices();
+  if (index == list.size()) {
+    done(std::nullopt);
+    return;
+  }
+  drivers::Device* d = list[index];
+  d->configure(soon(), [this, d, index, done = std::move(done)](Result<> configured) mutable {
+    if (!configured.ok()) {
+      done(configured.error());
+      return;
+    }
+    d->activate(soon(), [this, index, done = std::move(done)](Result<> activated) mutable {
+      if (!activated.ok()) {
+        done(activated.error());
+        return;
+      }
+      bring_up(index + 1, std::move(done));
+    });
+  });
+}
+
+}  // namespace thermocell::sequencer

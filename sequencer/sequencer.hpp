@@ -1,0 +1,103 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+
+#include <functional>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "config/plan.hpp"
+#include "drivers/camera.hpp"
+#include "drivers/lamps.hpp"
+#include "drivers/projector.hpp"
+#include "drivers/robot.hpp"
+#include "sequencer/field_runner.hpp"
+#include "sequencer/packml_machine.hpp"
+
+// The inspection job as a PackML machine (packml_machine.hpp) whose acting states
+// do their work through the device interfaces:
+//   Resetting   configure and activate every device, check the projector's alignment
+//   Starting    open the job (the recorder says which fields are already done)
+//   Execute     every field not yet done, one after the other (FieldRunner), each
+//               persisted by the recorder before the next starts
+//   Holding     the current field finishes, then Held
+//   Stopping    the current field finishes, then every device is made safe
+//   Aborting    at once: the field is abandoned, every device made safe (lamps off
+//               verified, projector blank, robot stopped), whatever failed
+//   Completing  the recorder finishes the job (model, report)
+// A device fault in any state leads to Aborting with the fault as the stop reason.
+namespace thermocell::sequencer {
+
+// Where the job's results go: implemented by the controller over its job store.
+class JobRecorder {
+ public:
+  virtual ~JobRecorder() = default;
+  // Fields the job's journal already holds as complete (resume).
+  virtual std::set<int> completed_fields() = 0;
+  virtual void event(const std::string& name, const std::string& detail) = 0;
+  // Writes the field's results; the field counts as done once `done` is called with success.
+  virtual void persist(const FieldResult& field, drivers::Completion<> done) = 0;
+  // After the last field: model and report.
+  virtual void finish(drivers::Completion<> done) = 0;
+};
+
+struct SequencerStatus {
+  PackMlState state = PackMlState::Stopped;
+  FieldPhase phase = FieldPhase::Idle;
+  int current_field = 0;
+  std::size_t fields_done = 0;
+  std::size_t fields_total = 0;
+  std::string stop_reason;  // the fault or refusal that ended the last run
+};
+
+class Sequencer {
+ public:
+  struct Devices {
+    drivers::Robot& robot;
+    drivers::Lamps& lamps;
+    drivers::Projector& projector;
+    drivers::Camera& camera;
+  };
+  Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock);
+
+  // The job Start will run; refused unless Idle (or Stopped).
+  Transition select(const config::PlanConfig& plan, JobRecorder& recorder);
+  Transition command(PackMlCommand command);
+  SequencerStatus status() const;
+  // Called on every state change (for the PLC status block, logs, the operator).
+  void on_change(std::function<void(const SequencerStatus&)> listener) { listener_ = std::move(listener); }
+
+ private:
+  void enter(const Transition& t);
+  void act();
+  void complete_state();
+  void fault(const drivers::DeviceError& e);
+  void run_next_field();
+  void field_finished();
+  void make_all_safe(std::function<void(std::string)> done);
+  void bring_up(std::size_t index, std::function<void(std::optional<drivers::DeviceError>)> done);
+  std::vector<drivers::Device*> devices() const;
+  Clock::time_point soon() const { return clock_.now() + settings_.margin; }
+
+  boost::asio::io_context& io_;
+  Devices devices_;
+  FieldRunnerSettings settings_;
+  const Clock& clock_;
+  PackMlMachine machine_;
+  FieldRunner runner_;
+  std::function<void(const SequencerStatus&)> listener_;
+
+  std::optional<config::PlanConfig> plan_;
+  JobRecorder* recorder_ = nullptr;
+  std::vector<int> todo_;   // field ids still to measure, in order
+  std::size_t next_ = 0;
+  bool field_running_ = false;
+  int current_field_ = 0;
+  std::size_t fields_done_ = 0;
+  std::string stop_reason_;
+  std::uint64_t epoch_ = 0;  // bumped on every state entry: late completions of an old state are ignored
+};
+
+}  // namespace thermocell::sequencer

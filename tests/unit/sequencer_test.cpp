@@ -1,0 +1,200 @@
+// The sequencer over in-process devices and the thermal scene: whole jobs, Hold,
+// Abort, a device fault, and a resume that measures only the fields not done.
+#include <catch2/catch.hpp>
+
+#include <mutex>
+#include <set>
+
+#include "reconstruction/frames.hpp"
+#include "sequencer/sequencer.hpp"
+#include "sim/scene/thermal_scene.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/plate_scene.hpp"
+#include "tests/support/scene_devices.hpp"
+
+using namespace thermocell;
+using namespace std::chrono_literals;
+using test::eventually;
+using S = PackMlState;
+using C = PackMlCommand;
+
+namespace {
+
+const Rigid3d kFlangeFromCam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+
+config::PlanConfig two_field_plan() {
+  config::PlanConfig plan;
+  plan.name = "plate";
+  plan.pose_method = config::PoseMethod::Pnp;
+  plan.excitation = {40, 50};
+  plan.lockin = {{0.4, 1, 1, 8}};
+  plan.frames_per_reference_point = 1;
+  for (int i = 0; i < 2; ++i) {
+    config::FieldPlan field;
+    field.id = i + 1;
+    const Eigen::Vector3d centre(-40 + 80 * i, 0, 0);
+    field.base_from_cam = test::camera_above(centre, 550).inverse();
+    for (const auto& d : {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 0, 0),
+                          Eigen::Vector3d(-30, 25, 0), Eigen::Vector3d(30, 25, 0)}) {
+      field.reference_points_in_part.push_back(centre + d);
+    }
+    plan.fields.push_back(field);
+  }
+  return plan;
+}
+
+// What the controller's job store does, in memory.
+struct MemoryRecorder final : sequencer::JobRecorder {
+  std::set<int> completed_fields() override {
+    const std::lock_guard lock(mutex);
+    return done;
+  }
+  void event(const std::string& name, const std::string& detail) override {
+    const std::lock_guard lock(mutex);
+    events.push_back(name + ": " + detail);
+  }
+  void persist(const sequencer::FieldResult& field, drivers::Completion<> d) override {
+    {
+      const std::lock_guard lock(mutex);
+      done.insert(field.field_id);
+      spots_found += static_cast<int>(std::count_if(field.spots.begin(), field.spots.end(),
+                                                    [](const auto& s) { return s.detection.found; }));
+    }
+    d(drivers::Done{});
+  }
+  void finish(drivers::Completion<> d) override {
+    finished = true;
+    d(drivers::Done{});
+  }
+  std::mutex mutex;
+  std::set<int> done;
+  std::vector<std::string> events;
+  int spots_found = 0;
+  std::atomic<bool> finished{false};
+};
+
+struct Cell {
+  Cell() : clock(20), binding(clock), devices(loop.io(), clock), scene(test::plate_scene(), kFlangeFromCam, devices.sources(), clock) {
+    devices.attach(scene);
+    scene.set_excitation_frequency(0.4);
+    sequencer::FieldRunnerSettings settings;
+    settings.intrinsics = scene.scene().camera.true_intrinsics;
+    settings.flange_from_cam = kFlangeFromCam;
+    sequencer.emplace(loop.io(),
+                      sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
+                      settings, clock);
+  }
+  ~Cell() {
+    devices.camera.stop_thread();
+    loop.stop();
+  }
+  sequencer::Transition command(C c) {
+    sequencer::Transition t;
+    loop.run([&] { t = sequencer->command(c); });
+    return t;
+  }
+  sequencer::SequencerStatus status() {
+    sequencer::SequencerStatus s;
+    loop.run([&] { s = sequencer->status(); });
+    return s;
+  }
+  bool reaches(S state, std::chrono::milliseconds timeout = 10000ms) {
+    return eventually([&] { return status().state == state; }, timeout);
+  }
+  void select(const config::PlanConfig& plan, MemoryRecorder& recorder) {
+    loop.run([&] { REQUIRE(sequencer->select(plan, recorder).accepted); });
+  }
+
+  ScaledClock clock;
+  ClockBinding binding;
+  test::EventLoop loop;
+  test::SceneDevices devices;
+  sim::ThermalScene scene;
+  std::optional<sequencer::Sequencer> sequencer;
+};
+
+}  // namespace
+
+TEST_CASE("Sequencer: a whole job, Reset to Complete, every field measured and persisted", "[sequencer]") {
+  Cell cell;
+  MemoryRecorder recorder;
+  CHECK_FALSE(cell.command(C::Start).accepted);  // no plan, and Stopped anyway
+  cell.select(two_field_plan(), recorder);
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  REQUIRE(cell.command(C::Start).accepted);
+  REQUIRE(cell.reaches(S::Complete, 20000ms));
+  CHECK(recorder.done == std::set<int>{1, 2});
+  CHECK(recorder.finished);
+  CHECK(recorder.spots_found == 10);
+  CHECK(cell.status().fields_done == 2);
+  CHECK(cell.devices.robot.moves == 2);
+  CHECK_FALSE(cell.devices.lamps.on);
+}
+
+TEST_CASE("Sequencer: Hold lets the current field finish, Unhold goes on", "[sequencer]") {
+  Cell cell;
+  MemoryRecorder recorder;
+  cell.select(two_field_plan(), recorder);
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  REQUIRE(cell.command(C::Start).accepted);
+  REQUIRE(eventually([&] { return cell.devices.lamps.on.load(); }, 10000ms));  // field 1 in lock-in
+  REQUIRE(cell.command(C::Hold).accepted);
+  REQUIRE(cell.reaches(S::Held, 10000ms));
+  CHECK(cell.status().fields_done == 1);  // field 1 finished, field 2 not started
+  CHECK(cell.devices.robot.moves == 1);
+  REQUIRE(cell.command(C::Unhold).accepted);
+  REQUIRE(cell.reaches(S::Complete, 20000ms));
+  CHECK(recorder.done == std::set<int>{1, 2});
+}
+
+TEST_CASE("Sequencer: Abort is immediate and leaves lamps off and the projector dark", "[sequencer]") {
+  Cell cell;
+  MemoryRecorder recorder;
+  cell.select(two_field_plan(), recorder);
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  REQUIRE(cell.command(C::Start).accepted);
+  REQUIRE(eventually([&] { return cell.devices.lamps.on.load(); }, 10000ms));
+  REQUIRE(cell.command(C::Abort).accepted);
+  REQUIRE(cell.reaches(S::Aborted, 3000ms));
+  CHECK_FALSE(cell.devices.lamps.on);
+  CHECK(cell.devices.projector.marks().empty());
+  CHECK_FALSE(cell.devices.camera.streaming);
+  CHECK(recorder.done.empty());  // the field in progress is not counted
+  CHECK(cell.status().stop_reason == "aborted by command");
+  CHECK_FALSE(cell.command(C::Reset).accepted);  // Clear first
+}
+
+TEST_CASE("Sequencer: a device fault aborts with its reason, the resumed job measures only the rest", "[sequencer]") {
+  Cell cell;
+  MemoryRecorder recorder;
+  cell.select(two_field_plan(), recorder);
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  REQUIRE(cell.command(C::Start).accepted);
+  // Field 1 is done, then the lamps refuse for field 2.
+  REQUIRE(eventually([&] { return cell.status().fields_done == 1; }, 10000ms));
+  cell.loop.run([&] { cell.devices.lamps.refuse_start = true; });
+  REQUIRE(cell.reaches(S::Aborted, 10000ms));
+  CHECK_THAT(cell.status().stop_reason, Catch::Contains("lamps"));
+  CHECK_THAT(cell.status().stop_reason, Catch::Contains("over-temperature"));
+  CHECK_FALSE(cell.devices.lamps.on);
+  CHECK(recorder.done == std::set<int>{1});
+  // The operator clears, resets and starts again: only field 2 is measured.
+  cell.loop.run([&] { cell.devices.lamps.refuse_start = false; });
+  REQUIRE(cell.command(C::Clear).accepted);
+  REQUIRE(cell.reaches(S::Stopped));
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  const int moves_before = cell.devices.robot.moves;
+  REQUIRE(cell.command(C::Start).accepted);
+  REQUIRE(cell.reaches(S::Complete, 20000ms));
+  CHECK(cell.devices.robot.moves == moves_before + 1);
+  CHECK(recorder.done == std::set<int>{1, 2});
+  const std::lock_guard lock(recorder.mutex);
+  CHECK(std::find(recorder.events.begin(), recorder.events.end(), "resumed: 1 fields to measure") != recorder.events.end());
+}

@@ -71,8 +71,6 @@ struct FieldRunner::Run {
   std::unique_ptr<DemodulatorSink> sink;
   Clock::time_point step_deadline;
   bool streaming = false;
-  bool lamps_on = false;
-  bool lit = false;
   std::unique_ptr<boost::asio::steady_timer> poll;
 };
 
@@ -152,7 +150,6 @@ void FieldRunner::next_point() {
     return;
   }
   const Eigen::Vector3d p = run_->field.reference_points_in_part[run_->point];
-  run_->lit = true;
   devices_.projector.project_point(p, clock_.now() + settings_.margin, [this, run = run_, p](Result<> lit) {
     if (run != run_) return;
     if (!lit.ok()) {
@@ -182,7 +179,6 @@ void FieldRunner::next_point() {
                                        fail(dark.error());
                                        return;
                                      }
-                                     run->lit = false;
                                      ++run->point;
                                      next_point();
                                    });
@@ -206,7 +202,6 @@ void FieldRunner::lockin_step() {
   logging::get("sequencer")->info("field {}: lock-in at {} Hz, {} + {} periods", run_->field.id, step.frequency_hz,
                                   step.transient_periods, step.measurement_periods);
   devices_.robot.mark_standstill_reference();
-  run_->lamps_on = true;
   devices_.lamps.start(command, clock_.now() + settings_.margin, [this, run = run_, step, periods](Result<drivers::ExcitationStarted> s) {
     if (run != run_) return;
     if (!s.ok()) {
@@ -227,13 +222,16 @@ void FieldRunner::lockin_step() {
     run->demodulator = std::make_unique<LockInDemodulator>(settings);
     run->sink = std::make_unique<DemodulatorSink>(*run->demodulator);
     run->step_deadline = outcome.phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
+    // Counted as streaming from the request on: frames may reach the sink before the
+    // completion does, so an abort in between must still stop the stream before the
+    // sink goes away.
+    run->streaming = true;
     devices_.camera.start_stream({step.frame_rate_hz}, *run->sink, clock_.now() + settings_.margin, [this, run](Result<> started) {
       if (run != run_) return;
       if (!started.ok()) {
         fail(started.error());
         return;
       }
-      run->streaming = true;
       // Poll the sink's flags on the loop: the camera thread never calls into the loop.
       auto poll = std::make_shared<std::function<void()>>();
       *poll = [this, run, poll] {
@@ -283,7 +281,6 @@ void FieldRunner::finish_lockin() {
         fail(off.error());
         return;
       }
-      run->lamps_on = false;
       LockInOutcome& outcome = run->result.lockin.back();
       outcome.stream = stats;
       outcome.result = run->demodulator->finish();

@@ -41,8 +41,8 @@ thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/sequencer_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 thermocell_test(controller_tests
-  SOURCES unit/job_store_test.cpp
-  LIBS thermocell_controller)
+  SOURCES unit/job_store_test.cpp integration/job_run_test.cpp
+  LIBS thermocell_controller thermocell_reconstruction)
 
 add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})

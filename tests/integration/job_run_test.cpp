@@ -1,0 +1,103 @@
+// A sequencer job over in-process devices, stored by the controller's recorder:
+// the job folder holds what ARCHITECTURE.md lays out, the texturing code reads the
+// fields back, and the journal is what a resume starts from.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "controller/job_recorder.hpp"
+#include "reconstruction/field_io.hpp"
+#include "reconstruction/frames.hpp"
+#include "sequencer/sequencer.hpp"
+#include "sim/scene/thermal_scene.hpp"
+#include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
+#include "tests/support/field_render.hpp"
+#include "tests/support/plate_scene.hpp"
+#include "tests/support/scene_devices.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using namespace thermocell;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+TEST_CASE("Job run: a sequencer job stored field by field, readable by the texturing, resumable", "[jobs]") {
+  const Rigid3d flange_from_cam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+  ScaledClock clock(20);
+  const ClockBinding binding(clock);
+  test::EventLoop loop;
+  test::SceneDevices devices(loop.io(), clock);
+  sim::ThermalScene scene(test::plate_scene(), flange_from_cam, devices.sources(), clock);
+  devices.attach(scene);
+  scene.set_excitation_frequency(0.4);
+
+  config::PlanConfig plan;
+  plan.name = "plate";
+  plan.excitation = {40, 50};
+  plan.lockin = {{0.4, 1, 1, 8}};
+  plan.frames_per_reference_point = 1;
+  for (int i = 0; i < 2; ++i) {
+    config::FieldPlan field;
+    field.id = 10 + i;
+    const Eigen::Vector3d centre(-40 + 80 * i, 0, 0);
+    field.base_from_cam = test::camera_above(centre, 550).inverse();
+    for (const auto& d : {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 25, 0),
+                          Eigen::Vector3d(-25, 25, 0)}) {
+      field.reference_points_in_part.push_back(centre + d);
+    }
+    plan.fields.push_back(field);
+  }
+
+  test::TempDir dir;
+  controller::JobStore store(dir.path() / "jobs");
+  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {10, 11}, clock.now(), 1797163200);
+  controller::StoreRecorder recorder(job, clock, scene.scene().camera.true_intrinsics);
+  sequencer::FieldRunnerSettings settings;
+  settings.intrinsics = scene.scene().camera.true_intrinsics;
+  settings.flange_from_cam = flange_from_cam;
+  std::optional<sequencer::Sequencer> sequencer;
+  sequencer.emplace(loop.io(), sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
+                    settings, clock);
+  const auto state = [&] {
+    PackMlState s{};
+    loop.run([&] { s = sequencer->status().state; });
+    return s;
+  };
+  loop.run([&] {
+    REQUIRE(sequencer->select(plan, recorder).accepted);
+    REQUIRE(sequencer->command(PackMlCommand::Reset).accepted);
+  });
+  REQUIRE(test::eventually([&] { return state() == PackMlState::Idle; }, 5000ms));
+  loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Start).accepted); });
+  REQUIRE(test::eventually([&] { return state() == PackMlState::Complete; }, 20000ms));
+  devices.camera.stop_thread();
+  loop.stop();
+
+  // The folder as ARCHITECTURE.md lays it out, and the texturing reads it.
+  for (int id : {10, 11}) {
+    const fs::path field = job.dir() / "fields" / std::to_string(id);
+    INFO(field.string());
+    CHECK(fs::exists(field / "amplitude_0.4.tiff"));
+    CHECK(fs::exists(field / "phase_0.4.tiff"));
+    CHECK(fs::exists(field / "spots.json"));
+    const FieldData back = read_field(field);
+    CHECK(back.field_id == id);
+    REQUIRE(back.layers.size() == 1);
+    CHECK(back.layers[0].phase.cols == 640);
+    // The pose stored is the camera's, from the robot's actual pose.
+    CHECK((back.camera.cam_from_part.inverse().translation() - plan.fields[static_cast<std::size_t>(id - 10)].base_from_cam.translation())
+              .norm() < 1e-6);
+    std::ifstream spots_file(field / "spots.json");
+    const auto spots = nlohmann::json::parse(spots_file);
+    CHECK(spots["spots"].size() == 4);
+    for (const auto& s : spots["spots"]) CHECK(s["found"] == true);
+  }
+  // The journal: created, started, both fields complete, measured, complete; a resume has nothing left.
+  const controller::Job reopened = store.open(job.id());
+  CHECK(reopened.completed_fields() == std::set<int>{10, 11});
+  CHECK(reopened.last_event() == "complete");
+  const auto jobs = store.list();
+  REQUIRE(jobs.size() == 1);
+  CHECK_FALSE(jobs[0].resumable);
+}

@@ -18,7 +18,7 @@ Sequencer::Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSe
       devices_(devices),
       settings_(std::move(settings)),
       clock_(clock),
-      runner_(io, FieldRunner::Devices{devices.robot, devices.lamps, devices.projector, devices.camera}, settings_, clock) {
+      runner_(io, devices, settings_, clock) {
   for (drivers::Device* d : this->devices()) {
     d->set_fault_handler([this](const DeviceError& e) { fault(e); });
   }

@@ -54,12 +54,7 @@ struct SequencerStatus {
 
 class Sequencer {
  public:
-  struct Devices {
-    drivers::Robot& robot;
-    drivers::Lamps& lamps;
-    drivers::Projector& projector;
-    drivers::Camera& camera;
-  };
+  using Devices = FieldRunner::Devices;
   Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock);
 
   // The job Start will run; refused unless Idle (or Stopped).

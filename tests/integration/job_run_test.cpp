@@ -23,7 +23,7 @@ using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
 TEST_CASE("Job run: a sequencer job stored field by field, readable by the texturing, resumable", "[jobs]") {
-  const Rigid3d flange_from_cam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+  const Rigid3d flange_from_cam = test::thesis_flange_from_cam();
   ScaledClock clock(20);
   const ClockBinding binding(clock);
   test::EventLoop loop;
@@ -32,22 +32,10 @@ TEST_CASE("Job run: a sequencer job stored field by field, readable by the textu
   devices.attach(scene);
   scene.set_excitation_frequency(0.4);
 
-  config::PlanConfig plan;
-  plan.name = "plate";
-  plan.excitation = {40, 50};
-  plan.lockin = {{0.4, 1, 1, 8}};
-  plan.frames_per_reference_point = 1;
-  for (int i = 0; i < 2; ++i) {
-    config::FieldPlan field;
-    field.id = 10 + i;
-    const Eigen::Vector3d centre(-40 + 80 * i, 0, 0);
-    field.base_from_cam = test::camera_above(centre, 550).inverse();
-    for (const auto& d : {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 25, 0),
-                          Eigen::Vector3d(-25, 25, 0)}) {
-      field.reference_points_in_part.push_back(centre + d);
-    }
-    plan.fields.push_back(field);
-  }
+  const config::PlanConfig plan = test::plate_plan(
+      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
+      {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 25, 0), Eigen::Vector3d(-25, 25, 0)},
+      {0.4, 1, 1, 8}, 10);
 
   test::TempDir dir;
   controller::JobStore store(dir.path() / "jobs");

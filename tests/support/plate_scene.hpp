@@ -3,6 +3,9 @@
 #include <opencv2/core.hpp>
 
 #include "config/load.hpp"
+#include "config/plan.hpp"
+#include "reconstruction/frames.hpp"
+#include "tests/support/field_render.hpp"
 #include "reconstruction/spots.hpp"
 #include "config/scene.hpp"
 #include "tests/support/temp_dir.hpp"
@@ -38,6 +41,29 @@ inline config::SceneConfig plate_scene() {
   s.lamps.irradiance_w_m2 = 1500;
   s.lamps.edge_falloff = 0.25;
   return s;
+}
+
+// The seed thesis' hand-eye calibration at 550 mm (ARCHITECTURE.md).
+inline Rigid3d thesis_flange_from_cam() { return from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485}); }
+
+// Fields over the plate scene: the camera 550 mm above each centre looking down,
+// reference points at `offsets` from the centre, ids from `first_id`, one lock-in step.
+inline config::PlanConfig plate_plan(const std::vector<Eigen::Vector3d>& centres, const std::vector<Eigen::Vector3d>& offsets,
+                                     const config::LockInStep& step, int first_id = 1, int frames_per_point = 1) {
+  config::PlanConfig plan;
+  plan.name = "plate";
+  plan.pose_method = config::PoseMethod::Pnp;
+  plan.excitation = {40, 50};
+  plan.lockin = {step};
+  plan.frames_per_reference_point = frames_per_point;
+  for (std::size_t i = 0; i < centres.size(); ++i) {
+    config::FieldPlan field;
+    field.id = first_id + static_cast<int>(i);
+    field.base_from_cam = camera_above(centres[i], 550).inverse();
+    for (const auto& d : offsets) field.reference_points_in_part.push_back(centres[i] + d);
+    plan.fields.push_back(field);
+  }
+  return plan;
 }
 
 // A rendered laser mark, searched around where the truth says it is.

@@ -22,24 +22,14 @@ using drivers::DeviceStatus;
 
 namespace {
 
-const Rigid3d kFlangeFromCam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+const Rigid3d kFlangeFromCam = test::thesis_flange_from_cam();
 
 config::PlanConfig plate_plan() {
-  config::PlanConfig plan;
-  plan.name = "plate";
-  plan.pose_method = config::PoseMethod::Pnp;
-  plan.excitation = {40, 50};
-  plan.lockin = {{0.4, 1, 2, 8}};  // mu = 0.56 mm; 20 frames a period
-  plan.frames_per_reference_point = 2;
-  config::FieldPlan field;
-  field.id = 7;
-  field.base_from_cam = test::camera_above(Eigen::Vector3d(-40, 0, 0), 550).inverse();
-  for (const auto& p : {Eigen::Vector3d(-70, -20, 0), Eigen::Vector3d(-10, -20, 0), Eigen::Vector3d(-40, 0, 0),
-                        Eigen::Vector3d(-70, 25, 0), Eigen::Vector3d(-10, 25, 0)}) {
-    field.reference_points_in_part.push_back(p);
-  }
-  plan.fields = {field};
-  return plan;
+  // One field over D1, five points around it; 0.4 Hz: mu = 0.56 mm, 20 frames a period.
+  return test::plate_plan({Eigen::Vector3d(-40, 0, 0)},
+                          {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 0, 0),
+                           Eigen::Vector3d(-30, 25, 0), Eigen::Vector3d(30, 25, 0)},
+                          {0.4, 1, 2, 8}, 7, 2);
 }
 
 // The runner, its devices and the scene, on one event loop with a clock 20x real time.

@@ -22,27 +22,13 @@ using C = PackMlCommand;
 
 namespace {
 
-const Rigid3d kFlangeFromCam = from_kuka({17.711, 38.240, 705.076, 150.584, -0.236, -35.485});
+const Rigid3d kFlangeFromCam = test::thesis_flange_from_cam();
 
 config::PlanConfig two_field_plan() {
-  config::PlanConfig plan;
-  plan.name = "plate";
-  plan.pose_method = config::PoseMethod::Pnp;
-  plan.excitation = {40, 50};
-  plan.lockin = {{0.4, 1, 1, 8}};
-  plan.frames_per_reference_point = 1;
-  for (int i = 0; i < 2; ++i) {
-    config::FieldPlan field;
-    field.id = i + 1;
-    const Eigen::Vector3d centre(-40 + 80 * i, 0, 0);
-    field.base_from_cam = test::camera_above(centre, 550).inverse();
-    for (const auto& d : {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 0, 0),
-                          Eigen::Vector3d(-30, 25, 0), Eigen::Vector3d(30, 25, 0)}) {
-      field.reference_points_in_part.push_back(centre + d);
-    }
-    plan.fields.push_back(field);
-  }
-  return plan;
+  return test::plate_plan({Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
+                          {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 0, 0),
+                           Eigen::Vector3d(-30, 25, 0), Eigen::Vector3d(30, 25, 0)},
+                          {0.4, 1, 1, 8});
 }
 
 // What the controller's job store does, in memory.
@@ -106,6 +92,13 @@ struct Cell {
   void select(const config::PlanConfig& plan, MemoryRecorder& recorder) {
     loop.run([&] { REQUIRE(sequencer->select(plan, recorder).accepted); });
   }
+  // Selects the plan, resets to Idle and starts.
+  void start_job(const config::PlanConfig& plan, MemoryRecorder& recorder) {
+    select(plan, recorder);
+    REQUIRE(command(C::Reset).accepted);
+    REQUIRE(reaches(S::Idle));
+    REQUIRE(command(C::Start).accepted);
+  }
 
   ScaledClock clock;
   ClockBinding binding;
@@ -121,10 +114,7 @@ TEST_CASE("Sequencer: a whole job, Reset to Complete, every field measured and p
   Cell cell;
   MemoryRecorder recorder;
   CHECK_FALSE(cell.command(C::Start).accepted);  // no plan, and Stopped anyway
-  cell.select(two_field_plan(), recorder);
-  REQUIRE(cell.command(C::Reset).accepted);
-  REQUIRE(cell.reaches(S::Idle));
-  REQUIRE(cell.command(C::Start).accepted);
+  cell.start_job(two_field_plan(), recorder);
   REQUIRE(cell.reaches(S::Complete, 20000ms));
   CHECK(recorder.done == std::set<int>{1, 2});
   CHECK(recorder.finished);
@@ -137,10 +127,7 @@ TEST_CASE("Sequencer: a whole job, Reset to Complete, every field measured and p
 TEST_CASE("Sequencer: Hold lets the current field finish, Unhold goes on", "[sequencer]") {
   Cell cell;
   MemoryRecorder recorder;
-  cell.select(two_field_plan(), recorder);
-  REQUIRE(cell.command(C::Reset).accepted);
-  REQUIRE(cell.reaches(S::Idle));
-  REQUIRE(cell.command(C::Start).accepted);
+  cell.start_job(two_field_plan(), recorder);
   REQUIRE(eventually([&] { return cell.devices.lamps.on.load(); }, 10000ms));  // field 1 in lock-in
   REQUIRE(cell.command(C::Hold).accepted);
   REQUIRE(cell.reaches(S::Held, 10000ms));
@@ -154,10 +141,7 @@ TEST_CASE("Sequencer: Hold lets the current field finish, Unhold goes on", "[seq
 TEST_CASE("Sequencer: Abort is immediate and leaves lamps off and the projector dark", "[sequencer]") {
   Cell cell;
   MemoryRecorder recorder;
-  cell.select(two_field_plan(), recorder);
-  REQUIRE(cell.command(C::Reset).accepted);
-  REQUIRE(cell.reaches(S::Idle));
-  REQUIRE(cell.command(C::Start).accepted);
+  cell.start_job(two_field_plan(), recorder);
   REQUIRE(eventually([&] { return cell.devices.lamps.on.load(); }, 10000ms));
   REQUIRE(cell.command(C::Abort).accepted);
   REQUIRE(cell.reaches(S::Aborted, 3000ms));
@@ -172,10 +156,7 @@ TEST_CASE("Sequencer: Abort is immediate and leaves lamps off and the projector 
 TEST_CASE("Sequencer: a device fault aborts with its reason, the resumed job measures only the rest", "[sequencer]") {
   Cell cell;
   MemoryRecorder recorder;
-  cell.select(two_field_plan(), recorder);
-  REQUIRE(cell.command(C::Reset).accepted);
-  REQUIRE(cell.reaches(S::Idle));
-  REQUIRE(cell.command(C::Start).accepted);
+  cell.start_job(two_field_plan(), recorder);
   // Field 1 is done, then the lamps refuse for field 2.
   REQUIRE(eventually([&] { return cell.status().fields_done == 1; }, 10000ms));
   cell.loop.run([&] { cell.devices.lamps.refuse_start = true; });

@@ -1,11 +1,12 @@
 # The daemon: composition root, job storage, operator socket, systemd integration.
 configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/controller/version.hpp @ONLY)
 
-add_library(thermocell_controller STATIC daemon.cpp job_store.cpp job_recorder.cpp)
+add_library(thermocell_controller STATIC daemon.cpp job_store.cpp job_recorder.cpp systemd_notify.cpp)
 thermocell_target_defaults(thermocell_controller)
 target_include_directories(thermocell_controller PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(thermocell_controller
-  PUBLIC thermocell_sequencer thermocell_sim thermocell_drivers thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)
+  PUBLIC thermocell_sequencer thermocell_sim thermocell_drivers thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json
+  PRIVATE PkgConfig::SYSTEMD)
 
 add_executable(thermocelld thermocelld.cpp)
 thermocell_target_defaults(thermocelld)

@@ -11,6 +11,7 @@
 #include "config/load.hpp"
 #include "config/logging.hpp"
 #include "controller/exit_codes.hpp"
+#include "controller/systemd_notify.hpp"
 #include "controller/version.hpp"
 
 namespace thermocell::controller {
@@ -58,16 +59,23 @@ int run_daemon(int argc, char** argv) {
   log->info("thermocelld {} starting with cell '{}' ({})", kVersion, cell.name, cell.file.string());
 
   boost::asio::io_context io;
+  SystemdNotifier systemd(io);
   boost::asio::signal_set signals(io, SIGINT, SIGTERM);
   int exit_status = exit_code::kOk;
   signals.async_wait([&](const boost::system::error_code& ec, int signal_number) {
     if (ec) return;
     log->info("received {}, shutting down", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    systemd.stopping();
     io.stop();
   });
   // The sequencer and the device drivers are not composed yet (issues 6-9): the
   // daemon only holds its configuration and waits to be stopped, and says so.
-  log->warn("no sequencer is built into this version: the daemon runs idle until SIGINT/SIGTERM");
+  log->warn("no sequencer is composed into this version: the daemon runs idle until SIGINT/SIGTERM");
+  systemd.ready("idle: configuration " + cell.name + " loaded, no sequencer composed");
+  systemd.start_watchdog();
+  if (systemd.watchdog_interval().count() > 0) {
+    log->info("feeding the systemd watchdog every {} ms", systemd.watchdog_interval().count() / 2000);
+  }
   try {
     io.run();
   } catch (const std::exception& e) {

@@ -41,8 +41,10 @@ thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/sequencer_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 thermocell_test(controller_tests
-  SOURCES unit/job_store_test.cpp integration/job_run_test.cpp
+  SOURCES unit/job_store_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
   LIBS thermocell_controller thermocell_reconstruction)
+target_compile_definitions(controller_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
+add_dependencies(controller_tests thermocelld)
 
 add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})

@@ -113,13 +113,13 @@ void Sequencer::act() {
       return;
     case S::Starting: {
       const std::set<int> done = recorder_->completed_fields();
-      todo_.clear();
+      fields_left_.clear();
       for (const auto& f : plan_->fields) {
-        if (done.count(f.id) == 0) todo_.push_back(f.id);
+        if (done.count(f.id) == 0) fields_left_.push_back(f.id);
       }
       next_ = 0;
-      fields_done_ = plan_->fields.size() - todo_.size();
-      recorder_->event(done.empty() ? "started" : "resumed", std::to_string(todo_.size()) + " fields to measure");
+      fields_done_ = plan_->fields.size() - fields_left_.size();
+      recorder_->event(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
       complete_state();
       return;
     }
@@ -167,11 +167,11 @@ void Sequencer::act() {
 }
 
 void Sequencer::run_next_field() {
-  if (next_ == todo_.size()) {
+  if (next_ == fields_left_.size()) {
     complete_state();  // Execute is done: Completing
     return;
   }
-  const int id = todo_[next_];
+  const int id = fields_left_[next_];
   const config::FieldPlan* field = nullptr;
   for (const auto& f : plan_->fields) {
     if (f.id == id) field = &f;

@@ -86,7 +86,7 @@ class Sequencer {
 
   std::optional<config::PlanConfig> plan_;
   JobRecorder* recorder_ = nullptr;
-  std::vector<int> todo_;   // field ids still to measure, in order
+  std::vector<int> fields_left_;  // field ids still to measure, in order
   std::size_t next_ = 0;
   bool field_running_ = false;
   int current_field_ = 0;

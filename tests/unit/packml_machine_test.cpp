@@ -114,13 +114,13 @@ TEST_CASE("PackML: from every state Stopped is reachable, and every state is rea
   };
   const auto reachable = [&](S from) {
     std::set<S> seen{from};
-    std::queue<S> todo;
-    todo.push(from);
-    while (!todo.empty()) {
-      for (const S n : successors(todo.front())) {
-        if (seen.insert(n).second) todo.push(n);
+    std::queue<S> frontier;
+    frontier.push(from);
+    while (!frontier.empty()) {
+      for (const S n : successors(frontier.front())) {
+        if (seen.insert(n).second) frontier.push(n);
       }
-      todo.pop();
+      frontier.pop();
     }
     return seen;
   };

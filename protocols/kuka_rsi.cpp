@@ -93,12 +93,11 @@ ParseError read_attributes(Cursor& c, Attribute* attributes, std::size_t capacit
   }
 }
 
-ParseError read_cartesian(const Attribute* attributes, std::size_t count, Cartesian& out) {
-  double* slots[6] = {&out.x, &out.y, &out.z, &out.a, &out.b, &out.c};
-  static constexpr std::string_view kNames[6] = {"X", "Y", "Z", "A", "B", "C"};
+// Six named numbers among the element's attributes (X..C or A1..A6); missing ones stay.
+ParseError read_six(const Attribute* attributes, std::size_t count, const std::string_view (&names)[6], double* const (&slots)[6]) {
   for (std::size_t i = 0; i < count; ++i) {
     for (int k = 0; k < 6; ++k) {
-      if (attributes[i].name == kNames[k]) {
+      if (attributes[i].name == names[k]) {
         if (const ParseError e = parse_number(attributes[i].value, *slots[k]); e != ParseError::None) return e;
       }
     }
@@ -106,21 +105,16 @@ ParseError read_cartesian(const Attribute* attributes, std::size_t count, Cartes
   return ParseError::None;
 }
 
-ParseError read_axes(const Attribute* attributes, std::size_t count, Axes& out) {
-  static constexpr std::string_view kNames[6] = {"A1", "A2", "A3", "A4", "A5", "A6"};
-  for (std::size_t i = 0; i < count; ++i) {
-    for (int k = 0; k < 6; ++k) {
-      if (attributes[i].name == kNames[k]) {
-        if (const ParseError e = parse_number(attributes[i].value, out[static_cast<std::size_t>(k)]); e != ParseError::None) return e;
-      }
-    }
-  }
-  return ParseError::None;
+constexpr std::string_view kCartesianNames[6] = {"X", "Y", "Z", "A", "B", "C"};
+constexpr std::string_view kAxisNames[6] = {"A1", "A2", "A3", "A4", "A5", "A6"};
+
+ParseError read_cartesian(const Attribute* attributes, std::size_t count, Cartesian& out) {
+  return read_six(attributes, count, kCartesianNames, {&out.x, &out.y, &out.z, &out.a, &out.b, &out.c});
 }
 
-}  // namespace
-
-namespace {
+ParseError read_axes(const Attribute* attributes, std::size_t count, Axes& out) {
+  return read_six(attributes, count, kAxisNames, {&out[0], &out[1], &out[2], &out[3], &out[4], &out[5]});
+}
 
 // Walks `<Root attributes>` and its child elements up to `</Root>`: `on_root` sees the
 // root's attributes, `on_element` each child's name, attributes and text. Both
@@ -310,27 +304,24 @@ struct Writer {
   }
 };
 
-// <Name X="" Y="" Z="" A="" B="" C=""/>, `open` being "<Name".
-void put_cartesian(Writer& w, std::string_view open, const Cartesian& k) {
-  const double values[6] = {k.x, k.y, k.z, k.a, k.b, k.c};
-  static constexpr std::string_view kNames[6] = {" X=\"", "\" Y=\"", "\" Z=\"", "\" A=\"", "\" B=\"", "\" C=\""};
+// <Name X="" ... C=""/> or <Name A1="" ... A6=""/>, `open` being "<Name".
+void put_six(Writer& w, std::string_view open, const std::string_view (&names)[6], const double (&values)[6]) {
   w.text(open);
   for (int i = 0; i < 6; ++i) {
-    w.text(kNames[i]);
+    w.text(i == 0 ? " " : "\" ");
+    w.text(names[i]);
+    w.text("=\"");
     w.number(values[i]);
   }
   w.text("\"/>");
 }
 
-// <Name A1="" ... A6=""/>.
+void put_cartesian(Writer& w, std::string_view open, const Cartesian& k) {
+  put_six(w, open, kCartesianNames, {k.x, k.y, k.z, k.a, k.b, k.c});
+}
+
 void put_axes(Writer& w, std::string_view open, const Axes& a) {
-  static constexpr std::string_view kNames[6] = {" A1=\"", "\" A2=\"", "\" A3=\"", "\" A4=\"", "\" A5=\"", "\" A6=\""};
-  w.text(open);
-  for (int i = 0; i < 6; ++i) {
-    w.text(kNames[i]);
-    w.number(a[static_cast<std::size_t>(i)]);
-  }
-  w.text("\"/>");
+  put_six(w, open, kAxisNames, {a[0], a[1], a[2], a[3], a[4], a[5]});
 }
 
 }  // namespace

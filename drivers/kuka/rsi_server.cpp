@@ -305,6 +305,7 @@ void RsiServer::watch_standstill(const rsi::Cartesian& actual) {
   if (epoch != standstill_seen_epoch_ || !standstill_has_reference_) {
     standstill_seen_epoch_ = epoch;
     standstill_reference_ = actual;
+    standstill_reference_pose_ = to_rigid(actual);  // once per mark, not every cycle
     standstill_has_reference_ = true;
     standstill_samples_.store(0, std::memory_order_relaxed);
     standstill_translation_.store(0, std::memory_order_relaxed);
@@ -313,7 +314,7 @@ void RsiServer::watch_standstill(const rsi::Cartesian& actual) {
   }
   const rsi::Cartesian& r = standstill_reference_;
   const double translation = std::hypot(actual.x - r.x, actual.y - r.y, actual.z - r.z);
-  const double rotation = rotation_angle_between(to_rigid(r), to_rigid(actual)) * 180 / std::numbers::pi;
+  const double rotation = rotation_angle_between(standstill_reference_pose_, to_rigid(actual)) * 180 / std::numbers::pi;
   if (translation > standstill_translation_.load(std::memory_order_relaxed)) {
     standstill_translation_.store(translation, std::memory_order_relaxed);
   }

@@ -9,6 +9,7 @@
 #include "config/cell.hpp"
 #include "config/clock.hpp"
 #include "protocols/kuka_rsi.hpp"
+#include "reconstruction/rigid.hpp"
 
 // thermocell's side of KUKA RSI: a UDP server on its own thread that answers every
 // <Rob> packet of the robot with a <Sen> carrying the same IPOC, well inside the
@@ -129,6 +130,7 @@ class RsiServer {
   std::atomic<std::uint64_t> standstill_epoch_{0};
   std::uint64_t standstill_seen_epoch_ = 0;  // loop only
   rsi::Cartesian standstill_reference_;      // loop only
+  Rigid3d standstill_reference_pose_;        // loop only, the same as a rigid transform
   bool standstill_has_reference_ = false;    // loop only
   std::atomic<std::uint64_t> standstill_stats_epoch_{0};  // the epoch the figures below belong to
   std::atomic<std::uint64_t> standstill_samples_{0};

@@ -29,10 +29,9 @@ Clock::duration seconds(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
-cv::Mat to_mat(const drivers::AveragedFrame& f) {
-  cv::Mat m(f.height, f.width, CV_32FC1);
-  std::copy(f.pixels.begin(), f.pixels.end(), m.ptr<float>());
-  return m;
+// A view of the averaged frame's pixels, no copy: valid while the frame lives.
+cv::Mat view_of(const drivers::AveragedFrame& f) {
+  return cv::Mat(f.height, f.width, CV_32FC1, const_cast<float*>(f.pixels.data()));
 }
 
 // Frames from the camera's thread straight into the demodulator; the loop only
@@ -137,7 +136,7 @@ void FieldRunner::reference_points() {
                                      fail(f.error());
                                      return;
                                    }
-                                   run->background = to_mat(f.value());
+                                   run->background = view_of(f.value()).clone();  // kept for every point of the field
                                    run->point = 0;
                                    next_point();
                                  });
@@ -171,7 +170,7 @@ void FieldRunner::next_point() {
                                    SpotOptions options;
                                    options.predicted_px = o.predicted_px;
                                    options.search_radius_px = settings_.spot_search_radius_px;
-                                   o.detection = detect_spot(to_mat(f.value()), run->background, options);
+                                   o.detection = detect_spot(view_of(f.value()), run->background, options);
                                    run->result.spots.push_back(std::move(o));
                                    devices_.projector.blank(clock_.now() + settings_.margin, [this, run](Result<> dark) {
                                      if (run != run_) return;

@@ -25,8 +25,9 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
       const LockInResult& r = outcome.result;
       LayerImages layer;
       layer.frequency_hz = outcome.step.frequency_hz;
-      layer.amplitude = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.amplitude.data())).clone();
-      layer.phase = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.phase.data())).clone();
+      // Views of the result's images: they are written below, while `field` lives.
+      layer.amplitude = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.amplitude.data()));
+      layer.phase = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.phase.data()));
       data.layers.push_back(std::move(layer));
       lockin.push_back({{"frequency_hz", outcome.step.frequency_hz},
                         {"phase_reference_s", to_seconds(outcome.phase_reference)},

@@ -349,6 +349,9 @@ void AravisCamera::on_buffer(void* raw) {
     s.lost += missing;
     if (sink_ != nullptr && streaming_) sink_->on_frame_lost(expected, id);
   }
+  // The sink sees ids that keep counting across the 16-bit wrap, so "next = last + 1"
+  // holds for it whatever the camera's counter did.
+  unwrapped_id_ = last_frame_id_ ? unwrapped_id_ + (id > *last_frame_id_ ? id - *last_frame_id_ : id + 65535 - *last_frame_id_) : id;
   last_frame_id_ = id;
   if (status != ARV_BUFFER_STATUS_SUCCESS) {
     ++s.incomplete;
@@ -396,7 +399,7 @@ void AravisCamera::on_buffer(void* raw) {
     view.width = width;
     view.height = height;
     view.stride_px = static_cast<std::size_t>(width);
-    view.frame_id = id;
+    view.frame_id = unwrapped_id_;
     view.device_timestamp_ns = device_ns;
     view.host_time = host_time;
     sink_->on_frame(view);
@@ -553,6 +556,11 @@ void AravisCamera::grab_average(int frames, Deadline deadline, Completion<Averag
     fit_n_ = fit_sx_ = fit_sy_ = fit_sxx_ = fit_sxy_ = fit_syy_ = 0;
     envelope_ = 0;
     last_host_s_.reset();
+    // Spot frames come at a fixed real rate, whatever the last lock-in run left set:
+    // the averaged frames of a reference point are then a few tens of ms.
+    std::string why;
+    set_frame_rate(kAverageFrameRateHz, why);
+    if (!why.empty()) logging::get("camera")->warn("{}; averaging at the camera's current rate", why);
     GError* e = nullptr;
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {

@@ -45,6 +45,8 @@ struct CameraStatistics {
 // the loop has stopped.
 class AravisCamera final : public Camera {
  public:
+  // Real frame rate of grab_average (a cooled MWIR camera's full-frame rate is 100-200 Hz).
+  static constexpr double kAverageFrameRateHz = 100;
   AravisCamera(boost::asio::io_context& io, config::CameraConfig config, int width, int height, const Clock& clock);
   ~AravisCamera() override;
 
@@ -106,6 +108,7 @@ class AravisCamera final : public Camera {
   bool averaging_ = false;
   int consecutive_timeouts_ = 0;
   std::optional<std::uint64_t> last_frame_id_;
+  std::uint64_t unwrapped_id_ = 0;  // last_frame_id_ counted on past the wrap
   std::vector<double> average_sum_;
   int average_wanted_ = 0;
   int average_got_ = 0;

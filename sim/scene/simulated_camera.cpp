@@ -57,6 +57,8 @@ std::string thermal_genicam_xml() {
 
 SimulatedGigECamera::SimulatedGigECamera(ThermalScene& scene, const Clock& clock, std::string address, std::string serial)
     : scene_(scene), clock_(clock), address_(std::move(address)), serial_(std::move(serial)) {
+  const auto one_second = std::chrono::duration_cast<Clock::duration>(std::chrono::seconds(1));
+  clock_scale_ = 1.0 / std::chrono::duration<double>(clock_.real_wait(one_second)).count();
   genicam_file_ = std::filesystem::temp_directory_path() /
                   ("thermocell-camera-" + std::to_string(::getpid()) + "-" + serial_ + ".xml");
   std::ofstream(genicam_file_) << thermal_genicam_xml();
@@ -109,7 +111,29 @@ void SimulatedGigECamera::render_into(void* arv_buffer) {
       payload < static_cast<std::size_t>(width) * height * 2) {
     return;  // the driver configures Mono16; anything else stays Aravis' test pattern
   }
-  scene_.render(clock_.now(), pixels, width, height, static_cast<std::size_t>(width));
+  // The exposure this frame stands for, on the sensor's own clock. A camera exposes
+  // on a steady schedule and buffers frames when its link or host is slow; Aravis'
+  // fake camera instead skips an exposure when its thread runs late (a loaded
+  // host), which would look like a frame missing without a frame-id gap. So frames
+  // follow one another by the frame period, stamped and rendered at their
+  // exposure time. A new frame period (the next acquisition's rate) or a lag
+  // beyond kMaxExposureLag starts the schedule again at now.
+  ArvFakeCamera* fake = arv_gv_fake_camera_get_fake_camera(static_cast<ArvGvFakeCamera*>(camera_));
+  guint32 period_us = 0;
+  arv_fake_camera_read_register(fake, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US, &period_us);
+  const std::uint64_t now_ns = arv_buffer_get_timestamp(buffer);
+  std::uint64_t exposure_ns = now_ns;
+  if (period_us == period_us_ && last_exposure_ns_ != 0) {
+    const std::uint64_t next = last_exposure_ns_ + std::uint64_t{period_us} * 1000;
+    const auto max_lag_ns = static_cast<std::uint64_t>(std::chrono::nanoseconds(kMaxExposureLag).count());
+    if (next <= now_ns && now_ns - next <= max_lag_ns) exposure_ns = next;
+  }
+  period_us_ = period_us;
+  last_exposure_ns_ = exposure_ns;
+  arv_buffer_set_timestamp(buffer, exposure_ns);
+  const auto lag = std::chrono::nanoseconds(now_ns - exposure_ns);
+  const Clock::duration lag_on_clock = std::chrono::duration_cast<Clock::duration>(lag * clock_scale_);
+  scene_.render(clock_.now() - lag_on_clock, pixels, width, height, static_cast<std::size_t>(width));
   ++frames_;
 }
 

@@ -1,6 +1,8 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -36,8 +38,11 @@ class SimulatedGigECamera {
   const std::string& address() const { return address_; }
   const std::string& serial() const { return serial_; }
   std::uint64_t frames_rendered() const { return frames_.load(); }
-  // Called by Aravis' stream thread for every frame (with the buffer to fill).
+  // Called by Aravis' fake-camera thread for every frame (with the buffer to fill).
   void render_into(void* arv_buffer);
+
+  // How far behind real time the exposure schedule may fall (simulated_camera.cpp).
+  static constexpr std::chrono::milliseconds kMaxExposureLag{150};
 
  private:
   ThermalScene& scene_;
@@ -48,6 +53,10 @@ class SimulatedGigECamera {
   void* camera_ = nullptr;  // ArvGvFakeCamera
   double packet_loss_ = 0;
   std::atomic<std::uint64_t> frames_{0};
+  double clock_scale_ = 1;  // clock seconds per real second
+  // The fake-camera thread only (render_into).
+  std::uint32_t period_us_ = 0;
+  std::uint64_t last_exposure_ns_ = 0;
 };
 
 // Aravis' fake-camera GenICam XML with the ThermalControl category added.

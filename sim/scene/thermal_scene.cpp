@@ -264,8 +264,12 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
 
   const std::lock_guard lock(mutex_);
   const Rigid3d cam_from_part = camera_pose(t);
-  if (!field_pose_ || (field_pose_->translation() - cam_from_part.translation()).norm() > 1e-3 ||
-      rotation_angle_between(*field_pose_, cam_from_part) > 1e-6) {
+  // A new field when the camera moved by more than a tenth of a pixel's footprint
+  // (20 um and 2e-5 rad are 0.07 and 0.04 px at 550 mm): the robot's thermal drift
+  // (about 12 um over a field) must not rebuild the geometry mid-lock-in, which
+  // would stall the camera's frames for the 40 ms a build takes.
+  if (!field_pose_ || (field_pose_->translation() - cam_from_part.translation()).norm() > kRebuildTranslationMm ||
+      rotation_angle_between(*field_pose_, cam_from_part) > kRebuildRotationRad) {
     build_field(cam_from_part);
   }
   if (built_frequency_hz_ != frequency_hz_) build_frequency();

@@ -81,7 +81,10 @@ class ThermalScene {
   const config::SceneConfig& scene() const { return scene_; }
   const Mesh& mesh() const { return mesh_; }
 
-  static constexpr double kAmbientCounts = 2000;  // ambient sits here, leaving room for cold and hot
+  static constexpr double kAmbientCounts = 2000;
+  // Camera motion below these keeps the built field (thermal_scene.cpp says why).
+  static constexpr double kRebuildTranslationMm = 0.02;
+  static constexpr double kRebuildRotationRad = 2e-5;  // ambient sits here, leaving room for cold and hot
 
  private:
   struct Defect {

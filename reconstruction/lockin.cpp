@@ -242,8 +242,11 @@ LockInResult LockInDemodulator::finish() {
         << ": the camera is too slow for " << settings_.frequency_hz << " Hz";
     r.invalid_reason = why.str();
   }
-  // A frame interval of more than 1.5 means is a gap the frame ids did not show.
-  if (r.invalid_reason.empty() && stats_.max_interval_s > 1.5 * stats_.mean_interval_s + 1e-12) {
+  // A frame missing without a frame-id gap shows as an interval of twice the mean;
+  // 1.75 means leaves room for the jitter of software-timestamped frames (the
+  // simulated camera's, up to half an interval on a loaded machine). The
+  // demodulation itself uses each frame's own time, so jitter costs nothing.
+  if (r.invalid_reason.empty() && stats_.max_interval_s > kMaxIntervalRatio * stats_.mean_interval_s + 1e-12) {
     std::ostringstream why;
     why << "a frame interval of " << stats_.max_interval_s << " s against a mean of " << stats_.mean_interval_s
         << " s: frames are missing";

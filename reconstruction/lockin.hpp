@@ -54,6 +54,8 @@ struct LockInResult {
 class LockInDemodulator {
  public:
   static constexpr double kMinFramesPerPeriod = 10;
+  // An interval longer than this many mean intervals is a frame missing (lockin.cpp).
+  static constexpr double kMaxIntervalRatio = 1.75;
   // Frames buffered before their sums are folded into the per-pixel accumulators;
   // this is what keeps the accumulation near memory speed.
   static constexpr int kBatchFrames = 32;

@@ -24,6 +24,6 @@ add_library(thermocell_reconstruction STATIC
   field_io.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
-  PRIVATE nlohmann_json::nlohmann_json)
+  PUBLIC nlohmann_json::nlohmann_json)
 # The lock-in accumulation is the hot loop of every field: full vectorisation.
 set_source_files_properties(lockin.cpp PROPERTIES COMPILE_OPTIONS "-O3")

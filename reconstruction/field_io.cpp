@@ -45,17 +45,35 @@ void write_field(const fs::path& dir, const FieldData& field) {
     write_float_tiff(dir / ("amplitude_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.amplitude);
     write_float_tiff(dir / ("phase_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.phase);
   }
-  const CameraIntrinsics& c = field.camera.intrinsics;
-  json pose;
-  pose["field_id"] = field.field_id;
-  const Eigen::Matrix4d m = field.camera.cam_from_part.matrix();
-  for (int r = 0; r < 4; ++r) pose["cam_from_part"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
-  pose["camera"] = {{"width_px", c.width_px}, {"height_px", c.height_px}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
-                    {"cy", c.cy}, {"skew", c.skew}, {"distortion", {c.k1, c.k2, c.p1, c.p2, c.k3}}};
   // pose.json last: a field folder without it is incomplete and is not read.
   const fs::path temporary = dir / "pose.json.tmp";
-  std::ofstream(temporary) << pose.dump(2) << "\n";
+  std::ofstream(temporary) << pose_json(field.field_id, field.camera).dump(2) << "\n";
   fs::rename(temporary, dir / "pose.json");
+}
+
+json matrix_json(const Rigid3d& transform) {
+  const Eigen::Matrix4d m = transform.matrix();
+  json rows = json::array();
+  for (int r = 0; r < 4; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+  return rows;
+}
+
+Rigid3d matrix_from_json(const json& rows) {
+  Eigen::Matrix4d m;
+  for (int r = 0; r < 4; ++r) {
+    for (int k = 0; k < 4; ++k) m(r, k) = rows.at(r).at(k).get<double>();
+  }
+  return Rigid3d::from_matrix(m);
+}
+
+json pose_json(int field_id, const ViewCamera& camera) {
+  const CameraIntrinsics& c = camera.intrinsics;
+  json pose;
+  pose["field_id"] = field_id;
+  pose["cam_from_part"] = matrix_json(camera.cam_from_part);
+  pose["camera"] = {{"width_px", c.width_px}, {"height_px", c.height_px}, {"fx", c.fx}, {"fy", c.fy}, {"cx", c.cx},
+                    {"cy", c.cy}, {"skew", c.skew}, {"distortion", {c.k1, c.k2, c.p1, c.p2, c.k3}}};
+  return pose;
 }
 
 FieldData read_field(const fs::path& dir) {
@@ -66,11 +84,7 @@ FieldData read_field(const fs::path& dir) {
   try {
     const json pose = json::parse(in);
     field.field_id = pose.at("field_id").get<int>();
-    Eigen::Matrix4d m;
-    for (int r = 0; r < 4; ++r) {
-      for (int k = 0; k < 4; ++k) m(r, k) = pose.at("cam_from_part").at(r).at(k).get<double>();
-    }
-    field.camera.cam_from_part = Rigid3d::from_matrix(m);
+    field.camera.cam_from_part = matrix_from_json(pose.at("cam_from_part"));
     const json& c = pose.at("camera");
     CameraIntrinsics& k = field.camera.intrinsics;
     k.width_px = c.at("width_px").get<int>();

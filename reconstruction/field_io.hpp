@@ -1,5 +1,7 @@
 #pragma once
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <vector>
 
@@ -14,6 +16,11 @@
 namespace thermocell {
 
 void write_field(const std::filesystem::path& dir, const FieldData& field);
+// pose.json's document; callers may add keys (the readers ignore what they do not know).
+nlohmann::json pose_json(int field_id, const ViewCamera& camera);
+// A transform as four rows of four numbers, and back (from_matrix's checks; throws on bad input).
+nlohmann::json matrix_json(const Rigid3d& transform);
+Rigid3d matrix_from_json(const nlohmann::json& rows);
 // A 32-bit float TIFF written under a temporary name and renamed.
 void write_float_tiff(const std::filesystem::path& file, const cv::Mat& image);
 // Throws std::runtime_error naming the file and what is wrong.

@@ -2,6 +2,7 @@
 
 #include <boost/asio/steady_timer.hpp>
 
+#include <fmt/format.h>
 #include <opencv2/core.hpp>
 
 #include "config/logging.hpp"
@@ -35,23 +36,28 @@ cv::Mat view_of(const drivers::AveragedFrame& f) {
 }
 
 // Frames from the camera's thread straight into the demodulator; the loop only
-// reads the flags. The demodulator is read (finish) after the stream has stopped.
+// reads the flags. The stream starts before the lamps, so the demodulator (which
+// needs the lamps' phase reference) is attached once they are on; frames before
+// that are not part of the run and are dropped. The demodulator is read (finish)
+// after the stream has stopped.
 class DemodulatorSink final : public drivers::FrameSink {
  public:
-  explicit DemodulatorSink(LockInDemodulator& demodulator) : demodulator_(demodulator) {}
+  void attach(LockInDemodulator& demodulator) { demodulator_.store(&demodulator, std::memory_order_release); }
   void on_frame(const drivers::FrameView& f) override {
-    demodulator_.add_frame(f.pixels, f.stride_px, f.frame_id, to_seconds(f.host_time));
-    if (demodulator_.window_complete()) complete_.store(true);
+    LockInDemodulator* d = demodulator_.load(std::memory_order_acquire);
+    if (d == nullptr) return;
+    d->add_frame(f.pixels, f.stride_px, f.frame_id, to_seconds(f.host_time));
+    if (d->window_complete()) complete_.store(true);
   }
   void on_frame_lost(std::uint64_t expected, std::uint64_t got) override {
-    demodulator_.frame_lost(expected, got);
+    if (LockInDemodulator* d = demodulator_.load(std::memory_order_acquire)) d->frame_lost(expected, got);
     lost_.store(true);
   }
   bool complete() const { return complete_.load(); }
   bool lost() const { return lost_.load(); }
 
  private:
-  LockInDemodulator& demodulator_;
+  std::atomic<LockInDemodulator*> demodulator_{nullptr};
   std::atomic<bool> complete_{false};
   std::atomic<bool> lost_{false};
 };
@@ -201,36 +207,41 @@ void FieldRunner::lockin_step() {
   logging::get("sequencer")->info("field {}: lock-in at {} Hz, {} + {} periods", run_->field.id, step.frequency_hz,
                                   step.transient_periods, step.measurement_periods);
   devices_.robot.mark_standstill_reference();
-  devices_.lamps.start(command, clock_.now() + settings_.margin, [this, run = run_, step, periods](Result<drivers::ExcitationStarted> s) {
+  // The stream first, then the lamps: a camera takes a while (the simulated one up
+  // to 100 ms of real time) to send its first frame, which must not eat into the
+  // transient periods the window starts after.
+  run_->sink = std::make_unique<DemodulatorSink>();
+  // Counted as streaming from the request on: frames may reach the sink before the
+  // completion does, so an abort in between must still stop the stream before the
+  // sink goes away.
+  run_->streaming = true;
+  devices_.camera.start_stream({step.frame_rate_hz}, *run_->sink, clock_.now() + settings_.margin,
+                               [this, run = run_, step, periods, command](Result<> started) {
     if (run != run_) return;
-    if (!s.ok()) {
-      fail(s.error());
+    if (!started.ok()) {
+      fail(started.error());
       return;
     }
-    LockInOutcome outcome;
-    outcome.step = step;
-    outcome.phase_reference = s.value().phase_reference;
-    run->result.lockin.push_back(outcome);
-    LockInSettings settings;
-    settings.width = settings_.intrinsics.width_px;
-    settings.height = settings_.intrinsics.height_px;
-    settings.frequency_hz = step.frequency_hz;
-    settings.phase_reference_s = to_seconds(outcome.phase_reference);
-    settings.transient_periods = step.transient_periods;
-    settings.measurement_periods = step.measurement_periods;
-    run->demodulator = std::make_unique<LockInDemodulator>(settings);
-    run->sink = std::make_unique<DemodulatorSink>(*run->demodulator);
-    run->step_deadline = outcome.phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
-    // Counted as streaming from the request on: frames may reach the sink before the
-    // completion does, so an abort in between must still stop the stream before the
-    // sink goes away.
-    run->streaming = true;
-    devices_.camera.start_stream({step.frame_rate_hz}, *run->sink, clock_.now() + settings_.margin, [this, run](Result<> started) {
+    devices_.lamps.start(command, clock_.now() + settings_.margin, [this, run, step, periods](Result<drivers::ExcitationStarted> s) {
       if (run != run_) return;
-      if (!started.ok()) {
-        fail(started.error());
+      if (!s.ok()) {
+        fail(s.error());
         return;
       }
+      LockInOutcome outcome;
+      outcome.step = step;
+      outcome.phase_reference = s.value().phase_reference;
+      run->result.lockin.push_back(outcome);
+      LockInSettings settings;
+      settings.width = settings_.intrinsics.width_px;
+      settings.height = settings_.intrinsics.height_px;
+      settings.frequency_hz = step.frequency_hz;
+      settings.phase_reference_s = to_seconds(outcome.phase_reference);
+      settings.transient_periods = step.transient_periods;
+      settings.measurement_periods = step.measurement_periods;
+      run->demodulator = std::make_unique<LockInDemodulator>(settings);
+      run->sink->attach(*run->demodulator);
+      run->step_deadline = outcome.phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
       // Poll the sink's flags on the loop: the camera thread never calls into the loop.
       auto poll = std::make_shared<std::function<void()>>();
       *poll = [this, run, poll] {
@@ -242,8 +253,8 @@ void FieldRunner::lockin_step() {
           const double f = run->plan.lockin[run->step].frequency_hz;
           *keep = nullptr;
           self->fail(DeviceError{"camera", DeviceStatus::DeviceFault,
-                                 "a frame was lost during the lock-in run at " + std::to_string(f) +
-                                     " Hz: the field is void and is measured again"});
+                                 "a frame was lost during the lock-in run at " + std::to_string(f) + " Hz: the field is void"},
+                     true);
           return;
         }
         if (run->sink->complete()) {
@@ -291,7 +302,14 @@ void FieldRunner::finish_lockin() {
         return;
       }
       if (!outcome.result.valid) {
-        fail(DeviceError{"camera", DeviceStatus::DeviceFault, "lock-in record not valid: " + outcome.result.invalid_reason});
+        const LockInStats& st = outcome.result.stats;
+        fail(DeviceError{"camera", DeviceStatus::DeviceFault,
+                         fmt::format("lock-in record at {} Hz not valid: {} ({} frames used, {} discarded, interval {:.4f} s "
+                                     "mean, {:.4f} s max, jitter {:.4f} s rms, {} id gaps)",
+                                     outcome.step.frequency_hz, outcome.result.invalid_reason, st.frames_used,
+                                     st.frames_discarded, st.mean_interval_s, st.max_interval_s, st.interval_jitter_rms_s,
+                                     st.gaps)},
+             true);
         return;
       }
       ++run->step;
@@ -312,9 +330,10 @@ void FieldRunner::succeed() {
   run->done(std::move(run->result));
 }
 
-void FieldRunner::fail(DeviceError error) {
+void FieldRunner::fail(DeviceError error, bool voided) {
   // The field's own cleanup, whatever happens to it: stream off, lamps off,
   // projector dark. The sequencer's abort then makes every device safe again.
+  last_failure_voided_ = voided;
   auto run = std::move(run_);
   phase_ = FieldPhase::Done;
   logging::get("sequencer")->error("field {}: {}; cleaning up (stream off, lamps off, projector blank)", run->field.id,

@@ -85,6 +85,10 @@ class FieldRunner {
   // Abandons the running field at once (Abort): its cleanup runs, then its
   // completion gets Cancelled with `why`.
   void abort(const std::string& why);
+  // Whether the last field failed because its measurement was void (a frame lost,
+  // a lock-in record not valid) while every device worked: measuring it again may
+  // succeed, where any other failure is a fault of the cell.
+  bool last_failure_voided() const { return last_failure_voided_; }
 
  private:
   struct Run;
@@ -93,7 +97,7 @@ class FieldRunner {
   void next_point();
   void lockin_step();
   void finish_lockin();
-  void fail(drivers::DeviceError error);
+  void fail(drivers::DeviceError error, bool voided = false);
   void succeed();
 
   boost::asio::io_context& io_;
@@ -102,6 +106,7 @@ class FieldRunner {
   const Clock& clock_;
   FieldPhase phase_ = FieldPhase::Idle;
   std::shared_ptr<Run> run_;
+  bool last_failure_voided_ = false;
 };
 
 }  // namespace thermocell::sequencer

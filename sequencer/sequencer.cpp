@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "config/logging.hpp"
+#include "sequencer/field_order.hpp"
 
 namespace thermocell::sequencer {
 
@@ -117,9 +118,15 @@ void Sequencer::act() {
       for (const auto& f : plan_->fields) {
         if (done.count(f.id) == 0) fields_left_.push_back(f.id);
       }
+      if (!fields_left_.empty()) fields_left_ = measurement_order(*plan_, fields_left_);
       next_ = 0;
       fields_done_ = plan_->fields.size() - fields_left_.size();
+      voided_.clear();
       recorder_->event(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
+      std::string order;
+      for (const int id : fields_left_) order += (order.empty() ? "" : " ") + std::to_string(id);
+      recorder_->event("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
+                                    std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)");
       complete_state();
       return;
     }
@@ -180,9 +187,16 @@ void Sequencer::run_next_field() {
   current_field_ = id;
   recorder_->event("field_started", std::to_string(id));
   if (listener_) listener_(status());
-  runner_.run(*plan_, *field, [this](Result<FieldResult> r) {
+  runner_.run(*plan_, *field, [this, id](Result<FieldResult> r) {
     if (!r.ok()) {
       field_running_ = false;
+      if (runner_.last_failure_voided() && machine_.state() == S::Execute && ++voided_[id] <= kVoidedFieldRetries) {
+        logging::get("sequencer")->warn("field {}: {}; measuring it again ({} of {})", id, r.error().to_string(), voided_[id],
+                                        kVoidedFieldRetries);
+        recorder_->event("field_void", std::to_string(id) + ": " + r.error().to_string());
+        run_next_field();
+        return;
+      }
       // Abandoned by an abort, which already makes the cell safe; any other error aborts.
       if (machine_.state() != S::Aborting && machine_.state() != S::Aborted) fault(r.error());
       return;

@@ -3,6 +3,7 @@
 #include <boost/asio/io_context.hpp>
 
 #include <functional>
+#include <map>
 #include <optional>
 #include <set>
 #include <string>
@@ -54,6 +55,10 @@ struct SequencerStatus {
 
 class Sequencer {
  public:
+  // A field whose measurement came out void (field_runner.hpp) is measured again
+  // this many times before the job aborts.
+  static constexpr int kVoidedFieldRetries = 2;
+
   using Devices = FieldRunner::Devices;
   Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock);
 
@@ -61,6 +66,9 @@ class Sequencer {
   Transition select(const config::PlanConfig& plan, JobRecorder& recorder);
   Transition command(PackMlCommand command);
   SequencerStatus status() const;
+  // A fault from outside the four devices (the PLC link, storage): Aborting with it
+  // as the stop reason, like a device fault.
+  void fault(const drivers::DeviceError& e);
   // Called on every state change (for the PLC status block, logs, the operator).
   void on_change(std::function<void(const SequencerStatus&)> listener) { listener_ = std::move(listener); }
 
@@ -68,7 +76,6 @@ class Sequencer {
   void enter(const Transition& t);
   void act();
   void complete_state();
-  void fault(const drivers::DeviceError& e);
   void run_next_field();
   void field_finished();
   void make_all_safe(std::function<void(std::string)> done);
@@ -92,6 +99,7 @@ class Sequencer {
   int current_field_ = 0;
   std::size_t fields_done_ = 0;
   std::string stop_reason_;
+  std::map<int, int> voided_;  // field id -> void measurements so far in this run
   std::uint64_t epoch_ = 0;  // bumped on every state entry: late completions of an old state are ignored
 };
 

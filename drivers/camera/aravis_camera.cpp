@@ -293,6 +293,18 @@ void AravisCamera::lost_camera(const std::string& why) {
   next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
 }
 
+void AravisCamera::flush_stream() {
+  // Frames the camera sent before the last acquisition stopped land in the queue
+  // after it; they belong to the previous grab (another laser point, the lamps in
+  // another state) and must not open this one.
+  std::uint64_t stale = 0;
+  while (ArvBuffer* buffer = arv_stream_try_pop_buffer(stm(stream_))) {
+    arv_stream_push_buffer(stm(stream_), buffer);
+    ++stale;
+  }
+  if (stale > 0) logging::get("camera")->debug("{} frame(s) of the previous acquisition discarded", stale);
+}
+
 void AravisCamera::pump_stream() {
   ArvBuffer* buffer = arv_stream_timeout_pop_buffer(stm(stream_), 20'000);  // 20 ms: tasks stay responsive
   if (buffer == nullptr) {
@@ -502,6 +514,7 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
     consecutive_timeouts_ = 0;
     sink_ = &sink;
     GError* e = nullptr;
+    flush_stream();
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {
       sink_ = nullptr;
@@ -562,6 +575,7 @@ void AravisCamera::grab_average(int frames, Deadline deadline, Completion<Averag
     set_frame_rate(kAverageFrameRateHz, why);
     if (!why.empty()) logging::get("camera")->warn("{}; averaging at the camera's current rate", why);
     GError* e = nullptr;
+    flush_stream();
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {
       auto d = std::move(average_done_);

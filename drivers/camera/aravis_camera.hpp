@@ -77,7 +77,8 @@ class AravisCamera final : public Camera {
   void camera_thread();
   bool open(std::string& error);       // camera thread
   void close();                        // camera thread
-  void pump_stream();                  // camera thread, while streaming
+  void pump_stream();
+  void flush_stream();                  // camera thread, while streaming
   void on_buffer(void* buffer);        // camera thread
   void lost_camera(const std::string& why);  // camera thread
   void set_frame_rate(double real_hz, std::string& error);

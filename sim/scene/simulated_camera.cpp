@@ -85,11 +85,25 @@ void SimulatedGigECamera::start() {
   arv_fake_camera_set_fill_pattern(fake, fill_pattern, this);
   g_object_set(camera, "gvsp-lost-ratio", packet_loss_, nullptr);
   camera_ = camera;
+  // Acquisition starts, seen from the register the fake camera's thread sets: a new
+  // acquisition starts the exposure schedule again (render_into).
+  watching_ = true;
+  watcher_ = std::thread([this, fake] {
+    bool acquiring = false;
+    while (watching_) {
+      const bool now = arv_fake_camera_get_acquisition_status(fake) != 0;
+      if (now && !acquiring) acquisitions_.fetch_add(1);
+      acquiring = now;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
   logging::get("sim.camera")->info("simulated GigE Vision camera {} on {}", serial_, address_);
 }
 
 void SimulatedGigECamera::stop() {
   if (camera_ == nullptr) return;
+  watching_ = false;
+  if (watcher_.joinable()) watcher_.join();
   g_object_unref(static_cast<ArvGvFakeCamera*>(camera_));
   camera_ = nullptr;
 }
@@ -116,19 +130,21 @@ void SimulatedGigECamera::render_into(void* arv_buffer) {
   // fake camera instead skips an exposure when its thread runs late (a loaded
   // host), which would look like a frame missing without a frame-id gap. So frames
   // follow one another by the frame period, stamped and rendered at their
-  // exposure time. A new frame period (the next acquisition's rate) or a lag
-  // beyond kMaxExposureLag starts the schedule again at now.
+  // exposure time. A new acquisition, a new frame period or a lag beyond
+  // kMaxExposureLag starts the schedule again at now.
   ArvFakeCamera* fake = arv_gv_fake_camera_get_fake_camera(static_cast<ArvGvFakeCamera*>(camera_));
   guint32 period_us = 0;
   arv_fake_camera_read_register(fake, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US, &period_us);
   const std::uint64_t now_ns = arv_buffer_get_timestamp(buffer);
   std::uint64_t exposure_ns = now_ns;
-  if (period_us == period_us_ && last_exposure_ns_ != 0) {
+  const std::uint64_t acquisition = acquisitions_.load();
+  if (period_us == period_us_ && acquisition == acquisition_ && last_exposure_ns_ != 0) {
     const std::uint64_t next = last_exposure_ns_ + std::uint64_t{period_us} * 1000;
     const auto max_lag_ns = static_cast<std::uint64_t>(std::chrono::nanoseconds(kMaxExposureLag).count());
     if (next <= now_ns && now_ns - next <= max_lag_ns) exposure_ns = next;
   }
   period_us_ = period_us;
+  acquisition_ = acquisition;
   last_exposure_ns_ = exposure_ns;
   arv_buffer_set_timestamp(buffer, exposure_ns);
   const auto lag = std::chrono::nanoseconds(now_ns - exposure_ns);

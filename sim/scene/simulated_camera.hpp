@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <thread>
 
 #include "config/clock.hpp"
 #include "sim/scene/thermal_scene.hpp"
@@ -42,7 +43,7 @@ class SimulatedGigECamera {
   void render_into(void* arv_buffer);
 
   // How far behind real time the exposure schedule may fall (simulated_camera.cpp).
-  static constexpr std::chrono::milliseconds kMaxExposureLag{150};
+  static constexpr std::chrono::milliseconds kMaxExposureLag{500};
 
  private:
   ThermalScene& scene_;
@@ -54,7 +55,11 @@ class SimulatedGigECamera {
   double packet_loss_ = 0;
   std::atomic<std::uint64_t> frames_{0};
   double clock_scale_ = 1;  // clock seconds per real second
+  std::thread watcher_;
+  std::atomic<bool> watching_{false};
+  std::atomic<std::uint64_t> acquisitions_{0};  // acquisition starts seen by watcher_
   // The fake-camera thread only (render_into).
+  std::uint64_t acquisition_ = 0;
   std::uint32_t period_us_ = 0;
   std::uint64_t last_exposure_ns_ = 0;
 };

@@ -177,6 +177,12 @@ SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in,
   cv::Mat diff;
   if (!background_in.empty()) {
     diff = frame - to_float(background_in);
+    // The background frame was taken a few seconds earlier; a part still cooling
+    // from the last lamp run (or warming) shifts the whole region by more than a
+    // spot's height. Its level is matched in the search region; the spot covers
+    // too little of it to move the median.
+    const cv::Mat roi = diff(region);
+    diff -= median_of(std::vector<float>(roi.begin<float>(), roi.end<float>()));
   } else {
     const cv::Mat roi = frame(region);
     diff = frame - median_of(std::vector<float>(roi.begin<float>(), roi.end<float>()));

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <map>
+#include <queue>
 #include <set>
 #include <unordered_map>
 
@@ -202,6 +205,37 @@ std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& 
 
 }  // namespace
 
+std::vector<float> boundary_distance(const Mesh& mesh, const VertexAdjacency& adjacency, double limit_mm) {
+  // A boundary edge belongs to one triangle only.
+  std::map<std::pair<std::uint32_t, std::uint32_t>, int> edge_count;
+  for (const auto& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[static_cast<std::size_t>(k)], b = t[static_cast<std::size_t>((k + 1) % 3)];
+      ++edge_count[{std::min(a, b), std::max(a, b)}];
+    }
+  }
+  std::vector<float> distance(mesh.vertices.size(), std::numeric_limits<float>::infinity());
+  using Entry = std::pair<float, std::uint32_t>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<>> queue;
+  for (const auto& [edge, count] : edge_count) {
+    if (count != 1) continue;
+    for (const std::uint32_t v : {edge.first, edge.second}) {
+      if (distance[v] != 0) queue.push({distance[v] = 0, v});
+    }
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > distance[v]) continue;
+    for (auto k = adjacency.offsets[v]; k < adjacency.offsets[v + 1]; ++k) {
+      const auto n = adjacency.neighbours[k];
+      const float next = d + (mesh.vertices[n] - mesh.vertices[v]).norm();
+      if (next < distance[n] && next <= limit_mm) queue.push({distance[n] = next, n});
+    }
+  }
+  return distance;
+}
+
 std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adjacency, const std::vector<float>& areas,
                                    const TexturedModel& model, const std::vector<TomographyLayer>& layers,
                                    const DefectOptions& options) {
@@ -213,6 +247,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     double contrast;
   };
   std::vector<Component> components;
+  const std::vector<float> to_edge = boundary_distance(mesh, adjacency, options.edge_margin_mm);
   for (std::size_t l = 0; l < layers.size(); ++l) {
     const std::vector<float>& phase = layers[l].values->phase;
     const std::vector<float> background = local_background(mesh, phase, options.background_radius_mm);
@@ -228,7 +263,9 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     const double sigma = 1.4826 * median(magnitudes);
     const double threshold = std::max(options.threshold_sigma * sigma, options.min_contrast_rad);
     std::vector<char> flagged(phase.size(), 0), visited(phase.size(), 0);
-    for (std::size_t v = 0; v < phase.size(); ++v) flagged[v] = std::isfinite(contrast[v]) && std::abs(contrast[v]) > threshold;
+    for (std::size_t v = 0; v < phase.size(); ++v) {
+      flagged[v] = std::isfinite(contrast[v]) && std::abs(contrast[v]) > threshold && to_edge[v] >= options.edge_margin_mm;
+    }
     for (std::uint32_t seed = 0; seed < phase.size(); ++seed) {
       if (!flagged[seed] || visited[seed]) continue;
       Component c{l, {}, Eigen::Vector3d::Zero(), 0, 0};

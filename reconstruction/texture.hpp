@@ -100,7 +100,14 @@ struct DefectOptions {
   double threshold_sigma = 5;
   double min_contrast_rad = 0.005;  // below this a component is noise, whatever sigma says
   double min_area_mm2 = 8;
+  // Vertices closer than this to the mesh's boundary are not judged: their
+  // background is one-sided and the part's edge conducts heat differently.
+  double edge_margin_mm = 10;
 };
+
+// Per vertex, the distance along the mesh to its nearest boundary vertex, up to
+// `limit_mm` (farther vertices get +infinity).
+std::vector<float> boundary_distance(const Mesh& mesh, const VertexAdjacency& adjacency, double limit_mm);
 
 struct Defect {
   int id = 0;

@@ -1,14 +1,34 @@
 #include "controller/job_recorder.hpp"
 
+#include <boost/asio/post.hpp>
 #include <opencv2/core.hpp>
 
+#include <memory>
+
+#include "config/logging.hpp"
+#include "controller/report.hpp"
 #include "reconstruction/field_io.hpp"
+#include "reconstruction/frames.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;
 
+StoreRecorder::StoreRecorder(Job& job, const Clock& clock, RecorderOptions options)
+    : job_(job), clock_(clock), options_(std::move(options)) {
+  if (options_.reconstruction == nullptr) return;
+  for (const int id : job_.completed_fields()) options_.reconstruction->add_field(job_.dir() / "fields" / std::to_string(id));
+}
+
+namespace {
+RecorderOptions measurement_only(CameraIntrinsics intrinsics) {
+  RecorderOptions o;
+  o.intrinsics = std::move(intrinsics);
+  return o;
+}
+}  // namespace
+
 StoreRecorder::StoreRecorder(Job& job, const Clock& clock, CameraIntrinsics intrinsics)
-    : job_(job), clock_(clock), intrinsics_(std::move(intrinsics)) {}
+    : StoreRecorder(job, clock, measurement_only(std::move(intrinsics))) {}
 
 void StoreRecorder::event(const std::string& name, const std::string& detail) {
   job_.record(name, clock_.now(), {{"detail", detail}});
@@ -19,7 +39,7 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
     const std::filesystem::path dir = job_.field_dir(field.field_id);
     FieldData data;
     data.field_id = field.field_id;
-    data.camera = ViewCamera{intrinsics_, field.base_from_cam_robot.inverse()};
+    data.camera = ViewCamera{options_.intrinsics, field.base_from_cam_robot.inverse()};
     json lockin = json::array();
     for (const auto& outcome : field.lockin) {
       const LockInResult& r = outcome.result;
@@ -54,8 +74,22 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
       spots.push_back(std::move(o));
     }
     write_atomically(dir / "spots.json", json{{"field_id", field.field_id}, {"spots", spots}}.dump(2) + "\n");
-    job_.field_complete(field.field_id, clock_.now(),
-                        {{"pose_method", "robot"}, {"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}});
+    const KukaPose flange = to_kuka(field.move.base_from_tool_actual);
+    write_atomically(dir / "robot_pose.json",
+                     json{{"field_id", field.field_id},
+                          {"cam_from_part", matrix_json(field.base_from_cam_robot.inverse())},
+                          {"base_from_tool_actual_kuka", {flange.x_mm, flange.y_mm, flange.z_mm, flange.a_deg, flange.b_deg, flange.c_deg}},
+                          {"in_position_s", to_seconds(field.move.in_position_at)}}
+                             .dump(2) + "\n");
+    if (options_.true_cam_from_part) {
+      if (const auto truth = options_.true_cam_from_part(field)) {
+        write_atomically(dir / "truth.json", json{{"field_id", field.field_id}, {"cam_from_part", matrix_json(*truth)},
+                                                  {"note", "the simulator's true camera pose (dry run)"}}
+                                                 .dump(2) + "\n");
+      }
+    }
+    job_.field_complete(field.field_id, clock_.now(), {{"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}});
+    if (options_.reconstruction != nullptr) options_.reconstruction->add_field(dir);
   } catch (const std::exception& e) {
     done(drivers::DeviceError{"storage", drivers::DeviceStatus::DeviceFault,
                               "field " + std::to_string(field.field_id) + " not stored: " + e.what()});
@@ -65,10 +99,47 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
 }
 
 void StoreRecorder::finish(drivers::Completion<> done) {
-  // The 3D model and report.json come with the reconstruction (issue 9, not built):
-  // the journal says the measurement is complete.
   job_.record("measured", clock_.now(), {{"fields", job_.completed_fields().size()}});
-  done(drivers::Done{});
+  if (options_.reconstruction == nullptr) {
+    done(drivers::Done{});
+    return;
+  }
+  // Everything the report needs from the loop's side is taken here, on the loop.
+  auto inputs = std::make_shared<ReportInputs>();
+  inputs->plan = options_.plan;
+  inputs->journal = job_.records();
+  if (options_.device_statistics) inputs->devices = options_.device_statistics();
+  inputs->truth = options_.truth;
+  boost::asio::io_context& io = *options_.io;
+  logging::get("controller")->info("job {}: measurement complete, waiting for the reconstruction of the last fields", job_.id());
+  options_.reconstruction->finish(
+      job_.dir() / "model", [this, inputs, &io, done = std::move(done)](std::optional<ReconstructionSummary> summary, std::string error) {
+        // On a reconstruction worker.
+        std::optional<drivers::DeviceError> failure;
+        int defects = 0;
+        if (!summary) {
+          failure = drivers::DeviceError{"reconstruction", drivers::DeviceStatus::DeviceFault, error};
+        } else {
+          try {
+            inputs->reconstruction = &*summary;
+            inputs->wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+            const json report = build_report(*inputs);
+            defects = static_cast<int>(report["defects"].size());
+            write_atomically(job_.dir() / "report.json", report.dump(2) + "\n");
+          } catch (const std::exception& e) {
+            failure = drivers::DeviceError{"storage", drivers::DeviceStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
+          }
+        }
+        boost::asio::post(io, [this, failure, defects, done] {
+          if (failure) {
+            done(*failure);
+            return;
+          }
+          defects_reported_ = defects;
+          job_.record("report", clock_.now(), {{"defects", defects}, {"file", "report.json"}});
+          done(drivers::Done{});
+        });
+      });
 }
 
 }  // namespace thermocell::controller

@@ -1,19 +1,46 @@
 #pragma once
 
-#include "config/clock.hpp"
+#include <boost/asio/io_context.hpp>
+
+#include <chrono>
+#include <functional>
+#include <optional>
+
+#include <nlohmann/json.hpp>
+
+#include "config/plan.hpp"
+#include "config/scene.hpp"
 #include "controller/job_store.hpp"
+#include "controller/reconstruction.hpp"
 #include "reconstruction/camera.hpp"
 #include "sequencer/sequencer.hpp"
 
 // The sequencer's JobRecorder over a job folder: a measured field becomes
 // fields/<n>/ (amplitude_<f>.tiff, phase_<f>.tiff, pose.json as the texturing reads
-// them, spots.json), every file synced, and only then its "field_complete" journal
-// record. The pose written is the robot's (kinematic chain); the PnP pose from the
-// spots is the reconstruction's, which is not built yet.
+// them, robot_pose.json, spots.json, and truth.json in dry runs), every file synced,
+// and only then its "field_complete" journal record. Then the field goes to the
+// reconstruction, which replaces pose.json with the pose the plan asks for. At the
+// end the reconstruction builds the model and the recorder writes report.json.
 namespace thermocell::controller {
+
+struct RecorderOptions {
+  CameraIntrinsics intrinsics;
+  // Null: measurement only (no model, no report).
+  Reconstruction* reconstruction = nullptr;
+  const config::PlanConfig* plan = nullptr;
+  // Where the completion of finish() runs (the sequencer's loop); needed with a reconstruction.
+  boost::asio::io_context* io = nullptr;
+  // Dry runs: the simulator's true camera pose during the field, and its scene.
+  std::function<std::optional<Rigid3d>(const sequencer::FieldResult&)> true_cam_from_part;
+  const config::SceneConfig* truth = nullptr;
+  // Called on the loop at Completing, for report.json.
+  std::function<nlohmann::json()> device_statistics;
+};
 
 class StoreRecorder final : public sequencer::JobRecorder {
  public:
+  // Fields the journal already holds complete go to the reconstruction at once (resume).
+  StoreRecorder(Job& job, const Clock& clock, RecorderOptions options);
   StoreRecorder(Job& job, const Clock& clock, CameraIntrinsics intrinsics);
 
   std::set<int> completed_fields() override { return job_.completed_fields(); }
@@ -22,10 +49,15 @@ class StoreRecorder final : public sequencer::JobRecorder {
   void persist(const sequencer::FieldResult& field, drivers::Completion<> done) override;
   void finish(drivers::Completion<> done) override;
 
+  // After finish: the number of defects reported (for the PLC's status block).
+  std::optional<int> defects_reported() const { return defects_reported_; }
+
  private:
   Job& job_;
   const Clock& clock_;
-  CameraIntrinsics intrinsics_;
+  RecorderOptions options_;
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  std::optional<int> defects_reported_;
 };
 
 }  // namespace thermocell::controller

@@ -38,9 +38,10 @@ thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
-  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/sequencer_test.cpp
+  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
-thermocell_test(controller_tests
+# SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
+thermocell_test(controller_tests SERIAL
   SOURCES unit/job_store_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
   LIBS thermocell_controller thermocell_reconstruction)
 target_compile_definitions(controller_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
@@ -50,7 +51,7 @@ add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})
 add_test(NAME "daemon: check-config, errors, version, signals"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT})
-set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60)
+set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60 RUN_SERIAL TRUE)
 
 thermocell_test(cli_tests
   SOURCES integration/recon_cli_test.cpp

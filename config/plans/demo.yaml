@@ -19,9 +19,11 @@ pose_method: pnp
 field_order: spread
 excitation: {offset_pct: 50, amplitude_pct: 40}
 # Seed thesis plan: 0.4 / 0.1 / 0.05 Hz, transient 4 / 3 / 1, measurement 5 / 3 / 3
-# periods; 20 frames per period.
+# periods. 20 frames per period at 0.1 and 0.05 Hz; 10 at 0.4 Hz, because the dry
+# run's clock runs 40 times fast and 20 frames per period would ask the simulated
+# camera for 320 frames/s of real time, above what it renders and serves on 2 cores.
 lockin:
-  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 5, frame_rate_hz: 8}
+  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 5, frame_rate_hz: 4}
   - {frequency_hz: 0.1, transient_periods: 3, measurement_periods: 3, frame_rate_hz: 2}
   - {frequency_hz: 0.05, transient_periods: 1, measurement_periods: 3, frame_rate_hz: 1}
 frames_per_reference_point: 4

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # thermocelld's command line: --version, --check-config on the shipped and on a
-# broken configuration, and a clean end on SIGTERM and SIGINT.
+# broken configuration, and a clean end on SIGTERM and SIGINT with the demo cell's
+# simulators running (so this test runs alone: they bind the cell's fixed ports).
 set -uo pipefail
 daemon=$1
 root=$2
@@ -17,7 +18,7 @@ grep -q "is valid" "$work/err" || fail "check-config did not say the file is val
 
 # A broken copy: a misspelt key on a known line.
 cp -r "$root/config" "$work/config"
-sed -i 's/^    profile: setpoint$/    profle: setpoint/' "$work/config/cells/demo.yaml"
+sed -i 's/^    profile: generator$/    profle: generator/' "$work/config/cells/demo.yaml"
 line=$(grep -n 'profle' "$work/config/cells/demo.yaml" | cut -d: -f1)
 [ -n "$line" ] || fail "could not break the fixture"
 "$daemon" --config "$work/config/cells/demo.yaml" --check-config >/dev/null 2>"$work/err"
@@ -32,10 +33,11 @@ grep -qE "demo.yaml:[0-9]+:[0-9]+: devices\.lamps\.(profile|profle): " "$work/er
 [ $? -eq 64 ] || fail "missing --config should be a usage error (64)"
 
 for sig in TERM INT; do
-  "$daemon" --config "$root/config/cells/demo.yaml" >"$work/run.out" 2>"$work/run.err" &
+  "$daemon" --config "$root/config/cells/demo.yaml" --socket "$work/ctl.sock" >"$work/run.out" 2>"$work/run.err" &
   pid=$!
-  for _ in $(seq 1 100); do grep -q "runs idle" "$work/run.err" && break; sleep 0.05; done
-  grep -q "runs idle" "$work/run.err" || { kill -9 $pid; fail "daemon did not start: $(cat "$work/run.err")"; }
+  for _ in $(seq 1 200); do grep -q "waiting for the PLC or thermocellctl" "$work/run.err" && break; sleep 0.05; done
+  grep -q "waiting for the PLC or thermocellctl" "$work/run.err" || { kill -9 $pid; fail "daemon did not start: $(cat "$work/run.err")"; }
+  [ "$(stat -c %a "$work/ctl.sock")" = 660 ] || fail "the operator socket is not mode 0660"
   kill -$sig $pid
   wait $pid
   code=$?

@@ -50,6 +50,7 @@ TEST_CASE("Daemon: READY once serving, the watchdog fed from the loop, STOPPING 
   REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) == 0);
 
   const std::string cell = (thermocell::test::source_dir() / "config/cells/demo.yaml").string();
+  const std::string operator_socket = (dir.path() / "ctl.sock").string();
   const pid_t child = fork();
   REQUIRE(child >= 0);
   if (child == 0) {
@@ -57,13 +58,14 @@ TEST_CASE("Daemon: READY once serving, the watchdog fed from the loop, STOPPING 
     ::setenv("WATCHDOG_USEC", "200000", 1);
     ::unsetenv("WATCHDOG_PID");
     ::setenv("THERMOCELL_LOG_LEVEL", "warn", 1);
-    ::execl(THERMOCELL_DAEMON_BINARY, THERMOCELL_DAEMON_BINARY, "--config", cell.c_str(), static_cast<char*>(nullptr));
+    ::execl(THERMOCELL_DAEMON_BINARY, THERMOCELL_DAEMON_BINARY, "--config", cell.c_str(), "--socket", operator_socket.c_str(),
+            static_cast<char*>(nullptr));
     _exit(127);
   }
-  const auto running = receive_for(fd, std::chrono::milliseconds(1500));
+  const auto running = receive_for(fd, std::chrono::milliseconds(2500));
   CHECK(count_with(running, "READY=1") == 1);
-  CHECK(count_with(running, "STATUS=idle") == 1);
-  // Every 100 ms for 1.5 s, less start-up: well over five.
+  CHECK(count_with(running, "STATUS=ready: cell demo-cell, state Stopped") == 1);
+  // Every 100 ms for 2.5 s, less the simulators' start-up: well over five.
   CHECK(count_with(running, "WATCHDOG=1") >= 5);
   ::kill(child, SIGTERM);
   const auto stopping = receive_for(fd, std::chrono::milliseconds(500));

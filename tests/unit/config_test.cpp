@@ -78,10 +78,11 @@ TEST_CASE("The shipped demo cell loads with every plan, the scene and the calibr
   CHECK(cell.all_simulated());
   CHECK(cell.robot.eki.port == 54600);
   CHECK(cell.robot.rsi_cycle_ms == 4);
-  CHECK(cell.lamps.profile == LampsConfig::Profile::Setpoint);
-  CHECK(cell.lamps.response_timeout_ms == 200);  // default
+  CHECK(cell.lamps.profile == LampsConfig::Profile::Generator);
+  CHECK(cell.lamps.response_timeout_ms == 2500);  // the 40x clock's 62 ms of real time
+  CHECK(cell.projector.max_alignment_residual_mm == 0.4);  // default
   CHECK(cell.clock.kind == ClockConfig::Kind::Scaled);
-  CHECK(cell.clock.scale == 50);
+  CHECK(cell.clock.scale == 40);
   CHECK(cell.calibration.intrinsics.fx == 1972.26);
   CHECK(cell.calibration.intrinsics.k2 == -3.90877);
   const auto hand_eye = thermocell::to_kuka(cell.calibration.flange_from_cam);
@@ -139,14 +140,14 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
   const fs::path cell = tree.file("cells/demo.yaml");
 
   SECTION("an unknown key") {
-    const int line = tree.replace("cells/demo.yaml", "watchdog_ms: 1000", "watchdog_msec: 1000");
+    const int line = tree.replace("cells/demo.yaml", "response_timeout_ms: 2500", "response_timeout_msec: 2500");
     const ConfigError e = error_of([&] { load_cell(cell); });
     CHECK(e.file() == cell);
     CHECK(e.line() == line);
     CHECK(e.column() == 5);
-    CHECK(e.key() == "devices.lamps.watchdog_msec");
+    CHECK(e.key() == "devices.lamps.response_timeout_msec");
     CHECK_THAT(e.problem(), Catch::StartsWith("unknown key (known here: "));
-    CHECK_THAT(e.problem(), Catch::Contains("watchdog_ms"));
+    CHECK_THAT(e.problem(), Catch::Contains("response_timeout_ms"));
     CHECK_THAT(std::string(e.what()), Catch::StartsWith(cell.string() + ":" + std::to_string(line) + ":5: "));
   }
   SECTION("a port out of range") {
@@ -157,17 +158,16 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
     CHECK(e.problem() == "expected a whole number in [1, 65535], got 70000");
   }
   SECTION("a word where a number belongs") {
-    const int line = tree.replace("cells/demo.yaml", "scale: 50", "scale: fast");
+    const int line = tree.replace("cells/demo.yaml", "scale: 40", "scale: fast");
     const ConfigError e = error_of([&] { load_cell(cell); });
     CHECK(e.line() == line);
     CHECK(e.key() == "clock.scale");
     CHECK(e.problem() == "expected a number in [1, 10000], got 'fast'");
   }
   SECTION("a simulated device off loopback") {
-    const int line = tree.replace("cells/demo.yaml", "port: 15022", "port: 15022\n    timeout_ms: 2000");
-    tree.replace("cells/demo.yaml", "host: 127.0.0.1\n    port: 15022", "host: 192.0.2.7\n    port: 15022");
+    const int line = tree.replace("cells/demo.yaml", "host: 127.0.0.1\n    port: 15022", "host: 192.0.2.7\n    port: 15022");
     const ConfigError e = error_of([&] { load_cell(cell); });
-    CHECK(e.line() == line - 1);
+    CHECK(e.line() == line);
     CHECK(e.key() == "devices.projector.host");
     CHECK(e.problem() == "a simulated device must be on loopback (127.0.0.0/8 or ::1), got '192.0.2.7'");
   }
@@ -228,7 +228,7 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
                              "' is not one");
   }
   SECTION("an error inside a plan names the plan file") {
-    const int line = tree.replace("plans/demo.yaml", "frame_rate_hz: 8}", "frame_rate_hz: 3}");
+    const int line = tree.replace("plans/demo.yaml", "frame_rate_hz: 4}", "frame_rate_hz: 3}");
     const ConfigError e = error_of([&] { load_cell(cell); });
     CHECK(e.file() == tree.file("plans/demo.yaml"));
     CHECK(e.line() == line);
@@ -350,10 +350,10 @@ TEST_CASE("Lamp register maps: both shipped profiles load, overlaps and mismatch
     CHECK(e.key() == "registers");
     CHECK(e.problem() == "register 11 is used by both frequency_hz and amplitude_pct");
   }
-  SECTION("a generator map for a setpoint profile") {
-    tree.replace("cells/demo.yaml", "../lamps/thyristor-setpoint.yaml", "../lamps/sine-generator.yaml");
+  SECTION("a setpoint map for a generator profile") {
+    tree.replace("cells/demo.yaml", "../lamps/sine-generator.yaml", "../lamps/thyristor-setpoint.yaml");
     const ConfigError e = error_of([&] { load_cell(tree.file("cells/demo.yaml")); });
     CHECK(e.key() == "devices.lamps.register_map");
-    CHECK(e.problem() == "'sine-generator' is a generator register map, but profile is setpoint");
+    CHECK(e.problem() == "'thyristor-setpoint' is a setpoint register map, but profile is generator");
   }
 }

@@ -1,0 +1,270 @@
+#include "controller/cell_controller.hpp"
+
+#include <chrono>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <thread>
+
+#include "config/load.hpp"
+#include "config/logging.hpp"
+#include "config/part_mesh.hpp"
+
+namespace thermocell::controller {
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Device operations take real time (a round trip, opening a camera), also when
+// the daemon's clock runs faster: their slack is 30 s of real time.
+sequencer::FieldRunnerSettings runner_settings(const config::CellConfig& cell) {
+  sequencer::FieldRunnerSettings s;
+  s.intrinsics = cell.calibration.intrinsics;
+  s.flange_from_cam = cell.calibration.flange_from_cam;
+  const double scale = cell.clock.kind == config::ClockConfig::Kind::Scaled ? cell.clock.scale : 1.0;
+  s.margin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(30.0 * scale));
+  return s;
+}
+
+// Stop reason codes of the PLC status block (drivers/plc/REGISTER_MAP.md), by the
+// device the reason names first.
+std::uint16_t stop_reason_code(const std::string& reason) {
+  if (reason.empty()) return 0;
+  static const std::map<std::string, std::uint16_t> kCodes = {
+      {"aborted by command", 1}, {"robot", 2},   {"lamps", 3},          {"projector", 4},
+      {"camera", 5},             {"plc", 6},     {"storage", 7},        {"reconstruction", 8}};
+  for (const auto& [prefix, code] : kCodes) {
+    if (reason.rfind(prefix, 0) == 0) return code;
+  }
+  return 9;
+}
+
+const std::map<std::string, PackMlCommand>& commands() {
+  static const std::map<std::string, PackMlCommand> kCommands = {
+      {"reset", PackMlCommand::Reset}, {"stop", PackMlCommand::Stop},   {"hold", PackMlCommand::Hold},
+      {"unhold", PackMlCommand::Unhold}, {"abort", PackMlCommand::Abort}, {"clear", PackMlCommand::Clear}};
+  return kCommands;
+}
+
+json refused(const std::string& why) { return {{"ok", false}, {"error", why}}; }
+
+int worker_threads() {
+  // Half the cores: the other half serve the camera stream, RSI and the loop.
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency() / 2));
+}
+
+}  // namespace
+
+CellController::CellController(boost::asio::io_context& io, const config::CellConfig& cell, CellRuntime& runtime,
+                               const Clock& clock)
+    : io_(io),
+      cell_(cell),
+      runtime_(runtime),
+      clock_(clock),
+      store_(cell.storage.jobs_root),
+      sequencer_(io, runtime.devices(), runner_settings(cell), clock),
+      publish_timer_(io) {
+  sequencer_.on_change([this](const sequencer::SequencerStatus& s) {
+    logging::get("controller")
+        ->info("{}{}{}", to_string(s.state), s.current_field != 0 ? fmt::format(", field {}", s.current_field) : "",
+               s.stop_reason.empty() ? "" : ", stop reason: " + s.stop_reason);
+    publish();
+  });
+  runtime_.plc().set_command_handler([this](const drivers::PlcRequest& r) { return plc_command(r); });
+  runtime_.plc().set_fault_handler([this](const drivers::DeviceError& e) {
+    logging::get("plc")->error("{}; aborting whatever runs", e.to_string());
+    sequencer_.fault(e);
+  });
+  publish();
+}
+
+CellController::~CellController() { publish_timer_.cancel(); }
+
+std::optional<std::string> CellController::interlock_problem() const {
+  const drivers::Interlocks i = runtime_.plc().interlocks();
+  if (i.all_ok()) return std::nullopt;
+  return std::string("interlocks open:") + (i.door_closed ? "" : " cell door") + (i.safety_circuit_ok ? "" : " safety circuit");
+}
+
+json CellController::handle(const json& request) {
+  if (!request.is_object() || !request.contains("command") || !request["command"].is_string()) {
+    return refused("expected {\"command\": NAME, ...}");
+  }
+  const std::string name = request["command"].get<std::string>();
+  const auto text = [&](const char* key) {
+    return request.contains(key) && request[key].is_string() ? request[key].get<std::string>()
+           : request.contains(key) && request[key].is_number_integer() ? std::to_string(request[key].get<int>())
+                                                                       : std::string();
+  };
+  try {
+    if (name == "status") return {{"ok", true}, {"status", status()}};
+    if (name == "jobs") return jobs();
+    if (name == "job") return job(text("job"));
+    if (name == "start") return start(text("plan"));
+    if (name == "resume") return resume(text("job"));
+    const auto c = commands().find(name);
+    if (c != commands().end()) return command(c->second);
+  } catch (const std::exception& e) {
+    logging::get("controller")->error("operator command {}: {}", name, e.what());
+    return refused(e.what());
+  }
+  return refused("unknown command '" + name + "' (status, start, resume, stop, hold, unhold, abort, reset, clear, jobs, job)");
+}
+
+json CellController::command(PackMlCommand c) {
+  if (c == PackMlCommand::Reset || c == PackMlCommand::Unhold) {
+    if (const auto problem = interlock_problem()) return refused(std::string(to_string(c)) + " refused: " + *problem);
+  }
+  const sequencer::Transition t = sequencer_.command(c);
+  if (!t.accepted) return refused(t.reason);
+  return {{"ok", true}, {"state", std::string(to_string(t.to))}};
+}
+
+json CellController::start(const std::string& reference) {
+  if (reference.empty()) return refused("start needs a plan: its number in the cell file, its name or a plan file");
+  const config::PlanConfig* plan = nullptr;
+  std::optional<config::PlanConfig> from_file;
+  for (const auto& entry : cell_.plans) {
+    if (std::to_string(entry.number) == reference || entry.plan.name == reference) plan = &entry.plan;
+  }
+  if (plan == nullptr) {
+    if (!fs::exists(reference)) return refused("no plan '" + reference + "' in " + cell_.file.string() + " and no such file");
+    from_file = config::load_plan(reference);
+    plan = &*from_file;
+  }
+  if (state() != PackMlState::Idle) {
+    return refused("Start is allowed only in Idle (now " + std::string(to_string(state())) + "): Reset first");
+  }
+  std::vector<int> ids;
+  for (const auto& f : plan->fields) ids.push_back(f.id);
+  auto job = std::make_unique<Job>(store_.create(plan->file, plan->name, ids, clock_.now(), std::time(nullptr)));
+  logging::get("controller")->info("job {}: plan '{}', {} fields", job->id(), plan->name, ids.size());
+  return run_job(std::move(job), *plan, false);
+}
+
+json CellController::resume(const std::string& id) {
+  if (id.empty()) return refused("resume needs a job id (thermocellctl jobs lists them)");
+  if (state() != PackMlState::Idle) {
+    return refused("resume is allowed only in Idle (now " + std::string(to_string(state())) + "): Reset first");
+  }
+  auto job = std::make_unique<Job>(store_.open(id));
+  if (job->finished()) return refused("job " + id + " is complete: nothing to resume");
+  const config::PlanConfig plan = config::load_plan(job->dir() / "plan.yaml");
+  logging::get("controller")->info("job {}: resuming, {} of {} fields already complete", id, job->completed_fields().size(),
+                                   plan.fields.size());
+  return run_job(std::move(job), plan, true);
+}
+
+json CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
+  if (const auto problem = interlock_problem()) return refused("Start refused: " + *problem);
+  reconstruction_.reset();
+  recorder_.reset();
+  job_ = std::move(job);
+  plan_ = plan;
+  reconstruction_ = std::make_unique<Reconstruction>(*plan_, config::build_part_mesh(plan_->part), cell_.calibration.intrinsics,
+                                                     worker_threads());
+  RecorderOptions options;
+  options.intrinsics = cell_.calibration.intrinsics;
+  options.reconstruction = reconstruction_.get();
+  options.plan = &*plan_;
+  options.io = &io_;
+  options.truth = runtime_.truth_scene();
+  if (options.truth != nullptr) {
+    options.true_cam_from_part = [this](const sequencer::FieldResult& f) { return runtime_.true_cam_from_part(f); };
+  }
+  options.device_statistics = [this] { return runtime_.statistics(); };
+  recorder_ = std::make_unique<StoreRecorder>(*job_, clock_, options);
+  const sequencer::Transition selected = sequencer_.select(*plan_, *recorder_);
+  if (!selected.accepted) return refused(selected.reason);
+  const sequencer::Transition t = sequencer_.command(PackMlCommand::Start);
+  if (!t.accepted) return refused(t.reason);
+  return {{"ok", true}, {"job", job_->id()}, {"resumed", resumed}, {"state", std::string(to_string(t.to))}};
+}
+
+json CellController::status() const {
+  const sequencer::SequencerStatus s = sequencer_.status();
+  json out = {{"state", std::string(to_string(s.state))},
+              {"phase", std::string(sequencer::to_string(s.phase))},
+              {"current_field", s.current_field},
+              {"fields_done", s.fields_done},
+              {"fields_total", s.fields_total},
+              {"stop_reason", s.stop_reason}};
+  const drivers::Interlocks i = runtime_.plc().interlocks();
+  out["interlocks"] = {{"door_closed", i.door_closed}, {"safety_circuit_ok", i.safety_circuit_ok}};
+  if (job_) {
+    out["job"] = job_->id();
+    out["job_dir"] = fs::absolute(job_->dir()).string();
+    out["plan"] = plan_ ? plan_->name : "";
+    if (fs::exists(job_->dir() / "report.json")) out["report"] = fs::absolute(job_->dir() / "report.json").string();
+  }
+  if (recorder_ && recorder_->defects_reported()) out["defects"] = *recorder_->defects_reported();
+  if (reconstruction_) out["fields_reconstructed"] = reconstruction_->fields_reconstructed();
+  return out;
+}
+
+json CellController::jobs() const {
+  json list = json::array();
+  for (const JobSummary& j : store_.list()) {
+    list.push_back({{"id", j.id}, {"plan", j.plan_name}, {"last_event", j.last_event}, {"fields_total", j.fields_total},
+                    {"fields_complete", j.fields_complete}, {"resumable", j.resumable}});
+  }
+  return {{"ok", true}, {"jobs", list}};
+}
+
+json CellController::job(const std::string& id) const {
+  if (id.empty()) return refused("job needs a job id");
+  const Job j = store_.open(id);
+  json out = {{"ok", true}, {"id", j.id()}, {"dir", fs::absolute(j.dir()).string()}, {"last_event", j.last_event()},
+              {"fields_complete", j.completed_fields()}};
+  const fs::path report = j.dir() / "report.json";
+  if (fs::exists(report)) {
+    std::ifstream in(report);
+    out["report"] = json::parse(in, nullptr, false);
+  }
+  return out;
+}
+
+plc::CommandResult CellController::plc_command(const drivers::PlcRequest& request) {
+  json answer;
+  switch (request.command) {
+    case PackMlCommand::Start: answer = start(std::to_string(request.plan_number)); break;
+    case PackMlCommand::Reset:
+    case PackMlCommand::Stop:
+    case PackMlCommand::Hold:
+    case PackMlCommand::Unhold:
+    case PackMlCommand::Abort:
+    case PackMlCommand::Clear: answer = command(request.command); break;
+    default: return plc::CommandResult::Unknown;
+  }
+  if (answer.value("ok", false)) return plc::CommandResult::Accepted;
+  const std::string why = answer.value("error", "");
+  logging::get("plc")->warn("PLC {} refused: {}", to_string(request.command), why);
+  return why.find("interlocks open") != std::string::npos ? plc::CommandResult::BlockedByInterlock
+                                                         : plc::CommandResult::InvalidInState;
+}
+
+void CellController::publish() {
+  const sequencer::SequencerStatus s = sequencer_.status();
+  drivers::CellStatus status;
+  status.state = s.state;
+  status.stop_reason = stop_reason_code(s.stop_reason);
+  status.warnings = runtime_.plc().interlocks().all_ok() ? 0 : 1;
+  status.current_field = static_cast<std::uint16_t>(s.current_field);
+  status.total_fields = static_cast<std::uint16_t>(s.fields_total);
+  if (s.state == PackMlState::Complete && recorder_ && recorder_->defects_reported()) {
+    const int defects = *recorder_->defects_reported();
+    status.job_result = defects > 0 ? plc::JobResult::DefectsFound : plc::JobResult::Pass;
+    status.defect_count = static_cast<std::uint16_t>(defects);
+  } else if (s.state == PackMlState::Aborted) {
+    status.job_result = plc::JobResult::Aborted;
+  }
+  runtime_.plc().publish(status);
+  // The status block is also refreshed on its own, so its heartbeat keeps moving.
+  publish_timer_.expires_after(std::chrono::milliseconds(100));
+  publish_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (!ec) publish();
+  });
+}
+
+}  // namespace thermocell::controller

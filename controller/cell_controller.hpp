@@ -1,0 +1,70 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "config/cell.hpp"
+#include "controller/cell_runtime.hpp"
+#include "controller/job_recorder.hpp"
+#include "controller/job_store.hpp"
+#include "controller/reconstruction.hpp"
+#include "sequencer/sequencer.hpp"
+
+// What the operator (thermocellctl over the operator socket) and the PLC command:
+// the sequencer, the job it runs, and the job store. Every request is a JSON
+// object {"command": NAME, ...}; every answer {"ok": bool, "error": "...", ...}.
+//   status                            state, field, progress, job, stop reason
+//   reset | stop | hold | unhold | abort | clear
+//   start  {"plan": "1" | NAME | FILE}  a new job of the plan (needs Idle)
+//   resume {"job": ID}                  the fields of job ID not yet complete (needs Idle)
+//   jobs                              every job in the store
+//   job    {"job": ID}                  one job's summary and report
+// Start, Reset and Unhold need the PLC's interlocks closed (door, safety circuit).
+// Runs on the loop; the PLC's commands arrive there too.
+namespace thermocell::controller {
+
+class CellController {
+ public:
+  CellController(boost::asio::io_context& io, const config::CellConfig& cell, CellRuntime& runtime, const Clock& clock);
+  ~CellController();
+
+  nlohmann::json handle(const nlohmann::json& request);
+  nlohmann::json status() const;
+  PackMlState state() const { return sequencer_.status().state; }
+  sequencer::Sequencer& sequencer() { return sequencer_; }
+
+ private:
+  nlohmann::json command(PackMlCommand command);
+  nlohmann::json start(const std::string& plan_reference);
+  nlohmann::json resume(const std::string& job_id);
+  nlohmann::json run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed);
+  nlohmann::json jobs() const;
+  nlohmann::json job(const std::string& job_id) const;
+  std::optional<std::string> interlock_problem() const;
+  plc::CommandResult plc_command(const drivers::PlcRequest& request);
+  void publish();
+
+  boost::asio::io_context& io_;
+  const config::CellConfig& cell_;
+  CellRuntime& runtime_;
+  const Clock& clock_;
+  JobStore store_;
+  sequencer::Sequencer sequencer_;
+  boost::asio::steady_timer publish_timer_;
+
+  // The job being run, or the last one; replaced by the next Start or resume.
+  // The reconstruction is destroyed first: it joins its workers, whose last task
+  // may still be writing for the recorder.
+  std::optional<config::PlanConfig> plan_;
+  std::unique_ptr<Job> job_;
+  std::unique_ptr<StoreRecorder> recorder_;
+  std::unique_ptr<Reconstruction> reconstruction_;
+};
+
+}  // namespace thermocell::controller

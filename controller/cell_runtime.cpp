@@ -1,0 +1,221 @@
+#include "controller/cell_runtime.hpp"
+
+#include <boost/asio/ip/tcp.hpp>
+
+#include "config/logging.hpp"
+#include "reconstruction/frames.hpp"
+
+namespace thermocell::controller {
+using nlohmann::json;
+using config::DeviceMode;
+
+// The lamp driver as the sequencer sees it; in a dry run it also tells the scene
+// the excitation frequency of each lock-in run, the one input the simulated world
+// cannot read from the wire (thermal_scene.hpp says why).
+class CellRuntime::SceneLamps final : public drivers::Lamps {
+ public:
+  SceneLamps(drivers::Lamps& lamps, sim::ThermalScene& scene) : lamps_(lamps), scene_(scene) {}
+  std::string_view name() const override { return lamps_.name(); }
+  drivers::LifecycleState state() const override { return lamps_.state(); }
+  void configure(drivers::Deadline d, drivers::Completion<> done) override { lamps_.configure(d, std::move(done)); }
+  void activate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.activate(d, std::move(done)); }
+  void deactivate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.deactivate(d, std::move(done)); }
+  void make_safe(drivers::Deadline d, drivers::Completion<> done) override { lamps_.make_safe(d, std::move(done)); }
+  void set_fault_handler(std::function<void(const drivers::DeviceError&)> handler) override {
+    lamps_.set_fault_handler(std::move(handler));
+  }
+  void start(const drivers::ExcitationCommand& command, drivers::Deadline d,
+             drivers::Completion<drivers::ExcitationStarted> done) override {
+    scene_.set_excitation_frequency(command.frequency_hz);
+    lamps_.start(command, d, std::move(done));
+  }
+  void off(drivers::Deadline d, drivers::Completion<drivers::LampReadback> done) override { lamps_.off(d, std::move(done)); }
+  drivers::LampReadback last_readback() const override { return lamps_.last_readback(); }
+
+ private:
+  drivers::Lamps& lamps_;
+  sim::ThermalScene& scene_;
+};
+
+namespace {
+
+// A TCP port free on the host now, for an endpoint both sides must know before
+// either of them starts (the simulated KRC's EKI server).
+std::uint16_t free_tcp_port(const std::string& host) {
+  boost::asio::io_context io;
+  boost::asio::ip::tcp::acceptor a(io, {boost::asio::ip::make_address(host), 0});
+  return a.local_endpoint().port();
+}
+
+bool simulated(DeviceMode mode) { return mode == DeviceMode::Simulated; }
+
+}  // namespace
+
+CellRuntime::CellRuntime(boost::asio::io_context& io, const config::CellConfig& cell, const Clock& clock)
+    : io_(io), cell_(cell), clock_(clock) {}
+
+CellRuntime::~CellRuntime() {
+  if (plc_sim_thread_.joinable()) plc_sim_thread_.join();
+  plc_sim_.reset();
+  // Drivers before their simulators: a simulator stopping first would look like a fault.
+  camera_.reset();
+  projector_.reset();
+  lamps_.reset();
+  modbus_lamps_.reset();
+  robot_.reset();
+  plc_.reset();
+  if (camera_sim_) camera_sim_->stop();
+  if (projector_sim_) projector_sim_->stop();
+  if (lamp_sim_) lamp_sim_->stop();
+  if (robot_sim_) robot_sim_->stop();
+}
+
+void CellRuntime::start() {
+  const auto log = logging::get("controller");
+  const config::SceneConfig* scene = cell_.scene ? &*cell_.scene : nullptr;
+  if (cell_.any_simulated() && scene == nullptr) throw Error(cell_.file.string() + ": simulated devices need simulation.scene");
+
+  // Robot: RSI listens first, so the simulated KRC knows where to send from its first cycle.
+  config::RobotLinkConfig link = cell_.robot;
+  if (simulated(link.mode) && link.eki_role == config::RobotLinkConfig::EkiRole::Client && link.eki.port == 0) {
+    link.eki.port = free_tcp_port(link.eki.host);
+  }
+  robot_ = std::make_unique<drivers::kuka::KukaRobot>(io_, link, cell_.realtime, clock_);
+  if (simulated(link.mode)) {
+    robot_->rsi().start();
+    sim::RobotSimulatorOptions options;
+    options.link = link;
+    options.link.rsi.port = robot_->rsi().port();
+    options.robot = scene->robot;
+    options.error = scene->robot_error;
+    options.seed = scene->seed;
+    options.home = from_kuka({1000, 0, 1200, 180, 0, 180});
+    robot_sim_ = std::make_unique<sim::RobotSimulator>(options, clock_);
+    robot_sim_->start();
+    log->info("robot: simulated KRC on {} (EKI), RSI every {} ms to {}", link.eki.to_string(), link.rsi_cycle_ms,
+              options.link.rsi.to_string());
+  }
+
+  config::LampsConfig lamps = cell_.lamps;
+  if (simulated(lamps.mode)) {
+    sim::LampSimulatorOptions options;
+    options.time_constant_s = scene->lamps.time_constant_s;
+    lamp_sim_ = std::make_unique<sim::LampSimulator>(lamps.register_map, lamps.endpoint.host, lamps.endpoint.port, clock_, options);
+    lamp_sim_->start();
+    lamps.endpoint.port = lamp_sim_->port();
+    log->info("lamps: simulated power controller on {}", lamps.endpoint.to_string());
+  }
+  modbus_lamps_ = std::make_unique<drivers::ModbusLamps>(io_, lamps, clock_);
+
+  config::ProjectorConfig projector = cell_.projector;
+  if (simulated(projector.mode)) {
+    projector_sim_ = std::make_unique<sim::ProjectorSimulator>(projector.endpoint.host, projector.endpoint.port,
+                                                               scene->projector.alignment_residual_mm);
+    projector_sim_->start();
+    projector.endpoint.port = projector_sim_->port();
+    log->info("projector: simulated on {}", projector.endpoint.to_string());
+  }
+  projector_ = std::make_unique<drivers::LapProjector>(io_, projector, clock_);
+
+  const CameraIntrinsics& k = cell_.calibration.intrinsics;
+  if (simulated(cell_.camera.mode)) {
+    sim::SceneSources sources;
+    if (robot_sim_) sources.base_from_flange = [this](Clock::time_point t) { return robot_sim_->true_pose_at(t); };
+    if (lamp_sim_) sources.lamp_power_pct = [this](Clock::time_point t) { return lamp_sim_->radiated_pct_at(t); };
+    if (projector_sim_) sources.lit_marks = [this] { return projector_sim_->lit_marks(); };
+    scene_ = std::make_unique<sim::ThermalScene>(*scene, cell_.calibration.flange_from_cam, std::move(sources), clock_);
+    camera_sim_ = std::make_unique<sim::SimulatedGigECamera>(*scene_, clock_, cell_.camera.device);
+    camera_sim_->start();
+    log->info("camera: thermal scene '{}' served as a GigE Vision camera on {}", scene->name, cell_.camera.device);
+    lamps_ = std::make_unique<SceneLamps>(*modbus_lamps_, *scene_);
+  }
+  camera_ = std::make_unique<drivers::AravisCamera>(io_, cell_.camera, k.width_px, k.height_px, clock_);
+  start_plc();
+}
+
+void CellRuntime::start_plc() {
+  plc_ = std::make_unique<drivers::ModbusPlcServer>(io_, cell_.plc, plc_clock_);
+  const auto deadline = clock_.now() + std::chrono::seconds(5);
+  plc_->configure(deadline, [this, deadline](drivers::Result<> configured) {
+    if (!configured.ok()) {
+      logging::get("plc")->error("{}; the daemon runs without its PLC link", configured.error().to_string());
+      return;
+    }
+    plc_->activate(deadline, [this](drivers::Result<> activated) {
+      if (!activated.ok()) {
+        logging::get("plc")->error("{}", activated.error().to_string());
+        return;
+      }
+      if (!simulated(cell_.plc.mode)) return;
+      // The simulated PLC beats its heartbeat and closes the interlocks on its own
+      // thread: its Modbus calls wait for this loop to answer them.
+      plc_sim_ = std::make_unique<sim::PlcSimulator>(cell_.plc.listen.host, plc_->port());
+      plc_sim_thread_ = std::thread([this] {
+        try {
+          plc_sim_->connect();
+          plc_sim_->set_interlocks(true, true);
+          plc_sim_->start_heartbeat();
+        } catch (const std::exception& e) {
+          logging::get("plc")->error("the simulated PLC could not connect: {}", e.what());
+        }
+      });
+    });
+  });
+}
+
+sequencer::Sequencer::Devices CellRuntime::devices() {
+  return {*robot_, lamps_ ? *lamps_ : static_cast<drivers::Lamps&>(*modbus_lamps_), *projector_, *camera_};
+}
+
+const config::SceneConfig* CellRuntime::truth_scene() const { return scene_ ? &scene_->scene() : nullptr; }
+
+std::optional<Rigid3d> CellRuntime::true_cam_from_part(const sequencer::FieldResult& field) const {
+  if (!scene_ || !robot_sim_) return std::nullopt;
+  // The robot stands still from in-position to the end of the lock-in: the pose
+  // halfway through the first lock-in run stands for the field.
+  const Clock::time_point t = field.lockin.empty() ? field.move.in_position_at : field.lockin.front().phase_reference;
+  return scene_->true_cam_from_part(t);
+}
+
+json CellRuntime::statistics() const {
+  json out;
+  if (robot_) {
+    const auto s = robot_->statistics();
+    out["robot"] = {{"rsi_packets", s.rsi.packets},       {"rsi_late_replies", s.rsi.late_replies},
+                    {"rsi_missed_cycles", s.rsi.missed_cycles}, {"rsi_parse_errors", s.rsi.parse_errors},
+                    {"rsi_max_robot_delay", s.rsi.max_robot_delay}, {"rsi_silences", s.rsi.silences},
+                    {"rsi_realtime", s.rsi.realtime},      {"eki_connections", s.eki_connections},
+                    {"eki_link_drops", s.eki_link_drops},  {"moves", s.moves_done}};
+  }
+  if (camera_) {
+    const auto s = camera_->statistics();
+    out["camera"] = {{"frames_last_stream", s.stream.frames}, {"lost_last_stream", s.stream.lost},
+                     {"aravis_completed", s.completed},    {"aravis_failures", s.failures},
+                     {"underruns", s.underruns},           {"resent_packets", s.resent_packets},
+                     {"missing_packets", s.missing_packets}, {"reconnects", s.reconnects},
+                     {"packet_size", s.packet_size},       {"clock_rate", s.clock_rate}};
+  }
+  if (projector_) {
+    const auto s = projector_->statistics();
+    out["projector"] = {{"commands", s.commands}, {"errors", s.errors}, {"reconnects", s.reconnects}};
+    if (s.alignment_residual_mm) out["projector"]["alignment_residual_mm"] = *s.alignment_residual_mm;
+  }
+  if (modbus_lamps_) {
+    const auto r = modbus_lamps_->last_readback();
+    out["lamps"] = {{"last_commanded_pct", r.commanded_pct}, {"last_measured_pct", r.measured_pct},
+                    {"over_temperature", r.over_temperature}, {"device_fault", r.device_fault}};
+  }
+  if (lamp_sim_) out["lamps"]["simulator_telegrams"] = lamp_sim_->telegrams();
+  if (robot_sim_) {
+    const auto s = robot_sim_->status();
+    out["robot"]["simulator_rsi_delay"] = s.rsi_delay;
+    out["robot"]["simulator_rsi_timed_out"] = s.rsi_timed_out;
+  }
+  if (scene_) {
+    const auto s = scene_->statistics();
+    out["scene"] = {{"frames_rendered", s.frames}, {"field_builds", s.field_builds}, {"last_frame_ms", s.last_frame_ms}};
+  }
+  return out;
+}
+
+}  // namespace thermocell::controller

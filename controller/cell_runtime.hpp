@@ -1,0 +1,89 @@
+#pragma once
+
+#include <boost/asio/io_context.hpp>
+
+#include <memory>
+#include <optional>
+#include <thread>
+
+#include <nlohmann/json.hpp>
+
+#include "config/cell.hpp"
+#include "config/clock.hpp"
+#include "drivers/camera/aravis_camera.hpp"
+#include "drivers/kuka/kuka_robot.hpp"
+#include "drivers/lamps/modbus_lamps.hpp"
+#include "drivers/plc/modbus_plc_server.hpp"
+#include "drivers/projector/lap_projector.hpp"
+#include "sequencer/sequencer.hpp"
+#include "sim/lamps/lamp_simulator.hpp"
+#include "sim/plc/plc_simulator.hpp"
+#include "sim/projector/projector_simulator.hpp"
+#include "sim/robot/robot_simulator.hpp"
+#include "sim/scene/simulated_camera.hpp"
+#include "sim/scene/thermal_scene.hpp"
+
+// The composition root of the cell's devices: one driver per device, and for every
+// device the cell file marks `simulated` its simulator, started on loopback before
+// the driver connects, so the driver speaks the same wire protocol to it as to the
+// hardware. With a simulated camera the thermal scene renders from the simulated
+// robot's true pose, the lamp simulator's radiated power and what the projector
+// simulator lights.
+namespace thermocell::controller {
+
+class CellRuntime {
+ public:
+  // `clock`: the daemon's (scaled in dry runs). Nothing is opened before start().
+  CellRuntime(boost::asio::io_context& io, const config::CellConfig& cell, const Clock& clock);
+  ~CellRuntime();
+  CellRuntime(const CellRuntime&) = delete;
+  CellRuntime& operator=(const CellRuntime&) = delete;
+
+  // Starts the simulators and creates the drivers; binds the PLC server (its
+  // configure and activate complete on the loop). Throws Error naming the device
+  // and endpoint that failed.
+  void start();
+
+  sequencer::Sequencer::Devices devices();
+  drivers::PlcLink& plc() { return *plc_; }
+
+  // Every device's counters (RSI late cycles, frames lost, lamp read-back, ...), on the loop.
+  nlohmann::json statistics() const;
+
+  // Dry runs (a simulated camera): the scene and the camera's true pose during a field.
+  const config::SceneConfig* truth_scene() const;
+  std::optional<Rigid3d> true_cam_from_part(const sequencer::FieldResult& field) const;
+  sim::ThermalScene* scene() { return scene_.get(); }
+  sim::RobotSimulator* robot_simulator() { return robot_sim_.get(); }
+  sim::LampSimulator* lamp_simulator() { return lamp_sim_.get(); }
+  sim::ProjectorSimulator* projector_simulator() { return projector_sim_.get(); }
+  sim::SimulatedGigECamera* camera_simulator() { return camera_sim_.get(); }
+
+ private:
+  class SceneLamps;
+  void start_plc();
+
+  boost::asio::io_context& io_;
+  config::CellConfig cell_;
+  const Clock& clock_;
+  // The PLC is a real-time peer whatever the daemon's clock: its heartbeat timeout
+  // is wall time (a PLC cycle does not speed up in a dry run).
+  SteadyClock plc_clock_;
+
+  std::unique_ptr<sim::RobotSimulator> robot_sim_;
+  std::unique_ptr<sim::LampSimulator> lamp_sim_;
+  std::unique_ptr<sim::ProjectorSimulator> projector_sim_;
+  std::unique_ptr<sim::ThermalScene> scene_;
+  std::unique_ptr<sim::SimulatedGigECamera> camera_sim_;
+  std::unique_ptr<sim::PlcSimulator> plc_sim_;
+  std::thread plc_sim_thread_;
+
+  std::unique_ptr<drivers::kuka::KukaRobot> robot_;
+  std::unique_ptr<drivers::ModbusLamps> modbus_lamps_;
+  std::unique_ptr<drivers::Lamps> lamps_;  // modbus_lamps_, told to the scene in dry runs
+  std::unique_ptr<drivers::LapProjector> projector_;
+  std::unique_ptr<drivers::AravisCamera> camera_;
+  std::unique_ptr<drivers::ModbusPlcServer> plc_;
+};
+
+}  // namespace thermocell::controller

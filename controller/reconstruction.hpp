@@ -1,0 +1,115 @@
+#pragma once
+
+#include <boost/asio/thread_pool.hpp>
+
+#include <condition_variable>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "config/plan.hpp"
+#include "reconstruction/camera.hpp"
+#include "reconstruction/mesh.hpp"
+#include "reconstruction/pnp.hpp"
+#include "reconstruction/projection.hpp"
+#include "reconstruction/texture.hpp"
+
+// The reconstruction core of a job, on worker threads (ARCHITECTURE.md "One field,
+// end to end", steps 5 and 6). The sequencer hands it each field's folder once the
+// field is journaled complete and never waits for it; at Completing the job waits
+// for the last field, then the layers, the defects and the model files are built.
+//
+// Each field is read back from its folder, so a resumed job reconstructs its
+// earlier fields exactly like new ones:
+//   robot_pose.json   the camera pose from the robot's actual pose and the calibration
+//   spots.json        the laser spots found
+//   truth.json        dry runs only: the simulator's true camera pose
+// The worker chooses the pose the plan asks for, writes it to pose.json (with both
+// poses and their disagreement) and textures the part with the field's images.
+namespace thermocell::controller {
+
+// Where the same pixel lands on the part under two camera poses: for each point on
+// the part seen by `a`, its viewing ray in `b` intersected with the plane through
+// the point facing `a`'s optical axis. The mean and the largest distance, in mm.
+struct MappingError {
+  double mean_mm = 0;
+  double max_mm = 0;
+};
+MappingError mapping_error(const Rigid3d& cam_from_part_a, const Rigid3d& cam_from_part_b,
+                           const std::vector<Eigen::Vector3d>& points_in_part);
+
+// What one field's reconstruction found, for the report.
+struct FieldReconstruction {
+  int field_id = 0;
+  bool ok = false;
+  std::string problem;           // why the field is not in the model, or why its pose fell back
+  config::PoseMethod method = config::PoseMethod::Robot;  // the pose actually used
+  Rigid3d cam_from_part;         // used
+  Rigid3d cam_from_part_robot;
+  std::optional<PnpResult> pnp;  // when spots were there to solve
+  int spots_found = 0;
+  int spots_total = 0;
+  std::optional<MappingError> robot_vs_pnp;   // the cell's health figure
+  std::optional<MappingError> error_vs_truth;  // dry runs: the used pose against the simulator's truth
+  std::optional<MappingError> robot_vs_truth;
+  std::size_t visible_vertices = 0;
+  // Per lock-in frequency, the median phase of the part the field sees (removed
+  // before stitching); its spread over the fields is the lamps' phase reference error.
+  std::vector<std::pair<double, float>> phase_offset_rad;
+  double seconds = 0;  // worker time for this field
+};
+
+struct ReconstructionSummary {
+  std::vector<FieldReconstruction> fields;  // in field-id order
+  std::vector<TomographyLayer> layers;
+  std::vector<Defect> defects;
+  Coverage coverage;
+  std::vector<std::filesystem::path> files;
+  double finish_seconds = 0;  // layers, defects and model files after the last field
+};
+
+class Reconstruction {
+ public:
+  // `mesh`: the part's surface in part coordinates; `threads` workers.
+  Reconstruction(const config::PlanConfig& plan, Mesh mesh, CameraIntrinsics intrinsics, int threads);
+  ~Reconstruction();
+  Reconstruction(const Reconstruction&) = delete;
+  Reconstruction& operator=(const Reconstruction&) = delete;
+
+  // Queues the field folder; returns at once.
+  void add_field(const std::filesystem::path& field_dir);
+  // After the last add_field: waits for the fields on the workers, then builds the
+  // layers, detects the defects and writes the model into `model_dir`. `done` runs
+  // on a worker thread with the summary, or with the error text.
+  void finish(const std::filesystem::path& model_dir,
+              std::function<void(std::optional<ReconstructionSummary>, std::string error)> done);
+  std::size_t fields_reconstructed() const;
+
+ private:
+  void reconstruct(const std::filesystem::path& field_dir);
+  void build(const std::filesystem::path& model_dir,
+             const std::function<void(std::optional<ReconstructionSummary>, std::string)>& done);
+
+  config::PlanConfig plan_;
+  Mesh mesh_;
+  MeshIndex index_;
+  CameraIntrinsics intrinsics_;
+  std::vector<double> frequencies_;
+
+  mutable std::mutex mutex_;
+  TexturedModel model_;  // under mutex_
+  std::map<int, FieldReconstruction> fields_;
+  std::size_t pending_ = 0;
+  std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0
+  boost::asio::thread_pool pool_;
+};
+
+}  // namespace thermocell::controller

@@ -3,6 +3,8 @@
 //   thermocellctl status | reset | start PLAN | stop | hold | unhold | abort | clear
 //   thermocellctl jobs | job ID | resume ID
 //   thermocellctl wait STATE[,STATE...] [--timeout S]   until the cell is in one of them
+//   thermocellctl summary ID [--json-lines]   a finished job's report in words (or as
+//                                           tools/bench figures)
 // The socket is --socket, else $THERMOCELL_SOCKET, else /run/thermocell/thermocelld.sock.
 // Exit codes: 0 done, 2 no daemon or bad usage, 3 the daemon refused (its reason on stderr),
 // 4 wait timed out or the cell ended in another final state.
@@ -89,6 +91,101 @@ int wait_for(Connection& c, const std::string& states_text, double timeout_s) {
   return kWaitFailed;
 }
 
+std::string mm(const json& v) {
+  if (!v.is_number()) return "-";
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(2);
+  s << v.get<double>() << " mm";
+  return s.str();
+}
+
+const json& or_null(const json& object, const char* key) {
+  static const json kNull;
+  return object.is_object() && object.contains(key) ? object[key] : kNull;
+}
+
+// What tools/demo prints at the end: where the results are, and how they compare
+// with the simulator's truth when there is one.
+int summary(const json& job, bool json_lines) {
+  const json& report = or_null(job, "report");
+  if (!report.is_object()) {
+    std::cerr << "thermocellctl: job " << job.value("id", "") << " has no report (last event: " << job.value("last_event", "")
+              << ")\n";
+    return kRefused;
+  }
+  const json& truth = or_null(report, "truth");
+  const json& timings = report["timings"];
+  if (json_lines) {
+    const auto line = [](const std::string& metric, const json& value, const std::string& unit) {
+      if (!value.is_null()) std::cout << json{{"bench", "dryrun"}, {"case", "demo"}, {"metric", metric}, {"value", value}, {"unit", unit}}.dump() << "\n";
+    };
+    line("wall_s", timings["wall_s"], "s");
+    line("simulated_measurement_s", timings["measurement_s"], "s");
+    line("model_build_s", timings["model_build_s"], "s");
+    line("fields", report["fields"].size(), "fields");
+    line("defects_reported", report["defects"].size(), "defects");
+    line("frames_lost", report["devices"]["frames_lost"], "frames");
+    line("rsi_late_replies", or_null(or_null(report["devices"], "robot"), "rsi_late_replies"), "cycles");
+    line("pnp_rms_px_mean", or_null(or_null(report["poses"], "pnp_rms_px"), "mean"), "px");
+    line("robot_vs_pnp_mm_mean", or_null(or_null(report["poses"], "robot_vs_pnp_mm"), "mean"), "mm");
+    if (truth.is_object()) {
+      line("planted_expected", truth["planted_expected"], "defects");
+      line("planted_found", truth["planted_found"], "defects");
+      line("false_positives", truth["false_positives"].size(), "defects");
+      line("localisation_error_mm_mean", or_null(truth["localisation_error_mm"], "mean"), "mm");
+      line("localisation_error_mm_max", or_null(truth["localisation_error_mm"], "max"), "mm");
+      line("pose_error_mm_mean", or_null(truth["pose_error_mm"], "mean"), "mm");
+      line("pose_error_mm_max", or_null(truth["pose_error_mm"], "max"), "mm");
+      line("robot_pose_error_mm_mean", or_null(truth["robot_pose_error_mm"], "mean"), "mm");
+    }
+    return 0;
+  }
+  const std::string dir = job.value("dir", "");
+  std::cout << "job " << job.value("id", "") << " (" << report["plan"].value("name", "") << ", pose method "
+            << report["plan"].value("pose_method", "") << ")\n"
+            << "  report  " << dir << "/report.json\n"
+            << "  model   " << dir << "/model/ (";
+  for (std::size_t i = 0; i < report["model_files"].size(); ++i) std::cout << (i ? ", " : "") << report["model_files"][i].get<std::string>();
+  std::cout << ")\n  fields  " << report["fields"].size() << ", coverage "
+            << static_cast<int>(100 * report["coverage"].value("seen_fraction", 0.0)) << " % of the part\n";
+  std::cout << "  time    " << static_cast<int>(timings.value("wall_s", 0.0)) << " s wall for "
+            << static_cast<int>(timings.value("measurement_s", 0.0)) << " s of simulated measurement; model built in "
+            << static_cast<int>(1000 * timings.value("model_build_s", 0.0)) << " ms\n";
+  std::cout << "  defects " << report["defects"].size() << " reported\n";
+  for (const json& d : report["defects"]) {
+    const json& c = d["centroid_mm"];
+    std::cout << "    #" << d["id"] << " at (" << static_cast<int>(c[0].get<double>()) << ", " << static_cast<int>(c[1].get<double>())
+              << ", " << static_cast<int>(c[2].get<double>()) << ") mm, " << static_cast<int>(d["equivalent_diameter_mm"].get<double>())
+              << " mm across, " << d["depth_class"].get<std::string>() << "\n";
+  }
+  if (truth.is_object()) {
+    std::cout << "  against the simulator's truth (scene " << truth.value("scene", "") << "):\n"
+              << "    planted defects found " << truth["planted_found"] << " of " << truth["planted_expected"]
+              << " within the detectable depth (" << mm(truth["detectable_depth_mm"]) << "), false " << truth["false_positives"].size()
+              << "\n";
+    for (const json& m : truth["matches"]) {
+      std::cout << "    " << m["planted"].get<std::string>() << " <- #" << m["defect"] << ": localisation error "
+                << mm(m["localisation_error_mm"]) << (m.value("fragment", false) ? " (fragment)" : "") << "\n";
+    }
+    for (const json& m : truth["missed"]) std::cout << "    " << m["planted"].get<std::string>() << ": missed\n";
+    for (const json& b : truth["beyond_detectable_depth"]) {
+      std::cout << "    " << b["planted"].get<std::string>() << " at " << mm(b["depth_mm"]) << ": beyond the detectable depth, "
+                << (b.value("found", false) ? "found anyway" : "not found") << "\n";
+    }
+    std::cout << "    pose error on the part per field: mean " << mm(or_null(truth["pose_error_mm"], "mean")) << ", max "
+              << mm(or_null(truth["pose_error_mm"], "max")) << " (robot pose alone: mean "
+              << mm(or_null(truth["robot_pose_error_mm"], "mean")) << ")\n      ";
+    int n = 0;
+    for (const json& f : report["fields"]) {
+      if (!f.contains("pose_error_mm")) continue;
+      std::cout << "F" << f["field"] << " " << mm(f["pose_error_mm"]["mean_mm"]) << (++n % 6 == 0 ? "\n      " : "  ");
+    }
+    std::cout << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -107,6 +204,10 @@ int main(int argc, char** argv) {
       ->required();
   app.add_subcommand("resume", "continue job ID with the fields not yet complete")->add_option("ID", job_id)->required();
   app.add_subcommand("job", "one job's summary and report")->add_option("ID", job_id)->required();
+  bool json_lines = false;
+  CLI::App* summary_command = app.add_subcommand("summary", "a finished job's report in words");
+  summary_command->add_option("ID", job_id)->required();
+  summary_command->add_flag("--json-lines", json_lines, "the figures as tools/bench JSON lines");
   CLI::App* wait = app.add_subcommand("wait", "wait until the cell is in one of STATES (comma-separated)");
   wait->add_option("STATES", states)->required();
   wait->add_option("--timeout", timeout_s, "seconds")->capture_default_str();
@@ -120,6 +221,14 @@ int main(int argc, char** argv) {
   try {
     Connection c(socket_path);
     if (command == "wait") return wait_for(c, states, timeout_s);
+    if (command == "summary") {
+      const json answer = c.ask({{"command", "job"}, {"job", job_id}});
+      if (!answer.value("ok", false)) {
+        std::cerr << "thermocellctl: " << answer.value("error", "") << "\n";
+        return kRefused;
+      }
+      return summary(answer, json_lines);
+    }
     json request = {{"command", command}};
     if (command == "start") request["plan"] = plan;
     if (command == "resume" || command == "job") request["job"] = job_id;

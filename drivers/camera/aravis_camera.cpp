@@ -303,6 +303,9 @@ void AravisCamera::flush_stream() {
     ++stale;
   }
   if (stale > 0) logging::get("camera")->debug("{} frame(s) of the previous acquisition discarded", stale);
+  // Frame timeouts count from this acquisition's start, not from an earlier one
+  // that ended with the camera gone.
+  consecutive_timeouts_ = 0;
 }
 
 void AravisCamera::pump_stream() {

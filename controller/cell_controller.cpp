@@ -103,6 +103,11 @@ json CellController::handle(const json& request) {
     if (name == "job") return job(text("job"));
     if (name == "start") return start(text("plan"));
     if (name == "resume") return resume(text("job"));
+    if (name == "simulate") {
+      const bool on = !request.contains("on") || request.value("on", true);
+      if (const auto why = runtime_.simulate_fault(text("fault"), on)) return refused(*why);
+      return {{"ok", true}};
+    }
     const auto c = commands().find(name);
     if (c != commands().end()) return command(c->second);
   } catch (const std::exception& e) {
@@ -192,6 +197,9 @@ json CellController::status() const {
               {"stop_reason", s.stop_reason}};
   const drivers::Interlocks i = runtime_.plc().interlocks();
   out["interlocks"] = {{"door_closed", i.door_closed}, {"safety_circuit_ok", i.safety_circuit_ok}};
+  const drivers::LampReadback lamps = runtime_.lamp_readback();
+  out["lamps"] = {{"commanded_pct", lamps.commanded_pct}, {"measured_pct", lamps.measured_pct},
+                  {"over_temperature", lamps.over_temperature}};
   if (job_) {
     out["job"] = job_->id();
     out["job_dir"] = fs::absolute(job_->dir()).string();

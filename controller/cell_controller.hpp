@@ -25,6 +25,7 @@
 //   resume {"job": ID}                  the fields of job ID not yet complete (needs Idle)
 //   jobs                              every job in the store
 //   job    {"job": ID}                  one job's summary and report
+//   simulate {"fault": NAME, "on": bool}  dry runs: a simulated device's fault (cell_runtime.hpp)
 // Start, Reset and Unhold need the PLC's interlocks closed (door, safety circuit).
 // Runs on the loop; the PLC's commands arrive there too.
 namespace thermocell::controller {

@@ -177,6 +177,33 @@ std::optional<Rigid3d> CellRuntime::true_cam_from_part(const sequencer::FieldRes
   return scene_->true_cam_from_part(t);
 }
 
+std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault, bool on) {
+  if (fault == "lamp_over_temperature" && lamp_sim_) {
+    lamp_sim_->set_over_temperature(on);
+  } else if (fault == "camera_vanish" && camera_sim_) {
+    if (on) {
+      camera_sim_->stop();
+    } else {
+      camera_sim_->start();
+    }
+  } else if (fault == "projector_drop" && projector_sim_) {
+    if (on) projector_sim_->drop_client();
+  } else if (fault == "robot_estop" && robot_sim_) {
+    robot_sim_->set_estop(on);
+  } else if (fault == "plc_heartbeat_loss" && plc_sim_) {
+    if (on) {
+      plc_sim_->stop_heartbeat();
+    } else {
+      plc_sim_->start_heartbeat();
+    }
+  } else {
+    return "no simulated device for '" + fault +
+           "' (lamp_over_temperature, camera_vanish, projector_drop, robot_estop, plc_heartbeat_loss)";
+  }
+  logging::get("controller")->warn("dry run: simulated fault {} {}", fault, on ? "on" : "off");
+  return std::nullopt;
+}
+
 json CellRuntime::statistics() const {
   json out;
   if (robot_) {

@@ -49,6 +49,12 @@ class CellRuntime {
 
   // Every device's counters (RSI late cycles, frames lost, lamp read-back, ...), on the loop.
   nlohmann::json statistics() const;
+  drivers::LampReadback lamp_readback() const { return modbus_lamps_->last_readback(); }
+
+  // Dry runs: a fault of a simulated device, on (or off again), for fault drills
+  // and the end-to-end tests: lamp_over_temperature, camera_vanish, projector_drop,
+  // robot_estop, plc_heartbeat_loss. Returns why it cannot, or nothing.
+  std::optional<std::string> simulate_fault(const std::string& fault, bool on);
 
   // Dry runs (a simulated camera): the scene and the camera's true pose during a field.
   const config::SceneConfig* truth_scene() const;

@@ -177,6 +177,7 @@ void Reconstruction::reconstruct(const fs::path& dir) {
 
     const ViewCamera camera{intrinsics_, r.cam_from_part};
     json pose = pose_json(r.field_id, camera);
+    const bool reconstructed_before = read_json(dir / "pose.json").contains("method");
     pose["method"] = std::string(config::to_string(r.method));
     pose["cam_from_part_robot"] = matrix_json(r.cam_from_part_robot);
     if (r.pnp && r.pnp->ok) {
@@ -185,7 +186,9 @@ void Reconstruction::reconstruct(const fs::path& dir) {
     }
     if (r.robot_vs_pnp) pose["robot_vs_pnp"] = error_json(*r.robot_vs_pnp);
     if (!r.problem.empty()) pose["problem"] = r.problem;
-    write_atomically(dir / "pose.json", pose.dump(2) + "\n");
+    // A resumed job leaves the fields it reconstructed before untouched: the same
+    // inputs give the same pose.
+    if (!reconstructed_before) write_atomically(dir / "pose.json", pose.dump(2) + "\n");
 
     FieldData data = read_field(dir);
     FieldProjector projector(mesh_, index_);

@@ -79,3 +79,11 @@ add_dependencies(drivers_integration_tests thermocell-sim)
 thermocell_test(camera_tests SERIAL
   SOURCES integration/camera_test.cpp integration/projector_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config)
+
+# End to end: thermocelld with a small cell, every device simulated on loopback
+# (fixed ports and the GVCP port: alone).
+thermocell_test(e2e_tests SERIAL
+  SOURCES e2e/dry_run_test.cpp
+  LIBS Boost::headers nlohmann_json::nlohmann_json)
+target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
+add_dependencies(e2e_tests thermocelld)

@@ -1,0 +1,309 @@
+// thermocelld end to end on loopback: a small cell (two fields over a flat plate
+// with two planted defects, one lock-in frequency) with every device simulated.
+// A complete run finds the defects where they are; each simulated device failing
+// during a lock-in run ends in Aborted with its reason and the lamps off, and the
+// job resumes to the same result; kill -9 mid-field leaves a job that resumes
+// without touching the field already complete.
+#include <catch2/catch.hpp>
+
+#include <boost/asio/local/stream_protocol.hpp>
+#include <boost/asio/read_until.hpp>
+#include <boost/asio/streambuf.hpp>
+#include <boost/asio/write.hpp>
+#include <nlohmann/json.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <thread>
+
+#include "tests/support/eventually.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using nlohmann::json;
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string config(const std::string& name) { return (thermocell::test::source_dir() / "config" / name).string(); }
+
+// Two fields 100 mm apart over a 320 x 200 mm plate, the camera 550 mm above
+// each centre, nine laser points on a 3 x 3 grid around it. The demo plan's
+// 0.4 Hz run: its four transient periods (250 ms of real time at 40x) cover the
+// first frame's delay of a freshly started camera stream. A 0.1 Hz run after it
+// gives a second layer, and a lock-in phase long enough for a PLC heartbeat to
+// go stale in.
+std::string plan_yaml() {
+  std::ostringstream s;
+  s << "format: thermocell-plan-v1\nname: e2e-plate\n"
+    << "part:\n  surface: {kind: flat_plate, length_mm: 320, width_mm: 200, vertex_spacing_mm: 2}\n"
+    << "material: {name: CFRP, diffusivity_mm2_s: 0.4}\n"
+    << "robot: {base: 1, tool: 0, robroot_from_base: [1800, 0, 400, 0, 0, 0], motion: ptp, speed_pct: 30}\n"
+    << "pose_method: pnp\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
+    << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
+    << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 1, frame_rate_hz: 1}\n"
+    << "frames_per_reference_point: 4\nfields:\n";
+  int id = 1;
+  for (const double x : {-50.0, 50.0}) {
+    s << "  - id: " << id++ << "\n    base_from_cam: [" << x << ", 0, 550, 0, 0, 180]\n    reference_points_mm:\n";
+    for (const double dy : {-45.0, 0.0, 45.0}) {
+      for (const double dx : {-60.0, 0.0, 60.0}) s << "      - [" << x + dx << ", " << dy << ", 0]\n";
+    }
+  }
+  return s.str();
+}
+
+std::string scene_yaml() {
+  return "format: thermocell-scene-v1\nname: e2e-plate\nseed: 7\n"
+         "part:\n  surface: {kind: flat_plate, length_mm: 320, width_mm: 200, vertex_spacing_mm: 2}\n"
+         "material: {name: CFRP, diffusivity_mm2_s: 0.4, conductivity_w_mk: 0.6, thickness_mm: 4, emissivity: 0.92,"
+         " in_plane_anisotropy: 4, fibre_direction: [1, 0, 0]}\n"
+         "defects:\n"
+         "  - {id: A, shape: circle, size_mm: 18, center_mm: [-60, 20, 0], depth_mm: 0.3, kind: air_gap}\n"
+         "  - {id: B, shape: square, size_mm: 18, center_mm: [70, -25, 0], depth_mm: 0.4, kind: air_gap}\n"
+         "camera:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
+         "\n  calibration_error: [0.3, -0.2, 0.4, 0.02, -0.01, 0.015]\n  netd_mk: 22\n  bits: 14\n"
+         "  counts_per_kelvin: 100\n  ambient_k: 295.15\n"
+         "lamps:\n  irradiance_w_m2: 1500\n  time_constant_s: 0.3\n";
+}
+
+// The demo cell's devices on other ports (a demo may run beside the tests), the
+// jobs in the test's folder.
+std::string cell_yaml(const fs::path& dir) {
+  return "format: thermocell-cell-v1\nname: e2e-cell\ndevices:\n"
+         "  robot:\n    mode: simulated\n    eki: {role: client, host: 127.0.0.1, port: 54700}\n"
+         "    rsi: {host: 127.0.0.1, port: 49252, cycle_ms: 4, sensor_type: ImFree}\n"
+         "  lamps:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15120\n    profile: generator\n"
+         "    register_map: " + config("lamps/sine-generator.yaml") +
+         "\n    response_timeout_ms: 2500\n    watchdog_ms: 5000\n"
+         "  projector:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15122\n    timeout_ms: 5000\n"
+         "    dialect: " + config("projectors/lap-default.yaml") +
+         "\n  camera:\n    mode: simulated\n    device: 127.0.0.1\n    packet_size_bytes: 8000\n"
+         "  plc:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15121\n    allowed_clients: [127.0.0.1]\n"
+         "    heartbeat_timeout_ms: 300\n"
+         "calibration:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
+         "\n  hand_eye: " + config("calibration/thesis-hand-eye.yaml") +
+         "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
+         "\nlogging:\n  level: info\nrealtime:\n  policy: off\nclock:\n  kind: scaled\n  scale: 40\n"
+         "plans:\n  - {number: 1, file: " + (dir / "plan.yaml").string() + "}\n"
+         "simulation:\n  scene: " + (dir / "scene.yaml").string() + "\n";
+}
+
+class Daemon {
+ public:
+  explicit Daemon(const thermocell::test::TempDir& dir) : socket_((dir.path() / "ctl.sock").string()) {
+    dir.write("plan.yaml", plan_yaml());
+    dir.write("scene.yaml", scene_yaml());
+    cell_ = dir.write("cell.yaml", cell_yaml(dir.path())).string();
+    log_ = (dir.path() / "thermocelld.log").string();
+  }
+  ~Daemon() { stop(SIGTERM); }
+
+  void start() {
+    pid_ = ::fork();
+    REQUIRE(pid_ >= 0);
+    if (pid_ == 0) {
+      const int out = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      ::dup2(out, 2);
+      ::execl(THERMOCELL_DAEMON_BINARY, THERMOCELL_DAEMON_BINARY, "--config", cell_.c_str(), "--socket", socket_.c_str(),
+              static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    REQUIRE(thermocell::test::eventually([&] { return connected(); }, 10000ms));
+  }
+  // Returns the exit status (or the signal).
+  int stop(int signal) {
+    if (pid_ <= 0) return -1;
+    ::kill(pid_, signal);
+    int status = 0;
+    ::waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return status;
+  }
+
+  json ask(const json& request) {
+    boost::asio::io_context io;
+    boost::asio::local::stream_protocol::socket s(io);
+    s.connect(boost::asio::local::stream_protocol::endpoint(socket_));
+    boost::asio::write(s, boost::asio::buffer(request.dump() + "\n"));
+    boost::asio::streambuf in;
+    boost::asio::read_until(s, in, '\n');
+    std::istream lines(&in);
+    std::string line;
+    std::getline(lines, line);
+    return json::parse(line);
+  }
+  json status() { return ask({{"command", "status"}})["status"]; }
+  std::string state() { return status()["state"].get<std::string>(); }
+  bool reach(const std::string& wanted, std::chrono::milliseconds timeout = 60000ms) {
+    return thermocell::test::eventually([&] { return state() == wanted; }, timeout);
+  }
+  json job(const std::string& id) { return ask({{"command", "job"}, {"job", id}}); }
+  // The end of the daemon's log, for the message of a failed check.
+  std::string log_tail() const {
+    std::ifstream in(log_);
+    const std::string text(std::istreambuf_iterator<char>(in), {});
+    return text.size() > 4000 ? text.substr(text.size() - 4000) : text;
+  }
+
+ private:
+  bool connected() {
+    try {
+      return ask({{"command", "status"}})["ok"] == true;
+    } catch (const std::exception&) {
+      return false;
+    }
+  }
+  std::string socket_, cell_, log_;
+  pid_t pid_ = -1;
+};
+
+// Reset, then Start plan 1: the job's id.
+std::string start_job(Daemon& d) {
+  REQUIRE(d.ask({{"command", "reset"}})["ok"] == true);
+  REQUIRE(d.reach("Idle", 20000ms));
+  const json started = d.ask({{"command", "start"}, {"plan", "1"}});
+  INFO(started.dump());
+  REQUIRE(started["ok"] == true);
+  return started["job"].get<std::string>();
+}
+
+// Both planted defects found within a millimetre, nothing else reported.
+void check_report(const json& report) {
+  INFO(report["truth"].dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
+  const json& truth = report["truth"];
+  CHECK(truth["planted_expected"] == 2);
+  CHECK(truth["planted_found"] == 2);
+  CHECK(truth["false_positives"].empty());
+  for (const json& m : truth["matches"]) {
+    if (!m.value("fragment", false)) CHECK(m["localisation_error_mm"].get<double>() < 1.0);
+  }
+  REQUIRE(report["fields"].size() == 2);
+  for (const json& f : report["fields"]) {
+    CHECK(f["pose_method"] == "pnp");
+    CHECK(f["spots_found"] == 9);
+    CHECK(f["pose_error_mm"]["mean_mm"].get<double>() < 0.5);
+  }
+  CHECK(report["devices"]["frames_lost"] == 0);
+}
+
+std::map<std::string, std::string> folder_contents(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::ifstream in(e.path(), std::ios::binary);
+    out[e.path().filename().string()] = std::string(std::istreambuf_iterator<char>(in), {});
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  const std::string id = start_job(daemon);
+  REQUIRE(daemon.reach("Complete", 90000ms));
+  const json job = daemon.job(id);
+  REQUIRE(job["ok"] == true);
+  check_report(job["report"]);
+  const fs::path job_dir = job["dir"].get<std::string>();
+  for (const char* f : {"plan.yaml", "journal.jsonl", "report.json", "model/model.glb", "model/model.wrl", "model/coverage.ply",
+                        "fields/1/amplitude_0.4.tiff", "fields/1/phase_0.4.tiff", "fields/2/spots.json", "fields/2/pose.json"}) {
+    INFO(f);
+    CHECK(fs::exists(job_dir / f));
+  }
+  // The PLC sees the result.
+  CHECK(daemon.status()["defects"] == 2);
+  CHECK(daemon.stop(SIGTERM) == 0);
+}
+
+TEST_CASE("Dry run: each simulated device failing mid-field aborts with its reason, lamps off, and resumes", "[e2e]") {
+  struct Case {
+    const char* fault;
+    const char* phase;   // of field 2, when the fault strikes
+    const char* reason;  // what the stop reason starts with
+  };
+  // The projector only matters while it projects; dropped during a lock-in run it
+  // reconnects and blanks, and the run goes on.
+  const Case cases[] = {{"lamp_over_temperature", "LockIn", "lamps"},
+                        {"camera_vanish", "LockIn", "camera"},
+                        {"projector_drop", "ReferencePoints", "projector"},
+                        {"robot_estop", "LockIn", "robot"},
+                        {"plc_heartbeat_loss", "LockIn", "plc"}};
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  for (const Case& c : cases) {
+    DYNAMIC_SECTION(c.fault) {
+      const std::string id = start_job(daemon);
+      // Field 1 measured and stored, field 2 in the phase: the fault.
+      REQUIRE(thermocell::test::eventually(
+          [&] {
+            const json s = daemon.status();
+            return s["current_field"] == 2 && s["phase"] == c.phase;
+          },
+          30000ms));
+      REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", true}})["ok"] == true);
+      REQUIRE(daemon.reach("Aborted", 20000ms));
+      const json s = daemon.status();
+      INFO(s.dump());
+      CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::StartsWith(c.reason));
+      // Off, confirmed by the device's read-back of its setpoint; the measured power
+      // follows the filament's lag.
+      CHECK(s["lamps"]["commanded_pct"] == 0.0);
+      CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
+
+      REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", false}})["ok"] == true);
+      REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
+      REQUIRE(daemon.reach("Stopped", 20000ms));
+      REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+      REQUIRE(daemon.reach("Idle", 30000ms));
+      const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
+      INFO(resumed.dump());
+      REQUIRE(resumed["ok"] == true);
+      const bool complete = daemon.reach("Complete", 60000ms);
+      INFO(daemon.log_tail());
+      REQUIRE(complete);
+      check_report(daemon.job(id)["report"]);
+    }
+  }
+}
+
+TEST_CASE("Dry run: kill -9 mid-field leaves a job that resumes without touching the field complete", "[e2e]") {
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  const std::string id = start_job(daemon);
+  REQUIRE(thermocell::test::eventually(
+      [&] {
+        const json s = daemon.status();
+        return s["current_field"] == 2 && s["phase"] == "LockIn";
+      },
+      30000ms));
+  const fs::path field_1 = fs::path(daemon.job(id)["dir"].get<std::string>()) / "fields" / "1";
+  // The reconstruction may still be writing field 1's pose: wait for it.
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status().value("fields_reconstructed", 0) >= 1; }, 10000ms));
+  const auto before = folder_contents(field_1);
+  const int killed = daemon.stop(SIGKILL);
+  CHECK(WIFSIGNALED(killed));
+
+  daemon.start();
+  CHECK(daemon.state() == "Stopped");
+  const json jobs = daemon.ask({{"command", "jobs"}});
+  REQUIRE(jobs["jobs"].size() == 1);
+  CHECK(jobs["jobs"][0]["resumable"] == true);
+  CHECK(jobs["jobs"][0]["fields_complete"] == 1);
+  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  REQUIRE(daemon.reach("Idle", 30000ms));
+  REQUIRE(daemon.ask({{"command", "resume"}, {"job", id}})["ok"] == true);
+  REQUIRE(daemon.reach("Complete", 60000ms));
+  check_report(daemon.job(id)["report"]);
+  CHECK(folder_contents(field_1) == before);
+  CHECK(daemon.stop(SIGTERM) == 0);
+}

@@ -120,3 +120,21 @@ TEST_CASE("Nine spots in one frame are assigned to their reference points", "[sp
     CHECK((spots[i].detection.spot.pixel - truth[i]).norm() < 0.1);
   }
 }
+
+TEST_CASE("A background frame taken while the part was warmer still serves", "[spots]") {
+  // The part cools by 300 counts (several kelvin) between the background frame and
+  // the spot frame: more than the spot's 200-count height.
+  std::mt19937_64 rng(3);
+  const cv::Mat background = test::noisy_background(640, 512, 2300, 2, rng);
+  cv::Mat frame = test::noisy_background(640, 512, 2000, 2, rng);
+  test::add_spot(frame, {310.3, 240.6, 1.5, 1.5, 0, 200});
+  SpotOptions options;
+  options.predicted_px = Eigen::Vector2d(305, 245);
+  options.search_radius_px = 40;
+  const SpotDetection d = detect_spot(frame, background, options);
+  INFO(d.reason);
+  REQUIRE(d.found);
+  CHECK(std::abs(d.spot.pixel.x() - 310.3) < 0.1);
+  CHECK(std::abs(d.spot.pixel.y() - 240.6) < 0.1);
+  CHECK(d.spot.amplitude == Approx(200).epsilon(0.1));
+}

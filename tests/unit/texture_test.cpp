@@ -306,3 +306,23 @@ TEST_CASE("The model exports open in an independent reader", "[texture][export]"
   CHECK(closed == 2 * plate.triangles.size());
   CHECK_THAT(wrl, Catch::Contains("colorPerVertex TRUE"));
 }
+
+TEST_CASE("Distance to the mesh boundary: zero on the rim, along the surface inside, none beyond the limit", "[texture]") {
+  const Mesh plate = make_flat_plate(100, 60, 2);  // x in [-50, 50], y in [-30, 30]
+  const VertexAdjacency adjacency = vertex_adjacency(plate);
+  const std::vector<float> d = boundary_distance(plate, adjacency, 12);
+  for (std::size_t v = 0; v < plate.vertices.size(); ++v) {
+    const Eigen::Vector3f& p = plate.vertices[v];
+    const float to_rim = std::min(50 - std::abs(p.x()), 30 - std::abs(p.y()));
+    INFO("vertex at " << p.x() << ", " << p.y());
+    if (to_rim < 1e-3f) {
+      CHECK(d[v] == 0);
+    } else if (to_rim <= 10) {
+      // Along mesh edges: at least the straight distance, at most the diagonal detour.
+      CHECK(d[v] >= to_rim - 1e-3f);
+      CHECK(d[v] <= to_rim * 1.5f + 1e-3f);
+    } else if (to_rim > 12 * 1.5f) {
+      CHECK(std::isinf(d[v]));
+    }
+  }
+}

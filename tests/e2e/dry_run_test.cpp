@@ -46,7 +46,7 @@ std::string plan_yaml() {
     << "robot: {base: 1, tool: 0, robroot_from_base: [1800, 0, 400, 0, 0, 0], motion: ptp, speed_pct: 30}\n"
     << "pose_method: pnp\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
     << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
-    << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 1, frame_rate_hz: 1}\n"
+    << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 2, frame_rate_hz: 1}\n"
     << "frames_per_reference_point: 4\nfields:\n";
   int id = 1;
   for (const double x : {-50.0, 50.0}) {

@@ -163,8 +163,10 @@ class Daemon {
   pid_t pid_ = -1;
 };
 
-// Reset, then Start plan 1: the job's id.
+// Reset, then Start plan 1: the job's id. The simulated PLC closes the
+// interlocks a moment after the daemon serves; Reset is refused until then.
 std::string start_job(Daemon& d) {
+  REQUIRE(thermocell::test::eventually([&] { return d.status()["interlocks"]["door_closed"] == true; }, 10000ms));
   REQUIRE(d.ask({{"command", "reset"}})["ok"] == true);
   REQUIRE(d.reach("Idle", 20000ms));
   const json started = d.ask({{"command", "start"}, {"plan", "1"}});
@@ -295,6 +297,7 @@ TEST_CASE("Dry run: kill -9 mid-field leaves a job that resumes without touching
 
   daemon.start();
   CHECK(daemon.state() == "Stopped");
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
   const json jobs = daemon.ask({{"command", "jobs"}});
   REQUIRE(jobs["jobs"].size() == 1);
   CHECK(jobs["jobs"][0]["resumable"] == true);

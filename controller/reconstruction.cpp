@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <limits>
 
 #include "config/logging.hpp"
 #include "controller/job_store.hpp"
@@ -167,6 +168,23 @@ void Reconstruction::reconstruct(const fs::path& dir) {
         }
       } else {
         r.problem = "too few spots to refine the robot pose; the robot pose is used";
+      }
+    }
+    // Where the mapping errors are measured: the laser points when there are any;
+    // with the robot method no point is projected, and the plan's points (or, for a
+    // field without any, the point under the image centre and four around it at
+    // the standoff) stand in.
+    if (reference_points.empty()) {
+      for (const auto& f : plan_.fields) {
+        if (f.id == r.field_id) reference_points = f.reference_points_in_part;
+      }
+    }
+    if (reference_points.empty()) {
+      const Rigid3d part_from_cam = r.cam_from_part_robot.inverse();
+      double standoff = std::numeric_limits<double>::infinity();
+      for (const auto& v : mesh_.vertices) standoff = std::min(standoff, (v.cast<double>() - part_from_cam.translation()).norm());
+      for (const auto& [x, y] : {std::pair{0.0, 0.0}, {-0.15, -0.12}, {0.15, -0.12}, {-0.15, 0.12}, {0.15, 0.12}}) {
+        reference_points.push_back(part_from_cam * Eigen::Vector3d(x * standoff, y * standoff, standoff));
       }
     }
     if (fs::exists(dir / "truth.json")) {

@@ -140,7 +140,7 @@ struct RealtimeConfig {
 struct ClockConfig {
   enum class Kind { Steady, Scaled };
   Kind kind = Kind::Steady;
-  double scale = 1;
+  double scale = 1;  // 1 unless kind is Scaled (the loader refuses anything else)
 };
 
 struct PlanEntry {

@@ -22,8 +22,7 @@ sequencer::FieldRunnerSettings runner_settings(const config::CellConfig& cell) {
   sequencer::FieldRunnerSettings s;
   s.intrinsics = cell.calibration.intrinsics;
   s.flange_from_cam = cell.calibration.flange_from_cam;
-  const double scale = cell.clock.kind == config::ClockConfig::Kind::Scaled ? cell.clock.scale : 1.0;
-  s.margin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(30.0 * scale));
+  s.margin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(30.0 * cell.clock.scale));
   return s;
 }
 

@@ -70,7 +70,7 @@ int run_daemon(int argc, char** argv) {
   const auto log = logging::get("controller");
   log->info("thermocelld {} starting with cell '{}' ({})", kVersion, cell.name, cell.file.string());
 
-  const double scale = cell.clock.kind == config::ClockConfig::Kind::Scaled ? cell.clock.scale : 1.0;
+  const double scale = cell.clock.scale;
   std::unique_ptr<Clock> clock;
   if (cell.clock.kind == config::ClockConfig::Kind::Scaled) {
     clock = std::make_unique<ScaledClock>(scale);

@@ -38,7 +38,6 @@ json read_json(const fs::path& file) {
   }
 }
 
-json error_json(const MappingError& e) { return {{"mean_mm", e.mean_mm}, {"max_mm", e.max_mm}}; }
 
 // Reconstruction must never take the CPU from acquisition (the camera's stream, the
 // lock-in accumulation, RSI): its workers run at the lowest nice level. Linux
@@ -57,6 +56,8 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 }
 
 }  // namespace
+
+json to_json(const MappingError& e) { return {{"mean_mm", e.mean_mm}, {"max_mm", e.max_mm}}; }
 
 MappingError mapping_error(const Rigid3d& cam_from_part_a, const Rigid3d& cam_from_part_b,
                            const std::vector<Eigen::Vector3d>& points_in_part) {
@@ -202,7 +203,7 @@ void Reconstruction::reconstruct(const fs::path& dir) {
       pose["pnp"] = {{"cam_from_part", matrix_json(r.pnp->cam_from_part)}, {"solver", std::string(to_string(r.pnp->method))},
                      {"rms_px", r.pnp->rms_px}, {"est_error_mm", r.pnp->est_error_mm}, {"outliers", r.pnp->outliers.size()}};
     }
-    if (r.robot_vs_pnp) pose["robot_vs_pnp"] = error_json(*r.robot_vs_pnp);
+    if (r.robot_vs_pnp) pose["robot_vs_pnp"] = to_json(*r.robot_vs_pnp);
     if (!r.problem.empty()) pose["problem"] = r.problem;
     // A resumed job leaves the fields it reconstructed before untouched: the same
     // inputs give the same pose.

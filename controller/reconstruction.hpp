@@ -45,6 +45,8 @@ struct MappingError {
 };
 MappingError mapping_error(const Rigid3d& cam_from_part_a, const Rigid3d& cam_from_part_b,
                            const std::vector<Eigen::Vector3d>& points_in_part);
+// {"mean_mm": ..., "max_mm": ...}, as pose.json and report.json write it.
+nlohmann::json to_json(const MappingError& e);
 
 // What one field's reconstruction found, for the report.
 struct FieldReconstruction {

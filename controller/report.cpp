@@ -5,7 +5,8 @@
 #include <limits>
 #include <map>
 #include <numbers>
-#include <sstream>
+
+#include "reconstruction/field_io.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;
@@ -14,13 +15,6 @@ namespace {
 
 json point_json(const Eigen::Vector3d& p) { return {p.x(), p.y(), p.z()}; }
 
-// "0.4", "0.05": the frequency as the field files name it.
-std::string frequency_key(double f) {
-  std::ostringstream s;
-  s << f;
-  return s.str();
-}
-json error_json(const MappingError& e) { return {{"mean_mm", e.mean_mm}, {"max_mm", e.max_mm}}; }
 
 // Shallow (first layer) to deep (last): the depth class a defect is reported in.
 std::string depth_class(std::size_t layer, std::size_t layers) {
@@ -89,7 +83,7 @@ json build_report(const ReportInputs& in) {
               {"reconstruction_s", f.seconds}};
     if (!f.problem.empty()) o["problem"] = f.problem;
     for (const auto& [frequency, offset] : f.phase_offset_rad) {
-      o["phase_offset_rad"][frequency_key(frequency)] = offset;
+      o["phase_offset_rad"][frequency_name(frequency)] = offset;
       phase_offsets[frequency].push_back(offset);
     }
     if (f.pnp && f.pnp->ok) {
@@ -100,12 +94,12 @@ json build_report(const ReportInputs& in) {
       est_error.push_back(f.pnp->est_error_mm);
     }
     if (f.robot_vs_pnp) {
-      o["robot_vs_pnp"] = error_json(*f.robot_vs_pnp);
+      o["robot_vs_pnp"] = to_json(*f.robot_vs_pnp);
       disagreement.push_back(f.robot_vs_pnp->mean_mm);
     }
     if (f.error_vs_truth) {
-      o["pose_error_mm"] = error_json(*f.error_vs_truth);
-      o["robot_pose_error_mm"] = error_json(*f.robot_vs_truth);
+      o["pose_error_mm"] = to_json(*f.error_vs_truth);
+      o["robot_pose_error_mm"] = to_json(*f.robot_vs_truth);
       truth_error.push_back(f.error_vs_truth->mean_mm);
       robot_truth_error.push_back(f.robot_vs_truth->mean_mm);
     }
@@ -161,7 +155,7 @@ json build_report(const ReportInputs& in) {
     double mean = 0, square = 0;
     for (double o : offsets) mean += o / static_cast<double>(offsets.size());
     for (double o : offsets) square += (o - mean) * (o - mean) / static_cast<double>(offsets.size());
-    report["devices"]["lamps"]["phase_reference_spread_mrad"][frequency_key(frequency)] = 1000 * std::sqrt(square);
+    report["devices"]["lamps"]["phase_reference_spread_mrad"][frequency_name(frequency)] = 1000 * std::sqrt(square);
   }
 
   if (in.truth != nullptr) {

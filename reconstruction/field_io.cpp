@@ -11,13 +11,13 @@ namespace thermocell {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-namespace {
-
-std::string frequency_text(double f) {
+std::string frequency_name(double f) {
   std::ostringstream s;
   s << f;
   return s.str();
 }
+
+namespace {
 
 cv::Mat read_tiff(const fs::path& file, const CameraIntrinsics& camera) {
   cv::Mat image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
@@ -42,8 +42,8 @@ void write_float_tiff(const fs::path& file, const cv::Mat& image) {
 void write_field(const fs::path& dir, const FieldData& field) {
   fs::create_directories(dir);
   for (const LayerImages& layer : field.layers) {
-    write_float_tiff(dir / ("amplitude_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.amplitude);
-    write_float_tiff(dir / ("phase_" + frequency_text(layer.frequency_hz) + ".tiff"), layer.phase);
+    write_float_tiff(dir / ("amplitude_" + frequency_name(layer.frequency_hz) + ".tiff"), layer.amplitude);
+    write_float_tiff(dir / ("phase_" + frequency_name(layer.frequency_hz) + ".tiff"), layer.phase);
   }
   // pose.json last: a field folder without it is incomplete and is not read.
   const fs::path temporary = dir / "pose.json.tmp";

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include "reconstruction/texture.hpp"
@@ -15,6 +16,8 @@
 // Files are written to a temporary name and renamed.
 namespace thermocell {
 
+// A lock-in frequency as the file names write it: the shortest decimal ("0.4", "0.05").
+std::string frequency_name(double frequency_hz);
 void write_field(const std::filesystem::path& dir, const FieldData& field);
 // pose.json's document; callers may add keys (the readers ignore what they do not know).
 nlohmann::json pose_json(int field_id, const ViewCamera& camera);

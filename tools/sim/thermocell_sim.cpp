@@ -104,7 +104,7 @@ int robot_command(const std::string& cell_file) {
       std::cerr << "thermocell-sim robot: " << cell_file << ": devices.robot must be simulated, with simulation.scene\n";
       return kBadInput;
     }
-    const thermocell::ScaledClock clock(cell.clock.kind == thermocell::config::ClockConfig::Kind::Scaled ? cell.clock.scale : 1);
+    const thermocell::ScaledClock clock(cell.clock.scale);
     thermocell::sim::RobotSimulatorOptions options;
     options.link = cell.robot;
     options.robot = cell.scene->robot;

@@ -12,6 +12,8 @@ add_library(thermocell_config STATIC
   plan.cpp
   scene.cpp
   camera_file.cpp
+  plan_file.cpp
+  yaml_writer.cpp
   part_mesh.cpp
   asio_listen.cpp)
 thermocell_target_defaults(thermocell_config)

@@ -6,6 +6,7 @@
 
 #include "config/error.hpp"
 #include "config/load.hpp"
+#include "config/yaml_writer.hpp"
 #include "reconstruction/frames.hpp"
 
 namespace thermocell::config {
@@ -71,21 +72,6 @@ CameraIntrinsics load_intrinsics(const fs::path& file) {
   return load_thermocell_intrinsics(file);
 }
 
-namespace {
-
-void write_atomically(const fs::path& file, const YAML::Emitter& out) {
-  const fs::path temporary = file.string() + ".tmp";
-  {
-    std::ofstream stream(temporary, std::ios::trunc);
-    stream << out.c_str() << "\n";
-    stream.flush();
-    if (!stream) throw Error("cannot write " + temporary.string());
-  }
-  fs::rename(temporary, file);
-}
-
-}  // namespace
-
 void save_hand_eye(const fs::path& file, const Rigid3d& flange_from_cam, double standoff_mm,
                    const std::string& comment) {
   const KukaPose k = to_kuka(flange_from_cam);
@@ -98,7 +84,7 @@ void save_hand_eye(const fs::path& file, const Rigid3d& flange_from_cam, double 
       << k.a_deg << k.b_deg << k.c_deg << YAML::EndSeq;
   if (standoff_mm > 0) out << YAML::Key << "standoff_mm" << YAML::Value << standoff_mm;
   out << YAML::EndMap;
-  write_atomically(file, out);
+  write_yaml_atomically(file, out);
 }
 
 void save_intrinsics(const fs::path& file, const CameraIntrinsics& c, double reprojection_error_px,
@@ -121,7 +107,7 @@ void save_intrinsics(const fs::path& file, const CameraIntrinsics& c, double rep
   out << YAML::Key << "k3" << YAML::Value << c.k3 << YAML::EndMap;
   out << YAML::Key << "reprojection_error_px" << YAML::Value << reprojection_error_px;
   out << YAML::EndMap;
-  write_atomically(file, out);
+  write_yaml_atomically(file, out);
 }
 
 }  // namespace thermocell::config

@@ -28,6 +28,9 @@ void save_intrinsics(const std::filesystem::path& file, const CameraIntrinsics& 
 Rigid3d load_hand_eye(const std::filesystem::path& file);
 LampRegisterMap load_lamp_registers(const std::filesystem::path& file);
 projector::Dialect load_projector_dialect(const std::filesystem::path& file);
+// Writes a plan atomically in the layout load_plan() reads; a mesh file is named
+// relative to the plan's folder.
+void save_plan(const std::filesystem::path& file, const PlanConfig& plan, const std::string& comment);
 void save_hand_eye(const std::filesystem::path& file, const Rigid3d& flange_from_cam, double standoff_mm,
                    const std::string& comment);
 

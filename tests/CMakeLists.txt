@@ -39,6 +39,7 @@ thermocell_test(drivers_tests
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
+    unit/plan_generator_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL
@@ -54,12 +55,13 @@ add_test(NAME "daemon: check-config, errors, version, signals"
 set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60 RUN_SERIAL TRUE)
 
 thermocell_test(cli_tests
-  SOURCES integration/recon_cli_test.cpp
+  SOURCES integration/recon_cli_test.cpp integration/plan_cli_test.cpp
   LIBS thermocell_reconstruction thermocell_config opencv_imgcodecs nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_tests PRIVATE
   THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>"
-  THERMOCELL_CALIB_BINARY="$<TARGET_FILE:thermocell-calib>")
-add_dependencies(cli_tests thermocell-recon thermocell-calib)
+  THERMOCELL_CALIB_BINARY="$<TARGET_FILE:thermocell-calib>"
+  THERMOCELL_PLAN_BINARY="$<TARGET_FILE:thermocell-plan>")
+add_dependencies(cli_tests thermocell-recon thermocell-calib thermocell-plan)
 
 thermocell_test(sim_tests SERIAL
   SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp

@@ -21,3 +21,7 @@ target_link_libraries(thermocell-sim PRIVATE thermocell_sim thermocell_config CL
 add_executable(thermocellctl ctl/thermocellctl.cpp)
 thermocell_target_defaults(thermocellctl)
 target_link_libraries(thermocellctl PRIVATE Boost::headers CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(thermocell-plan plan/thermocell_plan.cpp)
+thermocell_target_defaults(thermocell-plan)
+target_link_libraries(thermocell-plan PRIVATE thermocell_sequencer thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)

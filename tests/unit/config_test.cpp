@@ -115,6 +115,55 @@ TEST_CASE("Every field of the demo plan looks at its reference points from 550 m
   }
 }
 
+TEST_CASE("A saved plan loads back as it was, a mesh file named relative to the plan", "[config]") {
+  PlanConfig plan = load_plan(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  thermocell::test::TempDir dir;
+  const auto file = dir.path() / "saved.yaml";
+  save_plan(file, plan, "round trip\nof the demo plan");
+  const PlanConfig back = load_plan(file);
+  CHECK(back.name == plan.name);
+  CHECK(back.part.kind == plan.part.kind);
+  CHECK(back.part.radius_mm == plan.part.radius_mm);
+  CHECK(back.part.length_mm == plan.part.length_mm);
+  CHECK(back.material == plan.material);
+  CHECK(back.diffusivity_mm2_s == plan.diffusivity_mm2_s);
+  CHECK(back.pose_method == plan.pose_method);
+  CHECK(back.field_order == plan.field_order);
+  CHECK(back.robot.base_number == plan.robot.base_number);
+  CHECK((back.robot.robroot_from_base.translation() - plan.robot.robroot_from_base.translation()).norm() < 1e-3);
+  CHECK(back.excitation.amplitude_pct == plan.excitation.amplitude_pct);
+  REQUIRE(back.lockin.size() == plan.lockin.size());
+  for (std::size_t i = 0; i < plan.lockin.size(); ++i) {
+    CHECK(back.lockin[i].frequency_hz == plan.lockin[i].frequency_hz);
+    CHECK(back.lockin[i].measurement_periods == plan.lockin[i].measurement_periods);
+    CHECK(back.lockin[i].frame_rate_hz == plan.lockin[i].frame_rate_hz);
+  }
+  REQUIRE(back.fields.size() == plan.fields.size());
+  for (std::size_t i = 0; i < plan.fields.size(); ++i) {
+    const auto& a = plan.fields[i];
+    const auto& b = back.fields[i];
+    CHECK(b.id == a.id);
+    CHECK((b.base_from_cam.translation() - a.base_from_cam.translation()).norm() < 1e-3);
+    CHECK(thermocell::rotation_angle_between(b.base_from_cam, a.base_from_cam) < 1e-5);
+    REQUIRE(b.reference_points_in_part.size() == a.reference_points_in_part.size());
+    for (std::size_t j = 0; j < a.reference_points_in_part.size(); ++j) {
+      CHECK((b.reference_points_in_part[j] - a.reference_points_in_part[j]).norm() < 1e-3);
+    }
+  }
+
+  // A mesh part: the file is named relative to the plan, so both can move together.
+  const auto mesh = dir.write("meshes/part.stl", "solid empty\nendsolid empty\n");
+  plan.part = {};
+  plan.part.kind = PartConfig::Kind::MeshFile;
+  plan.part.mesh_file = mesh;
+  std::filesystem::create_directories(dir.path() / "plans");
+  save_plan(dir.path() / "plans/mesh-plan.yaml", plan, "");
+  std::ifstream in(dir.path() / "plans/mesh-plan.yaml");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK(text.find("mesh: ../meshes/part.stl") != std::string::npos);
+  CHECK(load_plan(dir.path() / "plans/mesh-plan.yaml").part.mesh_file == mesh.lexically_normal());
+}
+
 TEST_CASE("The example hardware cell loads", "[config]") {
   const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/kuka-cell.example.yaml");
   CHECK_FALSE(cell.any_simulated());

@@ -1,0 +1,98 @@
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+#include <numbers>
+
+#include "config/load.hpp"
+#include "reconstruction/mesh_io.hpp"
+#include "tests/support/run_command.hpp"
+#include "tests/support/temp_dir.hpp"
+
+using nlohmann::json;
+using namespace thermocell;
+
+namespace {
+
+std::string plan_tool() { return THERMOCELL_PLAN_BINARY; }
+std::string camera_file() { return (test::source_dir() / "config/calibration/thesis-camera.yaml").string(); }
+
+std::filesystem::path write_mesh(const test::TempDir& dir, const std::string& name, const Mesh& mesh) {
+  const auto file = dir.path() / name;
+  write_ply(file, mesh, mesh.vertices, {}, {}, {});
+  return file;
+}
+
+// The summary is the program's last line.
+json last_line_json(std::string out) {
+  while (!out.empty() && out.back() == '\n') out.pop_back();
+  const auto newline = out.rfind('\n');
+  return json::parse(newline == std::string::npos ? out : out.substr(newline + 1));
+}
+
+}  // namespace
+
+TEST_CASE("thermocell-plan covers a mesh file and writes a plan the daemon loads", "[cli][plan]") {
+  test::TempDir dir;
+  const auto mesh = write_mesh(dir, "plate.ply", make_flat_plate(600, 300, 2));
+  const auto out = dir.path() / "plate-plan.yaml";
+  const auto r = test::run_command(plan_tool() + " --mesh " + mesh.string() + " --camera " + camera_file() +
+                                   " --standoff-mm 550 --overlap 0.1 -o " + out.string());
+  INFO(r.out);
+  REQUIRE(r.exit_code == 0);
+  const json summary = last_line_json(r.out);
+  CHECK(summary["fields"] == 12);
+  CHECK(summary["inner_covered_fraction"].get<double>() == Approx(1.0));
+  CHECK(summary["fields_planar_points"] == 12);  // a plate is flat: the planar solver
+
+  const config::PlanConfig plan = config::load_plan(out);
+  CHECK(plan.name == "plate");
+  CHECK(plan.part.kind == config::PartConfig::Kind::MeshFile);
+  CHECK(plan.part.mesh_file == mesh);
+  CHECK(plan.field_order == config::FieldOrder::Spread);
+  REQUIRE(plan.fields.size() == 12);
+  for (const auto& f : plan.fields) CHECK(f.reference_points_in_part.size() == 9);
+  CHECK(plan.lockin.size() == 3);
+}
+
+TEST_CASE("thermocell-plan keeps a template's settings and part", "[cli][plan]") {
+  test::TempDir dir;
+  const auto out = dir.path() / "demo-generated.yaml";
+  const auto r = test::run_command(plan_tool() + " --template " +
+                                   (test::source_dir() / "config/plans/demo.yaml").string() + " --camera " +
+                                   camera_file() + " --points 4x3 -o " + out.string());
+  INFO(r.out);
+  REQUIRE(r.exit_code == 0);
+  const config::PlanConfig demo = config::load_plan(test::source_dir() / "config/plans/demo.yaml");
+  const config::PlanConfig plan = config::load_plan(out);
+  CHECK(plan.name == demo.name);
+  CHECK(plan.part.kind == config::PartConfig::Kind::CylinderSector);
+  CHECK(plan.pose_method == demo.pose_method);
+  REQUIRE(plan.lockin.size() == demo.lockin.size());
+  CHECK(plan.lockin[0].frame_rate_hz == demo.lockin[0].frame_rate_hz);
+  for (const auto& f : plan.fields) CHECK(f.reference_points_in_part.size() == 12);
+}
+
+TEST_CASE("thermocell-plan refuses bad input and unplannable parts, saying why", "[cli][plan]") {
+  test::TempDir dir;
+  const std::string out = " -o " + (dir.path() / "plan.yaml").string();
+  SECTION("a missing mesh is bad input, named") {
+    const auto r = test::run_command(plan_tool() + " --mesh " + (dir.path() / "none.stl").string() + " --camera " +
+                                     camera_file() + out);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.out, Catch::Contains("none.stl"));
+  }
+  SECTION("a points grid that is not COLUMNSxROWS") {
+    const auto mesh = write_mesh(dir, "plate.ply", make_flat_plate(300, 300, 5));
+    const auto r = test::run_command(plan_tool() + " --mesh " + mesh.string() + " --camera " + camera_file() +
+                                     " --points 3by3" + out);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.out, Catch::Contains("--points"));
+  }
+  SECTION("a hemisphere is no height field: no plan, and why") {
+    const auto mesh = write_mesh(dir, "hemisphere.ply", make_dome_sector(300, 0.98 * std::numbers::pi * 300, 4));
+    const auto r = test::run_command(plan_tool() + " --mesh " + mesh.string() + " --camera " + camera_file() + out);
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.out, Catch::Contains("away from its mean plane"));
+    CHECK_FALSE(std::filesystem::exists(dir.path() / "plan.yaml"));
+  }
+}

@@ -1,0 +1,142 @@
+// thermocell-plan: covers a part's mesh with camera fields at a stand-off and
+// places each field's laser reference points (sequencer/plan_generator.hpp), then
+// writes a plan YAML the daemon runs. The lock-in, robot and material settings come
+// from a template plan, or are the seed thesis' defaults. Prints a JSON summary.
+// Exit codes: 0 written, 2 bad input, 3 no plan for this part (why on stderr).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+
+#include "config/load.hpp"
+#include "config/part_mesh.hpp"
+#include "reconstruction/pnp.hpp"
+#include "sequencer/plan_generator.hpp"
+
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+constexpr int kBadInput = 2;
+constexpr int kNoPlan = 3;
+
+bool parse_grid(const std::string& text, int& columns, int& rows) {
+  char x = 0;
+  std::istringstream parse(text);
+  return static_cast<bool>(parse >> columns >> x >> rows) && x == 'x' && parse.peek() == EOF;
+}
+
+json summary_of(const thermocell::sequencer::GeneratedPlan& generated, const fs::path& out, double seconds) {
+  double min_spread = 1e300, sum_spread = 0, min_ratio = 1e300;
+  int planar = 0, dlt_ready = 0;
+  for (const auto& f : generated.fields) {
+    min_spread = std::min(min_spread, f.points_depth_spread_mm);
+    sum_spread += f.points_depth_spread_mm;
+    min_ratio = std::min(min_ratio, f.points_singular_value_ratio);
+    if (f.points_singular_value_ratio < thermocell::kPlanarRatio) ++planar;
+    if (f.points_singular_value_ratio >= thermocell::kDltMinRatio) ++dlt_ready;
+  }
+  const double n = static_cast<double>(generated.fields.size());
+  return {{"plan", out.string()},
+          {"fields", generated.fields.size()},
+          {"grid", {{"columns", generated.columns}, {"rows", generated.rows}}},
+          {"footprint_mm", {generated.footprint_width_mm, generated.footprint_height_mm}},
+          {"covered_fraction", generated.covered_fraction},
+          {"inner_covered_fraction", generated.inner_covered_fraction},
+          {"reference_points_per_field", generated.fields.front().plan.reference_points_in_part.size()},
+          {"points_depth_spread_mm", {{"min", min_spread}, {"mean", sum_spread / n}}},
+          {"points_singular_value_ratio_min", min_ratio},
+          {"fields_planar_points", planar},
+          {"fields_dlt_ready_points", dlt_ready},
+          {"seconds", seconds}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"thermocell-plan: cover a part with camera fields and place their laser reference points"};
+  std::string mesh_file, template_file, camera_file, out_file, name, points_grid = "3x3";
+  double standoff_mm = 550, overlap = 0.1, point_margin = 0.15;
+  app.add_option("--mesh", mesh_file, "the part, .stl or .ply in part coordinates (default: the template's part)");
+  app.add_option("--template", template_file, "plan whose settings (lock-in, robot, material, pose method) to keep");
+  app.add_option("--camera", camera_file, "camera intrinsics file (thermocell-camera-v1 or OpenCV)")->required();
+  app.add_option("--standoff-mm", standoff_mm, "camera distance along the surface normal")->check(CLI::PositiveNumber);
+  app.add_option("--overlap", overlap, "fraction of the image neighbouring fields share")->check(CLI::Range(0.0, 0.5));
+  app.add_option("--points", points_grid, "reference points per field as a COLUMNSxROWS grid over the image");
+  app.add_option("--point-margin", point_margin, "image fraction at each side kept free of reference points")
+      ->check(CLI::Range(0.0, 0.39));
+  app.add_option("--name", name, "plan name (default: the template's, or the mesh file's stem)");
+  app.add_option("-o,--out", out_file, "plan YAML to write")->required();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kBadInput;
+  }
+
+  thermocell::sequencer::PlanRequest request;
+  request.standoff_mm = standoff_mm;
+  request.overlap = overlap;
+  request.point_margin = point_margin;
+  if (!parse_grid(points_grid, request.point_columns, request.point_rows)) {
+    std::cerr << "thermocell-plan: --points: expected COLUMNSxROWS such as 3x3, got '" << points_grid << "'\n";
+    return kBadInput;
+  }
+  if (mesh_file.empty() && template_file.empty()) {
+    std::cerr << "thermocell-plan: give the part: --mesh FILE, or --template PLAN with a part\n";
+    return kBadInput;
+  }
+
+  thermocell::config::PlanConfig plan = thermocell::sequencer::default_plan_settings();
+  thermocell::Mesh mesh;
+  try {
+    request.camera = thermocell::config::load_intrinsics(camera_file);
+    if (!template_file.empty()) plan = thermocell::config::load_plan(template_file);
+    if (!mesh_file.empty()) {
+      plan.part = {};
+      plan.part.kind = thermocell::config::PartConfig::Kind::MeshFile;
+      plan.part.mesh_file = fs::absolute(mesh_file);
+    }
+    mesh = thermocell::config::build_part_mesh(plan.part);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-plan: " << e.what() << "\n";
+    return kBadInput;
+  }
+  if (!name.empty()) {
+    plan.name = name;
+  } else if (plan.name.empty() || !mesh_file.empty()) {
+    plan.name = fs::path(mesh_file.empty() ? template_file : mesh_file).stem().string();
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  thermocell::sequencer::GeneratedPlan generated;
+  try {
+    generated = thermocell::sequencer::generate_fields(mesh, request);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-plan: no plan for " << (mesh_file.empty() ? template_file : mesh_file) << ": " << e.what()
+              << "\n";
+    return kNoPlan;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  plan.fields.clear();
+  for (const auto& f : generated.fields) plan.fields.push_back(f.plan);
+  const std::string comment = fmt::format(
+      "Generated by thermocell-plan from {}: camera {} at {} mm stand-off on the surface normal, overlap {}; "
+      "{} x {} grid of {} fields (serpentine), footprint {:.1f} x {:.1f} mm, {} reference points per field.",
+      mesh_file.empty() ? "the part of " + template_file : mesh_file, camera_file, standoff_mm, overlap,
+      generated.columns, generated.rows, generated.fields.size(), generated.footprint_width_mm,
+      generated.footprint_height_mm, request.point_columns * request.point_rows);
+  try {
+    thermocell::config::save_plan(out_file, plan, comment);
+    thermocell::config::load_plan(out_file);  // what the daemon will read must load
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-plan: " << e.what() << "\n";
+    return kBadInput;
+  }
+  std::cout << summary_of(generated, out_file, seconds).dump() << "\n";
+  return 0;
+}

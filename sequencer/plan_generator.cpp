@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 
 #include "reconstruction/geometry.hpp"
@@ -111,26 +112,156 @@ PartFrame part_frame(const Mesh& mesh, const std::vector<float>& areas) {
   return frame;
 }
 
-void check_height_field(const Mesh& mesh, const std::vector<float>& areas, const Eigen::Vector3d& e3) {
-  const double min_cos = std::cos(kMaxNormalTiltDeg * std::numbers::pi / 180);
+// The coordinates the field grid is laid in: (a, b) along the surface, a along the
+// longer side, and h off it towards the side the normals face. A plane (the
+// part's best-fit plane), or a cylinder unrolled along its arc, so that a
+// fuselage shell, which turns through 180 deg, is planned in arc length.
+class SurfaceMap {
+ public:
+  static SurfaceMap plane(const PartFrame& frame) {
+    SurfaceMap map;
+    map.cylinder_ = false;
+    map.origin_ = frame.centroid;
+    map.u_ = frame.e1;
+    map.v_ = frame.e2;
+    map.n_ = frame.e3;
+    return map;
+  }
+  // `axis_point` on the axis, `reference` the radial direction of arc 0, `side` +1
+  // when the normals point away from the axis (the outer skin), -1 towards it.
+  static SurfaceMap cylinder(const Eigen::Vector3d& axis_point, const Eigen::Vector3d& axis,
+                             const Eigen::Vector3d& reference, double radius, double side) {
+    SurfaceMap map;
+    map.cylinder_ = true;
+    map.origin_ = axis_point;
+    map.u_ = reference;
+    map.v_ = axis.cross(reference);
+    map.n_ = axis;
+    map.radius_ = radius;
+    map.side_ = side;
+    return map;
+  }
+
+  bool is_cylinder() const { return cylinder_; }
+  void swap_sides() { swapped_ = !swapped_; }
+
+  Eigen::Vector3d coordinates(const Eigen::Vector3d& p) const {
+    const Eigen::Vector3d q = p - origin_;
+    Eigen::Vector3d c;
+    if (!cylinder_) {
+      c = {q.dot(u_), q.dot(v_), q.dot(n_)};
+    } else {
+      const double axial = q.dot(n_);
+      const Eigen::Vector3d radial = q - axial * n_;
+      const double angle = std::atan2(radial.dot(v_), radial.dot(u_));
+      c = {radius_ * angle, axial, side_ * (radial.norm() - radius_)};
+    }
+    if (swapped_) std::swap(c.x(), c.y());
+    return c;
+  }
+
+  Eigen::Vector3d point(double a, double b, double h) const {
+    if (swapped_) std::swap(a, b);
+    if (!cylinder_) return origin_ + a * u_ + b * v_ + h * n_;
+    const double angle = a / radius_;
+    return origin_ + b * n_ + (radius_ + side_ * h) * (std::cos(angle) * u_ + std::sin(angle) * v_);
+  }
+
+  // The direction of growing a at (a, b): where the image width goes.
+  Eigen::Vector3d along_a(double a) const {
+    if (!cylinder_) return swapped_ ? v_ : u_;
+    if (swapped_) return n_;
+    const double angle = a / radius_;
+    return -std::sin(angle) * u_ + std::cos(angle) * v_;
+  }
+
+  // The direction the surface faces at `p` if it were the map's ideal surface.
+  Eigen::Vector3d ideal_normal(const Eigen::Vector3d& p) const {
+    if (!cylinder_) return n_;
+    const Eigen::Vector3d q = p - origin_;
+    return side_ * (q - q.dot(n_) * n_).normalized();
+  }
+
+ private:
+  bool cylinder_ = false;
+  bool swapped_ = false;
+  Eigen::Vector3d origin_, u_, v_, n_;  // cylinder: n_ is the axis, u_ and v_ span the cross-section
+  double radius_ = 0;
+  double side_ = 1;
+};
+
+// Largest angle between a vertex normal and the map's ideal normal, and where.
+std::pair<double, std::size_t> worst_tilt_deg(const Mesh& mesh, const std::vector<float>& areas, const SurfaceMap& map) {
   double worst = 1;
-  std::size_t worst_vertex = 0;
+  std::size_t where = 0;
   for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
     if (areas[i] <= 0) continue;
-    const double c = mesh.normals[i].cast<double>().dot(e3);
+    const double c = mesh.normals[i].cast<double>().dot(map.ideal_normal(mesh.vertices[i].cast<double>()));
     if (c < worst) {
       worst = c;
-      worst_vertex = i;
+      where = i;
     }
   }
-  if (worst < min_cos) {
-    const Eigen::Vector3f& p = mesh.vertices[worst_vertex];
-    throw std::runtime_error(fmt::format(
-        "the surface turns {:.0f} deg away from its mean plane (at vertex {}, [{:.1f}, {:.1f}, {:.1f}] mm); "
-        "fields are planned over a surface that stays within {:.0f} deg of it: split the part",
-        std::acos(std::clamp(worst, -1.0, 1.0)) * 180 / std::numbers::pi, worst_vertex, p.x(), p.y(), p.z(),
-        kMaxNormalTiltDeg));
+  return {std::acos(std::clamp(worst, -1.0, 1.0)) * 180 / std::numbers::pi, where};
+}
+
+// A cylinder through the part, when it is a shell: its normals are all nearly
+// square to one axis (the smallest eigenvector of their scatter), and its
+// cross-section fits a circle (Kasa's algebraic fit) to 2 % of the radius.
+std::optional<SurfaceMap> fit_cylinder(const Mesh& mesh, const std::vector<float>& areas) {
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d n = mesh.normals[i].cast<double>();
+    scatter += areas[i] * n * n.transpose();
   }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(scatter);
+  if (eigen.eigenvalues()(0) > 0.02 * eigen.eigenvalues()(2)) return std::nullopt;
+  const Eigen::Vector3d axis = eigen.eigenvectors().col(0);
+  const Eigen::Vector3d p1 = eigen.eigenvectors().col(1), p2 = eigen.eigenvectors().col(2);
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d p = mesh.vertices[i].cast<double>();
+    const Eigen::Vector3d row(p.dot(p1), p.dot(p2), 1);
+    normal += areas[i] * row * row.transpose();
+    rhs -= areas[i] * (row.x() * row.x() + row.y() * row.y()) * row;
+  }
+  const Eigen::Vector3d k = normal.ldlt().solve(rhs);  // x^2 + y^2 + D x + E y + F = 0
+  const Eigen::Vector2d centre(-k(0) / 2, -k(1) / 2);
+  const double radius = std::sqrt(std::max(0.0, centre.squaredNorm() - k(2)));
+  if (!std::isfinite(radius) || radius <= 0) return std::nullopt;
+  const Eigen::Vector3d axis_point = centre.x() * p1 + centre.y() * p2;
+  double residual = 0, total = 0, side = 0;
+  Eigen::Vector3d mean_radial = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3d q = mesh.vertices[i].cast<double>() - axis_point;
+    const Eigen::Vector3d radial = q - q.dot(axis) * axis;
+    residual += areas[i] * std::pow(radial.norm() - radius, 2);
+    total += areas[i];
+    side += areas[i] * mesh.normals[i].cast<double>().dot(radial.normalized());
+    mean_radial += areas[i] * radial.normalized();
+  }
+  if (std::sqrt(residual / total) > 0.02 * radius) return std::nullopt;
+  // Arc 0 in the middle of the shell; a closed barrel has no middle.
+  if (mean_radial.norm() < 0.05 * total) return std::nullopt;
+  return SurfaceMap::cylinder(axis_point, axis, mean_radial.normalized(), radius, side >= 0 ? 1 : -1);
+}
+
+// The plane when the part is a height field over it; else the cylinder when it
+// is a shell that is one over its cylinder.
+SurfaceMap surface_map(const Mesh& mesh, const std::vector<float>& areas) {
+  const SurfaceMap plane = SurfaceMap::plane(part_frame(mesh, areas));
+  const auto [plane_tilt, plane_vertex] = worst_tilt_deg(mesh, areas, plane);
+  if (plane_tilt <= kMaxNormalTiltDeg) return plane;
+  if (const auto cylinder = fit_cylinder(mesh, areas)) {
+    if (worst_tilt_deg(mesh, areas, *cylinder).first <= kMaxNormalTiltDeg) return *cylinder;
+  }
+  const Eigen::Vector3f& p = mesh.vertices[plane_vertex];
+  throw std::runtime_error(fmt::format(
+      "the surface turns {:.0f} deg away from its mean plane (at vertex {}, [{:.1f}, {:.1f}, {:.1f}] mm) and is no "
+      "open cylinder shell; fields are planned over a surface within {:.0f} deg of a plane or a cylinder: split the "
+      "part",
+      plane_tilt, plane_vertex, p.x(), p.y(), p.z(), kMaxNormalTiltDeg));
 }
 
 void check_request(const PlanRequest& r) {
@@ -169,26 +300,17 @@ struct GridLayout {
 class GridPlanner {
  public:
   GridPlanner(const Mesh& mesh, const PlanRequest& request)
-      : mesh_(mesh), request_(request), areas_(vertex_areas(mesh)), frame_(part_frame(mesh, areas_)), index_(mesh),
+      : mesh_(mesh), request_(request), areas_(vertex_areas(mesh)), map_(surface_map(mesh, areas_)), index_(mesh),
         projector_(mesh, index_) {
-    check_height_field(mesh, areas_, frame_.e3);
     for (float a : areas_) total_area_ += a;
-    a_.resize(mesh.vertices.size());
-    b_.resize(mesh.vertices.size());
-    h_.resize(mesh.vertices.size());
-    a_min_ = b_min_ = std::numeric_limits<double>::infinity();
-    a_max_ = b_max_ = -std::numeric_limits<double>::infinity();
-    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
-      const Eigen::Vector3d d = mesh.vertices[i].cast<double>() - frame_.centroid;
-      a_[i] = d.dot(frame_.e1);
-      b_[i] = d.dot(frame_.e2);
-      h_[i] = d.dot(frame_.e3);
-      a_min_ = std::min(a_min_, a_[i]);
-      a_max_ = std::max(a_max_, a_[i]);
-      b_min_ = std::min(b_min_, b_[i]);
-      b_max_ = std::max(b_max_, b_[i]);
+    compute_coordinates();
+    if (b_max_ - b_min_ > a_max_ - a_min_) {  // the image width goes along the longer side
+      map_.swap_sides();
+      compute_coordinates();
     }
   }
+
+  bool cylinder() const { return map_.is_cylinder(); }
 
   double footprint_width_mm() const { return request_.standoff_mm * request_.camera.width_px / request_.camera.fx; }
   double footprint_height_mm() const { return request_.standoff_mm * request_.camera.height_px / request_.camera.fy; }
@@ -253,9 +375,10 @@ class GridPlanner {
         const std::size_t n = nearest[cell];
         const Eigen::Vector2d middle = nearest_d2[cell] <= radius * radius ? extent[cell].center()
                                                                            : Eigen::Vector2d(a_[n], b_[n]);
-        const Eigen::Vector3d aim = frame_.centroid + middle.x() * frame_.e1 + middle.y() * frame_.e2 + h_[n] * frame_.e3;
+        const Eigen::Vector3d aim = map_.point(middle.x(), middle.y(), h_[n]);
         const Eigen::Vector3d z = -normal;
-        const Eigen::Vector3d x = (frame_.e1 - frame_.e1.dot(z) * z).normalized();
+        const Eigen::Vector3d width = map_.along_a(middle.x());
+        const Eigen::Vector3d x = (width - width.dot(z) * z).normalized();
         Eigen::Matrix3d rotation;
         rotation.col(0) = x;
         rotation.col(1) = z.cross(x);
@@ -290,10 +413,28 @@ class GridPlanner {
     }
   }
 
+  void compute_coordinates() {
+    a_.resize(mesh_.vertices.size());
+    b_.resize(mesh_.vertices.size());
+    h_.resize(mesh_.vertices.size());
+    a_min_ = b_min_ = std::numeric_limits<double>::infinity();
+    a_max_ = b_max_ = -std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < mesh_.vertices.size(); ++i) {
+      const Eigen::Vector3d c = map_.coordinates(mesh_.vertices[i].cast<double>());
+      a_[i] = c.x();
+      b_[i] = c.y();
+      h_[i] = c.z();
+      a_min_ = std::min(a_min_, a_[i]);
+      a_max_ = std::max(a_max_, a_[i]);
+      b_min_ = std::min(b_min_, b_[i]);
+      b_max_ = std::max(b_max_, b_[i]);
+    }
+  }
+
   const Mesh& mesh_;
   const PlanRequest& request_;
   std::vector<float> areas_;
-  PartFrame frame_;
+  SurfaceMap map_;
   MeshIndex index_;
   FieldProjector projector_;
   double total_area_ = 0;
@@ -421,6 +562,7 @@ GeneratedPlan generate_fields(const Mesh& mesh, const PlanRequest& request) {
     best = wider.inner_covered_area >= taller.inner_covered_area ? std::move(wider) : std::move(taller);
   }
   GeneratedPlan plan;
+  plan.cylinder = planner.cylinder();
   plan.columns = best.grid.columns;
   plan.rows = best.grid.rows;
   plan.footprint_width_mm = planner.footprint_width_mm();

@@ -11,15 +11,16 @@
 // mesh with camera fields and places each field's laser reference points. The seed
 // thesis placed both by hand in CATIA.
 //
-// Fields lie on a grid over the part's best-fit plane, so the plan reads like the
-// hand-made ones (rows along the part's long side, serpentine). Each camera stands
-// on the surface normal at the stand-off, its image width along the long side. A
-// field's "inner footprint" is its image minus overlap / 2 at each side; the grid
-// is refined until the inner footprints see every vertex, which makes neighbouring
-// fields share at least `overlap` of their image, also where the surface turns
-// away from the plane. The surface must be a height field over that plane (every
-// normal within kMaxNormalTiltDeg of the plane's normal): a closed fuselage barrel
-// is planned as several parts.
+// Fields lie on a grid over the part's surface coordinates, so the plan reads like
+// the hand-made ones (rows along the part's long side, serpentine): the part's
+// best-fit plane, or for a shell that turns too far for a plane (a fuselage half
+// barrel) its cylinder unrolled along the arc. Each camera stands on the surface
+// normal at the stand-off, its image width along the long side. A field's "inner
+// footprint" is its image minus overlap / 2 at each side; the grid is refined until
+// the inner footprints see every vertex, which makes neighbouring fields share at
+// least `overlap` of their image, also where the surface turns away. Every normal
+// must lie within kMaxNormalTiltDeg of the plane's normal or of the cylinder's
+// radius: a closed barrel, or a part with flanges, is planned in pieces.
 namespace thermocell::sequencer {
 
 inline constexpr double kMaxNormalTiltDeg = 75;
@@ -51,6 +52,7 @@ struct PlannedField {
 
 struct GeneratedPlan {
   std::vector<PlannedField> fields;  // ids 1..N in serpentine order
+  bool cylinder = false;             // the grid was laid on the part's cylinder, not its plane
   int columns = 0;                   // grid along the part's long side
   int rows = 0;
   double footprint_width_mm = 0;  // of one image at the stand-off, pinhole

@@ -135,9 +135,42 @@ TEST_CASE("Plan generation on a dome tilts each camera onto the normal", "[plan]
   }
 }
 
+TEST_CASE("Plan generation unrolls a fuselage half barrel along its arc", "[plan]") {
+  // The seed thesis' largest part: 4 m diameter, 2 m wide, half the barrel, at 1.1 m.
+  const Mesh mesh = make_cylinder_sector(2000, std::numbers::pi * 2000, 2000, 8);
+  PlanRequest r = thesis_request();
+  r.standoff_mm = 1100;
+  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  CHECK(plan.cylinder);
+  // 6283 mm of arc with a 357 mm footprint at 10 % overlap: 20 columns at the least;
+  // 2000 mm of axis with 286 mm: 8 rows.
+  CHECK(plan.columns >= 20);
+  CHECK(plan.columns <= 22);
+  CHECK(plan.rows >= 8);
+  CHECK(plan.rows <= 9);
+  r.standoff_mm = 1100;
+  const MeshIndex index(mesh);
+  FieldProjector projector(mesh, index);
+  std::vector<bool> seen(mesh.vertex_count(), false);
+  for (const auto& f : plan.fields) {
+    // Radial: the camera looks at the axis (y, through (0, 0, -2000)) from 1100 mm
+    // outside the skin.
+    const Eigen::Vector3d position = f.plan.base_from_cam.translation();
+    const Eigen::Vector3d axis = f.plan.base_from_cam.rotation_matrix().col(2);
+    const Eigen::Vector3d radial(position.x(), 0, position.z() + 2000);
+    CHECK(radial.norm() == Approx(3100).margin(1.0));
+    CHECK(axis.dot(-radial.normalized()) > std::cos(0.2 * std::numbers::pi / 180));
+    CHECK(f.plan.reference_points_in_part.size() == 9);
+    for (const auto& v : projector.visible_vertices({r.camera, f.plan.base_from_cam.inverse()})) seen[v.vertex] = true;
+  }
+  std::size_t missed = 0;
+  for (bool s : seen) missed += s ? 0 : 1;
+  CHECK(missed == 0);
+}
+
 TEST_CASE("Plan generation refuses what it cannot plan, saying why", "[plan]") {
   PlanRequest r = thesis_request();
-  SECTION("a surface that turns away from its plane") {
+  SECTION("a surface that turns away from its plane and is no cylinder") {
     // A hemisphere: its rim stands at 90 deg to the apex.
     const Mesh mesh = make_dome_sector(300, 0.98 * std::numbers::pi * 300, 4);
     CHECK_THROWS_WITH(sequencer::generate_fields(mesh, r), Catch::Contains("away from its mean plane"));

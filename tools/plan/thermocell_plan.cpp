@@ -43,6 +43,7 @@ json summary_of(const thermocell::sequencer::GeneratedPlan& generated, const fs:
   return {{"plan", out.string()},
           {"fields", generated.fields.size()},
           {"grid", {{"columns", generated.columns}, {"rows", generated.rows}}},
+          {"surface", generated.cylinder ? "cylinder" : "plane"},
           {"footprint_mm", {generated.footprint_width_mm, generated.footprint_height_mm}},
           {"covered_fraction", generated.covered_fraction},
           {"inner_covered_fraction", generated.inner_covered_fraction},

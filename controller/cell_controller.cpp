@@ -1,5 +1,6 @@
 #include "controller/cell_controller.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <fstream>
@@ -160,6 +161,20 @@ json CellController::resume(const std::string& id) {
   return run_job(std::move(job), plan, true);
 }
 
+json CellController::resume_plan(int plan_number) {
+  const auto entry = std::find_if(cell_.plans.begin(), cell_.plans.end(),
+                                  [&](const auto& e) { return e.number == plan_number; });
+  if (entry == cell_.plans.end()) {
+    return refused("no plan number " + std::to_string(plan_number) + " in " + cell_.file.string());
+  }
+  const std::vector<JobSummary> jobs = store_.list();  // oldest first
+  const auto newest = std::find_if(jobs.rbegin(), jobs.rend(), [&](const JobSummary& j) {
+    return j.resumable && j.plan_name == entry->plan.name;
+  });
+  if (newest == jobs.rend()) return refused("nothing to resume: no resumable job of plan '" + entry->plan.name + "'");
+  return resume(newest->id);
+}
+
 json CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
   if (const auto problem = interlock_problem()) return refused("Start refused: " + *problem);
   reconstruction_.reset();
@@ -236,6 +251,7 @@ plc::CommandResult CellController::plc_command(const drivers::PlcRequest& reques
   json answer;
   switch (request.command) {
     case PackMlCommand::Start: answer = start(std::to_string(request.plan_number)); break;
+    case PackMlCommand::Resume: answer = resume_plan(request.plan_number); break;
     case PackMlCommand::Reset:
     case PackMlCommand::Stop:
     case PackMlCommand::Hold:
@@ -247,8 +263,9 @@ plc::CommandResult CellController::plc_command(const drivers::PlcRequest& reques
   if (answer.value("ok", false)) return plc::CommandResult::Accepted;
   const std::string why = answer.value("error", "");
   logging::get("plc")->warn("PLC {} refused: {}", to_string(request.command), why);
-  return why.find("interlocks open") != std::string::npos ? plc::CommandResult::BlockedByInterlock
-                                                         : plc::CommandResult::InvalidInState;
+  if (why.find("interlocks open") != std::string::npos) return plc::CommandResult::BlockedByInterlock;
+  if (why.rfind("nothing to resume", 0) == 0) return plc::CommandResult::NothingToResume;
+  return plc::CommandResult::InvalidInState;
 }
 
 void CellController::publish() {

@@ -44,6 +44,8 @@ class CellController {
   nlohmann::json command(PackMlCommand command);
   nlohmann::json start(const std::string& plan_reference);
   nlohmann::json resume(const std::string& job_id);
+  // The PLC's Resume: the newest resumable job of the plan with this number.
+  nlohmann::json resume_plan(int plan_number);
   nlohmann::json run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed);
   nlohmann::json jobs() const;
   nlohmann::json job(const std::string& job_id) const;

@@ -54,7 +54,8 @@ constexpr std::string_view to_string(PackMlState state) {
   return "unknown";
 }
 
-// PackML commands (ISA-TR88 "CntrlCmd"), the numbers the PLC writes.
+// PackML commands (ISA-TR88 "CntrlCmd"), the numbers the PLC writes, and one of
+// thermocell's own beyond PackML's range.
 enum class PackMlCommand : std::uint16_t {
   None = 0,
   Reset = 1,
@@ -66,6 +67,9 @@ enum class PackMlCommand : std::uint16_t {
   Unsuspend = 7,
   Abort = 8,
   Clear = 9,
+  // Start that continues the newest resumable job of the selected plan instead of
+  // a new job (issue 9, "Resume ... on operator or PLC command").
+  Resume = 64,
 };
 
 constexpr std::string_view to_string(PackMlCommand command) {
@@ -80,6 +84,7 @@ constexpr std::string_view to_string(PackMlCommand command) {
     case PackMlCommand::Unsuspend: return "Unsuspend";
     case PackMlCommand::Abort: return "Abort";
     case PackMlCommand::Clear: return "Clear";
+    case PackMlCommand::Resume: return "Resume";
   }
   return "unknown";
 }

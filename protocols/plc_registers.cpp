@@ -19,6 +19,7 @@ std::string_view to_string(CommandResult result) {
     case CommandResult::InvalidInState: return "invalid in this state";
     case CommandResult::BlockedByInterlock: return "blocked by interlock";
     case CommandResult::Unknown: return "unknown command";
+    case CommandResult::NothingToResume: return "nothing to resume";
   }
   return "unknown";
 }

@@ -39,6 +39,7 @@ enum class CommandResult : std::uint16_t {
   InvalidInState = 2,
   BlockedByInterlock = 3,
   Unknown = 4,
+  NothingToResume = 5,  // Resume, but the selected plan has no resumable job
 };
 std::string_view to_string(CommandResult result);
 

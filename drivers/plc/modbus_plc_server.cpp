@@ -22,7 +22,7 @@ bool in_status_block(int first, int count) {
 }
 
 bool known_command(PackMlCommand c) {
-  return static_cast<std::uint16_t>(c) >= 1 && static_cast<std::uint16_t>(c) <= 9;
+  return (static_cast<std::uint16_t>(c) >= 1 && static_cast<std::uint16_t>(c) <= 9) || c == PackMlCommand::Resume;
 }
 
 }  // namespace

@@ -1,9 +1,9 @@
 // thermocelld end to end on loopback: a small cell (two fields over a flat plate
-// with two planted defects, one lock-in frequency) with every device simulated.
-// A complete run finds the defects where they are; each simulated device failing
-// during a lock-in run ends in Aborted with its reason and the lamps off, and the
-// job resumes to the same result; kill -9 mid-field leaves a job that resumes
-// without touching the field already complete.
+// with two planted defects, two lock-in frequencies) with every device simulated.
+// A complete run finds the defects where they are, with each pose method; each
+// simulated device failing mid-field ends in Aborted with its reason and the
+// lamps off, and the job resumes to the same result; kill -9 mid-field leaves a
+// job that the PLC resumes without touching the field already complete.
 #include <catch2/catch.hpp>
 
 #include <boost/asio/local/stream_protocol.hpp>
@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "tests/support/eventually.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using nlohmann::json;
@@ -38,13 +39,13 @@ std::string config(const std::string& name) { return (thermocell::test::source_d
 // first frame's delay of a freshly started camera stream. A 0.1 Hz run after it
 // gives a second layer, and a lock-in phase long enough for a PLC heartbeat to
 // go stale in.
-std::string plan_yaml() {
+std::string plan_yaml(const std::string& pose_method) {
   std::ostringstream s;
-  s << "format: thermocell-plan-v1\nname: e2e-plate\n"
+  s << "format: thermocell-plan-v1\nname: e2e-plate-" << pose_method << "\n"
     << "part:\n  surface: {kind: flat_plate, length_mm: 320, width_mm: 200, vertex_spacing_mm: 2}\n"
     << "material: {name: CFRP, diffusivity_mm2_s: 0.4}\n"
     << "robot: {base: 1, tool: 0, robroot_from_base: [1800, 0, 400, 0, 0, 0], motion: ptp, speed_pct: 30}\n"
-    << "pose_method: pnp\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
+    << "pose_method: " << pose_method << "\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
     << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
     << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 2, frame_rate_hz: 1}\n"
     << "frames_per_reference_point: 4\nfields:\n";
@@ -90,14 +91,16 @@ std::string cell_yaml(const fs::path& dir) {
          "\n  hand_eye: " + config("calibration/thesis-hand-eye.yaml") +
          "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
          "\nlogging:\n  level: info\nrealtime:\n  policy: off\nclock:\n  kind: scaled\n  scale: 40\n"
-         "plans:\n  - {number: 1, file: " + (dir / "plan.yaml").string() + "}\n"
+         "plans:\n  - {number: 1, file: " + (dir / "plan-pnp.yaml").string() + "}\n"
+         "  - {number: 2, file: " + (dir / "plan-robot.yaml").string() + "}\n"
+         "  - {number: 3, file: " + (dir / "plan-hybrid.yaml").string() + "}\n"
          "simulation:\n  scene: " + (dir / "scene.yaml").string() + "\n";
 }
 
 class Daemon {
  public:
   explicit Daemon(const thermocell::test::TempDir& dir) : socket_((dir.path() / "ctl.sock").string()) {
-    dir.write("plan.yaml", plan_yaml());
+    for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
     dir.write("scene.yaml", scene_yaml());
     cell_ = dir.write("cell.yaml", cell_yaml(dir.path())).string();
     log_ = (dir.path() / "thermocelld.log").string();
@@ -163,33 +166,42 @@ class Daemon {
   pid_t pid_ = -1;
 };
 
-// Reset, then Start plan 1: the job's id. The simulated PLC closes the
-// interlocks a moment after the daemon serves; Reset is refused until then.
-std::string start_job(Daemon& d) {
+// Reset, then Start `plan` (its number): the job's id. The simulated PLC closes
+// the interlocks a moment after the daemon serves; Reset is refused until then.
+std::string start_job(Daemon& d, const std::string& plan = "1") {
   REQUIRE(thermocell::test::eventually([&] { return d.status()["interlocks"]["door_closed"] == true; }, 10000ms));
   REQUIRE(d.ask({{"command", "reset"}})["ok"] == true);
   REQUIRE(d.reach("Idle", 20000ms));
-  const json started = d.ask({{"command", "start"}, {"plan", "1"}});
+  const json started = d.ask({{"command", "start"}, {"plan", plan}});
   INFO(started.dump());
   REQUIRE(started["ok"] == true);
   return started["job"].get<std::string>();
 }
 
-// Both planted defects found within a millimetre, nothing else reported.
-void check_report(const json& report) {
+// A command from a second PLC client (thermocell-sim plc) to the cell's PLC
+// server; the in-process PLC simulator keeps beating the heartbeat.
+thermocell::test::CommandRun plc(const std::string& action, int plan = 0) {
+  return thermocell::test::run_command(std::string(THERMOCELL_SIM_BINARY) + " plc " + action + " --port 15121" +
+                                       (plan > 0 ? " --plan " + std::to_string(plan) : ""));
+}
+
+// Both planted defects found within `max_error_mm`, nothing else reported.
+// `pose_error_mm`: the bound of each field's mean pose error on the part.
+void check_report(const json& report, const std::string& method = "pnp", double max_error_mm = 1.0,
+                  double pose_error_mm = 0.5) {
   INFO(report["truth"].dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
   const json& truth = report["truth"];
   CHECK(truth["planted_expected"] == 2);
   CHECK(truth["planted_found"] == 2);
   CHECK(truth["false_positives"].empty());
   for (const json& m : truth["matches"]) {
-    if (!m.value("fragment", false)) CHECK(m["localisation_error_mm"].get<double>() < 1.0);
+    if (!m.value("fragment", false)) CHECK(m["localisation_error_mm"].get<double>() < max_error_mm);
   }
   REQUIRE(report["fields"].size() == 2);
   for (const json& f : report["fields"]) {
-    CHECK(f["pose_method"] == "pnp");
-    CHECK(f["spots_found"] == 9);
-    CHECK(f["pose_error_mm"]["mean_mm"].get<double>() < 0.5);
+    CHECK(f["pose_method"] == method);
+    if (method != "robot") CHECK(f["spots_found"] == 9);
+    CHECK(f["pose_error_mm"]["mean_mm"].get<double>() < pose_error_mm);
   }
   CHECK(report["devices"]["frames_lost"] == 0);
 }
@@ -220,8 +232,12 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
     INFO(f);
     CHECK(fs::exists(job_dir / f));
   }
-  // The PLC sees the result.
+  // The PLC sees the result, and has nothing to resume.
   CHECK(daemon.status()["defects"] == 2);
+  const auto resume = plc("resume", 1);
+  INFO(resume.out);
+  CHECK(resume.exit_code != 0);
+  CHECK_THAT(resume.out, Catch::Contains("nothing to resume"));
   CHECK(daemon.stop(SIGTERM) == 0);
 }
 
@@ -302,11 +318,38 @@ TEST_CASE("Dry run: kill -9 mid-field leaves a job that resumes without touching
   REQUIRE(jobs["jobs"].size() == 1);
   CHECK(jobs["jobs"][0]["resumable"] == true);
   CHECK(jobs["jobs"][0]["fields_complete"] == 1);
-  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  // The PLC resumes it: Reset, then Resume of plan 1.
+  const auto reset = plc("reset", 1);
+  INFO(reset.out);
+  REQUIRE(reset.exit_code == 0);
   REQUIRE(daemon.reach("Idle", 30000ms));
-  REQUIRE(daemon.ask({{"command", "resume"}, {"job", id}})["ok"] == true);
+  const auto resume = plc("resume", 1);
+  INFO(resume.out);
+  REQUIRE(resume.exit_code == 0);
   REQUIRE(daemon.reach("Complete", 60000ms));
+  CHECK(daemon.status()["job"] == id);
   check_report(daemon.job(id)["report"]);
   CHECK(folder_contents(field_1) == before);
+  CHECK(daemon.stop(SIGTERM) == 0);
+}
+
+TEST_CASE("Dry run: the robot and the hybrid pose methods find the defects within their errors", "[e2e]") {
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  SECTION("robot: the kinematic chain and the hand-eye, no laser points") {
+    const std::string id = start_job(daemon, "2");
+    REQUIRE(daemon.reach("Complete", 90000ms));
+    // The simulated robot misses by 0.5-2.6 mm, the hand-eye adds its error.
+    check_report(daemon.job(id)["report"], "robot", 3.5, 3.5);
+  }
+  SECTION("hybrid: the robot pose refined by the laser points") {
+    const std::string id = start_job(daemon, "3");
+    REQUIRE(daemon.reach("Complete", 90000ms));
+    const json report = daemon.job(id)["report"];
+    check_report(report, "hybrid");
+    // Both poses are kept; their disagreement is the cell's health figure.
+    for (const json& f : report["fields"]) CHECK(f["robot_vs_pnp"]["mean_mm"].get<double>() > 0);
+  }
   CHECK(daemon.stop(SIGTERM) == 0);
 }

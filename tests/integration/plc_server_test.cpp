@@ -122,6 +122,10 @@ TEST_CASE("PLC server: interlocks block Start, unknown commands are answered as 
   REQUIRE(plc.command(static_cast<PackMlCommand>(77), 8) == 2);
   CHECK(plc.status().command_result == plc::CommandResult::Unknown);
   CHECK(server.commands == 1);  // the unknown one never reached the sequencer
+  // thermocell's own Resume, beyond PackML's numbers, does reach it.
+  REQUIRE(plc.command(PackMlCommand::Resume, 9) == 2);
+  CHECK(server.commands == 2);
+  CHECK(server.last_command == PackMlCommand::Resume);
 }
 
 TEST_CASE("PLC server: the status block is read-only and shows what thermocell publishes", "[drivers][plc]") {

@@ -1,6 +1,6 @@
 // thermocell-sim: the device simulators from the command line, for integrators
 // and for poking a running daemon.
-//   thermocell-sim plc reset|start|stop|hold|unhold|abort|clear|status --port P [--host H] [--plan N]
+//   thermocell-sim plc reset|start|resume|stop|hold|unhold|abort|clear|status --port P [--host H] [--plan N]
 //   thermocell-sim lamps --map config/lamps/thyristor-setpoint.yaml --port P [--host H]   (until Ctrl-C)
 //   thermocell-sim robot --cell config/cells/demo.yaml   (the cell's robot link and scene, until Ctrl-C)
 // Exit codes: 0 done (a command acknowledged and accepted), 2 bad input or no
@@ -42,7 +42,7 @@ int plc_command(const std::string& action, const std::string& host, int port, in
   static const std::map<std::string, PackMlCommand> kCommands = {
       {"reset", PackMlCommand::Reset}, {"start", PackMlCommand::Start},   {"stop", PackMlCommand::Stop},
       {"hold", PackMlCommand::Hold},   {"unhold", PackMlCommand::Unhold}, {"abort", PackMlCommand::Abort},
-      {"clear", PackMlCommand::Clear}};
+      {"clear", PackMlCommand::Clear}, {"resume", PackMlCommand::Resume}};
   try {
     thermocell::sim::PlcSimulator plc(host, static_cast<std::uint16_t>(port));
     plc.connect();
@@ -143,9 +143,9 @@ int main(int argc, char** argv) {
   std::string action;
   int plan = 0;
   bool no_door = false, no_safety = false;
-  plc->add_option("action", action, "reset, start, stop, hold, unhold, abort, clear or status")
+  plc->add_option("action", action, "reset, start, resume, stop, hold, unhold, abort, clear or status")
       ->required()
-      ->check(CLI::IsMember({"reset", "start", "stop", "hold", "unhold", "abort", "clear", "status"}));
+      ->check(CLI::IsMember({"reset", "start", "resume", "stop", "hold", "unhold", "abort", "clear", "status"}));
   plc->add_option("--host", host, "thermocell's PLC server address");
   plc->add_option("--port", port, "thermocell's PLC server port")->required()->check(CLI::Range(1, 65535));
   plc->add_option("--plan", plan, "plan number to select before the command")->check(CLI::Range(0, 65535));

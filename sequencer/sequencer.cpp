@@ -19,7 +19,8 @@ Sequencer::Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSe
       devices_(devices),
       settings_(std::move(settings)),
       clock_(clock),
-      runner_(io, devices, settings_, clock) {
+      runner_(io, devices, settings_, clock),
+      completing_timer_(io) {
   for (drivers::Device* d : this->devices()) {
     d->set_fault_handler([this](const DeviceError& e) { fault(e); });
   }
@@ -155,9 +156,20 @@ void Sequencer::act() {
         complete_state();
       });
       return;
-    case S::Completing:
+    case S::Completing: {
+      const auto limit = completing_deadline_.base +
+                         completing_deadline_.per_field * static_cast<long>(plan_ ? plan_->fields.size() : 0);
+      completing_timer_.expires_after(limit);
+      completing_timer_.async_wait([this, epoch, limit](const boost::system::error_code& ec) {
+        if (ec || epoch != epoch_) return;
+        fault(DeviceError{"reconstruction", DeviceStatus::Timeout,
+                          "the model and report were not ready within " +
+                              std::to_string(std::chrono::duration_cast<std::chrono::seconds>(limit).count()) +
+                              " s after the last field; every field is kept, resume the job to build them"});
+      });
       recorder_->finish([this, epoch](Result<> r) {
         if (epoch != epoch_) return;
+        completing_timer_.cancel();
         if (!r.ok()) {
           fault(r.error());
           return;
@@ -166,6 +178,7 @@ void Sequencer::act() {
         complete_state();
       });
       return;
+    }
     case S::Clearing:
       complete_state();
       return;

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
 
 #include <functional>
 #include <map>
@@ -29,6 +30,11 @@
 //               verified, projector blank, robot stopped), whatever failed
 //   Completing  the recorder finishes the job (model, report)
 // A device fault in any state leads to Aborting with the fault as the stop reason.
+// Deadlines: every device action of a state carries one (FieldRunnerSettings::margin
+// on top of its own time; a move adds its travel), so Resetting, each field phase,
+// Holding and Stopping (which wait for the field) and Aborting end in bounded time;
+// Starting, Unholding and Clearing act at once; Completing has its own deadline
+// (CompletingDeadline), after which the job aborts, resumable, with every field kept.
 namespace thermocell::sequencer {
 
 // Where the job's results go: implemented by the controller over its job store.
@@ -53,6 +59,14 @@ struct SequencerStatus {
   std::string stop_reason;  // the fault or refusal that ended the last run
 };
 
+// Completing waits for the reconstruction of the last fields, then builds the
+// model and the report: computing time, so a bound in real time whatever the
+// clock. The seed thesis built its 105-field model in under 2 minutes.
+struct CompletingDeadline {
+  std::chrono::milliseconds base{std::chrono::minutes(3)};
+  std::chrono::milliseconds per_field{std::chrono::seconds(2)};
+};
+
 class Sequencer {
  public:
   // A field whose measurement came out void (field_runner.hpp) is measured again
@@ -69,6 +83,7 @@ class Sequencer {
   // A fault from outside the four devices (the PLC link, storage): Aborting with it
   // as the stop reason, like a device fault.
   void fault(const drivers::DeviceError& e);
+  void set_completing_deadline(CompletingDeadline deadline) { completing_deadline_ = deadline; }
   // Called on every state change (for the PLC status block, logs, the operator).
   void on_change(std::function<void(const SequencerStatus&)> listener) { listener_ = std::move(listener); }
 
@@ -90,6 +105,8 @@ class Sequencer {
   PackMlMachine machine_;
   FieldRunner runner_;
   std::function<void(const SequencerStatus&)> listener_;
+  CompletingDeadline completing_deadline_;
+  boost::asio::steady_timer completing_timer_;
 
   std::optional<config::PlanConfig> plan_;
   JobRecorder* recorder_ = nullptr;

@@ -51,9 +51,15 @@ struct MemoryRecorder final : sequencer::JobRecorder {
     d(drivers::Done{});
   }
   void finish(drivers::Completion<> d) override {
+    if (hang_finish) {
+      held_finish = std::move(d);  // a reconstruction that never ends
+      return;
+    }
     finished = true;
     d(drivers::Done{});
   }
+  bool hang_finish = false;
+  drivers::Completion<> held_finish;
   std::mutex mutex;
   std::set<int> done;
   std::vector<std::string> events;
@@ -178,4 +184,32 @@ TEST_CASE("Sequencer: a device fault aborts with its reason, the resumed job mea
   CHECK(recorder.done == std::set<int>{1, 2});
   const std::lock_guard lock(recorder.mutex);
   CHECK(std::find(recorder.events.begin(), recorder.events.end(), "resumed: 1 fields to measure") != recorder.events.end());
+}
+
+TEST_CASE("Sequencer: Completing has a deadline; the job aborts with every field kept and resumes", "[sequencer]") {
+  Cell cell;
+  cell.loop.run([&] { cell.sequencer->set_completing_deadline({200ms, 0ms}); });
+  MemoryRecorder recorder;
+  recorder.hang_finish = true;
+  cell.start_job(two_field_plan(), recorder);
+  REQUIRE(cell.reaches(S::Aborted, 20000ms));
+  const auto status = cell.status();
+  CHECK_THAT(status.stop_reason, Catch::StartsWith("reconstruction"));
+  CHECK_THAT(status.stop_reason, Catch::Contains("not ready within"));
+  CHECK(recorder.done == std::set<int>{1, 2});
+  CHECK_FALSE(recorder.finished);
+  CHECK_FALSE(cell.devices.lamps.on);
+  const int moves = cell.devices.robot.moves;
+
+  // Resumed: nothing left to measure, Completing again, and this time it finishes.
+  recorder.hang_finish = false;
+  REQUIRE(cell.command(C::Clear).accepted);
+  REQUIRE(cell.reaches(S::Stopped));
+  cell.select(two_field_plan(), recorder);
+  REQUIRE(cell.command(C::Reset).accepted);
+  REQUIRE(cell.reaches(S::Idle));
+  REQUIRE(cell.command(C::Start).accepted);
+  REQUIRE(cell.reaches(S::Complete, 20000ms));
+  CHECK(recorder.finished);
+  CHECK(cell.devices.robot.moves == moves);
 }

@@ -531,8 +531,16 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
 
 void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
   post_to_camera([this, done = std::move(done)]() mutable {
-    if (streaming_ && camera_ != nullptr) arv_camera_stop_acquisition(cam(camera_), nullptr);
-    streaming_ = false;
+    if ((streaming_ || averaging_) && camera_ != nullptr) arv_camera_stop_acquisition(cam(camera_), nullptr);
+    // A spot grab the sequencer abandoned (an abort during reference points) ends
+    // here too; left running until its deadline, it kept the camera "busy" for the
+    // Reset and the resumed field after it.
+    if (averaging_ && average_done_) {
+      auto grab = std::move(average_done_);
+      const DeviceError e = error(DeviceStatus::Cancelled, "averaging cancelled: the camera was stopped");
+      boost::asio::post(io_, [grab = std::move(grab), e] { grab(e); });
+    }
+    streaming_ = averaging_ = false;
     sink_ = nullptr;
     if (stream_ != nullptr) {
       guint64 completed = 0, failures = 0, underruns = 0;

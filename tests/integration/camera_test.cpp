@@ -2,6 +2,8 @@
 // loopback (Aravis' fake GigE camera): the same Aravis code path as a real camera.
 #include <catch2/catch.hpp>
 
+#include <future>
+
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -204,6 +206,33 @@ TEST_CASE("Camera: frames averaged for laser spot detection", "[camera]") {
   CHECK(f.last > f.first);
   const float centre = f.pixels[static_cast<std::size_t>(256) * 640 + 320];
   CHECK(centre > sim::ThermalScene::kAmbientCounts - 100);
+}
+
+TEST_CASE("Camera: making the camera safe ends a grab in progress, and the next grab works", "[camera]") {
+  CameraCell cell;
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  // An abort during reference points: the grab waits for frames that no longer
+  // come (every packet lost), and the sequencer makes the camera safe.
+  cell.device.set_packet_loss(1.0);
+  std::promise<drivers::Result<drivers::AveragedFrame>> grabbed;
+  cell.loop.run([&] {
+    cell.camera->grab_average(8, cell.clock.now() + 60s, [&](auto r) { grabbed.set_value(std::move(r)); });
+  });
+  std::this_thread::sleep_for(100ms);
+  REQUIRE(cell.loop.call<drivers::Done>([&](auto done) { cell.camera->make_safe(cell.clock.now() + 5s, done); }).ok());
+  auto first = grabbed.get_future();
+  REQUIRE(first.wait_for(2s) == std::future_status::ready);
+  const auto r = first.get();
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().status == drivers::DeviceStatus::Cancelled);
+  // The Reset and the resumed field after it: not "busy".
+  cell.device.set_packet_loss(0.0);
+  REQUIRE(cell.activate().ok());
+  const auto again = cell.loop.call<drivers::AveragedFrame>(
+      [&](auto done) { cell.camera->grab_average(4, cell.clock.now() + 5s, done); });
+  INFO((again.ok() ? std::string("ok") : again.error().to_string()));
+  CHECK(again.ok());
 }
 
 TEST_CASE("Camera: Aravis' in-process fake camera streams through the same driver, no network", "[camera]") {

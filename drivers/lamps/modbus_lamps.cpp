@@ -80,14 +80,18 @@ void ModbusLamps::link_failed(DeviceStatus status, const std::string& detail) {
     socket_.reset();
   }
   modbus_set_socket(ctx(modbus_), -1);
-  in_flight_ = false;
   const DeviceError e = error(status, detail);
-  auto pending = std::move(queue_);
-  queue_.clear();
-  for (auto& t : pending) t.done(e);
+  fail_pending(e);
   fault(e);
   reconnect_backoff_ = std::chrono::milliseconds(100);
   schedule_reconnect();
+}
+
+void ModbusLamps::fail_pending(const DeviceError& e) {
+  in_flight_ = false;
+  auto pending = std::move(queue_);
+  queue_.clear();
+  for (auto& t : pending) t.done(e);
 }
 
 void ModbusLamps::schedule_reconnect() {
@@ -261,8 +265,12 @@ void ModbusLamps::configure(Deadline deadline, Completion<> done) {
   boost::system::error_code ec;
   const auto address = boost::asio::ip::make_address(config_.endpoint.host, ec);
   if (ec) return done(error(DeviceStatus::ConfigurationError, "not an IP address: " + config_.endpoint.host));
-  socket_.emplace(io_);
+  // A new link ends whatever the old one had queued or in flight. Left in flight
+  // (its response timer is re-armed below for the connection), a request would
+  // hold the queue for good: a Reset after a device that stopped answering hung.
   const std::uint64_t generation = ++generation_;
+  fail_pending(error(DeviceStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
+  socket_.emplace(io_);
   auto finished = std::make_shared<bool>(false);
   request_timer_.expires_at(deadline);
   request_timer_.async_wait([this, generation, finished, done](const boost::system::error_code& e) {

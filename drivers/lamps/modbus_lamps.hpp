@@ -64,6 +64,7 @@ class ModbusLamps final : public Lamps {
   void pump();
   void finish(Result<std::vector<std::uint16_t>> result);
   void link_failed(DeviceStatus status, const std::string& detail);
+  void fail_pending(const DeviceError& e);  // every queued and in-flight request, with e
   void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
   void schedule_keepalive();
   void schedule_setpoint();

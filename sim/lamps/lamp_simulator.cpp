@@ -100,7 +100,12 @@ void LampSimulator::serve() {
       }
       modbus_set_socket(ctx(context_), *it);
       const int length = modbus_receive(ctx(context_), query.data());
-      if (length > 0) {
+      if (length > 0 && link_fault_ != LinkFault::None) {
+        if (link_fault_ == LinkFault::Garbage) {
+          modbus_reply_exception(ctx(context_), query.data(), MODBUS_EXCEPTION_SLAVE_OR_SERVER_FAILURE);
+        }
+        ++it;
+      } else if (length > 0) {
         const auto now = clock_.now();
         step(now);  // registers current before the reply
         modbus_reply(ctx(context_), query.data(), length, regs(mapping_));

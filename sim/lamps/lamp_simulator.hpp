@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "config/clock.hpp"
+#include "sim/link_fault.hpp"
 #include "protocols/lamp_registers.hpp"
 
 // A lamp power controller on loopback: a Modbus TCP server (libmodbus) with the
@@ -52,6 +53,8 @@ class LampSimulator {
 
   void set_over_temperature(bool on) { over_temperature_ = on; }
   void set_device_fault(bool on) { device_fault_ = on; }
+  // Garbage: every request is answered with Modbus exception 4 (server device failure).
+  void set_link_fault(LinkFault fault) { link_fault_ = fault; }
 
  private:
   void serve();
@@ -75,6 +78,7 @@ class LampSimulator {
   std::atomic<double> radiated_{0};
   std::atomic<bool> over_temperature_{false};
   std::atomic<bool> device_fault_{false};
+  std::atomic<LinkFault> link_fault_{LinkFault::None};
   std::atomic<std::uint64_t> telegrams_{0};
   std::atomic<std::uint64_t> watchdog_trips_{0};
 

@@ -212,6 +212,42 @@ TEST_CASE("Lamp driver: a Modbus exception becomes a typed error naming it", "[d
   loop.stop();
 }
 
+TEST_CASE("Lamp driver: a device that stops answering times out, and a new link works at once", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "sine-generator.yaml");
+  cell.device.set_link_fault(sim::LinkFault::Silent);
+  const auto silent = cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); });
+  REQUIRE_FALSE(silent.ok());
+  CHECK(silent.error().status == drivers::DeviceStatus::Timeout);
+
+  // The Reset after it opens a new link while a request of the old one is still
+  // in flight: that request ends, and nothing of the old link holds the new one's
+  // queue. (A request left in flight with its timer re-armed hung the Reset after
+  // lamps_silent in the end-to-end fault matrix.)
+  std::promise<drivers::Result<drivers::LampReadback>> stale;
+  cell.loop.run([&] { cell.lamps->off(soon(clock), [&](auto r) { stale.set_value(std::move(r)); }); });
+  cell.device.set_link_fault(sim::LinkFault::None);
+  auto reopened = std::async(std::launch::async, [&] {
+    return cell.loop.call<drivers::Done>([&](auto done) { cell.lamps->configure(soon(clock), done); });
+  });
+  REQUIRE(reopened.wait_for(5s) == std::future_status::ready);
+  const auto r = reopened.get();
+  INFO((r.ok() ? std::string("ok") : r.error().to_string()));
+  CHECK(r.ok());
+  auto old_request = stale.get_future();
+  REQUIRE(old_request.wait_for(1s) == std::future_status::ready);
+  CHECK_FALSE(old_request.get().ok());
+}
+
+TEST_CASE("Lamp driver: a device answering every request with an exception is a typed error", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "sine-generator.yaml");
+  cell.device.set_link_fault(sim::LinkFault::Garbage);
+  const auto r = cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); });
+  REQUIRE_FALSE(r.ok());
+  CHECK_THAT(r.error().detail, Catch::Contains("Modbus exception 4"));
+}
+
 TEST_CASE("Lamp driver: no device at the address is a clear connection error", "[drivers][lamps]") {
   const SteadyClock clock;
   Loop loop;

@@ -18,12 +18,14 @@ namespace fs = std::filesystem;
 namespace {
 
 // Device operations take real time (a round trip, opening a camera), also when
-// the daemon's clock runs faster: their slack is 30 s of real time.
+// the daemon's clock runs faster: their slack is 30 s of real time, and each
+// make-safe step's 5 s.
 sequencer::FieldRunnerSettings runner_settings(const config::CellConfig& cell) {
   sequencer::FieldRunnerSettings s;
   s.intrinsics = cell.calibration.intrinsics;
   s.flange_from_cam = cell.calibration.flange_from_cam;
   s.margin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(30.0 * cell.clock.scale));
+  s.safe_margin = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(5.0 * cell.clock.scale));
   return s;
 }
 

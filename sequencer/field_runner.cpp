@@ -338,7 +338,7 @@ void FieldRunner::fail(DeviceError error, bool voided) {
   phase_ = FieldPhase::Done;
   logging::get("sequencer")->error("field {}: {}; cleaning up (stream off, lamps off, projector blank)", run->field.id,
                                    error.to_string());
-  const auto deadline = clock_.now() + settings_.margin;
+  const auto deadline = clock_.now() + settings_.safe_margin;
   auto after_stream = [this, run, error, deadline](auto) {
     devices_.lamps.off(deadline, [this, run, error, deadline](Result<drivers::LampReadback>) {
       devices_.projector.blank(deadline, [run, error](Result<>) { run->done(error); });

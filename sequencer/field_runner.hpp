@@ -65,6 +65,10 @@ struct FieldRunnerSettings {
   double spot_search_radius_px = 40;
   // Slack on every phase's own time (a lock-in's deadline is its periods plus this).
   Clock::duration margin = std::chrono::seconds(30);
+  // Each step of making the cell safe (stream off, lamps off, projector blank,
+  // robot stop): a device that does not confirm within it is reported and the
+  // next one is made safe, so Aborting ends in bounded time whatever answers.
+  Clock::duration safe_margin = std::chrono::seconds(5);
 };
 
 class FieldRunner {

@@ -2,6 +2,9 @@
 
 #include <boost/asio/ip/tcp.hpp>
 
+#include <functional>
+#include <map>
+
 #include "config/logging.hpp"
 #include "reconstruction/frames.hpp"
 
@@ -178,28 +181,32 @@ std::optional<Rigid3d> CellRuntime::true_cam_from_part(const sequencer::FieldRes
 }
 
 std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault, bool on) {
-  if (fault == "lamp_over_temperature" && lamp_sim_) {
-    lamp_sim_->set_over_temperature(on);
-  } else if (fault == "camera_vanish" && camera_sim_) {
-    if (on) {
-      camera_sim_->stop();
-    } else {
-      camera_sim_->start();
-    }
-  } else if (fault == "projector_drop" && projector_sim_) {
-    if (on) projector_sim_->drop_client();
-  } else if (fault == "robot_estop" && robot_sim_) {
-    robot_sim_->set_estop(on);
-  } else if (fault == "plc_heartbeat_loss" && plc_sim_) {
-    if (on) {
-      plc_sim_->stop_heartbeat();
-    } else {
-      plc_sim_->start_heartbeat();
-    }
-  } else {
-    return "no simulated device for '" + fault +
-           "' (lamp_over_temperature, camera_vanish, projector_drop, robot_estop, plc_heartbeat_loss)";
+  const sim::LinkFault silent = on ? sim::LinkFault::Silent : sim::LinkFault::None;
+  const sim::LinkFault garbage = on ? sim::LinkFault::Garbage : sim::LinkFault::None;
+  // Each fault with what sets it; none when the device is not simulated.
+  const std::map<std::string, std::function<void()>> faults = {
+      {"lamp_over_temperature", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_over_temperature(on); }) : nullptr},
+      {"lamps_silent", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_link_fault(silent); }) : nullptr},
+      {"lamps_garbage", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_link_fault(garbage); }) : nullptr},
+      {"camera_vanish", camera_sim_ ? std::function<void()>([&] { on ? camera_sim_->stop() : camera_sim_->start(); }) : nullptr},
+      // Every GVSP packet lost: the camera answers its registers and sends no frame.
+      {"camera_freeze", camera_sim_ ? std::function<void()>([&] { camera_sim_->set_packet_loss(on ? 1.0 : 0.0); }) : nullptr},
+      {"projector_drop", projector_sim_ ? std::function<void()>([&] { if (on) projector_sim_->drop_client(); }) : nullptr},
+      {"projector_silent", projector_sim_ ? std::function<void()>([&] { projector_sim_->set_link_fault(silent); }) : nullptr},
+      {"projector_garbage", projector_sim_ ? std::function<void()>([&] { projector_sim_->set_link_fault(garbage); }) : nullptr},
+      {"robot_estop", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_estop(on); }) : nullptr},
+      {"robot_silent", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_link_fault(silent); }) : nullptr},
+      {"robot_garbage", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_link_fault(garbage); }) : nullptr},
+      {"plc_heartbeat_loss",
+       plc_sim_ ? std::function<void()>([&] { on ? plc_sim_->stop_heartbeat() : plc_sim_->start_heartbeat(); }) : nullptr},
+  };
+  const auto it = faults.find(fault);
+  if (it == faults.end() || !it->second) {
+    std::string names;
+    for (const auto& [name, set] : faults) names += (names.empty() ? "" : ", ") + name;
+    return "no simulated device for '" + fault + "' (" + names + ")";
   }
+  it->second();
   logging::get("controller")->warn("dry run: simulated fault {} {}", fault, on ? "on" : "off");
   return std::nullopt;
 }

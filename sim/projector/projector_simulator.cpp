@@ -45,6 +45,7 @@ struct ProjectorSimulator::Impl {
   std::string host;
   std::uint16_t port;
   std::atomic<double> alignment_residual;
+  std::atomic<LinkFault> link_fault{LinkFault::None};
   asio::io_context io;
   asio::executor_work_guard<asio::io_context::executor_type> work;
   tcp::acceptor acceptor;
@@ -104,7 +105,11 @@ struct ProjectorSimulator::Impl {
       std::string line(asio::buffers_begin(input.data()), asio::buffers_begin(input.data()) + static_cast<std::ptrdiff_t>(n));
       input.consume(n);
       while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
-      reply(handle(line));
+      if (link_fault == LinkFault::None) {
+        reply(handle(line));
+      } else if (link_fault == LinkFault::Garbage) {
+        reply("\x7f#?%");
+      }
       read();
     });
   }
@@ -242,6 +247,8 @@ ProjectorSimulatorStatus ProjectorSimulator::status() const {
 }
 
 void ProjectorSimulator::set_alignment_residual(double mm) { impl_->alignment_residual = mm; }
+
+void ProjectorSimulator::set_link_fault(LinkFault fault) { impl_->link_fault = fault; }
 
 void ProjectorSimulator::drop_client() {
   asio::post(impl_->io, [this] { impl_->drop(); });

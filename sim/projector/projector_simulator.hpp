@@ -9,6 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include "sim/link_fault.hpp"
+
 #include "sim/scene/thermal_scene.hpp"
 
 // A laser projector on loopback speaking thermocell's default dialect
@@ -45,6 +47,8 @@ class ProjectorSimulator {
   void set_alignment_residual(double mm);
   // Drops the client's connection, as a projector restarting would.
   void drop_client();
+  // Garbage: every command is answered with a line that is no answer of the dialect.
+  void set_link_fault(LinkFault fault);
 
  private:
   struct Impl;

@@ -206,8 +206,12 @@ struct RobotSimulator::Impl {
   std::atomic<bool> running{false};
   std::atomic<bool> rsi_restart{false};
 
+  std::atomic<LinkFault> link_fault{LinkFault::None};
+
   void send(std::string message) {
     if (!socket.is_open()) return;  // EKI_Send fails without a connection; the message is lost
+    if (link_fault == LinkFault::Silent) return;
+    if (link_fault == LinkFault::Garbage) message = "<Robot><State mode=\"EXT\"></Robot>\n";
     write_queue.push_back(std::move(message));
     if (write_queue.size() == 1) write_next();
   }
@@ -627,6 +631,8 @@ RobotSimulatorStatus RobotSimulator::status() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->status;
 }
+
+void RobotSimulator::set_link_fault(LinkFault fault) { impl_->link_fault = fault; }
 
 void RobotSimulator::set_estop(bool on) {
   asio::post(impl_->io, [this, on] { impl_->set_estop(on); });

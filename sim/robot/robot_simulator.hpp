@@ -11,6 +11,7 @@
 
 #include "config/cell.hpp"
 #include "config/clock.hpp"
+#include "sim/link_fault.hpp"
 #include "config/scene.hpp"
 #include "protocols/kuka_eki.hpp"
 #include "reconstruction/rigid.hpp"
@@ -103,6 +104,8 @@ class RobotSimulator {
 
   // Test and operator controls.
   void set_estop(bool on);
+  // On the EKI link only; RSI goes on. Garbage: every EKI message sent is malformed XML.
+  void set_link_fault(LinkFault fault);
   void restart_rsi();  // like restarting the KRL program after an RSI stop
 
  private:

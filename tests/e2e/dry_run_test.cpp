@@ -143,8 +143,11 @@ class Daemon {
   }
   json status() { return ask({{"command", "status"}})["status"]; }
   std::string state() { return status()["state"].get<std::string>(); }
+  // On failure the daemon's last log lines go with the failed check's message.
   bool reach(const std::string& wanted, std::chrono::milliseconds timeout = 60000ms) {
-    return thermocell::test::eventually([&] { return state() == wanted; }, timeout);
+    const bool reached = thermocell::test::eventually([&] { return state() == wanted; }, timeout);
+    if (!reached) UNSCOPED_INFO("never reached " << wanted << "; the daemon's log ends:\n" << log_tail());
+    return reached;
   }
   json job(const std::string& id) { return ask({{"command", "job"}, {"job", id}}); }
   // The end of the daemon's log, for the message of a failed check.
@@ -241,39 +244,60 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   CHECK(daemon.stop(SIGTERM) == 0);
 }
 
-TEST_CASE("Dry run: each simulated device failing mid-field aborts with its reason, lamps off, and resumes", "[e2e]") {
+TEST_CASE("Dry run: each simulated device failing in each phase aborts with its reason, lamps off, and resumes", "[e2e]") {
   struct Case {
     const char* fault;
-    const char* phase;   // of field 2, when the fault strikes
+    int field;           // the fault is set while this field is in `phase`
+    const char* phase;
     const char* reason;  // what the stop reason starts with
   };
-  // The projector only matters while it projects; dropped during a lock-in run it
-  // reconnects and blanks, and the run goes on.
-  const Case cases[] = {{"lamp_over_temperature", "LockIn", "lamps"},
-                        {"camera_vanish", "LockIn", "camera"},
-                        {"projector_drop", "ReferencePoints", "projector"},
-                        {"robot_estop", "LockIn", "robot"},
-                        {"plc_heartbeat_loss", "LockIn", "plc"}};
+  // Every device's failures where the device is in use, in field 2. The
+  // projector only matters while it projects: dropped during a lock-in run it
+  // reconnects and blanks, and the run goes on. The robot's link is quiet while it
+  // stands: a robot that stops answering, or answers garbage, during field 1's
+  // lock-in is found by field 2's move.
+  const Case cases[] = {
+      {"lamp_over_temperature", 2, "ReferencePoints", "lamps"},
+      {"lamp_over_temperature", 2, "LockIn", "lamps"},
+      {"lamps_silent", 2, "ReferencePoints", "lamps"},
+      {"lamps_silent", 2, "LockIn", "lamps"},
+      {"lamps_garbage", 2, "ReferencePoints", "lamps"},
+      {"lamps_garbage", 2, "LockIn", "lamps"},
+      {"camera_vanish", 2, "ReferencePoints", "camera"},
+      {"camera_vanish", 2, "LockIn", "camera"},
+      {"camera_freeze", 2, "ReferencePoints", "camera"},
+      {"camera_freeze", 2, "LockIn", "camera"},
+      {"projector_drop", 2, "ReferencePoints", "projector"},
+      {"projector_silent", 2, "ReferencePoints", "projector"},
+      {"projector_garbage", 2, "ReferencePoints", "projector"},
+      {"robot_estop", 2, "ReferencePoints", "robot"},
+      {"robot_estop", 2, "LockIn", "robot"},
+      {"robot_silent", 1, "LockIn", "robot"},
+      {"robot_garbage", 1, "LockIn", "robot"},
+      {"plc_heartbeat_loss", 2, "ReferencePoints", "plc"},
+      {"plc_heartbeat_loss", 2, "LockIn", "plc"},
+  };
   thermocell::test::TempDir dir;
   Daemon daemon(dir);
   daemon.start();
   for (const Case& c : cases) {
-    DYNAMIC_SECTION(c.fault) {
+    DYNAMIC_SECTION(c.fault << " in field " << c.field << " " << c.phase) {
       const std::string id = start_job(daemon);
-      // Field 1 measured and stored, field 2 in the phase: the fault.
       REQUIRE(thermocell::test::eventually(
           [&] {
             const json s = daemon.status();
-            return s["current_field"] == 2 && s["phase"] == c.phase;
+            return s["current_field"] == c.field && s["phase"] == c.phase;
           },
           30000ms));
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", true}})["ok"] == true);
-      REQUIRE(daemon.reach("Aborted", 20000ms));
+      const bool aborted = daemon.reach("Aborted", 30000ms);
+      INFO(daemon.log_tail());
+      REQUIRE(aborted);
       const json s = daemon.status();
       INFO(s.dump());
       CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::StartsWith(c.reason));
-      // Off, confirmed by the device's read-back of its setpoint; the measured power
-      // follows the filament's lag.
+      // Off, confirmed by the device's read-back of its setpoint where it still
+      // answers; the measured power follows the filament's lag.
       CHECK(s["lamps"]["commanded_pct"] == 0.0);
       CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
 

@@ -52,8 +52,10 @@ class CellRuntime {
   drivers::LampReadback lamp_readback() const { return modbus_lamps_->last_readback(); }
 
   // Dry runs: a fault of a simulated device, on (or off again), for fault drills
-  // and the end-to-end tests: lamp_over_temperature, camera_vanish, projector_drop,
-  // robot_estop, plc_heartbeat_loss. Returns why it cannot, or nothing.
+  // and the end-to-end tests: lamp_over_temperature, lamps_silent, lamps_garbage,
+  // camera_vanish, camera_freeze, projector_drop, projector_silent,
+  // projector_garbage, robot_estop, robot_silent, robot_garbage,
+  // plc_heartbeat_loss. Returns why it cannot (naming the known ones), or nothing.
   std::optional<std::string> simulate_fault(const std::string& fault, bool on);
 
   // Dry runs (a simulated camera): the scene and the camera's true pose during a field.

@@ -5,6 +5,7 @@
 //   thermocellctl wait STATE[,STATE...] [--timeout S]   until the cell is in one of them
 //   thermocellctl summary ID [--json-lines]   a finished job's report in words (or as
 //                                           tools/bench figures)
+//   thermocellctl simulate FAULT [--off]      dry runs: a simulated device's fault, for drills
 // The socket is --socket, else $THERMOCELL_SOCKET, else /run/thermocell/thermocelld.sock.
 // Exit codes: 0 done, 2 no daemon or bad usage, 3 the daemon refused (its reason on stderr),
 // 4 wait timed out or the cell ended in another final state.
@@ -208,6 +209,11 @@ int main(int argc, char** argv) {
   CLI::App* summary_command = app.add_subcommand("summary", "a finished job's report in words");
   summary_command->add_option("ID", job_id)->required();
   summary_command->add_flag("--json-lines", json_lines, "the figures as tools/bench JSON lines");
+  std::string fault;
+  bool fault_off = false;
+  CLI::App* simulate = app.add_subcommand("simulate", "dry runs: set a simulated device's fault (a fault drill)");
+  simulate->add_option("FAULT", fault, "e.g. lamps_silent, camera_freeze, robot_estop (the daemon lists them)")->required();
+  simulate->add_flag("--off", fault_off, "clear the fault again");
   CLI::App* wait = app.add_subcommand("wait", "wait until the cell is in one of STATES (comma-separated)");
   wait->add_option("STATES", states)->required();
   wait->add_option("--timeout", timeout_s, "seconds")->capture_default_str();
@@ -232,6 +238,10 @@ int main(int argc, char** argv) {
     json request = {{"command", command}};
     if (command == "start") request["plan"] = plan;
     if (command == "resume" || command == "job") request["job"] = job_id;
+    if (command == "simulate") {
+      request["fault"] = fault;
+      request["on"] = !fault_off;
+    }
     const json answer = c.ask(request);
     std::cout << answer.dump(2) << "\n";
     if (!answer.value("ok", false)) {

@@ -244,43 +244,24 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   CHECK(daemon.stop(SIGTERM) == 0);
 }
 
-TEST_CASE("Dry run: each simulated device failing in each phase aborts with its reason, lamps off, and resumes", "[e2e]") {
-  struct Case {
-    const char* fault;
-    int field;           // the fault is set while this field is in `phase`
-    const char* phase;
-    const char* reason;  // what the stop reason starts with
-  };
-  // Every device's failures where the device is in use, in field 2. The
-  // projector only matters while it projects: dropped during a lock-in run it
-  // reconnects and blanks, and the run goes on. The robot's link is quiet while it
-  // stands: a robot that stops answering, or answers garbage, during field 1's
-  // lock-in is found by field 2's move.
-  const Case cases[] = {
-      {"lamp_over_temperature", 2, "ReferencePoints", "lamps"},
-      {"lamp_over_temperature", 2, "LockIn", "lamps"},
-      {"lamps_silent", 2, "ReferencePoints", "lamps"},
-      {"lamps_silent", 2, "LockIn", "lamps"},
-      {"lamps_garbage", 2, "ReferencePoints", "lamps"},
-      {"lamps_garbage", 2, "LockIn", "lamps"},
-      {"camera_vanish", 2, "ReferencePoints", "camera"},
-      {"camera_vanish", 2, "LockIn", "camera"},
-      {"camera_freeze", 2, "ReferencePoints", "camera"},
-      {"camera_freeze", 2, "LockIn", "camera"},
-      {"projector_drop", 2, "ReferencePoints", "projector"},
-      {"projector_silent", 2, "ReferencePoints", "projector"},
-      {"projector_garbage", 2, "ReferencePoints", "projector"},
-      {"robot_estop", 2, "ReferencePoints", "robot"},
-      {"robot_estop", 2, "LockIn", "robot"},
-      {"robot_silent", 1, "LockIn", "robot"},
-      {"robot_garbage", 1, "LockIn", "robot"},
-      {"plc_heartbeat_loss", 2, "ReferencePoints", "plc"},
-      {"plc_heartbeat_loss", 2, "LockIn", "plc"},
-  };
+namespace {
+
+// The fault matrix: a fault set while `field` is in `phase`.
+struct FaultCase {
+  const char* fault;
+  int field;
+  const char* phase;
+  const char* reason;  // what the stop reason starts with
+};
+
+// Each case on one daemon: the fault ends the run in Aborted with its reason and
+// the lamps off, field 1 stays complete; with the fault cleared, Clear, Reset and
+// resume reach the same result as a run without fault.
+void run_fault_matrix(const std::vector<FaultCase>& cases) {
   thermocell::test::TempDir dir;
   Daemon daemon(dir);
   daemon.start();
-  for (const Case& c : cases) {
+  for (const FaultCase& c : cases) {
     DYNAMIC_SECTION(c.fault << " in field " << c.field << " " << c.phase) {
       const std::string id = start_job(daemon);
       REQUIRE(thermocell::test::eventually(
@@ -290,9 +271,7 @@ TEST_CASE("Dry run: each simulated device failing in each phase aborts with its 
           },
           30000ms));
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", true}})["ok"] == true);
-      const bool aborted = daemon.reach("Aborted", 30000ms);
-      INFO(daemon.log_tail());
-      REQUIRE(aborted);
+      REQUIRE(daemon.reach("Aborted", 30000ms));
       const json s = daemon.status();
       INFO(s.dump());
       CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::StartsWith(c.reason));
@@ -309,12 +288,49 @@ TEST_CASE("Dry run: each simulated device failing in each phase aborts with its 
       const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
       INFO(resumed.dump());
       REQUIRE(resumed["ok"] == true);
-      const bool complete = daemon.reach("Complete", 60000ms);
-      INFO(daemon.log_tail());
-      REQUIRE(complete);
+      REQUIRE(daemon.reach("Complete", 60000ms));
       check_report(daemon.job(id)["report"]);
     }
   }
+}
+
+}  // namespace
+
+TEST_CASE("Dry run fault matrix: lamps over-temperature, silent or answering exceptions, in each phase", "[e2e]") {
+  run_fault_matrix({{"lamp_over_temperature", 2, "ReferencePoints", "lamps"},
+                    {"lamp_over_temperature", 2, "LockIn", "lamps"},
+                    {"lamps_silent", 2, "ReferencePoints", "lamps"},
+                    {"lamps_silent", 2, "LockIn", "lamps"},
+                    {"lamps_garbage", 2, "ReferencePoints", "lamps"},
+                    {"lamps_garbage", 2, "LockIn", "lamps"}});
+}
+
+TEST_CASE("Dry run fault matrix: the camera vanishing or freezing, in each phase", "[e2e]") {
+  run_fault_matrix({{"camera_vanish", 2, "ReferencePoints", "camera"},
+                    {"camera_vanish", 2, "LockIn", "camera"},
+                    {"camera_freeze", 2, "ReferencePoints", "camera"},
+                    {"camera_freeze", 2, "LockIn", "camera"}});
+}
+
+// The projector only matters while it projects: dropped during a lock-in run it
+// reconnects and blanks, and the run goes on.
+TEST_CASE("Dry run fault matrix: the projector dropping, silent or answering garbage, while it projects", "[e2e]") {
+  run_fault_matrix({{"projector_drop", 2, "ReferencePoints", "projector"},
+                    {"projector_silent", 2, "ReferencePoints", "projector"},
+                    {"projector_garbage", 2, "ReferencePoints", "projector"}});
+}
+
+// The robot's link is quiet while it stands: a robot that stops answering, or
+// answers garbage, during field 1's lock-in is found by field 2's move.
+TEST_CASE("Dry run fault matrix: robot E-stop in each phase, a silent or garbage link at the next move", "[e2e]") {
+  run_fault_matrix({{"robot_estop", 2, "ReferencePoints", "robot"},
+                    {"robot_estop", 2, "LockIn", "robot"},
+                    {"robot_silent", 1, "LockIn", "robot"},
+                    {"robot_garbage", 1, "LockIn", "robot"}});
+}
+
+TEST_CASE("Dry run fault matrix: PLC heartbeat loss in each phase", "[e2e]") {
+  run_fault_matrix({{"plc_heartbeat_loss", 2, "ReferencePoints", "plc"}, {"plc_heartbeat_loss", 2, "LockIn", "plc"}});
 }
 
 TEST_CASE("Dry run: kill -9 mid-field leaves a job that resumes without touching the field complete", "[e2e]") {

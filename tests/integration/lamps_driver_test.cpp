@@ -226,6 +226,9 @@ TEST_CASE("Lamp driver: a device that stops answering times out, and a new link 
   // lamps_silent in the end-to-end fault matrix.)
   std::promise<drivers::Result<drivers::LampReadback>> stale;
   cell.loop.run([&] { cell.lamps->off(soon(clock), [&](auto r) { stale.set_value(std::move(r)); }); });
+  // Long enough for the device to swallow the request, well inside the driver's
+  // 200 ms response timeout.
+  std::this_thread::sleep_for(50ms);
   cell.device.set_link_fault(sim::LinkFault::None);
   auto reopened = std::async(std::launch::async, [&] {
     return cell.loop.call<drivers::Done>([&](auto done) { cell.lamps->configure(soon(clock), done); });

@@ -186,7 +186,7 @@ TEST_CASE("Sequencer: a device fault aborts with its reason, the resumed job mea
   CHECK(std::find(recorder.events.begin(), recorder.events.end(), "resumed: 1 fields to measure") != recorder.events.end());
 }
 
-TEST_CASE("Sequencer: Completing has a deadline; the job aborts with every field kept and resumes", "[sequencer]") {
+TEST_CASE("Sequencer: Completing has a deadline, the job aborts with every field kept and resumes", "[sequencer]") {
   Cell cell;
   cell.loop.run([&] { cell.sequencer->set_completing_deadline({200ms, 0ms}); });
   MemoryRecorder recorder;

@@ -53,8 +53,8 @@ class CellRuntime {
 
   // Dry runs: a fault of a simulated device, on (or off again), for fault drills
   // and the end-to-end tests: lamp_over_temperature, lamps_silent, lamps_garbage,
-  // camera_vanish, camera_freeze, projector_drop, projector_silent,
-  // projector_garbage, robot_estop, robot_silent, robot_garbage,
+  // lamps_drop, camera_vanish, camera_freeze, projector_drop, projector_silent,
+  // projector_garbage, robot_estop, robot_silent, robot_garbage, robot_drop,
   // plc_heartbeat_loss. Returns why it cannot (naming the known ones), or nothing.
   std::optional<std::string> simulate_fault(const std::string& fault, bool on);
 

@@ -79,6 +79,10 @@ void LampSimulator::serve() {
   std::vector<int> clients;
   std::vector<std::uint8_t> query(MODBUS_TCP_MAX_ADU_LENGTH);
   while (running_) {
+    if (drop_clients_.exchange(false)) {
+      for (int c : clients) ::close(c);
+      clients.clear();
+    }
     fd_set readable;
     FD_ZERO(&readable);
     FD_SET(listen_socket_, &readable);

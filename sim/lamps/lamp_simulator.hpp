@@ -55,6 +55,8 @@ class LampSimulator {
   void set_device_fault(bool on) { device_fault_ = on; }
   // Garbage: every request is answered with Modbus exception 4 (server device failure).
   void set_link_fault(LinkFault fault) { link_fault_ = fault; }
+  // Closes every client connection (a controller restarting); it accepts new ones.
+  void drop_clients() { drop_clients_ = true; }
 
  private:
   void serve();
@@ -79,6 +81,7 @@ class LampSimulator {
   std::atomic<bool> over_temperature_{false};
   std::atomic<bool> device_fault_{false};
   std::atomic<LinkFault> link_fault_{LinkFault::None};
+  std::atomic<bool> drop_clients_{false};
   std::atomic<std::uint64_t> telegrams_{0};
   std::atomic<std::uint64_t> watchdog_trips_{0};
 

@@ -634,6 +634,10 @@ RobotSimulatorStatus RobotSimulator::status() const {
 
 void RobotSimulator::set_link_fault(LinkFault fault) { impl_->link_fault = fault; }
 
+void RobotSimulator::drop_eki() {
+  asio::post(impl_->io, [this] { impl_->lost_connection(); });
+}
+
 void RobotSimulator::set_estop(bool on) {
   asio::post(impl_->io, [this, on] { impl_->set_estop(on); });
 }

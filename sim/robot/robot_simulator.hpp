@@ -106,6 +106,9 @@ class RobotSimulator {
   void set_estop(bool on);
   // On the EKI link only; RSI goes on. Garbage: every EKI message sent is malformed XML.
   void set_link_fault(LinkFault fault);
+  // Closes the EKI connection, as a KRC whose EKI channel restarts would; in the
+  // server role it connects again by itself.
+  void drop_eki();
   void restart_rsi();  // like restarting the KRL program after an RSI stop
 
  private:

@@ -296,8 +296,9 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
 
 }  // namespace
 
-TEST_CASE("Dry run fault matrix: lamps over-temperature, silent or answering exceptions, in each phase", "[e2e]") {
+TEST_CASE("Dry run fault matrix: lamps over-temperature, dropping, silent or answering exceptions, in each phase", "[e2e]") {
   run_fault_matrix({{"lamp_over_temperature", 2, "ReferencePoints", "lamps"},
+                    {"lamps_drop", 2, "LockIn", "lamps"},
                     {"lamp_over_temperature", 2, "LockIn", "lamps"},
                     {"lamps_silent", 2, "ReferencePoints", "lamps"},
                     {"lamps_silent", 2, "LockIn", "lamps"},
@@ -322,8 +323,10 @@ TEST_CASE("Dry run fault matrix: the projector dropping, silent or answering gar
 
 // The robot's link is quiet while it stands: a robot that stops answering, or
 // answers garbage, during field 1's lock-in is found by field 2's move.
-TEST_CASE("Dry run fault matrix: robot E-stop in each phase, a silent or garbage link at the next move", "[e2e]") {
+TEST_CASE("Dry run fault matrix: robot E-stop and link drop in each phase, a silent or garbage link at the next move", "[e2e]") {
   run_fault_matrix({{"robot_estop", 2, "ReferencePoints", "robot"},
+                    {"robot_drop", 2, "ReferencePoints", "robot"},
+                    {"robot_drop", 2, "LockIn", "robot"},
                     {"robot_estop", 2, "LockIn", "robot"},
                     {"robot_silent", 1, "LockIn", "robot"},
                     {"robot_garbage", 1, "LockIn", "robot"}});

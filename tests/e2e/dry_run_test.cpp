@@ -1,9 +1,11 @@
 // thermocelld end to end on loopback: a small cell (two fields over a flat plate
 // with two planted defects, two lock-in frequencies) with every device simulated.
 // A complete run finds the defects where they are, with each pose method; each
-// simulated device failing mid-field ends in Aborted with its reason and the
-// lamps off, and the job resumes to the same result; kill -9 mid-field leaves a
-// job that the PLC resumes without touching the field already complete.
+// simulated device failing (dropping, silent, garbage, E-stop, freeze,
+// over-temperature, heartbeat loss) in each phase it is used in, the move
+// included, ends in Aborted with its reason and the lamps off, and the job
+// resumes to the same result; kill -9 mid-field leaves a job that the PLC resumes
+// without touching the field already complete.
 #include <catch2/catch.hpp>
 
 #include <boost/asio/local/stream_protocol.hpp>
@@ -99,9 +101,11 @@ std::string cell_yaml(const fs::path& dir) {
 
 class Daemon {
  public:
-  explicit Daemon(const thermocell::test::TempDir& dir) : socket_((dir.path() / "ctl.sock").string()) {
+  // `scene_extra`: more keys of the scene file (robot simulation faults).
+  explicit Daemon(const thermocell::test::TempDir& dir, const std::string& scene_extra = "")
+      : socket_((dir.path() / "ctl.sock").string()) {
     for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
-    dir.write("scene.yaml", scene_yaml());
+    dir.write("scene.yaml", scene_yaml() + scene_extra);
     cell_ = dir.write("cell.yaml", cell_yaml(dir.path())).string();
     log_ = (dir.path() / "thermocelld.log").string();
   }
@@ -394,5 +398,36 @@ TEST_CASE("Dry run: the robot and the hybrid pose methods find the defects withi
     // Both poses are kept; their disagreement is the cell's health figure.
     for (const json& f : report["fields"]) CHECK(f["robot_vs_pnp"]["mean_mm"].get<double>() > 0);
   }
+  CHECK(daemon.stop(SIGTERM) == 0);
+}
+
+TEST_CASE("Dry run: the robot E-stopped or disconnected mid-move aborts the move, and the job resumes", "[e2e]") {
+  thermocell::test::TempDir dir;
+  // The KRC's moves are counted from 1: field 1's, field 2's (E-stop halfway),
+  // field 2's again after the resume (the EKI link drops halfway), and once more.
+  Daemon daemon(dir, "robot:\n  faults: {estop_in_move: 2, disconnect_in_move: 3}\n");
+  daemon.start();
+  const std::string id = start_job(daemon);
+  REQUIRE(daemon.reach("Aborted", 30000ms));
+  CHECK_THAT(daemon.status()["stop_reason"].get<std::string>(), Catch::StartsWith("robot"));
+  CHECK(daemon.status()["lamps"]["commanded_pct"] == 0.0);
+  CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
+
+  REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "robot_estop"}, {"on", false}})["ok"] == true);
+  const auto resume_after_clear = [&] {
+    REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
+    REQUIRE(daemon.reach("Stopped", 20000ms));
+    REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+    REQUIRE(daemon.reach("Idle", 30000ms));
+    REQUIRE(daemon.ask({{"command", "resume"}, {"job", id}})["ok"] == true);
+  };
+  resume_after_clear();
+  REQUIRE(daemon.reach("Aborted", 30000ms));
+  CHECK_THAT(daemon.status()["stop_reason"].get<std::string>(), Catch::StartsWith("robot"));
+  CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
+
+  resume_after_clear();
+  REQUIRE(daemon.reach("Complete", 60000ms));
+  check_report(daemon.job(id)["report"]);
   CHECK(daemon.stop(SIGTERM) == 0);
 }

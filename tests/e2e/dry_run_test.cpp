@@ -340,44 +340,59 @@ TEST_CASE("Dry run fault matrix: PLC heartbeat loss in each phase", "[e2e]") {
   run_fault_matrix({{"plc_heartbeat_loss", 2, "ReferencePoints", "plc"}, {"plc_heartbeat_loss", 2, "LockIn", "plc"}});
 }
 
-TEST_CASE("Dry run: kill -9 mid-field leaves a job that resumes without touching the field complete", "[e2e]") {
-  thermocell::test::TempDir dir;
-  Daemon daemon(dir);
-  daemon.start();
-  const std::string id = start_job(daemon);
-  REQUIRE(thermocell::test::eventually(
-      [&] {
-        const json s = daemon.status();
-        return s["current_field"] == 2 && s["phase"] == "LockIn";
-      },
-      30000ms));
-  const fs::path field_1 = fs::path(daemon.job(id)["dir"].get<std::string>()) / "fields" / "1";
-  // The reconstruction may still be writing field 1's pose: wait for it.
-  REQUIRE(thermocell::test::eventually([&] { return daemon.status().value("fields_reconstructed", 0) >= 1; }, 10000ms));
-  const auto before = folder_contents(field_1);
-  const int killed = daemon.stop(SIGKILL);
-  CHECK(WIFSIGNALED(killed));
+TEST_CASE("Dry run: kill -9 at any moment leaves a job the PLC resumes without touching what was complete", "[e2e]") {
+  struct Moment {
+    const char* name;
+    const char* state;  // the cell's state when killed
+    int field;          // with Execute: the field and its phase
+    const char* phase;
+    int fields_complete;
+  };
+  const Moment moments[] = {{"field 2 reference points", "Execute", 2, "ReferencePoints", 1},
+                            {"field 2 lock-in", "Execute", 2, "LockIn", 1},
+                            {"building the model", "Completing", 0, "", 2}};
+  for (const Moment& m : moments) {
+    DYNAMIC_SECTION("killed during " << m.name) {
+      thermocell::test::TempDir dir;
+      Daemon daemon(dir);
+      daemon.start();
+      const std::string id = start_job(daemon);
+      const fs::path fields = fs::path(daemon.job(id)["dir"].get<std::string>()) / "fields";
+      REQUIRE(thermocell::test::eventually(
+          [&] {
+            const json s = daemon.status();
+            return s["state"] == m.state && (m.field == 0 || (s["current_field"] == m.field && s["phase"] == m.phase));
+          },
+          30000ms));
+      // Field 1, once its reconstruction has written the pose, must come through
+      // the crash and the resume byte for byte.
+      REQUIRE(thermocell::test::eventually([&] { return daemon.status().value("fields_reconstructed", 0) >= 1; }, 10000ms));
+      const auto before = folder_contents(fields / "1");
+      const int killed = daemon.stop(SIGKILL);
+      CHECK(WIFSIGNALED(killed));
 
-  daemon.start();
-  CHECK(daemon.state() == "Stopped");
-  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
-  const json jobs = daemon.ask({{"command", "jobs"}});
-  REQUIRE(jobs["jobs"].size() == 1);
-  CHECK(jobs["jobs"][0]["resumable"] == true);
-  CHECK(jobs["jobs"][0]["fields_complete"] == 1);
-  // The PLC resumes it: Reset, then Resume of plan 1.
-  const auto reset = plc("reset", 1);
-  INFO(reset.out);
-  REQUIRE(reset.exit_code == 0);
-  REQUIRE(daemon.reach("Idle", 30000ms));
-  const auto resume = plc("resume", 1);
-  INFO(resume.out);
-  REQUIRE(resume.exit_code == 0);
-  REQUIRE(daemon.reach("Complete", 60000ms));
-  CHECK(daemon.status()["job"] == id);
-  check_report(daemon.job(id)["report"]);
-  CHECK(folder_contents(field_1) == before);
-  CHECK(daemon.stop(SIGTERM) == 0);
+      daemon.start();
+      CHECK(daemon.state() == "Stopped");
+      REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
+      const json jobs = daemon.ask({{"command", "jobs"}});
+      REQUIRE(jobs["jobs"].size() == 1);
+      CHECK(jobs["jobs"][0]["resumable"] == true);
+      CHECK(jobs["jobs"][0]["fields_complete"] == m.fields_complete);
+      // The PLC resumes it: Reset, then Resume of plan 1.
+      const auto reset = plc("reset", 1);
+      INFO(reset.out);
+      REQUIRE(reset.exit_code == 0);
+      REQUIRE(daemon.reach("Idle", 30000ms));
+      const auto resume = plc("resume", 1);
+      INFO(resume.out);
+      REQUIRE(resume.exit_code == 0);
+      REQUIRE(daemon.reach("Complete", 60000ms));
+      CHECK(daemon.status()["job"] == id);
+      check_report(daemon.job(id)["report"]);
+      CHECK(folder_contents(fields / "1") == before);
+      CHECK(daemon.stop(SIGTERM) == 0);
+    }
+  }
 }
 
 TEST_CASE("Dry run: the robot and the hybrid pose methods find the defects within their errors", "[e2e]") {

@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <Eigen/Geometry>
+#include <numbers>
 #include <set>
 
 #include "reconstruction/pnp.hpp"
@@ -114,6 +116,21 @@ TEST_CASE("Plan generation on a flat plate keeps the reference points on a regul
       CHECK(p[col].x() == Approx(p[6 + col].x()).margin(2.1));
     }
   }
+}
+
+TEST_CASE("Plan generation does not depend on how the part lies in its coordinates", "[plan]") {
+  // The plate standing upright (its normal along -y) and turned about that normal.
+  Mesh mesh = make_flat_plate(600, 300, 2);
+  const Eigen::Matrix3f turn = (Eigen::AngleAxisf(0.5f, Eigen::Vector3f::UnitY()) *
+                                Eigen::AngleAxisf(static_cast<float>(std::numbers::pi / 2), Eigen::Vector3f::UnitX()))
+                                   .toRotationMatrix();
+  for (auto& v : mesh.vertices) v = turn * v + Eigen::Vector3f(100, 200, 300);
+  for (auto& n : mesh.normals) n = turn * n;
+  const PlanRequest r = thesis_request();
+  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  CHECK(plan.columns == 4);
+  CHECK(plan.rows == 3);
+  check_plan(mesh, r, plan);
 }
 
 TEST_CASE("Plan generation on a dome tilts each camera onto the normal", "[plan]") {

@@ -304,6 +304,9 @@ class GridPlanner {
         projector_(mesh, index_) {
     for (float a : areas_) total_area_ += a;
     compute_coordinates();
+    if (!(std::min(a_max_ - a_min_, b_max_ - b_min_) > 1e-3)) {
+      throw std::runtime_error("the mesh has no extent along its surface (all vertices on a line)");
+    }
     if (b_max_ - b_min_ > a_max_ - a_min_) {  // the image width goes along the longer side
       map_.swap_sides();
       compute_coordinates();

@@ -436,7 +436,6 @@ void KukaRobot::read() {
       link_lost(ec == asio::error::eof ? "the robot closed the connection" : ec.message());
       return;
     }
-    last_message_real_ = std::chrono::steady_clock::now();
     const auto out = framer_.feed(std::string_view(read_buffer_.data(), n));
     if (!out.error.empty()) {
       ++stats_.protocol_errors;
@@ -449,6 +448,9 @@ void KukaRobot::read() {
         logging::get("robot")->warn("EKI from {}: {} in '{}'", link_.eki.to_string(), decoded.error, text.substr(0, 120));
         continue;
       }
+      // Only a message we can read shows the KRC alive: one that answers nothing
+      // but garbage is as dead as a silent one, and the heartbeat says so.
+      last_message_real_ = std::chrono::steady_clock::now();
       on_message(*decoded.message);
       if (generation != generation_ || !socket_) return;
     }
@@ -513,13 +515,13 @@ void KukaRobot::schedule_reconnect() {
 }
 
 void KukaRobot::heartbeat() {
-  // A state query every heartbeat; no message at all for three heartbeats: the link is dead
-  // even if TCP has not noticed (a pulled cable, a KRC that froze).
+  // A state query every heartbeat; no readable message for three heartbeats: the link is
+  // dead even if TCP has not noticed (a pulled cable, a KRC that froze or talks garbage).
   const std::uint64_t generation = generation_;
   const auto period = std::chrono::milliseconds(link_.eki_heartbeat_ms);
   if (std::chrono::steady_clock::now() - last_message_real_ > 3 * period) {
     ++stats_.heartbeat_timeouts;
-    link_lost("no message for " + std::to_string(3 * link_.eki_heartbeat_ms) + " ms");
+    link_lost("no readable message for " + std::to_string(3 * link_.eki_heartbeat_ms) + " ms");
     return;
   }
   send(eki::encode(eki::StateQuery{next_sequence_++}));

@@ -176,6 +176,19 @@ TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes ba
   CHECK(cell.simulator->status().moves_received == 3);
 }
 
+TEST_CASE("Robot link: a KRC that answers nothing but garbage is lost to the heartbeat, like a silent one", "[robot]") {
+  for (const sim::LinkFault fault : {sim::LinkFault::Garbage, sim::LinkFault::Silent}) {
+    RobotCell cell;
+    cell.bring_up();
+    cell.simulator->set_link_fault(fault);
+    // Three heartbeats without a readable message.
+    REQUIRE(eventually([&] { return cell.faults >= 1; }, std::chrono::milliseconds(5 * cell.link.eki_heartbeat_ms)));
+    CHECK(cell.last_fault_status == static_cast<int>(DeviceStatus::Disconnected));
+    CHECK(cell.robot->statistics().heartbeat_timeouts == 1);
+    if (fault == sim::LinkFault::Garbage) CHECK(cell.robot->statistics().protocol_errors >= 2);
+  }
+}
+
 TEST_CASE("Robot link: stop works while a move is pending", "[robot]") {
   RobotCell cell;
   cell.bring_up();

@@ -10,6 +10,8 @@
 #include <optional>
 #include <stdexcept>
 
+#include <opencv2/imgproc.hpp>
+
 #include "reconstruction/geometry.hpp"
 #include "reconstruction/projection.hpp"
 
@@ -71,10 +73,18 @@ PartFrame part_frame(const Mesh& mesh, const std::vector<float>& areas) {
   x_ref.normalize();
   const Eigen::Vector3d y_ref = frame.e3.cross(x_ref);
   std::vector<Eigen::Vector2d> flat(mesh.vertices.size());
+  std::vector<cv::Point2f> flat_f(mesh.vertices.size());
   for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
     const Eigen::Vector3d d = mesh.vertices[i].cast<double>() - centroid;
     flat[i] = {d.dot(x_ref), d.dot(y_ref)};
+    flat_f[i] = {static_cast<float>(flat[i].x()), static_cast<float>(flat[i].y())};
   }
+  // Every rectangle's extents are those of the outline's convex hull: a few hundred
+  // points to turn through 180 angles instead of every vertex.
+  std::vector<int> hull_indices;
+  cv::convexHull(flat_f, hull_indices, false, false);
+  std::vector<Eigen::Vector2d> hull;
+  for (const int i : hull_indices) hull.push_back(flat[static_cast<std::size_t>(i)]);
   struct Rectangle {
     double angle_deg, area, extent_u, extent_v;
   };
@@ -83,7 +93,7 @@ PartFrame part_frame(const Mesh& mesh, const std::vector<float>& areas) {
     const double angle = step * std::numbers::pi / 180;
     const Eigen::Vector2d u(std::cos(angle), std::sin(angle)), v(-std::sin(angle), std::cos(angle));
     double u_min = std::numeric_limits<double>::infinity(), u_max = -u_min, v_min = u_min, v_max = -u_min;
-    for (const auto& p : flat) {
+    for (const auto& p : hull) {
       u_min = std::min(u_min, p.dot(u));
       u_max = std::max(u_max, p.dot(u));
       v_min = std::min(v_min, p.dot(v));
@@ -441,7 +451,7 @@ class GridPlanner {
   MeshIndex index_;
   FieldProjector projector_;
   double total_area_ = 0;
-  std::vector<double> a_, b_, h_;  // vertex coordinates along e1, e2, e3
+  std::vector<double> a_, b_, h_;  // vertex coordinates in map_: along the surface (a, b), off it (h)
   double a_min_, a_max_, b_min_, b_max_;
 };
 

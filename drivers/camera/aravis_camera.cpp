@@ -273,11 +273,8 @@ void AravisCamera::lost_camera(const std::string& why) {
     const std::uint64_t expected = last_frame_id_ ? next_frame_id(*last_frame_id_) : 0;
     sink_->on_frame_lost(expected, 0);
   }
-  if (averaging_ && average_done_) {
-    auto done = std::move(average_done_);
-    boost::asio::post(io_, [done = std::move(done), e] { done(e); });
-  }
-  streaming_ = averaging_ = false;
+  fail_average(e);
+  streaming_ = false;
   sink_ = nullptr;
   state_ = LifecycleState::Error;
   // The sequencer hears of it first: tearing down a vanished camera waits for
@@ -291,6 +288,12 @@ void AravisCamera::lost_camera(const std::string& why) {
                                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count());
   reconnecting_ = true;
   next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
+}
+
+void AravisCamera::fail_average(const DeviceError& e) {
+  if (averaging_ && average_done_) reply<AveragedFrame>(std::move(average_done_), e);
+  average_done_ = nullptr;
+  averaging_ = false;
 }
 
 void AravisCamera::flush_stream() {
@@ -313,12 +316,9 @@ void AravisCamera::pump_stream() {
   if (buffer == nullptr) {
     const auto now = std::chrono::steady_clock::now();
     if (averaging_ && now > average_deadline_) {
-      auto done = std::move(average_done_);
-      averaging_ = false;
       arv_camera_stop_acquisition(cam(camera_), nullptr);
-      const DeviceError e = error(DeviceStatus::Timeout, "averaging: " + std::to_string(average_got_) + " of " +
-                                                            std::to_string(average_wanted_) + " frames before the deadline");
-      boost::asio::post(io_, [done = std::move(done), e] { done(e); });
+      fail_average(error(DeviceStatus::Timeout, "averaging: " + std::to_string(average_got_) + " of " +
+                                                    std::to_string(average_wanted_) + " frames before the deadline"));
       return;
     }
     // Repeated pop timeouts while frames are due: the camera froze.
@@ -535,12 +535,8 @@ void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
     // A spot grab the sequencer abandoned (an abort during reference points) ends
     // here too; left running until its deadline, it kept the camera "busy" for the
     // Reset and the resumed field after it.
-    if (averaging_ && average_done_) {
-      auto grab = std::move(average_done_);
-      const DeviceError e = error(DeviceStatus::Cancelled, "averaging cancelled: the camera was stopped");
-      boost::asio::post(io_, [grab = std::move(grab), e] { grab(e); });
-    }
-    streaming_ = averaging_ = false;
+    fail_average(error(DeviceStatus::Cancelled, "averaging cancelled: the camera was stopped"));
+    streaming_ = false;
     sink_ = nullptr;
     if (stream_ != nullptr) {
       guint64 completed = 0, failures = 0, underruns = 0;

@@ -79,6 +79,7 @@ class AravisCamera final : public Camera {
   void close();                        // camera thread
   void pump_stream();
   void flush_stream();                  // camera thread, while streaming
+  void fail_average(const DeviceError& e);  // camera thread: ends the grab in progress, if any, with e
   void on_buffer(void* buffer);        // camera thread
   void lost_camera(const std::string& why);  // camera thread
   void set_frame_rate(double real_hz, std::string& error);

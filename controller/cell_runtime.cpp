@@ -184,23 +184,24 @@ std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault,
   const sim::LinkFault silent = on ? sim::LinkFault::Silent : sim::LinkFault::None;
   const sim::LinkFault garbage = on ? sim::LinkFault::Garbage : sim::LinkFault::None;
   // Each fault with what sets it; none when the device is not simulated.
-  const std::map<std::string, std::function<void()>> faults = {
-      {"lamp_over_temperature", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_over_temperature(on); }) : nullptr},
-      {"lamps_silent", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_link_fault(silent); }) : nullptr},
-      {"lamps_garbage", lamp_sim_ ? std::function<void()>([&] { lamp_sim_->set_link_fault(garbage); }) : nullptr},
-      {"lamps_drop", lamp_sim_ ? std::function<void()>([&] { if (on) lamp_sim_->drop_clients(); }) : nullptr},
-      {"camera_vanish", camera_sim_ ? std::function<void()>([&] { on ? camera_sim_->stop() : camera_sim_->start(); }) : nullptr},
+  using Action = std::function<void()>;
+  const auto when = [](const void* device, Action set) { return device != nullptr ? std::move(set) : Action(); };
+  const std::map<std::string, Action> faults = {
+      {"lamp_over_temperature", when(lamp_sim_.get(), [&] { lamp_sim_->set_over_temperature(on); })},
+      {"lamps_silent", when(lamp_sim_.get(), [&] { lamp_sim_->set_link_fault(silent); })},
+      {"lamps_garbage", when(lamp_sim_.get(), [&] { lamp_sim_->set_link_fault(garbage); })},
+      {"lamps_drop", when(lamp_sim_.get(), [&] { if (on) lamp_sim_->drop_clients(); })},
+      {"camera_vanish", when(camera_sim_.get(), [&] { on ? camera_sim_->stop() : camera_sim_->start(); })},
       // Every GVSP packet lost: the camera answers its registers and sends no frame.
-      {"camera_freeze", camera_sim_ ? std::function<void()>([&] { camera_sim_->set_packet_loss(on ? 1.0 : 0.0); }) : nullptr},
-      {"projector_drop", projector_sim_ ? std::function<void()>([&] { if (on) projector_sim_->drop_client(); }) : nullptr},
-      {"projector_silent", projector_sim_ ? std::function<void()>([&] { projector_sim_->set_link_fault(silent); }) : nullptr},
-      {"projector_garbage", projector_sim_ ? std::function<void()>([&] { projector_sim_->set_link_fault(garbage); }) : nullptr},
-      {"robot_estop", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_estop(on); }) : nullptr},
-      {"robot_silent", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_link_fault(silent); }) : nullptr},
-      {"robot_garbage", robot_sim_ ? std::function<void()>([&] { robot_sim_->set_link_fault(garbage); }) : nullptr},
-      {"robot_drop", robot_sim_ ? std::function<void()>([&] { if (on) robot_sim_->drop_eki(); }) : nullptr},
-      {"plc_heartbeat_loss",
-       plc_sim_ ? std::function<void()>([&] { on ? plc_sim_->stop_heartbeat() : plc_sim_->start_heartbeat(); }) : nullptr},
+      {"camera_freeze", when(camera_sim_.get(), [&] { camera_sim_->set_packet_loss(on ? 1.0 : 0.0); })},
+      {"projector_drop", when(projector_sim_.get(), [&] { if (on) projector_sim_->drop_client(); })},
+      {"projector_silent", when(projector_sim_.get(), [&] { projector_sim_->set_link_fault(silent); })},
+      {"projector_garbage", when(projector_sim_.get(), [&] { projector_sim_->set_link_fault(garbage); })},
+      {"robot_estop", when(robot_sim_.get(), [&] { robot_sim_->set_estop(on); })},
+      {"robot_silent", when(robot_sim_.get(), [&] { robot_sim_->set_link_fault(silent); })},
+      {"robot_garbage", when(robot_sim_.get(), [&] { robot_sim_->set_link_fault(garbage); })},
+      {"robot_drop", when(robot_sim_.get(), [&] { if (on) robot_sim_->drop_eki(); })},
+      {"plc_heartbeat_loss", when(plc_sim_.get(), [&] { on ? plc_sim_->stop_heartbeat() : plc_sim_->start_heartbeat(); })},
   };
   const auto it = faults.find(fault);
   if (it == faults.end() || !it->second) {

@@ -10,11 +10,13 @@
 #include <algorithm>
 #include <chrono>
 #include <iostream>
+#include <tuple>
 
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
 #include "reconstruction/pnp.hpp"
 #include "sequencer/plan_generator.hpp"
+#include "tools/grid_option.hpp"
 
 namespace {
 
@@ -22,12 +24,6 @@ using nlohmann::json;
 namespace fs = std::filesystem;
 constexpr int kBadInput = 2;
 constexpr int kNoPlan = 3;
-
-bool parse_grid(const std::string& text, int& columns, int& rows) {
-  char x = 0;
-  std::istringstream parse(text);
-  return static_cast<bool>(parse >> columns >> x >> rows) && x == 'x' && parse.peek() == EOF;
-}
 
 json summary_of(const thermocell::sequencer::GeneratedPlan& generated, const fs::path& out, double seconds) {
   double min_spread = 1e300, sum_spread = 0, min_ratio = 1e300;
@@ -82,10 +78,12 @@ int main(int argc, char** argv) {
   request.standoff_mm = standoff_mm;
   request.overlap = overlap;
   request.point_margin = point_margin;
-  if (!parse_grid(points_grid, request.point_columns, request.point_rows)) {
+  const auto points = thermocell::tools::parse_grid(points_grid);
+  if (!points) {
     std::cerr << "thermocell-plan: --points: expected COLUMNSxROWS such as 3x3, got '" << points_grid << "'\n";
     return kBadInput;
   }
+  std::tie(request.point_columns, request.point_rows) = *points;
   if (mesh_file.empty() && template_file.empty()) {
     std::cerr << "thermocell-plan: give the part: --mesh FILE, or --template PLAN with a part\n";
     return kBadInput;

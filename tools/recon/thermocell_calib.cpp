@@ -7,11 +7,13 @@
 
 #include <fstream>
 #include <iostream>
+#include <tuple>
 
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "reconstruction/handeye.hpp"
 #include "reconstruction/intrinsic_calibration.hpp"
+#include "tools/grid_option.hpp"
 
 namespace {
 
@@ -24,9 +26,9 @@ int intrinsics_command(const std::vector<std::string>& files, const std::string&
   thermocell::CircleGrid grid;
   grid.spacing_mm = spacing_mm;
   grid.asymmetric = asymmetric;
-  char x = 0;
-  std::istringstream parse(grid_text);
-  if (!(parse >> grid.columns >> x >> grid.rows) || x != 'x' || grid.columns < 2 || grid.rows < 2) {
+  const auto size = thermocell::tools::parse_grid(grid_text);
+  if (size) std::tie(grid.columns, grid.rows) = *size;
+  if (!size || grid.columns < 2 || grid.rows < 2) {
     std::cerr << "thermocell-calib intrinsics: --grid: expected COLUMNSxROWS such as 7x6, got '" << grid_text << "'\n";
     return kBadInput;
   }

@@ -251,7 +251,7 @@ void Sequencer::make_all_safe(std::function<void(std::string)> done) {
   auto step = std::make_shared<std::function<void(std::size_t)>>();
   *step = [this, problems, list, step, done = std::move(done)](std::size_t i) mutable {
     if (i == list->size()) {
-      devices_.lamps.off(clock_.now() + settings_.safe_margin, [problems, step, done](Result<drivers::LampReadback> r) mutable {
+      devices_.lamps.off(safe_soon(), [problems, step, done](Result<drivers::LampReadback> r) mutable {
         if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + std::string("lamps not confirmed off: ") + r.error().to_string();
         auto finish = std::move(done);
         *step = nullptr;
@@ -259,7 +259,7 @@ void Sequencer::make_all_safe(std::function<void(std::string)> done) {
       });
       return;
     }
-    (*list)[i]->make_safe(clock_.now() + settings_.safe_margin, [problems, step, i, list](Result<> r) {
+    (*list)[i]->make_safe(safe_soon(), [problems, step, i, list](Result<> r) {
       if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + r.error().to_string();
       (*step)(i + 1);
     });

@@ -97,6 +97,7 @@ class Sequencer {
   void bring_up(std::size_t index, std::function<void(std::optional<drivers::DeviceError>)> done);
   std::vector<drivers::Device*> devices() const;
   Clock::time_point soon() const { return clock_.now() + settings_.margin; }
+  Clock::time_point safe_soon() const { return clock_.now() + settings_.safe_margin; }  // one make-safe step
 
   boost::asio::io_context& io_;
   Devices devices_;

@@ -56,12 +56,12 @@ void check_plan(const Mesh& mesh, const PlanRequest& r, const GeneratedPlan& pla
     }
     CHECK(cells.size() == points);
     // On the surface normal at the stand-off: the optical axis meets the surface
-    // 550 mm away, square to it.
+    // the stand-off away, square to it.
     const auto& depth = projector.depth_buffer();
     const int cu = static_cast<int>(std::lround(r.camera.cx)), cv = static_cast<int>(std::lround(r.camera.cy));
     INFO("field " << f.plan.id << " (row " << f.row << ", column " << f.column << ") at "
                   << f.plan.base_from_cam.translation().transpose());
-    CHECK(depth.at(cu, cv) == Approx(550).margin(0.5));
+    CHECK(depth.at(cu, cv) == Approx(r.standoff_mm).margin(0.5));
   }
   std::size_t missed = 0;
   for (bool seen : inner) missed += seen ? 0 : 1;

@@ -12,13 +12,14 @@ option(THERMOCELL_BUILD_TESTS "Build the test suite" ON)
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
 
-# Every target includes with paths from the repository root ("config/clock.hpp"),
+# Every target includes with paths from the repository root ("core/clock.hpp"),
 # so the first path component of an include names the layer; tools/check-layers
 # relies on that.
 set(THERMOCELL_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 
 # Layers, bottom-up (ARCHITECTURE.md "Layout"). Each folder adds one library whose
 # link dependencies name only the layers below it.
+add_subdirectory(core)
 add_subdirectory(reconstruction)
 add_subdirectory(protocols)
 add_subdirectory(config)

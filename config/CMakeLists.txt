@@ -1,10 +1,5 @@
-# Typed configuration and the runtime basics every device layer shares: the
-# clock, the error root and the logging setup.
+# Typed configuration: the cell, plan and scene files, parsed and checked.
 add_library(thermocell_config STATIC
-  error.cpp
-  clock.cpp
-  asio_clock.cpp
-  logging.cpp
   yaml_reader.cpp
   load.cpp
   describe.cpp
@@ -18,4 +13,4 @@ add_library(thermocell_config STATIC
   asio_listen.cpp)
 thermocell_target_defaults(thermocell_config)
 target_link_libraries(thermocell_config
-  PUBLIC thermocell_reconstruction thermocell_protocols yaml-cpp spdlog::spdlog Boost::headers Threads::Threads opencv_core)
+  PUBLIC thermocell_core thermocell_reconstruction thermocell_protocols yaml-cpp opencv_core)

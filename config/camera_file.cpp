@@ -4,7 +4,7 @@
 #include <opencv2/core.hpp>
 #include <sstream>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 #include "config/load.hpp"
 #include "config/yaml_writer.hpp"
 #include "reconstruction/frames.hpp"

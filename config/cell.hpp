@@ -11,6 +11,7 @@
 
 #include "config/plan.hpp"
 #include "config/scene.hpp"
+#include "core/logging.hpp"
 #include "protocols/lamp_registers.hpp"
 #include "protocols/projector_dialect.hpp"
 #include "reconstruction/camera.hpp"
@@ -122,12 +123,7 @@ struct StorageConfig {
   double min_free_gb = 2;
 };
 
-struct LoggingConfig {
-  spdlog::level::level_enum level = spdlog::level::info;
-  std::filesystem::path file;  // empty: stderr only
-  int max_file_mb = 20;
-  int max_files = 5;
-};
+using LoggingConfig = logging::Settings;
 
 struct RealtimeConfig {
   enum class Policy { Off, BestEffort, Enforce };

@@ -14,7 +14,7 @@
 #include <utility>
 #include <vector>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 #include "reconstruction/rigid.hpp"
 
 namespace thermocell::config {

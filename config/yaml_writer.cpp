@@ -3,7 +3,7 @@
 #include <cmath>
 #include <fstream>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 
 namespace thermocell::config {
 

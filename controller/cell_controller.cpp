@@ -8,7 +8,7 @@
 #include <thread>
 
 #include "config/load.hpp"
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "config/part_mesh.hpp"
 
 namespace thermocell::controller {
@@ -29,19 +29,6 @@ sequencer::FieldRunnerSettings runner_settings(const config::CellConfig& cell) {
   return s;
 }
 
-// Stop reason codes of the PLC status block (drivers/plc/REGISTER_MAP.md), by the
-// device the reason names first.
-std::uint16_t stop_reason_code(const std::string& reason) {
-  if (reason.empty()) return 0;
-  static const std::map<std::string, std::uint16_t> kCodes = {
-      {"aborted by command", 1}, {"robot", 2},   {"lamps", 3},          {"projector", 4},
-      {"camera", 5},             {"plc", 6},     {"storage", 7},        {"reconstruction", 8}};
-  for (const auto& [prefix, code] : kCodes) {
-    if (reason.rfind(prefix, 0) == 0) return code;
-  }
-  return 9;
-}
-
 const std::map<std::string, PackMlCommand>& commands() {
   static const std::map<std::string, PackMlCommand> kCommands = {
       {"reset", PackMlCommand::Reset}, {"stop", PackMlCommand::Stop},   {"hold", PackMlCommand::Hold},
@@ -49,7 +36,17 @@ const std::map<std::string, PackMlCommand>& commands() {
   return kCommands;
 }
 
-json refused(const std::string& why) { return {{"ok", false}, {"error", why}}; }
+using plc::CommandResult;
+
+// A refusal: the PLC sees `code` in its command result register, the operator the words.
+CellController::Answer refused(CommandResult code, const std::string& why) {
+  return {code, {{"ok", false}, {"error", why}}};
+}
+CellController::Answer refused(const std::string& why) { return refused(CommandResult::InvalidInState, why); }
+CellController::Answer accepted(json body) {
+  body["ok"] = true;
+  return {CommandResult::Accepted, std::move(body)};
+}
 
 int worker_threads() {
   // Half the cores: the other half serve the camera stream, RSI and the loop.
@@ -70,11 +67,11 @@ CellController::CellController(boost::asio::io_context& io, const config::CellCo
   sequencer_.on_change([this](const sequencer::SequencerStatus& s) {
     logging::get("controller")
         ->info("{}{}{}", to_string(s.state), s.current_field != 0 ? fmt::format(", field {}", s.current_field) : "",
-               s.stop_reason.empty() ? "" : ", stop reason: " + s.stop_reason);
+               s.stop ? ", stop reason: " + s.stop->to_string() : "");
     publish();
   });
   runtime_.plc().set_command_handler([this](const drivers::PlcRequest& r) { return plc_command(r); });
-  runtime_.plc().set_fault_handler([this](const drivers::DeviceError& e) {
+  runtime_.plc().set_fault_handler([this](const Fault& e) {
     logging::get("plc")->error("{}; aborting whatever runs", e.to_string());
     sequencer_.fault(e);
   });
@@ -91,7 +88,7 @@ std::optional<std::string> CellController::interlock_problem() const {
 
 json CellController::handle(const json& request) {
   if (!request.is_object() || !request.contains("command") || !request["command"].is_string()) {
-    return refused("expected {\"command\": NAME, ...}");
+    return refused("expected {\"command\": NAME, ...}").body;
   }
   const std::string name = request["command"].get<std::string>();
   const auto text = [&](const char* key) {
@@ -103,32 +100,36 @@ json CellController::handle(const json& request) {
     if (name == "status") return {{"ok", true}, {"status", status()}};
     if (name == "jobs") return jobs();
     if (name == "job") return job(text("job"));
-    if (name == "start") return start(text("plan"));
-    if (name == "resume") return resume(text("job"));
+    if (name == "start") return start(text("plan")).body;
+    if (name == "resume") return resume(text("job")).body;
     if (name == "simulate") {
       const bool on = !request.contains("on") || request.value("on", true);
-      if (const auto why = runtime_.simulate_fault(text("fault"), on)) return refused(*why);
+      if (const auto why = runtime_.simulate_fault(text("fault"), on)) return refused(*why).body;
       return {{"ok", true}};
     }
     const auto c = commands().find(name);
-    if (c != commands().end()) return command(c->second);
+    if (c != commands().end()) return command(c->second).body;
   } catch (const std::exception& e) {
     logging::get("controller")->error("operator command {}: {}", name, e.what());
-    return refused(e.what());
+    return refused(e.what()).body;
   }
-  return refused("unknown command '" + name + "' (status, start, resume, stop, hold, unhold, abort, reset, clear, jobs, job)");
+  return refused(CommandResult::Unknown,
+                 "unknown command '" + name + "' (status, start, resume, stop, hold, unhold, abort, reset, clear, jobs, job)")
+      .body;
 }
 
-json CellController::command(PackMlCommand c) {
+CellController::Answer CellController::command(PackMlCommand c) {
   if (c == PackMlCommand::Reset || c == PackMlCommand::Unhold) {
-    if (const auto problem = interlock_problem()) return refused(std::string(to_string(c)) + " refused: " + *problem);
+    if (const auto problem = interlock_problem()) {
+      return refused(CommandResult::BlockedByInterlock, std::string(to_string(c)) + " refused: " + *problem);
+    }
   }
   const sequencer::Transition t = sequencer_.command(c);
   if (!t.accepted) return refused(t.reason);
-  return {{"ok", true}, {"state", std::string(to_string(t.to))}};
+  return accepted({{"state", std::string(to_string(t.to))}});
 }
 
-json CellController::start(const std::string& reference) {
+CellController::Answer CellController::start(const std::string& reference) {
   if (reference.empty()) return refused("start needs a plan: its number in the cell file, its name or a plan file");
   const config::PlanConfig* plan = nullptr;
   std::optional<config::PlanConfig> from_file;
@@ -150,20 +151,20 @@ json CellController::start(const std::string& reference) {
   return run_job(std::move(job), *plan, false);
 }
 
-json CellController::resume(const std::string& id) {
+CellController::Answer CellController::resume(const std::string& id) {
   if (id.empty()) return refused("resume needs a job id (thermocellctl jobs lists them)");
   if (state() != PackMlState::Idle) {
     return refused("resume is allowed only in Idle (now " + std::string(to_string(state())) + "): Reset first");
   }
   auto job = std::make_unique<Job>(store_.open(id));
-  if (job->finished()) return refused("job " + id + " is complete: nothing to resume");
+  if (job->finished()) return refused(CommandResult::NothingToResume, "job " + id + " is complete: nothing to resume");
   const config::PlanConfig plan = config::load_plan(job->dir() / "plan.yaml");
   logging::get("controller")->info("job {}: resuming, {} of {} fields already complete", id, job->completed_fields().size(),
                                    plan.fields.size());
   return run_job(std::move(job), plan, true);
 }
 
-json CellController::resume_plan(int plan_number) {
+CellController::Answer CellController::resume_plan(int plan_number) {
   const auto entry = std::find_if(cell_.plans.begin(), cell_.plans.end(),
                                   [&](const auto& e) { return e.number == plan_number; });
   if (entry == cell_.plans.end()) {
@@ -173,12 +174,14 @@ json CellController::resume_plan(int plan_number) {
   const auto newest = std::find_if(jobs.rbegin(), jobs.rend(), [&](const JobSummary& j) {
     return j.resumable && j.plan_name == entry->plan.name;
   });
-  if (newest == jobs.rend()) return refused("nothing to resume: no resumable job of plan '" + entry->plan.name + "'");
+  if (newest == jobs.rend()) {
+    return refused(CommandResult::NothingToResume, "nothing to resume: no resumable job of plan '" + entry->plan.name + "'");
+  }
   return resume(newest->id);
 }
 
-json CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
-  if (const auto problem = interlock_problem()) return refused("Start refused: " + *problem);
+CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
+  if (const auto problem = interlock_problem()) return refused(CommandResult::BlockedByInterlock, "Start refused: " + *problem);
   reconstruction_.reset();
   recorder_.reset();
   job_ = std::move(job);
@@ -200,7 +203,7 @@ json CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig&
   if (!selected.accepted) return refused(selected.reason);
   const sequencer::Transition t = sequencer_.command(PackMlCommand::Start);
   if (!t.accepted) return refused(t.reason);
-  return {{"ok", true}, {"job", job_->id()}, {"resumed", resumed}, {"state", std::string(to_string(t.to))}};
+  return accepted({{"job", job_->id()}, {"resumed", resumed}, {"state", std::string(to_string(t.to))}});
 }
 
 json CellController::status() const {
@@ -210,7 +213,11 @@ json CellController::status() const {
               {"current_field", s.current_field},
               {"fields_done", s.fields_done},
               {"fields_total", s.fields_total},
-              {"stop_reason", s.stop_reason}};
+              {"stop_reason", s.stop_reason()}};
+  if (s.stop) {
+    out["stop_source"] = std::string(to_string(s.stop->source));
+    out["stop_status"] = std::string(to_string(s.stop->status));
+  }
   const drivers::Interlocks i = runtime_.plc().interlocks();
   out["interlocks"] = {{"door_closed", i.door_closed}, {"safety_circuit_ok", i.safety_circuit_ok}};
   const drivers::LampReadback lamps = runtime_.lamp_readback();
@@ -237,7 +244,7 @@ json CellController::jobs() const {
 }
 
 json CellController::job(const std::string& id) const {
-  if (id.empty()) return refused("job needs a job id");
+  if (id.empty()) return refused("job needs a job id").body;
   const Job j = store_.open(id);
   json out = {{"ok", true}, {"id", j.id()}, {"dir", fs::absolute(j.dir()).string()}, {"last_event", j.last_event()},
               {"fields_complete", j.completed_fields()}};
@@ -250,7 +257,7 @@ json CellController::job(const std::string& id) const {
 }
 
 plc::CommandResult CellController::plc_command(const drivers::PlcRequest& request) {
-  json answer;
+  Answer answer;
   switch (request.command) {
     case PackMlCommand::Start: answer = start(std::to_string(request.plan_number)); break;
     case PackMlCommand::Resume: answer = resume_plan(request.plan_number); break;
@@ -262,19 +269,17 @@ plc::CommandResult CellController::plc_command(const drivers::PlcRequest& reques
     case PackMlCommand::Clear: answer = command(request.command); break;
     default: return plc::CommandResult::Unknown;
   }
-  if (answer.value("ok", false)) return plc::CommandResult::Accepted;
-  const std::string why = answer.value("error", "");
-  logging::get("plc")->warn("PLC {} refused: {}", to_string(request.command), why);
-  if (why.find("interlocks open") != std::string::npos) return plc::CommandResult::BlockedByInterlock;
-  if (why.rfind("nothing to resume", 0) == 0) return plc::CommandResult::NothingToResume;
-  return plc::CommandResult::InvalidInState;
+  if (answer.result != CommandResult::Accepted) {
+    logging::get("plc")->warn("PLC {} refused: {}", to_string(request.command), answer.body.value("error", ""));
+  }
+  return answer.result;
 }
 
 void CellController::publish() {
   const sequencer::SequencerStatus s = sequencer_.status();
   drivers::CellStatus status;
   status.state = s.state;
-  status.stop_reason = stop_reason_code(s.stop_reason);
+  status.stop_reason = s.stop ? plc::stop_reason_code(s.stop->source) : 0;
   status.warnings = runtime_.plc().interlocks().all_ok() ? 0 : 1;
   status.current_field = static_cast<std::uint16_t>(s.current_field);
   status.total_fields = static_cast<std::uint16_t>(s.fields_total);

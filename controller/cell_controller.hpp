@@ -35,18 +35,24 @@ class CellController {
   CellController(boost::asio::io_context& io, const config::CellConfig& cell, CellRuntime& runtime, const Clock& clock);
   ~CellController();
 
+  // A command's outcome: the PLC's result code and the JSON the operator sees.
+  struct Answer {
+    plc::CommandResult result = plc::CommandResult::Accepted;
+    nlohmann::json body;
+  };
+
   nlohmann::json handle(const nlohmann::json& request);
   nlohmann::json status() const;
   PackMlState state() const { return sequencer_.status().state; }
   sequencer::Sequencer& sequencer() { return sequencer_; }
 
  private:
-  nlohmann::json command(PackMlCommand command);
-  nlohmann::json start(const std::string& plan_reference);
-  nlohmann::json resume(const std::string& job_id);
+  Answer command(PackMlCommand command);
+  Answer start(const std::string& plan_reference);
+  Answer resume(const std::string& job_id);
   // The PLC's Resume: the newest resumable job of the plan with this number.
-  nlohmann::json resume_plan(int plan_number);
-  nlohmann::json run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed);
+  Answer resume_plan(int plan_number);
+  Answer run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed);
   nlohmann::json jobs() const;
   nlohmann::json job(const std::string& job_id) const;
   std::optional<std::string> interlock_problem() const;

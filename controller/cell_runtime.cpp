@@ -5,7 +5,7 @@
 #include <functional>
 #include <map>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "reconstruction/frames.hpp"
 
 namespace thermocell::controller {
@@ -24,7 +24,7 @@ class CellRuntime::SceneLamps final : public drivers::Lamps {
   void activate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.activate(d, std::move(done)); }
   void deactivate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.deactivate(d, std::move(done)); }
   void make_safe(drivers::Deadline d, drivers::Completion<> done) override { lamps_.make_safe(d, std::move(done)); }
-  void set_fault_handler(std::function<void(const drivers::DeviceError&)> handler) override {
+  void set_fault_handler(std::function<void(const Fault&)> handler) override {
     lamps_.set_fault_handler(std::move(handler));
   }
   void start(const drivers::ExcitationCommand& command, drivers::Deadline d,

@@ -9,7 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "config/cell.hpp"
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "drivers/camera/aravis_camera.hpp"
 #include "drivers/kuka/kuka_robot.hpp"
 #include "drivers/lamps/modbus_lamps.hpp"

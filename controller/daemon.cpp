@@ -11,11 +11,11 @@
 #include <memory>
 #include <optional>
 
-#include "config/asio_clock.hpp"
-#include "config/clock.hpp"
-#include "config/error.hpp"
+#include "core/asio_clock.hpp"
+#include "core/clock.hpp"
+#include "core/error.hpp"
 #include "config/load.hpp"
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "controller/cell_controller.hpp"
 #include "controller/cell_runtime.hpp"
 #include "controller/exit_codes.hpp"

@@ -5,7 +5,7 @@
 
 #include <memory>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "controller/report.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/frames.hpp"
@@ -91,7 +91,7 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
     job_.field_complete(field.field_id, clock_.now(), {{"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}});
     if (options_.reconstruction != nullptr) options_.reconstruction->add_field(dir);
   } catch (const std::exception& e) {
-    done(drivers::DeviceError{"storage", drivers::DeviceStatus::DeviceFault,
+    done(Fault{FaultSource::Storage, FaultStatus::DeviceFault,
                               "field " + std::to_string(field.field_id) + " not stored: " + e.what()});
     return;
   }
@@ -115,10 +115,10 @@ void StoreRecorder::finish(drivers::Completion<> done) {
   options_.reconstruction->finish(
       job_.dir() / "model", [this, inputs, &io, done = std::move(done)](std::optional<ReconstructionSummary> summary, std::string error) {
         // On a reconstruction worker.
-        std::optional<drivers::DeviceError> failure;
+        std::optional<Fault> failure;
         int defects = 0;
         if (!summary) {
-          failure = drivers::DeviceError{"reconstruction", drivers::DeviceStatus::DeviceFault, error};
+          failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, error};
         } else {
           try {
             inputs->reconstruction = &*summary;
@@ -127,7 +127,7 @@ void StoreRecorder::finish(drivers::Completion<> done) {
             defects = static_cast<int>(report["defects"].size());
             write_atomically(job_.dir() / "report.json", report.dump(2) + "\n");
           } catch (const std::exception& e) {
-            failure = drivers::DeviceError{"storage", drivers::DeviceStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
+            failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
           }
         }
         boost::asio::post(io, [this, failure, defects, done] {

@@ -9,8 +9,8 @@
 #include <string_view>
 #include <vector>
 
-#include "config/clock.hpp"
-#include "config/error.hpp"
+#include "core/clock.hpp"
+#include "core/error.hpp"
 
 // Job storage as ARCHITECTURE.md "Job directory" lays it out:
 //   jobs/<job-id>/plan.yaml       the plan as run (copied)

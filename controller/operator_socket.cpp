@@ -11,8 +11,8 @@
 #include <istream>
 #include <memory>
 
-#include "config/error.hpp"
-#include "config/logging.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::controller {
 using boost::asio::local::stream_protocol;

@@ -13,7 +13,7 @@
 #include <fstream>
 #include <limits>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "controller/job_store.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/model_export.hpp"

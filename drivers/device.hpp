@@ -6,71 +6,43 @@
 #include <utility>
 #include <variant>
 
-#include "config/clock.hpp"
-#include "config/error.hpp"
+#include "core/clock.hpp"
+#include "core/fault.hpp"
 
 namespace thermocell::drivers {
 
-// Every device failure maps to one of these (like modbus_strerror's table), so the
-// sequencer, the journal and the PLC stop reason speak one vocabulary.
-enum class DeviceStatus {
-  Ok,
-  Timeout,          // no answer before the deadline
-  Disconnected,     // the link dropped or could not be opened
-  ProtocolError,    // an answer we cannot parse or did not expect
-  DeviceFault,      // the device reports a fault (over-temperature, drive error)
-  Refused,          // the device or its safety refused the command
-  InvalidState,     // the command is not allowed in the driver's lifecycle state
-  Cancelled,        // superseded or aborted by us (stop, shutdown)
-  SafetyStop,       // E-stop, safety circuit, protective stop
-  ConfigurationError,
-};
-std::string_view to_string(DeviceStatus status);
-
-struct DeviceError {
-  std::string device;  // "robot", "lamps", ...
-  DeviceStatus status = DeviceStatus::Ok;
-  std::string detail;  // what happened, in words a maintenance engineer can act on
-  std::string to_string() const;
-};
-
-// Thrown only at setup (composition, configure from the daemon's start); in the
-// cycle, operations return DeviceError through their completion instead.
-class DeviceException : public Error {
- public:
-  explicit DeviceException(DeviceError error);
-  const DeviceError& error() const { return error_; }
-
- private:
-  DeviceError error_;
-};
+// Operations report failures as a typed Fault (core/fault.hpp).
+using thermocell::Fault;
+using thermocell::FaultException;
+using thermocell::FaultSource;
+using thermocell::FaultStatus;
 
 struct Done {};
 
-// The outcome of a device operation: a value or a DeviceError.
+// The outcome of a device operation: a value or a Fault.
 template <class T = Done>
 class Result {
  public:
   Result(T value) : outcome_(std::move(value)) {}  // NOLINT(google-explicit-constructor)
-  Result(DeviceError error) : outcome_(std::move(error)) {}  // NOLINT(google-explicit-constructor)
+  Result(Fault error) : outcome_(std::move(error)) {}  // NOLINT(google-explicit-constructor)
 
   bool ok() const { return std::holds_alternative<T>(outcome_); }
   explicit operator bool() const { return ok(); }
   const T& value() const {
-    if (!ok()) throw DeviceException(error());
+    if (!ok()) throw FaultException(error());
     return std::get<T>(outcome_);
   }
-  const DeviceError& error() const { return std::get<DeviceError>(outcome_); }
+  const Fault& error() const { return std::get<Fault>(outcome_); }
 
  private:
-  std::variant<T, DeviceError> outcome_;
+  std::variant<T, Fault> outcome_;
 };
 
 // When an operation must have completed, on the injected clock.
 using Deadline = Clock::time_point;
 
 // Completion handlers run on the event-loop thread that owns the driver, exactly
-// once per operation: with the result, a DeviceError, or Timeout at the deadline.
+// once per operation: with the result, a Fault, or Timeout at the deadline.
 template <class T = Done>
 using Completion = std::function<void(Result<T>)>;
 
@@ -100,7 +72,7 @@ class Device {
 
   // A fault the device raises on its own (over-temperature, E-stop, lost stream),
   // outside any operation. Called on the event-loop thread.
-  virtual void set_fault_handler(std::function<void(const DeviceError&)> handler) = 0;
+  virtual void set_fault_handler(std::function<void(const Fault&)> handler) = 0;
 };
 
 }  // namespace thermocell::drivers

@@ -12,6 +12,21 @@ std::string_view to_string(UnitMode mode) {
   return "unknown";
 }
 
+std::uint16_t stop_reason_code(FaultSource source) {
+  switch (source) {
+    case FaultSource::Operator: return 1;
+    case FaultSource::Robot: return 2;
+    case FaultSource::Lamps: return 3;
+    case FaultSource::Projector: return 4;
+    case FaultSource::Camera: return 5;
+    case FaultSource::Plc: return 6;
+    case FaultSource::Storage: return 7;
+    case FaultSource::Reconstruction: return 8;
+    case FaultSource::Sequencer: return 9;
+  }
+  return 9;
+}
+
 std::string_view to_string(CommandResult result) {
   switch (result) {
     case CommandResult::None: return "none";

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <string_view>
 
+#include "core/fault.hpp"
 #include "protocols/packml.hpp"
 
 // The PLC's view of thermocell: holding registers of thermocell's Modbus TCP
@@ -59,6 +60,9 @@ struct StatusBlock {
   JobResult job_result = JobResult::None;
   std::uint16_t defect_count = 0;
 };
+
+// Register 104, what ended the last run (REGISTER_MAP.md): a code per fault source.
+std::uint16_t stop_reason_code(FaultSource source);
 
 // `registers`: the command block as read from the server's table. Unknown
 // command numbers decode as they are; the server answers them with Unknown.

@@ -1,4 +1,4 @@
-# Pure computation: geometry, camera, lock-in, mesh... Depends on nothing of ours.
+# Pure computation: geometry, camera, lock-in, mesh... Depends only on core.
 add_library(thermocell_reconstruction STATIC
   rigid.cpp
   frames.cpp
@@ -23,7 +23,7 @@ add_library(thermocell_reconstruction STATIC
   model_export.cpp
   field_io.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
-target_link_libraries(thermocell_reconstruction PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
+target_link_libraries(thermocell_reconstruction PUBLIC thermocell_core Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PUBLIC nlohmann_json::nlohmann_json)
 # The lock-in accumulation is the hot loop of every field: full vectorisation.
 set_source_files_properties(lockin.cpp PROPERTIES COMPILE_OPTIONS "-O3")

@@ -1,17 +1,16 @@
 #include "sequencer/field_runner.hpp"
 
-#include <boost/asio/steady_timer.hpp>
-
 #include <fmt/format.h>
-#include <opencv2/core.hpp>
 
-#include "config/logging.hpp"
+#include <atomic>
+#include <stdexcept>
+
+#include "core/logging.hpp"
 
 namespace thermocell::sequencer {
 
-using drivers::DeviceError;
-using drivers::DeviceStatus;
 using drivers::Result;
+using S = FieldState;
 
 std::string_view to_string(FieldPhase phase) {
   switch (phase) {
@@ -19,9 +18,67 @@ std::string_view to_string(FieldPhase phase) {
     case FieldPhase::Move: return "Move";
     case FieldPhase::ReferencePoints: return "ReferencePoints";
     case FieldPhase::LockIn: return "LockIn";
-    case FieldPhase::Done: return "Done";
+    case FieldPhase::Persist: return "Persist";
+    case FieldPhase::Cleanup: return "Cleanup";
   }
   return "unknown";
+}
+
+std::string_view to_string(FieldState state) {
+  switch (state) {
+    case S::Idle: return "Idle";
+    case S::Move: return "Move";
+    case S::BackgroundBlank: return "BackgroundBlank";
+    case S::BackgroundGrab: return "BackgroundGrab";
+    case S::PointProject: return "PointProject";
+    case S::PointGrab: return "PointGrab";
+    case S::PointBlank: return "PointBlank";
+    case S::StreamOn: return "StreamOn";
+    case S::LampsOn: return "LampsOn";
+    case S::Record: return "Record";
+    case S::LampsOff: return "LampsOff";
+    case S::StreamOff: return "StreamOff";
+    case S::StillnessCheck: return "StillnessCheck";
+    case S::Persist: return "Persist";
+    case S::CleanupLamps: return "CleanupLamps";
+    case S::CleanupStream: return "CleanupStream";
+    case S::CleanupProjector: return "CleanupProjector";
+  }
+  return "unknown";
+}
+
+FieldPhase phase_of(FieldState state) {
+  switch (state) {
+    case S::Idle: return FieldPhase::Idle;
+    case S::Move: return FieldPhase::Move;
+    case S::BackgroundBlank:
+    case S::BackgroundGrab:
+    case S::PointProject:
+    case S::PointGrab:
+    case S::PointBlank: return FieldPhase::ReferencePoints;
+    case S::StreamOn:
+    case S::LampsOn:
+    case S::Record:
+    case S::LampsOff:
+    case S::StreamOff:
+    case S::StillnessCheck: return FieldPhase::LockIn;
+    case S::Persist: return FieldPhase::Persist;
+    case S::CleanupLamps:
+    case S::CleanupStream:
+    case S::CleanupProjector: return FieldPhase::Cleanup;
+  }
+  return FieldPhase::Idle;
+}
+
+void FieldRunnerSettings::check() const {
+  const auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("FieldRunnerSettings: ") + what);
+  };
+  require(intrinsics.width_px > 0 && intrinsics.height_px > 0, "intrinsics without an image size");
+  require(spot_search_radius_px > 0, "spot_search_radius_px must be above 0");
+  require(margin > Clock::duration::zero(), "margin must be above 0");
+  require(safe_margin > Clock::duration::zero(), "safe_margin must be above 0");
+  require(tick > std::chrono::milliseconds::zero(), "tick must be above 0");
 }
 
 namespace {
@@ -35,14 +92,45 @@ cv::Mat view_of(const drivers::AveragedFrame& f) {
   return cv::Mat(f.height, f.width, CV_32FC1, const_cast<float*>(f.pixels.data()));
 }
 
+// The device a state waits for, named when the state outlives its deadline.
+FaultSource source_of(FieldState state) {
+  switch (state) {
+    case S::Move: return FaultSource::Robot;
+    case S::BackgroundBlank:
+    case S::PointProject:
+    case S::PointBlank:
+    case S::CleanupProjector: return FaultSource::Projector;
+    case S::BackgroundGrab:
+    case S::PointGrab:
+    case S::StreamOn:
+    case S::Record:
+    case S::StreamOff:
+    case S::CleanupStream: return FaultSource::Camera;
+    case S::LampsOn:
+    case S::LampsOff:
+    case S::CleanupLamps: return FaultSource::Lamps;
+    case S::Persist: return FaultSource::Storage;
+    case S::Idle:
+    case S::StillnessCheck: return FaultSource::Sequencer;
+  }
+  return FaultSource::Sequencer;
+}
+
+}  // namespace
+
 // Frames from the camera's thread straight into the demodulator; the loop only
-// reads the flags. The stream starts before the lamps, so the demodulator (which
-// needs the lamps' phase reference) is attached once they are on; frames before
-// that are not part of the run and are dropped. The demodulator is read (finish)
-// after the stream has stopped.
-class DemodulatorSink final : public drivers::FrameSink {
+// reads the flags on its Tick. The stream starts before the lamps, so the
+// demodulator (which needs the lamps' phase reference) is attached once they are
+// on; frames before that are not part of the run and are dropped.
+class FieldRunner::DemodulatorSink final : public drivers::FrameSink {
  public:
-  void attach(LockInDemodulator& demodulator) { demodulator_.store(&demodulator, std::memory_order_release); }
+  // Before each stream: no demodulator, no flags.
+  void reset() {
+    demodulator_.store(nullptr, std::memory_order_release);
+    complete_.store(false);
+    lost_.store(false);
+  }
+  void attach(LockInDemodulator* demodulator) { demodulator_.store(demodulator, std::memory_order_release); }
   void on_frame(const drivers::FrameView& f) override {
     LockInDemodulator* d = demodulator_.load(std::memory_order_acquire);
     if (d == nullptr) return;
@@ -62,45 +150,206 @@ class DemodulatorSink final : public drivers::FrameSink {
   std::atomic<bool> lost_{false};
 };
 
-}  // namespace
-
 struct FieldRunner::Run {
   config::PlanConfig plan;
   config::FieldPlan field;
+  JobRecorder* recorder = nullptr;
   drivers::Completion<FieldResult> done;
   FieldResult result;
-  std::size_t point = 0;
-  std::size_t step = 0;
+  std::optional<Fault> failure;    // set on the way into the cleanup
+  Clock::time_point deadline;      // of the current state
+  std::size_t point = 0;           // reference point being measured
+  std::size_t step = 0;            // lock-in frequency being measured
   cv::Mat background;
   std::unique_ptr<LockInDemodulator> demodulator;
-  std::unique_ptr<DemodulatorSink> sink;
-  Clock::time_point step_deadline;
-  bool streaming = false;
-  std::unique_ptr<boost::asio::steady_timer> poll;
+  drivers::StreamStats stream;
+};
+
+// The table, read like the list in the header: in state `from`, event `on` runs the
+// action, which returns the next state. A Failed or Abort event that no row names
+// leads from any measuring state to the cleanup (on_failure).
+const FieldRunner::Row FieldRunner::kTable[] = {
+    {S::Move, Kind::Done, &FieldRunner::after_move},
+    {S::BackgroundBlank, Kind::Done, &FieldRunner::after_background_blank},
+    {S::BackgroundGrab, Kind::Done, &FieldRunner::after_background},
+    {S::PointProject, Kind::Done, &FieldRunner::after_project},
+    {S::PointGrab, Kind::Done, &FieldRunner::after_point_grab},
+    {S::PointBlank, Kind::Done, &FieldRunner::after_point_blank},
+    {S::StreamOn, Kind::Done, &FieldRunner::after_stream_on},
+    {S::LampsOn, Kind::Done, &FieldRunner::after_lamps_on},
+    {S::Record, Kind::Tick, &FieldRunner::on_record_tick},
+    {S::LampsOff, Kind::Done, &FieldRunner::after_lamps_off},
+    {S::StreamOff, Kind::Done, &FieldRunner::after_stream_off},
+    {S::StillnessCheck, Kind::Done, &FieldRunner::after_stillness_check},
+    {S::Persist, Kind::Done, &FieldRunner::after_persist},
+    // The cleanup goes on whatever each step answers.
+    {S::CleanupLamps, Kind::Done, &FieldRunner::after_cleanup_lamps},
+    {S::CleanupLamps, Kind::Failed, &FieldRunner::after_cleanup_lamps},
+    {S::CleanupStream, Kind::Done, &FieldRunner::after_cleanup_stream},
+    {S::CleanupStream, Kind::Failed, &FieldRunner::after_cleanup_stream},
+    {S::CleanupProjector, Kind::Done, &FieldRunner::after_cleanup_projector},
+    {S::CleanupProjector, Kind::Failed, &FieldRunner::after_cleanup_projector},
 };
 
 FieldRunner::FieldRunner(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock)
-    : io_(io), devices_(devices), settings_(std::move(settings)), clock_(clock) {}
+    : devices_(devices),
+      settings_(std::move(settings)),
+      clock_(clock),
+      timer_(io),
+      sink_(std::make_unique<DemodulatorSink>()) {
+  settings_.check();
+}
 
-FieldRunner::~FieldRunner() = default;
+FieldRunner::~FieldRunner() { sink_->attach(nullptr); }
 
-void FieldRunner::run(const config::PlanConfig& plan, const config::FieldPlan& field, drivers::Completion<FieldResult> done) {
+// ---- the machine ----
+
+void FieldRunner::run(const config::PlanConfig& plan, const config::FieldPlan& field, JobRecorder& recorder,
+                      drivers::Completion<FieldResult> done) {
   if (run_) {
-    done(DeviceError{"sequencer", DeviceStatus::InvalidState, "a field is already running"});
+    done(Fault{FaultSource::Sequencer, FaultStatus::InvalidState, "a field is already running"});
     return;
   }
-  run_ = std::make_shared<Run>();
+  run_ = std::make_unique<Run>();
   run_->plan = plan;
   run_->field = field;
+  run_->recorder = &recorder;
   run_->done = std::move(done);
   run_->result.field_id = field.id;
   run_->result.started = clock_.now();
-  run_->poll = std::make_unique<boost::asio::steady_timer>(io_);
-  move();
+  start_ticking();
+  // Like an event: called from a completion (the sequencer starting the next field
+  // when one ends), what the entry raises waits for the event being processed.
+  const bool outermost = !dispatching_;
+  dispatching_ = true;
+  enter(S::Move);
+  if (outermost) {
+    dispatching_ = false;
+    drain();
+  }
 }
 
+void FieldRunner::abort(const Fault& why) {
+  if (run_) dispatch(FieldEvent{Kind::Abort, 0, {}, why});
+}
+
+void FieldRunner::tick() {
+  if (run_) dispatch(FieldEvent{Kind::Tick, 0, {}, std::nullopt});
+}
+
+void FieldRunner::start_ticking() {
+  timer_.expires_after(settings_.tick);
+  timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || !run_) return;
+    tick();
+    if (run_) start_ticking();
+  });
+}
+
+void FieldRunner::dispatch(FieldEvent event) {
+  queue_.push_back(std::move(event));
+  drain();
+}
+
+void FieldRunner::drain() {
+  if (dispatching_) return;  // run to completion: the loop below takes it next
+  dispatching_ = true;
+  while (!queue_.empty()) {
+    const FieldEvent next = std::move(queue_.front());
+    queue_.pop_front();
+    process(next);
+  }
+  dispatching_ = false;
+}
+
+void FieldRunner::process(const FieldEvent& e) {
+  if (!run_) return;
+  // A completion of an operation the machine no longer waits for (the state it was
+  // started in was left for the cleanup) changes nothing.
+  if ((e.kind == Kind::Done || e.kind == Kind::Failed) && e.operation != operation_) return;
+  for (const Row& row : kTable) {
+    if (row.from == state_ && row.on == e.kind) {
+      enter((this->*row.action)(e));
+      return;
+    }
+  }
+  const bool cleaning = phase_of(state_) == FieldPhase::Cleanup;
+  if (e.kind == Kind::Tick) {
+    if (!cleaning && clock_.now() > run_->deadline) {
+      enter(on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{source_of(state_), FaultStatus::Timeout,
+          fmt::format("field {}: state {} did not end before its deadline", run_->field.id, to_string(state_))}}));
+    }
+    return;
+  }
+  if (!cleaning && (e.kind == Kind::Failed || e.kind == Kind::Abort)) enter(on_failure(e));
+}
+
+// Starts the state's device operation. The completion of the operation started
+// last is the only one the machine listens to.
+template <class T>
+drivers::Completion<T> FieldRunner::reply() {
+  return [this, operation = ++operation_](Result<T> r) {
+    if (r.ok()) {
+      if constexpr (std::is_same_v<T, drivers::Done>) {
+        dispatch(FieldEvent{Kind::Done, operation, {}, std::nullopt});
+      } else {
+        dispatch(FieldEvent{Kind::Done, operation, r.value(), std::nullopt});
+      }
+    } else {
+      dispatch(FieldEvent{Kind::Failed, operation, {}, r.error()});
+    }
+  };
+}
+
+void FieldRunner::enter(FieldState next) {
+  state_ = next;
+  if (next == S::Idle) {
+    finish();
+    return;
+  }
+  if (next != S::Record) run_->deadline = soon();
+  const Eigen::Vector3d* point =
+      run_->point < run_->field.reference_points_in_part.size() ? &run_->field.reference_points_in_part[run_->point] : nullptr;
+  const int frames = run_->plan.frames_per_reference_point;
+  switch (next) {
+    case S::Move: move(); return;
+    case S::BackgroundBlank: devices_.projector.blank(soon(), reply<drivers::Done>()); return;
+    case S::BackgroundGrab: devices_.camera.grab_average(frames, soon(), reply<drivers::AveragedFrame>()); return;
+    case S::PointProject: devices_.projector.project_point(*point, soon(), reply<drivers::Done>()); return;
+    case S::PointGrab: devices_.camera.grab_average(frames, soon(), reply<drivers::AveragedFrame>()); return;
+    case S::PointBlank: devices_.projector.blank(soon(), reply<drivers::Done>()); return;
+    case S::StreamOn:
+      devices_.robot.mark_standstill_reference();
+      sink_->reset();
+      // Counted as streaming from the request on: frames may reach the sink before
+      // the completion does, so a failure in between must still stop the stream.
+      streaming_ = true;
+      devices_.camera.start_stream({run_->plan.lockin[run_->step].frame_rate_hz}, *sink_, soon(), reply<drivers::Done>());
+      return;
+    case S::LampsOn: lamps_on(); return;
+    case S::Record: {
+      // The window's own time from t0, plus the slack; Ticks look at the sink.
+      const config::LockInStep& step = run_->plan.lockin[run_->step];
+      const double periods = step.transient_periods + step.measurement_periods;
+      run_->deadline = run_->result.lockin.back().phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
+      return;
+    }
+    case S::LampsOff:
+    case S::CleanupLamps: devices_.lamps.off(next == S::LampsOff ? soon() : safe_soon(), reply<drivers::LampReadback>()); return;
+    case S::StreamOff:
+    case S::CleanupStream:
+      devices_.camera.stop_stream(next == S::StreamOff ? soon() : safe_soon(), reply<drivers::StreamStats>());
+      return;
+    case S::StillnessCheck: stillness_check(); return;
+    case S::Persist: run_->recorder->persist(run_->result, reply<drivers::Done>()); return;
+    case S::CleanupProjector: devices_.projector.blank(safe_soon(), reply<drivers::Done>()); return;
+    case S::Idle: return;
+  }
+}
+
+// ---- entry actions ----
+
 void FieldRunner::move() {
-  phase_ = FieldPhase::Move;
   drivers::MoveCommand command;
   command.field_id = run_->field.id;
   command.base_from_tool_target = run_->field.base_from_cam * settings_.flange_from_cam.inverse();
@@ -110,94 +359,12 @@ void FieldRunner::move() {
   command.speed_pct = run_->plan.robot.speed_pct;
   logging::get("sequencer")->info("field {}: moving", run_->field.id);
   // The robot driver adds its own deadline from distance and speed; this is the outer bound.
-  devices_.robot.move(command, clock_.now() + settings_.margin * 10, [this, run = run_](Result<drivers::MoveDone> r) {
-    if (run != run_) return;
-    if (!r.ok()) {
-      fail(r.error());
-      return;
-    }
-    run->result.move = r.value();
-    run->result.base_from_cam_robot = r.value().base_from_tool_actual * settings_.flange_from_cam;
-    if (run->plan.pose_method == config::PoseMethod::Robot || run->field.reference_points_in_part.empty()) {
-      lockin_step();
-    } else {
-      reference_points();
-    }
-  });
+  run_->deadline = clock_.now() + settings_.margin * 10;
+  devices_.robot.move(command, run_->deadline, reply<drivers::MoveDone>());
 }
 
-void FieldRunner::reference_points() {
-  phase_ = FieldPhase::ReferencePoints;
-  // The background first, with the projector dark: spots are found against it.
-  devices_.projector.blank(clock_.now() + settings_.margin, [this, run = run_](Result<> blanked) {
-    if (run != run_) return;
-    if (!blanked.ok()) {
-      fail(blanked.error());
-      return;
-    }
-    devices_.camera.grab_average(run->plan.frames_per_reference_point, clock_.now() + settings_.margin,
-                                 [this, run](Result<drivers::AveragedFrame> f) {
-                                   if (run != run_) return;
-                                   if (!f.ok()) {
-                                     fail(f.error());
-                                     return;
-                                   }
-                                   run->background = view_of(f.value()).clone();  // kept for every point of the field
-                                   run->point = 0;
-                                   next_point();
-                                 });
-  });
-}
-
-void FieldRunner::next_point() {
-  if (run_->point == run_->field.reference_points_in_part.size()) {
-    lockin_step();
-    return;
-  }
-  const Eigen::Vector3d p = run_->field.reference_points_in_part[run_->point];
-  devices_.projector.project_point(p, clock_.now() + settings_.margin, [this, run = run_, p](Result<> lit) {
-    if (run != run_) return;
-    if (!lit.ok()) {
-      fail(lit.error());
-      return;
-    }
-    devices_.camera.grab_average(run->plan.frames_per_reference_point, clock_.now() + settings_.margin,
-                                 [this, run, p](Result<drivers::AveragedFrame> f) {
-                                   if (run != run_) return;
-                                   if (!f.ok()) {
-                                     fail(f.error());
-                                     return;
-                                   }
-                                   SpotObservation o;
-                                   o.index = static_cast<int>(run->point);
-                                   o.point_in_part = p;
-                                   const Eigen::Vector3d in_cam = run->result.base_from_cam_robot.inverse() * p;
-                                   o.predicted_px = project(settings_.intrinsics, in_cam);
-                                   SpotOptions options;
-                                   options.predicted_px = o.predicted_px;
-                                   options.search_radius_px = settings_.spot_search_radius_px;
-                                   o.detection = detect_spot(view_of(f.value()), run->background, options);
-                                   run->result.spots.push_back(std::move(o));
-                                   devices_.projector.blank(clock_.now() + settings_.margin, [this, run](Result<> dark) {
-                                     if (run != run_) return;
-                                     if (!dark.ok()) {
-                                       fail(dark.error());
-                                       return;
-                                     }
-                                     ++run->point;
-                                     next_point();
-                                   });
-                                 });
-  });
-}
-
-void FieldRunner::lockin_step() {
-  phase_ = FieldPhase::LockIn;
-  if (run_->step == run_->plan.lockin.size()) {
-    succeed();
-    return;
-  }
-  const config::LockInStep step = run_->plan.lockin[run_->step];
+void FieldRunner::lamps_on() {
+  const config::LockInStep& step = run_->plan.lockin[run_->step];
   const double periods = step.transient_periods + step.measurement_periods;
   drivers::ExcitationCommand command;
   command.frequency_hz = step.frequency_hz;
@@ -206,149 +373,156 @@ void FieldRunner::lockin_step() {
   command.max_on_time = seconds(periods / step.frequency_hz) + settings_.margin;
   logging::get("sequencer")->info("field {}: lock-in at {} Hz, {} + {} periods", run_->field.id, step.frequency_hz,
                                   step.transient_periods, step.measurement_periods);
-  devices_.robot.mark_standstill_reference();
-  // The stream first, then the lamps: a camera takes a while (the simulated one up
-  // to 100 ms of real time) to send its first frame, which must not eat into the
-  // transient periods the window starts after.
-  run_->sink = std::make_unique<DemodulatorSink>();
-  // Counted as streaming from the request on: frames may reach the sink before the
-  // completion does, so an abort in between must still stop the stream before the
-  // sink goes away.
-  run_->streaming = true;
-  devices_.camera.start_stream({step.frame_rate_hz}, *run_->sink, clock_.now() + settings_.margin,
-                               [this, run = run_, step, periods, command](Result<> started) {
-    if (run != run_) return;
-    if (!started.ok()) {
-      fail(started.error());
-      return;
-    }
-    devices_.lamps.start(command, clock_.now() + settings_.margin, [this, run, step, periods](Result<drivers::ExcitationStarted> s) {
-      if (run != run_) return;
-      if (!s.ok()) {
-        fail(s.error());
-        return;
-      }
-      LockInOutcome outcome;
-      outcome.step = step;
-      outcome.phase_reference = s.value().phase_reference;
-      run->result.lockin.push_back(outcome);
-      LockInSettings settings;
-      settings.width = settings_.intrinsics.width_px;
-      settings.height = settings_.intrinsics.height_px;
-      settings.frequency_hz = step.frequency_hz;
-      settings.phase_reference_s = to_seconds(outcome.phase_reference);
-      settings.transient_periods = step.transient_periods;
-      settings.measurement_periods = step.measurement_periods;
-      run->demodulator = std::make_unique<LockInDemodulator>(settings);
-      run->sink->attach(*run->demodulator);
-      run->step_deadline = outcome.phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
-      // Poll the sink's flags on the loop: the camera thread never calls into the loop.
-      auto poll = std::make_shared<std::function<void()>>();
-      *poll = [this, run, poll] {
-        if (run != run_) return;
-        // Ending the poll destroys this lambda: keep what is needed on the stack.
-        FieldRunner* const self = this;
-        const std::shared_ptr<std::function<void()>> keep = poll;
-        if (run->sink->lost()) {
-          const double f = run->plan.lockin[run->step].frequency_hz;
-          *keep = nullptr;
-          self->fail(DeviceError{"camera", DeviceStatus::DeviceFault,
-                                 "a frame was lost during the lock-in run at " + std::to_string(f) + " Hz: the field is void"},
-                     true);
-          return;
-        }
-        if (run->sink->complete()) {
-          *keep = nullptr;
-          self->finish_lockin();
-          return;
-        }
-        if (clock_.now() > run->step_deadline) {
-          *keep = nullptr;
-          self->fail(DeviceError{"camera", DeviceStatus::Timeout, "the lock-in window did not fill before its deadline"});
-          return;
-        }
-        run->poll->expires_after(std::chrono::milliseconds(5));
-        run->poll->async_wait([poll](const boost::system::error_code& ec) {
-          if (!ec && *poll) (*poll)();
-        });
-      };
-      (*poll)();
-    });
-  });
+  devices_.lamps.start(command, soon(), reply<drivers::ExcitationStarted>());
 }
 
-void FieldRunner::finish_lockin() {
-  devices_.camera.stop_stream(clock_.now() + settings_.margin, [this, run = run_](Result<drivers::StreamStats> stopped) {
-    if (run != run_) return;
-    run->streaming = false;
-    if (!stopped.ok()) {
-      fail(stopped.error());
-      return;
-    }
-    devices_.lamps.off(clock_.now() + settings_.margin, [this, run, stats = stopped.value()](Result<drivers::LampReadback> off) {
-      if (run != run_) return;
-      if (!off.ok()) {
-        fail(off.error());
-        return;
-      }
-      LockInOutcome& outcome = run->result.lockin.back();
-      outcome.stream = stats;
-      outcome.result = run->demodulator->finish();
-      outcome.standstill = devices_.robot.standstill_report();
-      if (!outcome.standstill.still) {
-        fail(DeviceError{"robot", DeviceStatus::DeviceFault,
-                         "the robot moved during the lock-in run (" + std::to_string(outcome.standstill.max_translation_mm) +
-                             " mm): the field is void"});
-        return;
-      }
-      if (!outcome.result.valid) {
-        const LockInStats& st = outcome.result.stats;
-        fail(DeviceError{"camera", DeviceStatus::DeviceFault,
-                         fmt::format("lock-in record at {} Hz not valid: {} ({} frames used, {} discarded, interval {:.4f} s "
-                                     "mean, {:.4f} s max, jitter {:.4f} s rms, {} id gaps)",
-                                     outcome.step.frequency_hz, outcome.result.invalid_reason, st.frames_used,
-                                     st.frames_discarded, st.mean_interval_s, st.max_interval_s, st.interval_jitter_rms_s,
-                                     st.gaps)},
-             true);
-        return;
-      }
-      ++run->step;
-      lockin_step();
-    });
-  });
+void FieldRunner::stillness_check() {
+  // Decided here, raised as the state's own completion so that the table says where it leads.
+  LockInOutcome& outcome = run_->result.lockin.back();
+  outcome.stream = run_->stream;
+  outcome.result = run_->demodulator->finish();
+  outcome.standstill = devices_.robot.standstill_report();
+  auto done = reply<drivers::Done>();
+  if (!outcome.standstill.still) {
+    done(Fault{FaultSource::Robot, FaultStatus::DeviceFault,
+               fmt::format("the robot moved during the lock-in run ({:.3f} mm): the field is void",
+                           outcome.standstill.max_translation_mm)});
+    return;
+  }
+  if (!outcome.result.valid) {
+    const LockInStats& st = outcome.result.stats;
+    done(Fault{FaultSource::Camera, FaultStatus::MeasurementVoid,
+               fmt::format("lock-in record at {} Hz not valid: {} ({} frames used, {} discarded, interval {:.4f} s "
+                           "mean, {:.4f} s max, jitter {:.4f} s rms, {} id gaps)",
+                           outcome.step.frequency_hz, outcome.result.invalid_reason, st.frames_used, st.frames_discarded,
+                           st.mean_interval_s, st.max_interval_s, st.interval_jitter_rms_s, st.gaps)});
+    return;
+  }
+  done(drivers::Done{});
 }
 
-void FieldRunner::abort(const std::string& why) {
-  if (run_) fail(DeviceError{"sequencer", DeviceStatus::Cancelled, why});
-}
-
-void FieldRunner::succeed() {
-  phase_ = FieldPhase::Done;
-  auto run = std::move(run_);
+// Entering Idle: the run ends. `done` is called last, and may start the next field.
+void FieldRunner::finish() {
+  timer_.cancel();
+  sink_->attach(nullptr);
+  std::unique_ptr<Run> run = std::move(run_);
+  if (run->failure) {
+    run->done(*run->failure);
+    return;
+  }
   run->result.finished = clock_.now();
-  logging::get("sequencer")->info("field {}: measured", run->field.id);
+  logging::get("sequencer")->info("field {}: measured and stored", run->field.id);
   run->done(std::move(run->result));
 }
 
-void FieldRunner::fail(DeviceError error, bool voided) {
-  // The field's own cleanup, whatever happens to it: stream off, lamps off,
-  // projector dark. The sequencer's abort then makes every device safe again.
-  last_failure_voided_ = voided;
-  auto run = std::move(run_);
-  phase_ = FieldPhase::Done;
-  logging::get("sequencer")->error("field {}: {}; cleaning up (stream off, lamps off, projector blank)", run->field.id,
-                                   error.to_string());
-  const auto deadline = clock_.now() + settings_.safe_margin;
-  auto after_stream = [this, run, error, deadline](auto) {
-    devices_.lamps.off(deadline, [this, run, error, deadline](Result<drivers::LampReadback>) {
-      devices_.projector.blank(deadline, [run, error](Result<>) { run->done(error); });
-    });
-  };
-  if (run->streaming) {
-    devices_.camera.stop_stream(deadline, after_stream);
-  } else {
-    after_stream(0);
-  }
+// ---- transition actions ----
+
+FieldState FieldRunner::after_move(const FieldEvent& e) {
+  const auto& done = std::get<drivers::MoveDone>(e.value);
+  run_->result.move = done;
+  run_->result.base_from_cam_robot = done.base_from_tool_actual * settings_.flange_from_cam;
+  const bool points = run_->plan.pose_method != config::PoseMethod::Robot && !run_->field.reference_points_in_part.empty();
+  return points ? S::BackgroundBlank : S::StreamOn;
 }
+
+FieldState FieldRunner::after_background_blank(const FieldEvent&) { return S::BackgroundGrab; }
+
+FieldState FieldRunner::after_background(const FieldEvent& e) {
+  run_->background = view_of(std::get<drivers::AveragedFrame>(e.value)).clone();  // kept for every point of the field
+  run_->point = 0;
+  return next_point_or_lockin();
+}
+
+FieldState FieldRunner::after_project(const FieldEvent&) { return S::PointGrab; }
+
+FieldState FieldRunner::after_point_grab(const FieldEvent& e) {
+  SpotObservation o;
+  o.index = static_cast<int>(run_->point);
+  o.point_in_part = run_->field.reference_points_in_part[run_->point];
+  o.predicted_px = project(settings_.intrinsics, run_->result.base_from_cam_robot.inverse() * o.point_in_part);
+  SpotOptions options;
+  options.predicted_px = o.predicted_px;
+  options.search_radius_px = settings_.spot_search_radius_px;
+  o.detection = detect_spot(view_of(std::get<drivers::AveragedFrame>(e.value)), run_->background, options);
+  run_->result.spots.push_back(std::move(o));
+  return S::PointBlank;
+}
+
+FieldState FieldRunner::after_point_blank(const FieldEvent&) {
+  ++run_->point;
+  return next_point_or_lockin();
+}
+
+FieldState FieldRunner::next_point_or_lockin() {
+  if (run_->point < run_->field.reference_points_in_part.size()) return S::PointProject;
+  return run_->plan.lockin.empty() ? S::Persist : S::StreamOn;
+}
+
+FieldState FieldRunner::after_stream_on(const FieldEvent&) { return S::LampsOn; }
+
+FieldState FieldRunner::after_lamps_on(const FieldEvent& e) {
+  const config::LockInStep& step = run_->plan.lockin[run_->step];
+  LockInOutcome outcome;
+  outcome.step = step;
+  outcome.phase_reference = std::get<drivers::ExcitationStarted>(e.value).phase_reference;
+  run_->result.lockin.push_back(outcome);
+  LockInSettings settings;
+  settings.width = settings_.intrinsics.width_px;
+  settings.height = settings_.intrinsics.height_px;
+  settings.frequency_hz = step.frequency_hz;
+  settings.phase_reference_s = to_seconds(outcome.phase_reference);
+  settings.transient_periods = step.transient_periods;
+  settings.measurement_periods = step.measurement_periods;
+  run_->demodulator = std::make_unique<LockInDemodulator>(settings);
+  sink_->attach(run_->demodulator.get());
+  return S::Record;
+}
+
+FieldState FieldRunner::on_record_tick(const FieldEvent&) {
+  const double f = run_->plan.lockin[run_->step].frequency_hz;
+  if (sink_->lost()) {
+    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Camera, FaultStatus::MeasurementVoid,
+        fmt::format("a frame was lost during the lock-in run at {} Hz: the field is void", f)}});
+  }
+  if (sink_->complete()) return S::LampsOff;
+  if (clock_.now() > run_->deadline) {
+    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Camera, FaultStatus::Timeout,
+        fmt::format("the lock-in window at {} Hz did not fill before its deadline", f)}});
+  }
+  return S::Record;
+}
+
+FieldState FieldRunner::after_lamps_off(const FieldEvent&) { return S::StreamOff; }
+
+FieldState FieldRunner::after_stream_off(const FieldEvent& e) {
+  streaming_ = false;
+  sink_->attach(nullptr);
+  run_->stream = std::get<drivers::StreamStats>(e.value);
+  return S::StillnessCheck;
+}
+
+FieldState FieldRunner::after_stillness_check(const FieldEvent&) {
+  ++run_->step;
+  return run_->step < run_->plan.lockin.size() ? S::StreamOn : S::Persist;
+}
+
+FieldState FieldRunner::after_persist(const FieldEvent&) { return S::Idle; }
+
+FieldState FieldRunner::on_failure(const FieldEvent& e) {
+  run_->failure = e.fault.value_or(Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"});
+  logging::get("sequencer")->error("field {} in {}: {}; cleaning up (lamps off, stream off, projector blank)", run_->field.id,
+                                   to_string(state_), run_->failure->to_string());
+  return S::CleanupLamps;
+}
+
+FieldState FieldRunner::after_cleanup_lamps(const FieldEvent&) { return streaming_ ? S::CleanupStream : S::CleanupProjector; }
+
+FieldState FieldRunner::after_cleanup_stream(const FieldEvent&) {
+  streaming_ = false;
+  sink_->attach(nullptr);
+  return S::CleanupProjector;
+}
+
+FieldState FieldRunner::after_cleanup_projector(const FieldEvent&) { return S::Idle; }
 
 }  // namespace thermocell::sequencer

@@ -1,17 +1,22 @@
 #pragma once
 
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/steady_timer.hpp>
 
 #include <Eigen/Core>
-#include <atomic>
-#include <functional>
+#include <cstdint>
+#include <deque>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
+#include <variant>
 #include <vector>
 
-#include "config/asio_clock.hpp"
+#include <opencv2/core.hpp>
+
 #include "config/plan.hpp"
+#include "core/asio_clock.hpp"
 #include "drivers/camera.hpp"
 #include "drivers/lamps.hpp"
 #include "drivers/projector.hpp"
@@ -20,20 +25,58 @@
 #include "reconstruction/lockin.hpp"
 #include "reconstruction/spots.hpp"
 
-// One field, end to end (ARCHITECTURE.md "One field, end to end", steps 1-3), on
-// the event loop, through the device interfaces only:
-//   Move            the flange to the field (base_from_cam * cam_from_flange), in position
-//   ReferencePoints a background frame, then per reference point: project, average
-//                   frames, blank, find the spot near where the robot pose predicts it
-//   LockIn          per frequency: lamps on (their phase reference t0), stream into the
-//                   demodulator until the window is complete, stream off, lamps off
-//                   (read back), the robot must have stood still throughout
-// Any failure ends the field with the device's error after the field's own
-// cleanup (stream stopped, lamps off, projector blank); the sequencer then aborts.
+// One field, end to end (ARCHITECTURE.md "One field, end to end", steps 1-4), as a
+// transition table on the event loop, through the device interfaces only:
+//
+//   Move              the flange to the field (base_from_cam * cam_from_flange), in position
+//   BackgroundBlank   projector dark ...
+//   BackgroundGrab    ... and a background frame averaged, that spots are found against
+//   PointProject      per reference point: project it,
+//   PointGrab         average frames, find the spot near where the robot pose predicts it,
+//   PointBlank        blank
+//   StreamOn          per lock-in frequency: the stream first (a camera takes a while to
+//                     send its first frame, which must not eat into the transient periods),
+//   LampsOn           the lamps (their phase reference t0 starts the demodulator),
+//   Record            frames into the demodulator until its window is complete,
+//   LampsOff          lamps off, read back,
+//   StreamOff         the stream off,
+//   StillnessCheck    the robot stood still and the record is valid
+//   Persist           the recorder writes the field; it counts as done once journaled
+//
+// Each state's entry action starts one device operation; its completion comes back
+// as one FieldEvent, processed to completion before the next (events raised while
+// one is processed queue behind it). Any failure, or an abort, in any state goes to
+// the field's cleanup: CleanupLamps first (5 kW of halogen), then CleanupStream (if
+// streaming), then CleanupProjector, and the field ends with the fault. A failure
+// whose measurement is void but whose devices all worked carries
+// FaultStatus::MeasurementVoid: the sequencer measures the field again.
 namespace thermocell::sequencer {
 
-enum class FieldPhase { Idle, Move, ReferencePoints, LockIn, Done };
+// Coarse phase of a field, for the operator and the PLC.
+enum class FieldPhase { Idle, Move, ReferencePoints, LockIn, Persist, Cleanup };
 std::string_view to_string(FieldPhase phase);
+
+enum class FieldState {
+  Idle,
+  Move,
+  BackgroundBlank,
+  BackgroundGrab,
+  PointProject,
+  PointGrab,
+  PointBlank,
+  StreamOn,
+  LampsOn,
+  Record,
+  LampsOff,
+  StreamOff,
+  StillnessCheck,
+  Persist,
+  CleanupLamps,
+  CleanupStream,
+  CleanupProjector,
+};
+std::string_view to_string(FieldState state);
+FieldPhase phase_of(FieldState state);
 
 struct SpotObservation {
   int index = 0;  // into the field's reference points
@@ -59,16 +102,47 @@ struct FieldResult {
   Clock::time_point started, finished;
 };
 
+// Where the job's results go: implemented by the controller over its job store.
+class JobRecorder {
+ public:
+  virtual ~JobRecorder() = default;
+  // Fields the job's journal already holds as complete (resume).
+  virtual std::set<int> completed_fields() = 0;
+  virtual void event(const std::string& name, const std::string& detail) = 0;
+  // Writes the field's results; the field counts as done once `done` is called with success.
+  virtual void persist(const FieldResult& field, drivers::Completion<> done) = 0;
+  // After the last field: model and report.
+  virtual void finish(drivers::Completion<> done) = 0;
+};
+
 struct FieldRunnerSettings {
   CameraIntrinsics intrinsics;  // calibrated
   Rigid3d flange_from_cam;      // calibrated
   double spot_search_radius_px = 40;
-  // Slack on every phase's own time (a lock-in's deadline is its periods plus this).
+  // Slack on every state's own time (a lock-in's deadline is its periods plus this).
   Clock::duration margin = std::chrono::seconds(30);
-  // Each step of making the cell safe (stream off, lamps off, projector blank,
+  // Each step of making the cell safe (lamps off, stream off, projector blank,
   // robot stop): a device that does not confirm within it is reported and the
   // next one is made safe, so Aborting ends in bounded time whatever answers.
   Clock::duration safe_margin = std::chrono::seconds(5);
+  // How often the loop looks at the frame sink and the state's deadline.
+  std::chrono::milliseconds tick{5};
+
+  // Throws ConfigError-free std::invalid_argument naming the member: these are
+  // built in code (from the cell file), so a bad value is a programming error.
+  void check() const;
+};
+
+// The one event type of the table: a device operation's completion (Done with its
+// value, or Failed with its fault), a Tick of the loop's timer, or an Abort.
+struct FieldEvent {
+  enum class Kind { Done, Failed, Tick, Abort };
+  using Value = std::variant<std::monostate, drivers::MoveDone, drivers::AveragedFrame, drivers::ExcitationStarted,
+                             drivers::LampReadback, drivers::StreamStats>;
+  Kind kind = Kind::Tick;
+  std::uint64_t operation = 0;  // which device operation completed; 0 for Tick and Abort
+  Value value;
+  std::optional<Fault> fault;  // Failed, Abort
 };
 
 class FieldRunner {
@@ -79,38 +153,89 @@ class FieldRunner {
     drivers::Projector& projector;
     drivers::Camera& camera;
   };
+  // `io` drives the Tick timer only; a test that never runs it fires tick() itself.
   FieldRunner(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock);
   ~FieldRunner();
+  FieldRunner(const FieldRunner&) = delete;
+  FieldRunner& operator=(const FieldRunner&) = delete;
 
-  // Runs one field of `plan`; `done` gets the result or the first error. One field at a time.
-  void run(const config::PlanConfig& plan, const config::FieldPlan& field, drivers::Completion<FieldResult> done);
-  FieldPhase phase() const { return phase_; }
-  bool running() const { return run_ != nullptr; }
-  // Abandons the running field at once (Abort): its cleanup runs, then its
-  // completion gets Cancelled with `why`.
-  void abort(const std::string& why);
-  // Whether the last field failed because its measurement was void (a frame lost,
-  // a lock-in record not valid) while every device worked: measuring it again may
-  // succeed, where any other failure is a fault of the cell.
-  bool last_failure_voided() const { return last_failure_voided_; }
+  // Runs one field of `plan` and has `recorder` persist it; `done` gets the result
+  // once persisted, or the first fault after the cleanup. One field at a time.
+  void run(const config::PlanConfig& plan, const config::FieldPlan& field, JobRecorder& recorder,
+           drivers::Completion<FieldResult> done);
+  // Abandons the running field at once: its cleanup runs, then its completion gets `why`.
+  void abort(const Fault& why);
+  // What the timer does every settings.tick: the Record state's look at the sink,
+  // and every state's deadline.
+  void tick();
+
+  FieldState state() const { return state_; }
+  FieldPhase phase() const { return phase_of(state_); }
+  bool running() const { return state_ != FieldState::Idle; }
 
  private:
   struct Run;
-  void move();
-  void reference_points();
-  void next_point();
-  void lockin_step();
-  void finish_lockin();
-  void fail(drivers::DeviceError error, bool voided = false);
-  void succeed();
+  class DemodulatorSink;
+  using Kind = FieldEvent::Kind;
+  // A transition's action: its effects on the run, and the state it leads to.
+  using Action = FieldState (FieldRunner::*)(const FieldEvent&);
+  struct Row {
+    FieldState from;
+    Kind on;
+    Action action;
+  };
+  static const Row kTable[];
 
-  boost::asio::io_context& io_;
+  void dispatch(FieldEvent event);
+  void drain();
+  void process(const FieldEvent& event);
+  void enter(FieldState next);
+  template <class T>
+  drivers::Completion<T> reply();
+  void start_ticking();
+
+  // Entry actions.
+  void move();
+  void lamps_on();
+  void stillness_check();
+  void finish();
+
+  // Transition actions.
+  FieldState after_move(const FieldEvent& e);
+  FieldState after_background_blank(const FieldEvent& e);
+  FieldState after_background(const FieldEvent& e);
+  FieldState after_project(const FieldEvent& e);
+  FieldState after_point_grab(const FieldEvent& e);
+  FieldState after_point_blank(const FieldEvent& e);
+  FieldState after_stream_on(const FieldEvent& e);
+  FieldState after_lamps_on(const FieldEvent& e);
+  FieldState on_record_tick(const FieldEvent& e);
+  FieldState after_lamps_off(const FieldEvent& e);
+  FieldState after_stream_off(const FieldEvent& e);
+  FieldState after_stillness_check(const FieldEvent& e);
+  FieldState after_persist(const FieldEvent& e);
+  FieldState on_failure(const FieldEvent& e);
+  FieldState after_cleanup_lamps(const FieldEvent& e);
+  FieldState after_cleanup_stream(const FieldEvent& e);
+  FieldState after_cleanup_projector(const FieldEvent& e);
+
+  FieldState next_point_or_lockin();
+  Clock::time_point soon() const { return clock_.now() + settings_.margin; }
+  Clock::time_point safe_soon() const { return clock_.now() + settings_.safe_margin; }
+
   Devices devices_;
   FieldRunnerSettings settings_;
   const Clock& clock_;
-  FieldPhase phase_ = FieldPhase::Idle;
-  std::shared_ptr<Run> run_;
-  bool last_failure_voided_ = false;
+  boost::asio::steady_timer timer_;
+  FieldState state_ = FieldState::Idle;
+  std::unique_ptr<Run> run_;
+  // Owned here, not by the run: frames may reach it until the camera confirms the
+  // stream off, even after the run's cleanup gave up waiting.
+  std::unique_ptr<DemodulatorSink> sink_;
+  bool streaming_ = false;
+  std::uint64_t operation_ = 0;  // the device operation the current state waits for
+  std::deque<FieldEvent> queue_;
+  bool dispatching_ = false;
 };
 
 }  // namespace thermocell::sequencer

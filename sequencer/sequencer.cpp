@@ -4,13 +4,11 @@
 
 #include <memory>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "sequencer/field_order.hpp"
 
 namespace thermocell::sequencer {
 
-using drivers::DeviceError;
-using drivers::DeviceStatus;
 using drivers::Result;
 using S = PackMlState;
 
@@ -22,7 +20,7 @@ Sequencer::Sequencer(boost::asio::io_context& io, Devices devices, FieldRunnerSe
       runner_(io, devices, settings_, clock),
       completing_timer_(io) {
   for (drivers::Device* d : this->devices()) {
-    d->set_fault_handler([this](const DeviceError& e) { fault(e); });
+    d->set_fault_handler([this](const Fault& e) { fault(e); });
   }
 }
 
@@ -38,7 +36,7 @@ SequencerStatus Sequencer::status() const {
   s.current_field = current_field_;
   s.fields_done = fields_done_;
   s.fields_total = plan_ ? plan_->fields.size() : 0;
-  s.stop_reason = stop_reason_;
+  s.stop = stop_;
   return s;
 }
 
@@ -56,7 +54,7 @@ Transition Sequencer::command(PackMlCommand command) {
   if (command == PackMlCommand::Start && !plan_) {
     return {false, machine_.state(), machine_.state(), "Start refused: no plan selected"};
   }
-  if (command == PackMlCommand::Abort) stop_reason_ = "aborted by command";
+  if (command == PackMlCommand::Abort) stop_ = Fault{FaultSource::Operator, FaultStatus::Cancelled, "aborted by command"};
   const Transition t = machine_.command(command);
   if (t.accepted) {
     enter(t);
@@ -78,14 +76,14 @@ void Sequencer::complete_state() {
   if (t.accepted) enter(t);
 }
 
-void Sequencer::fault(const DeviceError& e) {
+void Sequencer::fault(const Fault& e) {
   const Transition t = machine_.fault(e.to_string());
   if (!t.accepted) {
     logging::get("sequencer")->warn("while {}: {}", to_string(machine_.state()), e.to_string());
     return;
   }
-  stop_reason_ = e.to_string();
-  if (recorder_ != nullptr) recorder_->event("aborting", stop_reason_);
+  stop_ = e;
+  if (recorder_ != nullptr) recorder_->event("aborting", e.to_string());
   enter(t);
 }
 
@@ -93,8 +91,8 @@ void Sequencer::act() {
   const std::uint64_t epoch = epoch_;
   switch (machine_.state()) {
     case S::Resetting:
-      stop_reason_.clear();
-      bring_up(0, [this, epoch](std::optional<DeviceError> e) {
+      stop_.reset();
+      bring_up(0, [this, epoch](std::optional<Fault> e) {
         if (epoch != epoch_) return;
         if (e) {
           fault(*e);
@@ -105,7 +103,7 @@ void Sequencer::act() {
           if (!r.ok()) {
             fault(r.error());
           } else if (!r.value().within_limit) {
-            fault(DeviceError{"projector", DeviceStatus::Refused,
+            fault(Fault{FaultSource::Projector, FaultStatus::Refused,
                               "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
           } else {
             complete_state();
@@ -148,11 +146,12 @@ void Sequencer::act() {
       }
       return;
     case S::Aborting:
-      runner_.abort(stop_reason_.empty() ? "aborted" : stop_reason_);
+      if (!stop_) stop_ = Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"};
+      runner_.abort(*stop_);
       make_all_safe([this, epoch](const std::string& problems) {
         if (epoch != epoch_) return;
-        if (!problems.empty()) stop_reason_ += "; while making safe: " + problems;
-        if (recorder_ != nullptr) recorder_->event("aborted", stop_reason_);
+        if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
+        if (recorder_ != nullptr) recorder_->event("aborted", stop_->to_string());
         complete_state();
       });
       return;
@@ -162,7 +161,7 @@ void Sequencer::act() {
       completing_timer_.expires_after(limit);
       completing_timer_.async_wait([this, epoch, limit](const boost::system::error_code& ec) {
         if (ec || epoch != epoch_) return;
-        fault(DeviceError{"reconstruction", DeviceStatus::Timeout,
+        fault(Fault{FaultSource::Reconstruction, FaultStatus::Timeout,
                           "the model and report were not ready within " +
                               std::to_string(std::chrono::duration_cast<std::chrono::seconds>(limit).count()) +
                               " s after the last field; every field is kept, resume the job to build them"});
@@ -200,10 +199,11 @@ void Sequencer::run_next_field() {
   current_field_ = id;
   recorder_->event("field_started", std::to_string(id));
   if (listener_) listener_(status());
-  runner_.run(*plan_, *field, [this, id](Result<FieldResult> r) {
+  runner_.run(*plan_, *field, *recorder_, [this, id](Result<FieldResult> r) {
+    field_running_ = false;
     if (!r.ok()) {
-      field_running_ = false;
-      if (runner_.last_failure_voided() && machine_.state() == S::Execute && ++voided_[id] <= kVoidedFieldRetries) {
+      if (r.error().status == FaultStatus::MeasurementVoid && machine_.state() == S::Execute &&
+          ++voided_[id] <= kVoidedFieldRetries) {
         logging::get("sequencer")->warn("field {}: {}; measuring it again ({} of {})", id, r.error().to_string(), voided_[id],
                                         kVoidedFieldRetries);
         recorder_->event("field_void", std::to_string(id) + ": " + r.error().to_string());
@@ -214,16 +214,9 @@ void Sequencer::run_next_field() {
       if (machine_.state() != S::Aborting && machine_.state() != S::Aborted) fault(r.error());
       return;
     }
-    recorder_->persist(r.value(), [this](Result<> persisted) {
-      field_running_ = false;
-      if (!persisted.ok()) {
-        fault(persisted.error());
-        return;
-      }
-      ++fields_done_;
-      ++next_;
-      field_finished();
-    });
+    ++fields_done_;
+    ++next_;
+    field_finished();
   });
 }
 
@@ -267,7 +260,7 @@ void Sequencer::make_all_safe(std::function<void(std::string)> done) {
   (*step)(0);
 }
 
-void Sequencer::bring_up(std::size_t index, std::function<void(std::optional<DeviceError>)> done) {
+void Sequencer::bring_up(std::size_t index, std::function<void(std::optional<Fault>)> done) {
   const auto list = devices();
   if (index == list.size()) {
     done(std::nullopt);

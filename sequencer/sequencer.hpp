@@ -37,26 +37,14 @@
 // (CompletingDeadline), after which the job aborts, resumable, with every field kept.
 namespace thermocell::sequencer {
 
-// Where the job's results go: implemented by the controller over its job store.
-class JobRecorder {
- public:
-  virtual ~JobRecorder() = default;
-  // Fields the job's journal already holds as complete (resume).
-  virtual std::set<int> completed_fields() = 0;
-  virtual void event(const std::string& name, const std::string& detail) = 0;
-  // Writes the field's results; the field counts as done once `done` is called with success.
-  virtual void persist(const FieldResult& field, drivers::Completion<> done) = 0;
-  // After the last field: model and report.
-  virtual void finish(drivers::Completion<> done) = 0;
-};
-
 struct SequencerStatus {
   PackMlState state = PackMlState::Stopped;
   FieldPhase phase = FieldPhase::Idle;
   int current_field = 0;
   std::size_t fields_done = 0;
   std::size_t fields_total = 0;
-  std::string stop_reason;  // the fault or refusal that ended the last run
+  std::optional<Fault> stop;  // the fault or command that ended the last run
+  std::string stop_reason() const { return stop ? stop->to_string() : std::string(); }
 };
 
 // Completing waits for the reconstruction of the last fields, then builds the
@@ -82,7 +70,7 @@ class Sequencer {
   SequencerStatus status() const;
   // A fault from outside the four devices (the PLC link, storage): Aborting with it
   // as the stop reason, like a device fault.
-  void fault(const drivers::DeviceError& e);
+  void fault(const Fault& e);
   void set_completing_deadline(CompletingDeadline deadline) { completing_deadline_ = deadline; }
   // Called on every state change (for the PLC status block, logs, the operator).
   void on_change(std::function<void(const SequencerStatus&)> listener) { listener_ = std::move(listener); }
@@ -94,7 +82,7 @@ class Sequencer {
   void run_next_field();
   void field_finished();
   void make_all_safe(std::function<void(std::string)> done);
-  void bring_up(std::size_t index, std::function<void(std::optional<drivers::DeviceError>)> done);
+  void bring_up(std::size_t index, std::function<void(std::optional<Fault>)> done);
   std::vector<drivers::Device*> devices() const;
   Clock::time_point soon() const { return clock_.now() + settings_.margin; }
   Clock::time_point safe_soon() const { return clock_.now() + settings_.safe_margin; }  // one make-safe step
@@ -116,7 +104,7 @@ class Sequencer {
   bool field_running_ = false;
   int current_field_ = 0;
   std::size_t fields_done_ = 0;
-  std::string stop_reason_;
+  std::optional<Fault> stop_;
   std::map<int, int> voided_;  // field id -> void measurements so far in this run
   std::uint64_t epoch_ = 0;  // bumped on every state entry: late completions of an old state are ignored
 };

@@ -38,7 +38,7 @@ thermocell_test(drivers_tests
   SOURCES unit/device_test.cpp
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
-  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
+  SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_table_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
     unit/plan_generator_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.

@@ -12,7 +12,7 @@
 #include <cmath>
 #include <fstream>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::drivers {
 namespace {
@@ -267,7 +267,7 @@ void AravisCamera::close() {
 }
 
 void AravisCamera::lost_camera(const std::string& why) {
-  const DeviceError e = error(DeviceStatus::Disconnected, "camera " + config_.device + ": " + why);
+  const Fault e = error(FaultStatus::Disconnected, "camera " + config_.device + ": " + why);
   logging::get("camera")->error("{}; the current field fails, reconnecting", e.to_string());
   if (streaming_ && sink_ != nullptr) {
     const std::uint64_t expected = last_frame_id_ ? next_frame_id(*last_frame_id_) : 0;
@@ -290,7 +290,7 @@ void AravisCamera::lost_camera(const std::string& why) {
   next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
 }
 
-void AravisCamera::fail_average(const DeviceError& e) {
+void AravisCamera::fail_average(const Fault& e) {
   if (averaging_ && average_done_) reply<AveragedFrame>(std::move(average_done_), e);
   average_done_ = nullptr;
   averaging_ = false;
@@ -317,7 +317,7 @@ void AravisCamera::pump_stream() {
     const auto now = std::chrono::steady_clock::now();
     if (averaging_ && now > average_deadline_) {
       arv_camera_stop_acquisition(cam(camera_), nullptr);
-      fail_average(error(DeviceStatus::Timeout, "averaging: " + std::to_string(average_got_) + " of " +
+      fail_average(error(FaultStatus::Timeout, "averaging: " + std::to_string(average_got_) + " of " +
                                                     std::to_string(average_wanted_) + " frames before the deadline"));
       return;
     }
@@ -457,7 +457,7 @@ void AravisCamera::configure(Deadline deadline, Completion<> done) {
     reconnecting_ = false;
     if (!open(why)) {
       state_ = LifecycleState::Error;
-      reply<Done>(std::move(done), error(DeviceStatus::Disconnected, why));
+      reply<Done>(std::move(done), error(FaultStatus::Disconnected, why));
       return;
     }
     state_ = LifecycleState::Inactive;
@@ -469,7 +469,7 @@ void AravisCamera::configure(Deadline deadline, Completion<> done) {
 
 void AravisCamera::activate(Deadline, Completion<> done) {
   if (state_ != LifecycleState::Inactive) {
-    done(error(DeviceStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_.load()))));
+    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_.load()))));
     return;
   }
   state_ = LifecycleState::Active;
@@ -487,7 +487,7 @@ void AravisCamera::make_safe(Deadline deadline, Completion<> done) { deactivate(
 
 void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, Deadline, Completion<> done) {
   if (state_ != LifecycleState::Active) {
-    done(error(DeviceStatus::InvalidState, std::string("stream in state ") + std::string(to_string(state_.load()))));
+    done(error(FaultStatus::InvalidState, std::string("stream in state ") + std::string(to_string(state_.load()))));
     return;
   }
   // The camera runs in real time; the plan's rate is on the injected clock.
@@ -496,13 +496,13 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
   const double real_hz = request.frame_rate_hz / real_per_sim;
   post_to_camera([this, real_hz, real_per_sim, &sink, done = std::move(done)]() mutable {
     if (camera_ == nullptr || streaming_ || averaging_) {
-      reply<Done>(std::move(done), error(DeviceStatus::InvalidState, camera_ == nullptr ? "no camera" : "already streaming"));
+      reply<Done>(std::move(done), error(FaultStatus::InvalidState, camera_ == nullptr ? "no camera" : "already streaming"));
       return;
     }
     std::string why;
     set_frame_rate(real_hz, why);
     if (!why.empty()) {
-      reply<Done>(std::move(done), error(DeviceStatus::Refused, why));
+      reply<Done>(std::move(done), error(FaultStatus::Refused, why));
       return;
     }
     {
@@ -521,7 +521,7 @@ void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, D
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {
       sink_ = nullptr;
-      reply<Done>(std::move(done), error(DeviceStatus::DeviceFault, "acquisition start refused: " + take(e)));
+      reply<Done>(std::move(done), error(FaultStatus::DeviceFault, "acquisition start refused: " + take(e)));
       return;
     }
     streaming_ = true;
@@ -535,7 +535,7 @@ void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
     // A spot grab the sequencer abandoned (an abort during reference points) ends
     // here too; left running until its deadline, it kept the camera "busy" for the
     // Reset and the resumed field after it.
-    fail_average(error(DeviceStatus::Cancelled, "averaging cancelled: the camera was stopped"));
+    fail_average(error(FaultStatus::Cancelled, "averaging cancelled: the camera was stopped"));
     streaming_ = false;
     sink_ = nullptr;
     if (stream_ != nullptr) {
@@ -557,13 +557,13 @@ void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
 
 void AravisCamera::grab_average(int frames, Deadline deadline, Completion<AveragedFrame> done) {
   if (state_ != LifecycleState::Active) {
-    done(error(DeviceStatus::InvalidState, std::string("grab in state ") + std::string(to_string(state_.load()))));
+    done(error(FaultStatus::InvalidState, std::string("grab in state ") + std::string(to_string(state_.load()))));
     return;
   }
   const auto real_left = clock_.real_wait(deadline - clock_.now());
   post_to_camera([this, frames, real_left, done = std::move(done)]() mutable {
     if (camera_ == nullptr || streaming_ || averaging_) {
-      reply<AveragedFrame>(std::move(done), error(DeviceStatus::InvalidState, camera_ == nullptr ? "no camera" : "camera busy"));
+      reply<AveragedFrame>(std::move(done), error(FaultStatus::InvalidState, camera_ == nullptr ? "no camera" : "camera busy"));
       return;
     }
     average_sum_.clear();
@@ -586,7 +586,7 @@ void AravisCamera::grab_average(int frames, Deadline deadline, Completion<Averag
     arv_camera_start_acquisition(cam(camera_), &e);
     if (e != nullptr) {
       auto d = std::move(average_done_);
-      reply<AveragedFrame>(std::move(d), error(DeviceStatus::DeviceFault, "acquisition start refused: " + take(e)));
+      reply<AveragedFrame>(std::move(d), error(FaultStatus::DeviceFault, "acquisition start refused: " + take(e)));
       return;
     }
     averaging_ = true;

@@ -59,7 +59,7 @@ class AravisCamera final : public Camera {
   void activate(Deadline deadline, Completion<> done) override;
   void deactivate(Deadline deadline, Completion<> done) override;
   void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   // `request.frame_rate_hz` is on the injected clock; the camera runs in real time.
   void start_stream(const StreamRequest& request, FrameSink& sink, Deadline deadline, Completion<> done) override;
@@ -79,12 +79,12 @@ class AravisCamera final : public Camera {
   void close();                        // camera thread
   void pump_stream();
   void flush_stream();                  // camera thread, while streaming
-  void fail_average(const DeviceError& e);  // camera thread: ends the grab in progress, if any, with e
+  void fail_average(const Fault& e);  // camera thread: ends the grab in progress, if any, with e
   void on_buffer(void* buffer);        // camera thread
   void lost_camera(const std::string& why);  // camera thread
   void set_frame_rate(double real_hz, std::string& error);
   void fit_clock(double device_s, double host_s);
-  DeviceError error(DeviceStatus status, std::string detail) const { return {"camera", status, std::move(detail)}; }
+  Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Camera, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
   config::CameraConfig config_;
@@ -92,7 +92,7 @@ class AravisCamera final : public Camera {
   int height_ = 0;
   const Clock& clock_;
   std::atomic<LifecycleState> state_{LifecycleState::Unconfigured};
-  std::function<void(const DeviceError&)> on_fault_;
+  std::function<void(const Fault&)> on_fault_;
 
   std::thread thread_;
   std::mutex mutex_;

@@ -9,7 +9,7 @@
 #include <numbers>
 
 #include "config/asio_listen.hpp"
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "reconstruction/frames.hpp"
 
 namespace thermocell::drivers::kuka {
@@ -19,12 +19,12 @@ using tcp = asio::ip::tcp;
 namespace {
 
 // Error codes of the KRL program (drivers/kuka/krc/README.md) in the sequencer's vocabulary.
-DeviceStatus status_of_robot_error(int code) {
+FaultStatus status_of_robot_error(int code) {
   switch (code) {
-    case 1: return DeviceStatus::SafetyStop;   // E-stop or safety stop
-    case 2: return DeviceStatus::Cancelled;    // cancelled by our Stop
-    case 3: return DeviceStatus::DeviceFault;  // RSI or program fault
-    default: return DeviceStatus::Refused;     // the KRC refused the move (limits, unreachable)
+    case 1: return FaultStatus::SafetyStop;   // E-stop or safety stop
+    case 2: return FaultStatus::Cancelled;    // cancelled by our Stop
+    case 3: return FaultStatus::DeviceFault;  // RSI or program fault
+    default: return FaultStatus::Refused;     // the KRC refused the move (limits, unreachable)
   }
 }
 
@@ -57,7 +57,7 @@ KukaRobot::~KukaRobot() {
   rsi_.stop();
 }
 
-void KukaRobot::fault(const DeviceError& e) {
+void KukaRobot::fault(const Fault& e) {
   logging::get("robot")->error("{}; the sequencer will abort and keep the robot stopped", e.to_string());
   if (on_fault_) on_fault_(e);
 }
@@ -71,14 +71,14 @@ std::uint16_t KukaRobot::eki_listen_port() const {
 
 void KukaRobot::configure(Deadline deadline, Completion<> done) {
   if (state_ == LifecycleState::Active) {
-    done(error(DeviceStatus::InvalidState, "configure while active; deactivate first"));
+    done(error(FaultStatus::InvalidState, "configure while active; deactivate first"));
     return;
   }
   try {
     rsi_.start();
-  } catch (const DeviceException& e) {
+  } catch (const FaultException& e) {
     state_ = LifecycleState::Error;
-    done(e.error());
+    done(e.fault());
     return;
   }
   auto timer = std::make_shared<AsioTimer>(io_);
@@ -93,7 +93,7 @@ void KukaRobot::configure(Deadline deadline, Completion<> done) {
     if (ec || !*once) return;
     on_first_state_ = nullptr;
     state_ = LifecycleState::Error;
-    std::exchange(*once, nullptr)(error(DeviceStatus::Timeout, "no EKI state message from the robot at " + link_.eki.to_string() +
+    std::exchange(*once, nullptr)(error(FaultStatus::Timeout, "no EKI state message from the robot at " + link_.eki.to_string() +
                                                                    " before the deadline; is the KRL program running?"));
   });
   if (socket_) {
@@ -106,15 +106,15 @@ void KukaRobot::configure(Deadline deadline, Completion<> done) {
 
 void KukaRobot::activate(Deadline deadline, Completion<> done) {
   if (state_ != LifecycleState::Inactive) {
-    done(error(DeviceStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
+    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
     return;
   }
   if (!robot_state_ || robot_state_->emergency_stop) {
-    done(error(DeviceStatus::SafetyStop, "the robot reports an emergency stop"));
+    done(error(FaultStatus::SafetyStop, "the robot reports an emergency stop"));
     return;
   }
   if (!robot_state_->drives_on || !robot_state_->program_running) {
-    done(error(DeviceStatus::Refused, "drives off or the KRL program is not running"));
+    done(error(FaultStatus::Refused, "drives off or the KRL program is not running"));
     return;
   }
   // Wait for the RSI stream: the pose must be live before anything moves.
@@ -132,7 +132,7 @@ void KukaRobot::activate(Deadline deadline, Completion<> done) {
       return;
     }
     if (clock_.now() >= deadline) {
-      done(error(DeviceStatus::Timeout, "no RSI packet from the robot on " + link_.rsi.to_string() +
+      done(error(FaultStatus::Timeout, "no RSI packet from the robot on " + link_.rsi.to_string() +
                                             " before the deadline; check the RSI context and IP_NUMBER/PORT"));
       *poll = nullptr;
       return;
@@ -155,8 +155,8 @@ void KukaRobot::make_safe(Deadline deadline, Completion<> done) {
   rsi_.set_correction({});
   if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
   if (!socket_) {
-    fail_pending(DeviceStatus::Cancelled, "made safe", false);
-    done(error(DeviceStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
+    fail_pending(FaultStatus::Cancelled, "made safe", false);
+    done(error(FaultStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
     return;
   }
   stop(deadline, std::move(done));
@@ -184,15 +184,15 @@ Clock::time_point KukaRobot::move_deadline(const MoveCommand& command) const {
 
 void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<MoveDone> done) {
   if (state_ != LifecycleState::Active) {
-    done(error(DeviceStatus::InvalidState, std::string("move in state ") + std::string(to_string(state_))));
+    done(error(FaultStatus::InvalidState, std::string("move in state ") + std::string(to_string(state_))));
     return;
   }
   if (!socket_) {
-    done(error(DeviceStatus::Disconnected, "no EKI link to " + link_.eki.to_string()));
+    done(error(FaultStatus::Disconnected, "no EKI link to " + link_.eki.to_string()));
     return;
   }
   if (moves_in_flight() >= static_cast<std::size_t>(link_.eki_max_in_flight)) {
-    done(error(DeviceStatus::InvalidState,
+    done(error(FaultStatus::InvalidState,
                "a move is already in flight (limit " + std::to_string(link_.eki_max_in_flight) + ", eki.max_in_flight)"));
     return;
   }
@@ -224,9 +224,9 @@ void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<M
 
 void KukaRobot::stop(Deadline deadline, Completion<> done) {
   // Moves still pending are cancelled now: whatever the robot answers, nothing waits on them.
-  fail_pending(DeviceStatus::Cancelled, "stopped by thermocell", true);
+  fail_pending(FaultStatus::Cancelled, "stopped by thermocell", true);
   if (!socket_) {
-    done(error(DeviceStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
+    done(error(FaultStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
     return;
   }
   const eki::StopCommand s{next_sequence_++};
@@ -247,7 +247,7 @@ void KukaRobot::expire(std::uint32_t sequence) {
   const auto it = pending_.find(sequence);
   if (it == pending_.end()) return;
   const bool was_move = it->second.kind == Pending::Kind::Move;
-  const DeviceError e = error(DeviceStatus::Timeout, was_move ? "move (seq " + std::to_string(sequence) +
+  const Fault e = error(FaultStatus::Timeout, was_move ? "move (seq " + std::to_string(sequence) +
                                                                     ") not in position before its deadline; stopping the robot"
                                                               : "stop (seq " + std::to_string(sequence) + ") not confirmed before its deadline");
   complete(sequence, &e, nullptr);
@@ -259,7 +259,7 @@ void KukaRobot::expire(std::uint32_t sequence) {
   }
 }
 
-void KukaRobot::complete(std::uint32_t sequence, const DeviceError* e, const eki::InPosition* in_position) {
+void KukaRobot::complete(std::uint32_t sequence, const Fault* e, const eki::InPosition* in_position) {
   const auto it = pending_.find(sequence);
   if (it == pending_.end()) {
     ++stats_.stale_answers;
@@ -288,14 +288,14 @@ void KukaRobot::complete(std::uint32_t sequence, const DeviceError* e, const eki
   p.move_done(d);
 }
 
-void KukaRobot::fail_pending(DeviceStatus status, const std::string& why, bool moves_only) {
+void KukaRobot::fail_pending(FaultStatus status, const std::string& why, bool moves_only) {
   std::vector<std::uint32_t> sequences;
   for (const auto& [sequence, p] : pending_) {
     if (!moves_only || p.kind == Pending::Kind::Move) sequences.push_back(sequence);
   }
   for (const std::uint32_t sequence : sequences) {
     const auto& p = pending_.at(sequence);
-    const DeviceError e = error(status, std::string(p.kind == Pending::Kind::Move ? "move" : "stop") + " (seq " +
+    const Fault e = error(status, std::string(p.kind == Pending::Kind::Move ? "move" : "stop") + " (seq " +
                                             std::to_string(sequence) + "): " + why);
     complete(sequence, &e, nullptr);
   }
@@ -321,7 +321,7 @@ void KukaRobot::on_message(const eki::RobotMessage& message) {
     last_in_position_ = *p;
     complete(p->sequence, nullptr, p);
   } else if (const auto* r = std::get_if<eki::RobotError>(&message)) {
-    const DeviceError e = error(status_of_robot_error(r->code), "robot error " + std::to_string(r->code) + ": " + r->text +
+    const Fault e = error(status_of_robot_error(r->code), "robot error " + std::to_string(r->code) + ": " + r->text +
                                                                     " (seq " + std::to_string(r->sequence) + ")");
     complete(r->sequence, &e, nullptr);
   } else if (const auto* s = std::get_if<eki::RobotState>(&message)) {
@@ -332,10 +332,10 @@ void KukaRobot::on_message(const eki::RobotMessage& message) {
     if (state_ == LifecycleState::Active) {
       if (s->emergency_stop && !was_stopped) {
         state_ = LifecycleState::Error;
-        fault(error(DeviceStatus::SafetyStop, "the robot reports an emergency stop"));
+        fault(error(FaultStatus::SafetyStop, "the robot reports an emergency stop"));
       } else if (!s->program_running && was_running) {
         state_ = LifecycleState::Error;
-        fault(error(DeviceStatus::DeviceFault, "the KRL program stopped (drives " +
+        fault(error(FaultStatus::DeviceFault, "the KRL program stopped (drives " +
                                                    std::string(s->drives_on ? "on" : "off") + ")"));
       }
     }
@@ -352,7 +352,7 @@ void KukaRobot::open_link() {
       const boost::system::error_code ec = listen_on(*acceptor_, link_.eki);
       if (ec) {
         acceptor_.reset();
-        fault(error(DeviceStatus::ConfigurationError, "cannot listen for EKI on " + link_.eki.to_string() + ": " + ec.message()));
+        fault(error(FaultStatus::ConfigurationError, "cannot listen for EKI on " + link_.eki.to_string() + ": " + ec.message()));
         return;
       }
       logging::get("robot")->info("EKI: waiting for the robot on {}", link_.eki.to_string());
@@ -492,10 +492,10 @@ void KukaRobot::link_lost(const std::string& why) {
   const std::string detail = "EKI link to " + link_.eki.to_string() + " lost (" + why + ")";
   if (state_ == LifecycleState::Active) {
     state_ = LifecycleState::Error;
-    fault(error(DeviceStatus::Disconnected, detail));
+    fault(error(FaultStatus::Disconnected, detail));
   }
   // Not resent after a reconnect: the robot may have executed it; the sequencer decides.
-  fail_pending(DeviceStatus::Disconnected, detail + "; not resent", false);
+  fail_pending(FaultStatus::Disconnected, detail + "; not resent", false);
   if (want_link_) {
     if (link_.eki_role == config::RobotLinkConfig::EkiRole::Server) {
       accept();
@@ -537,7 +537,7 @@ void KukaRobot::watch_rsi() {
     if (ec || state_ != LifecycleState::Active) return;
     if (!rsi_.robot_sending()) {
       state_ = LifecycleState::Error;
-      fault(error(DeviceStatus::Disconnected, "RSI: no packet from the robot for " + std::to_string(link_.rsi_silence_ms) +
+      fault(error(FaultStatus::Disconnected, "RSI: no packet from the robot for " + std::to_string(link_.rsi_silence_ms) +
                                                   " ms (RSI stopped on the KRC?)"));
       return;
     }

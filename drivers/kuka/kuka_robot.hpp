@@ -13,7 +13,7 @@
 #include <optional>
 #include <string>
 
-#include "config/asio_clock.hpp"
+#include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/kuka/rsi_server.hpp"
 #include "drivers/robot.hpp"
@@ -55,7 +55,7 @@ class KukaRobot final : public Robot {
   void deactivate(Deadline deadline, Completion<> done) override;
   // Stops the robot if the link allows, cancels every pending move, zero correction.
   void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void move(const MoveCommand& command, Deadline deadline, Completion<MoveDone> done) override;
   void stop(Deadline deadline, Completion<> done) override;
@@ -92,20 +92,20 @@ class KukaRobot final : public Robot {
   void heartbeat();
   void watch_rsi();
   void on_message(const eki::RobotMessage& message);
-  void complete(std::uint32_t sequence, const DeviceError* error, const eki::InPosition* in_position);
-  void fail_pending(DeviceStatus status, const std::string& why, bool moves_only);
+  void complete(std::uint32_t sequence, const Fault* error, const eki::InPosition* in_position);
+  void fail_pending(FaultStatus status, const std::string& why, bool moves_only);
   void expire(std::uint32_t sequence);
   std::size_t moves_in_flight() const;
   Clock::time_point move_deadline(const MoveCommand& command) const;
-  void fault(const DeviceError& error);
-  DeviceError error(DeviceStatus status, std::string detail) const { return {"robot", status, std::move(detail)}; }
+  void fault(const Fault& error);
+  Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Robot, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
   config::RobotLinkConfig link_;
   const Clock& clock_;
   RsiServer rsi_;
   LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const DeviceError&)> on_fault_;
+  std::function<void(const Fault&)> on_fault_;
 
   // EKI link. Connect, heartbeat and backoff run in real time (steady_timer): a
   // network peer's responsiveness does not scale with a simulated clock. Command

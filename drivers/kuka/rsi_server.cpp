@@ -16,15 +16,15 @@
 #include <future>
 #include <numbers>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "drivers/device.hpp"
 #include "reconstruction/frames.hpp"
 
 namespace thermocell::drivers::kuka {
 namespace {
 
-DeviceException failure(DeviceStatus status, std::string detail) {
-  return DeviceException(DeviceError{"robot", status, "RSI: " + std::move(detail)});
+FaultException failure(FaultStatus status, std::string detail) {
+  return FaultException(Fault{FaultSource::Robot, status, "RSI: " + std::move(detail)});
 }
 
 // The loop's timestamps for latency: CLOCK_MONOTONIC directly, whatever clock the
@@ -65,20 +65,20 @@ void RsiServer::start() {
   if (running()) return;
   const std::string where = link_.rsi.to_string();
   socket_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  if (socket_ < 0) throw failure(DeviceStatus::ConfigurationError, std::string("cannot open a UDP socket: ") + std::strerror(errno));
+  if (socket_ < 0) throw failure(FaultStatus::ConfigurationError, std::string("cannot open a UDP socket: ") + std::strerror(errno));
   sockaddr_in address{};
   address.sin_family = AF_INET;
   address.sin_port = htons(link_.rsi.port);
   if (inet_pton(AF_INET, link_.rsi.host.c_str(), &address.sin_addr) != 1) {
     ::close(socket_);
     socket_ = -1;
-    throw failure(DeviceStatus::ConfigurationError, "'" + link_.rsi.host + "' is not an IPv4 address");
+    throw failure(FaultStatus::ConfigurationError, "'" + link_.rsi.host + "' is not an IPv4 address");
   }
   if (::bind(socket_, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0) {
     const int e = errno;
     ::close(socket_);
     socket_ = -1;
-    throw failure(DeviceStatus::ConfigurationError, "cannot listen on " + where + ": " + std::strerror(e));
+    throw failure(FaultStatus::ConfigurationError, "cannot listen on " + where + ": " + std::strerror(e));
   }
   socklen_t length = sizeof(address);
   getsockname(socket_, reinterpret_cast<sockaddr*>(&address), &length);
@@ -92,8 +92,8 @@ void RsiServer::start() {
     std::string refused;
     try {
       apply_realtime_policy();
-    } catch (const DeviceException& e) {
-      refused = e.error().detail;
+    } catch (const FaultException& e) {
+      refused = e.fault().detail;
     }
     policy.set_value(refused);
     if (refused.empty()) loop();
@@ -104,7 +104,7 @@ void RsiServer::start() {
     running_ = false;
     ::close(socket_);
     socket_ = -1;
-    throw failure(DeviceStatus::ConfigurationError, refused);
+    throw failure(FaultStatus::ConfigurationError, refused);
   }
   logging::get("robot")->info("RSI listening on {}:{} (cycle {} ms, sensor type {}, SCHED_FIFO {}, memory locked {})",
                               link_.rsi.host, bound_port_, link_.rsi_cycle_ms, link_.rsi_sensor_type,
@@ -116,7 +116,7 @@ void RsiServer::apply_realtime_policy() {
   if (realtime_.policy == Policy::Off) return;
   const bool enforce = realtime_.policy == Policy::Enforce;
   const auto refused = [&](const std::string& what) {
-    if (enforce) throw failure(DeviceStatus::ConfigurationError, what + " (realtime.policy: enforce)");
+    if (enforce) throw failure(FaultStatus::ConfigurationError, what + " (realtime.policy: enforce)");
     logging::get("robot")->warn("RSI: {}; running without it (realtime.policy: best_effort)", what);
   };
   if (realtime_.lock_memory) {

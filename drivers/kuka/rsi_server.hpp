@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "config/cell.hpp"
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "protocols/kuka_rsi.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -68,7 +68,7 @@ class RsiServer {
   RsiServer& operator=(const RsiServer&) = delete;
 
   // Binds the configured endpoint (port 0: the system picks one, see port()) and
-  // starts the loop. Throws DeviceException naming the endpoint when it cannot
+  // starts the loop. Throws FaultException naming the endpoint when it cannot
   // bind, or when the real-time policy is `enforce` and SCHED_FIFO, the CPU or the
   // memory lock is refused.
   void start();

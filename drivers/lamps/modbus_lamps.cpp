@@ -9,7 +9,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::drivers {
 namespace {
@@ -20,14 +20,14 @@ constexpr std::uint8_t kReadHoldingRegisters = 0x03;
 constexpr std::uint8_t kWriteMultipleRegisters = 0x10;
 
 // Modbus exceptions in the vocabulary of the sequencer (drivers/device.hpp).
-DeviceStatus status_of(modbus::ExceptionCode code) {
+FaultStatus status_of(modbus::ExceptionCode code) {
   switch (code) {
-    case modbus::ExceptionCode::ServerDeviceFailure: return DeviceStatus::DeviceFault;
+    case modbus::ExceptionCode::ServerDeviceFailure: return FaultStatus::DeviceFault;
     case modbus::ExceptionCode::ServerDeviceBusy:
-    case modbus::ExceptionCode::Acknowledge: return DeviceStatus::Timeout;
+    case modbus::ExceptionCode::Acknowledge: return FaultStatus::Timeout;
     case modbus::ExceptionCode::GatewayPathUnavailable:
-    case modbus::ExceptionCode::GatewayTargetFailedToRespond: return DeviceStatus::Disconnected;
-    default: return DeviceStatus::ProtocolError;
+    case modbus::ExceptionCode::GatewayTargetFailedToRespond: return FaultStatus::Disconnected;
+    default: return FaultStatus::ProtocolError;
   }
 }
 
@@ -47,7 +47,7 @@ ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config
       reconnect_timer_(io) {
   // The context frames requests and parses answers; it never opens a socket itself.
   modbus_ = modbus_new_tcp(config_.endpoint.host.c_str(), config_.endpoint.port);
-  if (modbus_ == nullptr) throw DeviceException(error(DeviceStatus::ConfigurationError, "cannot create a Modbus context"));
+  if (modbus_ == nullptr) throw FaultException(error(FaultStatus::ConfigurationError, "cannot create a Modbus context"));
   modbus_set_slave(ctx(modbus_), config_.unit_id);
   const int ms = config_.response_timeout_ms;
   modbus_set_response_timeout(ctx(modbus_), static_cast<std::uint32_t>(ms / 1000), static_cast<std::uint32_t>(ms % 1000) * 1000);
@@ -62,12 +62,12 @@ ModbusLamps::~ModbusLamps() {
   }
 }
 
-void ModbusLamps::fault(const DeviceError& e) {
+void ModbusLamps::fault(const Fault& e) {
   logging::get("lamps")->error("{}; switching the lamps off", e.to_string());
   if (on_fault_) on_fault_(e);
 }
 
-void ModbusLamps::link_failed(DeviceStatus status, const std::string& detail) {
+void ModbusLamps::link_failed(FaultStatus status, const std::string& detail) {
   ++generation_;
   state_ = LifecycleState::Error;
   exciting_ = false;
@@ -80,14 +80,14 @@ void ModbusLamps::link_failed(DeviceStatus status, const std::string& detail) {
     socket_.reset();
   }
   modbus_set_socket(ctx(modbus_), -1);
-  const DeviceError e = error(status, detail);
+  const Fault e = error(status, detail);
   fail_pending(e);
   fault(e);
   reconnect_backoff_ = std::chrono::milliseconds(100);
   schedule_reconnect();
 }
 
-void ModbusLamps::fail_pending(const DeviceError& e) {
+void ModbusLamps::fail_pending(const Fault& e) {
   in_flight_ = false;
   auto pending = std::move(queue_);
   queue_.clear();
@@ -126,13 +126,13 @@ void ModbusLamps::pump() {
     if (!socket_) {
       Transaction t = std::move(queue_.front());
       queue_.pop_front();
-      t.done(error(DeviceStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
+      t.done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
       continue;
     }
     if (clock_.now() >= queue_.front().deadline) {
       Transaction t = std::move(queue_.front());
       queue_.pop_front();
-      t.done(error(DeviceStatus::Timeout, "the request's deadline passed before it could be sent"));
+      t.done(error(FaultStatus::Timeout, "the request's deadline passed before it could be sent"));
       continue;
     }
     break;
@@ -146,7 +146,7 @@ void ModbusLamps::pump() {
   raw.insert(raw.end(), t.pdu.begin(), t.pdu.end());
   sent_at_ = clock_.now();
   if (modbus_send_raw_request(ctx(modbus_), raw.data(), static_cast<int>(raw.size())) < 0) {
-    link_failed(DeviceStatus::Disconnected, std::string("sending to ") + config_.endpoint.to_string() + " failed: " +
+    link_failed(FaultStatus::Disconnected, std::string("sending to ") + config_.endpoint.to_string() + " failed: " +
                                                 modbus_strerror(errno));
     return;
   }
@@ -156,7 +156,7 @@ void ModbusLamps::pump() {
   request_timer_.expires_at(response_deadline);
   request_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
     if (ec || generation != generation_ || !in_flight_) return;
-    finish(error(DeviceStatus::Timeout, "no answer from " + config_.endpoint.to_string() + " within " +
+    finish(error(FaultStatus::Timeout, "no answer from " + config_.endpoint.to_string() + " within " +
                                            std::to_string(config_.response_timeout_ms) + " ms"));
   });
   socket_->async_wait(boost::asio::socket_base::wait_read, [this, generation](const boost::system::error_code& ec) {
@@ -164,7 +164,7 @@ void ModbusLamps::pump() {
     std::uint8_t rsp[MODBUS_TCP_MAX_ADU_LENGTH];
     const int length = modbus_receive_confirmation(ctx(modbus_), rsp);
     if (length <= 0) {
-      link_failed(DeviceStatus::Disconnected, std::string("the link to ") + config_.endpoint.to_string() + " dropped: " +
+      link_failed(FaultStatus::Disconnected, std::string("the link to ") + config_.endpoint.to_string() + " dropped: " +
                                                   (length == 0 ? "closed" : modbus_strerror(errno)));
       return;
     }
@@ -179,7 +179,7 @@ void ModbusLamps::pump() {
       return;
     }
     if (function != queue_.front().pdu[0]) {
-      finish(error(DeviceStatus::ProtocolError, "answer for function " + std::to_string(function) + " to a request for " +
+      finish(error(FaultStatus::ProtocolError, "answer for function " + std::to_string(function) + " to a request for " +
                                                     std::to_string(queue_.front().pdu[0])));
       return;
     }
@@ -187,7 +187,7 @@ void ModbusLamps::pump() {
     if (function == kReadHoldingRegisters) {
       const int bytes = rsp[header + 1];
       if (header + 2 + bytes > length) {
-        finish(error(DeviceStatus::ProtocolError, "a truncated register answer"));
+        finish(error(FaultStatus::ProtocolError, "a truncated register answer"));
         return;
       }
       for (int i = 0; i < bytes / 2; ++i) {
@@ -210,7 +210,7 @@ void ModbusLamps::finish(Result<std::vector<std::uint16_t>> result) {
 void ModbusLamps::write(const modbus::Register& reg, double value, Deadline deadline, std::function<void(Result<>)> done) {
   const modbus::Encoded e = modbus::encode(reg, value, config_.register_map.word_order);
   if (!e.ok) {
-    done(error(DeviceStatus::ConfigurationError, e.error));
+    done(error(FaultStatus::ConfigurationError, e.error));
     return;
   }
   std::vector<std::uint8_t> pdu = {kWriteMultipleRegisters, static_cast<std::uint8_t>(reg.address >> 8),
@@ -236,7 +236,7 @@ void ModbusLamps::read_registers(std::uint16_t address, std::uint16_t count, Dea
                                    static_cast<std::uint8_t>(count & 0xFF)};
   enqueue({std::move(pdu), deadline, [count, done = std::move(done)](Result<std::vector<std::uint16_t>> r) {
              if (r.ok() && r.value().size() != count) {
-               done(DeviceError{"lamps", DeviceStatus::ProtocolError, "the device sent the wrong number of registers"});
+               done(Fault{FaultSource::Lamps, FaultStatus::ProtocolError, "the device sent the wrong number of registers"});
                return;
              }
              done(std::move(r));
@@ -264,12 +264,12 @@ void ModbusLamps::poll_status(Deadline deadline, std::function<void(Result<LampR
 void ModbusLamps::configure(Deadline deadline, Completion<> done) {
   boost::system::error_code ec;
   const auto address = boost::asio::ip::make_address(config_.endpoint.host, ec);
-  if (ec) return done(error(DeviceStatus::ConfigurationError, "not an IP address: " + config_.endpoint.host));
+  if (ec) return done(error(FaultStatus::ConfigurationError, "not an IP address: " + config_.endpoint.host));
   // A new link ends whatever the old one had queued or in flight. Left in flight
   // (its response timer is re-armed below for the connection), a request would
   // hold the queue for good: a Reset after a device that stopped answering hung.
   const std::uint64_t generation = ++generation_;
-  fail_pending(error(DeviceStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
+  fail_pending(error(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
   socket_.emplace(io_);
   auto finished = std::make_shared<bool>(false);
   request_timer_.expires_at(deadline);
@@ -278,7 +278,7 @@ void ModbusLamps::configure(Deadline deadline, Completion<> done) {
     *finished = true;
     if (socket_) socket_->close();
     socket_.reset();
-    done(error(DeviceStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " before the deadline"));
+    done(error(FaultStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " before the deadline"));
   });
   socket_->async_connect({address, config_.endpoint.port}, [this, generation, finished, deadline,
                                                             done](const boost::system::error_code& e) {
@@ -287,7 +287,7 @@ void ModbusLamps::configure(Deadline deadline, Completion<> done) {
     request_timer_.cancel();
     if (e) {
       socket_.reset();
-      return done(error(DeviceStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + e.message()));
+      return done(error(FaultStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + e.message()));
     }
     socket_->set_option(boost::asio::socket_base::keep_alive(true));
     socket_->set_option(boost::asio::ip::tcp::no_delay(true));
@@ -300,7 +300,7 @@ void ModbusLamps::configure(Deadline deadline, Completion<> done) {
 }
 
 void ModbusLamps::activate(Deadline deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) return done(error(DeviceStatus::InvalidState, "activate needs a configured link"));
+  if (state_ != LifecycleState::Inactive) return done(error(FaultStatus::InvalidState, "activate needs a configured link"));
   write(config_.register_map.watchdog_ms, config_.watchdog_ms, deadline, [this, done](Result<> r) {
     if (!r.ok()) return done(r.error());
     state_ = LifecycleState::Active;
@@ -321,7 +321,7 @@ void ModbusLamps::schedule_keepalive() {
       if (r.ok() && (r.value().over_temperature || r.value().device_fault)) {
         const bool hot = r.value().over_temperature;
         off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
-        fault(error(DeviceStatus::DeviceFault, hot ? "the device reports over-temperature" : "the device reports a fault"));
+        fault(error(FaultStatus::DeviceFault, hot ? "the device reports over-temperature" : "the device reports a fault"));
       }
       schedule_keepalive();
     });
@@ -329,10 +329,10 @@ void ModbusLamps::schedule_keepalive() {
 }
 
 void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) {
-  if (state_ != LifecycleState::Active) return done(error(DeviceStatus::InvalidState, "start needs active lamps"));
+  if (state_ != LifecycleState::Active) return done(error(FaultStatus::InvalidState, "start needs active lamps"));
   if (config_.register_map.profile == LampRegisterMap::Profile::Setpoint &&
       config_.setpoint_rate_hz < kMinSetpointsPerPeriod * command.frequency_hz) {
-    return done(error(DeviceStatus::ConfigurationError,
+    return done(error(FaultStatus::ConfigurationError,
                       "setpoint_rate_hz " + std::to_string(config_.setpoint_rate_hz) + " gives fewer than 50 setpoints per period at " +
                           std::to_string(command.frequency_hz) + " Hz"));
   }
@@ -375,7 +375,7 @@ void ModbusLamps::schedule_setpoint() {
     if (ec || generation != generation_ || !exciting_) return;
     if (clock_.now() >= excitation_deadline_) {
       off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
-      fault(error(DeviceStatus::DeviceFault, "the maximum on-time of the run was reached"));
+      fault(error(FaultStatus::DeviceFault, "the maximum on-time of the run was reached"));
       return;
     }
     // The device holds each setpoint for one interval; the value of the interval's
@@ -411,7 +411,7 @@ void ModbusLamps::off(Deadline deadline, Completion<LampReadback> done) {
       const LampRegisterMap& rm = config_.register_map;
       const double value = modbus::decode(rm.power_setpoint, setpoint.value().data(), rm.word_order);
       if (value != 0) {
-        return done(error(DeviceStatus::DeviceFault, "the device still holds setpoint " + std::to_string(value) +
+        return done(error(FaultStatus::DeviceFault, "the device still holds setpoint " + std::to_string(value) +
                                                          " % after the off command"));
       }
       poll_status(deadline, done);
@@ -448,7 +448,7 @@ void ModbusLamps::make_safe(Deadline deadline, Completion<> done) {
   // fails too, the device's own watchdog switches the lamps off.
   configure(deadline, [done](Result<> r) {
     if (!r.ok()) {
-      return done(DeviceError{"lamps", r.error().status,
+      return done(Fault{FaultSource::Lamps, r.error().status,
                               r.error().detail + "; the device's communication watchdog will switch the lamps off"});
     }
     done(Done{});

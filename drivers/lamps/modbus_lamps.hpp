@@ -10,7 +10,7 @@
 #include <optional>
 #include <vector>
 
-#include "config/asio_clock.hpp"
+#include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/lamps.hpp"
 
@@ -36,7 +36,7 @@ class ModbusLamps final : public Lamps {
   void activate(Deadline deadline, Completion<> done) override;
   void deactivate(Deadline deadline, Completion<> done) override;
   void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) override;
   void off(Deadline deadline, Completion<LampReadback> done) override;
@@ -63,20 +63,20 @@ class ModbusLamps final : public Lamps {
   void enqueue(Transaction t);
   void pump();
   void finish(Result<std::vector<std::uint16_t>> result);
-  void link_failed(DeviceStatus status, const std::string& detail);
-  void fail_pending(const DeviceError& e);  // every queued and in-flight request, with e
+  void link_failed(FaultStatus status, const std::string& detail);
+  void fail_pending(const Fault& e);  // every queued and in-flight request, with e
   void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
   void schedule_keepalive();
   void schedule_setpoint();
-  void fault(const DeviceError& error);
+  void fault(const Fault& error);
   void schedule_reconnect();
-  DeviceError error(DeviceStatus status, std::string detail) const { return {"lamps", status, std::move(detail)}; }
+  Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Lamps, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
   config::LampsConfig config_;
   const Clock& clock_;
   LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const DeviceError&)> on_fault_;
+  std::function<void(const Fault&)> on_fault_;
 
   void* modbus_ = nullptr;  // modbus_t, framing only; the socket below is the link
   std::optional<boost::asio::ip::tcp::socket> socket_;

@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <boost/asio/ip/address.hpp>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 #include "protocols/plc_registers.hpp"
 
 namespace thermocell::drivers {
@@ -32,7 +32,7 @@ ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig 
   modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
   if (modbus_ == nullptr || mapping_ == nullptr) {
-    throw DeviceException({"plc", DeviceStatus::ConfigurationError, "cannot create the Modbus server context"});
+    throw FaultException({FaultSource::Plc, FaultStatus::ConfigurationError, "cannot create the Modbus server context"});
   }
   modbus_set_slave(ctx(modbus_), config_.unit_id);
   write_status();
@@ -55,7 +55,7 @@ void ModbusPlcServer::configure(Deadline, Completion<> done) {
   if (!ec) acceptor_.bind(endpoint, ec);
   if (!ec) acceptor_.listen(8, ec);
   if (ec) {
-    return done(DeviceError{"plc", DeviceStatus::ConfigurationError,
+    return done(Fault{FaultSource::Plc, FaultStatus::ConfigurationError,
                             "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
   }
   bound_port_ = acceptor_.local_endpoint().port();
@@ -177,7 +177,7 @@ Interlocks ModbusPlcServer::interlocks() const {
 
 void ModbusPlcServer::activate(Deadline, Completion<> done) {
   if (state_ != LifecycleState::Inactive) {
-    return done(DeviceError{"plc", DeviceStatus::InvalidState, "activate needs a listening server"});
+    return done(Fault{FaultSource::Plc, FaultStatus::InvalidState, "activate needs a listening server"});
   }
   state_ = LifecycleState::Active;
   heartbeat_changed_at_ = clock_.now();
@@ -191,7 +191,7 @@ void ModbusPlcServer::watch_heartbeat() {
     if (ec || state_ != LifecycleState::Active) return;
     const auto stale = clock_.now() - heartbeat_changed_at_;
     if (stale > std::chrono::milliseconds(config_.heartbeat_timeout_ms)) {
-      const DeviceError e{"plc", DeviceStatus::Timeout,
+      const Fault e{FaultSource::Plc, FaultStatus::Timeout,
                           "the PLC heartbeat (register 0) has not changed for " +
                               std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(stale).count()) + " ms"};
       logging::get("plc")->error("{}; aborting to a safe state", e.to_string());

@@ -6,7 +6,7 @@
 #include <list>
 #include <memory>
 
-#include "config/asio_clock.hpp"
+#include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/plc_link.hpp"
 
@@ -33,7 +33,7 @@ class ModbusPlcServer final : public PlcLink {
   void deactivate(Deadline deadline, Completion<> done) override;
   // The server keeps answering (the PLC must see the Aborted state); nothing to switch off.
   void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void set_command_handler(std::function<CommandResult(const PlcRequest&)> handler) override { on_command_ = std::move(handler); }
   void publish(const CellStatus& status) override;
@@ -58,7 +58,7 @@ class ModbusPlcServer final : public PlcLink {
   config::PlcConfig config_;
   const Clock& clock_;
   LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const DeviceError&)> on_fault_;
+  std::function<void(const Fault&)> on_fault_;
   std::function<CommandResult(const PlcRequest&)> on_command_;
 
   void* modbus_ = nullptr;   // modbus_t, parsing and replies only

@@ -8,7 +8,7 @@
 
 #include <algorithm>
 
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::drivers {
 namespace asio = boost::asio;
@@ -38,7 +38,7 @@ void LapProjector::connect(std::function<void(Result<>)> done) {
     if (ec || *finished || generation != generation_) return;
     *finished = true;
     socket_.reset();
-    done(error(DeviceStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " within " +
+    done(error(FaultStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " within " +
                                           std::to_string(config_.timeout_ms) + " ms"));
   });
   const tcp::endpoint endpoint(asio::ip::make_address(config_.endpoint.host), config_.endpoint.port);
@@ -48,7 +48,7 @@ void LapProjector::connect(std::function<void(Result<>)> done) {
     request_timer_.cancel();
     if (ec) {
       socket_.reset();
-      done(error(DeviceStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + ec.message()));
+      done(error(FaultStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + ec.message()));
       return;
     }
     socket_->set_option(tcp::no_delay(true));
@@ -67,7 +67,7 @@ void LapProjector::link_failed(const std::string& why) {
   request_timer_.cancel();
   in_flight_ = false;
   alignment_.reset();  // whatever was checked, a reconnected projector is checked again
-  const DeviceError e = error(DeviceStatus::Disconnected, "link to " + config_.endpoint.to_string() + " lost (" + why + ")");
+  const Fault e = error(FaultStatus::Disconnected, "link to " + config_.endpoint.to_string() + " lost (" + why + ")");
   auto pending = std::move(queue_);
   queue_.clear();
   const bool was_active = state_ == LifecycleState::Active;
@@ -107,7 +107,7 @@ void LapProjector::pump() {
   if (!socket_) {
     Request r = std::move(queue_.front());
     queue_.pop_front();
-    r.done(error(DeviceStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
+    r.done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
     pump();
     return;
   }
@@ -143,10 +143,10 @@ void LapProjector::pump() {
     const projector::Reply reply = parser_.parse(text);
     if (reply.kind == projector::Reply::Kind::Error) {
       ++stats_.errors;
-      r.done(error(DeviceStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
+      r.done(error(FaultStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
     } else if (reply.kind == projector::Reply::Kind::Unknown) {
       ++stats_.errors;
-      r.done(error(DeviceStatus::ProtocolError, "'" + r.line + "' answered '" + text + "', which the dialect '" +
+      r.done(error(FaultStatus::ProtocolError, "'" + r.line + "' answered '" + text + "', which the dialect '" +
                                                      config_.dialect.name + "' does not describe"));
     } else {
       r.done(reply);
@@ -170,7 +170,7 @@ void LapProjector::send_all(std::vector<std::string> lines, Completion<> done) {
     remaining->pop_front();
     send(std::move(line), [this, step, done](Result<projector::Reply> r) mutable {
       if (!r.ok()) {
-        const DeviceError e = r.error();
+        const Fault e = r.error();
         if (socket_) send(config_.dialect.blank, [](Result<projector::Reply>) {});
         done(e);
         *step = nullptr;
@@ -225,7 +225,7 @@ void LapProjector::configure(Deadline, Completion<> done) {
 
 void LapProjector::activate(Deadline, Completion<> done) {
   if (state_ != LifecycleState::Inactive) {
-    done(error(DeviceStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
+    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
     return;
   }
   state_ = LifecycleState::Active;
@@ -241,7 +241,7 @@ void LapProjector::deactivate(Deadline deadline, Completion<> done) {
 
 void LapProjector::make_safe(Deadline deadline, Completion<> done) {
   if (!socket_) {
-    done(error(DeviceStatus::Disconnected,
+    done(error(FaultStatus::Disconnected,
                "no link to " + config_.endpoint.to_string() + ": cannot command a blank; the projector blanks on link loss"));
     return;
   }
@@ -257,7 +257,7 @@ void LapProjector::check_alignment(Deadline, Completion<AlignmentReport> done) {
       return;
     }
     if (r.value().kind != projector::Reply::Kind::Alignment) {
-      done(error(DeviceStatus::ProtocolError, "the alignment query was answered without a residual: '" + r.value().text + "'"));
+      done(error(FaultStatus::ProtocolError, "the alignment query was answered without a residual: '" + r.value().text + "'"));
       return;
     }
     AlignmentReport report;
@@ -275,15 +275,15 @@ void LapProjector::check_alignment(Deadline, Completion<AlignmentReport> done) {
 
 bool LapProjector::may_project(Completion<>& done) {
   if (state_ != LifecycleState::Active) {
-    done(error(DeviceStatus::InvalidState, std::string("project in state ") + std::string(to_string(state_))));
+    done(error(FaultStatus::InvalidState, std::string("project in state ") + std::string(to_string(state_))));
     return false;
   }
   if (!alignment_) {
-    done(error(DeviceStatus::Refused, "alignment to the part not checked since connecting"));
+    done(error(FaultStatus::Refused, "alignment to the part not checked since connecting"));
     return false;
   }
   if (!alignment_->within_limit) {
-    done(error(DeviceStatus::Refused, "alignment residual " + std::to_string(alignment_->residual_mm) +
+    done(error(FaultStatus::Refused, "alignment residual " + std::to_string(alignment_->residual_mm) +
                                           " mm above the limit " + std::to_string(config_.max_alignment_residual_mm) +
                                           " mm (projector.max_alignment_residual_mm); realign the projector to the jig"));
     return false;
@@ -301,7 +301,7 @@ void LapProjector::project_point(const Eigen::Vector3d& p, Deadline, Completion<
 void LapProjector::project_polyline(const std::vector<Eigen::Vector3d>& points, Deadline, Completion<> done) {
   if (!may_project(done)) return;
   if (points.size() < 2) {
-    done(error(DeviceStatus::Refused, "a polyline needs at least two points"));
+    done(error(FaultStatus::Refused, "a polyline needs at least two points"));
     return;
   }
   std::vector<std::string> lines;

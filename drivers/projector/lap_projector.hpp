@@ -44,7 +44,7 @@ class LapProjector final : public Projector {
   void activate(Deadline deadline, Completion<> done) override;
   void deactivate(Deadline deadline, Completion<> done) override;
   void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const DeviceError&)> handler) override { on_fault_ = std::move(handler); }
+  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void check_alignment(Deadline deadline, Completion<AlignmentReport> done) override;
   void project_point(const Eigen::Vector3d& point_in_part, Deadline deadline, Completion<> done) override;
@@ -65,7 +65,7 @@ class LapProjector final : public Projector {
   void pump();
   void link_failed(const std::string& why);
   void schedule_reconnect();
-  DeviceError error(DeviceStatus status, std::string detail) const { return {"projector", status, std::move(detail)}; }
+  Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Projector, status, std::move(detail)}; }
   bool may_project(Completion<>& done);
 
   boost::asio::io_context& io_;
@@ -73,7 +73,7 @@ class LapProjector final : public Projector {
   const Clock& clock_;
   projector::ReplyParser parser_;
   LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const DeviceError&)> on_fault_;
+  std::function<void(const Fault&)> on_fault_;
 
   std::optional<boost::asio::ip::tcp::socket> socket_;
   boost::asio::streambuf input_;

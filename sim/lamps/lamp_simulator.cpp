@@ -14,7 +14,7 @@
 #include <numbers>
 #include <vector>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 
 namespace thermocell::sim {
 namespace {

@@ -10,7 +10,7 @@
 #include <thread>
 #include <vector>
 
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "sim/link_fault.hpp"
 #include "protocols/lamp_registers.hpp"
 

@@ -14,8 +14,8 @@
 #include <sstream>
 
 #include "config/asio_listen.hpp"
-#include "config/error.hpp"
-#include "config/logging.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::sim {
 

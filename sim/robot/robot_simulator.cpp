@@ -24,8 +24,8 @@
 #include <string>
 
 #include "config/asio_listen.hpp"
-#include "config/error.hpp"
-#include "config/logging.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 #include "protocols/kuka_rsi.hpp"
 #include "reconstruction/frames.hpp"
 

@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "config/cell.hpp"
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "sim/link_fault.hpp"
 #include "config/scene.hpp"
 #include "protocols/kuka_eki.hpp"

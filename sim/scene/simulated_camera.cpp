@@ -5,8 +5,8 @@
 
 #include <fstream>
 
-#include "config/error.hpp"
-#include "config/logging.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 
 namespace thermocell::sim {
 namespace {

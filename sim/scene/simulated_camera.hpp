@@ -7,7 +7,7 @@
 #include <string>
 #include <thread>
 
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "sim/scene/thermal_scene.hpp"
 
 // The thermal scene served as a GigE Vision camera on loopback, through Aravis'

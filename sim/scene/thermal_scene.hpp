@@ -8,7 +8,7 @@
 #include <optional>
 #include <vector>
 
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "config/scene.hpp"
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/projection.hpp"

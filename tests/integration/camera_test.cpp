@@ -22,7 +22,6 @@
 
 using namespace std::chrono_literals;
 using namespace thermocell;
-using drivers::DeviceStatus;
 using drivers::Done;
 
 using test::eventually;
@@ -69,7 +68,7 @@ struct CameraCell {
     scene.set_excitation_frequency(0.1);
     device.start();
     camera.emplace(loop.io(), config, scene.width(), scene.height(), clock);
-    camera->set_fault_handler([this](const drivers::DeviceError& e) {
+    camera->set_fault_handler([this](const Fault& e) {
       faults.fetch_add(1);
       fault_status = static_cast<int>(e.status);
     });
@@ -178,7 +177,7 @@ TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with
   REQUIRE(eventually([&] { return sink.frames() >= 10; }));
   cell.device.stop();
   REQUIRE(eventually([&] { return cell.faults > 0; }, 5000ms));
-  CHECK(cell.fault_status == static_cast<int>(DeviceStatus::Disconnected));
+  CHECK(cell.fault_status == static_cast<int>(FaultStatus::Disconnected));
   CHECK(sink.lost >= 1);
   CHECK(cell.camera->state() == drivers::LifecycleState::Error);
   cell.device.start();
@@ -225,7 +224,7 @@ TEST_CASE("Camera: making the camera safe ends a grab in progress, and the next 
   REQUIRE(first.wait_for(2s) == std::future_status::ready);
   const auto r = first.get();
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == drivers::DeviceStatus::Cancelled);
+  CHECK(r.error().status == FaultStatus::Cancelled);
   // The Reset and the resumed field after it: not "busy".
   cell.device.set_packet_loss(0.0);
   REQUIRE(cell.activate().ok());

@@ -166,9 +166,9 @@ TEST_CASE("Lamp driver: over-temperature and a dropped link reach the fault hand
   device->start();
   Loop loop;
   drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", device->port()), clock);
-  std::promise<drivers::DeviceError> first_fault;
+  std::promise<Fault> first_fault;
   bool reported = false;
-  lamps.set_fault_handler([&](const drivers::DeviceError& e) {
+  lamps.set_fault_handler([&](const Fault& e) {
     if (!reported) first_fault.set_value(e);
     reported = true;
   });
@@ -179,7 +179,7 @@ TEST_CASE("Lamp driver: over-temperature and a dropped link reach the fault hand
     auto fault = first_fault.get_future();
     REQUIRE(fault.wait_for(2s) == std::future_status::ready);
     const auto e = fault.get();
-    CHECK(e.status == drivers::DeviceStatus::DeviceFault);
+    CHECK(e.status == FaultStatus::DeviceFault);
     CHECK(e.detail == "the device reports over-temperature");
   }
   SECTION("the device vanishes") {
@@ -189,7 +189,7 @@ TEST_CASE("Lamp driver: over-temperature and a dropped link reach the fault hand
     auto fault = first_fault.get_future();
     REQUIRE(fault.wait_for(2s) == std::future_status::ready);
     const auto e = fault.get();
-    CHECK((e.status == drivers::DeviceStatus::Disconnected || e.status == drivers::DeviceStatus::Timeout));
+    CHECK((e.status == FaultStatus::Disconnected || e.status == FaultStatus::Timeout));
     CHECK(lamps.state() == drivers::LifecycleState::Error);
   }
   loop.stop();
@@ -207,7 +207,7 @@ TEST_CASE("Lamp driver: a Modbus exception becomes a typed error naming it", "[d
   drivers::ModbusLamps lamps(loop.io(), wrong, clock);
   const auto r = loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); });
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == drivers::DeviceStatus::ProtocolError);
+  CHECK(r.error().status == FaultStatus::ProtocolError);
   CHECK(r.error().detail == "the device answered function 16 with Modbus exception 2 (illegal data address)");
   loop.stop();
 }
@@ -218,7 +218,7 @@ TEST_CASE("Lamp driver: a device that stops answering times out, and a new link 
   cell.device.set_link_fault(sim::LinkFault::Silent);
   const auto silent = cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); });
   REQUIRE_FALSE(silent.ok());
-  CHECK(silent.error().status == drivers::DeviceStatus::Timeout);
+  CHECK(silent.error().status == FaultStatus::Timeout);
 
   // The Reset after it opens a new link while a request of the old one is still
   // in flight: that request ends, and nothing of the old link holds the new one's
@@ -265,7 +265,7 @@ TEST_CASE("Lamp driver: no device at the address is a clear connection error", "
   drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", port), clock);
   const auto r = loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); });
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == drivers::DeviceStatus::Disconnected);
+  CHECK(r.error().status == FaultStatus::Disconnected);
   CHECK_THAT(r.error().detail, Catch::StartsWith("cannot connect to 127.0.0.1:" + std::to_string(port)));
   loop.stop();
 }
@@ -273,8 +273,8 @@ TEST_CASE("Lamp driver: no device at the address is a clear connection error", "
 TEST_CASE("Lamp driver: the maximum on-time ends a run by itself", "[drivers][lamps]") {
   const SteadyClock clock;
   ActiveLamps cell(clock, "thyristor-setpoint.yaml");
-  std::promise<drivers::DeviceError> fault;
-  cell.lamps->set_fault_handler([&](const drivers::DeviceError& e) { fault.set_value(e); });
+  std::promise<Fault> fault;
+  cell.lamps->set_fault_handler([&](const Fault& e) { fault.set_value(e); });
   REQUIRE(cell.start({0.5, 20, 50, 300ms}, clock).ok());
   auto reported = fault.get_future();
   REQUIRE(reported.wait_for(2s) == std::future_status::ready);
@@ -292,7 +292,7 @@ TEST_CASE("Lamp driver: it reconnects by itself after the device comes back, lam
   Loop loop;
   drivers::ModbusLamps lamps(loop.io(), lamps_config("thyristor-setpoint.yaml", port), clock);
   std::atomic<int> faults{0};
-  lamps.set_fault_handler([&](const drivers::DeviceError&) { ++faults; });
+  lamps.set_fault_handler([&](const Fault&) { ++faults; });
   REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
   REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
   device.reset();  // power cycle of the controller
@@ -312,6 +312,6 @@ TEST_CASE("Lamp driver refuses a setpoint stream with fewer than 50 setpoints pe
   ActiveLamps cell(clock, "thyristor-setpoint.yaml", 20);
   const auto r = cell.start({0.5, 20, 50, 60s}, clock);
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == drivers::DeviceStatus::ConfigurationError);
+  CHECK(r.error().status == FaultStatus::ConfigurationError);
   CHECK_THAT(r.error().detail, Catch::Contains("gives fewer than 50 setpoints per period"));
 }

@@ -39,7 +39,7 @@ class Server {
       return r.command == PackMlCommand::Start && !server_.interlocks().all_ok() ? drivers::CommandResult::BlockedByInterlock
                                                                                   : drivers::CommandResult::Accepted;
     });
-    server_.set_fault_handler([this](const drivers::DeviceError& e) {
+    server_.set_fault_handler([this](const Fault& e) {
       if (!faulted.exchange(true)) fault = e;
     });
     REQUIRE(loop_.call<drivers::Done>([&](auto done) { server_.configure(clock_.now() + 1s, done); }).ok());
@@ -55,7 +55,7 @@ class Server {
   std::atomic<int> commands{0};
   std::atomic<PackMlCommand> last_command{PackMlCommand::None};
   std::atomic<bool> faulted{false};
-  drivers::DeviceError fault;
+  Fault fault;
 
  private:
   SteadyClock clock_;
@@ -171,7 +171,7 @@ TEST_CASE("PLC server: a stale PLC heartbeat is a fault", "[drivers][plc]") {
   CHECK_FALSE(server.faulted);
   std::this_thread::sleep_for(400ms);  // silence: 200 ms timeout
   REQUIRE(server.faulted);
-  CHECK(server.fault.status == drivers::DeviceStatus::Timeout);
+  CHECK(server.fault.status == FaultStatus::Timeout);
   CHECK_THAT(server.fault.detail, Catch::StartsWith("the PLC heartbeat (register 0) has not changed for"));
 }
 

@@ -22,7 +22,6 @@
 
 using namespace std::chrono_literals;
 using namespace thermocell;
-using drivers::DeviceStatus;
 using drivers::Done;
 
 using test::eventually;
@@ -40,7 +39,7 @@ struct ProjectorCell {
     c.dialect_file = test::source_dir() / "config/projectors/lap-default.yaml";
     c.dialect = config::load_projector_dialect(c.dialect_file);
     projector.emplace(loop.io(), c, clock);
-    projector->set_fault_handler([this](const drivers::DeviceError&) { faults.fetch_add(1); });
+    projector->set_fault_handler([this](const Fault&) { faults.fetch_add(1); });
   }
   ~ProjectorCell() { loop.stop(); }
   drivers::Result<Done> call(const std::function<void(drivers::Completion<>)>& f) { return loop.call<Done>(f); }
@@ -72,7 +71,7 @@ TEST_CASE("Projector: aligned, a point and an outline lit, blanked", "[projector
   // Not yet checked: refused.
   const auto early = cell.point({10, 20, 0});
   REQUIRE_FALSE(early.ok());
-  CHECK(early.error().status == DeviceStatus::Refused);
+  CHECK(early.error().status == FaultStatus::Refused);
   const auto report = cell.align();
   REQUIRE(report.ok());
   CHECK(report.value().residual_mm == Approx(0.2));
@@ -106,7 +105,7 @@ TEST_CASE("Projector: refuses to project above the alignment limit", "[projector
   CHECK_FALSE(report.value().within_limit);
   const auto r = cell.point({0, 0, 0});
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == DeviceStatus::Refused);
+  CHECK(r.error().status == FaultStatus::Refused);
   CHECK_THAT(r.error().detail, Catch::Contains("above the limit"));
   CHECK(cell.simulator.lit_marks().empty());
   // Realigned: allowed again after a new check.
@@ -126,7 +125,7 @@ TEST_CASE("Projector: a dropped link blanks the projector, is a fault, and comes
   REQUIRE(eventually([&] { return cell.simulator.lit_marks().empty(); }));
   const auto r = cell.point({6, 6, 0});
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == DeviceStatus::Disconnected);
+  CHECK(r.error().status == FaultStatus::Disconnected);
   CHECK(cell.faults >= 1);
   // Reconnected by itself, blank, and the alignment must be checked again.
   REQUIRE(eventually([&] { return cell.projector->statistics().reconnects == 1; }));

@@ -8,7 +8,7 @@
 
 #include <boost/asio/ip/tcp.hpp>
 
-#include "config/asio_clock.hpp"
+#include "core/asio_clock.hpp"
 #include "drivers/kuka/kuka_robot.hpp"
 #include "reconstruction/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
@@ -17,7 +17,6 @@
 
 using namespace std::chrono_literals;
 using namespace thermocell;
-using drivers::DeviceStatus;
 using drivers::Done;
 using drivers::MoveDone;
 
@@ -63,7 +62,7 @@ struct RobotCell {
       : clock(kScale), binding(clock), link(link_config(role)) {
     link.eki.port = free_tcp_port();
     robot.emplace(loop.io(), link, no_realtime(), clock);
-    robot->set_fault_handler([this](const drivers::DeviceError& e) {
+    robot->set_fault_handler([this](const Fault& e) {
       faults.fetch_add(1);
       last_fault_status.store(static_cast<int>(e.status));
     });
@@ -163,7 +162,7 @@ TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes ba
   REQUIRE(cell.move(pose(1200, 0, 1200)).ok());
   const auto lost = cell.move(pose(1200, 400, 1200), 20);
   REQUIRE_FALSE(lost.ok());
-  CHECK(lost.error().status == DeviceStatus::Disconnected);
+  CHECK(lost.error().status == FaultStatus::Disconnected);
   CHECK_THAT(lost.error().detail, Catch::Contains("not resent"));
   CHECK(cell.faults >= 1);
   CHECK(cell.robot->state() == drivers::LifecycleState::Error);
@@ -183,7 +182,7 @@ TEST_CASE("Robot link: a KRC that answers nothing but garbage is lost to the hea
     cell.simulator->set_link_fault(fault);
     // Three heartbeats without a readable message.
     REQUIRE(eventually([&] { return cell.faults >= 1; }, std::chrono::milliseconds(5 * cell.link.eki_heartbeat_ms)));
-    CHECK(cell.last_fault_status == static_cast<int>(DeviceStatus::Disconnected));
+    CHECK(cell.last_fault_status == static_cast<int>(FaultStatus::Disconnected));
     CHECK(cell.robot->statistics().heartbeat_timeouts == 1);
     if (fault == sim::LinkFault::Garbage) CHECK(cell.robot->statistics().protocol_errors >= 2);
   }
@@ -202,7 +201,7 @@ TEST_CASE("Robot link: stop works while a move is pending", "[robot]") {
   CHECK(stopped.ok());
   const auto move = moved.get_future().get();
   REQUIRE_FALSE(move.ok());
-  CHECK(move.error().status == DeviceStatus::Cancelled);
+  CHECK(move.error().status == FaultStatus::Cancelled);
   CHECK_FALSE(cell.simulator->status().moving);
   CHECK(cell.simulator->status().moves_completed == 0);
   // Stopped on the way: neither at the start nor at the target.
@@ -219,7 +218,7 @@ TEST_CASE("Robot link: a refused move and an E-stop are typed errors", "[robot]"
     cell.bring_up();
     const auto r = cell.move(pose(1200, 0, 1200));
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().status == DeviceStatus::Refused);
+    CHECK(r.error().status == FaultStatus::Refused);
     CHECK_THAT(r.error().detail, Catch::Contains("Software limit switch A3"));
     CHECK(cell.move(pose(1200, 0, 1200)).ok());  // the next one goes
   }
@@ -230,13 +229,13 @@ TEST_CASE("Robot link: a refused move and an E-stop are typed errors", "[robot]"
     cell.bring_up();
     const auto r = cell.move(pose(1200, 300, 1200), 20);
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().status == DeviceStatus::SafetyStop);
+    CHECK(r.error().status == FaultStatus::SafetyStop);
     REQUIRE(eventually([&] { return cell.faults > 0; }));
-    CHECK(cell.last_fault_status == static_cast<int>(DeviceStatus::SafetyStop));
+    CHECK(cell.last_fault_status == static_cast<int>(FaultStatus::SafetyStop));
     CHECK(cell.robot->state() == drivers::LifecycleState::Error);
     // With the E-stop still pressed, the robot cannot be activated.
     REQUIRE(cell.configure().ok());
-    CHECK(cell.activate().error().status == DeviceStatus::SafetyStop);
+    CHECK(cell.activate().error().status == FaultStatus::SafetyStop);
   }
 }
 
@@ -252,7 +251,7 @@ TEST_CASE("Robot link: late RSI answers stop the robot after the KRC's timeout c
   if (activated.ok()) {
     const auto r = cell.move(pose(1200, 900, 1200), 5);
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().status == DeviceStatus::DeviceFault);
+    CHECK(r.error().status == FaultStatus::DeviceFault);
     CHECK_THAT(r.error().detail, Catch::Contains("RSI"));
     REQUIRE(eventually([&] { return cell.faults > 0; }));
   }
@@ -313,7 +312,7 @@ TEST_CASE("Robot link: a move past its deadline is a Timeout and the robot is st
   // 300 mm at 50 %: the driver allows 0.3 s + 5 s margin (simulated), the robot needs 30 s.
   const auto r = cell.move(pose(1300, 0, 1200));
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == DeviceStatus::Timeout);
+  CHECK(r.error().status == FaultStatus::Timeout);
   CHECK_THAT(r.error().detail, Catch::Contains("stopping the robot"));
   CHECK(eventually([&] { return !cell.simulator->status().moving; }));
   CHECK(cell.simulator->status().moves_completed == 0);
@@ -335,7 +334,7 @@ TEST_CASE("Robot link: a peer that never answers fails configure with Timeout, n
   robot.emplace(loop.io(), link, no_realtime(), clock);
   const auto r = loop.call<Done>([&](auto done) { robot->configure(clock.now() + 5s, done); });  // 0.5 s real
   REQUIRE_FALSE(r.ok());
-  CHECK(r.error().status == DeviceStatus::Timeout);
+  CHECK(r.error().status == FaultStatus::Timeout);
   CHECK_THAT(r.error().detail, Catch::Contains("is the KRL program running?"));
   CHECK(robot->state() == drivers::LifecycleState::Error);
   loop.stop();
@@ -353,9 +352,9 @@ TEST_CASE("RSI server: a taken port and a refused real-time policy are configura
   try {
     second.start();
     FAIL("a second server bound the same port");
-  } catch (const drivers::DeviceException& e) {
-    CHECK(e.error().status == DeviceStatus::ConfigurationError);
-    CHECK_THAT(e.error().detail, Catch::Contains("cannot listen on 127.0.0.1:" + std::to_string(first.port())));
+  } catch (const FaultException& e) {
+    CHECK(e.fault().status == FaultStatus::ConfigurationError);
+    CHECK_THAT(e.fault().detail, Catch::Contains("cannot listen on 127.0.0.1:" + std::to_string(first.port())));
   }
   // Enforce: a CPU the machine does not have is refused, and start() says so.
   config::RealtimeConfig enforce;
@@ -367,9 +366,9 @@ TEST_CASE("RSI server: a taken port and a refused real-time policy are configura
   try {
     strict.start();
     FAIL("enforce accepted CPU 1023");
-  } catch (const drivers::DeviceException& e) {
-    CHECK_THAT(e.error().detail, Catch::Contains("CPU 1023 refused"));
-    CHECK_THAT(e.error().detail, Catch::Contains("enforce"));
+  } catch (const FaultException& e) {
+    CHECK_THAT(e.fault().detail, Catch::Contains("CPU 1023 refused"));
+    CHECK_THAT(e.fault().detail, Catch::Contains("enforce"));
   }
   CHECK_FALSE(strict.running());
 }

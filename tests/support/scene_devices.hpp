@@ -56,7 +56,7 @@ class SceneDevices {
     void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
     void deactivate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
     void make_safe(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void set_fault_handler(std::function<void(const drivers::DeviceError&)>) override {}
+    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void move(const drivers::MoveCommand& c, drivers::Deadline, drivers::Completion<drivers::MoveDone> d) override {
       ++moves;
       {
@@ -99,10 +99,10 @@ class SceneDevices {
       on = false;
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
-    void set_fault_handler(std::function<void(const drivers::DeviceError&)>) override {}
+    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void start(const drivers::ExcitationCommand& c, drivers::Deadline, drivers::Completion<drivers::ExcitationStarted> d) override {
       if (refuse_start) {
-        later<drivers::ExcitationStarted>(std::move(d), drivers::DeviceError{"lamps", drivers::DeviceStatus::DeviceFault, "over-temperature"});
+        later<drivers::ExcitationStarted>(std::move(d), Fault{FaultSource::Lamps, FaultStatus::DeviceFault, "over-temperature"});
         return;
       }
       const std::lock_guard lock(mutex);
@@ -139,7 +139,7 @@ class SceneDevices {
     void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
     void deactivate(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
     void make_safe(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
-    void set_fault_handler(std::function<void(const drivers::DeviceError&)>) override {}
+    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void check_alignment(drivers::Deadline, drivers::Completion<drivers::AlignmentReport> d) override {
       later<drivers::AlignmentReport>(std::move(d), drivers::AlignmentReport{0.2, true});
     }
@@ -181,7 +181,7 @@ class SceneDevices {
       stop_thread();
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
-    void set_fault_handler(std::function<void(const drivers::DeviceError&)>) override {}
+    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void start_stream(const drivers::StreamRequest& r, drivers::FrameSink& sink, drivers::Deadline, drivers::Completion<> d) override {
       stop_thread();
       streaming = true;

@@ -3,9 +3,9 @@
 #include <boost/asio/io_context.hpp>
 #include <thread>
 
-#include "config/asio_clock.hpp"
-#include "config/clock.hpp"
-#include "config/error.hpp"
+#include "core/asio_clock.hpp"
+#include "core/clock.hpp"
+#include "core/error.hpp"
 
 using namespace std::chrono_literals;
 using thermocell::Clock;

@@ -6,7 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "tests/support/temp_dir.hpp"

@@ -26,14 +26,15 @@ void check_names(E first, E last) {
 }  // namespace
 
 TEST_CASE("Status and state enums each have a distinct name", "[drivers]") {
-  check_names(DeviceStatus::Ok, DeviceStatus::ConfigurationError);
+  check_names(FaultStatus::Ok, FaultStatus::MeasurementVoid);
+  check_names(FaultSource::Robot, FaultSource::Operator);
   check_names(LifecycleState::Unconfigured, LifecycleState::Error);
   check_names(plc::CommandResult::None, plc::CommandResult::Unknown);
   check_names(plc::JobResult::None, plc::JobResult::Aborted);
   check_names(plc::UnitMode::None, plc::UnitMode::Manual);
   check_names(PackMlState::Undefined, PackMlState::Complete);
   check_names(PackMlCommand::None, PackMlCommand::Clear);
-  CHECK(to_string(static_cast<DeviceStatus>(99)) == "unknown");
+  CHECK(to_string(static_cast<FaultStatus>(99)) == "unknown");
 }
 
 TEST_CASE("PackML state numbers are those of ISA-TR88 StateCurrent", "[drivers][packml]") {
@@ -45,14 +46,14 @@ TEST_CASE("PackML state numbers are those of ISA-TR88 StateCurrent", "[drivers][
   CHECK(static_cast<int>(PackMlState::Complete) == 17);
 }
 
-TEST_CASE("Result carries a value or a DeviceError, never both", "[drivers]") {
+TEST_CASE("Result carries a value or a Fault, never both", "[drivers]") {
   const Result<int> good(42);
   CHECK(good.ok());
   CHECK(good.value() == 42);
-  const Result<int> bad(DeviceError{"lamps", DeviceStatus::Timeout, "no reply to read of register 100 in 200 ms"});
+  const Result<int> bad(Fault{FaultSource::Lamps, FaultStatus::Timeout, "no reply to read of register 100 in 200 ms"});
   CHECK_FALSE(bad.ok());
-  CHECK(bad.error().status == DeviceStatus::Timeout);
+  CHECK(bad.error().status == FaultStatus::Timeout);
   CHECK(bad.error().to_string() == "lamps: timeout: no reply to read of register 100 in 200 ms");
-  CHECK_THROWS_AS(bad.value(), DeviceException);
+  CHECK_THROWS_AS(bad.value(), FaultException);
   CHECK_THROWS_WITH(bad.value(), "lamps: timeout: no reply to read of register 100 in 200 ms");
 }

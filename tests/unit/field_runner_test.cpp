@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <set>
 
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
@@ -18,7 +19,6 @@
 
 using namespace thermocell;
 using namespace std::chrono_literals;
-using drivers::DeviceStatus;
 
 namespace {
 
@@ -55,7 +55,7 @@ struct Bench {
     return s;
   }
   drivers::Result<sequencer::FieldResult> run(const config::PlanConfig& plan) {
-    return loop.call<sequencer::FieldResult>([&](auto done) { runner->run(plan, plan.fields[0], done); });
+    return loop.call<sequencer::FieldResult>([&](auto done) { runner->run(plan, plan.fields[0], recorder, done); });
   }
 
   ScaledClock clock;
@@ -64,6 +64,12 @@ struct Bench {
   test::SceneDevices devices;
   sim::ThermalScene scene;
   std::optional<sequencer::FieldRunner> runner;
+  struct : sequencer::JobRecorder {
+    std::set<int> completed_fields() override { return {}; }
+    void event(const std::string&, const std::string&) override {}
+    void persist(const sequencer::FieldResult&, drivers::Completion<> d) override { d(drivers::Done{}); }
+    void finish(drivers::Completion<> d) override { d(drivers::Done{}); }
+  } recorder;
 };
 
 }  // namespace
@@ -113,8 +119,8 @@ TEST_CASE("Field runner: a failing device ends the field with its error, lamps o
     bench.devices.lamps.refuse_start = true;
     const auto r = bench.run(plate_plan());
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().device == "lamps");
-    CHECK(r.error().status == DeviceStatus::DeviceFault);
+    CHECK(r.error().source == FaultSource::Lamps);
+    CHECK(r.error().status == FaultStatus::DeviceFault);
     CHECK(bench.devices.lamps.offs >= 1);
     CHECK(bench.devices.projector.marks().empty());
     CHECK_FALSE(bench.devices.camera.streaming);
@@ -124,7 +130,7 @@ TEST_CASE("Field runner: a failing device ends the field with its error, lamps o
     bench.devices.camera.lose_frame_at = 10;
     const auto r = bench.run(plate_plan());
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().device == "camera");
+    CHECK(r.error().source == FaultSource::Camera);
     CHECK_THAT(r.error().detail, Catch::Contains("lost"));
     CHECK(bench.devices.lamps.on == false);
     CHECK_FALSE(bench.devices.camera.streaming);
@@ -134,7 +140,7 @@ TEST_CASE("Field runner: a failing device ends the field with its error, lamps o
     bench.devices.robot.creep_mm = 0.3;
     const auto r = bench.run(plate_plan());
     REQUIRE_FALSE(r.ok());
-    CHECK(r.error().device == "robot");
+    CHECK(r.error().source == FaultSource::Robot);
     CHECK_THAT(r.error().detail, Catch::Contains("moved during the lock-in run"));
     CHECK(bench.devices.lamps.on == false);
   }

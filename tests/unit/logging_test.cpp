@@ -5,8 +5,8 @@
 #include <cstdlib>
 #include <mutex>
 
-#include "config/error.hpp"
-#include "config/logging.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 
 namespace {
 
@@ -68,7 +68,7 @@ TEST_CASE("Each component logs through its own named logger at its level", "[log
 
 TEST_CASE("THERMOCELL_LOG_LEVEL overrides the configured level", "[logging]") {
   ::setenv(thermocell::logging::kLevelEnvironmentVariable, "error,camera=debug", 1);
-  thermocell::config::LoggingConfig config;
+  thermocell::logging::Settings config;
   config.level = spdlog::level::info;
   thermocell::logging::setup(config);
   CHECK(thermocell::logging::get("robot")->level() == spdlog::level::err);

@@ -155,7 +155,9 @@ TEST_CASE("Sequencer: Abort is immediate and leaves lamps off and the projector 
   CHECK(cell.devices.projector.marks().empty());
   CHECK_FALSE(cell.devices.camera.streaming);
   CHECK(recorder.done.empty());  // the field in progress is not counted
-  CHECK(cell.status().stop_reason == "aborted by command");
+  REQUIRE(cell.status().stop);
+  CHECK(cell.status().stop->source == FaultSource::Operator);
+  CHECK(cell.status().stop->status == FaultStatus::Cancelled);
   CHECK_FALSE(cell.command(C::Reset).accepted);  // Clear first
 }
 
@@ -167,8 +169,9 @@ TEST_CASE("Sequencer: a device fault aborts with its reason, the resumed job mea
   REQUIRE(eventually([&] { return cell.status().fields_done == 1; }, 10000ms));
   cell.loop.run([&] { cell.devices.lamps.refuse_start = true; });
   REQUIRE(cell.reaches(S::Aborted, 10000ms));
-  CHECK_THAT(cell.status().stop_reason, Catch::Contains("lamps"));
-  CHECK_THAT(cell.status().stop_reason, Catch::Contains("over-temperature"));
+  REQUIRE(cell.status().stop);
+  CHECK(cell.status().stop->source == FaultSource::Lamps);
+  CHECK_THAT(cell.status().stop_reason(), Catch::Contains("over-temperature"));
   CHECK_FALSE(cell.devices.lamps.on);
   CHECK(recorder.done == std::set<int>{1});
   // The operator clears, resets and starts again: only field 2 is measured.
@@ -194,8 +197,10 @@ TEST_CASE("Sequencer: Completing has a deadline, the job aborts with every field
   cell.start_job(two_field_plan(), recorder);
   REQUIRE(cell.reaches(S::Aborted, 20000ms));
   const auto status = cell.status();
-  CHECK_THAT(status.stop_reason, Catch::StartsWith("reconstruction"));
-  CHECK_THAT(status.stop_reason, Catch::Contains("not ready within"));
+  REQUIRE(status.stop);
+  CHECK(status.stop->source == FaultSource::Reconstruction);
+  CHECK(status.stop->status == FaultStatus::Timeout);
+  CHECK_THAT(status.stop_reason(), Catch::Contains("not ready within"));
   CHECK(recorder.done == std::set<int>{1, 2});
   CHECK_FALSE(recorder.finished);
   CHECK_FALSE(cell.devices.lamps.on);

@@ -9,7 +9,7 @@
 #include <iostream>
 #include <set>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "reconstruction/field_io.hpp"

@@ -12,7 +12,7 @@
 #include <iostream>
 #include <map>
 
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 #include "config/load.hpp"
 #include "reconstruction/frames.hpp"
 #include "sim/lamps/lamp_simulator.hpp"

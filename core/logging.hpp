@@ -10,12 +10,20 @@
 #include <string_view>
 #include <vector>
 
-#include "config/cell.hpp"
+#include <filesystem>
 
 // One named spdlog logger per component, all asynchronous on one background thread,
 // writing to stderr and, when configured, a rotating file. Nothing on a real-time
 // path logs (the RSI loop counts instead).
 namespace thermocell::logging {
+
+// The `logging` section of the cell file (config/README.md).
+struct Settings {
+  spdlog::level::level_enum level = spdlog::level::info;
+  std::filesystem::path file;  // empty: stderr only
+  int max_file_mb = 20;
+  int max_files = 5;
+};
 
 // The components that log; a level override naming anything else is a typo.
 const std::vector<std::string>& components();
@@ -32,7 +40,7 @@ inline constexpr const char* kLevelEnvironmentVariable = "THERMOCELL_LOG_LEVEL";
 
 // Installs the sinks and levels from the cell configuration; THERMOCELL_LOG_LEVEL,
 // when set, overrides the configured level. Replaces any earlier setup.
-void setup(const config::LoggingConfig& config);
+void setup(const Settings& config);
 // Sends every component to `sink` alone, synchronously, at `level` (for tests).
 void setup_with_sink(std::shared_ptr<spdlog::sinks::sink> sink, spdlog::level::level_enum level);
 

@@ -1,4 +1,4 @@
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 
 #include <stdexcept>
 #include <string>

@@ -1,8 +1,8 @@
-#include "config/asio_clock.hpp"
+#include "core/asio_clock.hpp"
 
 #include <atomic>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 
 namespace thermocell {
 namespace {

@@ -1,4 +1,4 @@
-#include "config/error.hpp"
+#include "core/error.hpp"
 
 namespace thermocell {
 namespace {

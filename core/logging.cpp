@@ -1,4 +1,4 @@
-#include "config/logging.hpp"
+#include "core/logging.hpp"
 
 #include <spdlog/async.h>
 #include <spdlog/sinks/rotating_file_sink.h>
@@ -9,7 +9,7 @@
 #include <cstdlib>
 #include <mutex>
 
-#include "config/error.hpp"
+#include "core/error.hpp"
 
 namespace thermocell::logging {
 namespace {
@@ -105,7 +105,7 @@ LevelSpec parse_level_spec(std::string_view text, std::string_view origin) {
   return spec;
 }
 
-void setup(const config::LoggingConfig& config) {
+void setup(const Settings& config) {
   State& s = state();
   std::lock_guard lock(s.mutex);
   s.level = config.level;

@@ -2,7 +2,7 @@
 
 #include <boost/asio/basic_waitable_timer.hpp>
 
-#include "config/clock.hpp"
+#include "core/clock.hpp"
 
 namespace thermocell {
 

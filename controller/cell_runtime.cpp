@@ -17,16 +17,11 @@ using config::DeviceMode;
 // cannot read from the wire (thermal_scene.hpp says why).
 class CellRuntime::SceneLamps final : public drivers::Lamps {
  public:
-  SceneLamps(drivers::Lamps& lamps, sim::ThermalScene& scene) : lamps_(lamps), scene_(scene) {}
-  std::string_view name() const override { return lamps_.name(); }
-  drivers::LifecycleState state() const override { return lamps_.state(); }
-  void configure(drivers::Deadline d, drivers::Completion<> done) override { lamps_.configure(d, std::move(done)); }
-  void activate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.activate(d, std::move(done)); }
-  void deactivate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.deactivate(d, std::move(done)); }
-  void make_safe(drivers::Deadline d, drivers::Completion<> done) override { lamps_.make_safe(d, std::move(done)); }
-  void set_fault_handler(std::function<void(const Fault&)> handler) override {
-    lamps_.set_fault_handler(std::move(handler));
+  // The wrapped driver's faults are this device's: its state follows them.
+  SceneLamps(drivers::Lamps& lamps, sim::ThermalScene& scene) : lamps_(lamps), scene_(scene) {
+    lamps_.set_fault_handler([this](const Fault& f) { raise_fault(f); });
   }
+  std::string_view name() const override { return lamps_.name(); }
   void start(const drivers::ExcitationCommand& command, drivers::Deadline d,
              drivers::Completion<drivers::ExcitationStarted> done) override {
     scene_.set_excitation_frequency(command.frequency_hz);
@@ -34,6 +29,12 @@ class CellRuntime::SceneLamps final : public drivers::Lamps {
   }
   void off(drivers::Deadline d, drivers::Completion<drivers::LampReadback> done) override { lamps_.off(d, std::move(done)); }
   drivers::LampReadback last_readback() const override { return lamps_.last_readback(); }
+
+ protected:
+  void on_configure(drivers::Deadline d, drivers::Completion<> done) override { lamps_.configure(d, std::move(done)); }
+  void on_activate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.activate(d, std::move(done)); }
+  void on_deactivate(drivers::Deadline d, drivers::Completion<> done) override { lamps_.deactivate(d, std::move(done)); }
+  void on_make_safe(drivers::Deadline d, drivers::Completion<> done) override { lamps_.make_safe(d, std::move(done)); }
 
  private:
   drivers::Lamps& lamps_;

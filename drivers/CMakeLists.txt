@@ -2,6 +2,7 @@
 # subfolders, the drivers doing I/O: kuka/, lamps/, projector/, camera/, plc/.
 add_library(thermocell_drivers STATIC
   device.cpp
+  link/tcp_link.cpp
   camera/aravis_camera.cpp
   projector/lap_projector.cpp
   kuka/kuka_robot.cpp

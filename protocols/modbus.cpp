@@ -128,4 +128,44 @@ std::string_view to_string(ExceptionCode code) {
   return "unknown";
 }
 
+std::string encode_adu(const Adu& adu) {
+  const std::size_t length = adu.pdu.size() + 1;
+  std::string out;
+  out.reserve(kMbapHeaderBytes + adu.pdu.size());
+  out.push_back(static_cast<char>(adu.transaction >> 8));
+  out.push_back(static_cast<char>(adu.transaction & 0xFF));
+  out.push_back(0);
+  out.push_back(0);
+  out.push_back(static_cast<char>(length >> 8));
+  out.push_back(static_cast<char>(length & 0xFF));
+  out.push_back(static_cast<char>(adu.unit));
+  out.append(adu.pdu.begin(), adu.pdu.end());
+  return out;
+}
+
+AduFramer::Out AduFramer::feed(std::string_view bytes) {
+  Out out;
+  buffer_.append(bytes);
+  const auto byte = [this](std::size_t i) { return static_cast<std::uint8_t>(buffer_[i]); };
+  while (buffer_.size() >= kMbapHeaderBytes) {
+    const std::uint16_t protocol = static_cast<std::uint16_t>(byte(2) << 8 | byte(3));
+    const std::size_t length = static_cast<std::size_t>(byte(4) << 8 | byte(5));
+    if (protocol != 0 || length < 2 || length > kMaxPduBytes + 1) {
+      out.error = "an MBAP header with protocol id " + std::to_string(protocol) + " and length " + std::to_string(length) +
+                  ": not Modbus TCP, or the stream is out of step";
+      buffer_.clear();
+      return out;
+    }
+    const std::size_t total = kMbapHeaderBytes - 1 + length;
+    if (buffer_.size() < total) break;
+    Adu adu;
+    adu.transaction = static_cast<std::uint16_t>(byte(0) << 8 | byte(1));
+    adu.unit = byte(6);
+    adu.pdu.assign(buffer_.begin() + kMbapHeaderBytes, buffer_.begin() + static_cast<std::ptrdiff_t>(total));
+    out.adus.push_back(std::move(adu));
+    buffer_.erase(0, total);
+  }
+  return out;
+}
+
 }  // namespace thermocell::modbus

@@ -5,10 +5,11 @@
 #include <cstdint>
 #include <string>
 #include <string_view>
+#include <vector>
 
 // Modbus register values as a register map describes them: address, type,
 // scaling and 32-bit word order, encoded to and decoded from 16-bit registers.
-// Pure: no sockets (the drivers use libmodbus).
+// Pure: no sockets.
 namespace thermocell::modbus {
 
 // Modbus Application Protocol Specification V1.1b3, 6.3 and 6.12.
@@ -55,5 +56,33 @@ enum class ExceptionCode : std::uint8_t {
   GatewayTargetFailedToRespond = 11,
 };
 std::string_view to_string(ExceptionCode code);
+
+// Modbus TCP application data unit (Modbus Messaging on TCP/IP Implementation
+// Guide V1.0b, 3.1.3): the MBAP header (transaction id, protocol id 0, length of
+// unit id + PDU, unit id), then the PDU (function code and data).
+inline constexpr std::size_t kMbapHeaderBytes = 7;
+inline constexpr std::size_t kMaxPduBytes = 253;  // specification 4.1
+struct Adu {
+  std::uint16_t transaction = 0;
+  std::uint8_t unit = 0;
+  std::vector<std::uint8_t> pdu;
+};
+std::string encode_adu(const Adu& adu);
+
+// Cuts a byte stream into ADUs. A header that no Modbus peer sends (protocol id
+// not 0, a length of 0 or above the largest PDU) is an error: a stream out of step
+// cannot be resynchronised, the link must be dropped. Holds at most one ADU.
+class AduFramer {
+ public:
+  struct Out {
+    std::vector<Adu> adus;
+    std::string error;  // set once the stream is out of step; nothing more is framed
+  };
+  Out feed(std::string_view bytes);
+  void reset() { buffer_.clear(); }
+
+ private:
+  std::string buffer_;
+};
 
 }  // namespace thermocell::modbus

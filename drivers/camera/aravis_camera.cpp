@@ -121,7 +121,7 @@ void AravisCamera::camera_thread() {
           const std::lock_guard lock(stats_mutex_);
           ++stats_.reconnects;
         }
-        state_ = LifecycleState::Inactive;
+        boost::asio::post(io_, [this] { recovered(); });
         logging::get("camera")->info("camera {} back, configuration restored; waiting to be activated", config_.device);
       } else {
         reconnect_backoff_ = std::min(reconnect_backoff_ * 2, std::chrono::milliseconds(5000));
@@ -276,12 +276,9 @@ void AravisCamera::lost_camera(const std::string& why) {
   fail_average(e);
   streaming_ = false;
   sink_ = nullptr;
-  state_ = LifecycleState::Error;
   // The sequencer hears of it first: tearing down a vanished camera waits for
   // Aravis' GVCP timeouts.
-  boost::asio::post(io_, [this, e] {
-    if (on_fault_) on_fault_(e);
-  });
+  boost::asio::post(io_, [this, e] { raise_fault(e); });
   const auto started = std::chrono::steady_clock::now();
   close();
   logging::get("camera")->debug("camera torn down in {:.0f} ms",
@@ -450,44 +447,28 @@ void AravisCamera::set_frame_rate(double real_hz, std::string& why) {
 
 // ---- the event loop's side ----
 
-void AravisCamera::configure(Deadline deadline, Completion<> done) {
+void AravisCamera::on_configure(Deadline deadline, Completion<> done) {
   (void)deadline;  // opening blocks inside Aravis with its own GVCP timeouts (a few hundred ms)
   post_to_camera([this, done = std::move(done)]() mutable {
     std::string why;
     reconnecting_ = false;
     if (!open(why)) {
-      state_ = LifecycleState::Error;
       reply<Done>(std::move(done), error(FaultStatus::Disconnected, why));
       return;
     }
-    state_ = LifecycleState::Inactive;
     logging::get("camera")->info("camera {} open: {}x{} Mono16, packet {} bytes, {} buffers", config_.device, width_,
                                  height_, statistics().packet_size, config_.buffer_count);
     reply<Done>(std::move(done), Done{});
   });
 }
 
-void AravisCamera::activate(Deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) {
-    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_.load()))));
-    return;
-  }
-  state_ = LifecycleState::Active;
-  done(Done{});
+void AravisCamera::on_deactivate(Deadline deadline, Completion<> done) {
+  stop_stream(deadline, [done = std::move(done)](Result<StreamStats>) { done(Done{}); });
 }
-
-void AravisCamera::deactivate(Deadline deadline, Completion<> done) {
-  stop_stream(deadline, [this, done = std::move(done)](Result<StreamStats>) {
-    if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
-    done(Done{});
-  });
-}
-
-void AravisCamera::make_safe(Deadline deadline, Completion<> done) { deactivate(deadline, std::move(done)); }
 
 void AravisCamera::start_stream(const StreamRequest& request, FrameSink& sink, Deadline, Completion<> done) {
-  if (state_ != LifecycleState::Active) {
-    done(error(FaultStatus::InvalidState, std::string("stream in state ") + std::string(to_string(state_.load()))));
+  if (state() != LifecycleState::Active) {
+    done(error(FaultStatus::InvalidState, std::string("stream in state ") + std::string(to_string(state()))));
     return;
   }
   // The camera runs in real time; the plan's rate is on the injected clock.
@@ -556,8 +537,8 @@ void AravisCamera::stop_stream(Deadline, Completion<StreamStats> done) {
 }
 
 void AravisCamera::grab_average(int frames, Deadline deadline, Completion<AveragedFrame> done) {
-  if (state_ != LifecycleState::Active) {
-    done(error(FaultStatus::InvalidState, std::string("grab in state ") + std::string(to_string(state_.load()))));
+  if (state() != LifecycleState::Active) {
+    done(error(FaultStatus::InvalidState, std::string("grab in state ") + std::string(to_string(state()))));
     return;
   }
   const auto real_left = clock_.real_wait(deadline - clock_.now());

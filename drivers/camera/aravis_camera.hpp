@@ -51,15 +51,6 @@ class AravisCamera final : public Camera {
   ~AravisCamera() override;
 
   std::string_view name() const override { return "camera"; }
-  LifecycleState state() const override { return state_.load(); }
-  // Opens the camera (by IP address, or by serial / Aravis id with discovery),
-  // sets Mono16, the region, the packet size, the socket buffer and the configured
-  // features, and reads them back for the record.
-  void configure(Deadline deadline, Completion<> done) override;
-  void activate(Deadline deadline, Completion<> done) override;
-  void deactivate(Deadline deadline, Completion<> done) override;
-  void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   // `request.frame_rate_hz` is on the injected clock; the camera runs in real time.
   void start_stream(const StreamRequest& request, FrameSink& sink, Deadline deadline, Completion<> done) override;
@@ -69,6 +60,14 @@ class AravisCamera final : public Camera {
   // The features as read back after configure, for every dataset.
   std::map<std::string, std::string> recorded_features() const;
   CameraStatistics statistics() const;
+
+ protected:
+  // Opens the camera (by IP address, or by serial / Aravis id with discovery),
+  // sets Mono16, the region, the packet size, the socket buffer and the configured
+  // features, and reads them back for the record.
+  void on_configure(Deadline deadline, Completion<> done) override;
+  // Stops the stream; also its safe state.
+  void on_deactivate(Deadline deadline, Completion<> done) override;
 
  private:
   void post_to_camera(std::function<void()> task);
@@ -91,8 +90,6 @@ class AravisCamera final : public Camera {
   int width_ = 0;
   int height_ = 0;
   const Clock& clock_;
-  std::atomic<LifecycleState> state_{LifecycleState::Unconfigured};
-  std::function<void(const Fault&)> on_fault_;
 
   std::thread thread_;
   std::mutex mutex_;

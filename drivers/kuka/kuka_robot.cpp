@@ -39,76 +39,68 @@ Clock::duration seconds(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
+TcpLinkSettings link_settings(const config::RobotLinkConfig& c) {
+  TcpLinkSettings s = TcpLinkSettings::to("robot", FaultSource::Robot, c.eki, std::chrono::milliseconds(c.eki_connect_timeout_ms));
+  s.server = c.eki_role == config::RobotLinkConfig::EkiRole::Server;
+  return s;
+}
+
 }  // namespace
 
 KukaRobot::KukaRobot(asio::io_context& io, config::RobotLinkConfig link, config::RealtimeConfig realtime, const Clock& clock)
     : io_(io),
-      link_(link),
+      link_config_(link),
       clock_(clock),
       rsi_(link, realtime, clock),
-      connect_timer_(io),
-      reconnect_timer_(io),
+      link_(io, link_settings(link)),
       heartbeat_timer_(io),
-      rsi_watch_timer_(io) {}
+      rsi_watch_timer_(io) {
+  link_.set_handlers({[this] { on_connected(); }, [this](std::string_view bytes) { on_data(bytes); },
+                      [this](const std::string& why) { link_lost(why); }});
+}
 
 KukaRobot::~KukaRobot() {
-  want_link_ = false;
-  ++generation_;
+  link_.close();
   rsi_.stop();
 }
 
 void KukaRobot::fault(const Fault& e) {
-  logging::get("robot")->error("{}; the sequencer will abort and keep the robot stopped", e.to_string());
-  if (on_fault_) on_fault_(e);
-}
-
-std::uint16_t KukaRobot::eki_listen_port() const {
-  boost::system::error_code ec;
-  return acceptor_ ? acceptor_->local_endpoint(ec).port() : 0;
+  const bool active = state() == LifecycleState::Active;
+  if (active) logging::get("robot")->error("{}; the sequencer will abort and keep the robot stopped", e.to_string());
+  raise_fault(e, Notify::IfActive);
 }
 
 // ---- lifecycle ----
 
-void KukaRobot::configure(Deadline deadline, Completion<> done) {
-  if (state_ == LifecycleState::Active) {
-    done(error(FaultStatus::InvalidState, "configure while active; deactivate first"));
-    return;
-  }
+void KukaRobot::on_configure(Deadline deadline, Completion<> done) {
   try {
     rsi_.start();
   } catch (const FaultException& e) {
-    state_ = LifecycleState::Error;
     done(e.fault());
     return;
   }
   auto timer = std::make_shared<AsioTimer>(io_);
   auto once = std::make_shared<Completion<>>(std::move(done));
-  on_first_state_ = [this, timer, once] {
+  on_first_state_ = [timer, once] {
     timer->cancel();
-    state_ = LifecycleState::Inactive;
     if (*once) std::exchange(*once, nullptr)(Done{});
   };
   timer->expires_at(deadline);
   timer->async_wait([this, once](const boost::system::error_code& ec) {
     if (ec || !*once) return;
     on_first_state_ = nullptr;
-    state_ = LifecycleState::Error;
-    std::exchange(*once, nullptr)(error(FaultStatus::Timeout, "no EKI state message from the robot at " + link_.eki.to_string() +
+    std::exchange(*once, nullptr)(error(FaultStatus::Timeout, "no EKI state message from the robot at " + link_config_.eki.to_string() +
                                                                    " before the deadline; is the KRL program running?"));
   });
-  if (socket_) {
+  if (link_.up()) {
     send(eki::encode(eki::StateQuery{next_sequence_++}));  // the answer completes configure
     return;
   }
   // Not connected: open the link, unless a reconnection is already under way.
-  if (!want_link_) open_link();
+  if (!link_.wanted()) open_link();
 }
 
-void KukaRobot::activate(Deadline deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) {
-    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
-    return;
-  }
+void KukaRobot::on_activate(Deadline deadline, Completion<> done) {
   if (!robot_state_ || robot_state_->emergency_stop) {
     done(error(FaultStatus::SafetyStop, "the robot reports an emergency stop"));
     return;
@@ -125,14 +117,13 @@ void KukaRobot::activate(Deadline deadline, Completion<> done) {
       rsi_.set_correction({});
       rsi_.request_stop(false);
       rsi_was_sending_ = true;
-      state_ = LifecycleState::Active;
-      watch_rsi();
       done(Done{});
+      watch_rsi();
       *poll = nullptr;
       return;
     }
     if (clock_.now() >= deadline) {
-      done(error(FaultStatus::Timeout, "no RSI packet from the robot on " + link_.rsi.to_string() +
+      done(error(FaultStatus::Timeout, "no RSI packet from the robot on " + link_config_.rsi.to_string() +
                                             " before the deadline; check the RSI context and IP_NUMBER/PORT"));
       *poll = nullptr;
       return;
@@ -145,16 +136,15 @@ void KukaRobot::activate(Deadline deadline, Completion<> done) {
   (*poll)();
 }
 
-void KukaRobot::deactivate(Deadline, Completion<> done) {
-  if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
+void KukaRobot::on_deactivate(Deadline, Completion<> done) {
   rsi_watch_timer_.cancel();
   done(Done{});
 }
 
-void KukaRobot::make_safe(Deadline deadline, Completion<> done) {
+void KukaRobot::on_make_safe(Deadline deadline, Completion<> done) {
   rsi_.set_correction({});
-  if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
-  if (!socket_) {
+  rsi_watch_timer_.cancel();
+  if (!link_.up()) {
     fail_pending(FaultStatus::Cancelled, "made safe", false);
     done(error(FaultStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
     return;
@@ -177,23 +167,23 @@ Clock::time_point KukaRobot::move_deadline(const MoveCommand& command) const {
     angle_deg = rotation_angle_between(command.base_from_tool_target, pose->base_from_tool) * 180 / std::numbers::pi;
   }
   const double fraction = std::clamp(command.speed_pct, 0.1, 100.0) / 100;
-  const double travel = std::max(distance / (link_.speed_at_100pct_mm_s * fraction),
-                                 angle_deg / (link_.rotation_at_100pct_deg_s * fraction));
-  return clock_.now() + seconds(travel + link_.move_deadline_margin_s);
+  const double travel = std::max(distance / (link_config_.speed_at_100pct_mm_s * fraction),
+                                 angle_deg / (link_config_.rotation_at_100pct_deg_s * fraction));
+  return clock_.now() + seconds(travel + link_config_.move_deadline_margin_s);
 }
 
 void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<MoveDone> done) {
-  if (state_ != LifecycleState::Active) {
-    done(error(FaultStatus::InvalidState, std::string("move in state ") + std::string(to_string(state_))));
+  if (state() != LifecycleState::Active) {
+    done(error(FaultStatus::InvalidState, std::string("move in state ") + std::string(to_string(state()))));
     return;
   }
-  if (!socket_) {
-    done(error(FaultStatus::Disconnected, "no EKI link to " + link_.eki.to_string()));
+  if (!link_.up()) {
+    done(error(FaultStatus::Disconnected, "no EKI link to " + link_config_.eki.to_string()));
     return;
   }
-  if (moves_in_flight() >= static_cast<std::size_t>(link_.eki_max_in_flight)) {
+  if (moves_in_flight() >= static_cast<std::size_t>(link_config_.eki_max_in_flight)) {
     done(error(FaultStatus::InvalidState,
-               "a move is already in flight (limit " + std::to_string(link_.eki_max_in_flight) + ", eki.max_in_flight)"));
+               "a move is already in flight (limit " + std::to_string(link_config_.eki_max_in_flight) + ", eki.max_in_flight)"));
     return;
   }
   eki::MoveCommand m;
@@ -225,7 +215,7 @@ void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<M
 void KukaRobot::stop(Deadline deadline, Completion<> done) {
   // Moves still pending are cancelled now: whatever the robot answers, nothing waits on them.
   fail_pending(FaultStatus::Cancelled, "stopped by thermocell", true);
-  if (!socket_) {
+  if (!link_.up()) {
     done(error(FaultStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
     return;
   }
@@ -252,7 +242,7 @@ void KukaRobot::expire(std::uint32_t sequence) {
                                                               : "stop (seq " + std::to_string(sequence) + ") not confirmed before its deadline");
   complete(sequence, &e, nullptr);
   // Never leave the robot moving on a command we gave up on.
-  if (was_move && socket_) {
+  if (was_move && link_.up()) {
     stop(clock_.now() + std::chrono::seconds(5), [](Result<> r) {
       if (!r) logging::get("robot")->error("stop after a move timeout: {}", r.error().to_string());
     });
@@ -329,12 +319,10 @@ void KukaRobot::on_message(const eki::RobotMessage& message) {
     const bool was_running = robot_state_ && robot_state_->program_running;
     robot_state_ = *s;
     if (on_first_state_) std::exchange(on_first_state_, nullptr)();
-    if (state_ == LifecycleState::Active) {
+    if (state() == LifecycleState::Active) {
       if (s->emergency_stop && !was_stopped) {
-        state_ = LifecycleState::Error;
         fault(error(FaultStatus::SafetyStop, "the robot reports an emergency stop"));
       } else if (!s->program_running && was_running) {
-        state_ = LifecycleState::Error;
         fault(error(FaultStatus::DeviceFault, "the KRL program stopped (drives " +
                                                    std::string(s->drives_on ? "on" : "off") + ")"));
       }
@@ -345,199 +333,92 @@ void KukaRobot::on_message(const eki::RobotMessage& message) {
 // ---- EKI link ----
 
 void KukaRobot::open_link() {
-  want_link_ = true;
-  if (link_.eki_role == config::RobotLinkConfig::EkiRole::Server) {
-    if (!acceptor_) {
-      acceptor_.emplace(io_);
-      const boost::system::error_code ec = listen_on(*acceptor_, link_.eki);
-      if (ec) {
-        acceptor_.reset();
-        fault(error(FaultStatus::ConfigurationError, "cannot listen for EKI on " + link_.eki.to_string() + ": " + ec.message()));
-        return;
+  link_.open([this](Result<> r) {
+    if (!r.ok()) {
+      if (r.error().status == FaultStatus::ConfigurationError) {
+        raise_fault(error(FaultStatus::ConfigurationError, "EKI: " + r.error().detail));
+      } else {
+        logging::get("robot")->debug("EKI: {}; the link keeps trying", r.error().detail);
       }
-      logging::get("robot")->info("EKI: waiting for the robot on {}", link_.eki.to_string());
-    }
-    accept();
-  } else {
-    connect();
-  }
-}
-
-void KukaRobot::close_link() {
-  want_link_ = false;
-  ++generation_;
-  if (acceptor_) {
-    boost::system::error_code ignored;
-    acceptor_->close(ignored);
-    acceptor_.reset();
-  }
-  if (socket_) {
-    boost::system::error_code ignored;
-    socket_->close(ignored);
-    socket_.reset();
-  }
-}
-
-void KukaRobot::connect() {
-  const std::uint64_t generation = generation_;
-  auto socket = std::make_shared<tcp::socket>(io_);
-  const tcp::endpoint robot(asio::ip::make_address(link_.eki.host), link_.eki.port);
-  connect_timer_.expires_after(std::chrono::milliseconds(link_.eki_connect_timeout_ms));
-  connect_timer_.async_wait([socket](const boost::system::error_code& ec) {
-    if (!ec) {
-      boost::system::error_code ignored;
-      socket->close(ignored);
-    }
-  });
-  socket->async_connect(robot, [this, socket, generation](const boost::system::error_code& ec) {
-    connect_timer_.cancel();
-    if (generation != generation_ || !want_link_) return;
-    if (ec) {
-      logging::get("robot")->debug("EKI connect to {}: {}; retrying in {} ms", link_.eki.to_string(), ec.message(), backoff_.count());
-      schedule_reconnect();
       return;
     }
-    on_connected(std::move(*socket));
+    if (link_.up()) on_connected();  // the client role's first connection
   });
 }
 
-void KukaRobot::accept() {
-  // One accept is always outstanding while the link is wanted.
-  if (accepting_ || !acceptor_) return;
-  accepting_ = true;
-  acceptor_->async_accept([this](const boost::system::error_code& ec, tcp::socket peer) {
-    accepting_ = false;
-    if (ec || !want_link_) return;
-    // One robot: a new connection (the KRL program restarted) replaces the old one.
-    if (socket_) link_lost("the robot opened a new EKI connection");
-    on_connected(std::move(peer));
-    accept();
-  });
-}
-
-void KukaRobot::on_connected(tcp::socket socket) {
-  socket.set_option(tcp::no_delay(true));
-  socket_.emplace(std::move(socket));
+void KukaRobot::on_connected() {
   framer_ = eki::Framer("Robot");
-  write_queue_.clear();
-  backoff_ = std::chrono::milliseconds(100);
   ++stats_.eki_connections;
-  last_message_real_ = std::chrono::steady_clock::now();
-  logging::get("robot")->info("EKI link to {} up", link_.eki.to_string());
-  read();
+  unanswered_heartbeats_ = 0;
+  logging::get("robot")->info("EKI link to {} up", link_.peer());
   heartbeat();
 }
 
-void KukaRobot::read() {
-  const std::uint64_t generation = generation_;
-  socket_->async_read_some(asio::buffer(read_buffer_), [this, generation](const boost::system::error_code& ec, std::size_t n) {
-    if (generation != generation_ || !socket_) return;
-    if (ec) {
-      link_lost(ec == asio::error::eof ? "the robot closed the connection" : ec.message());
-      return;
-    }
-    const auto out = framer_.feed(std::string_view(read_buffer_.data(), n));
-    if (!out.error.empty()) {
+void KukaRobot::on_data(std::string_view bytes) {
+  const std::uint64_t generation = link_.generation();
+  const auto out = framer_.feed(bytes);
+  if (!out.error.empty()) {
+    ++stats_.protocol_errors;
+    logging::get("robot")->warn("EKI from {}: {}", link_.peer(), out.error);
+  }
+  for (const auto& text : out.messages) {
+    const auto decoded = eki::decode_robot(text);
+    if (!decoded.message) {
       ++stats_.protocol_errors;
-      logging::get("robot")->warn("EKI from {}: {}", link_.eki.to_string(), out.error);
+      logging::get("robot")->warn("EKI from {}: {} in '{}'", link_.peer(), decoded.error, text.substr(0, 120));
+      continue;
     }
-    for (const auto& text : out.messages) {
-      const auto decoded = eki::decode_robot(text);
-      if (!decoded.message) {
-        ++stats_.protocol_errors;
-        logging::get("robot")->warn("EKI from {}: {} in '{}'", link_.eki.to_string(), decoded.error, text.substr(0, 120));
-        continue;
-      }
-      // Only a message we can read shows the KRC alive: one that answers nothing
-      // but garbage is as dead as a silent one, and the heartbeat says so.
-      last_message_real_ = std::chrono::steady_clock::now();
-      on_message(*decoded.message);
-      if (generation != generation_ || !socket_) return;
-    }
-    read();
-  });
+    // Only a message we can read shows the KRC alive: one that answers nothing
+    // but garbage is as dead as a silent one, and the heartbeat says so.
+    unanswered_heartbeats_ = 0;
+    on_message(*decoded.message);
+    if (generation != link_.generation()) return;  // the message ended this connection
+  }
 }
 
 void KukaRobot::send(std::string message) {
-  if (!socket_) return;
-  write_queue_.push_back(std::move(message));
-  if (write_queue_.size() == 1) write_next();
-}
-
-void KukaRobot::write_next() {
-  const std::uint64_t generation = generation_;
-  asio::async_write(*socket_, asio::buffer(write_queue_.front()),
-                    [this, generation](const boost::system::error_code& ec, std::size_t) {
-                      if (generation != generation_ || !socket_) return;
-                      if (ec) {
-                        link_lost("write failed: " + ec.message());
-                        return;
-                      }
-                      write_queue_.pop_front();
-                      if (!write_queue_.empty()) write_next();
-                    });
+  if (!link_.up()) return;
+  const Result<> sent = link_.send(std::move(message));
+  if (!sent.ok()) logging::get("robot")->warn("EKI: {}", sent.error().detail);
 }
 
 void KukaRobot::link_lost(const std::string& why) {
-  ++generation_;
   ++stats_.eki_link_drops;
-  if (socket_) {
-    boost::system::error_code ignored;
-    socket_->close(ignored);
-    socket_.reset();
-  }
-  write_queue_.clear();
   heartbeat_timer_.cancel();
   robot_state_.reset();
-  const std::string detail = "EKI link to " + link_.eki.to_string() + " lost (" + why + ")";
-  if (state_ == LifecycleState::Active) {
-    state_ = LifecycleState::Error;
-    fault(error(FaultStatus::Disconnected, detail));
-  }
+  const std::string detail = "EKI link to " + link_.peer() + " lost (" + why + ")";
+  fault(error(FaultStatus::Disconnected, detail));
   // Not resent after a reconnect: the robot may have executed it; the sequencer decides.
   fail_pending(FaultStatus::Disconnected, detail + "; not resent", false);
-  if (want_link_) {
-    if (link_.eki_role == config::RobotLinkConfig::EkiRole::Server) {
-      accept();
-    } else {
-      schedule_reconnect();
-    }
-  }
-}
-
-void KukaRobot::schedule_reconnect() {
-  const std::uint64_t generation = generation_;
-  reconnect_timer_.expires_after(backoff_);
-  backoff_ = std::min(backoff_ * 2, std::chrono::milliseconds(5000));
-  reconnect_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
-    if (!ec && generation == generation_ && want_link_ && !socket_) connect();
-  });
 }
 
 void KukaRobot::heartbeat() {
-  // A state query every heartbeat; no readable message for three heartbeats: the link is
-  // dead even if TCP has not noticed (a pulled cable, a KRC that froze or talks garbage).
-  const std::uint64_t generation = generation_;
-  const auto period = std::chrono::milliseconds(link_.eki_heartbeat_ms);
-  if (std::chrono::steady_clock::now() - last_message_real_ > 3 * period) {
+  // A state query every heartbeat; three of them in a row without a readable
+  // message: the link is dead even if TCP has not noticed (a pulled cable, a KRC that
+  // froze or talks garbage). Counted in heartbeats, not read off the clock: a loop
+  // held up for a while (a model being built) has not heard the robot either, and
+  // the answers waiting in the socket are read before the next heartbeat.
+  const std::uint64_t generation = link_.generation();
+  const auto period = std::chrono::milliseconds(link_config_.eki_heartbeat_ms);
+  if (unanswered_heartbeats_ >= 3) {
     ++stats_.heartbeat_timeouts;
-    link_lost("no readable message for " + std::to_string(3 * link_.eki_heartbeat_ms) + " ms");
+    link_.drop("no readable message for 3 heartbeats of " + std::to_string(link_config_.eki_heartbeat_ms) + " ms");
     return;
   }
+  ++unanswered_heartbeats_;
   send(eki::encode(eki::StateQuery{next_sequence_++}));
   heartbeat_timer_.expires_after(period);
   heartbeat_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
-    if (!ec && generation == generation_ && socket_) heartbeat();
+    if (!ec && generation == link_.generation() && link_.up()) heartbeat();
   });
 }
 
 void KukaRobot::watch_rsi() {
   rsi_watch_timer_.expires_after(std::chrono::milliseconds(10));
   rsi_watch_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || state_ != LifecycleState::Active) return;
+    if (ec || state() != LifecycleState::Active) return;
     if (!rsi_.robot_sending()) {
-      state_ = LifecycleState::Error;
-      fault(error(FaultStatus::Disconnected, "RSI: no packet from the robot for " + std::to_string(link_.rsi_silence_ms) +
+      fault(error(FaultStatus::Disconnected, "RSI: no packet from the robot for " + std::to_string(link_config_.rsi_silence_ms) +
                                                   " ms (RSI stopped on the KRC?)"));
       return;
     }
@@ -560,8 +441,8 @@ StandstillReport KukaRobot::standstill_report() const {
   r.samples = s.samples;
   r.max_translation_mm = s.max_translation_mm;
   r.max_rotation_deg = s.max_rotation_deg;
-  r.still = s.samples > 0 && s.max_translation_mm <= link_.standstill_tolerance_mm &&
-            s.max_rotation_deg <= link_.standstill_tolerance_deg;
+  r.still = s.samples > 0 && s.max_translation_mm <= link_config_.standstill_tolerance_mm &&
+            s.max_rotation_deg <= link_config_.standstill_tolerance_deg;
   return r;
 }
 

@@ -1,7 +1,6 @@
 #pragma once
 
 #include <boost/asio/io_context.hpp>
-#include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/steady_timer.hpp>
 
 #include <array>
@@ -16,13 +15,14 @@
 #include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/kuka/rsi_server.hpp"
+#include "drivers/link/tcp_link.hpp"
 #include "drivers/robot.hpp"
 #include "protocols/kuka_eki.hpp"
 
 // The KUKA robot: commands over EthernetKRL (XML over TCP, the KRL program of
 // drivers/kuka/krc) on the Asio event loop, the live pose over RSI on its own
 // thread (RsiServer). Every command carries a sequence number and a deadline; the
-// link reconnects with a doubling backoff; a command that loses its link fails with
+// EKI link (drivers/link) reconnects with a doubling backoff; a command that loses its link fails with
 // Disconnected and is never sent again by the driver (the sequencer decides), so a
 // reconnect cannot repeat a move.
 namespace thermocell::drivers::kuka {
@@ -47,15 +47,6 @@ class KukaRobot final : public Robot {
   ~KukaRobot() override;
 
   std::string_view name() const override { return "robot"; }
-  LifecycleState state() const override { return state_; }
-  // Starts RSI, opens the EKI link and waits for the robot's first state message.
-  void configure(Deadline deadline, Completion<> done) override;
-  // Needs the RSI stream flowing, drives on, the program running and no E-stop.
-  void activate(Deadline deadline, Completion<> done) override;
-  void deactivate(Deadline deadline, Completion<> done) override;
-  // Stops the robot if the link allows, cancels every pending move, zero correction.
-  void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void move(const MoveCommand& command, Deadline deadline, Completion<MoveDone> done) override;
   void stop(Deadline deadline, Completion<> done) override;
@@ -67,7 +58,16 @@ class KukaRobot final : public Robot {
   std::optional<eki::RobotState> robot_state() const { return robot_state_; }
   RsiServer& rsi() { return rsi_; }
   // The EKI port we listen on in the server role (port 0 in the configuration: the system picks).
-  std::uint16_t eki_listen_port() const;
+  std::uint16_t eki_listen_port() const { return link_.listen_port(); }
+
+ protected:
+  // Starts RSI, opens the EKI link and waits for the robot's first state message.
+  void on_configure(Deadline deadline, Completion<> done) override;
+  // Needs the RSI stream flowing, drives on, the program running and no E-stop.
+  void on_activate(Deadline deadline, Completion<> done) override;
+  void on_deactivate(Deadline deadline, Completion<> done) override;
+  // Stops the robot if the link allows, cancels every pending move, zero correction.
+  void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
   struct Pending {
@@ -80,15 +80,10 @@ class KukaRobot final : public Robot {
   };
 
   void open_link();
-  void close_link();
-  void connect();
-  void accept();
-  void on_connected(boost::asio::ip::tcp::socket socket);
-  void read();
+  void on_connected();
+  void on_data(std::string_view bytes);
   void send(std::string message);
-  void write_next();
   void link_lost(const std::string& why);
-  void schedule_reconnect();
   void heartbeat();
   void watch_rsi();
   void on_message(const eki::RobotMessage& message);
@@ -101,29 +96,18 @@ class KukaRobot final : public Robot {
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Robot, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
-  config::RobotLinkConfig link_;
+  config::RobotLinkConfig link_config_;
   const Clock& clock_;
   RsiServer rsi_;
-  LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const Fault&)> on_fault_;
 
-  // EKI link. Connect, heartbeat and backoff run in real time (steady_timer): a
-  // network peer's responsiveness does not scale with a simulated clock. Command
-  // deadlines run on the injected clock, like the motion they wait for.
-  bool want_link_ = false;
-  bool accepting_ = false;
-  std::optional<boost::asio::ip::tcp::acceptor> acceptor_;
-  std::optional<boost::asio::ip::tcp::socket> socket_;
-  std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
+  // EKI link. Connect, heartbeat and backoff run in real time (the link's clock
+  // policy, drivers/link/tcp_link.hpp). Command deadlines run on the injected
+  // clock, like the motion they wait for.
+  TcpLink link_;
   eki::Framer framer_;
-  std::array<char, 4096> read_buffer_{};
-  std::deque<std::string> write_queue_;
-  boost::asio::steady_timer connect_timer_;
-  boost::asio::steady_timer reconnect_timer_;
   boost::asio::steady_timer heartbeat_timer_;
   boost::asio::steady_timer rsi_watch_timer_;
-  std::chrono::milliseconds backoff_{100};
-  std::chrono::steady_clock::time_point last_message_real_;
+  int unanswered_heartbeats_ = 0;  // state queries sent since the last readable message
   std::function<void()> on_first_state_;  // configure's completion, waiting for the first <State>
 
   std::uint32_t next_sequence_ = 1;

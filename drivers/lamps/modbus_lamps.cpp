@@ -1,11 +1,5 @@
 #include "drivers/lamps/modbus_lamps.hpp"
 
-#include <modbus.h>
-
-#include <boost/asio/connect.hpp>
-#include <boost/asio/ip/address.hpp>
-
-#include <cerrno>
 #include <cmath>
 #include <numbers>
 
@@ -13,8 +7,6 @@
 
 namespace thermocell::drivers {
 namespace {
-
-modbus_t* ctx(void* p) { return static_cast<modbus_t*>(p); }
 
 constexpr std::uint8_t kReadHoldingRegisters = 0x03;
 constexpr std::uint8_t kWriteMultipleRegisters = 0x10;
@@ -35,56 +27,48 @@ Clock::duration seconds(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
+TcpLinkSettings link_settings(const config::LampsConfig& c) {
+  TcpLinkSettings s = TcpLinkSettings::to("lamps", FaultSource::Lamps, c.endpoint, std::chrono::milliseconds(c.response_timeout_ms * 5));
+  s.keep_alive = true;
+  return s;
+}
+
 }  // namespace
 
 ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock)
     : io_(io),
       config_(std::move(config)),
       clock_(clock),
-      request_timer_(io),
+      link_(io, link_settings(config_)),
       keepalive_timer_(io),
       setpoint_timer_(io),
-      reconnect_timer_(io) {
-  // The context frames requests and parses answers; it never opens a socket itself.
-  modbus_ = modbus_new_tcp(config_.endpoint.host.c_str(), config_.endpoint.port);
-  if (modbus_ == nullptr) throw FaultException(error(FaultStatus::ConfigurationError, "cannot create a Modbus context"));
-  modbus_set_slave(ctx(modbus_), config_.unit_id);
-  const int ms = config_.response_timeout_ms;
-  modbus_set_response_timeout(ctx(modbus_), static_cast<std::uint32_t>(ms / 1000), static_cast<std::uint32_t>(ms % 1000) * 1000);
+      max_on_timer_(io) {
+  link_.set_handlers({[this] { reconnected(); }, [this](std::string_view bytes) { on_data(bytes); },
+                      [this](const std::string& why) {
+                        link_failed(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " dropped: " + why);
+                      }});
 }
 
 ModbusLamps::~ModbusLamps() {
   ++generation_;
-  state_ = LifecycleState::Unconfigured;  // no reconnection from a pending timer
-  if (modbus_ != nullptr) {
-    modbus_set_socket(ctx(modbus_), -1);  // the socket belongs to Asio
-    modbus_free(ctx(modbus_));
-  }
+  link_.close();
 }
 
 void ModbusLamps::fault(const Fault& e) {
   logging::get("lamps")->error("{}; switching the lamps off", e.to_string());
-  if (on_fault_) on_fault_(e);
+  raise_fault(e);
 }
 
 void ModbusLamps::link_failed(FaultStatus status, const std::string& detail) {
   ++generation_;
-  state_ = LifecycleState::Error;
   exciting_ = false;
   setpoint_timer_.cancel();
   keepalive_timer_.cancel();
-  request_timer_.cancel();
-  if (socket_) {
-    boost::system::error_code ignored;
-    socket_->close(ignored);
-    socket_.reset();
-  }
-  modbus_set_socket(ctx(modbus_), -1);
+  max_on_timer_.cancel();
+  framer_.reset();
   const Fault e = error(status, detail);
   fail_pending(e);
   fault(e);
-  reconnect_backoff_ = std::chrono::milliseconds(100);
-  schedule_reconnect();
 }
 
 void ModbusLamps::fail_pending(const Fault& e) {
@@ -94,25 +78,16 @@ void ModbusLamps::fail_pending(const Fault& e) {
   for (auto& t : pending) t.done(e);
 }
 
-void ModbusLamps::schedule_reconnect() {
-  // Our own reconnection with a doubling backoff up to 5 s (not libmodbus'
-  // MODBUS_ERROR_RECOVERY_LINK, which retries inside a blocking call). A
-  // reconnected link switches the lamps off and stays Inactive until the
-  // sequencer activates it again.
-  reconnect_timer_.expires_after(reconnect_backoff_);
-  reconnect_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || state_ != LifecycleState::Error || socket_) return;
-    configure(clock_.now() + std::chrono::milliseconds(config_.response_timeout_ms * 5), [this](Result<> r) {
-      if (r.ok()) {
-        ++reconnects_;
-        logging::get("lamps")->info("link to {} restored after a drop; lamps off, waiting to be activated",
-                                    config_.endpoint.to_string());
-        return;
-      }
-      state_ = LifecycleState::Error;
-      reconnect_backoff_ = std::min(reconnect_backoff_ * 2, std::chrono::milliseconds(5000));
-      schedule_reconnect();
-    });
+void ModbusLamps::reconnected() {
+  // The link came back by itself (doubling backoff up to 5 s): the lamps are
+  // switched off, and the driver waits, Inactive, to be activated again.
+  logging::get("lamps")->info("connected to {} again; switching the lamps off", config_.endpoint.to_string());
+  off(clock_.now() + std::chrono::milliseconds(config_.response_timeout_ms * 5), [this](Result<LampReadback> r) {
+    if (!r.ok()) return;
+    ++reconnects_;
+    recovered();
+    logging::get("lamps")->info("link to {} restored after a drop; lamps off, waiting to be activated",
+                                config_.endpoint.to_string());
   });
 }
 
@@ -123,7 +98,7 @@ void ModbusLamps::enqueue(Transaction t) {
 
 void ModbusLamps::pump() {
   while (!in_flight_ && !queue_.empty()) {
-    if (!socket_) {
+    if (!link_.up()) {
       Transaction t = std::move(queue_.front());
       queue_.pop_front();
       t.done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
@@ -139,67 +114,78 @@ void ModbusLamps::pump() {
   }
   if (in_flight_ || queue_.empty()) return;
   const Transaction& t = queue_.front();
-  // A late answer to an earlier, timed-out request must not pass for this one.
-  modbus_flush(ctx(modbus_));
-  std::vector<std::uint8_t> raw;
-  raw.push_back(static_cast<std::uint8_t>(config_.unit_id));
-  raw.insert(raw.end(), t.pdu.begin(), t.pdu.end());
+  // Each request its own transaction id: a late answer to an earlier, timed-out
+  // request cannot pass for this one.
+  in_transaction_ = next_transaction_++;
   sent_at_ = clock_.now();
-  if (modbus_send_raw_request(ctx(modbus_), raw.data(), static_cast<int>(raw.size())) < 0) {
-    link_failed(FaultStatus::Disconnected, std::string("sending to ") + config_.endpoint.to_string() + " failed: " +
-                                                modbus_strerror(errno));
+  const Result<> sent =
+      link_.send(modbus::encode_adu({in_transaction_, static_cast<std::uint8_t>(config_.unit_id), t.pdu}));
+  if (!sent.ok()) {
+    link_failed(sent.error().status, "sending to " + config_.endpoint.to_string() + " failed: " + sent.error().detail);
     return;
   }
   in_flight_ = true;
-  const std::uint64_t generation = generation_;
-  const auto response_deadline = std::min(t.deadline, clock_.now() + std::chrono::milliseconds(config_.response_timeout_ms));
-  request_timer_.expires_at(response_deadline);
-  request_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
-    if (ec || generation != generation_ || !in_flight_) return;
+  // The network's bound in real time, or what is left of the request's own deadline.
+  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(clock_.real_wait(t.deadline - clock_.now()));
+  const auto timeout = std::max(std::chrono::milliseconds(1), std::min(left, std::chrono::milliseconds(config_.response_timeout_ms)));
+  link_.await_reply(timeout, [this, transaction = in_transaction_] {
+    if (!in_flight_ || transaction != in_transaction_) return;
     finish(error(FaultStatus::Timeout, "no answer from " + config_.endpoint.to_string() + " within " +
                                            std::to_string(config_.response_timeout_ms) + " ms"));
   });
-  socket_->async_wait(boost::asio::socket_base::wait_read, [this, generation](const boost::system::error_code& ec) {
-    if (ec || generation != generation_ || !in_flight_) return;
-    std::uint8_t rsp[MODBUS_TCP_MAX_ADU_LENGTH];
-    const int length = modbus_receive_confirmation(ctx(modbus_), rsp);
-    if (length <= 0) {
-      link_failed(FaultStatus::Disconnected, std::string("the link to ") + config_.endpoint.to_string() + " dropped: " +
-                                                  (length == 0 ? "closed" : modbus_strerror(errno)));
+}
+
+void ModbusLamps::on_data(std::string_view bytes) {
+  modbus::AduFramer::Out out = framer_.feed(bytes);
+  for (modbus::Adu& adu : out.adus) {
+    if (!in_flight_ || adu.transaction != in_transaction_) {
+      ++stale_answers_;
+      logging::get("lamps")->debug("answer with transaction {} from {} matches no request in flight; ignored",
+                                   adu.transaction, config_.endpoint.to_string());
+      continue;
+    }
+    link_.answered();
+    answer(adu.pdu);
+  }
+  if (!out.error.empty()) link_.drop(out.error);
+}
+
+void ModbusLamps::answer(const std::vector<std::uint8_t>& rsp) {
+  if (rsp.empty()) {
+    finish(error(FaultStatus::ProtocolError, "an answer without a function code"));
+    return;
+  }
+  const std::uint8_t function = rsp[0];
+  if ((function & 0x80) != 0) {
+    const auto code = static_cast<modbus::ExceptionCode>(rsp.size() > 1 ? rsp[1] : 0);
+    finish(error(status_of(code), "the device answered function " + std::to_string(function & 0x7F) +
+                                      " with Modbus exception " + std::to_string(static_cast<int>(code)) + " (" +
+                                      std::string(modbus::to_string(code)) + ")"));
+    return;
+  }
+  if (function != queue_.front().pdu[0]) {
+    finish(error(FaultStatus::ProtocolError, "answer for function " + std::to_string(function) + " to a request for " +
+                                                  std::to_string(queue_.front().pdu[0])));
+    return;
+  }
+  std::vector<std::uint16_t> registers;
+  if (function == kReadHoldingRegisters) {
+    const std::size_t bytes = rsp.size() > 1 ? rsp[1] : 0;
+    if (rsp.size() < 2 + bytes || bytes % 2 != 0) {
+      finish(error(FaultStatus::ProtocolError, "a truncated register answer"));
       return;
     }
-    request_timer_.cancel();
-    const int header = modbus_get_header_length(ctx(modbus_));
-    const std::uint8_t function = rsp[header];
-    if ((function & 0x80) != 0) {
-      const auto code = static_cast<modbus::ExceptionCode>(rsp[header + 1]);
-      finish(error(status_of(code), "the device answered function " + std::to_string(function & 0x7F) +
-                                        " with Modbus exception " + std::to_string(rsp[header + 1]) + " (" +
-                                        std::string(modbus::to_string(code)) + ")"));
-      return;
+    for (std::size_t i = 0; i < bytes / 2; ++i) {
+      registers.push_back(static_cast<std::uint16_t>(rsp[2 + 2 * i] << 8 | rsp[3 + 2 * i]));
     }
-    if (function != queue_.front().pdu[0]) {
-      finish(error(FaultStatus::ProtocolError, "answer for function " + std::to_string(function) + " to a request for " +
-                                                    std::to_string(queue_.front().pdu[0])));
-      return;
-    }
-    std::vector<std::uint16_t> registers;
-    if (function == kReadHoldingRegisters) {
-      const int bytes = rsp[header + 1];
-      if (header + 2 + bytes > length) {
-        finish(error(FaultStatus::ProtocolError, "a truncated register answer"));
-        return;
-      }
-      for (int i = 0; i < bytes / 2; ++i) {
-        registers.push_back(static_cast<std::uint16_t>(rsp[header + 2 + 2 * i] << 8 | rsp[header + 3 + 2 * i]));
-      }
-    }
-    finish(std::move(registers));
-  });
+  }
+  finish(std::move(registers));
 }
 
 void ModbusLamps::finish(Result<std::vector<std::uint16_t>> result) {
+  if (!in_flight_ || queue_.empty()) return;
   in_flight_ = false;
+  link_.answered();
   if (result.ok()) min_round_trip_ = std::min(min_round_trip_, clock_.now() - sent_at_);
   Transaction t = std::move(queue_.front());
   queue_.pop_front();
@@ -261,49 +247,33 @@ void ModbusLamps::poll_status(Deadline deadline, std::function<void(Result<LampR
   });
 }
 
-void ModbusLamps::configure(Deadline deadline, Completion<> done) {
-  boost::system::error_code ec;
-  const auto address = boost::asio::ip::make_address(config_.endpoint.host, ec);
-  if (ec) return done(error(FaultStatus::ConfigurationError, "not an IP address: " + config_.endpoint.host));
-  // A new link ends whatever the old one had queued or in flight. Left in flight
-  // (its response timer is re-armed below for the connection), a request would
-  // hold the queue for good: a Reset after a device that stopped answering hung.
-  const std::uint64_t generation = ++generation_;
-  fail_pending(error(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
-  socket_.emplace(io_);
-  auto finished = std::make_shared<bool>(false);
-  request_timer_.expires_at(deadline);
-  request_timer_.async_wait([this, generation, finished, done](const boost::system::error_code& e) {
-    if (e || *finished || generation != generation_) return;
-    *finished = true;
-    if (socket_) socket_->close();
-    socket_.reset();
-    done(error(FaultStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " before the deadline"));
-  });
-  socket_->async_connect({address, config_.endpoint.port}, [this, generation, finished, deadline,
-                                                            done](const boost::system::error_code& e) {
-    if (*finished || generation != generation_) return;
-    *finished = true;
-    request_timer_.cancel();
-    if (e) {
-      socket_.reset();
-      return done(error(FaultStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + e.message()));
-    }
-    socket_->set_option(boost::asio::socket_base::keep_alive(true));
-    socket_->set_option(boost::asio::ip::tcp::no_delay(true));
-    modbus_set_socket(ctx(modbus_), socket_->native_handle());
-    state_ = LifecycleState::Inactive;
+void ModbusLamps::on_configure(Deadline deadline, Completion<> done) {
+  const auto switch_off = [this, deadline, done] {
     logging::get("lamps")->info("connected to {}; switching the lamps off in case a previous run left them on",
                                 config_.endpoint.to_string());
     off(deadline, [done](Result<LampReadback> r) { r.ok() ? done(Done{}) : done(r.error()); });
+  };
+  // A new link ends whatever the old one had queued or in flight. Left in flight,
+  // a request would hold the queue for good: a Reset after a device that stopped
+  // answering hung.
+  ++generation_;
+  keepalive_active_ = false;
+  keepalive_timer_.cancel();
+  setpoint_timer_.cancel();
+  exciting_ = false;
+  link_.close();
+  framer_.reset();
+  fail_pending(error(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
+  link_.open([this, switch_off, done](Result<> connected) {
+    if (!connected.ok()) return done(connected.error());
+    switch_off();
   });
 }
 
-void ModbusLamps::activate(Deadline deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) return done(error(FaultStatus::InvalidState, "activate needs a configured link"));
+void ModbusLamps::on_activate(Deadline deadline, Completion<> done) {
   write(config_.register_map.watchdog_ms, config_.watchdog_ms, deadline, [this, done](Result<> r) {
     if (!r.ok()) return done(r.error());
-    state_ = LifecycleState::Active;
+    keepalive_active_ = true;
     schedule_keepalive();
     done(Done{});
   });
@@ -315,7 +285,7 @@ void ModbusLamps::schedule_keepalive() {
   const std::uint64_t generation = generation_;
   keepalive_timer_.expires_after(std::chrono::milliseconds(std::max(10, config_.watchdog_ms / 4)));
   keepalive_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
-    if (ec || generation != generation_ || state_ != LifecycleState::Active) return;
+    if (ec || generation != generation_ || !keepalive_active_) return;
     poll_status(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms / 2), [this, generation](Result<LampReadback> r) {
       if (generation != generation_) return;
       if (r.ok() && (r.value().over_temperature || r.value().device_fault)) {
@@ -329,7 +299,7 @@ void ModbusLamps::schedule_keepalive() {
 }
 
 void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) {
-  if (state_ != LifecycleState::Active) return done(error(FaultStatus::InvalidState, "start needs active lamps"));
+  if (state() != LifecycleState::Active) return done(error(FaultStatus::InvalidState, "start needs active lamps"));
   if (config_.register_map.profile == LampRegisterMap::Profile::Setpoint &&
       config_.setpoint_rate_hz < kMinSetpointsPerPeriod * command.frequency_hz) {
     return done(error(FaultStatus::ConfigurationError,
@@ -338,7 +308,10 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
   }
   command_ = command;
   const LampRegisterMap& map = config_.register_map;
-  excitation_deadline_ = clock_.now() + command.max_on_time;
+  // The run's own bound, never above lamps.max_on_time_s: whatever the plan asks,
+  // the daemon switches the lamps off by itself then, in both profiles.
+  excitation_deadline_ = clock_.now() + std::min(command.max_on_time, seconds(config_.max_on_time_s));
+  arm_max_on_time();
   if (map.profile == LampRegisterMap::Profile::Setpoint) {
     // The sine starts one setpoint interval from now, so the first setpoint is on time.
     phase_reference_ = clock_.now() + seconds(1 / config_.setpoint_rate_hz);
@@ -373,11 +346,6 @@ void ModbusLamps::schedule_setpoint() {
   setpoint_timer_.expires_at(next_setpoint_);
   setpoint_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
     if (ec || generation != generation_ || !exciting_) return;
-    if (clock_.now() >= excitation_deadline_) {
-      off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
-      fault(error(FaultStatus::DeviceFault, "the maximum on-time of the run was reached"));
-      return;
-    }
     // The device holds each setpoint for one interval; the value of the interval's
     // middle keeps the held sine's phase on the reference.
     const double interval = 1 / config_.setpoint_rate_hz;
@@ -398,9 +366,20 @@ void ModbusLamps::schedule_setpoint() {
   });
 }
 
+void ModbusLamps::arm_max_on_time() {
+  const std::uint64_t generation = generation_;
+  max_on_timer_.expires_at(excitation_deadline_);
+  max_on_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
+    if (ec || generation != generation_ || !exciting_) return;
+    off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
+    fault(error(FaultStatus::DeviceFault, "the maximum on-time of the run was reached"));
+  });
+}
+
 void ModbusLamps::off(Deadline deadline, Completion<LampReadback> done) {
   exciting_ = false;
   setpoint_timer_.cancel();
+  max_on_timer_.cancel();
   readback_.commanded_pct = 0;
   const LampRegisterMap& map = config_.register_map;
   const auto verify = [this, deadline, done]() {
@@ -427,23 +406,23 @@ void ModbusLamps::off(Deadline deadline, Completion<LampReadback> done) {
   });
 }
 
-void ModbusLamps::deactivate(Deadline deadline, Completion<> done) {
+void ModbusLamps::on_deactivate(Deadline deadline, Completion<> done) {
   off(deadline, [this, deadline, done](Result<LampReadback> r) {
     if (!r.ok()) return done(r.error());
+    keepalive_active_ = false;
     keepalive_timer_.cancel();
-    write(config_.register_map.watchdog_ms, 0, deadline, [this, done](Result<> w) {
+    write(config_.register_map.watchdog_ms, 0, deadline, [done](Result<> w) {
       if (!w.ok()) return done(w.error());
-      state_ = LifecycleState::Inactive;
       done(Done{});
     });
   });
 }
 
-void ModbusLamps::make_safe(Deadline deadline, Completion<> done) {
+void ModbusLamps::on_make_safe(Deadline deadline, Completion<> done) {
   const auto switch_off = [this, deadline, done]() {
     off(deadline, [done](Result<LampReadback> r) { r.ok() ? done(Done{}) : done(r.error()); });
   };
-  if (socket_) return switch_off();
+  if (link_.up()) return switch_off();
   // The link is down: one reconnection within the deadline, then off. If that
   // fails too, the device's own watchdog switches the lamps off.
   configure(deadline, [done](Result<> r) {

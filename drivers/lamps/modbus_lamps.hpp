@@ -1,8 +1,6 @@
 #pragma once
 
 #include <boost/asio/io_context.hpp>
-#include <boost/asio/ip/tcp.hpp>
-#include <boost/asio/steady_timer.hpp>
 
 #include <deque>
 #include <functional>
@@ -13,12 +11,13 @@
 #include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/lamps.hpp"
+#include "drivers/link/tcp_link.hpp"
+#include "protocols/modbus.hpp"
 
-// The lamp power controller over Modbus TCP, on the Asio event loop. libmodbus
-// frames the requests and parses the answers; the socket is Asio's, so a request
-// never blocks the loop: send, wait for readability, read the confirmation. One
-// request is in flight at a time, each with its deadline; the link is flushed
-// before every request so that a late answer cannot pass for the next one.
+// The lamp power controller over Modbus TCP (protocols/modbus.hpp frames the
+// ADUs) on the cell's TCP link (drivers/link), on the Asio event loop, so a request
+// never blocks the loop. One request is in flight at a time, each with its deadline
+// and its own transaction id, so that a late answer cannot pass for the next one.
 namespace thermocell::drivers {
 
 // Lives on one event loop: call it from the loop's thread, and destroy it only
@@ -29,14 +28,6 @@ class ModbusLamps final : public Lamps {
   ~ModbusLamps() override;
 
   std::string_view name() const override { return "lamps"; }
-  LifecycleState state() const override { return state_; }
-  // Connects and switches the lamps off at once: a crash may have left them on.
-  void configure(Deadline deadline, Completion<> done) override;
-  // Arms the device's communication watchdog and starts the keep-alive poll.
-  void activate(Deadline deadline, Completion<> done) override;
-  void deactivate(Deadline deadline, Completion<> done) override;
-  void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) override;
   void off(Deadline deadline, Completion<LampReadback> done) override;
@@ -47,8 +38,19 @@ class ModbusLamps final : public Lamps {
   // Reconnections after a dropped link (each leaves the lamps off and the driver Inactive).
   std::uint64_t reconnects() const { return reconnects_; }
 
+  // Answers whose transaction id matched no request in flight (late, after a timeout).
+  std::uint64_t stale_answers() const { return stale_answers_; }
+
   // The fewest setpoints per excitation period the setpoint profile streams.
   static constexpr double kMinSetpointsPerPeriod = 50;
+
+ protected:
+  // Connects and switches the lamps off at once: a crash may have left them on.
+  void on_configure(Deadline deadline, Completion<> done) override;
+  // Arms the device's communication watchdog and starts the keep-alive poll.
+  void on_activate(Deadline deadline, Completion<> done) override;
+  void on_deactivate(Deadline deadline, Completion<> done) override;
+  void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
   struct Transaction {
@@ -62,32 +64,34 @@ class ModbusLamps final : public Lamps {
                       std::function<void(Result<std::vector<std::uint16_t>>)> done);
   void enqueue(Transaction t);
   void pump();
+  void on_data(std::string_view bytes);
+  void answer(const std::vector<std::uint8_t>& pdu);
   void finish(Result<std::vector<std::uint16_t>> result);
+  void reconnected();
   void link_failed(FaultStatus status, const std::string& detail);
   void fail_pending(const Fault& e);  // every queued and in-flight request, with e
   void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
   void schedule_keepalive();
   void schedule_setpoint();
+  void arm_max_on_time();
   void fault(const Fault& error);
-  void schedule_reconnect();
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Lamps, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;
   config::LampsConfig config_;
   const Clock& clock_;
-  LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const Fault&)> on_fault_;
-
-  void* modbus_ = nullptr;  // modbus_t, framing only; the socket below is the link
-  std::optional<boost::asio::ip::tcp::socket> socket_;
+  TcpLink link_;
+  modbus::AduFramer framer_;
   std::deque<Transaction> queue_;
   bool in_flight_ = false;
-  AsioTimer request_timer_;
+  std::uint16_t next_transaction_ = 1;
+  std::uint16_t in_transaction_ = 0;
+  std::uint64_t stale_answers_ = 0;
+  bool keepalive_active_ = false;
   AsioTimer keepalive_timer_;
   AsioTimer setpoint_timer_;
-  AsioTimer reconnect_timer_;
-  std::chrono::milliseconds reconnect_backoff_{100};
-  std::uint64_t generation_ = 0;  // bumped when the link drops: stale callbacks see it and stop
+  AsioTimer max_on_timer_;  // ends a run at its maximum on-time, in both profiles
+  std::uint64_t generation_ = 0;  // bumped when the link drops: stale timer callbacks see it and stop
   Clock::time_point sent_at_;     // of the request in flight
   Clock::duration min_round_trip_ = Clock::duration::max();
 

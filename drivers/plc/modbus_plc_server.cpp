@@ -46,7 +46,7 @@ ModbusPlcServer::~ModbusPlcServer() {
   if (mapping_ != nullptr) modbus_mapping_free(table(mapping_));
 }
 
-void ModbusPlcServer::configure(Deadline, Completion<> done) {
+void ModbusPlcServer::on_configure(Deadline, Completion<> done) {
   boost::system::error_code ec;
   const auto address = boost::asio::ip::make_address(config_.listen.host, ec);
   const boost::asio::ip::tcp::endpoint endpoint(address, config_.listen.port);
@@ -59,7 +59,6 @@ void ModbusPlcServer::configure(Deadline, Completion<> done) {
                             "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
   }
   bound_port_ = acceptor_.local_endpoint().port();
-  state_ = LifecycleState::Inactive;
   logging::get("plc")->info("Modbus TCP server for the PLC on {}:{}", config_.listen.host, bound_port_);
   accept();
   done(Done{});
@@ -175,11 +174,8 @@ Interlocks ModbusPlcServer::interlocks() const {
   return {(bits & 0x1) != 0, (bits & 0x2) != 0};
 }
 
-void ModbusPlcServer::activate(Deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) {
-    return done(Fault{FaultSource::Plc, FaultStatus::InvalidState, "activate needs a listening server"});
-  }
-  state_ = LifecycleState::Active;
+void ModbusPlcServer::on_activate(Deadline, Completion<> done) {
+  watching_ = true;
   heartbeat_changed_at_ = clock_.now();
   watch_heartbeat();
   done(Done{});
@@ -188,7 +184,7 @@ void ModbusPlcServer::activate(Deadline, Completion<> done) {
 void ModbusPlcServer::watch_heartbeat() {
   heartbeat_timer_.expires_after(std::chrono::milliseconds(std::max(10, config_.heartbeat_timeout_ms / 4)));
   heartbeat_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || state_ != LifecycleState::Active) return;
+    if (ec || !watching_) return;
     const auto stale = clock_.now() - heartbeat_changed_at_;
     if (stale > std::chrono::milliseconds(config_.heartbeat_timeout_ms)) {
       const Fault e{FaultSource::Plc, FaultStatus::Timeout,
@@ -196,18 +192,18 @@ void ModbusPlcServer::watch_heartbeat() {
                               std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(stale).count()) + " ms"};
       logging::get("plc")->error("{}; aborting to a safe state", e.to_string());
       heartbeat_changed_at_ = clock_.now();  // one report per stale period
-      if (on_fault_) on_fault_(e);
+      report_fault(e);
     }
     watch_heartbeat();
   });
 }
 
-void ModbusPlcServer::deactivate(Deadline, Completion<> done) {
+void ModbusPlcServer::on_deactivate(Deadline, Completion<> done) {
+  watching_ = false;
   heartbeat_timer_.cancel();
-  if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
   done(Done{});
 }
 
-void ModbusPlcServer::make_safe(Deadline, Completion<> done) { done(Done{}); }
+void ModbusPlcServer::on_make_safe(Deadline, Completion<> done) { done(Done{}); }
 
 }  // namespace thermocell::drivers

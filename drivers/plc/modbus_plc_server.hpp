@@ -25,15 +25,6 @@ class ModbusPlcServer final : public PlcLink {
   ~ModbusPlcServer() override;
 
   std::string_view name() const override { return "plc"; }
-  LifecycleState state() const override { return state_; }
-  // Binds the listening socket.
-  void configure(Deadline deadline, Completion<> done) override;
-  // Starts watching the PLC heartbeat: stale for heartbeat_timeout_ms is a fault.
-  void activate(Deadline deadline, Completion<> done) override;
-  void deactivate(Deadline deadline, Completion<> done) override;
-  // The server keeps answering (the PLC must see the Aborted state); nothing to switch off.
-  void make_safe(Deadline deadline, Completion<> done) override;
-  void set_fault_handler(std::function<void(const Fault&)> handler) override { on_fault_ = std::move(handler); }
 
   void set_command_handler(std::function<CommandResult(const PlcRequest&)> handler) override { on_command_ = std::move(handler); }
   void publish(const CellStatus& status) override;
@@ -42,6 +33,15 @@ class ModbusPlcServer final : public PlcLink {
   std::uint16_t port() const { return bound_port_; }
   std::size_t clients() const { return sessions_.size(); }
   std::uint64_t refused_connections() const { return refused_; }
+
+ protected:
+  // Binds the listening socket.
+  void on_configure(Deadline deadline, Completion<> done) override;
+  // Starts watching the PLC heartbeat: stale for heartbeat_timeout_ms is a fault.
+  void on_activate(Deadline deadline, Completion<> done) override;
+  void on_deactivate(Deadline deadline, Completion<> done) override;
+  // The server keeps answering (the PLC must see the Aborted state); nothing to switch off.
+  void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
   struct Session {
@@ -57,8 +57,7 @@ class ModbusPlcServer final : public PlcLink {
   boost::asio::io_context& io_;
   config::PlcConfig config_;
   const Clock& clock_;
-  LifecycleState state_ = LifecycleState::Unconfigured;
-  std::function<void(const Fault&)> on_fault_;
+  bool watching_ = false;  // the heartbeat, between activate and deactivate
   std::function<CommandResult(const PlcRequest&)> on_command_;
 
   void* modbus_ = nullptr;   // modbus_t, parsing and replies only

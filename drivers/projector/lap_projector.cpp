@@ -1,10 +1,5 @@
 #include "drivers/projector/lap_projector.hpp"
 
-#include <boost/asio/connect.hpp>
-#include <boost/asio/ip/address.hpp>
-#include <boost/asio/post.hpp>
-#include <boost/asio/read_until.hpp>
-#include <boost/asio/write.hpp>
 
 #include <algorithm>
 
@@ -12,87 +7,51 @@
 
 namespace thermocell::drivers {
 namespace asio = boost::asio;
-using tcp = asio::ip::tcp;
+
+namespace {
+
+TcpLinkSettings link_settings(const config::ProjectorConfig& c) {
+  TcpLinkSettings s = TcpLinkSettings::to("projector", FaultSource::Projector, c.endpoint, std::chrono::milliseconds(c.timeout_ms));
+  s.backoff_initial = std::chrono::milliseconds(200);
+  return s;
+}
+
+}  // namespace
 
 LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock& clock)
-    : io_(io),
-      config_(std::move(config)),
-      clock_(clock),
-      parser_(config_.dialect),
-      request_timer_(io),
-      reconnect_timer_(io) {}
-
-LapProjector::~LapProjector() {
-  ++generation_;
-  want_link_ = false;
+    : io_(io), config_(std::move(config)), clock_(clock), parser_(config_.dialect), link_(io, link_settings(config_)) {
+  link_.set_handlers({[this] {
+                        // Reconnected: greeted and blanked before anything else is sent.
+                        hello([this](Result<> r) {
+                          if (!r.ok()) return;
+                          ++stats_.reconnects;
+                          recovered();
+                          logging::get("projector")->info("link to {} restored and blanked; alignment to be checked again",
+                                                          config_.endpoint.to_string());
+                        });
+                      },
+                      [this](std::string_view bytes) { on_data(bytes); },
+                      [this](const std::string& why) { link_down(why); }});
 }
+
+LapProjector::~LapProjector() { link_.close(); }
+
+ProjectorStatistics LapProjector::statistics() const { return stats_; }
 
 // ---- link ----
 
-void LapProjector::connect(std::function<void(Result<>)> done) {
-  const std::uint64_t generation = ++generation_;
-  socket_.emplace(io_);
-  auto finished = std::make_shared<bool>(false);
-  request_timer_.expires_after(std::chrono::milliseconds(config_.timeout_ms));
-  request_timer_.async_wait([this, generation, finished, done](const boost::system::error_code& ec) {
-    if (ec || *finished || generation != generation_) return;
-    *finished = true;
-    socket_.reset();
-    done(error(FaultStatus::Timeout, "no connection to " + config_.endpoint.to_string() + " within " +
-                                          std::to_string(config_.timeout_ms) + " ms"));
-  });
-  const tcp::endpoint endpoint(asio::ip::make_address(config_.endpoint.host), config_.endpoint.port);
-  socket_->async_connect(endpoint, [this, generation, finished, done](const boost::system::error_code& ec) {
-    if (*finished || generation != generation_) return;
-    *finished = true;
-    request_timer_.cancel();
-    if (ec) {
-      socket_.reset();
-      done(error(FaultStatus::Disconnected, "cannot connect to " + config_.endpoint.to_string() + ": " + ec.message()));
-      return;
-    }
-    socket_->set_option(tcp::no_delay(true));
-    input_.consume(input_.size());
-    done(Done{});
-  });
-}
-
-void LapProjector::link_failed(const std::string& why) {
-  ++generation_;
-  if (socket_) {
-    boost::system::error_code ignored;
-    socket_->close(ignored);
-    socket_.reset();
-  }
-  request_timer_.cancel();
+void LapProjector::link_down(const std::string& why) {
   in_flight_ = false;
+  input_.clear();
   alignment_.reset();  // whatever was checked, a reconnected projector is checked again
   const Fault e = error(FaultStatus::Disconnected, "link to " + config_.endpoint.to_string() + " lost (" + why + ")");
   auto pending = std::move(queue_);
   queue_.clear();
-  const bool was_active = state_ == LifecycleState::Active;
-  if (state_ != LifecycleState::Unconfigured) state_ = LifecycleState::Error;
-  if (was_active) {
+  if (state() == LifecycleState::Active) {
     logging::get("projector")->error("{}; reconnecting, the projector blanks itself on link loss", e.to_string());
-    if (on_fault_) on_fault_(e);
   }
+  raise_fault(e, Notify::IfActive);
   for (auto& r : pending) r.done(e);
-  if (want_link_) schedule_reconnect();
-}
-
-void LapProjector::schedule_reconnect() {
-  reconnect_timer_.expires_after(backoff_);
-  backoff_ = std::min(backoff_ * 2, std::chrono::milliseconds(5000));
-  reconnect_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || !want_link_ || socket_) return;
-    configure(clock_.now() + std::chrono::seconds(10), [this](Result<> r) {
-      if (r.ok()) {
-        ++stats_.reconnects;
-        logging::get("projector")->info("link to {} restored and blanked; alignment to be checked again",
-                                        config_.endpoint.to_string());
-      }
-    });
-  });
 }
 
 // ---- requests ----
@@ -103,56 +62,67 @@ void LapProjector::send(std::string line, std::function<void(Result<projector::R
 }
 
 void LapProjector::pump() {
-  if (in_flight_ || queue_.empty()) return;
-  if (!socket_) {
+  while (!in_flight_ && !queue_.empty()) {
+    const Result<> sent = link_.send(queue_.front().line + config_.dialect.line_end);
+    if (sent.ok()) break;
     Request r = std::move(queue_.front());
     queue_.pop_front();
-    r.done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
-    pump();
-    return;
+    r.done(sent.error());
   }
+  if (in_flight_ || queue_.empty()) return;
   in_flight_ = true;
   ++stats_.commands;
-  const std::uint64_t generation = generation_;
-  auto line = std::make_shared<std::string>(queue_.front().line + config_.dialect.line_end);
-  request_timer_.expires_after(std::chrono::milliseconds(config_.timeout_ms));
-  request_timer_.async_wait([this, generation, line](const boost::system::error_code& ec) {
-    if (ec || generation != generation_) return;
-    link_failed("no reply to '" + line->substr(0, line->find_first_of("\r\n")) + "' within " +
-                std::to_string(config_.timeout_ms) + " ms");
+  const std::string sent = queue_.front().line;
+  link_.await_reply(std::chrono::milliseconds(config_.timeout_ms), [this, sent] {
+    link_.drop("no reply to '" + sent + "' within " + std::to_string(config_.timeout_ms) + " ms");
   });
-  asio::async_write(*socket_, asio::buffer(*line), [this, generation, line](const boost::system::error_code& ec, std::size_t) {
-    if (generation != generation_) return;
-    if (ec) link_failed("write failed: " + ec.message());
-  });
+}
+
+void LapProjector::on_data(std::string_view bytes) {
   // Replies end with the dialect's line end; its last character delimits the line.
   const char delimiter = config_.dialect.line_end.back();
-  asio::async_read_until(*socket_, input_, delimiter, [this, generation](const boost::system::error_code& ec, std::size_t n) {
-    if (generation != generation_) return;
-    if (ec) {
-      link_failed(ec == asio::error::eof ? "the projector closed the connection" : ec.message());
-      return;
+  for (const char c : bytes) {
+    if (c != delimiter) {
+      input_.push_back(c);
+      if (input_.size() > kMaxReplyLine) {
+        ++stats_.errors;
+        link_.drop("a reply line longer than " + std::to_string(kMaxReplyLine) + " bytes");
+        return;
+      }
+      continue;
     }
-    std::string text(asio::buffers_begin(input_.data()), asio::buffers_begin(input_.data()) + static_cast<std::ptrdiff_t>(n));
-    input_.consume(n);
+    std::string text = std::move(input_);
+    input_.clear();
     while (!text.empty() && (text.back() == '\n' || text.back() == '\r')) text.pop_back();
-    request_timer_.cancel();
-    in_flight_ = false;
-    Request r = std::move(queue_.front());
-    queue_.pop_front();
-    const projector::Reply reply = parser_.parse(text);
-    if (reply.kind == projector::Reply::Kind::Error) {
-      ++stats_.errors;
-      r.done(error(FaultStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
-    } else if (reply.kind == projector::Reply::Kind::Unknown) {
-      ++stats_.errors;
-      r.done(error(FaultStatus::ProtocolError, "'" + r.line + "' answered '" + text + "', which the dialect '" +
-                                                     config_.dialect.name + "' does not describe"));
-    } else {
-      r.done(reply);
-    }
-    pump();
-  });
+    const std::uint64_t generation = link_.generation();
+    on_line(std::move(text));
+    if (generation != link_.generation()) return;  // the line's handler dropped or replaced the link
+  }
+}
+
+void LapProjector::on_line(std::string text) {
+  if (!in_flight_) {
+    ++stats_.errors;
+    logging::get("projector")->warn("projector at {} sent '{}' with no command waiting; ignored", config_.endpoint.to_string(),
+                                    text.substr(0, 120));
+    return;
+  }
+  link_.answered();
+  in_flight_ = false;
+  Request r = std::move(queue_.front());
+  queue_.pop_front();
+  const projector::Reply reply = parser_.parse(text);
+  if (reply.kind == projector::Reply::Kind::Error) {
+    ++stats_.errors;
+    r.done(error(FaultStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
+  } else if (reply.kind == projector::Reply::Kind::Unknown) {
+    ++stats_.errors;
+    r.done(error(FaultStatus::ProtocolError, "'" + r.line + "' answered '" + text.substr(0, 120) +
+                                                  "', which the dialect '" + config_.dialect.name + "' does not describe"));
+  } else {
+    r.done(reply);
+  }
+  pump();
 }
 
 void LapProjector::send_all(std::vector<std::string> lines, Completion<> done) {
@@ -171,7 +141,7 @@ void LapProjector::send_all(std::vector<std::string> lines, Completion<> done) {
     send(std::move(line), [this, step, done](Result<projector::Reply> r) mutable {
       if (!r.ok()) {
         const Fault e = r.error();
-        if (socket_) send(config_.dialect.blank, [](Result<projector::Reply>) {});
+        if (link_.up()) send(config_.dialect.blank, [](Result<projector::Reply>) {});
         done(e);
         *step = nullptr;
         return;
@@ -184,68 +154,52 @@ void LapProjector::send_all(std::vector<std::string> lines, Completion<> done) {
 
 // ---- lifecycle ----
 
-void LapProjector::configure(Deadline, Completion<> done) {
-  want_link_ = true;
-  if (socket_) {
-    blank(clock_.now(), [this, done = std::move(done)](Result<> r) mutable {
-      if (r.ok() && state_ != LifecycleState::Active) state_ = LifecycleState::Inactive;
-      done(r);
-    });
-    return;
-  }
-  connect([this, done = std::move(done)](Result<> connected) mutable {
-    if (!connected.ok()) {
-      state_ = LifecycleState::Error;
-      if (want_link_) schedule_reconnect();
-      done(connected);
+void LapProjector::hello(Completion<> done) {
+  send(config_.dialect.hello, [this, done = std::move(done)](Result<projector::Reply> hello) mutable {
+    if (!hello.ok()) {
+      done(hello.error());
       return;
     }
-    backoff_ = std::chrono::milliseconds(200);
-    send(config_.dialect.hello, [this, done = std::move(done)](Result<projector::Reply> hello) mutable {
-      if (!hello.ok()) {
-        state_ = LifecycleState::Error;
-        done(hello.error());
+    version_ = hello.value().text;
+    // Blank first: a crash of ours may have left a mark lit.
+    send(config_.dialect.blank, [done = std::move(done)](Result<projector::Reply> blanked) mutable {
+      if (!blanked.ok()) {
+        done(blanked.error());
         return;
       }
-      version_ = hello.value().text;
-      // Blank first: a crash of ours may have left a mark lit.
-      send(config_.dialect.blank, [this, done = std::move(done)](Result<projector::Reply> blanked) mutable {
-        if (!blanked.ok()) {
-          state_ = LifecycleState::Error;
-          done(blanked.error());
-          return;
-        }
-        state_ = LifecycleState::Inactive;
-        logging::get("projector")->info("projector at {} ({}) connected and blank", config_.endpoint.to_string(), version_);
-        done(Done{});
-      });
+      done(Done{});
     });
   });
 }
 
-void LapProjector::activate(Deadline, Completion<> done) {
-  if (state_ != LifecycleState::Inactive) {
-    done(error(FaultStatus::InvalidState, std::string("activate in state ") + std::string(to_string(state_))));
+void LapProjector::on_configure(Deadline deadline, Completion<> done) {
+  if (link_.up()) {
+    blank(deadline, std::move(done));
     return;
   }
-  state_ = LifecycleState::Active;
-  done(Done{});
-}
-
-void LapProjector::deactivate(Deadline deadline, Completion<> done) {
-  blank(deadline, [this, done = std::move(done)](Result<> r) mutable {
-    if (state_ == LifecycleState::Active) state_ = LifecycleState::Inactive;
-    done(r);
+  link_.open([this, done = std::move(done)](Result<> connected) mutable {
+    if (!connected.ok()) {
+      done(connected);  // the link keeps trying in the background
+      return;
+    }
+    hello([this, done = std::move(done)](Result<> r) mutable {
+      if (r.ok()) {
+        logging::get("projector")->info("projector at {} ({}) connected and blank", config_.endpoint.to_string(), version_);
+      }
+      done(std::move(r));
+    });
   });
 }
 
-void LapProjector::make_safe(Deadline deadline, Completion<> done) {
-  if (!socket_) {
+void LapProjector::on_deactivate(Deadline deadline, Completion<> done) { blank(deadline, std::move(done)); }
+
+void LapProjector::on_make_safe(Deadline deadline, Completion<> done) {
+  if (!link_.up()) {
     done(error(FaultStatus::Disconnected,
                "no link to " + config_.endpoint.to_string() + ": cannot command a blank; the projector blanks on link loss"));
     return;
   }
-  deactivate(deadline, std::move(done));
+  blank(deadline, std::move(done));
 }
 
 // ---- projection ----
@@ -274,8 +228,13 @@ void LapProjector::check_alignment(Deadline, Completion<AlignmentReport> done) {
 }
 
 bool LapProjector::may_project(Completion<>& done) {
-  if (state_ != LifecycleState::Active) {
-    done(error(FaultStatus::InvalidState, std::string("project in state ") + std::string(to_string(state_))));
+  // The link first: a projector that dropped is Error, and the reason is the link.
+  if (!link_.up()) {
+    done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
+    return false;
+  }
+  if (state() != LifecycleState::Active) {
+    done(error(FaultStatus::InvalidState, std::string("project in state ") + std::string(to_string(state()))));
     return false;
   }
   if (!alignment_) {

@@ -18,6 +18,7 @@
 #include "drivers/lamps/modbus_lamps.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
 #include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace std::chrono_literals;
@@ -61,10 +62,12 @@ double fitted_delay_s(const sim::LampSimulator& lamps, Clock::time_point t0, dou
 
 // A simulated device and a driver connected to it and activated.
 struct ActiveLamps {
-  ActiveLamps(const SteadyClock& clock, const char* map, double rate_hz = 50)
+  ActiveLamps(const SteadyClock& clock, const char* map, double rate_hz = 50, double max_on_time_s = 1800)
       : device(lamps_config(map, 0).register_map, "127.0.0.1", 0, clock, {0.0, std::chrono::milliseconds(1)}) {
     device.start();
-    lamps.emplace(loop.io(), lamps_config(map, device.port(), rate_hz), clock);
+    config::LampsConfig c = lamps_config(map, device.port(), rate_hz);
+    c.max_on_time_s = max_on_time_s;
+    lamps.emplace(loop.io(), c, clock);
     REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps->configure(soon(clock), done); }).ok());
     REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps->activate(soon(clock), done); }).ok());
   }
@@ -281,6 +284,31 @@ TEST_CASE("Lamp driver: the maximum on-time ends a run by itself", "[drivers][la
   CHECK(reported.get().detail == "the maximum on-time of the run was reached");
   std::this_thread::sleep_for(50ms);
   CHECK(cell.device.commanded_pct() == 0);
+}
+
+TEST_CASE("Lamp driver, generator profile: the maximum on-time ends a run at the device too", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "sine-generator.yaml");
+  std::promise<Fault> fault;
+  cell.lamps->set_fault_handler([&](const Fault& e) { fault.set_value(e); });
+  REQUIRE(cell.start({0.5, 20, 50, 300ms}, clock).ok());
+  REQUIRE(cell.device.generator_started_at().has_value());
+  auto reported = fault.get_future();
+  REQUIRE(reported.wait_for(2s) == std::future_status::ready);
+  CHECK(reported.get().detail == "the maximum on-time of the run was reached");
+  // Read at the device: power off, generator stopped.
+  REQUIRE(test::eventually([&] { return cell.device.commanded_pct() == 0 && cell.device.radiated_pct() < 0.5; }));
+}
+
+TEST_CASE("Lamp driver: lamps.max_on_time_s caps a run that asks for longer", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "thyristor-setpoint.yaml", 50, 0.3);
+  std::promise<Fault> fault;
+  cell.lamps->set_fault_handler([&](const Fault& e) { fault.set_value(e); });
+  REQUIRE(cell.start({0.5, 20, 50, 60s}, clock).ok());
+  auto reported = fault.get_future();
+  REQUIRE(reported.wait_for(2s) == std::future_status::ready);
+  REQUIRE(test::eventually([&] { return cell.device.commanded_pct() == 0; }));
 }
 
 TEST_CASE("Lamp driver: it reconnects by itself after the device comes back, lamps off", "[drivers][lamps]") {

@@ -41,7 +41,6 @@ class SceneDevices {
   struct Base {
     explicit Base(SceneDevices& devices) : owner(devices) {}
     SceneDevices& owner;
-    drivers::LifecycleState state_ = drivers::LifecycleState::Active;
     template <class T>
     void later(drivers::Completion<T> done, drivers::Result<T> r) {
       boost::asio::post(owner.io_, [done = std::move(done), r = std::move(r)]() mutable { done(std::move(r)); });
@@ -51,12 +50,8 @@ class SceneDevices {
   struct FakeRobot final : drivers::Robot, Base {
     using Base::Base;
     std::string_view name() const override { return "robot"; }
-    drivers::LifecycleState state() const override { return state_; }
-    void configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void deactivate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void make_safe(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void set_fault_handler(std::function<void(const Fault&)>) override {}
+    void on_configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
+    void on_make_safe(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
     void move(const drivers::MoveCommand& c, drivers::Deadline, drivers::Completion<drivers::MoveDone> d) override {
       ++moves;
       {
@@ -91,15 +86,11 @@ class SceneDevices {
   struct FakeLamps final : drivers::Lamps, Base {
     using Base::Base;
     std::string_view name() const override { return "lamps"; }
-    drivers::LifecycleState state() const override { return state_; }
-    void configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void deactivate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void make_safe(drivers::Deadline, drivers::Completion<> d) override {
+    void on_configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
+    void on_make_safe(drivers::Deadline, drivers::Completion<> d) override {
       on = false;
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
-    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void start(const drivers::ExcitationCommand& c, drivers::Deadline, drivers::Completion<drivers::ExcitationStarted> d) override {
       if (refuse_start) {
         later<drivers::ExcitationStarted>(std::move(d), Fault{FaultSource::Lamps, FaultStatus::DeviceFault, "over-temperature"});
@@ -134,12 +125,9 @@ class SceneDevices {
   struct FakeProjector final : drivers::Projector, Base {
     using Base::Base;
     std::string_view name() const override { return "projector"; }
-    drivers::LifecycleState state() const override { return state_; }
-    void configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void deactivate(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
-    void make_safe(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
-    void set_fault_handler(std::function<void(const Fault&)>) override {}
+    void on_configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
+    void on_deactivate(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
+    void on_make_safe(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
     void check_alignment(drivers::Deadline, drivers::Completion<drivers::AlignmentReport> d) override {
       later<drivers::AlignmentReport>(std::move(d), drivers::AlignmentReport{0.2, true});
     }
@@ -173,15 +161,11 @@ class SceneDevices {
   struct FakeCamera final : drivers::Camera, Base {
     using Base::Base;
     std::string_view name() const override { return "camera"; }
-    drivers::LifecycleState state() const override { return state_; }
-    void configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void activate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void deactivate(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
-    void make_safe(drivers::Deadline, drivers::Completion<> d) override {
+    void on_configure(drivers::Deadline, drivers::Completion<> d) override { later<drivers::Done>(std::move(d), drivers::Done{}); }
+    void on_make_safe(drivers::Deadline, drivers::Completion<> d) override {
       stop_thread();
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
-    void set_fault_handler(std::function<void(const Fault&)>) override {}
     void start_stream(const drivers::StreamRequest& r, drivers::FrameSink& sink, drivers::Deadline, drivers::Completion<> d) override {
       stop_thread();
       streaming = true;

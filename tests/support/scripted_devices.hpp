@@ -47,15 +47,13 @@ class ScriptedDevices {
   struct Device : Interface, Base {
     using Base::Base;
     std::string_view name() const override { return Base::name(); }
-    drivers::LifecycleState state() const override { return drivers::LifecycleState::Active; }
-    void configure(drivers::Deadline, drivers::Completion<> d) override { d(drivers::Done{}); }
-    void activate(drivers::Deadline, drivers::Completion<> d) override { d(drivers::Done{}); }
-    void deactivate(drivers::Deadline, drivers::Completion<> d) override { d(drivers::Done{}); }
-    void make_safe(drivers::Deadline, drivers::Completion<> d) override {
+
+   protected:
+    void on_configure(drivers::Deadline, drivers::Completion<> d) override { d(drivers::Done{}); }
+    void on_make_safe(drivers::Deadline, drivers::Completion<> d) override {
       owner.log.push_back(std::string(name_) + ".make_safe");
       d(drivers::Done{});
     }
-    void set_fault_handler(std::function<void(const Fault&)>) override {}
   };
 
   struct Robot final : Device<drivers::Robot> {

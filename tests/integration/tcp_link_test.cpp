@@ -1,0 +1,231 @@
+// The TCP link under every TCP driver, against plain loopback peers made here:
+// bytes both ways, a lost peer reported and reconnected with backoff, the bounded
+// write queue, the reply deadline, and the server role's peer-address check.
+#include <catch2/catch.hpp>
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/read.hpp>
+#include <boost/asio/write.hpp>
+
+#include <chrono>
+#include <optional>
+#include <string>
+
+#include "drivers/link/tcp_link.hpp"
+
+using namespace thermocell;
+using namespace std::chrono_literals;
+namespace asio = boost::asio;
+using tcp = asio::ip::tcp;
+
+namespace {
+
+// Runs the loop (this thread) until `done` holds or 3 s pass.
+template <class Pred>
+bool run_until(asio::io_context& io, Pred done) {
+  const auto limit = std::chrono::steady_clock::now() + 3s;
+  while (!done() && std::chrono::steady_clock::now() < limit) {
+    io.restart();
+    io.run_for(5ms);
+  }
+  return done();
+}
+
+void run_for(asio::io_context& io, std::chrono::milliseconds d) {
+  io.restart();
+  io.run_for(d);
+}
+
+drivers::TcpLinkSettings client_of(std::uint16_t port) {
+  drivers::TcpLinkSettings s;
+  s.name = "lamps";
+  s.source = FaultSource::Lamps;
+  s.endpoint = {"127.0.0.1", port};
+  s.connect_timeout = 500ms;
+  s.backoff_initial = 20ms;
+  s.backoff_max = 40ms;
+  return s;
+}
+
+struct Peer {
+  explicit Peer(asio::io_context& io) : acceptor(io, {asio::ip::make_address("127.0.0.1"), 0}) {}
+  std::uint16_t port() const { return acceptor.local_endpoint().port(); }
+  void accept() {
+    acceptor.async_accept([this](const boost::system::error_code& ec, tcp::socket s) {
+      if (!ec) socket.emplace(std::move(s));
+    });
+  }
+  tcp::acceptor acceptor;
+  std::optional<tcp::socket> socket;
+};
+
+struct Events {
+  int ups = 0;
+  int downs = 0;
+  std::string data;
+  std::string why;
+  drivers::TcpLink::Handlers handlers() {
+    return {[this] { ++ups; }, [this](std::string_view b) { data.append(b); },
+            [this](const std::string& w) {
+              ++downs;
+              why = w;
+            }};
+  }
+};
+
+}  // namespace
+
+TEST_CASE("TCP link: bytes both ways, a lost peer reported, and a new connection after the backoff", "[link]") {
+  asio::io_context io;
+  Peer peer(io);
+  peer.accept();
+  drivers::TcpLink link(io, client_of(peer.port()));
+  Events events;
+  link.set_handlers(events.handlers());
+  std::optional<drivers::Result<>> first;
+  link.open([&](drivers::Result<> r) { first = r; });
+  REQUIRE(run_until(io, [&] { return first.has_value() && peer.socket.has_value(); }));
+  REQUIRE(first->ok());
+  CHECK(link.up());
+  CHECK(events.ups == 0);  // the first connection is open's to report
+
+  REQUIRE(link.send("hello").ok());
+  std::string got(5, '\0');
+  asio::read(*peer.socket, asio::buffer(got));
+  CHECK(got == "hello");
+  asio::write(*peer.socket, asio::buffer(std::string("answer")));
+  REQUIRE(run_until(io, [&] { return events.data == "answer"; }));
+
+  const std::uint64_t generation = link.generation();
+  peer.accept();  // the next connection
+  peer.socket->close();
+  peer.socket.reset();
+  REQUIRE(run_until(io, [&] { return events.downs == 1; }));
+  CHECK_THAT(events.why, Catch::Contains("closed the connection"));
+  CHECK(link.generation() > generation);
+  CHECK_FALSE(link.send("lost").ok());
+  REQUIRE(run_until(io, [&] { return events.ups == 1 && peer.socket.has_value(); }));
+  CHECK(link.up());
+  CHECK(link.statistics().connections == 2);
+  CHECK(link.statistics().drops == 1);
+
+  link.close();
+  CHECK_FALSE(link.up());
+  CHECK_FALSE(link.wanted());
+}
+
+TEST_CASE("TCP link: no peer is a clear first error, and the link connects once the peer is there", "[link]") {
+  asio::io_context io;
+  std::uint16_t port = 0;
+  {
+    Peer probe(io);
+    port = probe.port();
+  }  // closed: nothing listens on the port now
+  drivers::TcpLink link(io, client_of(port));
+  Events events;
+  link.set_handlers(events.handlers());
+  std::optional<drivers::Result<>> first;
+  link.open([&](drivers::Result<> r) { first = r; });
+  REQUIRE(run_until(io, [&] { return first.has_value(); }));
+  REQUIRE_FALSE(first->ok());
+  CHECK(first->error().source == FaultSource::Lamps);
+  CHECK(first->error().status == FaultStatus::Disconnected);
+  CHECK_THAT(first->error().detail, Catch::Contains("127.0.0.1:" + std::to_string(port)));
+
+  tcp::acceptor late(io, {asio::ip::make_address("127.0.0.1"), port});
+  std::optional<tcp::socket> accepted;
+  late.async_accept([&](const boost::system::error_code& ec, tcp::socket s) {
+    if (!ec) accepted.emplace(std::move(s));
+  });
+  REQUIRE(run_until(io, [&] { return events.ups == 1; }));
+  CHECK(link.up());
+}
+
+TEST_CASE("TCP link: the write queue is bounded, and a full one refuses instead of growing", "[link]") {
+  asio::io_context io;
+  Peer peer(io);
+  peer.accept();
+  drivers::TcpLinkSettings s = client_of(peer.port());
+  s.max_write_queue = 2;
+  drivers::TcpLink link(io, s);
+  std::optional<drivers::Result<>> first;
+  link.open([&](drivers::Result<> r) { first = r; });
+  REQUIRE(run_until(io, [&] { return first.has_value(); }));
+  // Queued within one turn of the loop: nothing is written before the loop runs.
+  CHECK(link.send("a").ok());
+  CHECK(link.send("b").ok());
+  const drivers::Result<> third = link.send("c");
+  REQUIRE_FALSE(third.ok());
+  CHECK(third.error().status == FaultStatus::Refused);
+  CHECK(link.statistics().write_queue_full == 1);
+}
+
+TEST_CASE("TCP link: a reply deadline expires unless answered, and dies with its connection", "[link]") {
+  asio::io_context io;
+  Peer peer(io);
+  peer.accept();
+  drivers::TcpLink link(io, client_of(peer.port()));
+  std::optional<drivers::Result<>> first;
+  link.open([&](drivers::Result<> r) { first = r; });
+  REQUIRE(run_until(io, [&] { return first.has_value() && peer.socket.has_value(); }));
+
+  int expired = 0;
+  link.await_reply(30ms, [&] { ++expired; });
+  REQUIRE(run_until(io, [&] { return expired == 1; }));
+  CHECK(link.statistics().reply_timeouts == 1);
+
+  link.await_reply(30ms, [&] { ++expired; });
+  link.answered();
+  run_for(io, 100ms);  // well past the 30 ms
+  CHECK(expired == 1);
+
+  link.await_reply(30ms, [&] { ++expired; });
+  link.drop("the driver's verdict");
+  CHECK_FALSE(link.up());
+  run_for(io, 100ms);
+  CHECK(expired == 1);
+  CHECK(link.statistics().drops == 1);
+}
+
+TEST_CASE("TCP link, server role: only the allowed address may connect", "[link]") {
+  asio::io_context io;
+  drivers::TcpLinkSettings s = client_of(0);
+  s.name = "robot";
+  s.source = FaultSource::Robot;
+  s.server = true;
+  s.allowed_peer = "127.0.0.2";
+  drivers::TcpLink link(io, s);
+  Events events;
+  link.set_handlers(events.handlers());
+  std::optional<drivers::Result<>> first;
+  link.open([&](drivers::Result<> r) { first = r; });
+  REQUIRE(run_until(io, [&] { return first.has_value(); }));
+  REQUIRE(first->ok());  // listening
+  REQUIRE(link.listen_port() != 0);
+  const tcp::endpoint server(asio::ip::make_address("127.0.0.1"), link.listen_port());
+
+  tcp::socket stranger(io);  // from 127.0.0.1
+  stranger.connect(server);
+  REQUIRE(run_until(io, [&] { return link.statistics().refused_peers == 1; }));
+  CHECK_FALSE(link.up());
+  CHECK(events.ups == 0);
+
+  tcp::socket robot(io);
+  robot.open(tcp::v4());
+  robot.bind({asio::ip::make_address("127.0.0.2"), 0});
+  robot.connect(server);
+  REQUIRE(run_until(io, [&] { return events.ups == 1; }));
+  CHECK(link.up());
+}
+
+TEST_CASE("TCP link settings refuse what cannot work, naming the member", "[link]") {
+  drivers::TcpLinkSettings s = client_of(1);
+  s.max_write_queue = 0;
+  CHECK_THROWS_WITH(s.check(), Catch::Contains("max_write_queue"));
+  s = client_of(1);
+  s.allowed_peer = "robot.local";
+  CHECK_THROWS_WITH(s.check(), Catch::Contains("allowed_peer"));
+  s = client_of(1);
+  s.backoff_max = 1ms;
+  CHECK_THROWS_WITH(s.check(), Catch::Contains("backoff"));
+}

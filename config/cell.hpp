@@ -119,7 +119,6 @@ struct CalibrationConfig {
 
 struct StorageConfig {
   std::filesystem::path jobs_root;
-  bool keep_raw_frames = false;
   double min_free_gb = 2;
 };
 

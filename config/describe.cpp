@@ -41,7 +41,6 @@ void emit_plan(YAML::Emitter& out, const PlanConfig& plan) {
   out << YAML::Key << "robot" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "base" << YAML::Value << plan.robot.base_number;
   out << YAML::Key << "tool" << YAML::Value << plan.robot.tool_number;
-  emit_pose(out, "robroot_from_base", plan.robot.robroot_from_base);
   out << YAML::Key << "motion" << YAML::Value << to_string(plan.robot.motion);
   out << YAML::Key << "speed_pct" << YAML::Value << plan.robot.speed_pct;
   out << YAML::EndMap;
@@ -165,7 +164,6 @@ std::string describe(const CellConfig& cell) {
 
   out << YAML::Key << "storage" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "jobs_root" << YAML::Value << cell.storage.jobs_root.string();
-  out << YAML::Key << "keep_raw_frames" << YAML::Value << cell.storage.keep_raw_frames;
   out << YAML::Key << "min_free_gb" << YAML::Value << cell.storage.min_free_gb;
   out << YAML::EndMap;
 

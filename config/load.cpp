@@ -250,7 +250,6 @@ PlanConfig load_plan(const fs::path& file) {
   MapReader robot = top.map("robot");
   plan.robot.base_number = to_int(robot.integer("base", 0, 32));
   plan.robot.tool_number = to_int(robot.integer("tool", 0, 16));
-  plan.robot.robroot_from_base = robot.kuka_pose_or("robroot_from_base", Rigid3d());
   plan.robot.motion = robot.choice_or<RobotMotion::Kind>("motion", RobotMotion::Kind::Ptp,
                                                          {{"ptp", RobotMotion::Kind::Ptp}, {"lin", RobotMotion::Kind::Lin}});
   plan.robot.speed_pct = robot.real_or("speed_pct", 30, 1, 100);
@@ -567,7 +566,6 @@ CellConfig load_cell(const fs::path& file) {
 
   MapReader storage = top.map("storage");
   cell.storage.jobs_root = storage.path("jobs_root", PathKind::Any);
-  cell.storage.keep_raw_frames = storage.boolean_or("keep_raw_frames", false);
   cell.storage.min_free_gb = storage.real_or("min_free_gb", 2, 0, 1e6);
   storage.done();
 

@@ -2,15 +2,6 @@
 
 namespace thermocell::config {
 
-std::string_view to_string(PoseMethod method) {
-  switch (method) {
-    case PoseMethod::Pnp: return "pnp";
-    case PoseMethod::Robot: return "robot";
-    case PoseMethod::Hybrid: return "hybrid";
-  }
-  return "unknown";
-}
-
 std::string_view to_string(FieldOrder order) {
   switch (order) {
     case FieldOrder::AsPlanned: return "as_planned";
@@ -35,6 +26,20 @@ std::string_view to_string(RobotMotion::Kind kind) {
     case RobotMotion::Kind::Lin: return "lin";
   }
   return "unknown";
+}
+
+PlanConfig default_plan_settings() {
+  PlanConfig plan;
+  plan.material = "CFRP";
+  plan.diffusivity_mm2_s = 0.4;
+  plan.pose_method = PoseMethod::Pnp;
+  plan.field_order = FieldOrder::Spread;
+  plan.excitation = {.amplitude_pct = 40, .offset_pct = 50};
+  plan.lockin = {{.frequency_hz = 0.4, .transient_periods = 4, .measurement_periods = 5, .frame_rate_hz = 8},
+                 {.frequency_hz = 0.1, .transient_periods = 3, .measurement_periods = 3, .frame_rate_hz = 2},
+                 {.frequency_hz = 0.05, .transient_periods = 1, .measurement_periods = 3, .frame_rate_hz = 1}};
+  plan.frames_per_reference_point = 4;
+  return plan;
 }
 
 }  // namespace thermocell::config

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "reconstruction/pose_selection.hpp"
 #include "reconstruction/rigid.hpp"
 
 namespace thermocell::config {
@@ -41,9 +42,11 @@ struct Excitation {
 
 struct RobotMotion {
   enum class Kind { Ptp, Lin };
-  int base_number = 1;  // KRC $BASE index the field poses are given in
+  // KRC $BASE index the field poses are given in. The KRC holds base_from_robroot
+  // itself ($BASE) and reports $POS_ACT in that base, so the robot pose thermocell
+  // reads is already in part coordinates: the chain has no factor of ours.
+  int base_number = 1;
   int tool_number = 0;  // KRC $TOOL index commanded (0: flange)
-  Rigid3d robroot_from_base;
   Kind motion = Kind::Ptp;
   double speed_pct = 30;  // of the robot's maximum; T1 limits it further
 };
@@ -56,7 +59,8 @@ struct FieldPlan {
   std::vector<Eigen::Vector3d> reference_points_in_part;  // projected by the laser for PnP
 };
 
-enum class PoseMethod { Pnp, Robot, Hybrid };
+using thermocell::PoseMethod;  // reconstruction/pose_selection.hpp
+using thermocell::to_string;
 enum class FieldOrder { AsPlanned, Spread };
 
 struct PlanConfig {
@@ -74,9 +78,13 @@ struct PlanConfig {
   std::vector<FieldPlan> fields;
 };
 
-std::string_view to_string(PoseMethod method);
 std::string_view to_string(FieldOrder order);
 std::string_view to_string(PartConfig::Kind kind);
 std::string_view to_string(RobotMotion::Kind kind);
+
+// The plan settings a generated plan starts from when no template plan is given:
+// the seed thesis' lock-in plan (ARCHITECTURE.md "Reference values") at 20 frames
+// per period, CFRP, PnP poses and the spread field order.
+PlanConfig default_plan_settings();
 
 }  // namespace thermocell::config

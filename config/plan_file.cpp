@@ -50,8 +50,6 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
   out << YAML::Key << "robot" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "base" << YAML::Value << plan.robot.base_number;
   out << YAML::Key << "tool" << YAML::Value << plan.robot.tool_number;
-  out << YAML::Key << "robroot_from_base" << YAML::Value;
-  emit_kuka(out, plan.robot.robroot_from_base);
   out << YAML::Key << "motion" << YAML::Value << std::string(to_string(plan.robot.motion));
   out << YAML::Key << "speed_pct" << YAML::Value << plan.robot.speed_pct << YAML::EndMap;
 

@@ -144,6 +144,9 @@ CellController::Answer CellController::start(const std::string& reference) {
   if (state() != PackMlState::Idle) {
     return refused("Start is allowed only in Idle (now " + std::string(to_string(state())) + "): Reset first");
   }
+  if (const auto full = free_space_problem(cell_.storage.jobs_root, cell_.storage.min_free_gb)) {
+    return refused("Start refused: " + full->to_string());
+  }
   std::vector<int> ids;
   for (const auto& f : plan->fields) ids.push_back(f.id);
   auto job = std::make_unique<Job>(store_.create(plan->file, plan->name, ids, clock_.now(), std::time(nullptr)));
@@ -155,6 +158,9 @@ CellController::Answer CellController::resume(const std::string& id) {
   if (id.empty()) return refused("resume needs a job id (thermocellctl jobs lists them)");
   if (state() != PackMlState::Idle) {
     return refused("resume is allowed only in Idle (now " + std::string(to_string(state())) + "): Reset first");
+  }
+  if (const auto full = free_space_problem(cell_.storage.jobs_root, cell_.storage.min_free_gb)) {
+    return refused("resume refused: " + full->to_string());
   }
   auto job = std::make_unique<Job>(store_.open(id));
   if (job->finished()) return refused(CommandResult::NothingToResume, "job " + id + " is complete: nothing to resume");
@@ -182,11 +188,12 @@ CellController::Answer CellController::resume_plan(int plan_number) {
 
 CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
   if (const auto problem = interlock_problem()) return refused(CommandResult::BlockedByInterlock, "Start refused: " + *problem);
+
   reconstruction_.reset();
   recorder_.reset();
   job_ = std::move(job);
   plan_ = plan;
-  reconstruction_ = std::make_unique<Reconstruction>(*plan_, config::build_part_mesh(plan_->part), cell_.calibration.intrinsics,
+  reconstruction_ = std::make_unique<ReconstructionPool>(*plan_, config::build_part_mesh(plan_->part), cell_.calibration.intrinsics,
                                                      worker_threads());
   RecorderOptions options;
   options.intrinsics = cell_.calibration.intrinsics;
@@ -198,6 +205,7 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
     options.true_cam_from_part = [this](const sequencer::FieldResult& f) { return runtime_.true_cam_from_part(f); };
   }
   options.device_statistics = [this] { return runtime_.statistics(); };
+  options.min_free_gb = cell_.storage.min_free_gb;
   recorder_ = std::make_unique<StoreRecorder>(*job_, clock_, options);
   const sequencer::Transition selected = sequencer_.select(*plan_, *recorder_);
   if (!selected.accepted) return refused(selected.reason);

@@ -13,7 +13,7 @@
 #include "controller/cell_runtime.hpp"
 #include "controller/job_recorder.hpp"
 #include "controller/job_store.hpp"
-#include "controller/reconstruction.hpp"
+#include "controller/reconstruction_pool.hpp"
 #include "sequencer/sequencer.hpp"
 
 // What the operator (thermocellctl over the operator socket) and the PLC command:
@@ -73,7 +73,7 @@ class CellController {
   std::optional<config::PlanConfig> plan_;
   std::unique_ptr<Job> job_;
   std::unique_ptr<StoreRecorder> recorder_;
-  std::unique_ptr<Reconstruction> reconstruction_;
+  std::unique_ptr<ReconstructionPool> reconstruction_;
 };
 
 }  // namespace thermocell::controller

@@ -3,6 +3,9 @@
 #include <boost/asio/post.hpp>
 #include <opencv2/core.hpp>
 
+#include <fmt/format.h>
+
+#include <filesystem>
 #include <memory>
 
 #include "core/logging.hpp"
@@ -30,6 +33,17 @@ RecorderOptions measurement_only(CameraIntrinsics intrinsics) {
 StoreRecorder::StoreRecorder(Job& job, const Clock& clock, CameraIntrinsics intrinsics)
     : StoreRecorder(job, clock, measurement_only(std::move(intrinsics))) {}
 
+std::optional<Fault> free_space_problem(const std::filesystem::path& dir, double min_free_gb) {
+  std::error_code ec;
+  const std::filesystem::space_info space = std::filesystem::space(dir, ec);
+  if (ec) return Fault{FaultSource::Storage, FaultStatus::DeviceFault, dir.string() + ": free space unknown: " + ec.message()};
+  const double free_gb = static_cast<double>(space.available) / 1e9;
+  if (free_gb >= min_free_gb) return std::nullopt;
+  return Fault{FaultSource::Storage, FaultStatus::Refused,
+               fmt::format("{:.2f} GB free in {}, below storage.min_free_gb {:.2f} GB: free space, then Unhold or resume",
+                           free_gb, dir.string(), min_free_gb)};
+}
+
 void StoreRecorder::event(const std::string& name, const std::string& detail) {
   job_.record(name, clock_.now(), {{"detail", detail}});
 }
@@ -56,37 +70,25 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
                         {"standstill_max_mm", outcome.standstill.max_translation_mm}});
     }
     write_field(dir, data);
-    json spots = json::array();
+    std::vector<SpotRecord> spots;
     int found = 0;
-    for (const auto& s : field.spots) {
-      json o = {{"index", s.index},
-                {"point_mm", {s.point_in_part.x(), s.point_in_part.y(), s.point_in_part.z()}},
-                {"predicted_px", {s.predicted_px.x(), s.predicted_px.y()}},
-                {"found", s.detection.found}};
-      if (s.detection.found) {
+    for (const auto& o : field.spots) {
+      SpotRecord r{o.index, o.point_in_part, o.predicted_px, o.detection.found, {}, 0, 0, ""};
+      if (o.detection.found) {
         ++found;
-        o["pixel"] = {s.detection.spot.pixel.x(), s.detection.spot.pixel.y()};
-        o["ncc"] = s.detection.spot.ncc;
-        o["peak_snr"] = s.detection.spot.peak_snr;
+        r.pixel = o.detection.spot.pixel;
+        r.ncc = o.detection.spot.ncc;
+        r.peak_snr = o.detection.spot.peak_snr;
       } else {
-        o["reason"] = s.detection.reason;
+        r.reason = o.detection.reason;
       }
-      spots.push_back(std::move(o));
+      spots.push_back(std::move(r));
     }
-    write_atomically(dir / "spots.json", json{{"field_id", field.field_id}, {"spots", spots}}.dump(2) + "\n");
-    const KukaPose flange = to_kuka(field.move.base_from_tool_actual);
-    write_atomically(dir / "robot_pose.json",
-                     json{{"field_id", field.field_id},
-                          {"cam_from_part", matrix_json(field.base_from_cam_robot.inverse())},
-                          {"base_from_tool_actual_kuka", {flange.x_mm, flange.y_mm, flange.z_mm, flange.a_deg, flange.b_deg, flange.c_deg}},
-                          {"in_position_s", to_seconds(field.move.in_position_at)}}
-                             .dump(2) + "\n");
+    write_spots(dir, field.field_id, spots);
+    write_robot_pose(dir, {field.field_id, field.base_from_cam_robot.inverse(), field.move.base_from_tool_actual,
+                           to_seconds(field.move.in_position_at)});
     if (options_.true_cam_from_part) {
-      if (const auto truth = options_.true_cam_from_part(field)) {
-        write_atomically(dir / "truth.json", json{{"field_id", field.field_id}, {"cam_from_part", matrix_json(*truth)},
-                                                  {"note", "the simulator's true camera pose (dry run)"}}
-                                                 .dump(2) + "\n");
-      }
+      if (const auto truth = options_.true_cam_from_part(field)) write_truth(dir, field.field_id, *truth);
     }
     job_.field_complete(field.field_id, clock_.now(), {{"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}});
     if (options_.reconstruction != nullptr) options_.reconstruction->add_field(dir);

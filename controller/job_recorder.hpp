@@ -11,7 +11,7 @@
 #include "config/plan.hpp"
 #include "config/scene.hpp"
 #include "controller/job_store.hpp"
-#include "controller/reconstruction.hpp"
+#include "controller/reconstruction_pool.hpp"
 #include "reconstruction/camera.hpp"
 #include "sequencer/sequencer.hpp"
 
@@ -26,7 +26,7 @@ namespace thermocell::controller {
 struct RecorderOptions {
   CameraIntrinsics intrinsics;
   // Null: measurement only (no model, no report).
-  Reconstruction* reconstruction = nullptr;
+  ReconstructionPool* reconstruction = nullptr;
   const config::PlanConfig* plan = nullptr;
   // Where the completion of finish() runs (the sequencer's loop); needed with a reconstruction.
   boost::asio::io_context* io = nullptr;
@@ -35,7 +35,12 @@ struct RecorderOptions {
   const config::SceneConfig* truth = nullptr;
   // Called on the loop at Completing, for report.json.
   std::function<nlohmann::json()> device_statistics;
+  // storage.min_free_gb: below it in the job's folder, no field is measured.
+  double min_free_gb = 0;
 };
+
+// Why the folder `dir` has too little space for another field, or nothing.
+std::optional<Fault> free_space_problem(const std::filesystem::path& dir, double min_free_gb);
 
 class StoreRecorder final : public sequencer::JobRecorder {
  public:
@@ -48,6 +53,7 @@ class StoreRecorder final : public sequencer::JobRecorder {
   // On the event loop: the writes of one field (two TIFFs per frequency) take tens of ms.
   void persist(const sequencer::FieldResult& field, drivers::Completion<> done) override;
   void finish(drivers::Completion<> done) override;
+  std::optional<Fault> storage_problem() override { return free_space_problem(job_.dir(), options_.min_free_gb); }
 
   // After finish: the number of defects reported (for the PLC's status block).
   std::optional<int> defects_reported() const { return defects_reported_; }

@@ -1,5 +1,7 @@
 #include "controller/job_store.hpp"
 
+#include "core/durable_file.hpp"
+
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -18,21 +20,6 @@ using nlohmann::json;
 
 namespace {
 
-[[noreturn]] void fail(const fs::path& path, const std::string& what) {
-  throw StorageError(path.string() + ": " + what + (errno != 0 ? std::string(": ") + std::strerror(errno) : ""));
-}
-
-void write_all(int fd, std::string_view data, const fs::path& path) {
-  while (!data.empty()) {
-    const ssize_t n = ::write(fd, data.data(), data.size());
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      fail(path, "write failed");
-    }
-    data.remove_prefix(static_cast<std::size_t>(n));
-  }
-}
-
 std::string job_id(std::int64_t wall_clock_s, std::string_view plan_name) {
   const std::time_t t = static_cast<std::time_t>(wall_clock_s);
   std::tm utc{};
@@ -45,35 +32,6 @@ std::string job_id(std::int64_t wall_clock_s, std::string_view plan_name) {
 }
 
 }  // namespace
-
-void sync_path(const fs::path& path) {
-  errno = 0;
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) fail(path, "cannot open to sync");
-  const int r = ::fsync(fd);
-  ::close(fd);
-  if (r != 0) fail(path, "fsync failed");
-}
-
-void write_atomically(const fs::path& path, std::string_view content) {
-  errno = 0;
-  const fs::path temporary = path.string() + ".tmp";
-  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) fail(temporary, "cannot create");
-  try {
-    write_all(fd, content, temporary);
-  } catch (...) {
-    ::close(fd);
-    throw;
-  }
-  if (::fsync(fd) != 0) {
-    ::close(fd);
-    fail(temporary, "fsync failed");
-  }
-  ::close(fd);
-  if (::rename(temporary.c_str(), path.c_str()) != 0) fail(path, "rename failed");
-  sync_path(path.parent_path().empty() ? fs::path(".") : path.parent_path());
-}
 
 // ---- journal ----
 
@@ -106,9 +64,9 @@ Journal::Journal(fs::path file, bool read_only) : file_(std::move(file)) {
   }
   if (read_only) return;
   fd_ = ::open(file_.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-  if (fd_ < 0) fail(file_, "cannot open the journal");
-  if (dropped_torn_line_ && ::ftruncate(fd_, static_cast<off_t>(keep)) != 0) fail(file_, "cannot cut the torn record");
-  if (::fsync(fd_) != 0) fail(file_, "fsync failed");
+  if (fd_ < 0) fail_file(file_, "cannot open the journal");
+  if (dropped_torn_line_ && ::ftruncate(fd_, static_cast<off_t>(keep)) != 0) fail_file(file_, "cannot cut the torn record");
+  if (::fsync(fd_) != 0) fail_file(file_, "fsync failed");
 }
 
 Journal::~Journal() {
@@ -123,10 +81,10 @@ Journal::Journal(Journal&& other) noexcept
 
 void Journal::append(const json& record) {
   errno = 0;
-  if (fd_ < 0) fail(file_, "the journal is open read-only");
+  if (fd_ < 0) fail_file(file_, "the journal is open read-only");
   const std::string line = record.dump() + "\n";
   write_all(fd_, line, file_);
-  if (::fdatasync(fd_) != 0) fail(file_, "fdatasync failed");
+  if (::fdatasync(fd_) != 0) fail_file(file_, "fdatasync failed");
   records_.push_back(record);
 }
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "core/clock.hpp"
-#include "core/error.hpp"
+#include "core/durable_file.hpp"
 
 // Job storage as ARCHITECTURE.md "Job directory" lays it out:
 //   jobs/<job-id>/plan.yaml       the plan as run (copied)
@@ -22,16 +22,9 @@
 // reading; a field counts as done only once its "field_complete" record is in.
 namespace thermocell::controller {
 
-class StorageError : public Error {
- public:
-  using Error::Error;
-};
-
-// Writes `content` to `path` so that a reader sees the old file or the new one,
-// never a part: a temporary in the same folder, fsync, rename, fsync of the folder.
-void write_atomically(const std::filesystem::path& path, std::string_view content);
-// fsync of a file or folder already written (a TIFF from OpenCV, a new folder).
-void sync_path(const std::filesystem::path& path);
+using thermocell::StorageError;
+using thermocell::sync_path;
+using thermocell::write_atomically;
 
 class Journal {
  public:

@@ -19,6 +19,7 @@
 #include "reconstruction/camera.hpp"
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/pnp.hpp"
+#include "reconstruction/pose_selection.hpp"
 #include "reconstruction/projection.hpp"
 #include "reconstruction/texture.hpp"
 
@@ -36,15 +37,6 @@
 // poses and their disagreement) and textures the part with the field's images.
 namespace thermocell::controller {
 
-// Where the same pixel lands on the part under two camera poses: for each point on
-// the part seen by `a`, its viewing ray in `b` intersected with the plane through
-// the point facing `a`'s optical axis. The mean and the largest distance, in mm.
-struct MappingError {
-  double mean_mm = 0;
-  double max_mm = 0;
-};
-MappingError mapping_error(const Rigid3d& cam_from_part_a, const Rigid3d& cam_from_part_b,
-                           const std::vector<Eigen::Vector3d>& points_in_part);
 // {"mean_mm": ..., "max_mm": ...}, as pose.json and report.json write it.
 nlohmann::json to_json(const MappingError& e);
 
@@ -53,7 +45,7 @@ struct FieldReconstruction {
   int field_id = 0;
   bool ok = false;
   std::string problem;           // why the field is not in the model, or why its pose fell back
-  config::PoseMethod method = config::PoseMethod::Robot;  // the pose actually used
+  PoseMethod method = PoseMethod::Robot;  // the pose actually used
   Rigid3d cam_from_part;         // used
   Rigid3d cam_from_part_robot;
   std::optional<PnpResult> pnp;  // when spots were there to solve
@@ -78,13 +70,13 @@ struct ReconstructionSummary {
   double finish_seconds = 0;  // layers, defects and model files after the last field
 };
 
-class Reconstruction {
+class ReconstructionPool {
  public:
   // `mesh`: the part's surface in part coordinates; `threads` workers.
-  Reconstruction(const config::PlanConfig& plan, Mesh mesh, CameraIntrinsics intrinsics, int threads);
-  ~Reconstruction();
-  Reconstruction(const Reconstruction&) = delete;
-  Reconstruction& operator=(const Reconstruction&) = delete;
+  ReconstructionPool(const config::PlanConfig& plan, Mesh mesh, CameraIntrinsics intrinsics, int threads);
+  ~ReconstructionPool();
+  ReconstructionPool(const ReconstructionPool&) = delete;
+  ReconstructionPool& operator=(const ReconstructionPool&) = delete;
 
   // Queues the field folder; returns at once.
   void add_field(const std::filesystem::path& field_dir);
@@ -97,6 +89,8 @@ class Reconstruction {
 
  private:
   void reconstruct(const std::filesystem::path& field_dir);
+  static nlohmann::json pose_document(const FieldReconstruction& r, const ViewCamera& camera);
+  void texture(const std::filesystem::path& field_dir, const ViewCamera& camera, FieldReconstruction& r);
   void build(const std::filesystem::path& model_dir,
              const std::function<void(std::optional<ReconstructionSummary>, std::string)>& done);
 

@@ -7,7 +7,7 @@
 
 #include "config/plan.hpp"
 #include "config/scene.hpp"
-#include "controller/reconstruction.hpp"
+#include "controller/reconstruction_pool.hpp"
 
 // report.json (ARCHITECTURE.md "Job directory"): the defects in part coordinates,
 // each field's pose method, residuals and error estimates, coverage, timings and
@@ -15,10 +15,6 @@
 // says for each reported defect which planted one it is and how far off, which
 // planted defects were missed, and each field's pose error on the part.
 namespace thermocell::controller {
-
-// A reported defect is the planted one when its centroid lies within the planted
-// defect's radius plus this.
-inline constexpr double kDefectMatchMarginMm = 5;
 
 struct ReportInputs {
   const config::PlanConfig* plan = nullptr;

@@ -2,6 +2,7 @@
 # injected clock and its Asio binding, the named loggers. Depends on nothing of ours.
 add_library(thermocell_core STATIC
   error.cpp
+  durable_file.cpp
   fault.cpp
   clock.cpp
   asio_clock.cpp

@@ -5,7 +5,6 @@ add_library(thermocell_reconstruction STATIC
   camera.cpp
   thermal.cpp
   geometry.cpp
-  kinematics.cpp
   pnp.cpp
   pnp_dlt.cpp
   pnp_epnp.cpp
@@ -21,7 +20,9 @@ add_library(thermocell_reconstruction STATIC
   projection.cpp
   texture.cpp
   model_export.cpp
-  field_io.cpp)
+  field_io.cpp
+  plan_generator.cpp
+  pose_selection.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC thermocell_core Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PUBLIC nlohmann_json::nlohmann_json)

@@ -1,5 +1,8 @@
 #include "reconstruction/field_io.hpp"
 
+#include "core/durable_file.hpp"
+#include "reconstruction/frames.hpp"
+
 #include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -131,5 +134,117 @@ std::vector<FieldData> read_fields(const fs::path& fields_dir) {
   std::sort(fields.begin(), fields.end(), [](const auto& a, const auto& b) { return a.field_id < b.field_id; });
   return fields;
 }
+
+namespace {
+
+json read_json_file(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file.string() + ": cannot open");
+  try {
+    return json::parse(in);
+  } catch (const json::exception& e) {
+    throw std::runtime_error(file.string() + ": " + e.what());
+  }
+}
+
+Eigen::Vector2d vector2(const json& j) { return {j.at(0).get<double>(), j.at(1).get<double>()}; }
+Eigen::Vector3d vector3(const json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+
+}  // namespace
+
+void write_spots(const fs::path& dir, int field_id, const std::vector<SpotRecord>& spots) {
+  json list = json::array();
+  for (const SpotRecord& s : spots) {
+    json o = {{"index", s.index},
+              {"point_mm", {s.point_in_part.x(), s.point_in_part.y(), s.point_in_part.z()}},
+              {"predicted_px", {s.predicted_px.x(), s.predicted_px.y()}},
+              {"found", s.found}};
+    if (s.found) {
+      o["pixel"] = {s.pixel.x(), s.pixel.y()};
+      o["ncc"] = s.ncc;
+      o["peak_snr"] = s.peak_snr;
+    } else {
+      o["reason"] = s.reason;
+    }
+    list.push_back(std::move(o));
+  }
+  write_atomically(dir / "spots.json", json{{"field_id", field_id}, {"spots", list}}.dump(2) + "\n");
+}
+
+std::vector<SpotRecord> read_spots(const fs::path& dir) {
+  const fs::path file = dir / "spots.json";
+  const json doc = read_json_file(file);
+  std::vector<SpotRecord> spots;
+  std::size_t i = 0;
+  try {
+    for (const json& s : doc.at("spots")) {
+      SpotRecord r;
+      r.index = s.at("index").get<int>();
+      r.point_in_part = vector3(s.at("point_mm"));
+      r.predicted_px = vector2(s.at("predicted_px"));
+      r.found = s.at("found").get<bool>();
+      if (r.found) {
+        r.pixel = vector2(s.at("pixel"));
+        r.ncc = s.value("ncc", 0.0);
+        r.peak_snr = s.value("peak_snr", 0.0);
+      } else {
+        r.reason = s.value("reason", "");
+      }
+      spots.push_back(std::move(r));
+      ++i;
+    }
+  } catch (const json::exception& e) {
+    throw std::runtime_error(file.string() + ": spots[" + std::to_string(i) + "]: " + e.what());
+  }
+  return spots;
+}
+
+void write_robot_pose(const fs::path& dir, const RobotPoseRecord& pose) {
+  const KukaPose flange = to_kuka(pose.base_from_tool_actual);
+  write_atomically(dir / "robot_pose.json",
+                   json{{"field_id", pose.field_id},
+                        {"cam_from_part", matrix_json(pose.cam_from_part)},
+                        {"base_from_tool_actual_kuka", {flange.x_mm, flange.y_mm, flange.z_mm, flange.a_deg, flange.b_deg, flange.c_deg}},
+                        {"in_position_s", pose.in_position_s}}
+                           .dump(2) + "\n");
+}
+
+RobotPoseRecord read_robot_pose(const fs::path& dir) {
+  const fs::path file = dir / "robot_pose.json";
+  const json doc = read_json_file(file);
+  try {
+    RobotPoseRecord r;
+    r.field_id = doc.at("field_id").get<int>();
+    r.cam_from_part = matrix_from_json(doc.at("cam_from_part"));
+    const json& k = doc.at("base_from_tool_actual_kuka");
+    r.base_from_tool_actual = from_kuka({k.at(0).get<double>(), k.at(1).get<double>(), k.at(2).get<double>(),
+                                         k.at(3).get<double>(), k.at(4).get<double>(), k.at(5).get<double>()});
+    r.in_position_s = doc.value("in_position_s", 0.0);
+    return r;
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file.string() + ": " + e.what());
+  }
+}
+
+void write_truth(const fs::path& dir, int field_id, const Rigid3d& cam_from_part) {
+  write_atomically(dir / "truth.json", json{{"field_id", field_id}, {"cam_from_part", matrix_json(cam_from_part)},
+                                            {"note", "the simulator's true camera pose (dry run)"}}
+                                           .dump(2) + "\n");
+}
+
+std::optional<Rigid3d> read_truth(const fs::path& dir) {
+  const fs::path file = dir / "truth.json";
+  if (!fs::exists(file)) return std::nullopt;
+  const json doc = read_json_file(file);
+  try {
+    return matrix_from_json(doc.at("cam_from_part"));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file.string() + ": " + e.what());
+  }
+}
+
+bool pose_reconstructed(const fs::path& dir) { return read_json_file(dir / "pose.json").contains("method"); }
+
+void write_pose(const fs::path& dir, const json& pose) { write_atomically(dir / "pose.json", pose.dump(2) + "\n"); }
 
 }  // namespace thermocell

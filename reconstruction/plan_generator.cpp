@@ -1,4 +1,4 @@
-#include "sequencer/plan_generator.hpp"
+#include "reconstruction/plan_generator.hpp"
 
 #include <fmt/format.h>
 
@@ -15,7 +15,7 @@
 #include "reconstruction/geometry.hpp"
 #include "reconstruction/projection.hpp"
 
-namespace thermocell::sequencer {
+namespace thermocell {
 namespace {
 
 // A grid refined this many times past its first estimate without covering the part
@@ -595,18 +595,4 @@ GeneratedPlan generate_fields(const Mesh& mesh, const PlanRequest& request) {
   return plan;
 }
 
-config::PlanConfig default_plan_settings() {
-  config::PlanConfig plan;
-  plan.material = "CFRP";
-  plan.diffusivity_mm2_s = 0.4;
-  plan.pose_method = config::PoseMethod::Pnp;
-  plan.field_order = config::FieldOrder::Spread;
-  plan.excitation = {.amplitude_pct = 40, .offset_pct = 50};
-  plan.lockin = {{.frequency_hz = 0.4, .transient_periods = 4, .measurement_periods = 5, .frame_rate_hz = 8},
-                 {.frequency_hz = 0.1, .transient_periods = 3, .measurement_periods = 3, .frame_rate_hz = 2},
-                 {.frequency_hz = 0.05, .transient_periods = 1, .measurement_periods = 3, .frame_rate_hz = 1}};
-  plan.frames_per_reference_point = 4;
-  return plan;
-}
-
-}  // namespace thermocell::sequencer
+}  // namespace thermocell

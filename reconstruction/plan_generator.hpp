@@ -3,9 +3,9 @@
 #include <string>
 #include <vector>
 
-#include "config/plan.hpp"
 #include "reconstruction/camera.hpp"
 #include "reconstruction/mesh.hpp"
+#include "reconstruction/rigid.hpp"
 
 // Plan generation (issue 9, "Plan generation"; thermocell-plan): covers a part's
 // mesh with camera fields and places each field's laser reference points. The seed
@@ -21,7 +21,7 @@
 // least `overlap` of their image, also where the surface turns away. Every normal
 // must lie within kMaxNormalTiltDeg of the plane's normal or of the cylinder's
 // radius: a closed barrel, or a part with flanges, is planned in pieces.
-namespace thermocell::sequencer {
+namespace thermocell {
 
 inline constexpr double kMaxNormalTiltDeg = 75;
 
@@ -38,8 +38,15 @@ struct PlanRequest {
   double point_margin = 0.15;
 };
 
+// What a plan's field says (config::FieldPlan has the same members).
+struct FieldLayout {
+  int id = 0;
+  Rigid3d base_from_cam;  // where the camera stands, in part coordinates
+  std::vector<Eigen::Vector3d> reference_points_in_part;
+};
+
 struct PlannedField {
-  config::FieldPlan plan;
+  FieldLayout plan;
   int row = 0;
   int column = 0;
   // Of the reference points: the standard deviation of their depths along the
@@ -66,9 +73,4 @@ struct GeneratedPlan {
 // surface for its reference points.
 GeneratedPlan generate_fields(const Mesh& mesh, const PlanRequest& request);
 
-// The plan settings a generated plan starts from when no template plan is given:
-// the seed thesis' lock-in plan (ARCHITECTURE.md "Reference values") at 20 frames
-// per period, CFRP, PnP poses and the spread field order.
-config::PlanConfig default_plan_settings();
-
-}  // namespace thermocell::sequencer
+}  // namespace thermocell

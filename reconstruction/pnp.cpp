@@ -6,6 +6,7 @@
 #include <limits>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 
 namespace thermocell {
 namespace {
@@ -208,8 +209,14 @@ std::optional<PnpMethod> pnp_method_from_string(std::string_view name) {
   return std::nullopt;
 }
 
+void PnpOptions::check() const {
+  if (!(pixel_sigma_px > 0)) throw std::invalid_argument("PnpOptions: pixel_sigma_px must be above 0");
+  if (!(outlier_threshold_px > 0)) throw std::invalid_argument("PnpOptions: outlier_threshold_px must be above 0");
+}
+
 PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorrespondence>& correspondences,
                     const PnpOptions& options) {
+  options.check();
   PnpResult result;
   result.method = options.method;
   result.refined = options.refine;

@@ -81,6 +81,9 @@ struct PnpOptions {
   // error estimate.
   double pixel_sigma_px = 0.3;
   double outlier_threshold_px = 3.0;
+
+  // Throws std::invalid_argument naming the member (they are set in code).
+  void check() const;
 };
 
 struct PnpOutlier {

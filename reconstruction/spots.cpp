@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
+#include <string>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -150,7 +152,20 @@ std::string_view to_string(SpotRejection rejection) {
   return "unknown";
 }
 
+void SpotOptions::check() const {
+  const auto require = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("SpotOptions: ") + what);
+  };
+  require(search_radius_px >= 0, "search_radius_px must not be negative");
+  require(template_sigma_px > 0, "template_sigma_px must be above 0");
+  require(min_ncc >= -1 && min_ncc <= 1, "min_ncc must be within [-1, 1]");
+  require(min_peak_snr >= 0, "min_peak_snr must not be negative");
+  require(saturation_level > 0, "saturation_level must be above 0");
+  require(competing_peak_ratio > 0 && competing_peak_ratio <= 1, "competing_peak_ratio must be within (0, 1]");
+}
+
 SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in, const SpotOptions& o) {
+  o.check();
   SpotDetection out;
   const auto reject = [&](SpotRejection why, std::string text) {
     out.rejection = why;

@@ -23,6 +23,9 @@ struct SpotOptions {
   // A second peak at least this fraction of the first one's height is a
   // competitor (a reflection on the tool side): the frame is refused.
   double competing_peak_ratio = 0.5;
+
+  // Throws std::invalid_argument naming the member (they are set in code).
+  void check() const;
 };
 
 struct Spot {

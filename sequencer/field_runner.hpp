@@ -113,6 +113,9 @@ class JobRecorder {
   virtual void persist(const FieldResult& field, drivers::Completion<> done) = 0;
   // After the last field: model and report.
   virtual void finish(drivers::Completion<> done) = 0;
+  // Checked before each field: a reason the job must not measure now (too little
+  // free space for the field's files). The job then holds with it as its reason.
+  virtual std::optional<Fault> storage_problem() { return std::nullopt; }
 };
 
 struct FieldRunnerSettings {

@@ -88,47 +88,9 @@ void Sequencer::fault(const Fault& e) {
 }
 
 void Sequencer::act() {
-  const std::uint64_t epoch = epoch_;
   switch (machine_.state()) {
-    case S::Resetting:
-      stop_.reset();
-      bring_up(0, [this, epoch](std::optional<Fault> e) {
-        if (epoch != epoch_) return;
-        if (e) {
-          fault(*e);
-          return;
-        }
-        devices_.projector.check_alignment(soon(), [this, epoch](Result<drivers::AlignmentReport> r) {
-          if (epoch != epoch_) return;
-          if (!r.ok()) {
-            fault(r.error());
-          } else if (!r.value().within_limit) {
-            fault(Fault{FaultSource::Projector, FaultStatus::Refused,
-                              "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
-          } else {
-            complete_state();
-          }
-        });
-      });
-      return;
-    case S::Starting: {
-      const std::set<int> done = recorder_->completed_fields();
-      fields_left_.clear();
-      for (const auto& f : plan_->fields) {
-        if (done.count(f.id) == 0) fields_left_.push_back(f.id);
-      }
-      if (!fields_left_.empty()) fields_left_ = measurement_order(*plan_, fields_left_);
-      next_ = 0;
-      fields_done_ = plan_->fields.size() - fields_left_.size();
-      voided_.clear();
-      recorder_->event(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
-      std::string order;
-      for (const int id : fields_left_) order += (order.empty() ? "" : " ") + std::to_string(id);
-      recorder_->event("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
-                                    std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)");
-      complete_state();
-      return;
-    }
+    case S::Resetting: reset(); return;
+    case S::Starting: start_job(); return;
     case S::Execute:
       if (!field_running_) run_next_field();
       return;
@@ -136,58 +98,112 @@ void Sequencer::act() {
       if (!field_running_) complete_state();  // otherwise when the field ends
       return;
     case S::Unholding:
-      complete_state();
-      return;
+    case S::Clearing: complete_state(); return;
     case S::Stopping:
-      if (!field_running_) {
-        make_all_safe([this, epoch](const std::string&) {
-          if (epoch == epoch_) complete_state();
-        });
-      }
+      if (!field_running_) stop_safely();  // otherwise when the field ends
       return;
-    case S::Aborting:
-      if (!stop_) stop_ = Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"};
-      runner_.abort(*stop_);
-      make_all_safe([this, epoch](const std::string& problems) {
-        if (epoch != epoch_) return;
-        if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
-        if (recorder_ != nullptr) recorder_->event("aborted", stop_->to_string());
-        complete_state();
-      });
-      return;
-    case S::Completing: {
-      const auto limit = completing_deadline_.base +
-                         completing_deadline_.per_field * static_cast<long>(plan_ ? plan_->fields.size() : 0);
-      completing_timer_.expires_after(limit);
-      completing_timer_.async_wait([this, epoch, limit](const boost::system::error_code& ec) {
-        if (ec || epoch != epoch_) return;
-        fault(Fault{FaultSource::Reconstruction, FaultStatus::Timeout,
-                          "the model and report were not ready within " +
-                              std::to_string(std::chrono::duration_cast<std::chrono::seconds>(limit).count()) +
-                              " s after the last field; every field is kept, resume the job to build them"});
-      });
-      recorder_->finish([this, epoch](Result<> r) {
-        if (epoch != epoch_) return;
-        completing_timer_.cancel();
-        if (!r.ok()) {
-          fault(r.error());
-          return;
-        }
-        recorder_->event("complete", std::to_string(fields_done_) + " fields");
-        complete_state();
-      });
-      return;
-    }
-    case S::Clearing:
-      complete_state();
-      return;
+    case S::Aborting: abort_safely(); return;
+    case S::Completing: complete_job(); return;
     default: return;
   }
+}
+
+void Sequencer::reset() {
+  const std::uint64_t epoch = epoch_;
+  stop_.reset();
+  bring_up(0, [this, epoch](std::optional<Fault> e) {
+    if (epoch != epoch_) return;
+    if (e) {
+      fault(*e);
+      return;
+    }
+    devices_.projector.check_alignment(soon(), [this, epoch](Result<drivers::AlignmentReport> r) {
+      if (epoch != epoch_) return;
+      if (!r.ok()) {
+        fault(r.error());
+      } else if (!r.value().within_limit) {
+        fault(Fault{FaultSource::Projector, FaultStatus::Refused,
+                    "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
+      } else {
+        complete_state();
+      }
+    });
+  });
+}
+
+void Sequencer::start_job() {
+  const std::set<int> done = recorder_->completed_fields();
+  fields_left_.clear();
+  for (const auto& f : plan_->fields) {
+    if (done.count(f.id) == 0) fields_left_.push_back(f.id);
+  }
+  if (!fields_left_.empty()) fields_left_ = measurement_order(*plan_, fields_left_);
+  next_ = 0;
+  fields_done_ = plan_->fields.size() - fields_left_.size();
+  voided_.clear();
+  recorder_->event(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
+  std::string order;
+  for (const int id : fields_left_) order += (order.empty() ? "" : " ") + std::to_string(id);
+  recorder_->event("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
+                                std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)");
+  complete_state();
+}
+
+void Sequencer::stop_safely() {
+  const std::uint64_t epoch = epoch_;
+  make_all_safe([this, epoch](const std::string&) {
+    if (epoch == epoch_) complete_state();
+  });
+}
+
+void Sequencer::abort_safely() {
+  const std::uint64_t epoch = epoch_;
+  if (!stop_) stop_ = Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"};
+  runner_.abort(*stop_);
+  make_all_safe([this, epoch](const std::string& problems) {
+    if (epoch != epoch_) return;
+    if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
+    if (recorder_ != nullptr) recorder_->event("aborted", stop_->to_string());
+    complete_state();
+  });
+}
+
+void Sequencer::complete_job() {
+  const std::uint64_t epoch = epoch_;
+  const auto limit = completing_deadline_.base +
+                     completing_deadline_.per_field * static_cast<long>(plan_ ? plan_->fields.size() : 0);
+  completing_timer_.expires_after(limit);
+  completing_timer_.async_wait([this, epoch, limit](const boost::system::error_code& ec) {
+    if (ec || epoch != epoch_) return;
+    fault(Fault{FaultSource::Reconstruction, FaultStatus::Timeout,
+                "the model and report were not ready within " +
+                    std::to_string(std::chrono::duration_cast<std::chrono::seconds>(limit).count()) +
+                    " s after the last field; every field is kept, resume the job to build them"});
+  });
+  recorder_->finish([this, epoch](Result<> r) {
+    if (epoch != epoch_) return;
+    completing_timer_.cancel();
+    if (!r.ok()) {
+      fault(r.error());
+      return;
+    }
+    recorder_->event("complete", std::to_string(fields_done_) + " fields");
+    complete_state();
+  });
 }
 
 void Sequencer::run_next_field() {
   if (next_ == fields_left_.size()) {
     complete_state();  // Execute is done: Completing
+    return;
+  }
+  if (const auto problem = recorder_->storage_problem()) {
+    // Nothing is measured that could not be stored: the job holds until space is back.
+    logging::get("sequencer")->error("{}; holding before the next field", problem->to_string());
+    stop_ = problem;
+    recorder_->event("storage", problem->to_string());
+    const Transition t = machine_.command(PackMlCommand::Hold);
+    if (t.accepted) enter(t);
     return;
   }
   const int id = fields_left_[next_];
@@ -225,13 +241,7 @@ void Sequencer::field_finished() {
   switch (machine_.state()) {
     case S::Execute: run_next_field(); return;
     case S::Holding: complete_state(); return;
-    case S::Stopping: {
-      const std::uint64_t epoch = epoch_;
-      make_all_safe([this, epoch](const std::string&) {
-        if (epoch == epoch_) complete_state();
-      });
-      return;
-    }
+    case S::Stopping: stop_safely(); return;
     default: return;
   }
 }

@@ -77,7 +77,13 @@ class Sequencer {
 
  private:
   void enter(const Transition& t);
+  // The acting states' work, one function each (act() picks).
   void act();
+  void reset();
+  void start_job();
+  void stop_safely();
+  void abort_safely();
+  void complete_job();
   void complete_state();
   void run_next_field();
   void field_finished();

@@ -1,12 +1,13 @@
 # Simulators of every device, speaking the real wire protocols on loopback, and
-# the thermal scene renderer.
+# the thermal scene renderer, and the grading of found defects against the scene.
 add_library(thermocell_sim STATIC
   lamps/lamp_simulator.cpp
   plc/plc_simulator.cpp
   robot/robot_simulator.cpp
   scene/thermal_scene.cpp
   scene/simulated_camera.cpp
-  projector/projector_simulator.cpp)
+  projector/projector_simulator.cpp
+  truth/defect_match.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction

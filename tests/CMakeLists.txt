@@ -25,7 +25,7 @@ thermocell_test(reconstruction_tests
   SOURCES
     unit/rigid_test.cpp unit/frames_test.cpp unit/thermal_test.cpp unit/camera_test.cpp
     unit/pnp_test.cpp unit/handeye_test.cpp unit/intrinsic_calibration_test.cpp
-    unit/lockin_test.cpp unit/spots_test.cpp unit/mesh_test.cpp unit/texture_test.cpp
+    unit/lockin_test.cpp unit/spots_test.cpp unit/mesh_test.cpp unit/texture_test.cpp unit/plan_generator_test.cpp
   LIBS thermocell_reconstruction)
 thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/clock_test.cpp unit/logging_test.cpp
@@ -39,7 +39,6 @@ thermocell_test(drivers_tests
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_table_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
-    unit/plan_generator_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL
@@ -65,6 +64,7 @@ add_dependencies(cli_tests thermocell-recon thermocell-calib thermocell-plan)
 
 thermocell_test(sim_tests SERIAL
   SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp
+    unit/defect_match_test.cpp
   LIBS thermocell_sim thermocell_config thermocell_reconstruction PkgConfig::MODBUS)
 
 add_test(NAME "test names: no character that breaks ctest discovery"
@@ -72,6 +72,7 @@ add_test(NAME "test names: no character that breaks ctest discovery"
 
 thermocell_test(drivers_integration_tests SERIAL
   SOURCES integration/lamps_driver_test.cpp integration/plc_server_test.cpp integration/robot_link_test.cpp
+    integration/tcp_link_test.cpp
   LIBS thermocell_drivers thermocell_sim thermocell_config PkgConfig::MODBUS)
 target_compile_definitions(drivers_integration_tests PRIVATE THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(drivers_integration_tests thermocell-sim)

@@ -24,4 +24,4 @@ target_link_libraries(thermocellctl PRIVATE Boost::headers CLI11::CLI11 nlohmann
 
 add_executable(thermocell-plan plan/thermocell_plan.cpp)
 thermocell_target_defaults(thermocell-plan)
-target_link_libraries(thermocell-plan PRIVATE thermocell_sequencer thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(thermocell-plan PRIVATE thermocell_reconstruction thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -12,7 +12,6 @@ material: {name: CFRP, diffusivity_mm2_s: 0.4}
 robot:
   base: 1
   tool: 0
-  robroot_from_base: [1800, 0, 400, 0, 0, 0]
   motion: ptp
   speed_pct: 30
 pose_method: pnp

@@ -46,7 +46,7 @@ std::string plan_yaml(const std::string& pose_method) {
   s << "format: thermocell-plan-v1\nname: e2e-plate-" << pose_method << "\n"
     << "part:\n  surface: {kind: flat_plate, length_mm: 320, width_mm: 200, vertex_spacing_mm: 2}\n"
     << "material: {name: CFRP, diffusivity_mm2_s: 0.4}\n"
-    << "robot: {base: 1, tool: 0, robroot_from_base: [1800, 0, 400, 0, 0, 0], motion: ptp, speed_pct: 30}\n"
+    << "robot: {base: 1, tool: 0, motion: ptp, speed_pct: 30}\n"
     << "pose_method: " << pose_method << "\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
     << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
     << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 2, frame_rate_hz: 1}\n"
@@ -149,7 +149,13 @@ class Daemon {
   std::string state() { return status()["state"].get<std::string>(); }
   // On failure the daemon's last log lines go with the failed check's message.
   bool reach(const std::string& wanted, std::chrono::milliseconds timeout = 60000ms) {
-    const bool reached = thermocell::test::eventually([&] { return state() == wanted; }, timeout);
+    bool reached = false;
+    try {
+      reached = thermocell::test::eventually([&] { return state() == wanted; }, timeout);
+    } catch (const std::exception& e) {
+      UNSCOPED_INFO("the daemon stopped answering (" << e.what() << "); its log ends:\n" << log_tail());
+      throw;
+    }
     if (!reached) UNSCOPED_INFO("never reached " << wanted << "; the daemon's log ends:\n" << log_tail());
     return reached;
   }

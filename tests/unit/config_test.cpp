@@ -130,7 +130,6 @@ TEST_CASE("A saved plan loads back as it was, a mesh file named relative to the 
   CHECK(back.pose_method == plan.pose_method);
   CHECK(back.field_order == plan.field_order);
   CHECK(back.robot.base_number == plan.robot.base_number);
-  CHECK((back.robot.robroot_from_base.translation() - plan.robot.robroot_from_base.translation()).norm() < 1e-3);
   CHECK(back.excitation.amplitude_pct == plan.excitation.amplitude_pct);
   REQUIRE(back.lockin.size() == plan.lockin.size());
   for (std::size_t i = 0; i < plan.lockin.size(); ++i) {

@@ -6,12 +6,10 @@
 
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/projection.hpp"
-#include "sequencer/plan_generator.hpp"
+#include "reconstruction/plan_generator.hpp"
 #include "tests/support/synthetic.hpp"
 
 using namespace thermocell;
-using sequencer::GeneratedPlan;
-using sequencer::PlanRequest;
 
 namespace {
 
@@ -73,7 +71,7 @@ void check_plan(const Mesh& mesh, const PlanRequest& r, const GeneratedPlan& pla
 TEST_CASE("Plan generation covers the demo cylinder with overlapping fields on the normal", "[plan]") {
   const Mesh mesh = make_cylinder_sector(2000, 1000, 500, 2);
   const PlanRequest r = thesis_request();
-  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  const GeneratedPlan plan = generate_fields(mesh, r);
   CHECK(plan.inner_covered_fraction == Approx(1.0));
   // 1000 x 500 mm with a 178 x 143 mm footprint, 10 % overlap: at least 7 x 4.
   CHECK(plan.columns >= 7);
@@ -101,7 +99,7 @@ TEST_CASE("Plan generation covers the demo cylinder with overlapping fields on t
 TEST_CASE("Plan generation on a flat plate keeps the reference points on a regular grid", "[plan]") {
   const Mesh mesh = make_flat_plate(600, 300, 2);
   const PlanRequest r = thesis_request();
-  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  const GeneratedPlan plan = generate_fields(mesh, r);
   CHECK(plan.columns == 4);  // ceil(600 / (178.5 * 0.9))
   CHECK(plan.rows == 3);     // ceil(300 / (143.1 * 0.9))
   check_plan(mesh, r, plan);
@@ -127,7 +125,7 @@ TEST_CASE("Plan generation does not depend on how the part lies in its coordinat
   for (auto& v : mesh.vertices) v = turn * v + Eigen::Vector3f(100, 200, 300);
   for (auto& n : mesh.normals) n = turn * n;
   const PlanRequest r = thesis_request();
-  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  const GeneratedPlan plan = generate_fields(mesh, r);
   CHECK(plan.columns == 4);
   CHECK(plan.rows == 3);
   check_plan(mesh, r, plan);
@@ -136,7 +134,7 @@ TEST_CASE("Plan generation does not depend on how the part lies in its coordinat
 TEST_CASE("Plan generation on a dome tilts each camera onto the normal", "[plan]") {
   const Mesh mesh = make_dome_sector(1500, 700, 2);
   const PlanRequest r = thesis_request();
-  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  const GeneratedPlan plan = generate_fields(mesh, r);
   // The patch's outline bulges in the plane; its corner fields see part surface in
   // only some of their nine cells.
   check_plan(mesh, r, plan, false);
@@ -157,7 +155,7 @@ TEST_CASE("Plan generation unrolls a fuselage half barrel along its arc", "[plan
   const Mesh mesh = make_cylinder_sector(2000, std::numbers::pi * 2000, 2000, 8);
   PlanRequest r = thesis_request();
   r.standoff_mm = 1100;
-  const GeneratedPlan plan = sequencer::generate_fields(mesh, r);
+  const GeneratedPlan plan = generate_fields(mesh, r);
   CHECK(plan.cylinder);
   // 6283 mm of arc with a 357 mm footprint at 10 % overlap: 20 columns at the least;
   // 2000 mm of axis with 286 mm: 8 rows.
@@ -190,13 +188,13 @@ TEST_CASE("Plan generation refuses what it cannot plan, saying why", "[plan]") {
   SECTION("a surface that turns away from its plane and is no cylinder") {
     // A hemisphere: its rim stands at 90 deg to the apex.
     const Mesh mesh = make_dome_sector(300, 0.98 * std::numbers::pi * 300, 4);
-    CHECK_THROWS_WITH(sequencer::generate_fields(mesh, r), Catch::Contains("away from its mean plane"));
+    CHECK_THROWS_WITH(generate_fields(mesh, r), Catch::Contains("away from its mean plane"));
   }
   SECTION("an overlap beyond half the image") {
     r.overlap = 0.6;
-    CHECK_THROWS_WITH(sequencer::generate_fields(make_flat_plate(300, 300, 5), r), Catch::Contains("overlap"));
+    CHECK_THROWS_WITH(generate_fields(make_flat_plate(300, 300, 5), r), Catch::Contains("overlap"));
   }
   SECTION("an empty mesh") {
-    CHECK_THROWS_WITH(sequencer::generate_fields(Mesh{}, r), Catch::Contains("empty"));
+    CHECK_THROWS_WITH(generate_fields(Mesh{}, r), Catch::Contains("empty"));
   }
 }

@@ -58,6 +58,14 @@ struct MemoryRecorder final : sequencer::JobRecorder {
     finished = true;
     d(drivers::Done{});
   }
+  std::optional<Fault> storage_problem() override {
+    const std::lock_guard lock(mutex);
+    if (fields_before_full >= 0 && static_cast<int>(done.size()) >= fields_before_full) {
+      return Fault{FaultSource::Storage, FaultStatus::Refused, "disk full (test)"};
+    }
+    return std::nullopt;
+  }
+  int fields_before_full = -1;  // the "disk" is full once this many fields are stored
   bool hang_finish = false;
   drivers::Completion<> held_finish;
   std::mutex mutex;
@@ -217,4 +225,28 @@ TEST_CASE("Sequencer: Completing has a deadline, the job aborts with every field
   REQUIRE(cell.reaches(S::Complete, 20000ms));
   CHECK(recorder.finished);
   CHECK(cell.devices.robot.moves == moves);
+}
+
+TEST_CASE("Sequencer: too little free space holds the job before the next field, Unhold goes on", "[sequencer]") {
+  Cell cell;
+  MemoryRecorder recorder;
+  {
+    const std::lock_guard lock(recorder.mutex);
+    recorder.fields_before_full = 1;
+  }
+  cell.start_job(two_field_plan(), recorder);
+  REQUIRE(cell.reaches(S::Held, 20000ms));
+  const sequencer::SequencerStatus held = cell.status();
+  CHECK(held.fields_done == 1);
+  CHECK(cell.devices.robot.moves == 1);  // field 2 never started
+  REQUIRE(held.stop);
+  CHECK(held.stop->source == FaultSource::Storage);
+  CHECK_FALSE(cell.devices.lamps.on);
+  {
+    const std::lock_guard lock(recorder.mutex);
+    recorder.fields_before_full = -1;  // space is back
+  }
+  REQUIRE(cell.command(C::Unhold).accepted);
+  REQUIRE(cell.reaches(S::Complete, 20000ms));
+  CHECK(recorder.done == std::set<int>{1, 2});
 }

@@ -3,6 +3,7 @@
 #include <numbers>
 #include <random>
 
+#include "reconstruction/pnp.hpp"
 #include "reconstruction/spots.hpp"
 #include "tests/support/spot_render.hpp"
 
@@ -137,4 +138,18 @@ TEST_CASE("A background frame taken while the part was warmer still serves", "[s
   CHECK(std::abs(d.spot.pixel.x() - 310.3) < 0.1);
   CHECK(std::abs(d.spot.pixel.y() - 240.6) < 0.1);
   CHECK(d.spot.amplitude == Approx(200).epsilon(0.1));
+}
+
+TEST_CASE("Spot and PnP options refuse impossible values, naming the member", "[spots][pnp]") {
+  SpotOptions spot;
+  spot.template_sigma_px = 0;
+  CHECK_THROWS_WITH(spot.check(), Catch::Contains("template_sigma_px"));
+  spot = SpotOptions{};
+  spot.min_ncc = 2;
+  CHECK_THROWS_WITH(spot.check(), Catch::Contains("min_ncc"));
+  CHECK_NOTHROW(SpotOptions{}.check());
+  PnpOptions pnp;
+  pnp.pixel_sigma_px = -1;
+  CHECK_THROWS_WITH(pnp.check(), Catch::Contains("pixel_sigma_px"));
+  CHECK_NOTHROW(PnpOptions{}.check());
 }

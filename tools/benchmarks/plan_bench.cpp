@@ -5,7 +5,7 @@
 #include <chrono>
 #include <numbers>
 
-#include "sequencer/plan_generator.hpp"
+#include "reconstruction/plan_generator.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 
@@ -13,15 +13,15 @@ namespace thermocell::bench {
 namespace {
 
 void plan_case(const std::string& name, const Mesh& mesh, double standoff_mm, int trials) {
-  sequencer::PlanRequest request;
+  PlanRequest request;
   request.camera = test::thesis_camera();
   request.standoff_mm = standoff_mm;
   request.overlap = 0.1;
   std::vector<double> seconds;
-  sequencer::GeneratedPlan plan;
+  GeneratedPlan plan;
   for (int t = 0; t < trials; ++t) {
     const auto start = std::chrono::steady_clock::now();
-    plan = sequencer::generate_fields(mesh, request);
+    plan = generate_fields(mesh, request);
     seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
   }
   double spread = 0;

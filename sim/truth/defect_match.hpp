@@ -1,0 +1,48 @@
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "config/scene.hpp"
+
+// Found defects against the defects a scene planted: this serves only the
+// simulator's truth (dry runs), so it lives beside the simulator, not in the
+// product's reconstruction.
+namespace thermocell::sim {
+
+// A found defect is a planted one when its centroid lies within the planted
+// defect's radius plus this.
+inline constexpr double kDefectMatchMarginMm = 5;
+
+struct FoundDefect {
+  int id = 0;
+  Eigen::Vector3d centroid_in_part = Eigen::Vector3d::Zero();
+};
+
+struct DefectMatch {
+  int found = 0;         // FoundDefect::id
+  std::size_t planted = 0;  // index into the scene's defects
+  double error_mm = 0;   // centroid to the planted centre
+  bool fragment = false; // another found defect is nearer to the same planted one
+};
+
+struct DefectGrade {
+  std::vector<DefectMatch> matches;
+  std::vector<FoundDefect> false_positives;
+  std::vector<std::size_t> missed;  // planted within the detectable depth and not found
+  std::vector<std::size_t> beyond;  // planted deeper than the detectable depth
+  std::vector<bool> planted_found;  // per planted defect
+  int expected = 0;                 // planted within the detectable depth
+  int found = 0;                    // of those, found
+  std::vector<double> localisation_mm;  // per planted defect found: its nearest match's error
+};
+
+// Each found defect goes to the nearest planted one within reach (its radius plus
+// kDefectMatchMarginMm) or is a false positive; the nearest match of each planted
+// defect counts for localisation, the others are fragments.
+DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vector<config::PlantedDefect>& planted,
+                          double detectable_depth_mm);
+
+}  // namespace thermocell::sim

@@ -83,8 +83,7 @@ void Sequencer::fault(const Fault& e) {
     return;
   }
   stop_ = e;
-  if (recorder_ != nullptr) recorder_->event("aborting", e.to_string());
-  enter(t);
+  enter(t);  // Aborting commands every device safe before anything is written
 }
 
 void Sequencer::act() {
@@ -141,10 +140,10 @@ void Sequencer::start_job() {
   next_ = 0;
   fields_done_ = plan_->fields.size() - fields_left_.size();
   voided_.clear();
-  recorder_->event(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
+  journal(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
   std::string order;
   for (const int id : fields_left_) order += (order.empty() ? "" : " ") + std::to_string(id);
-  recorder_->event("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
+  journal("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
                                 std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)");
   complete_state();
 }
@@ -160,12 +159,14 @@ void Sequencer::abort_safely() {
   const std::uint64_t epoch = epoch_;
   if (!stop_) stop_ = Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"};
   runner_.abort(*stop_);
-  make_all_safe([this, epoch](const std::string& problems) {
-    if (epoch != epoch_) return;
-    if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
-    if (recorder_ != nullptr) recorder_->event("aborted", stop_->to_string());
-    complete_state();
-  });
+  make_all_safe(
+      [this, epoch](const std::string& problems) {
+        if (epoch != epoch_) return;
+        if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
+        journal("aborted", stop_->to_string());
+        complete_state();
+      },
+      [this] { journal("aborting", stop_->to_string()); });
 }
 
 void Sequencer::complete_job() {
@@ -187,7 +188,7 @@ void Sequencer::complete_job() {
       fault(r.error());
       return;
     }
-    recorder_->event("complete", std::to_string(fields_done_) + " fields");
+    journal("complete", std::to_string(fields_done_) + " fields");
     complete_state();
   });
 }
@@ -201,7 +202,7 @@ void Sequencer::run_next_field() {
     // Nothing is measured that could not be stored: the job holds until space is back.
     logging::get("sequencer")->error("{}; holding before the next field", problem->to_string());
     stop_ = problem;
-    recorder_->event("storage", problem->to_string());
+    journal("storage", problem->to_string());
     const Transition t = machine_.command(PackMlCommand::Hold);
     if (t.accepted) enter(t);
     return;
@@ -213,7 +214,7 @@ void Sequencer::run_next_field() {
   }
   field_running_ = true;
   current_field_ = id;
-  recorder_->event("field_started", std::to_string(id));
+  journal("field_started", std::to_string(id));
   if (listener_) listener_(status());
   runner_.run(*plan_, *field, *recorder_, [this, id](Result<FieldResult> r) {
     field_running_ = false;
@@ -222,7 +223,7 @@ void Sequencer::run_next_field() {
           ++voided_[id] <= kVoidedFieldRetries) {
         logging::get("sequencer")->warn("field {}: {}; measuring it again ({} of {})", id, r.error().to_string(), voided_[id],
                                         kVoidedFieldRetries);
-        recorder_->event("field_void", std::to_string(id) + ": " + r.error().to_string());
+        journal("field_void", std::to_string(id) + ": " + r.error().to_string());
         run_next_field();
         return;
       }
@@ -246,28 +247,48 @@ void Sequencer::field_finished() {
   }
 }
 
-void Sequencer::make_all_safe(std::function<void(std::string)> done) {
-  // Every device in turn, whatever the previous one answered; then the lamps'
-  // read-back must show them off.
-  auto problems = std::make_shared<std::string>();
-  auto list = std::make_shared<std::vector<drivers::Device*>>(devices());
-  auto step = std::make_shared<std::function<void(std::size_t)>>();
-  *step = [this, problems, list, step, done = std::move(done)](std::size_t i) mutable {
-    if (i == list->size()) {
-      devices_.lamps.off(safe_soon(), [problems, step, done](Result<drivers::LampReadback> r) mutable {
-        if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + std::string("lamps not confirmed off: ") + r.error().to_string();
-        auto finish = std::move(done);
-        *step = nullptr;
-        finish(*problems);
-      });
-      return;
-    }
-    (*list)[i]->make_safe(safe_soon(), [problems, step, i, list](Result<> r) {
-      if (!r.ok()) *problems += (problems->empty() ? "" : "; ") + r.error().to_string();
-      (*step)(i + 1);
+void Sequencer::make_all_safe(std::function<void(std::string)> done, std::function<void()> commanded) {
+  // Every device at once, each with its own deadline, lamps first: a device that
+  // does not answer never delays another's safe state. Once all have answered, the
+  // lamps' read-back must show them off.
+  struct Round {
+    std::string problems;
+    std::size_t pending = 0;
+    std::function<void(std::string)> done;
+  };
+  auto round = std::make_shared<Round>();
+  round->done = std::move(done);
+  const std::vector<drivers::Device*> list = devices();
+  round->pending = list.size() + 1;  // and one until every device has been commanded
+  const auto note = [round](const std::string& problem) {
+    round->problems += (round->problems.empty() ? "" : "; ") + problem;
+  };
+  const auto answered = [this, round, note] {
+    if (--round->pending > 0) return;
+    devices_.lamps.off(safe_soon(), [round, note](Result<drivers::LampReadback> r) {
+      if (!r.ok()) note("lamps not confirmed off: " + r.error().to_string());
+      std::exchange(round->done, nullptr)(round->problems);
     });
   };
-  (*step)(0);
+  for (drivers::Device* d : list) {
+    d->make_safe(safe_soon(), [note, answered](Result<> r) {
+      if (!r.ok()) note(r.error().to_string());
+      answered();
+    });
+  }
+  if (commanded) commanded();
+  answered();
+}
+
+void Sequencer::journal(const std::string& name, const std::string& detail) {
+  if (recorder_ == nullptr) return;
+  // The journal is the record, not the safety: a full or failing disk is logged and
+  // the sequencer goes on (the field that cannot be persisted fails by itself).
+  try {
+    recorder_->event(name, detail);
+  } catch (const std::exception& e) {
+    logging::get("sequencer")->error("journal record '{}' not written: {}", name, e.what());
+  }
 }
 
 void Sequencer::bring_up(std::size_t index, std::function<void(std::optional<Fault>)> done) {

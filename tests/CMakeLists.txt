@@ -40,6 +40,7 @@ thermocell_test(drivers_tests
   LIBS thermocell_drivers)
 thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_table_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
+    unit/sequencer_safety_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL

@@ -77,23 +77,16 @@ void TcpLink::open(std::function<void(Result<>)> first) {
 
 void TcpLink::close() {
   wanted_ = false;
-  ++generation_;
   first_ = nullptr;
   connect_timer_.cancel();
   reconnect_timer_.cancel();
-  ++reply_request_;
-  reply_timer_.cancel();
   boost::system::error_code ignored;
   if (acceptor_) {
     acceptor_->close(ignored);
     acceptor_.reset();
   }
   accepting_ = false;
-  if (socket_) {
-    socket_->close(ignored);
-    socket_.reset();
-  }
-  write_queue_.clear();
+  end_connection();
 }
 
 void TcpLink::first_attempt(Result<> r) {
@@ -275,9 +268,9 @@ void TcpLink::drop(const std::string& why) {
   if (socket_) lost(why);
 }
 
-void TcpLink::lost(const std::string& why) {
+// Whatever was in flight on the connection is stale from here on.
+void TcpLink::end_connection() {
   ++generation_;
-  ++stats_.drops;
   ++reply_request_;
   reply_timer_.cancel();
   boost::system::error_code ignored;
@@ -286,6 +279,11 @@ void TcpLink::lost(const std::string& why) {
     socket_.reset();
   }
   write_queue_.clear();
+}
+
+void TcpLink::lost(const std::string& why) {
+  ++stats_.drops;
+  end_connection();
   if (handlers_.down) handlers_.down(why);
   if (wanted_) {
     if (settings_.server) {

@@ -114,6 +114,7 @@ class TcpLink {
   void read();
   void write_next();
   void lost(const std::string& why);
+  void end_connection();
   void schedule_reconnect();
   void first_attempt(Result<> r);
   bool allowed(const boost::asio::ip::tcp::endpoint& peer) const;

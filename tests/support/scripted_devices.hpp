@@ -52,8 +52,16 @@ class ScriptedDevices {
     void on_configure(drivers::Deadline, drivers::Completion<> d) override { d(drivers::Done{}); }
     void on_make_safe(drivers::Deadline, drivers::Completion<> d) override {
       owner.log.push_back(std::string(name_) + ".make_safe");
-      d(drivers::Done{});
+      if (hold_make_safe) {
+        made_safe.done = std::move(d);
+      } else {
+        d(drivers::Done{});
+      }
     }
+
+   public:
+    bool hold_make_safe = false;  // then the test answers made_safe
+    Pending<drivers::Done> made_safe;
   };
 
   struct Robot final : Device<drivers::Robot> {
@@ -123,7 +131,10 @@ class ScriptedDevices {
   struct Recorder final : sequencer::JobRecorder {
     explicit Recorder(ScriptedDevices& d) : owner(d) {}
     std::set<int> completed_fields() override { return done_fields; }
-    void event(const std::string& name, const std::string&) override { events.push_back(name); }
+    void event(const std::string& name, const std::string&) override {
+      events.push_back(name);
+      owner.log.push_back("recorder." + name);
+    }
     void persist(const sequencer::FieldResult& field, drivers::Completion<> d) override {
       owner.log.push_back("recorder.persist");
       persisted_field = field.field_id;

@@ -41,7 +41,7 @@ struct Cell {
 
 }  // namespace
 
-TEST_CASE("Making safe commands every device at once; a silent one holds back no other", "[sequencer][safety]") {
+TEST_CASE("Making safe commands every device at once, a silent one holds back no other", "[sequencer][safety]") {
   Cell cell;
   cell.devices.lamps.hold_make_safe = true;  // the lamps' link is dead: no answer
   cell.sequencer->fault(Fault{FaultSource::Plc, FaultStatus::Timeout, "heartbeat"});

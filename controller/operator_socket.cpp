@@ -37,18 +37,24 @@ struct Session : std::enable_shared_from_this<Session> {
       std::string line;
       std::getline(in, line);
       json answer;
-      const json request = json::parse(line, nullptr, false);
+      const json request = json::parse(line, nullptr, false);  // invalid UTF-8 is a parse error too
       if (request.is_discarded()) {
-        answer = {{"ok", false}, {"error", "not a JSON object: " + line.substr(0, 200)}};
+        answer = {{"ok", false}, {"error", "not a JSON object (or not UTF-8): " + line.substr(0, 200)}};
       } else {
-        answer = self->handler(request);
+        try {
+          answer = self->handler(request);
+        } catch (const std::exception& e) {
+          answer = {{"ok", false}, {"error", std::string("request failed: ") + e.what()}};
+        }
       }
       self->reply(answer, true);
     });
   }
 
   void reply(const json& answer, bool then_read) {
-    auto text = std::make_shared<std::string>(answer.dump() + "\n");
+    // Bytes that are not UTF-8 (an echoed request, a file name) become U+FFFD
+    // instead of throwing out of the event loop.
+    auto text = std::make_shared<std::string>(answer.dump(-1, ' ', false, json::error_handler_t::replace) + "\n");
     boost::asio::async_write(socket, boost::asio::buffer(*text),
                              [self = shared_from_this(), text, then_read](const boost::system::error_code& ec, std::size_t) {
                                if (!ec && then_read) self->read();

@@ -45,6 +45,7 @@ thermocell_test(sequencer_tests
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL
   SOURCES unit/job_store_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
+    integration/operator_socket_test.cpp
   LIBS thermocell_controller thermocell_reconstruction)
 target_compile_definitions(controller_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
 add_dependencies(controller_tests thermocelld)

@@ -28,7 +28,7 @@ bool known_command(PackMlCommand c) {
 }  // namespace
 
 ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock)
-    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io) {
+    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io), accept_retry_timer_(io) {
   modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
   if (modbus_ == nullptr || mapping_ == nullptr) {
@@ -64,14 +64,39 @@ void ModbusPlcServer::on_configure(Deadline, Completion<> done) {
   done(Done{});
 }
 
+bool ModbusPlcServer::allowed(const boost::asio::ip::address& peer) const {
+  // Compared as addresses, an IPv4-mapped IPv6 peer as its IPv4 address.
+  boost::asio::ip::address a = peer;
+  if (a.is_v6() && a.to_v6().is_v4_mapped()) a = boost::asio::ip::make_address_v4(boost::asio::ip::v4_mapped, a.to_v6());
+  for (const std::string& client : config_.allowed_clients) {
+    boost::system::error_code ec;
+    if (boost::asio::ip::make_address(client, ec) == a && !ec) return true;
+  }
+  return false;
+}
+
 void ModbusPlcServer::accept() {
   acceptor_.async_accept([this](const boost::system::error_code& ec, boost::asio::ip::tcp::socket socket) {
-    if (ec) return;  // closed
-    const std::string peer = socket.remote_endpoint().address().to_string();
-    if (std::find(config_.allowed_clients.begin(), config_.allowed_clients.end(), peer) == config_.allowed_clients.end()) {
+    if (ec == boost::asio::error::operation_aborted || !acceptor_.is_open()) return;  // closed
+    if (ec) {
+      // A connection reset before we took it, or no descriptor left: the listener
+      // stays, and tries again shortly (not at once: out of descriptors, it would spin).
+      logging::get("plc")->warn("accept on {}: {}; accepting again", config_.listen.to_string(), ec.message());
+      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
+      accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
+        if (!e) accept();
+      });
+      return;
+    }
+    // Checked before anything that can throw: the peer may be gone already (a reset).
+    boost::system::error_code peer_ec;
+    const boost::asio::ip::tcp::endpoint from = socket.remote_endpoint(peer_ec);
+    if (peer_ec || !allowed(from.address())) {
       ++refused_;
-      logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients", peer);
-      socket.close();
+      logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients",
+                                peer_ec ? std::string("a peer already gone") : from.address().to_string());
+      boost::system::error_code ignored;
+      socket.close(ignored);
     } else {
       sessions_.push_back({std::move(socket)});
       wait(std::prev(sessions_.end()));

@@ -2,6 +2,7 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/steady_timer.hpp>
 
 #include <list>
 #include <memory>
@@ -48,6 +49,7 @@ class ModbusPlcServer final : public PlcLink {
     boost::asio::ip::tcp::socket socket;
   };
   void accept();
+  bool allowed(const boost::asio::ip::address& peer) const;
   void wait(std::list<Session>::iterator session);
   void handle(std::list<Session>::iterator session);
   void after_write();
@@ -73,6 +75,7 @@ class ModbusPlcServer final : public PlcLink {
   std::uint16_t last_heartbeat_ = 0;
   Clock::time_point heartbeat_changed_at_;
   AsioTimer heartbeat_timer_;
+  boost::asio::steady_timer accept_retry_timer_;
 };
 
 }  // namespace thermocell::drivers

@@ -2,7 +2,10 @@
 
 #include <modbus.h>
 
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
@@ -256,4 +259,25 @@ TEST_CASE("thermocell-sim plc sends a command and reports the answer", "[drivers
   c = run(std::string(THERMOCELL_SIM_BINARY) + " plc status --port 1");
   CHECK(c.exit_code == 2);
   CHECK_THAT(c.out, Catch::Contains("cannot connect to 127.0.0.1:1"));
+}
+
+TEST_CASE("PLC server: a storm of connections reset at once leaves it serving", "[drivers][plc]") {
+  Server server(plc_config());
+  for (int i = 0; i < 10; ++i) {
+    // Connected, then reset (SO_LINGER 0) before the server may have looked at the peer.
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    REQUIRE(fd >= 0);
+    sockaddr_in to{};
+    to.sin_family = AF_INET;
+    to.sin_port = htons(server.port());
+    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == 0);
+    const linger reset{1, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset, sizeof(reset));
+    ::close(fd);
+  }
+  Plc plc(server.port());
+  REQUIRE(plc.connected());
+  REQUIRE(plc.write(5, 0x3) == 1);
+  CHECK(plc.status().state == PackMlState::Stopped);
 }

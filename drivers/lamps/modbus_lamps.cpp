@@ -36,8 +36,7 @@ TcpLinkSettings link_settings(const config::LampsConfig& c) {
 }  // namespace
 
 ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock)
-    : io_(io),
-      config_(std::move(config)),
+    : config_(std::move(config)),
       clock_(clock),
       link_(io, link_settings(config_)),
       keepalive_timer_(io),

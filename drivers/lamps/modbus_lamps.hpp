@@ -77,7 +77,6 @@ class ModbusLamps final : public Lamps {
   void fault(const Fault& error);
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Lamps, status, std::move(detail)}; }
 
-  boost::asio::io_context& io_;
   config::LampsConfig config_;
   const Clock& clock_;
   TcpLink link_;

@@ -18,8 +18,9 @@ TcpLinkSettings link_settings(const config::ProjectorConfig& c) {
 
 }  // namespace
 
-LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock& clock)
-    : io_(io), config_(std::move(config)), clock_(clock), parser_(config_.dialect), link_(io, link_settings(config_)) {
+// The link's timers run in real time (tcp_link.hpp), and nothing else here waits.
+LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock&)
+    : config_(std::move(config)), parser_(config_.dialect), link_(io, link_settings(config_)) {
   link_.set_handlers({[this] {
                         // Reconnected: greeted and blanked before anything else is sent.
                         hello([this](Result<> r) {

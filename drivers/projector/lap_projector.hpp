@@ -70,9 +70,7 @@ class LapProjector final : public Projector {
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Projector, status, std::move(detail)}; }
   bool may_project(Completion<>& done);
 
-  boost::asio::io_context& io_;
   config::ProjectorConfig config_;
-  const Clock& clock_;
   projector::ReplyParser parser_;
   TcpLink link_;
   std::string input_;  // bytes of the reply line not yet complete

@@ -3,6 +3,8 @@ add_library(thermocell_config STATIC
   yaml_reader.cpp
   load.cpp
   describe.cpp
+  key_table.cpp
+  keys.cpp
   cell.cpp
   plan.cpp
   scene.cpp

@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -56,6 +57,8 @@ class MapReader {
   std::filesystem::path path(std::string_view key, PathKind must_exist);
   std::filesystem::path path_or(std::string_view key, const std::filesystem::path& fallback);
 
+  template <class E>
+  E choice(std::string_view key, std::span<const std::pair<std::string_view, E>> options);
   template <class E>
   E choice(std::string_view key, std::initializer_list<std::pair<std::string_view, E>> options);
   template <class E>
@@ -121,6 +124,11 @@ std::string describe_value(const YAML::Node& node);
 
 template <class E>
 E MapReader::choice(std::string_view key, std::initializer_list<std::pair<std::string_view, E>> options) {
+  return choice<E>(key, std::span<const std::pair<std::string_view, E>>(options.begin(), options.size()));
+}
+
+template <class E>
+E MapReader::choice(std::string_view key, std::span<const std::pair<std::string_view, E>> options) {
   const std::string value = text(key);
   std::vector<std::string_view> names;
   for (const auto& [name, e] : options) {

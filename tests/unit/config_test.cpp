@@ -177,10 +177,10 @@ TEST_CASE("describe() prints the resolved configuration with derived depths", "[
   const std::string text = describe(cell);
   CHECK_THAT(text, Catch::Contains("fields: 30"));
   CHECK_THAT(text, Catch::Contains("diffusion_length_mm: 0.564"));
-  CHECK_THAT(text, Catch::Contains("endpoint: 127.0.0.1:54600"));
+  const YAML::Node printed = YAML::Load(text);
+  CHECK(printed["devices"]["robot"]["eki"]["port"].as<int>() == 54600);
+  CHECK(printed["devices"]["lamps"]["max_on_time_s"].as<double>() == 1800);  // a default, resolved
   CHECK_THAT(text, Catch::Contains(cell.storage.jobs_root.string()));
-  // The output is itself YAML.
-  CHECK_NOTHROW(YAML::Load(text));
 }
 
 TEST_CASE("Bad configuration files name file, line, key and what was expected", "[config]") {

@@ -71,19 +71,60 @@ CellController::CellController(boost::asio::io_context& io, const config::CellCo
     publish();
   });
   runtime_.plc().set_command_handler([this](const drivers::PlcRequest& r) { return plc_command(r); });
-  runtime_.plc().set_fault_handler([this](const Fault& e) {
-    logging::get("plc")->error("{}; aborting whatever runs", e.to_string());
-    sequencer_.fault(e);
-  });
+  runtime_.plc().set_fault_handler([this](const Fault& e) { plc_heartbeat_lost(e); });
   publish();
 }
 
 CellController::~CellController() { publish_timer_.cancel(); }
 
+namespace {
+
+// A job is open from Starting until it completes, stops or aborts; Held is open too
+// (the job resumes on Unhold).
+bool job_open(PackMlState s) {
+  switch (s) {
+    case PackMlState::Starting:
+    case PackMlState::Execute:
+    case PackMlState::Holding:
+    case PackMlState::Held:
+    case PackMlState::Unholding:
+    case PackMlState::Suspending:
+    case PackMlState::Suspended:
+    case PackMlState::Unsuspending:
+    case PackMlState::Completing: return true;
+    default: return false;
+  }
+}
+
+}  // namespace
+
+// REGISTER_MAP.md: the heartbeat matters during a run. A PLC that connects after the
+// daemon started, or stops beating while no job is open, raises warning bit 1 and
+// nothing else: nothing moves, and the handshake (Reset first) must work once it beats.
+void CellController::plc_heartbeat_lost(const Fault& e) {
+  if (job_open(sequencer_.status().state)) {
+    logging::get("plc")->error("{}; aborting the job to a safe state", e.to_string());
+    sequencer_.fault(e);
+    return;
+  }
+  if (!heartbeat_warned_) {
+    logging::get("plc")->warn("{}; no job is open, so this is a warning (register 105 bit 1)", e.to_string());
+  }
+  heartbeat_warned_ = true;
+  publish();
+}
+
 std::optional<std::string> CellController::interlock_problem() const {
   const drivers::Interlocks i = runtime_.plc().interlocks();
   if (i.all_ok()) return std::nullopt;
   return std::string("interlocks open:") + (i.door_closed ? "" : " cell door") + (i.safety_circuit_ok ? "" : " safety circuit");
+}
+
+// A job started on a stale PLC heartbeat would be aborted at the next check.
+std::optional<std::string> CellController::job_start_problem() const {
+  if (auto problem = interlock_problem()) return problem;
+  if (runtime_.plc().heartbeat_stale()) return std::string("the PLC heartbeat (register 0) is stale");
+  return std::nullopt;
 }
 
 json CellController::handle(const json& request) {
@@ -147,6 +188,8 @@ CellController::Answer CellController::start(const std::string& reference) {
   if (const auto full = free_space_problem(cell_.storage.jobs_root, cell_.storage.min_free_gb)) {
     return refused("Start refused: " + full->to_string());
   }
+  // Before the job directory exists: a refused Start leaves nothing behind.
+  if (const auto problem = job_start_problem()) return refused(CommandResult::BlockedByInterlock, "Start refused: " + *problem);
   std::vector<int> ids;
   for (const auto& f : plan->fields) ids.push_back(f.id);
   auto job = std::make_unique<Job>(store_.create(plan->file, plan->name, ids, clock_.now(), std::time(nullptr)));
@@ -187,7 +230,9 @@ CellController::Answer CellController::resume_plan(int plan_number) {
 }
 
 CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
-  if (const auto problem = interlock_problem()) return refused(CommandResult::BlockedByInterlock, "Start refused: " + *problem);
+  if (const auto problem = job_start_problem()) {
+    return refused(CommandResult::BlockedByInterlock, std::string(resumed ? "resume" : "Start") + " refused: " + *problem);
+  }
 
   reconstruction_.reset();
   recorder_.reset();
@@ -228,6 +273,7 @@ json CellController::status() const {
   }
   const drivers::Interlocks i = runtime_.plc().interlocks();
   out["interlocks"] = {{"door_closed", i.door_closed}, {"safety_circuit_ok", i.safety_circuit_ok}};
+  out["plc_heartbeat_stale"] = runtime_.plc().heartbeat_stale();
   const drivers::LampReadback lamps = runtime_.lamp_readback();
   out["lamps"] = {{"commanded_pct", lamps.commanded_pct}, {"measured_pct", lamps.measured_pct},
                   {"over_temperature", lamps.over_temperature}};
@@ -288,7 +334,10 @@ void CellController::publish() {
   drivers::CellStatus status;
   status.state = s.state;
   status.stop_reason = s.stop ? plc::stop_reason_code(s.stop->source) : 0;
-  status.warnings = runtime_.plc().interlocks().all_ok() ? 0 : 1;
+  const bool heartbeat_stale = runtime_.plc().heartbeat_stale();
+  if (!heartbeat_stale) heartbeat_warned_ = false;
+  status.warnings = static_cast<std::uint16_t>((runtime_.plc().interlocks().all_ok() ? 0 : plc::kWarningInterlocksOpen) |
+                                               (heartbeat_stale ? plc::kWarningPlcHeartbeatStale : 0));
   status.current_field = static_cast<std::uint16_t>(s.current_field);
   status.total_fields = static_cast<std::uint16_t>(s.fields_total);
   if (s.state == PackMlState::Complete && recorder_ && recorder_->defects_reported()) {

@@ -56,8 +56,10 @@ class CellController {
   nlohmann::json jobs() const;
   nlohmann::json job(const std::string& job_id) const;
   std::optional<std::string> interlock_problem() const;
+  std::optional<std::string> job_start_problem() const;
   plc::CommandResult plc_command(const drivers::PlcRequest& request);
   void publish();
+  void plc_heartbeat_lost(const Fault& e);
 
   boost::asio::io_context& io_;
   const config::CellConfig& cell_;
@@ -66,6 +68,7 @@ class CellController {
   JobStore store_;
   sequencer::Sequencer sequencer_;
   boost::asio::steady_timer publish_timer_;
+  bool heartbeat_warned_ = false;  // once per stale period of an idle cell
 
   // The job being run, or the last one; replaced by the next Start or resume.
   // The reconstruction is destroyed first: it joins its workers, whose last task

@@ -33,6 +33,9 @@ class PlcLink : public Device {
   virtual void set_command_handler(std::function<CommandResult(const PlcRequest&)> handler) = 0;
   virtual void publish(const CellStatus& status) = 0;
   virtual Interlocks interlocks() const = 0;
+  // The PLC's heartbeat has not changed for heartbeat_timeout_ms (a fault is reported
+  // each such period); false again once it moves.
+  virtual bool heartbeat_stale() const = 0;
 };
 
 }  // namespace thermocell::drivers

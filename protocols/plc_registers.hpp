@@ -16,6 +16,9 @@ namespace thermocell::plc {
 inline constexpr std::uint16_t kCommandBlockStart = 0;
 inline constexpr std::uint16_t kCommandBlockSize = 6;
 inline constexpr std::uint16_t kStatusBlockStart = 100;
+// Register 105, the warnings bit field (REGISTER_MAP.md).
+inline constexpr std::uint16_t kWarningInterlocksOpen = 1 << 0;
+inline constexpr std::uint16_t kWarningPlcHeartbeatStale = 1 << 1;
 inline constexpr std::uint16_t kStatusBlockSize = 10;
 
 enum class UnitMode : std::uint16_t { None = 0, Production = 1, Maintenance = 2, Manual = 3 };  // PackML unit modes

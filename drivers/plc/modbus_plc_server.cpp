@@ -163,6 +163,8 @@ void ModbusPlcServer::after_write() {
   if (block.plc_heartbeat != last_heartbeat_) {
     last_heartbeat_ = block.plc_heartbeat;
     heartbeat_changed_at_ = clock_.now();
+    if (heartbeat_stale_) logging::get("plc")->info("the PLC heartbeat moves again");
+    heartbeat_stale_ = false;
   }
   if (block.command == PackMlCommand::None || (have_sequence_ && block.sequence == last_sequence_)) return;
   have_sequence_ = true;
@@ -215,7 +217,7 @@ void ModbusPlcServer::watch_heartbeat() {
       const Fault e{FaultSource::Plc, FaultStatus::Timeout,
                           "the PLC heartbeat (register 0) has not changed for " +
                               std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(stale).count()) + " ms"};
-      logging::get("plc")->error("{}; aborting to a safe state", e.to_string());
+      heartbeat_stale_ = true;
       heartbeat_changed_at_ = clock_.now();  // one report per stale period
       report_fault(e);
     }

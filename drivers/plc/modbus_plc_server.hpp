@@ -30,6 +30,7 @@ class ModbusPlcServer final : public PlcLink {
   void set_command_handler(std::function<CommandResult(const PlcRequest&)> handler) override { on_command_ = std::move(handler); }
   void publish(const CellStatus& status) override;
   Interlocks interlocks() const override;
+  bool heartbeat_stale() const override { return heartbeat_stale_; }
 
   std::uint16_t port() const { return bound_port_; }
   std::size_t clients() const { return sessions_.size(); }
@@ -74,6 +75,7 @@ class ModbusPlcServer final : public PlcLink {
   std::uint16_t last_sequence_ = 0;
   std::uint16_t last_heartbeat_ = 0;
   Clock::time_point heartbeat_changed_at_;
+  bool heartbeat_stale_ = false;
   AsioTimer heartbeat_timer_;
   boost::asio::steady_timer accept_retry_timer_;
 };

@@ -346,6 +346,41 @@ TEST_CASE("Dry run fault matrix: PLC heartbeat loss in each phase", "[e2e]") {
   run_fault_matrix({{"plc_heartbeat_loss", 2, "ReferencePoints", "plc"}, {"plc_heartbeat_loss", 2, "LockIn", "plc"}});
 }
 
+TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Start waits for the heartbeat", "[e2e]") {
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
+  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  REQUIRE(daemon.reach("Idle", 20000ms));
+  const auto plc_warnings = [] {
+    const auto seen = plc("status");
+    INFO(seen.out);
+    REQUIRE(seen.exit_code == 0);
+    return json::parse(seen.out)["warnings"].get<int>();
+  };
+  CHECK((plc_warnings() & 2) == 0);
+
+  REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "plc_heartbeat_loss"}})["ok"] == true);
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["plc_heartbeat_stale"] == true; }, 5000ms));
+  // Register 105 bit 1, as the PLC reads it.
+  CHECK(thermocell::test::eventually([&] { return (plc_warnings() & 2) == 2; }, 2000ms));
+  std::this_thread::sleep_for(1500ms);  // several stale periods of 300 ms
+  CHECK(daemon.state() == "Idle");
+  const json refused = daemon.ask({{"command", "start"}, {"plan", "1"}});
+  CHECK(refused["ok"] == false);
+  CHECK_THAT(refused.value("error", ""), Catch::Contains("heartbeat"));
+  CHECK(daemon.ask({{"command", "jobs"}})["jobs"].empty());  // a refused Start leaves no job behind
+
+  REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "plc_heartbeat_loss"}, {"on", false}})["ok"] == true);
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["plc_heartbeat_stale"] == false; }, 5000ms));
+  CHECK(thermocell::test::eventually([&] { return (plc_warnings() & 2) == 0; }, 2000ms));  // the next publication
+  const json started = daemon.ask({{"command", "start"}, {"plan", "1"}});
+  INFO(started.dump());
+  CHECK(started["ok"] == true);
+  CHECK(daemon.reach("Execute", 20000ms));
+}
+
 TEST_CASE("Dry run: kill -9 at any moment leaves a job the PLC resumes without touching what was complete", "[e2e]") {
   struct Moment {
     const char* name;

@@ -42,8 +42,7 @@ std::string markdown_rows(const std::vector<KeyDoc>& rows) {
 
 namespace detail {
 
-MapReader* sub_map(MapReader& top, std::map<std::string, MapReader>& opened, const std::string& path,
-                   bool required) {
+MapReader* sub_map(MapReader& top, std::map<std::string, MapReader>& opened, const std::string& path, bool required) {
   if (const auto it = opened.find(path); it != opened.end()) return &it->second;
   const auto dot = path.rfind('.');
   MapReader* parent = &top;

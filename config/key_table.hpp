@@ -62,11 +62,21 @@ template <class S>
 using KeyTable = std::vector<Key<S>>;
 
 // Values as a file would write them: the shortest text that reads back the same.
-inline std::string format_value(double v) { return fmt::format("{}", v); }
-inline std::string format_value(int v) { return std::to_string(v); }
-inline std::string format_value(bool v) { return v ? "true" : "false"; }
-inline std::string format_value(const std::string& v) { return v; }
-inline std::string format_value(const std::filesystem::path& v) { return v.string(); }
+inline std::string format_value(double v) {
+  return fmt::format("{}", v);
+}
+inline std::string format_value(int v) {
+  return std::to_string(v);
+}
+inline std::string format_value(bool v) {
+  return v ? "true" : "false";
+}
+inline std::string format_value(const std::string& v) {
+  return v;
+}
+inline std::string format_value(const std::filesystem::path& v) {
+  return v.string();
+}
 std::string format_kuka(const Rigid3d& pose);
 
 YAML::Node yaml_kuka(const Rigid3d& pose);
@@ -93,8 +103,7 @@ namespace detail {
 
 // The reader of the sub-mapping `path` ("a" or "a.b") below `top`, opened once;
 // nullptr when it is absent and `required` is false.
-MapReader* sub_map(MapReader& top, std::map<std::string, MapReader>& opened, const std::string& path,
-                   bool required);
+MapReader* sub_map(MapReader& top, std::map<std::string, MapReader>& opened, const std::string& path, bool required);
 void set_path(YAML::Node& node, std::string_view dotted, const YAML::Node& value);
 
 }  // namespace detail
@@ -159,8 +168,7 @@ Key<S> integer(std::string key, int S::*member, std::int64_t lo, std::int64_t hi
 }
 
 template <class S>
-Key<S> real(std::string key, double S::*member, double lo, double hi, std::string meaning,
-            Need need = Need::Optional) {
+Key<S> real(std::string key, double S::*member, double lo, double hi, std::string meaning, Need need = Need::Optional) {
   Key<S> k;
   k.key = std::move(key);
   k.required = need == Need::Required;
@@ -205,7 +213,10 @@ Key<S> path(std::string key, std::filesystem::path S::*member, PathKind kind, st
   Key<S> k;
   k.key = std::move(key);
   k.required = need == Need::Required;
-  k.doc = leaf_doc(member, need, kind == PathKind::File ? "a file" : kind == PathKind::Directory ? "a folder" : "a path",
+  k.doc = leaf_doc(member, need,
+                   kind == PathKind::File        ? "a file"
+                   : kind == PathKind::Directory ? "a folder"
+                                                 : "a path",
                    std::move(meaning));
   if (need == Need::Optional && k.doc.fallback.empty()) k.doc.fallback = "none";
   k.read = [member, kind, need](MapReader& map, std::string_view leaf, S& s) {
@@ -216,8 +227,8 @@ Key<S> path(std::string key, std::filesystem::path S::*member, PathKind kind, st
 }
 
 template <class S, class E>
-Key<S> choice(std::string key, E S::*member, std::vector<std::pair<std::string_view, E>> options,
-              std::string meaning, Need need = Need::Optional) {
+Key<S> choice(std::string key, E S::*member, std::vector<std::pair<std::string_view, E>> options, std::string meaning,
+              Need need = Need::Optional) {
   const auto name_of = [options](E e) {
     for (const auto& [name, value] : options) {
       if (value == e) return std::string(name);
@@ -305,7 +316,9 @@ Key<S> list(std::string key, std::vector<T> S::*member, const KeyTable<T>& (*tab
   Key<S> k;
   k.key = std::move(key);
   k.required = min_size > 0;
-  k.doc = {{}, min_size > 0 ? "required" : "none", min_size > 0 ? fmt::format("at least {}", min_size) : "",
+  k.doc = {{},
+           min_size > 0 ? "required" : "none",
+           min_size > 0 ? fmt::format("at least {}", min_size) : "",
            std::move(meaning)};
   k.read = [member, table, min_size, rules](MapReader& map, std::string_view leaf, S& s) {
     if (min_size == 0 && !map.has(leaf)) return;

@@ -24,20 +24,21 @@ constexpr double kMinFramesPerPeriod = 10;
 
 template <class S>
 Key<S> format_key(std::string expected) {
-  return custom<S>("format", {{}, "required", "`" + expected + "`", "the kind of file; one kind cannot be loaded as another"},
-                   [expected](MapReader& map, std::string_view leaf, S&) {
-                     const std::string format = map.text(leaf);
-                     if (format != expected) {
-                       map.fail(leaf, "expected '" + expected + "', got '" + format +
-                                          "' (is this the right kind of file?)");
-                     }
-                   },
-                   {}, Need::Required);
+  return custom<S>(
+      "format", {{}, "required", "`" + expected + "`", "the kind of file; one kind cannot be loaded as another"},
+      [expected](MapReader& map, std::string_view leaf, S&) {
+        const std::string format = map.text(leaf);
+        if (format != expected) {
+          map.fail(leaf, "expected '" + expected + "', got '" + format + "' (is this the right kind of file?)");
+        }
+      },
+      {}, Need::Required);
 }
 
 template <class S>
 Key<S> mode_key() {
-  return choice<S, DeviceMode>("mode", &S::mode, {{"simulated", DeviceMode::Simulated}, {"hardware", DeviceMode::Hardware}},
+  return choice<S, DeviceMode>("mode", &S::mode,
+                               {{"simulated", DeviceMode::Simulated}, {"hardware", DeviceMode::Hardware}},
                                "`simulated`: the daemon starts the device's simulator on loopback and talks to it with "
                                "the real driver and protocol; simulated devices must use loopback addresses",
                                Need::Required);
@@ -67,7 +68,9 @@ void add_endpoint(KeyTable<S>& table, const std::string& prefix, Endpoint S::*me
       [member](const S& s) { return YAML::Node((s.*member).port); }, Need::Required));
 }
 
-std::string ok() { return {}; }
+std::string ok() {
+  return {};
+}
 
 }  // namespace
 
@@ -78,14 +81,16 @@ const KeyTable<RobotLinkConfig>& robot_keys() {
   static const KeyTable<R> table = [] {
     KeyTable<R> t;
     t.push_back(mode_key<R>());
-    t.push_back(choice<R, R::EkiRole>("eki.role", &R::eki_role, {{"client", R::EkiRole::Client}, {"server", R::EkiRole::Server}},
-                                     "`client`: thermocell connects to the KRC's EKI server socket; `server`: the KRC "
-                                     "connects to us"));
+    t.push_back(choice<R, R::EkiRole>("eki.role", &R::eki_role,
+                                      {{"client", R::EkiRole::Client}, {"server", R::EkiRole::Server}},
+                                      "`client`: thermocell connects to the KRC's EKI server socket; `server`: the KRC "
+                                      "connects to us"));
     add_endpoint(t, "eki.", &R::eki, "EKI endpoint (robot side 54600-54615)");
-    t.push_back(integer("eki.connect_timeout_ms", &R::eki_connect_timeout_ms, 10, kMaxTimeoutMs, "a connection attempt"));
+    t.push_back(
+        integer("eki.connect_timeout_ms", &R::eki_connect_timeout_ms, 10, kMaxTimeoutMs, "a connection attempt"));
     t.push_back(integer("eki.heartbeat_ms", &R::eki_heartbeat_ms, 10, kMaxTimeoutMs, "status request interval"));
-    t.push_back(integer("eki.max_in_flight", &R::eki_max_in_flight, 1, 16,
-                        "commands sent before the first is answered"));
+    t.push_back(
+        integer("eki.max_in_flight", &R::eki_max_in_flight, 1, 16, "commands sent before the first is answered"));
     t.push_back(real("eki.move_deadline_margin_s", &R::move_deadline_margin_s, 0, 600,
                      "added to distance / speed for a move's deadline"));
     t.push_back(real("eki.speed_at_100pct_mm_s", &R::speed_at_100pct_mm_s, 1, 10000,
@@ -140,12 +145,12 @@ const KeyTable<LampsConfig>& lamps_keys() {
     t.push_back(mode_key<L>());
     add_endpoint(t, "", &L::endpoint, "Modbus TCP of the power controller");
     t.push_back(integer("unit_id", &L::unit_id, 0, 247, "Modbus unit"));
-    t.push_back(choice<L, L::Profile>("profile", &L::profile,
-                                      {{"setpoint", L::Profile::Setpoint}, {"generator", L::Profile::Generator}},
-                                      "`setpoint`: thermocell streams the sine; `generator`: the device's own sine",
-                                      Need::Required));
+    t.push_back(choice<L, L::Profile>(
+        "profile", &L::profile, {{"setpoint", L::Profile::Setpoint}, {"generator", L::Profile::Generator}},
+        "`setpoint`: thermocell streams the sine; `generator`: the device's own sine", Need::Required));
     t.push_back(custom<L>(
-                    "register_map", {{}, "required", "a file", "register map file (below); its profile must match `profile`"},
+                    "register_map",
+                    {{}, "required", "a file", "register map file (below); its profile must match `profile`"},
                     [](MapReader& map, std::string_view leaf, L& l) {
                       l.register_map_file = map.path(leaf, PathKind::File);
                       l.register_map = load_lamp_registers(l.register_map_file);
@@ -169,8 +174,9 @@ const KeyTable<LampsConfig>& lamps_keys() {
     t.push_back(real("max_on_time_s", &L::max_on_time_s, 1, 86'400,
                      "the longest one lamp run may last, whatever the plan asks; the daemon switches the lamps off "
                      "at it, in both profiles"));
-    t.push_back(real("setpoint_rate_hz", &L::setpoint_rate_hz, 1, 1000,
-                     "setpoint profile telegram rate; the driver refuses a run with fewer than 50 setpoints per period"));
+    t.push_back(
+        real("setpoint_rate_hz", &L::setpoint_rate_hz, 1, 1000,
+             "setpoint profile telegram rate; the driver refuses a run with fewer than 50 setpoints per period"));
     return t;
   }();
   return table;
@@ -189,7 +195,8 @@ const KeyTable<ProjectorConfig>& projector_keys() {
                                    "the mark projected at a reference point"));
     t.push_back(real("mark_size_mm", &P::mark_size_mm, 0.1, 100, "its size"));
     t.push_back(custom<P>(
-        "dialect", {{}, "required", "a file", "the projector's command dialect file (`projectors/lap-default.yaml`, below)"},
+        "dialect",
+        {{}, "required", "a file", "the projector's command dialect file (`projectors/lap-default.yaml`, below)"},
         [](MapReader& map, std::string_view leaf, P& p) {
           p.dialect_file = map.path(leaf, PathKind::File);
           p.dialect = load_projector_dialect(p.dialect_file);
@@ -212,9 +219,12 @@ const KeyTable<CameraConfig>& camera_keys() {
     KeyTable<C> t;
     t.push_back(mode_key<C>());
     t.push_back(custom<C>(
-        "device", {{}, "required for hardware", "",
-                   "IP address (opened directly, no discovery), serial number or Aravis device id (need "
-                   "`discovery: true`); `Fake_1` is Aravis' in-process fake camera"},
+        "device",
+        {{},
+         "required for hardware",
+         "",
+         "IP address (opened directly, no discovery), serial number or Aravis device id (need "
+         "`discovery: true`); `Fake_1` is Aravis' in-process fake camera"},
         [](MapReader& map, std::string_view leaf, C& c) {
           c.device = c.mode == DeviceMode::Hardware ? map.text(leaf) : map.text_or(leaf, "");
         },
@@ -223,8 +233,9 @@ const KeyTable<CameraConfig>& camera_keys() {
     t.push_back(integer("packet_size_bytes", &C::packet_size_bytes, 0, 9000,
                         "0 negotiates; else 576-9000, never above the path MTU")
                     .must([](const C& c) {
-                      return c.packet_size_bytes == 0 || c.packet_size_bytes >= 576 ? ok()
-                                                                                    : "expected 0 (negotiate) or 576-9000";
+                      return c.packet_size_bytes == 0 || c.packet_size_bytes >= 576
+                                 ? ok()
+                                 : "expected 0 (negotiate) or 576-9000";
                     }));
     t.push_back(integer("frame_timeout_ms", &C::frame_timeout_ms, 10, kMaxTimeoutMs,
                         "a frame later than this is a timeout; three in a row while streaming: reconnect"));
@@ -233,7 +244,8 @@ const KeyTable<CameraConfig>& camera_keys() {
     t.push_back(boolean("packet_resend", &C::packet_resend, "ask the camera to resend lost stream packets"));
     t.push_back(integer("socket_buffer_bytes", &C::socket_buffer_bytes, 256 * 1024, 256 * 1024 * 1024,
                         "fixed GVSP socket buffer; keep `net.core.rmem_max` at least this large"));
-    t.push_back(list("features", &C::features, &feature_keys, 0, "GenICam features set in this order after connecting"));
+    t.push_back(
+        list("features", &C::features, &feature_keys, 0, "GenICam features set in this order after connecting"));
     return t;
   }();
   return table;
@@ -309,24 +321,28 @@ const KeyTable<StorageConfig>& storage_keys() {
 const KeyTable<LoggingConfig>& logging_keys() {
   using L = LoggingConfig;
   namespace level = spdlog::level;
-  static const KeyTable<L> table{
-      choice<L, level::level_enum>("level", &L::level,
-                                   {{"trace", level::trace}, {"debug", level::debug}, {"info", level::info},
-                                    {"warn", level::warn}, {"error", level::err}, {"critical", level::critical},
-                                    {"off", level::off}},
-                                   "`THERMOCELL_LOG_LEVEL` overrides"),
-      path("file", &L::file, PathKind::Any, "rotating log file", Need::Optional),
-      integer("max_file_mb", &L::max_file_mb, 1, 10'000, "rotation: size of one file"),
-      integer("max_files", &L::max_files, 1, 1000, "rotation: files kept")};
+  static const KeyTable<L> table{choice<L, level::level_enum>("level", &L::level,
+                                                              {{"trace", level::trace},
+                                                               {"debug", level::debug},
+                                                               {"info", level::info},
+                                                               {"warn", level::warn},
+                                                               {"error", level::err},
+                                                               {"critical", level::critical},
+                                                               {"off", level::off}},
+                                                              "`THERMOCELL_LOG_LEVEL` overrides"),
+                                 path("file", &L::file, PathKind::Any, "rotating log file", Need::Optional),
+                                 integer("max_file_mb", &L::max_file_mb, 1, 10'000, "rotation: size of one file"),
+                                 integer("max_files", &L::max_files, 1, 1000, "rotation: files kept")};
   return table;
 }
 
 const KeyTable<RealtimeConfig>& realtime_keys() {
   using R = RealtimeConfig;
   static const KeyTable<R> table{
-      choice<R, R::Policy>("policy", &R::policy,
-                           {{"off", R::Policy::Off}, {"best_effort", R::Policy::BestEffort}, {"enforce", R::Policy::Enforce}},
-                           "for the RSI thread: `best_effort` warns when refused, `enforce` fails"),
+      choice<R, R::Policy>(
+          "policy", &R::policy,
+          {{"off", R::Policy::Off}, {"best_effort", R::Policy::BestEffort}, {"enforce", R::Policy::Enforce}},
+          "for the RSI thread: `best_effort` warns when refused, `enforce` fails"),
       integer("rsi_priority", &R::rsi_priority, 1, 99, "SCHED_FIFO priority"),
       integer("rsi_cpu", &R::rsi_cpu, -1, 1023, "CPU for the RSI thread, -1 for none"),
       boolean("lock_memory", &R::lock_memory, "mlockall before the RSI loop")};
@@ -338,11 +354,12 @@ const KeyTable<ClockConfig>& clock_keys() {
   static const KeyTable<C> table{
       choice<C, C::Kind>("kind", &C::kind, {{"steady", C::Kind::Steady}, {"scaled", C::Kind::Scaled}},
                          "`scaled` only with every device simulated"),
-      custom<C>("scale", {{}, "1", "[1, 10000]", "with `scaled`: clock seconds per real second"},
-                [](MapReader& map, std::string_view leaf, C& c) {
-                  c.scale = c.kind == C::Kind::Scaled ? map.real(leaf, 1, 10'000) : map.real_or(leaf, 1, 1, 1);
-                },
-                [](const C& c) { return YAML::Node(format_value(c.scale)); })};
+      custom<C>(
+          "scale", {{}, "1", "[1, 10000]", "with `scaled`: clock seconds per real second"},
+          [](MapReader& map, std::string_view leaf, C& c) {
+            c.scale = c.kind == C::Kind::Scaled ? map.real(leaf, 1, 10'000) : map.real_or(leaf, 1, 1, 1);
+          },
+          [](const C& c) { return YAML::Node(format_value(c.scale)); })};
   return table;
 }
 
@@ -375,23 +392,24 @@ const KeyTable<CellConfig>& cell_keys() {
     t.push_back(section("logging", &C::logging, &logging_keys, Need::Optional));
     t.push_back(section("realtime", &C::realtime, &realtime_keys, Need::Optional));
     // Compressed time would make the lamps and the robot run off their real timing.
-    t.push_back(section("clock", &C::clock, &clock_keys, Need::Optional).must(
-        [](const C& c) {
-          return c.clock.kind == ClockConfig::Kind::Scaled && !c.all_simulated()
-                     ? "a scaled clock needs every device simulated"
-                     : ok();
-        },
-        "kind"));
-    t.push_back(list<C, PlanEntry>("plans", &C::plans, &plan_entry_keys, 1, "the PLC selects a plan by number",
-                                   {{"number", [](const C&, std::span<const PlanEntry> before, const PlanEntry& entry) {
-                                       const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& e) {
-                                         return e.number == entry.number;
-                                       });
-                                       return twice ? "plan number " + std::to_string(entry.number) + " appears twice"
-                                                    : ok();
-                                     }}}));
+    t.push_back(section("clock", &C::clock, &clock_keys, Need::Optional)
+                    .must(
+                        [](const C& c) {
+                          return c.clock.kind == ClockConfig::Kind::Scaled && !c.all_simulated()
+                                     ? "a scaled clock needs every device simulated"
+                                     : ok();
+                        },
+                        "kind"));
+    t.push_back(list<C, PlanEntry>(
+        "plans", &C::plans, &plan_entry_keys, 1, "the PLC selects a plan by number",
+        {{"number", [](const C&, std::span<const PlanEntry> before, const PlanEntry& entry) {
+            const bool twice =
+                std::any_of(before.begin(), before.end(), [&](const auto& e) { return e.number == entry.number; });
+            return twice ? "plan number " + std::to_string(entry.number) + " appears twice" : ok();
+          }}}));
     t.push_back(custom<C>(
-                    "simulation.scene", {{}, "required when any device is simulated", "a file", "the scene the simulators render (below)"},
+                    "simulation.scene",
+                    {{}, "required when any device is simulated", "a file", "the scene the simulators render (below)"},
                     [](MapReader& map, std::string_view leaf, C& c) {
                       if (map.has(leaf)) c.scene = load_scene(map.path(leaf, PathKind::File));
                     },
@@ -424,7 +442,9 @@ const KeyTable<PartConfig>& surface_keys() {
         [](MapReader& map, std::string_view leaf, P& p) {
           if (p.kind != P::Kind::FlatPlate) p.radius_mm = map.real(leaf, 10, 1e5);
         },
-        [](const P& p) { return p.kind != P::Kind::FlatPlate ? YAML::Node(format_value(p.radius_mm)) : YAML::Node(); }));
+        [](const P& p) {
+          return p.kind != P::Kind::FlatPlate ? YAML::Node(format_value(p.radius_mm)) : YAML::Node();
+        }));
     t.push_back(real("length_mm", &P::length_mm, 1, 1e5,
                      "plate x extent, cylinder arc length (along x), dome arc diameter", Need::Required)
                     .must([](const P& p) {
@@ -441,7 +461,9 @@ const KeyTable<PartConfig>& surface_keys() {
         [](MapReader& map, std::string_view leaf, P& p) {
           if (p.kind != P::Kind::DomeSector) p.width_mm = map.real(leaf, 1, 1e5);
         },
-        [](const P& p) { return p.kind != P::Kind::DomeSector ? YAML::Node(format_value(p.width_mm)) : YAML::Node(); }));
+        [](const P& p) {
+          return p.kind != P::Kind::DomeSector ? YAML::Node(format_value(p.width_mm)) : YAML::Node();
+        }));
     t.push_back(real("vertex_spacing_mm", &P::vertex_spacing_mm, 0.1, 1000, "mesh resolution", Need::Required));
     return t;
   }();
@@ -467,7 +489,8 @@ const KeyTable<PartConfig>& part_keys() {
         },
         [](const P& p) { return p.kind == P::Kind::MeshFile ? YAML::Node(p.mesh_file.string()) : YAML::Node(); }));
     Key<P> surface = custom<P>(
-        "surface", {}, [](MapReader& map, std::string_view leaf, P& p) {
+        "surface", {},
+        [](MapReader& map, std::string_view leaf, P& p) {
           if (!map.has(leaf)) return;
           MapReader sub = map.map(leaf);
           read_keys(sub, surface_keys(), p);
@@ -535,8 +558,12 @@ const KeyTable<FieldPlan>& field_keys() {
       integer("id", &F::id, 1, 65535, "field number, unique in the plan", Need::Required),
       kuka_frame("base_from_cam", &F::base_from_cam, "the camera pose in the base frame (= part coordinates)"),
       custom<F>(
-          "reference_points_mm", {{}, "none", "", "the 3D laser points `[x, y, z]` in part coordinates (at least 4 "
-                                                  "unless `pose_method: robot`)"},
+          "reference_points_mm",
+          {{},
+           "none",
+           "",
+           "the 3D laser points `[x, y, z]` in part coordinates (at least 4 "
+           "unless `pose_method: robot`)"},
           [](MapReader& map, std::string_view leaf, F& f) {
             if (!map.has(leaf)) return;
             SequenceReader points = map.sequence(leaf);
@@ -567,9 +594,10 @@ const KeyTable<PlanConfig>& plan_keys() {
     t.push_back(real("material.diffusivity_mm2_s", &P::diffusivity_mm2_s, 1e-3, 1e3,
                      "thermal diffusivity; sets the depth of each frequency", Need::Required));
     t.push_back(section("robot", &P::robot, &motion_keys));
-    t.push_back(choice<P, PoseMethod>("pose_method", &P::pose_method,
-                                      {{"pnp", PoseMethod::Pnp}, {"robot", PoseMethod::Robot}, {"hybrid", PoseMethod::Hybrid}},
-                                      "`pnp` (laser points), `robot` (kinematic chain) or `hybrid`", Need::Required));
+    t.push_back(
+        choice<P, PoseMethod>("pose_method", &P::pose_method,
+                              {{"pnp", PoseMethod::Pnp}, {"robot", PoseMethod::Robot}, {"hybrid", PoseMethod::Hybrid}},
+                              "`pnp` (laser points), `robot` (kinematic chain) or `hybrid`", Need::Required));
     t.push_back(choice<P, FieldOrder>("field_order", &P::field_order,
                                       {{"as_planned", FieldOrder::AsPlanned}, {"spread", FieldOrder::Spread}},
                                       "`spread` keeps consecutive fields apart"));
@@ -583,24 +611,24 @@ const KeyTable<PlanConfig>& plan_keys() {
           }}}));
     t.push_back(integer("frames_per_reference_point", &P::frames_per_reference_point, 1, 100,
                         "frames averaged per laser spot"));
-    t.push_back(list<P, FieldPlan>(
-        "fields", &P::fields, &field_keys, 1, "the fields, measured in `field_order`",
-        {{"id",
-          [](const P&, std::span<const FieldPlan> before, const FieldPlan& field) {
-            const bool twice =
-                std::any_of(before.begin(), before.end(), [&](const auto& f) { return f.id == field.id; });
-            return twice ? "field id " + std::to_string(field.id) + " appears twice" : ok();
-          }},
-         // PnP needs four points at the least (EPnP/LHM); fewer is only allowed when
-         // the robot alone gives the pose.
-         {"reference_points_mm",
-          [](const P& plan, std::span<const FieldPlan>, const FieldPlan& field) {
-            const std::size_t points = field.reference_points_in_part.size();
-            if (plan.pose_method == PoseMethod::Robot || points >= 4) return ok();
-            return "pose_method " + std::string(to_string(plan.pose_method)) +
-                   " needs at least 4 reference points per field, got " + std::to_string(points);
-          }}},
-        ListPrint::Count));
+    t.push_back(list<P, FieldPlan>("fields", &P::fields, &field_keys, 1, "the fields, measured in `field_order`",
+                                   {{"id",
+                                     [](const P&, std::span<const FieldPlan> before, const FieldPlan& field) {
+                                       const bool twice = std::any_of(before.begin(), before.end(),
+                                                                      [&](const auto& f) { return f.id == field.id; });
+                                       return twice ? "field id " + std::to_string(field.id) + " appears twice" : ok();
+                                     }},
+                                    // PnP needs four points at the least (EPnP/LHM); fewer is only allowed when
+                                    // the robot alone gives the pose.
+                                    {"reference_points_mm",
+                                     [](const P& plan, std::span<const FieldPlan>, const FieldPlan& field) {
+                                       const std::size_t points = field.reference_points_in_part.size();
+                                       if (plan.pose_method == PoseMethod::Robot || points >= 4) return ok();
+                                       return "pose_method " + std::string(to_string(plan.pose_method)) +
+                                              " needs at least 4 reference points per field, got " +
+                                              std::to_string(points);
+                                     }}},
+                                   ListPrint::Count));
     t.push_back(comment<P>());
     return t;
   }();
@@ -642,11 +670,10 @@ const KeyTable<PlantedDefect>& defect_keys() {
           [](MapReader& map, std::string_view leaf, D& d) { d.center_in_part = map.point3(leaf); },
           [](const D& d) { return yaml_point(d.center_in_part); }, Need::Required),
       real("depth_mm", &D::depth_mm, 0.01, 1000, "below the surface, less than the thickness", Need::Required),
-      choice<D, D::Kind>("kind", &D::kind,
-                         {{"air_gap", D::Kind::AirGap},
-                          {"ptfe_film", D::Kind::PtfeFilm},
-                          {"aluminium_foil", D::Kind::AluminiumFoil}},
-                         "", Need::Required)};
+      choice<D, D::Kind>(
+          "kind", &D::kind,
+          {{"air_gap", D::Kind::AirGap}, {"ptfe_film", D::Kind::PtfeFilm}, {"aluminium_foil", D::Kind::AluminiumFoil}},
+          "", Need::Required)};
   return table;
 }
 
@@ -654,11 +681,11 @@ const KeyTable<RobotErrorModel>& robot_error_keys() {
   using R = RobotErrorModel;
   static const KeyTable<R> table{
       real("position_error_min_mm", &R::position_error_min_mm, 0, 100, "absolute position error at the best pose"),
-      real("position_error_max_mm", &R::position_error_max_mm, 0, 100, "and at the worst")
-          .must([](const R& r) {
-            return r.position_error_max_mm < r.position_error_min_mm ? std::string("must not be below position_error_min_mm")
-                                                                     : ok();
-          }),
+      real("position_error_max_mm", &R::position_error_max_mm, 0, 100, "and at the worst").must([](const R& r) {
+        return r.position_error_max_mm < r.position_error_min_mm
+                   ? std::string("must not be below position_error_min_mm")
+                   : ok();
+      }),
       real("orientation_error_deg", &R::orientation_error_deg, 0, 10, "absolute orientation error"),
       real("thermal_drift_mm_per_h", &R::thermal_drift_mm_per_h, 0, 100, "drift as the robot warms up")};
   return table;
@@ -702,7 +729,8 @@ const KeyTable<SceneCamera>& scene_camera_keys() {
             c.true_intrinsics = load_intrinsics(c.intrinsics_file);
           },
           [](const C& c) { return YAML::Node(c.intrinsics_file.string()); }, Need::Required),
-      kuka_frame("calibration_error", &C::calibration_error, "true flange_from_cam = calibrated * this", Need::Optional),
+      kuka_frame("calibration_error", &C::calibration_error, "true flange_from_cam = calibrated * this",
+                 Need::Optional),
       real("netd_mk", &C::netd_mk, 1, 1000, "noise-equivalent temperature difference", Need::Required),
       integer("bits", &C::bits, 8, 16, "digitisation depth inside the Mono16 word"),
       real("counts_per_kelvin", &C::counts_per_kelvin, 1, 1e5, "", Need::Required),

@@ -277,6 +277,11 @@ json CellController::status() const {
   const drivers::LampReadback lamps = runtime_.lamp_readback();
   out["lamps"] = {{"commanded_pct", lamps.commanded_pct}, {"measured_pct", lamps.measured_pct},
                   {"over_temperature", lamps.over_temperature}};
+  // In a dry run, the simulated device's own view: what tests check "lamps off" by.
+  if (const sim::LampSimulator* device = runtime_.lamp_simulator()) {
+    out["simulation"]["lamps"] = {{"setpoint_pct", device->commanded_pct()}, {"radiated_pct", device->radiated_pct()},
+                                  {"watchdog_trips", device->watchdog_trips()}};
+  }
   if (job_) {
     out["job"] = job_->id();
     out["job_dir"] = fs::absolute(job_->dir()).string();

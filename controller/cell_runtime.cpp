@@ -110,6 +110,7 @@ void CellRuntime::start() {
     log->info("lamps: simulated power controller on {}", lamps.endpoint.to_string());
   }
   modbus_lamps_ = std::make_unique<drivers::ModbusLamps>(io_, lamps, clock_);
+  switch_lamps_off();
 
   config::ProjectorConfig projector = cell_.projector;
   if (simulated(projector.mode)) {
@@ -135,6 +136,22 @@ void CellRuntime::start() {
   }
   camera_ = std::make_unique<drivers::AravisCamera>(io_, cell_.camera, k.width_px, k.height_px, clock_);
   start_plc();
+}
+
+// Before any device is commanded: a daemon killed mid-run may have left the lamps
+// on, and nothing else would switch them off until a Reset. When they do not answer
+// yet, their link keeps trying and switches them off the moment it connects
+// (ModbusLamps::reconnected).
+void CellRuntime::switch_lamps_off() {
+  const auto log = logging::get("lamps");
+  const auto deadline = clock_.now() + std::chrono::milliseconds(cell_.lamps.response_timeout_ms * 5);
+  modbus_lamps_->configure(deadline, [log](drivers::Result<> r) {
+    if (r.ok()) {
+      log->info("lamps off at start-up, confirmed by the device");
+    } else {
+      log->error("{}; the lamps are switched off as soon as they answer", r.error().to_string());
+    }
+  });
 }
 
 void CellRuntime::start_plc() {

@@ -70,6 +70,7 @@ class CellRuntime {
  private:
   class SceneLamps;
   void start_plc();
+  void switch_lamps_off();
 
   boost::asio::io_context& io_;
   config::CellConfig cell_;

@@ -90,7 +90,7 @@ thermocell_test(camera_tests SERIAL
 # (fixed ports and the GVCP port: alone).
 thermocell_test(e2e_tests SERIAL
   SOURCES e2e/dry_run_test.cpp
-  LIBS Boost::headers nlohmann_json::nlohmann_json)
+  LIBS Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS)
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"
   THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(e2e_tests thermocelld thermocell-sim)

@@ -14,6 +14,7 @@
 #include <boost/asio/write.hpp>
 #include <nlohmann/json.hpp>
 
+#include <modbus/modbus.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -99,14 +100,86 @@ std::string cell_yaml(const fs::path& dir) {
          "simulation:\n  scene: " + (dir / "scene.yaml").string() + "\n";
 }
 
+void replace_once(std::string& text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  REQUIRE(at != std::string::npos);
+  text.replace(at, from.size(), to);
+}
+
+// The lamp controller as a device of its own (thermocell-sim lamps in another
+// process, the setpoint profile, on port 15130), so that what the lamps do when the
+// daemon dies is seen. Its record file is the device's view: a Modbus read from the
+// test would itself feed the device's watchdog.
+class ExternalLamps {
+ public:
+  static constexpr int kPort = 15130;
+  explicit ExternalLamps(const thermocell::test::TempDir& dir) : record_(dir.path() / "lamps.jsonl") {
+    pid_ = ::fork();
+    REQUIRE(pid_ >= 0);
+    if (pid_ == 0) {
+      const std::string map = config("lamps/thyristor-setpoint.yaml");
+      const std::string port = std::to_string(kPort);
+      ::execl(THERMOCELL_SIM_BINARY, THERMOCELL_SIM_BINARY, "lamps", "--map", map.c_str(), "--port", port.c_str(),
+              "--record", record_.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    REQUIRE(thermocell::test::eventually([&] { return !last().is_null(); }, 5000ms));
+  }
+  ~ExternalLamps() {
+    ::kill(pid_, SIGTERM);
+    ::waitpid(pid_, nullptr, 0);
+  }
+  // The device's latest record line: commanded_pct (its setpoint), radiated_pct, watchdog_trips, t_ms.
+  json last() const { return lines().empty() ? json() : lines().back(); }
+  std::vector<json> lines() const {
+    std::ifstream in(record_);
+    std::vector<json> out;
+    for (std::string line; std::getline(in, line);) {
+      if (!line.empty() && line.back() == '}') out.push_back(json::parse(line));
+    }
+    return out;
+  }
+  // As a daemon killed mid-run leaves them: the setpoint at `pct`, no watchdog armed.
+  void leave_on(double pct) {
+    modbus_t* ctx = modbus_new_tcp("127.0.0.1", kPort);
+    REQUIRE(ctx != nullptr);
+    REQUIRE(modbus_connect(ctx) == 0);
+    const auto counts = static_cast<std::uint16_t>(pct / 100 * 4096);  // thyristor-setpoint.yaml: 4096 = 100 %
+    CHECK(modbus_write_register(ctx, 0, counts) == 1);
+    modbus_close(ctx);
+    modbus_free(ctx);
+  }
+
+ private:
+  fs::path record_;
+  pid_t pid_ = -1;
+};
+
+struct DaemonOptions {
+  std::string scene_extra;      // more keys of the scene file (robot simulation faults)
+  bool external_lamps = false;  // the lamps are ExternalLamps, the clock real time
+};
+
 class Daemon {
  public:
-  // `scene_extra`: more keys of the scene file (robot simulation faults).
   explicit Daemon(const thermocell::test::TempDir& dir, const std::string& scene_extra = "")
+      : Daemon(dir, DaemonOptions{scene_extra}) {}
+  Daemon(const thermocell::test::TempDir& dir, const DaemonOptions& options)
       : socket_((dir.path() / "ctl.sock").string()) {
     for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
-    dir.write("scene.yaml", scene_yaml() + scene_extra);
-    cell_ = dir.write("cell.yaml", cell_yaml(dir.path())).string();
+    dir.write("scene.yaml", scene_yaml() + options.scene_extra);
+    std::string cell = cell_yaml(dir.path());
+    if (options.external_lamps) {
+      // A device outside the daemon: hardware mode, so the clock must be real time,
+      // and the defaults of a real cell (200 ms replies, 1 s watchdog).
+      replace_once(cell, "  lamps:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15120\n    profile: generator\n",
+                   "  lamps:\n    mode: hardware\n    host: 127.0.0.1\n    port: " + std::to_string(ExternalLamps::kPort) +
+                       "\n    profile: setpoint\n");
+      replace_once(cell, "lamps/sine-generator.yaml", "lamps/thyristor-setpoint.yaml");
+      replace_once(cell, "\n    response_timeout_ms: 2500\n    watchdog_ms: 5000\n", "\n");
+      replace_once(cell, "clock:\n  kind: scaled\n  scale: 40\n", "clock:\n  kind: steady\n");
+    }
+    cell_ = dir.write("cell.yaml", cell).string();
     log_ = (dir.path() / "thermocelld.log").string();
   }
   ~Daemon() { stop(SIGTERM); }
@@ -178,6 +251,19 @@ class Daemon {
   std::string socket_, cell_, log_;
   pid_t pid_ = -1;
 };
+
+// The simulated lamp controller's own setpoint and radiated power, not the driver's
+// memory of what it commanded.
+bool lamps_dark(Daemon& daemon) {
+  const bool dark = thermocell::test::eventually(
+      [&] {
+        const json device = daemon.status()["simulation"]["lamps"];
+        return device["setpoint_pct"].get<double>() == 0 && device["radiated_pct"].get<double>() < 0.5;
+      },
+      5000ms);
+  if (!dark) UNSCOPED_INFO("the lamp simulator: " << daemon.status()["simulation"]["lamps"].dump());
+  return dark;
+}
 
 // Reset, then Start `plan` (its number): the job's id. The simulated PLC closes
 // the interlocks a moment after the daemon serves; Reset is refused until then.
@@ -285,9 +371,10 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
       const json s = daemon.status();
       INFO(s.dump());
       CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::StartsWith(c.reason));
-      // Off, confirmed by the device's read-back of its setpoint where it still
-      // answers; the measured power follows the filament's lag.
-      CHECK(s["lamps"]["commanded_pct"] == 0.0);
+      // Off at the device: the simulated controller's setpoint (by the driver's
+      // off, or by the device's watchdog where the link is gone), then its
+      // radiation, after the filament's lag.
+      CHECK(lamps_dark(daemon));
       CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
 
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", false}})["ok"] == true);
@@ -381,6 +468,46 @@ TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Sta
   CHECK(daemon.reach("Execute", 20000ms));
 }
 
+TEST_CASE("Lamps left on by a killed daemon are off at the next start, before any Reset", "[e2e][lamps]") {
+  thermocell::test::TempDir dir;
+  ExternalLamps lamps(dir);
+  lamps.leave_on(50);
+  REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() > 49; }, 2000ms));
+  Daemon daemon(dir, DaemonOptions{"", true});
+  daemon.start();
+  // Read at the device: its setpoint register, then the filament's radiation.
+  CHECK(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() == 0; }, 1000ms));
+  CHECK(thermocell::test::eventually([&] { return lamps.last()["radiated_pct"].get<double>() < 0.5; }, 3000ms));
+  CHECK(daemon.state() == "Stopped");  // nobody pressed Reset
+}
+
+TEST_CASE("Lamps under a daemon killed with SIGKILL during lock-in go dark by the device's watchdog", "[e2e][lamps]") {
+  thermocell::test::TempDir dir;
+  ExternalLamps lamps(dir);
+  Daemon daemon(dir, DaemonOptions{"", true});
+  daemon.start();
+  start_job(daemon);
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["phase"] == "LockIn"; }, 60000ms));
+  REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() > 5; }, 5000ms));
+  const json before = lamps.last();
+  CHECK(WIFSIGNALED(daemon.stop(SIGKILL)));
+  REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() == 0; }, 5000ms));
+  // The first line of the device's record at 0 %, against its last one with the
+  // daemon alive: within the cell's watchdog_ms (1000), plus the record's 10 ms
+  // sampling and the simulator's 2 ms physics step.
+  json dark;
+  for (const json& line : lamps.lines()) {
+    if (line["t_ms"].get<long>() > before["t_ms"].get<long>() && line["commanded_pct"].get<double>() == 0) {
+      dark = line;
+      break;
+    }
+  }
+  REQUIRE_FALSE(dark.is_null());
+  INFO("last alive " << before.dump() << ", first dark " << dark.dump());
+  CHECK(dark["t_ms"].get<long>() - before["t_ms"].get<long>() <= 1000 + 50);
+  CHECK(dark["watchdog_trips"].get<int>() == before["watchdog_trips"].get<int>() + 1);
+}
+
 TEST_CASE("Dry run: kill -9 at any moment leaves a job the PLC resumes without touching what was complete", "[e2e]") {
   struct Moment {
     const char* name;
@@ -466,7 +593,7 @@ TEST_CASE("Dry run: the robot E-stopped or disconnected mid-move aborts the move
   const std::string id = start_job(daemon);
   REQUIRE(daemon.reach("Aborted", 30000ms));
   CHECK_THAT(daemon.status()["stop_reason"].get<std::string>(), Catch::StartsWith("robot"));
-  CHECK(daemon.status()["lamps"]["commanded_pct"] == 0.0);
+  CHECK(lamps_dark(daemon));
   CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
 
   REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "robot_estop"}, {"on", false}})["ok"] == true);

@@ -41,7 +41,8 @@ const KeyTable<Toy>& toy_keys() {
       integer("port", &Toy::port, 1, 100, "a port"),
       real("link.gain", &Toy::gain, 0, 10, "in a sub-mapping"),
       boolean("link.fast", &Toy::fast, "a switch"),
-      choice<Toy, Toy::Colour>("colour", &Toy::colour, {{"red", Toy::Colour::Red}, {"blue", Toy::Colour::Blue}}, "a | pipe"),
+      choice<Toy, Toy::Colour>("colour", &Toy::colour, {{"red", Toy::Colour::Red}, {"blue", Toy::Colour::Blue}},
+                               "a | pipe"),
       real("limit", &Toy::limit, 0, 100, "must exceed the gain", Need::Required).must([](const Toy& t) {
         return t.limit > t.gain ? std::string() : std::string("must exceed link.gain");
       }),
@@ -202,8 +203,12 @@ TEST_CASE("The resolved print of check-config holds every key of the cell tables
     for (const KeyDoc& row : documentation(cell_keys())) documented.insert(row.key);
     // Keys that are read but not printed: the file kind, free text, and what a
     // shipped cell does not use (no mesh part, no log file, no camera features).
-    const std::set<std::string> unprinted{"format", "comment", "logging.file", "devices.camera.features",
-                                          "devices.camera.features[].name", "devices.camera.features[].value"};
+    const std::set<std::string> unprinted{"format",
+                                          "comment",
+                                          "logging.file",
+                                          "devices.camera.features",
+                                          "devices.camera.features[].name",
+                                          "devices.camera.features[].value"};
     for (const std::string& key : documented) {
       if (unprinted.count(key) != 0) continue;
       if (key == "simulation.scene" && !cell.scene) continue;

@@ -1,16 +1,22 @@
 // thermocell-sim: the device simulators from the command line, for integrators
 // and for poking a running daemon.
 //   thermocell-sim plc reset|start|resume|stop|hold|unhold|abort|clear|status --port P [--host H] [--plan N]
-//   thermocell-sim lamps --map config/lamps/thyristor-setpoint.yaml --port P [--host H]   (until Ctrl-C)
+//   thermocell-sim lamps --map config/lamps/thyristor-setpoint.yaml --port P [--host H] [--record FILE]
+//                        (until Ctrl-C; FILE gets a JSON line whenever the power changes)
 //   thermocell-sim robot --cell config/cells/demo.yaml   (the cell's robot link and scene, until Ctrl-C)
 // Exit codes: 0 done (a command acknowledged and accepted), 2 bad input or no
 // connection, 3 a command refused or not acknowledged.
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <atomic>
+#include <cmath>
 #include <csignal>
+#include <fstream>
 #include <iostream>
 #include <map>
+#include <optional>
+#include <thread>
 
 #include "core/clock.hpp"
 #include "config/load.hpp"
@@ -78,13 +84,57 @@ void serve_until_signal(Start start) {
   sigwait(&signals, &received);
 }
 
-int lamps_command(const std::string& map_file, const std::string& host, int port) {
+// The device's own record, for tests that must see the lamps from outside the
+// daemon (a Modbus read would itself feed the device's watchdog): a line whenever
+// the setpoint, the radiated power or the watchdog trips change, and every 500 ms.
+class LampRecorder {
+ public:
+  LampRecorder(const thermocell::sim::LampSimulator& lamps, const std::string& file) : lamps_(lamps), out_(file) {
+    if (!out_) throw std::runtime_error("cannot write the record " + file);
+    thread_ = std::thread([this] { run(); });
+  }
+  ~LampRecorder() {
+    running_ = false;
+    thread_.join();
+  }
+
+ private:
+  void run() {
+    const auto start = std::chrono::steady_clock::now();
+    auto last_line = start - std::chrono::hours(1);
+    nlohmann::json last;
+    while (running_) {
+      const auto now = std::chrono::steady_clock::now();
+      const nlohmann::json sample = {{"commanded_pct", std::round(lamps_.commanded_pct() * 100) / 100},
+                                     {"radiated_pct", std::round(lamps_.radiated_pct() * 100) / 100},
+                                     {"watchdog_trips", lamps_.watchdog_trips()}};
+      if (sample != last || now - last_line > std::chrono::milliseconds(500)) {
+        nlohmann::json line = sample;
+        line["t_ms"] = std::chrono::duration_cast<std::chrono::milliseconds>(now - start).count();
+        line["telegrams"] = lamps_.telegrams();
+        out_ << line.dump() << std::endl;
+        last = sample;
+        last_line = now;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+
+  const thermocell::sim::LampSimulator& lamps_;
+  std::ofstream out_;
+  std::atomic<bool> running_{true};
+  std::thread thread_;
+};
+
+int lamps_command(const std::string& map_file, const std::string& host, int port, const std::string& record) {
   try {
     const thermocell::SteadyClock clock;
     thermocell::sim::LampSimulator lamps(thermocell::config::load_lamp_registers(map_file), host,
                                          static_cast<std::uint16_t>(port), clock);
+    std::optional<LampRecorder> recorder;
     serve_until_signal([&] {
       lamps.start();
+      if (!record.empty()) recorder.emplace(lamps, record);
       std::cerr << "thermocell-sim lamps: serving " << map_file << " on " << host << ":" << lamps.port()
                 << "; Ctrl-C ends it\n";
     });
@@ -157,6 +207,8 @@ int main(int argc, char** argv) {
   lamps->add_option("--map", map_file, "lamp register map (config/lamps/*.yaml)")->required()->check(CLI::ExistingFile);
   lamps->add_option("--host", host, "address to listen on (loopback)");
   lamps->add_option("--port", port, "port to listen on; 0 picks one")->check(CLI::Range(0, 65535));
+  std::string record;
+  lamps->add_option("--record", record, "write the device's power as JSON lines to this file");
 
   CLI::App* robot = app.add_subcommand("robot", "play the cell's KRC (EKI peer and RSI client) until Ctrl-C");
   std::string cell_file;
@@ -169,5 +221,5 @@ int main(int argc, char** argv) {
   }
   if (plc->parsed()) return plc_command(action, host, port, plan, !no_door, !no_safety);
   if (robot->parsed()) return robot_command(cell_file);
-  return lamps_command(map_file, host, port);
+  return lamps_command(map_file, host, port, record);
 }

@@ -19,6 +19,7 @@
 #include "controller/cell_controller.hpp"
 #include "controller/cell_runtime.hpp"
 #include "controller/exit_codes.hpp"
+#include "controller/instance_lock.hpp"
 #include "controller/operator_socket.hpp"
 #include "controller/systemd_notify.hpp"
 #include "controller/version.hpp"
@@ -156,6 +157,16 @@ int run_daemon(int argc, char** argv) {
   }
   const auto log = logging::get("controller");
   log->info("thermocelld {} starting with cell '{}' ({})", kVersion, cell.name, cell.file.string());
+  std::optional<InstanceLock> instance;
+  try {
+    // Before any device, simulator or socket is touched.
+    instance.emplace(std::vector<InstanceLock::Claim>{
+        {options.socket_file.string() + ".lock", "the operator socket " + options.socket_file.string()},
+        {cell.storage.jobs_root / ".thermocelld.lock", "the jobs root " + cell.storage.jobs_root.string()}});
+  } catch (const Error& e) {
+    log->critical("{}", e.what());
+    return exit_code::kUnavailable;
+  }
 
   std::unique_ptr<Clock> clock;
   if (cell.clock.kind == config::ClockConfig::Kind::Scaled) {

@@ -53,7 +53,8 @@ add_dependencies(controller_tests thermocelld)
 add_test(NAME "layers: no lower folder includes a higher one"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/layers_test.sh ${THERMOCELL_ROOT})
 add_test(NAME "daemon: check-config, errors, version, signals"
-  COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT})
+  COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT}
+    $<TARGET_FILE:thermocellctl>)
 set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60 RUN_SERIAL TRUE)
 
 thermocell_test(cli_tests

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # thermocelld's command line: --version, --check-config on the shipped and on a
 # broken configuration, and a clean end on SIGTERM and SIGINT with the demo cell's
-# simulators running (so this test runs alone: they bind the cell's fixed ports).
+# simulators running (so this test runs alone: they bind the cell's fixed ports), and
+# one daemon per socket and jobs root.
 set -uo pipefail
 daemon=$1
 root=$2
+ctl=$3
 fail() { echo "FAIL: $*"; exit 1; }
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
@@ -44,4 +46,23 @@ for sig in TERM INT; do
   [ "$code" -eq 0 ] || fail "SIG$sig ended the daemon with $code"
   grep -q "received SIG$sig, shutting down" "$work/run.err" || fail "no shutdown message for SIG$sig"
 done
+# A second daemon on the same socket, or on the same jobs root, refuses and leaves
+# the first one serving.
+"$daemon" --config "$root/config/cells/demo.yaml" --socket "$work/ctl.sock" >"$work/run.out" 2>"$work/run.err" &
+pid=$!
+for _ in $(seq 1 200); do grep -q "waiting for the PLC or thermocellctl" "$work/run.err" && break; sleep 0.05; done
+grep -q "waiting for the PLC or thermocellctl" "$work/run.err" || { kill -9 $pid; fail "daemon did not start: $(cat "$work/run.err")"; }
+for socket in "$work/ctl.sock" "$work/other.sock"; do
+  timeout 20 "$daemon" --config "$root/config/cells/demo.yaml" --socket "$socket" >"$work/second.out" 2>"$work/second.err"
+  code=$?
+  [ "$code" -eq 69 ] || { kill -9 $pid; fail "a second daemon on $socket ended with $code, not 69: $(tail -3 "$work/second.err")"; }
+  grep -q "thermocelld pid $pid already uses the" "$work/second.err" ||
+    { kill -9 $pid; fail "the second daemon does not name the first: $(tail -3 "$work/second.err")"; }
+  [ -S "$work/ctl.sock" ] || { kill -9 $pid; fail "the second daemon removed the first one's socket"; }
+done
+[ ! -e "$work/other.sock" ] || { kill -9 $pid; fail "the refused daemon created its socket"; }
+"$ctl" --socket "$work/ctl.sock" status >"$work/status.out" 2>&1 ||
+  { kill -9 $pid; fail "the first daemon no longer answers after the second was refused: $(cat "$work/status.out")"; }
+kill -TERM $pid
+wait $pid
 echo "daemon test: passed"

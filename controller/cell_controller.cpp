@@ -160,6 +160,12 @@ json CellController::handle(const json& request) {
 }
 
 CellController::Answer CellController::command(PackMlCommand c) {
+  if (c == PackMlCommand::Reset) {
+    if (const auto off = runtime_.lamps_unconfirmed_off()) {
+      return refused(CommandResult::BlockedByInterlock,
+                     "Reset refused: the lamps may be on (" + off->detail + "); waiting for the device to confirm an off");
+    }
+  }
   if (c == PackMlCommand::Reset || c == PackMlCommand::Unhold) {
     if (const auto problem = interlock_problem()) {
       return refused(CommandResult::BlockedByInterlock, std::string(to_string(c)) + " refused: " + *problem);
@@ -277,6 +283,7 @@ json CellController::status() const {
   const drivers::LampReadback lamps = runtime_.lamp_readback();
   out["lamps"] = {{"commanded_pct", lamps.commanded_pct}, {"measured_pct", lamps.measured_pct},
                   {"over_temperature", lamps.over_temperature}};
+  if (const auto off = runtime_.lamps_unconfirmed_off()) out["alarms"].push_back("lamps: " + off->detail);
   // In a dry run, the simulated device's own view: what tests check "lamps off" by.
   if (const sim::LampSimulator* device = runtime_.lamp_simulator()) {
     out["simulation"]["lamps"] = {{"setpoint_pct", device->commanded_pct()}, {"radiated_pct", device->radiated_pct()},
@@ -342,7 +349,8 @@ void CellController::publish() {
   const bool heartbeat_stale = runtime_.plc().heartbeat_stale();
   if (!heartbeat_stale) heartbeat_warned_ = false;
   status.warnings = static_cast<std::uint16_t>((runtime_.plc().interlocks().all_ok() ? 0 : plc::kWarningInterlocksOpen) |
-                                               (heartbeat_stale ? plc::kWarningPlcHeartbeatStale : 0));
+                                               (heartbeat_stale ? plc::kWarningPlcHeartbeatStale : 0) |
+                                               (runtime_.lamps_unconfirmed_off() ? plc::kWarningLampsOffUnconfirmed : 0));
   status.current_field = static_cast<std::uint16_t>(s.current_field);
   status.total_fields = static_cast<std::uint16_t>(s.fields_total);
   if (s.state == PackMlState::Complete && recorder_ && recorder_->defects_reported()) {

@@ -29,6 +29,7 @@ class CellRuntime::SceneLamps final : public drivers::Lamps {
   }
   void off(drivers::Deadline d, drivers::Completion<drivers::LampReadback> done) override { lamps_.off(d, std::move(done)); }
   drivers::LampReadback last_readback() const override { return lamps_.last_readback(); }
+  std::optional<Fault> unconfirmed_off() const override { return lamps_.unconfirmed_off(); }
 
  protected:
   void on_configure(drivers::Deadline d, drivers::Completion<> done) override { lamps_.configure(d, std::move(done)); }
@@ -209,6 +210,7 @@ std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault,
       {"lamps_silent", when(lamp_sim_.get(), [&] { lamp_sim_->set_link_fault(silent); })},
       {"lamps_garbage", when(lamp_sim_.get(), [&] { lamp_sim_->set_link_fault(garbage); })},
       {"lamps_drop", when(lamp_sim_.get(), [&] { if (on) lamp_sim_->drop_clients(); })},
+      {"lamps_ignore_off", when(lamp_sim_.get(), [&] { lamp_sim_->set_ignore_off(on); })},
       {"camera_vanish", when(camera_sim_.get(), [&] { on ? camera_sim_->stop() : camera_sim_->start(); })},
       // Every GVSP packet lost: the camera answers its registers and sends no frame.
       {"camera_freeze", when(camera_sim_.get(), [&] { camera_sim_->set_packet_loss(on ? 1.0 : 0.0); })},

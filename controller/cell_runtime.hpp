@@ -50,6 +50,7 @@ class CellRuntime {
   // Every device's counters (RSI late cycles, frames lost, lamp read-back, ...), on the loop.
   nlohmann::json statistics() const;
   drivers::LampReadback lamp_readback() const { return modbus_lamps_->last_readback(); }
+  std::optional<Fault> lamps_unconfirmed_off() const { return modbus_lamps_->unconfirmed_off(); }
 
   // Dry runs: a fault of a simulated device, on (or off again), for fault drills
   // and the end-to-end tests: lamp_over_temperature, lamps_silent, lamps_garbage,

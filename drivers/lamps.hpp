@@ -1,5 +1,7 @@
 #pragma once
 
+#include <optional>
+
 #include "drivers/device.hpp"
 
 namespace thermocell::drivers {
@@ -30,6 +32,9 @@ class Lamps : public Device {
   // Power to 0 %, completing only once a read-back confirms it.
   virtual void off(Deadline deadline, Completion<LampReadback> done) = 0;
   virtual LampReadback last_readback() const = 0;
+  // Set from an off the device did not confirm until one it confirms: the lamps may
+  // be on. The cell raises an alarm and refuses Reset meanwhile.
+  virtual std::optional<Fault> unconfirmed_off() const = 0;
 };
 
 }  // namespace thermocell::drivers

@@ -19,6 +19,7 @@ inline constexpr std::uint16_t kStatusBlockStart = 100;
 // Register 105, the warnings bit field (REGISTER_MAP.md).
 inline constexpr std::uint16_t kWarningInterlocksOpen = 1 << 0;
 inline constexpr std::uint16_t kWarningPlcHeartbeatStale = 1 << 1;
+inline constexpr std::uint16_t kWarningLampsOffUnconfirmed = 1 << 2;  // an alarm: Reset is refused
 inline constexpr std::uint16_t kStatusBlockSize = 10;
 
 enum class UnitMode : std::uint16_t { None = 0, Production = 1, Maintenance = 2, Manual = 3 };  // PackML unit modes

@@ -10,6 +10,7 @@ namespace {
 
 constexpr std::uint8_t kReadHoldingRegisters = 0x03;
 constexpr std::uint8_t kWriteMultipleRegisters = 0x10;
+constexpr const char* kDeadlinePassedUnsent = "the request's deadline passed before it could be sent";
 
 // Modbus exceptions in the vocabulary of the sequencer (drivers/device.hpp).
 FaultStatus status_of(modbus::ExceptionCode code) {
@@ -41,7 +42,8 @@ ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config
       link_(io, link_settings(config_)),
       keepalive_timer_(io),
       setpoint_timer_(io),
-      max_on_timer_(io) {
+      max_on_timer_(io),
+      off_check_timer_(io) {
   link_.set_handlers({[this] { reconnected(); }, [this](std::string_view bytes) { on_data(bytes); },
                       [this](const std::string& why) {
                         link_failed(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " dropped: " + why);
@@ -106,7 +108,7 @@ void ModbusLamps::pump() {
     if (clock_.now() >= queue_.front().deadline) {
       Transaction t = std::move(queue_.front());
       queue_.pop_front();
-      t.done(error(FaultStatus::Timeout, "the request's deadline passed before it could be sent"));
+      t.done(error(FaultStatus::Timeout, kDeadlinePassedUnsent));
       continue;
     }
     break;
@@ -317,6 +319,7 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
     next_setpoint_ = phase_reference_;
     exciting_ = true;
     setpoints_sent_ = 0;
+    late_in_a_row_ = 0;
     schedule_setpoint();
     return done(ExcitationStarted{phase_reference_});
   }
@@ -355,11 +358,20 @@ void ModbusLamps::schedule_setpoint() {
     next_setpoint_ += seconds(interval);
     write(config_.register_map.power_setpoint, value, next_setpoint_, [this, generation](Result<> r) {
       if (generation != generation_) return;
-      if (!r.ok()) {
-        if (exciting_) fault(r.error());
+      if (r.ok()) {
+        ++setpoints_sent_;
+        late_in_a_row_ = 0;
         return;
       }
-      ++setpoints_sent_;
+      // A setpoint that could not leave before the next one was due is skipped:
+      // the device holds the last one for another interval. Only a run of them,
+      // or a failed request, ends the excitation.
+      const bool late = r.error().status == FaultStatus::Timeout && r.error().detail == kDeadlinePassedUnsent;
+      if (late && ++late_in_a_row_ <= kMaxLateSetpointsInARow) {
+        ++setpoints_late_;
+        return;
+      }
+      if (exciting_) fault(r.error());
     });
     schedule_setpoint();
   });
@@ -375,23 +387,24 @@ void ModbusLamps::arm_max_on_time() {
   });
 }
 
-void ModbusLamps::off(Deadline deadline, Completion<LampReadback> done) {
+void ModbusLamps::off(Deadline deadline, Completion<LampReadback> user_done) {
   exciting_ = false;
   setpoint_timer_.cancel();
   max_on_timer_.cancel();
   readback_.commanded_pct = 0;
+  const auto done = [this, user_done = std::move(user_done)](Result<LampReadback> r) {
+    if (!r.ok()) {
+      off_not_confirmed(r.error());
+    } else if (unconfirmed_off_) {
+      logging::get("lamps")->info("the lamps' off is confirmed by the device; the alarm clears");
+      unconfirmed_off_.reset();
+    }
+    user_done(std::move(r));
+  };
   const LampRegisterMap& map = config_.register_map;
   const auto verify = [this, deadline, done]() {
-    // Verified off: the device reads back a zero setpoint (and a stopped generator).
-    const LampRegisterMap& m = config_.register_map;
-    read_registers(m.power_setpoint.address, 1, deadline, [this, deadline, done](auto setpoint) {
-      if (!setpoint.ok()) return done(setpoint.error());
-      const LampRegisterMap& rm = config_.register_map;
-      const double value = modbus::decode(rm.power_setpoint, setpoint.value().data(), rm.word_order);
-      if (value != 0) {
-        return done(error(FaultStatus::DeviceFault, "the device still holds setpoint " + std::to_string(value) +
-                                                         " % after the off command"));
-      }
+    confirm_off(deadline, [this, deadline, done](Result<> confirmed) {
+      if (!confirmed.ok()) return done(confirmed.error());
       poll_status(deadline, done);
     });
   };
@@ -401,6 +414,66 @@ void ModbusLamps::off(Deadline deadline, Completion<LampReadback> done) {
     write(*config_.register_map.run, 0, deadline, [verify, done](Result<> run) {
       if (!run.ok()) return done(run.error());
       verify();
+    });
+  });
+}
+
+void ModbusLamps::confirm_off(Deadline deadline, std::function<void(Result<>)> done) {
+  // Off at the device: it reads back a zero setpoint and, with a generator, a
+  // stopped sine. The actual power follows the filament's lag and is only recorded.
+  const LampRegisterMap& m = config_.register_map;
+  read_registers(m.power_setpoint.address, static_cast<std::uint16_t>(modbus::word_count(m.power_setpoint.type)), deadline,
+                 [this, deadline, done](auto setpoint) {
+                   if (!setpoint.ok()) return done(setpoint.error());
+                   const LampRegisterMap& rm = config_.register_map;
+                   const double value = modbus::decode(rm.power_setpoint, setpoint.value().data(), rm.word_order);
+                   if (value != 0) {
+                     return done(error(FaultStatus::DeviceFault, "the device still holds setpoint " + std::to_string(value) +
+                                                                      " % after the off command"));
+                   }
+                   if (!rm.run) return done(Done{});
+                   read_registers(rm.run->address, static_cast<std::uint16_t>(modbus::word_count(rm.run->type)), deadline,
+                                  [this, done](auto run) {
+                                    if (!run.ok()) return done(run.error());
+                                    const LampRegisterMap& r = config_.register_map;
+                                    if (modbus::decode(*r.run, run.value().data(), r.word_order) != 0) {
+                                      return done(error(FaultStatus::DeviceFault,
+                                                        "the device's sine generator still runs after the off command"));
+                                    }
+                                    done(Done{});
+                                  });
+                 });
+}
+
+// An off the device did not confirm: the lamps may be on. Silence lets the device's
+// communication watchdog switch them off (the keep-alive would feed it); every two
+// watchdog periods one read checks whether they are off now.
+void ModbusLamps::off_not_confirmed(const Fault& why) {
+  if (!unconfirmed_off_) {
+    logging::get("lamps")->error("the lamps' off is not confirmed ({}); stopping the keep-alive so that the device's "
+                                 "watchdog switches them off; Reset is refused until an off is confirmed",
+                                 why.to_string());
+  }
+  unconfirmed_off_ = error(FaultStatus::DeviceFault, "off not confirmed: " + why.detail);
+  keepalive_active_ = false;
+  keepalive_timer_.cancel();
+  schedule_off_check();
+}
+
+void ModbusLamps::schedule_off_check() {
+  off_check_timer_.expires_after(std::chrono::milliseconds(2 * config_.watchdog_ms));
+  off_check_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || !unconfirmed_off_) return;
+    if (!link_.up()) return schedule_off_check();  // reconnected() switches off and confirms
+    confirm_off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [this](Result<> r) {
+      if (!unconfirmed_off_) return;
+      if (r.ok()) {
+        logging::get("lamps")->info("the lamps are off at the device (its watchdog); the alarm clears");
+        unconfirmed_off_.reset();
+        return;
+      }
+      unconfirmed_off_ = error(FaultStatus::DeviceFault, "off not confirmed: " + r.error().detail);
+      schedule_off_check();
     });
   });
 }

@@ -32,9 +32,14 @@ class ModbusLamps final : public Lamps {
   void start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) override;
   void off(Deadline deadline, Completion<LampReadback> done) override;
   LampReadback last_readback() const override { return readback_; }
+  std::optional<Fault> unconfirmed_off() const override { return unconfirmed_off_; }
 
   // Setpoints sent since start (setpoint profile), for the record.
   std::uint64_t setpoints_sent() const { return setpoints_sent_; }
+  // Setpoints skipped because the one before was still in flight when they were due.
+  std::uint64_t setpoints_late() const { return setpoints_late_; }
+  // More skipped in a row end the run: the device would hold one value too long.
+  static constexpr int kMaxLateSetpointsInARow = 5;
   // Reconnections after a dropped link (each leaves the lamps off and the driver Inactive).
   std::uint64_t reconnects() const { return reconnects_; }
 
@@ -74,6 +79,9 @@ class ModbusLamps final : public Lamps {
   void schedule_keepalive();
   void schedule_setpoint();
   void arm_max_on_time();
+  void confirm_off(Deadline deadline, std::function<void(Result<>)> done);
+  void off_not_confirmed(const Fault& why);
+  void schedule_off_check();
   void fault(const Fault& error);
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Lamps, status, std::move(detail)}; }
 
@@ -90,6 +98,8 @@ class ModbusLamps final : public Lamps {
   AsioTimer keepalive_timer_;
   AsioTimer setpoint_timer_;
   AsioTimer max_on_timer_;  // ends a run at its maximum on-time, in both profiles
+  AsioTimer off_check_timer_;
+  std::optional<Fault> unconfirmed_off_;
   std::uint64_t generation_ = 0;  // bumped when the link drops: stale timer callbacks see it and stop
   Clock::time_point sent_at_;     // of the request in flight
   Clock::duration min_round_trip_ = Clock::duration::max();
@@ -101,6 +111,8 @@ class ModbusLamps final : public Lamps {
   Clock::time_point next_setpoint_;
   Clock::time_point excitation_deadline_;
   std::uint64_t setpoints_sent_ = 0;
+  std::uint64_t setpoints_late_ = 0;
+  int late_in_a_row_ = 0;
   std::uint64_t reconnects_ = 0;
   LampReadback readback_;
 };

@@ -112,7 +112,16 @@ void LampSimulator::serve() {
       } else if (length > 0) {
         const auto now = clock_.now();
         step(now);  // registers current before the reply
-        modbus_reply(ctx(context_), query.data(), length, regs(mapping_));
+        modbus_mapping_t* m = regs(mapping_);
+        const double setpoint_before = read_value(m, map_.power_setpoint, map_.word_order);
+        const double run_before = map_.run ? read_value(m, *map_.run, map_.word_order) : 0;
+        modbus_reply(ctx(context_), query.data(), length, m);
+        if (ignore_off_) {
+          if (read_value(m, map_.power_setpoint, map_.word_order) == 0) {
+            write_value(m, map_.power_setpoint, setpoint_before, map_.word_order);
+          }
+          if (map_.run && read_value(m, *map_.run, map_.word_order) == 0) write_value(m, *map_.run, run_before, map_.word_order);
+        }
         ++telegrams_;
         const int function = query[static_cast<std::size_t>(modbus_get_header_length(ctx(context_)))];
         if (function == 0x06 || function == 0x10) {

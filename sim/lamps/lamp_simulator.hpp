@@ -55,6 +55,10 @@ class LampSimulator {
   void set_device_fault(bool on) { device_fault_ = on; }
   // Garbage: every request is answered with Modbus exception 4 (server device failure).
   void set_link_fault(LinkFault fault) { link_fault_ = fault; }
+  // A welded contactor or a firmware that acknowledges an off and keeps the power:
+  // writes of 0 to the setpoint and the generator's run are answered and ignored.
+  // The communication watchdog still works.
+  void set_ignore_off(bool on) { ignore_off_ = on; }
   // Closes every client connection (a controller restarting); it accepts new ones.
   void drop_clients() { drop_clients_ = true; }
 
@@ -82,6 +86,7 @@ class LampSimulator {
   std::atomic<bool> device_fault_{false};
   std::atomic<LinkFault> link_fault_{LinkFault::None};
   std::atomic<bool> drop_clients_{false};
+  std::atomic<bool> ignore_off_{false};
   std::atomic<std::uint64_t> telegrams_{0};
   std::atomic<std::uint64_t> watchdog_trips_{0};
 

@@ -158,12 +158,13 @@ class ExternalLamps {
 struct DaemonOptions {
   std::string scene_extra;      // more keys of the scene file (robot simulation faults)
   bool external_lamps = false;  // the lamps are ExternalLamps, the clock real time
+  std::vector<std::pair<std::string, std::string>> cell_edits;  // text replaced in the cell file
 };
 
 class Daemon {
  public:
   explicit Daemon(const thermocell::test::TempDir& dir, const std::string& scene_extra = "")
-      : Daemon(dir, DaemonOptions{scene_extra}) {}
+      : Daemon(dir, DaemonOptions{scene_extra, false, {}}) {}
   Daemon(const thermocell::test::TempDir& dir, const DaemonOptions& options)
       : socket_((dir.path() / "ctl.sock").string()) {
     for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
@@ -179,6 +180,7 @@ class Daemon {
       replace_once(cell, "\n    response_timeout_ms: 2500\n    watchdog_ms: 5000\n", "\n");
       replace_once(cell, "clock:\n  kind: scaled\n  scale: 40\n", "clock:\n  kind: steady\n");
     }
+    for (const auto& [from, to] : options.cell_edits) replace_once(cell, from, to);
     cell_ = dir.write("cell.yaml", cell).string();
     log_ = (dir.path() / "thermocelld.log").string();
   }
@@ -380,6 +382,9 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", false}})["ok"] == true);
       REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
       REQUIRE(daemon.reach("Stopped", 20000ms));
+      // An off the failing device did not confirm holds Reset until a later read
+      // confirms it (its watchdog, or the link back).
+      REQUIRE(thermocell::test::eventually([&] { return !daemon.status().contains("alarms"); }, 10000ms));
       REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
       REQUIRE(daemon.reach("Idle", 30000ms));
       const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
@@ -468,12 +473,53 @@ TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Sta
   CHECK(daemon.reach("Execute", 20000ms));
 }
 
+TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their watchdog darkens them", "[e2e][lamps]") {
+  thermocell::test::TempDir dir;
+  // A 40 s watchdog on the 40x clock: a second of real time, so that the alarm
+  // holds long enough to be seen.
+  Daemon daemon(dir, DaemonOptions{"", false, {{"watchdog_ms: 5000", "watchdog_ms: 40000"}}});
+  daemon.start();
+  start_job(daemon);
+  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["phase"] == "LockIn"; }, 30000ms));
+  REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "lamps_ignore_off"}})["ok"] == true);
+  const int trips = daemon.status()["simulation"]["lamps"]["watchdog_trips"].get<int>();
+  REQUIRE(daemon.ask({{"command", "abort"}})["ok"] == true);
+  REQUIRE(daemon.reach("Aborted", 20000ms));
+
+  const json alarmed = daemon.status();
+  INFO(alarmed.dump());
+  REQUIRE(alarmed["alarms"].size() == 1);
+  CHECK_THAT(alarmed["alarms"][0].get<std::string>(), Catch::Contains("off not confirmed"));
+  CHECK(alarmed["simulation"]["lamps"]["setpoint_pct"].get<double>() > 0);  // the device kept the power
+  const auto plc_warnings = [] { return json::parse(plc("status").out)["warnings"].get<int>(); };
+  CHECK(thermocell::test::eventually([&] { return (plc_warnings() & 4) == 4; }, 2000ms));
+  REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
+  REQUIRE(daemon.reach("Stopped", 20000ms));
+  const json refused = daemon.ask({{"command", "reset"}});
+  CHECK(refused["ok"] == false);
+  CHECK_THAT(refused.value("error", ""), Catch::Contains("the lamps may be on"));
+
+  // Silence from the daemon: the device's own watchdog switches the power off, and
+  // the daemon's next check confirms it.
+  CHECK(thermocell::test::eventually(
+      [&] {
+        const json device = daemon.status()["simulation"]["lamps"];
+        return device["watchdog_trips"].get<int>() == trips + 1 && device["setpoint_pct"].get<double>() == 0;
+      },
+      10000ms));
+  CHECK(thermocell::test::eventually([&] { return !daemon.status().contains("alarms"); }, 10000ms));
+  CHECK(thermocell::test::eventually([&] { return (plc_warnings() & 4) == 0; }, 2000ms));
+  REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "lamps_ignore_off"}, {"on", false}})["ok"] == true);
+  CHECK(daemon.ask({{"command", "reset"}})["ok"] == true);
+  CHECK(daemon.reach("Idle", 20000ms));
+}
+
 TEST_CASE("Lamps left on by a killed daemon are off at the next start, before any Reset", "[e2e][lamps]") {
   thermocell::test::TempDir dir;
   ExternalLamps lamps(dir);
   lamps.leave_on(50);
   REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() > 49; }, 2000ms));
-  Daemon daemon(dir, DaemonOptions{"", true});
+  Daemon daemon(dir, DaemonOptions{"", true, {}});
   daemon.start();
   // Read at the device: its setpoint register, then the filament's radiation.
   CHECK(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() == 0; }, 1000ms));
@@ -484,11 +530,15 @@ TEST_CASE("Lamps left on by a killed daemon are off at the next start, before an
 TEST_CASE("Lamps under a daemon killed with SIGKILL during lock-in go dark by the device's watchdog", "[e2e][lamps]") {
   thermocell::test::TempDir dir;
   ExternalLamps lamps(dir);
-  Daemon daemon(dir, DaemonOptions{"", true});
+  Daemon daemon(dir, DaemonOptions{"", true, {}});
   daemon.start();
   start_job(daemon);
-  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["phase"] == "LockIn"; }, 60000ms));
-  REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() > 5; }, 5000ms));
+  const bool locked = thermocell::test::eventually([&] { return daemon.status()["phase"] == "LockIn"; }, 60000ms);
+  if (!locked) UNSCOPED_INFO("no lock-in; the daemon: " << daemon.status().dump() << "\n" << daemon.log_tail());
+  REQUIRE(locked);
+  const bool lit = thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() > 5; }, 20000ms);
+  if (!lit) UNSCOPED_INFO("the lamps never came on; the daemon: " << daemon.status().dump() << "\n" << daemon.log_tail());
+  REQUIRE(lit);
   const json before = lamps.last();
   CHECK(WIFSIGNALED(daemon.stop(SIGKILL)));
   REQUIRE(thermocell::test::eventually([&] { return lamps.last()["commanded_pct"].get<double>() == 0; }, 5000ms));

@@ -109,6 +109,7 @@ class SceneDevices {
       later<drivers::LampReadback>(std::move(d), drivers::LampReadback{});
     }
     drivers::LampReadback last_readback() const override { return {}; }
+    std::optional<Fault> unconfirmed_off() const override { return std::nullopt; }
     double power(Clock::time_point t) const {
       const std::lock_guard lock(mutex);
       if (!on || t < t0) return 0;

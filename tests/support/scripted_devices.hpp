@@ -89,6 +89,7 @@ class ScriptedDevices {
     }
     void off(drivers::Deadline, drivers::Completion<drivers::LampReadback> d) override { hold("off", offed, std::move(d)); }
     drivers::LampReadback last_readback() const override { return {}; }
+    std::optional<Fault> unconfirmed_off() const override { return std::nullopt; }
     Pending<drivers::ExcitationStarted> started;
     Pending<drivers::LampReadback> offed;
   };

@@ -18,7 +18,15 @@ namespace {
 
 [[noreturn]] void fail(const fs::path& file, const std::string& what) { throw std::runtime_error(file.string() + ": " + what); }
 
+// 4 GiB: a part of tens of millions of triangles; a larger file is a mistake.
+constexpr std::uintmax_t kMaxMeshFileBytes = 4ull << 30;
+
 std::string read_all(const fs::path& file) {
+  std::error_code ec;
+  const auto size = fs::file_size(file, ec);
+  if (!ec && size > kMaxMeshFileBytes) {
+    fail(file, "the mesh file has " + std::to_string(size) + " bytes, more than the 4 GiB a part mesh may have");
+  }
   std::ifstream in(file, std::ios::binary);
   if (!in) fail(file, "cannot open the mesh file");
   std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -137,30 +145,49 @@ struct PlyElement {
   std::vector<PlyProperty> properties;
 };
 
-LoadedMesh load_ply(const fs::path& file) {
-  const std::string data = read_all(file);
+struct PlyHeader {
+  std::string format;
+  std::vector<PlyElement> elements;
+  std::size_t body_offset = 0;
+};
+
+// The header, checked before anything is allocated from it: one element of each
+// name, counts that the body can hold, x y z on the vertices.
+PlyHeader read_ply_header(const std::string& data, const fs::path& file) {
   const auto header_end = data.find("end_header\n");
   if (data.rfind("ply", 0) != 0 || header_end == std::string::npos) fail(file, "not a PLY file (no 'ply' ... 'end_header')");
+  PlyHeader h;
+  h.body_offset = header_end + std::string("end_header\n").size();
   std::istringstream header(data.substr(0, header_end));
-  std::string line, format;
-  std::vector<PlyElement> elements;
+  std::string line;
   int number = 0;
+  const auto at = [&](const std::string& what) { return "header line " + std::to_string(number) + ": " + what; };
   while (std::getline(header, line)) {
     ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream words(line);
     std::string word;
     words >> word;
     if (word == "format") {
-      words >> format;
-      if (format != "ascii" && format != "binary_little_endian") {
-        fail(file, "header line " + std::to_string(number) + ": format '" + format + "' is not supported (ascii, binary_little_endian)");
+      words >> h.format;
+      if (h.format != "ascii" && h.format != "binary_little_endian") {
+        fail(file, at("format '" + h.format + "' is not supported (ascii, binary_little_endian)"));
       }
     } else if (word == "element") {
       PlyElement e;
-      words >> e.name >> e.count;
-      elements.push_back(e);
+      std::string count;
+      words >> e.name >> count;
+      if (e.name.empty() || count.empty() || count.find_first_not_of("0123456789") != std::string::npos ||
+          count.size() > 12) {
+        fail(file, at("expected 'element NAME COUNT' with a whole count below 10^12"));
+      }
+      e.count = std::stoull(count);
+      for (const auto& other : h.elements) {
+        if (other.name == e.name) fail(file, at("element '" + e.name + "' appears twice"));
+      }
+      h.elements.push_back(e);
     } else if (word == "property") {
-      if (elements.empty()) fail(file, "header line " + std::to_string(number) + ": property before any element");
+      if (h.elements.empty()) fail(file, at("property before any element"));
       PlyProperty p;
       words >> p.type;
       if (p.type == "list") {
@@ -168,11 +195,55 @@ LoadedMesh load_ply(const fs::path& file) {
         p.count_type = ply_type(p.list_count, file);
       }
       words >> p.name;
+      if (p.name.empty()) fail(file, at("a property without a name"));
       p.value_type = ply_type(p.type, file);
-      elements.back().properties.push_back(p);
+      for (const auto& other : h.elements.back().properties) {
+        if (other.name == p.name) fail(file, at("property '" + p.name + "' appears twice in '" + h.elements.back().name + "'"));
+      }
+      h.elements.back().properties.push_back(p);
     }
   }
-  if (format.empty()) fail(file, "no format line in the header");
+  if (h.format.empty()) fail(file, "no format line in the header");
+  // Every value takes at least one byte in binary, two characters in ASCII (a
+  // digit and a separator): counts the body cannot hold are refused before any
+  // array is sized from them.
+  const std::size_t body = data.size() - h.body_offset;
+  const std::size_t per_value = h.format == "ascii" ? 2 : 1;
+  std::size_t needed = 0;
+  for (const PlyElement& e : h.elements) {
+    std::size_t bytes_per_item = 0;
+    for (const PlyProperty& prop : e.properties) {
+      bytes_per_item += h.format == "ascii" ? per_value : type_size(prop.list_count.empty() ? prop.value_type : prop.count_type);
+    }
+    if (bytes_per_item > 0 && e.count > (body - std::min(body, needed)) / bytes_per_item) {
+      fail(file, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the " +
+                     std::to_string(body) + " bytes after the header can hold");
+    }
+    needed += e.count * bytes_per_item;
+  }
+  for (const PlyElement& e : h.elements) {
+    if (e.name != "vertex") continue;
+    for (const char* axis : {"x", "y", "z"}) {
+      const bool present = std::any_of(e.properties.begin(), e.properties.end(),
+                                       [&](const PlyProperty& prop) { return prop.name == axis && prop.list_count.empty(); });
+      if (!present) fail(file, std::string("the vertex element has no scalar property '") + axis + "'");
+    }
+  }
+  return h;
+}
+
+// A list count or a vertex index: a whole number in [0, limit].
+std::uint32_t whole_number(double v, double limit, const fs::path& file, const std::string& where, const char* what) {
+  if (!std::isfinite(v) || v < 0 || v > limit || v != std::floor(v)) {
+    fail(file, where + ": " + what + " " + std::to_string(v) + " is not a whole number in [0, " + std::to_string(limit) + "]");
+  }
+  return static_cast<std::uint32_t>(v);
+}
+
+LoadedMesh load_ply(const fs::path& file) {
+  const std::string data = read_all(file);
+  PlyHeader header = read_ply_header(data, file);
+  std::vector<PlyElement>& elements = header.elements;
   LoadedMesh out;
   Mesh& mesh = out.mesh;
   bool have_normals = false;
@@ -203,9 +274,9 @@ LoadedMesh load_ply(const fs::path& file) {
       if (have_normals) mesh.normals.resize(e.count);
     }
   }
-  const char* p = data.data() + header_end + std::string("end_header\n").size();
+  const char* p = data.data() + header.body_offset;
   const char* end = data.data() + data.size();
-  const bool ascii = format == "ascii";
+  const bool ascii = header.format == "ascii";
   std::istringstream text(ascii ? std::string(p, end) : std::string());
   const auto next_value = [&](PlyType type, const PlyElement& e, std::size_t i) {
     if (ascii) {
@@ -213,7 +284,7 @@ LoadedMesh load_ply(const fs::path& file) {
       if (!(text >> v)) fail(file, e.name + " " + std::to_string(i) + ": expected a number");
       return v;
     }
-    if (p + type_size(type) > end) fail(file, e.name + " " + std::to_string(i) + ": the file ends early");
+    if (type_size(type) > static_cast<std::size_t>(end - p)) fail(file, e.name + " " + std::to_string(i) + ": the file ends early");
     return read_binary(p, type);
   };
   std::vector<std::uint32_t> items;
@@ -221,11 +292,15 @@ LoadedMesh load_ply(const fs::path& file) {
     for (std::size_t i = 0; i < e.count; ++i) {
       for (const auto& prop : e.properties) {
         if (!prop.list_count.empty()) {
-          const auto n = static_cast<std::size_t>(next_value(prop.count_type, e, i));
+          const std::string where = e.name + " " + std::to_string(i);
+          // A list cannot be longer than what is left of the file.
+          const auto bytes_left = static_cast<std::size_t>(end - p);
+          const double left = static_cast<double>(ascii ? bytes_left : bytes_left / type_size(prop.value_type));
+          const std::size_t n = whole_number(next_value(prop.count_type, e, i), left, file, where, "list count");
           items.resize(n);
-          for (auto& item : items) item = static_cast<std::uint32_t>(next_value(prop.value_type, e, i));
+          for (auto& item : items) item = whole_number(next_value(prop.value_type, e, i), 4294967295.0, file, where, "vertex index");
           if (prop.slot == 7) {
-            if (n < 3) fail(file, e.name + " " + std::to_string(i) + ": a face with " + std::to_string(n) + " vertices");
+            if (n < 3) fail(file, where + ": a face with " + std::to_string(n) + " vertices");
             for (std::size_t k = 1; k + 1 < n; ++k) mesh.triangles.push_back({items[0], items[k], items[k + 1]});
           }
           continue;

@@ -108,3 +108,49 @@ TEST_CASE("Bad mesh files say what is wrong", "[mesh][io]") {
                                                    "property list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 2\n")),
                     Catch::Contains("a face refers to vertex 1 of 1"));
 }
+
+TEST_CASE("Hostile PLY and STL files are refused, naming the file and the place, before they allocate", "[mesh][io]") {
+  test::TempDir dir;
+  const std::string vertex_header = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                    "property float z\n";
+  const std::string face_header = "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::string vertices = "0 0 0\n1 0 0\n0 1 0\n";
+  const auto refused = [&](const std::string& name, const std::string& text) {
+    const auto file = dir.write(name, text);
+    try {
+      load_mesh(file);
+    } catch (const std::runtime_error& e) {
+      CHECK_THAT(e.what(), Catch::StartsWith(file.string() + ": "));
+      return std::string(e.what());
+    }
+    FAIL("accepted " << name);
+    return std::string();
+  };
+  // The first count filled an array sized from the second.
+  CHECK_THAT(refused("twice.ply", vertex_header + "element vertex 1\nproperty float x\n" + face_header + vertices + "3 0 1 2\n"),
+             Catch::Contains("element 'vertex' appears twice"));
+  CHECK_THAT(refused("huge.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\n"
+                                 "property float y\nproperty float z\nend_header\n" + std::string(64, '\0')),
+             Catch::Contains("claims 4000000000 items, more than the 64 bytes"));
+  CHECK_THAT(refused("negative.ply", "ply\nformat ascii 1.0\nelement vertex -1\nend_header\n"),
+             Catch::Contains("header line 3: expected 'element NAME COUNT'"));
+  CHECK_THAT(refused("index.ply", vertex_header + face_header + vertices + "3 0 -1 2\n"),
+             Catch::Contains("face 0: vertex index -1"));
+  CHECK_THAT(refused("fraction.ply", vertex_header + face_header + vertices + "3 0 1.5 2\n"),
+             Catch::Contains("face 0: vertex index 1.5"));
+  CHECK_THAT(refused("long-list.ply", vertex_header + face_header + vertices + "4000000000 0 1 2\n"),
+             Catch::Contains("face 0: list count 4000000000"));
+  CHECK_THAT(refused("no-z.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n" + face_header +
+                                     "0 0\n1 0\n0 1\n3 0 1 2\n"),
+             Catch::Contains("the vertex element has no scalar property 'z'"));
+  CHECK_THAT(refused("short.ply", vertex_header + face_header + "0 0 0\n1 0"), Catch::Contains("claims 3 items"));
+  CHECK_THAT(refused("word.ply", vertex_header + face_header + "0 0 0\n1 0 0\n0 1 x\n3 0 1 2\n"),
+             Catch::Contains("vertex 2: expected a number"));
+  CHECK_THAT(refused("twice-x.ply", vertex_header + "property float x\n" + face_header + vertices),
+             Catch::Contains("property 'x' appears twice in 'vertex'"));
+  CHECK_THAT(refused("bad.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2\nendloop\nendfacet\nendsolid\n"),
+             Catch::Contains("a vertex without three numbers"));
+  CHECK_THAT(refused("nan.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1e39 0\n"
+                                "endloop\nendfacet\nendsolid\n"),
+             Catch::Contains("facet 0"));
+}

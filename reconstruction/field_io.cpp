@@ -36,10 +36,13 @@ cv::Mat read_tiff(const fs::path& file, const CameraIntrinsics& camera) {
 
 }  // namespace
 
+// Encoded in memory and written through write_atomically, so that a full disk or
+// an I/O error is named by its errno and the image is on the disk (fsynced) once
+// this returns; imwrite says only that it failed.
 void write_float_tiff(const fs::path& file, const cv::Mat& image) {
-  const fs::path temporary = file.string() + ".tmp.tiff";
-  if (!cv::imwrite(temporary.string(), image)) throw std::runtime_error(temporary.string() + ": cannot write");
-  fs::rename(temporary, file);
+  std::vector<std::uint8_t> encoded;
+  if (!cv::imencode(".tiff", image, encoded)) throw std::runtime_error(file.string() + ": cannot encode the image as TIFF");
+  write_atomically(file, std::string_view(reinterpret_cast<const char*>(encoded.data()), encoded.size()));
 }
 
 void write_field(const fs::path& dir, const FieldData& field) {

@@ -8,16 +8,20 @@ target_compile_definitions(thermocell_test_support PUBLIC THERMOCELL_SOURCE_DIR=
 
 # One executable per layer under test; ctest sees every Catch2 test case.
 # SERIAL: the tests time real network peers (phase reference within 1 ms,
-# watchdogs), so they do not share the two cores with other tests.
+# watchdogs), so they do not share the two cores with other tests. A test that
+# cannot run here (a tmpfs needs root) prints THERMOCELL-SKIP: and ctest reports
+# it skipped.
 function(thermocell_test name)
   cmake_parse_arguments(ARG "SERIAL" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   thermocell_target_defaults(${name})
   target_link_libraries(${name} PRIVATE thermocell_test_support ${ARG_LIBS})
   if(ARG_SERIAL)
-    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE
+      SKIP_REGULAR_EXPRESSION "THERMOCELL-SKIP:")
   else()
-    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120)
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120
+      SKIP_REGULAR_EXPRESSION "THERMOCELL-SKIP:")
   endif()
 endfunction()
 
@@ -95,3 +99,4 @@ thermocell_test(e2e_tests SERIAL
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"
   THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(e2e_tests thermocelld thermocell-sim)
+add_subdirectory(fuzz)

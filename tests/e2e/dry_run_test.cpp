@@ -15,11 +15,15 @@
 #include <nlohmann/json.hpp>
 
 #include <modbus/modbus.h>
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <csignal>
+#include <cstring>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -471,6 +475,58 @@ TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Sta
   INFO(started.dump());
   CHECK(started["ok"] == true);
   CHECK(daemon.reach("Execute", 20000ms));
+}
+
+// A small filesystem of the test's own (tmpfs, so root is needed; without it the
+// case says so and ctest reports it skipped, not passed).
+TEST_CASE("A full disk ends the field safe with a storage fault, and the job resumes once space is back", "[e2e][storage]") {
+  thermocell::test::TempDir dir;
+  const fs::path jobs = dir.path() / "jobs";
+  fs::create_directories(jobs);
+  if (::mount("tmpfs", jobs.c_str(), "tmpfs", 0, "size=48m") != 0) {
+    std::cout << "THERMOCELL-SKIP: cannot mount a 48 MiB tmpfs on " << jobs.string() << " (" << std::strerror(errno)
+              << "; needs root): the full-disk case did not run\n";
+    return;
+  }
+  struct Unmount {
+    fs::path at;
+    ~Unmount() { ::umount2(at.c_str(), MNT_DETACH); }
+  } unmount{jobs};
+  const std::string root_line = "jobs_root: " + jobs.string() + "\n";
+  Daemon daemon(dir, DaemonOptions{"", false, {{root_line, root_line + "  min_free_gb: 0\n"}}});
+  daemon.start();
+  const std::string id = start_job(daemon);
+  REQUIRE(thermocell::test::eventually(
+      [&] {
+        const json s = daemon.status();
+        return s["current_field"] == 2 && s["phase"] == "LockIn";
+      },
+      30000ms));
+  // Fill what is left, as another writer on the same disk would.
+  {
+    std::ofstream filler(jobs / "filler", std::ios::binary);
+    const std::string chunk(1 << 20, 'x');
+    while (filler.write(chunk.data(), static_cast<std::streamsize>(chunk.size())) && filler.flush()) {
+    }
+  }
+  REQUIRE(daemon.reach("Aborted", 30000ms));
+  const json s = daemon.status();
+  INFO(s.dump());
+  CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::StartsWith("storage"));
+  CHECK_THAT(s["stop_reason"].get<std::string>(), Catch::Contains("No space left on device"));
+  CHECK(lamps_dark(daemon));
+  CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
+
+  fs::remove(jobs / "filler");
+  REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
+  REQUIRE(daemon.reach("Stopped", 20000ms));
+  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  REQUIRE(daemon.reach("Idle", 30000ms));
+  const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
+  INFO(resumed.dump());
+  REQUIRE(resumed["ok"] == true);
+  REQUIRE(daemon.reach("Complete", 60000ms));
+  check_report(daemon.job(id)["report"]);
 }
 
 TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their watchdog darkens them", "[e2e][lamps]") {

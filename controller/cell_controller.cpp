@@ -303,8 +303,10 @@ json CellController::status() const {
 json CellController::jobs() const {
   json list = json::array();
   for (const JobSummary& j : store_.list()) {
-    list.push_back({{"id", j.id}, {"plan", j.plan_name}, {"last_event", j.last_event}, {"fields_total", j.fields_total},
-                    {"fields_complete", j.fields_complete}, {"resumable", j.resumable}});
+    json entry = {{"id", j.id}, {"plan", j.plan_name}, {"last_event", j.last_event}, {"fields_total", j.fields_total},
+                  {"fields_complete", j.fields_complete}, {"resumable", j.resumable}};
+    if (!j.damaged.empty()) entry["damaged"] = j.damaged;
+    list.push_back(std::move(entry));
   }
   return {{"ok", true}, {"jobs", list}};
 }

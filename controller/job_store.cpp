@@ -1,5 +1,7 @@
 #include "controller/job_store.hpp"
 
+#include <optional>
+
 #include "core/durable_file.hpp"
 
 #include <fcntl.h>
@@ -166,9 +168,18 @@ std::vector<JobSummary> JobStore::list() const {
   std::vector<JobSummary> jobs;
   for (const auto& entry : fs::directory_iterator(root_)) {
     if (!entry.is_directory() || !fs::exists(entry.path() / "journal.jsonl")) continue;
-    const Job job(entry.path(), entry.path().filename().string(), true);
     JobSummary s;
-    s.id = job.id();
+    s.id = entry.path().filename().string();
+    // One damaged job is listed as such; it never hides the others.
+    std::optional<Job> opened;
+    try {
+      opened.emplace(entry.path(), s.id, true);
+    } catch (const std::exception& e) {
+      s.damaged = e.what();
+      jobs.push_back(s);
+      continue;
+    }
+    const Job& job = *opened;
     s.last_event = job.last_event();
     const auto& records = job.records();
     if (!records.empty()) {

@@ -89,6 +89,7 @@ struct JobSummary {
   std::size_t fields_total = 0;
   std::size_t fields_complete = 0;
   bool resumable = false;  // started, not complete
+  std::string damaged;     // why the journal cannot be read; empty when it can
 };
 
 class JobStore {

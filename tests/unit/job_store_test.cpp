@@ -89,6 +89,25 @@ TEST_CASE("Job store: a journal line cut by a crash is dropped, damage elsewhere
   }
 }
 
+TEST_CASE("Job store: a damaged job is listed as damaged, with the reason, beside the others", "[jobs]") {
+  test::TempDir dir;
+  JobStore store(dir.path() / "jobs");
+  const ManualClock clock;
+  const Job first = store.create(kPlan, "first", {1}, clock.now(), 1797163200);
+  const Job broken = store.create(kPlan, "broken", {1}, clock.now(), 1797163201);
+  const Job last = store.create(kPlan, "last", {1}, clock.now(), 1797163202);
+  std::ofstream(broken.dir() / "journal.jsonl") << "not json\n{\"event\":\"created\"}\n";
+  const auto jobs = store.list();
+  REQUIRE(jobs.size() == 3);
+  CHECK(jobs[0].id == first.id());
+  CHECK(jobs[0].damaged.empty());
+  CHECK(jobs[1].id == broken.id());
+  CHECK_THAT(jobs[1].damaged, Catch::Contains("journal.jsonl:1: a damaged journal record"));
+  CHECK_FALSE(jobs[1].resumable);
+  CHECK(jobs[2].id == last.id());
+  CHECK(jobs[2].resumable);
+}
+
 TEST_CASE("Job store: files are replaced whole, never left half written", "[jobs]") {
   test::TempDir dir;
   const fs::path file = dir.path() / "report.json";

@@ -63,8 +63,11 @@ bool number(pugi::xml_node node, const char* name, double& out, std::string& err
 bool integer(pugi::xml_node node, const char* name, long long& out, std::string& error) {
   double v = 0;
   if (!number(node, name, v, error)) return false;
-  if (v != std::floor(v)) {
-    error = std::string("<") + node.name() + "> " + name + " is not a whole number";
+  // 2^53: beyond it a double no longer holds every whole number, and a cast of a
+  // larger one is undefined.
+  constexpr double kLargest = 9007199254740992.0;
+  if (v != std::floor(v) || std::abs(v) > kLargest) {
+    error = std::string("<") + node.name() + "> " + name + " is not a whole number within +-2^53";
     return false;
   }
   out = static_cast<long long>(v);

@@ -178,8 +178,16 @@ void accumulate_tail(const Pixel* batch, std::size_t pixels, std::size_t start, 
   }
 }
 
+// GCC clones this for AVX2 and picks the clone at load time; clang (the fuzz
+// build) does not clone templates, and gets the default code.
+#if defined(__clang__)
+#define THERMOCELL_AVX2_CLONES
+#else
+#define THERMOCELL_AVX2_CLONES __attribute__((target_clones("avx2", "default")))
+#endif
+
 template <class Pixel>
-__attribute__((target_clones("avx2", "default"))) void accumulate_batch(const Pixel* batch, std::size_t pixels,
+THERMOCELL_AVX2_CLONES void accumulate_batch(const Pixel* batch, std::size_t pixels,
                                                                         int count, const float* reference,
                                                                         const float* tau, const float* cosine,
                                                                         const float* sine, double* sums) {

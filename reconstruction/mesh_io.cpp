@@ -33,8 +33,20 @@ std::string read_all(const fs::path& file) {
   return data;
 }
 
-LoadedMesh load_stl(const fs::path& file) {
-  const std::string data = read_all(file);
+// 10 km: no part is larger, and welding divides by 1e-4 mm cells, which must fit a long.
+constexpr float kMaxCoordinateMm = 1e7f;
+
+void check_coordinates(const Mesh& mesh, const fs::path& file) {
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3f& v = mesh.vertices[i];
+    if (!v.allFinite()) fail(file, "vertex " + std::to_string(i) + ": a coordinate is not a finite number");
+    if (v.cwiseAbs().maxCoeff() > kMaxCoordinateMm) {
+      fail(file, "vertex " + std::to_string(i) + ": a coordinate is beyond +-1e7 mm (10 km)");
+    }
+  }
+}
+
+LoadedMesh load_stl(const std::string& data, const fs::path& file) {
   LoadedMesh out;
   Mesh& mesh = out.mesh;
   std::uint32_t count = 0;
@@ -75,9 +87,7 @@ LoadedMesh load_stl(const fs::path& file) {
     }
   }
   if (mesh.triangles.empty()) fail(file, "no triangles");
-  for (const auto& v : mesh.vertices) {
-    if (!v.allFinite()) fail(file, "a vertex coordinate is not a finite number");
-  }
+  check_coordinates(mesh, file);
   weld_vertices(mesh, 1e-4f);
   return out;
 }
@@ -240,8 +250,7 @@ std::uint32_t whole_number(double v, double limit, const fs::path& file, const s
   return static_cast<std::uint32_t>(v);
 }
 
-LoadedMesh load_ply(const fs::path& file) {
-  const std::string data = read_all(file);
+LoadedMesh load_ply(const std::string& data, const fs::path& file) {
   PlyHeader header = read_ply_header(data, file);
   std::vector<PlyElement>& elements = header.elements;
   LoadedMesh out;
@@ -319,9 +328,7 @@ LoadedMesh load_ply(const fs::path& file) {
       if (v >= mesh.vertices.size()) fail(file, "a face refers to vertex " + std::to_string(v) + " of " + std::to_string(mesh.vertices.size()));
     }
   }
-  for (const auto& v : mesh.vertices) {
-    if (!v.allFinite()) fail(file, "a vertex coordinate is not a finite number");
-  }
+  check_coordinates(mesh, file);
   if (!have_normals) compute_normals(mesh);
   return out;
 }
@@ -332,9 +339,14 @@ LoadedMesh load_mesh(const fs::path& file) {
   std::string ext = file.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (!fs::is_regular_file(file)) fail(file, "no such mesh file");
-  if (ext == ".stl") return load_stl(file);
-  if (ext == ".ply") return load_ply(file);
-  fail(file, "unknown mesh format '" + ext + "' (expected .stl or .ply)");
+  if (ext != ".stl" && ext != ".ply") fail(file, "unknown mesh format '" + ext + "' (expected .stl or .ply)");
+  return load_mesh_data(read_all(file), ext, file);
+}
+
+LoadedMesh load_mesh_data(const std::string& data, std::string_view extension, const fs::path& file) {
+  if (extension == ".stl") return load_stl(data, file);
+  if (extension == ".ply") return load_ply(data, file);
+  fail(file, "unknown mesh format '" + std::string(extension) + "' (expected .stl or .ply)");
 }
 
 Rgb ColorMap::operator()(float value) const {

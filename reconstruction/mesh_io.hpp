@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "reconstruction/mesh.hpp"
@@ -21,6 +22,8 @@ struct LoadedMesh {
 
 // By extension (.stl / .ply); STL corners are welded at 1e-4 mm and normals computed.
 LoadedMesh load_mesh(const std::filesystem::path& file);
+// The same from the file's bytes (`extension` ".stl" or ".ply"); `file` names it in errors.
+LoadedMesh load_mesh_data(const std::string& data, std::string_view extension, const std::filesystem::path& file);
 
 using Rgb = std::array<std::uint8_t, 3>;
 

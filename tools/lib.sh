@@ -18,9 +18,12 @@ THERMOCELL_PACKAGES=(
 
 say() { printf '%s\n' "$*" >&2; }
 
+# install_missing_packages [PACKAGE...]: the given ones, or THERMOCELL_PACKAGES.
 install_missing_packages() {
+  local wanted=("$@")
+  [ ${#wanted[@]} -eq 0 ] && wanted=("${THERMOCELL_PACKAGES[@]}")
   local missing=()
-  for package in "${THERMOCELL_PACKAGES[@]}"; do
+  for package in "${wanted[@]}"; do
     dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
   done
   [ ${#missing[@]} -eq 0 ] && return 0

@@ -225,6 +225,10 @@ PlyHeader read_ply_header(const std::string& data, const fs::path& file) {
     for (const PlyProperty& prop : e.properties) {
       bytes_per_item += h.format == "ascii" ? per_value : type_size(prop.list_count.empty() ? prop.value_type : prop.count_type);
     }
+    // Items without properties take no bytes: their count would bound nothing.
+    if (bytes_per_item == 0 && e.count > 0) {
+      fail(file, "element '" + e.name + "' has " + std::to_string(e.count) + " items but no properties");
+    }
     if (bytes_per_item > 0 && e.count > (body - std::min(body, needed)) / bytes_per_item) {
       fail(file, "element '" + e.name + "' claims " + std::to_string(e.count) + " items, more than the " +
                      std::to_string(body) + " bytes after the header can hold");

@@ -146,6 +146,10 @@ TEST_CASE("Hostile PLY and STL files are refused, naming the file and the place,
   CHECK_THAT(refused("short.ply", vertex_header + face_header + "0 0 0\n1 0"), Catch::Contains("claims 3 items"));
   CHECK_THAT(refused("word.ply", vertex_header + face_header + "0 0 0\n1 0 0\n0 1 x\n3 0 1 2\n"),
              Catch::Contains("vertex 2: expected a number"));
+  // A count that no byte of the file bounds: the loop over it never ended.
+  CHECK_THAT(refused("empty-items.ply", "ply\nformat ascii 1.0\nelement junk 999999999999\n" + vertex_header.substr(21) +
+                                             face_header + vertices + "3 0 1 2\n"),
+             Catch::Contains("element 'junk' has 999999999999 items but no properties"));
   CHECK_THAT(refused("twice-x.ply", vertex_header + "property float x\n" + face_header + vertices),
              Catch::Contains("property 'x' appears twice in 'vertex'"));
   CHECK_THAT(refused("bad.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 1 2\nendloop\nendfacet\nendsolid\n"),

@@ -359,6 +359,23 @@ struct FaultCase {
 // Each case on one daemon: the fault ends the run in Aborted with its reason and
 // the lamps off, field 1 stays complete; with the fault cleared, Clear, Reset and
 // resume reach the same result as a run without fault.
+// From Aborted: Clear, Reset, and Resume of job `id` to Complete with the same
+// report as a clean run.
+void resume_to_the_end(Daemon& daemon, const std::string& id) {
+  REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
+  REQUIRE(daemon.reach("Stopped", 20000ms));
+  // An off the failing device did not confirm holds Reset until a later read
+  // confirms it (its watchdog, or the link back).
+  REQUIRE(thermocell::test::eventually([&] { return !daemon.status().contains("alarms"); }, 10000ms));
+  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  REQUIRE(daemon.reach("Idle", 30000ms));
+  const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
+  INFO(resumed.dump());
+  REQUIRE(resumed["ok"] == true);
+  REQUIRE(daemon.reach("Complete", 60000ms));
+  check_report(daemon.job(id)["report"]);
+}
+
 void run_fault_matrix(const std::vector<FaultCase>& cases) {
   thermocell::test::TempDir dir;
   Daemon daemon(dir);
@@ -384,18 +401,7 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
       CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
 
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", false}})["ok"] == true);
-      REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
-      REQUIRE(daemon.reach("Stopped", 20000ms));
-      // An off the failing device did not confirm holds Reset until a later read
-      // confirms it (its watchdog, or the link back).
-      REQUIRE(thermocell::test::eventually([&] { return !daemon.status().contains("alarms"); }, 10000ms));
-      REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
-      REQUIRE(daemon.reach("Idle", 30000ms));
-      const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
-      INFO(resumed.dump());
-      REQUIRE(resumed["ok"] == true);
-      REQUIRE(daemon.reach("Complete", 60000ms));
-      check_report(daemon.job(id)["report"]);
+      resume_to_the_end(daemon, id);
     }
   }
 }
@@ -518,15 +524,7 @@ TEST_CASE("A full disk ends the field safe with a storage fault, and the job res
   CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
 
   fs::remove(jobs / "filler");
-  REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
-  REQUIRE(daemon.reach("Stopped", 20000ms));
-  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
-  REQUIRE(daemon.reach("Idle", 30000ms));
-  const json resumed = daemon.ask({{"command", "resume"}, {"job", id}});
-  INFO(resumed.dump());
-  REQUIRE(resumed["ok"] == true);
-  REQUIRE(daemon.reach("Complete", 60000ms));
-  check_report(daemon.job(id)["report"]);
+  resume_to_the_end(daemon, id);
 }
 
 TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their watchdog darkens them", "[e2e][lamps]") {

@@ -80,6 +80,7 @@ class AduFramer {
   };
   Out feed(std::string_view bytes);
   void reset() { buffer_.clear(); }
+  std::size_t buffered() const { return buffer_.size(); }  // bytes of an ADU not yet complete
 
  private:
   std::string buffer_;

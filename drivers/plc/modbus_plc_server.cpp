@@ -28,7 +28,7 @@ bool known_command(PackMlCommand c) {
 }  // namespace
 
 ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock)
-    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io), accept_retry_timer_(io) {
+    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io), accept_retry_timer_(io), sweep_timer_(io) {
   modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
   if (modbus_ == nullptr || mapping_ == nullptr) {
@@ -61,6 +61,7 @@ void ModbusPlcServer::on_configure(Deadline, Completion<> done) {
   bound_port_ = acceptor_.local_endpoint().port();
   logging::get("plc")->info("Modbus TCP server for the PLC on {}:{}", config_.listen.host, bound_port_);
   accept();
+  sweep_sessions();
   done(Done{});
 }
 
@@ -97,8 +98,16 @@ void ModbusPlcServer::accept() {
                                 peer_ec ? std::string("a peer already gone") : from.address().to_string());
       boost::system::error_code ignored;
       socket.close(ignored);
+    } else if (sessions_.size() >= kMaxSessions) {
+      ++refused_;
+      logging::get("plc")->warn("refused a Modbus connection from {}: {} sessions are open already",
+                                from.address().to_string(), kMaxSessions);
+      boost::system::error_code ignored;
+      socket.close(ignored);
     } else {
-      sessions_.push_back({std::move(socket)});
+      boost::system::error_code ignored;
+      socket.non_blocking(true, ignored);  // a reply to a peer that does not read fails, never waits
+      sessions_.emplace_back(std::move(socket));
       wait(std::prev(sessions_.end()));
     }
     accept();
@@ -113,29 +122,84 @@ void ModbusPlcServer::wait(std::list<Session>::iterator session) {
 }
 
 void ModbusPlcServer::handle(std::list<Session>::iterator session) {
-  std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH];
-  modbus_set_socket(ctx(modbus_), session->socket.native_handle());
-  const int length = modbus_receive(ctx(modbus_), query);
-  if (length <= 0) {
-    if (length < 0) {
-      boost::system::error_code ignored;
-      session->socket.close(ignored);
-      sessions_.erase(session);
-      return;
-    }
-    wait(session);  // a request for another unit id
-    return;
+  char bytes[512];
+  boost::system::error_code ec;
+  const std::size_t n = session->socket.read_some(boost::asio::buffer(bytes), ec);
+  if (ec == boost::asio::error::would_block || ec == boost::asio::error::try_again) return wait(session);
+  if (ec) return close_session(session, ec == boost::asio::error::eof ? "closed by the peer" : ec.message());
+  session->last_bytes = std::chrono::steady_clock::now();
+  const modbus::AduFramer::Out out = session->framer.feed(std::string_view(bytes, n));
+  for (const modbus::Adu& request : out.adus) {
+    if (!serve(*session, request)) return close_session(session, "a reply could not be sent");
   }
-  const int header = modbus_get_header_length(ctx(modbus_));
-  const int function = query[header];
-  const int address = query[header + 1] << 8 | query[header + 2];
-  const int count = function == 0x06 ? 1 : (query[header + 3] << 8 | query[header + 4]);
+  if (!out.error.empty()) return close_session(session, out.error);
+  if (session->framer.buffered() == 0) {
+    session->partial_since.reset();
+  } else if (!session->partial_since) {
+    session->partial_since = session->last_bytes;
+  }
+  wait(session);
+}
+
+void ModbusPlcServer::close_session(std::list<Session>::iterator session, const std::string& why) {
+  boost::system::error_code ec;
+  const auto peer = session->socket.remote_endpoint(ec);
+  logging::get("plc")->info("Modbus session with {} ended: {}", ec ? std::string("a peer") : peer.address().to_string(), why);
+  session->socket.close(ec);
+  sessions_.erase(session);
+}
+
+void ModbusPlcServer::sweep_sessions() {
+  sweep_timer_.expires_after(std::chrono::milliseconds(500));
+  sweep_timer_.async_wait([this](const boost::system::error_code& ec) {
+    if (ec || !acceptor_.is_open()) return;
+    const auto now = std::chrono::steady_clock::now();
+    for (auto it = sessions_.begin(); it != sessions_.end();) {
+      const auto session = it++;
+      if (session->partial_since && now - *session->partial_since > kPartialRequestTimeout) {
+        close_session(session, "a request left incomplete for more than 2 s");
+      } else if (now - session->last_bytes > kIdleTimeout) {
+        close_session(session, "nothing received for 60 s");
+      }
+    }
+    sweep_sessions();
+  });
+}
+
+// Modbus Application Protocol V1.1b3 6.3, 6.6, 6.12: what a request must hold. A
+// write whose quantity and byte count disagree is answered with exception 3 and
+// changes nothing.
+bool ModbusPlcServer::serve(Session& session, const modbus::Adu& request) {
+  // Modbus Messaging on TCP/IP V1.0b 4.4.2: a device reached directly takes 0xFF
+  // (what libmodbus clients send) or 0; another unit id is meant for a device
+  // behind a gateway, and is not answered.
+  if (request.unit != config_.unit_id && request.unit != 0xFF && request.unit != 0) return true;
+  std::uint8_t query[MODBUS_TCP_MAX_ADU_LENGTH] = {};
+  const std::string adu = modbus::encode_adu(request);
+  std::copy(adu.begin(), adu.end(), query);
+  const int length = static_cast<int>(adu.size());
+  modbus_set_socket(ctx(modbus_), session.socket.native_handle());
+  const std::vector<std::uint8_t>& pdu = request.pdu;
+  const int function = pdu[0];
   const bool is_write = function == 0x06 || function == 0x10;
+  const auto word = [&](std::size_t i) { return i + 1 < pdu.size() ? pdu[i] << 8 | pdu[i + 1] : -1; };
+  const int address = word(1);
+  const int count = function == 0x06 ? 1 : word(3);
+  bool well_formed = pdu.size() >= 5;
+  if (function == 0x03) well_formed = pdu.size() == 5 && count >= 1 && count <= 125;
+  if (function == 0x06) well_formed = pdu.size() == 5;
+  if (function == 0x10) {
+    well_formed = pdu.size() >= 6 && count >= 1 && count <= 123 && pdu[5] == 2 * count &&
+                  pdu.size() == 6 + 2 * static_cast<std::size_t>(count);
+  }
+  int sent = 0;
   if (function != 0x03 && !is_write) {
-    modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
+  } else if (!well_formed) {
+    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
   } else if (is_write ? !in_command_block(address, count) : !(in_command_block(address, count) || in_status_block(address, count))) {
     // The status block is thermocell's; the gap between the blocks is nobody's.
-    modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
   } else {
     if (is_write) {
       // Apply the write and run the command before answering, so that the reply
@@ -143,17 +207,15 @@ void ModbusPlcServer::handle(std::list<Session>::iterator session) {
       // writes the same values again.
       std::uint16_t* registers = table(mapping_)->tab_registers;
       if (function == 0x06) {
-        registers[address] = static_cast<std::uint16_t>(query[header + 3] << 8 | query[header + 4]);
+        registers[address] = static_cast<std::uint16_t>(word(3));
       } else {
-        for (int i = 0; i < count; ++i) {
-          registers[address + i] = static_cast<std::uint16_t>(query[header + 6 + 2 * i] << 8 | query[header + 7 + 2 * i]);
-        }
+        for (int i = 0; i < count; ++i) registers[address + i] = static_cast<std::uint16_t>(word(6 + 2 * static_cast<std::size_t>(i)));
       }
       after_write();
     }
-    modbus_reply(ctx(modbus_), query, length, table(mapping_));
+    sent = modbus_reply(ctx(modbus_), query, length, table(mapping_));
   }
-  wait(session);
+  return sent >= 0;
 }
 
 void ModbusPlcServer::after_write() {

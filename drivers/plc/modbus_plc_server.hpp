@@ -5,11 +5,13 @@
 #include <boost/asio/steady_timer.hpp>
 
 #include <list>
+#include <optional>
 #include <memory>
 
 #include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/plc_link.hpp"
+#include "protocols/modbus.hpp"
 
 // thermocell's Modbus TCP server for the cell PLC (register map: REGISTER_MAP.md
 // beside this file). Asio accepts and waits for requests; libmodbus parses each
@@ -36,6 +38,14 @@ class ModbusPlcServer final : public PlcLink {
   std::size_t clients() const { return sessions_.size(); }
   std::uint64_t refused_connections() const { return refused_; }
 
+  // A request is one TCP segment from a PLC; one left incomplete this long is a
+  // stalled or hostile peer. A session silent this long is a peer gone half-open
+  // (a PLC polls every cycle).
+  static constexpr std::chrono::seconds kPartialRequestTimeout{2};
+  static constexpr std::chrono::seconds kIdleTimeout{60};
+  // Several clients (the PLC, an HMI, a diagnostic tool), never unbounded.
+  static constexpr std::size_t kMaxSessions = 8;
+
  protected:
   // Binds the listening socket.
   void on_configure(Deadline deadline, Completion<> done) override;
@@ -46,13 +56,23 @@ class ModbusPlcServer final : public PlcLink {
   void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
+  // The loop never waits on one client: a session's bytes are read as they come
+  // and framed here; a request is served once it is whole.
   struct Session {
+    explicit Session(boost::asio::ip::tcp::socket s) : socket(std::move(s)) {}
     boost::asio::ip::tcp::socket socket;
+    modbus::AduFramer framer;
+    std::chrono::steady_clock::time_point last_bytes = std::chrono::steady_clock::now();
+    std::optional<std::chrono::steady_clock::time_point> partial_since;  // an incomplete request waits
   };
   void accept();
   bool allowed(const boost::asio::ip::address& peer) const;
   void wait(std::list<Session>::iterator session);
   void handle(std::list<Session>::iterator session);
+  // Answers one whole request; false when the session must end.
+  bool serve(Session& session, const modbus::Adu& request);
+  void close_session(std::list<Session>::iterator session, const std::string& why);
+  void sweep_sessions();
   void after_write();
   void watch_heartbeat();
   void write_status();
@@ -78,6 +98,7 @@ class ModbusPlcServer final : public PlcLink {
   bool heartbeat_stale_ = false;
   AsioTimer heartbeat_timer_;
   boost::asio::steady_timer accept_retry_timer_;
+  boost::asio::steady_timer sweep_timer_;
 };
 
 }  // namespace thermocell::drivers

@@ -261,17 +261,91 @@ TEST_CASE("thermocell-sim plc sends a command and reports the answer", "[drivers
   CHECK_THAT(c.out, Catch::Contains("cannot connect to 127.0.0.1:1"));
 }
 
+namespace {
+
+// A plain TCP client on loopback, for peers no Modbus library would be.
+int raw_connect(std::uint16_t port) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(port);
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == 0);
+  const timeval wait{3, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
+  return fd;
+}
+
+// 0 when the server closed the connection, -1 on the receive timeout, else bytes read.
+ssize_t raw_read(int fd, std::uint8_t* buffer, std::size_t size) { return ::recv(fd, buffer, size, 0); }
+
+}  // namespace
+
+TEST_CASE("PLC server: a peer sending one byte every 400 ms neither stalls the others nor stays", "[drivers][plc]") {
+  Server server(plc_config());
+  const int slow = raw_connect(server.port());
+  // A read request of register 0, trickled: it never completes in time.
+  const std::uint8_t request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 0, 0, 1};
+  std::atomic<bool> trickling{true};
+  std::thread trickle([&] {
+    for (std::size_t i = 0; i < 8 && trickling; ++i) {
+      ::send(slow, request + i, 1, MSG_NOSIGNAL);
+      std::this_thread::sleep_for(400ms);
+    }
+  });
+  Plc plc(server.port());
+  REQUIRE(plc.connected());
+  for (int i = 0; i < 10; ++i) {
+    INFO("request " << i << " of the PLC while the slow peer trickles");
+    REQUIRE(plc.write(5, 0x3) == 1);
+    std::this_thread::sleep_for(100ms);
+  }
+  trickling = false;
+  trickle.join();
+  // The server gave up on the incomplete request (2 s) and closed the connection.
+  std::uint8_t answer[64];
+  CHECK(raw_read(slow, answer, sizeof answer) == 0);
+  ::close(slow);
+}
+
+TEST_CASE("PLC server: a write whose quantity and byte count disagree is refused and changes nothing", "[drivers][plc]") {
+  Server server(plc_config());
+  Plc plc(server.port());
+  REQUIRE(plc.write(5, 0x3) == 1);
+  const int fd = raw_connect(server.port());
+  // Function 16 at register 1, quantity 2, byte count 2 (it must be 4), one word: Start.
+  const std::uint8_t bad[15] = {0, 7, 0, 0, 0, 9, 0xFF, 0x10, 0, 1, 0, 2, 2, 0, 2};
+  REQUIRE(::send(fd, bad, sizeof bad, MSG_NOSIGNAL) == static_cast<ssize_t>(sizeof bad));
+  std::uint8_t answer[64];
+  const ssize_t n = raw_read(fd, answer, sizeof answer);
+  REQUIRE(n == 9);
+  CHECK(answer[7] == 0x90);  // the exception of function 16
+  CHECK(answer[8] == 3);     // illegal data value
+  CHECK(server.commands == 0);
+  ::close(fd);
+}
+
+TEST_CASE("PLC server: sessions beyond the cap are refused, the open ones keep being served", "[drivers][plc]") {
+  Server server(plc_config());
+  std::vector<int> open;
+  for (std::size_t i = 0; i < drivers::ModbusPlcServer::kMaxSessions; ++i) open.push_back(raw_connect(server.port()));
+  const int one_more = raw_connect(server.port());
+  std::uint8_t answer[64];
+  CHECK(raw_read(one_more, answer, sizeof answer) == 0);  // closed at once
+  ::close(one_more);
+  CHECK(server.raw().refused_connections() == 1);
+  const std::uint8_t request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 100, 0, 1};
+  REQUIRE(::send(open.front(), request, sizeof request, MSG_NOSIGNAL) == 12);
+  CHECK(raw_read(open.front(), answer, sizeof answer) == 11);  // one register read
+  for (const int fd : open) ::close(fd);
+}
+
 TEST_CASE("PLC server: a storm of connections reset at once leaves it serving", "[drivers][plc]") {
   Server server(plc_config());
   for (int i = 0; i < 10; ++i) {
     // Connected, then reset (SO_LINGER 0) before the server may have looked at the peer.
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    REQUIRE(fd >= 0);
-    sockaddr_in to{};
-    to.sin_family = AF_INET;
-    to.sin_port = htons(server.port());
-    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == 0);
+    const int fd = raw_connect(server.port());
     const linger reset{1, 0};
     ::setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset, sizeof(reset));
     ::close(fd);

@@ -792,6 +792,202 @@ const KeyTable<SceneConfig>& scene_keys() {
   return table;
 }
 
+// ---- The device files ----------------------------------------------------------------
+
+const KeyTable<CameraIntrinsics>& camera_file_keys() {
+  using K = CameraIntrinsics;
+  static const KeyTable<K> table{
+      format_key<K>("thermocell-camera-v1"),
+      integer("width_px", &K::width_px, 1, 16384, "image width", Need::Required),
+      integer("height_px", &K::height_px, 1, 16384, "image height", Need::Required),
+      real("fx", &K::fx, 1, 1e6, "focal length in pixels", Need::Required),
+      real("fy", &K::fy, 1, 1e6, "", Need::Required),
+      real("cx", &K::cx, 0, 16384, "principal point, within the image", Need::Required).must([](const K& k) {
+        return k.cx <= k.width_px ? ok() : std::string("must lie within the image width");
+      }),
+      real("cy", &K::cy, 0, 16384, "", Need::Required).must([](const K& k) {
+        return k.cy <= k.height_px ? ok() : std::string("must lie within the image height");
+      }),
+      real("skew", &K::skew, -1e3, 1e3, ""),
+      real("distortion.k1", &K::k1, -100, 100, "Brown-Conrady, as OpenCV", Need::Required),
+      real("distortion.k2", &K::k2, -1000, 1000, "", Need::Required),
+      real("distortion.p1", &K::p1, -1, 1, "", Need::Required),
+      real("distortion.p2", &K::p2, -1, 1, "", Need::Required),
+      real("distortion.k3", &K::k3, -1e4, 1e4, "", Need::Required),
+      custom<K>("reprojection_error_px", {{}, "none", "[0, 100]", "of the calibration run, for the record"},
+                [](MapReader& map, std::string_view leaf, K&) { map.real_or(leaf, 0, 0, 100); }),
+      comment<K>()};
+  return table;
+}
+
+const KeyTable<HandEyeFile>& hand_eye_keys() {
+  using H = HandEyeFile;
+  static const KeyTable<H> table{format_key<H>("thermocell-hand-eye-v1"),
+                                 kuka_frame("flange_from_cam", &H::flange_from_cam, "the camera in the flange frame"),
+                                 real("standoff_mm", &H::standoff_mm, 0, 1e4, "at which it was calibrated"),
+                                 comment<H>()};
+  return table;
+}
+
+const KeyTable<modbus::Register>& register_keys() {
+  using R = modbus::Register;
+  using T = modbus::ValueType;
+  static const KeyTable<R> table{
+      custom<R>(
+          "address", {{}, "required", "[0, 65535]", "holding register, from 0"},
+          [](MapReader& map, std::string_view leaf, R& r) {
+            r.address = static_cast<std::uint16_t>(map.integer(leaf, 0, 65535));
+          },
+          [](const R& r) { return YAML::Node(r.address); }, Need::Required),
+      choice<R, T>("type", &R::type, {{"u16", T::U16}, {"s16", T::S16}, {"u32", T::U32}, {"s32", T::S32}, {"f32", T::F32}},
+                   "32-bit types take two registers"),
+      real("scale", &R::scale, -1e9, 1e9, "engineering value = raw * scale + offset").must([](const R& r) {
+        return r.scale != 0 ? ok() : std::string("must not be 0");
+      }),
+      real("offset", &R::offset, -1e9, 1e9, "")};
+  return table;
+}
+
+namespace {
+
+using Map = LampRegisterMap;
+
+// A generator register: required with that profile, refused with the other.
+Key<Map> generator_register(std::string key, std::optional<modbus::Register> Map::*member) {
+  return custom<Map>(
+      key, {{}, "generator only", "", "`{address, type, scale, offset}` as the registers above; required with the generator profile, refused with the setpoint one"},
+      [member](MapReader& map, std::string_view leaf, Map& m) {
+        if (m.profile == Map::Profile::Generator) {
+          MapReader sub = map.map(leaf);
+          modbus::Register r;
+          read_keys(sub, register_keys(), r);
+          m.*member = r;
+        } else if (map.has(leaf)) {
+          map.fail(leaf, "only a generator profile has this register");
+        }
+      },
+      [member](const Map& m) { return m.*member ? to_yaml(register_keys(), *(m.*member)) : YAML::Node(); });
+}
+
+const KeyTable<Map>& register_block_keys() {
+  static const KeyTable<Map> table{
+      section("power_setpoint", &Map::power_setpoint, &register_keys),
+      section("power_actual", &Map::power_actual, &register_keys),
+      section("status", &Map::status, &register_keys),
+      section("watchdog_ms", &Map::watchdog_ms, &register_keys),
+      generator_register("frequency_hz", &Map::frequency_hz),
+      generator_register("amplitude_pct", &Map::amplitude_pct),
+      generator_register("offset_pct", &Map::offset_pct),
+      generator_register("run", &Map::run)};
+  return table;
+}
+
+// Registers must not overlap: a write to one would change another.
+std::string overlap(const Map& m) {
+  std::vector<std::pair<int, std::string>> used;
+  std::string problem;
+  const auto claim = [&](const std::optional<modbus::Register>& r, const std::string& name) {
+    if (!r || !problem.empty()) return;
+    for (std::size_t w = 0; w < modbus::word_count(r->type); ++w) {
+      const int address = r->address + static_cast<int>(w);
+      for (const auto& [other, owner] : used) {
+        if (other == address && problem.empty()) {
+          problem = "register " + std::to_string(address) + " is used by both " + owner + " and " + name;
+        }
+      }
+      used.emplace_back(address, name);
+    }
+  };
+  claim(m.power_setpoint, "power_setpoint");
+  claim(m.power_actual, "power_actual");
+  claim(m.status, "status");
+  claim(m.watchdog_ms, "watchdog_ms");
+  claim(m.frequency_hz, "frequency_hz");
+  claim(m.amplitude_pct, "amplitude_pct");
+  claim(m.offset_pct, "offset_pct");
+  claim(m.run, "run");
+  return problem;
+}
+
+}  // namespace
+
+const KeyTable<LampRegisterMap>& lamp_register_keys() {
+  static const KeyTable<Map> table = [] {
+    KeyTable<Map> t;
+    t.push_back(format_key<Map>("thermocell-lamp-registers-v1"));
+    t.push_back(text("name", &Map::name, "the map's name, in messages"));
+    t.push_back(choice<Map, Map::Profile>("profile", &Map::profile,
+                                          {{"setpoint", Map::Profile::Setpoint}, {"generator", Map::Profile::Generator}},
+                                          "`setpoint`: thermocell streams the sine; `generator`: the device's own",
+                                          Need::Required));
+    t.push_back(choice<Map, modbus::WordOrder>("word_order", &Map::word_order,
+                                               {{"high_first", modbus::WordOrder::HighFirst},
+                                                {"low_first", modbus::WordOrder::LowFirst}},
+                                               "order of the two registers of a 32-bit value"));
+    Key<Map> registers = custom<Map>(
+        "registers", {},
+        [](MapReader& map, std::string_view leaf, Map& m) {
+          MapReader sub = map.map(leaf);
+          read_keys(sub, register_block_keys(), m);
+        },
+        [](const Map& m) { return to_yaml(register_block_keys(), m); }, Need::Required);
+    registers.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
+      for (KeyDoc& row : documentation(register_block_keys(), prefix + ".")) out.push_back(std::move(row));
+    };
+    t.push_back(std::move(registers).must(overlap));
+    t.push_back(integer("status_bits.on", &Map::on_bit, 0, 15, "bit of `status`: the lamps are on", Need::Required));
+    t.push_back(integer("status_bits.over_temperature", &Map::over_temperature_bit, 0, 15, "", Need::Required));
+    t.push_back(integer("status_bits.device_fault", &Map::device_fault_bit, 0, 15, "", Need::Required));
+    t.push_back(comment<Map>());
+    return t;
+  }();
+  return table;
+}
+
+const KeyTable<projector::Dialect>& dialect_keys() {
+  using D = projector::Dialect;
+  static const KeyTable<D> table = [] {
+    KeyTable<D> t;
+    t.push_back(format_key<D>("thermocell-projector-dialect-v1"));
+    t.push_back(text("name", &D::name, "the dialect's name"));
+    t.push_back(custom<D>(
+        "line_end", {{}, "CR LF", "", "what ends a command and a reply"},
+        [](MapReader& map, std::string_view leaf, D& d) {
+          d.line_end = map.text_or(leaf, "\r\n");
+        },
+        [](const D& d) { return YAML::Node(d.line_end == "\r\n" ? "CR LF" : d.line_end); }));
+    for (auto [key, member] : std::initializer_list<std::pair<const char*, std::string D::*>>{
+             {"hello", &D::hello}, {"alignment", &D::alignment}, {"circle", &D::circle}, {"cross", &D::cross},
+             {"polyline_begin", &D::polyline_begin}, {"polyline_point", &D::polyline_point},
+             {"polyline_end", &D::polyline_end}, {"blank", &D::blank}, {"status", &D::status}}) {
+      // Every placeholder must be one the driver fills.
+      t.push_back(text(std::string("commands.") + key, member,
+                       "template; placeholders `{x}` `{y}` `{z}` (mm, part coordinates), `{size}` (mm), `{n}` (points)")
+                      .must([member](const D& d) {
+                        try {
+                          projector::format_command(d.*member, {{"x", 0}, {"y", 0}, {"z", 0}, {"size", 0}, {"n", 0}});
+                        } catch (const std::invalid_argument& e) {
+                          return std::string(e.what());
+                        }
+                        return ok();
+                      }));
+    }
+    t.push_back(text("replies.ok", &D::ok, "ECMAScript regular expression for a whole reply line"));
+    t.push_back(text("replies.error", &D::error, "captures the code and the text"));
+    t.push_back(text("replies.alignment", &D::alignment_reply, "captures the residual in mm").must([](const D& d) {
+      try {
+        const projector::ReplyParser check(d);
+      } catch (const std::invalid_argument& e) {
+        return std::string(e.what());
+      }
+      return ok();
+    }));
+    t.push_back(comment<D>());
+    return t;
+  }();
+  return table;
+}
+
 // ---- Printing ----------------------------------------------------------------------
 
 YAML::Node plan_yaml(const PlanConfig& plan) {
@@ -822,6 +1018,10 @@ std::string readme_key_table(std::string_view format) {
   if (format == "thermocell-cell-v1") return markdown_rows(documentation(cell_keys()));
   if (format == "thermocell-plan-v1") return markdown_rows(documentation(plan_keys()));
   if (format == "thermocell-scene-v1") return markdown_rows(documentation(scene_keys()));
+  if (format == "thermocell-lamp-registers-v1") return markdown_rows(documentation(lamp_register_keys()));
+  if (format == "thermocell-camera-v1") return markdown_rows(documentation(camera_file_keys()));
+  if (format == "thermocell-hand-eye-v1") return markdown_rows(documentation(hand_eye_keys()));
+  if (format == "thermocell-projector-dialect-v1") return markdown_rows(documentation(dialect_keys()));
   throw std::invalid_argument("no key table for '" + std::string(format) + "'");
 }
 

@@ -43,6 +43,17 @@ const KeyTable<SceneLamps>& scene_lamps_keys();
 const KeyTable<SceneProjector>& scene_projector_keys();
 const KeyTable<SceneConfig>& scene_keys();
 
+// The files that describe a device of the cell.
+struct HandEyeFile {
+  Rigid3d flange_from_cam;
+  double standoff_mm = 0;  // at which it was calibrated, for the record
+};
+const KeyTable<CameraIntrinsics>& camera_file_keys();
+const KeyTable<HandEyeFile>& hand_eye_keys();
+const KeyTable<modbus::Register>& register_keys();
+const KeyTable<LampRegisterMap>& lamp_register_keys();
+const KeyTable<projector::Dialect>& dialect_keys();
+
 // The resolved plan with the figures derived from it (duration and depth of each
 // lock-in frequency), as --check-config prints it.
 YAML::Node plan_yaml(const PlanConfig& plan);
@@ -51,7 +62,9 @@ YAML::Node scene_yaml(const SceneConfig& scene);
 // The key tables of config/README.md, each between "<!-- keys FORMAT -->" and
 // "<!-- end keys -->", for the file format named.
 std::string readme_key_table(std::string_view format);
-inline constexpr std::string_view kKeyTableFormats[] = {"thermocell-cell-v1", "thermocell-plan-v1",
-                                                        "thermocell-scene-v1"};
+inline constexpr std::string_view kKeyTableFormats[] = {
+    "thermocell-cell-v1",           "thermocell-plan-v1",   "thermocell-scene-v1",
+    "thermocell-lamp-registers-v1", "thermocell-camera-v1", "thermocell-hand-eye-v1",
+    "thermocell-projector-dialect-v1"};
 
 }  // namespace thermocell::config

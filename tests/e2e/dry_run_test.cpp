@@ -535,6 +535,9 @@ TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their 
   daemon.start();
   start_job(daemon);
   REQUIRE(thermocell::test::eventually([&] { return daemon.status()["phase"] == "LockIn"; }, 30000ms));
+  // The phase begins with the stream; the lamps come on after it.
+  REQUIRE(thermocell::test::eventually(
+      [&] { return daemon.status()["simulation"]["lamps"]["setpoint_pct"].get<double>() > 0; }, 10000ms));
   REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", "lamps_ignore_off"}})["ok"] == true);
   const int trips = daemon.status()["simulation"]["lamps"]["watchdog_trips"].get<int>();
   REQUIRE(daemon.ask({{"command", "abort"}})["ok"] == true);
@@ -542,7 +545,7 @@ TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their 
 
   const json alarmed = daemon.status();
   INFO(alarmed.dump());
-  REQUIRE(alarmed["alarms"].size() == 1);
+  REQUIRE(alarmed.value("alarms", json::array()).size() == 1);
   CHECK_THAT(alarmed["alarms"][0].get<std::string>(), Catch::Contains("off not confirmed"));
   CHECK(alarmed["simulation"]["lamps"]["setpoint_pct"].get<double>() > 0);  // the device kept the power
   const auto plc_warnings = [] { return json::parse(plc("status").out)["warnings"].get<int>(); };

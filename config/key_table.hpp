@@ -134,6 +134,16 @@ void read_keys(MapReader& map, const KeyTable<S>& table, S& s) {
   map.done();
 }
 
+// A whole file read through its table into `s` (what the loader set before, such
+// as the file's own path, is kept).
+template <class S>
+S read_file(const std::filesystem::path& file, const KeyTable<S>& table, S s = S{}) {
+  const auto source = load_yaml(file);
+  MapReader top(source, source->root, "");
+  read_keys(top, table, s);
+  return s;
+}
+
 // The resolved values of `s` as a YAML mapping, in table order.
 template <class S>
 YAML::Node to_yaml(const KeyTable<S>& table, const S& s) {

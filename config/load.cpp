@@ -10,64 +10,31 @@
 namespace thermocell::config {
 namespace fs = std::filesystem;
 
-projector::Dialect load_projector_dialect(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
-  projector::Dialect d;
-  read_keys(top, dialect_keys(), d);
-  return d;
-}
+projector::Dialect load_projector_dialect(const fs::path& file) { return read_file(file, dialect_keys()); }
 
-LampRegisterMap load_lamp_registers(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
-  LampRegisterMap map;
-  read_keys(top, lamp_register_keys(), map);
-  return map;
-}
+LampRegisterMap load_lamp_registers(const fs::path& file) { return read_file(file, lamp_register_keys()); }
 
 // Our own camera file; load_intrinsics() (camera_file.cpp) also reads OpenCV's layout.
-CameraIntrinsics load_thermocell_intrinsics(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
-  CameraIntrinsics k;
-  read_keys(top, camera_file_keys(), k);
-  return k;
-}
+CameraIntrinsics load_thermocell_intrinsics(const fs::path& file) { return read_file(file, camera_file_keys()); }
 
-Rigid3d load_hand_eye(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
-  HandEyeFile h;
-  read_keys(top, hand_eye_keys(), h);
-  return h.flange_from_cam;
-}
+Rigid3d load_hand_eye(const fs::path& file) { return read_file(file, hand_eye_keys()).flange_from_cam; }
 
 PlanConfig load_plan(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
   PlanConfig plan;
   plan.file = fs::absolute(file).lexically_normal();
-  read_keys(top, plan_keys(), plan);
-  return plan;
+  return read_file(file, plan_keys(), std::move(plan));
 }
 
 SceneConfig load_scene(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
   SceneConfig scene;
   scene.file = fs::absolute(file).lexically_normal();
-  read_keys(top, scene_keys(), scene);
-  return scene;
+  return read_file(file, scene_keys(), std::move(scene));
 }
 
 CellConfig load_cell(const fs::path& file) {
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
   CellConfig cell;
   cell.file = fs::absolute(file).lexically_normal();
-  read_keys(top, cell_keys(), cell);
-  return cell;
+  return read_file(file, cell_keys(), std::move(cell));
 }
 
 }  // namespace thermocell::config

@@ -58,12 +58,7 @@ const KeyTable<Toy>& toy_keys() {
 
 Toy read_toy(const std::string& yaml) {
   thermocell::test::TempDir dir;
-  const auto file = dir.write("toy.yaml", yaml);
-  const auto source = load_yaml(file);
-  MapReader top(source, source->root, "");
-  Toy toy;
-  read_keys(top, toy_keys(), toy);
-  return toy;
+  return read_file(dir.write("toy.yaml", yaml), toy_keys());
 }
 
 ConfigError toy_error(const std::string& yaml) {

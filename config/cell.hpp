@@ -38,6 +38,8 @@ struct RobotLinkConfig {
   DeviceMode mode = DeviceMode::Simulated;
   EkiRole eki_role = EkiRole::Client;
   Endpoint eki;  // the robot's EKI socket (client role) or ours (server role)
+  // The KRC's IP address; empty: eki.host (client role). See robot_address().
+  std::string address;
   int eki_connect_timeout_ms = 3000;
   int eki_heartbeat_ms = 1000;
   int eki_max_in_flight = 1;
@@ -57,6 +59,9 @@ struct RobotLinkConfig {
   double standstill_tolerance_mm = 0.05;
   double standstill_tolerance_deg = 0.01;
 };
+
+// The one address RSI answers and the EKI server accepts.
+inline const std::string& robot_address(const RobotLinkConfig& c) { return c.address.empty() ? c.eki.host : c.address; }
 
 struct LampsConfig {
   enum class Profile { Setpoint, Generator };

@@ -44,20 +44,25 @@ Key<S> mode_key() {
                                Need::Required);
 }
 
+// An IP address; a simulated device's must be on loopback.
+std::string device_address(MapReader& map, std::string_view leaf, DeviceMode mode) {
+  std::string host = map.text(leaf);
+  boost::system::error_code ec;
+  const auto address = boost::asio::ip::make_address(host, ec);
+  if (ec) map.fail(leaf, "expected an IP address, got '" + host + "'");
+  if (mode == DeviceMode::Simulated && !address.is_loopback()) {
+    map.fail(leaf, "a simulated device must be on loopback (127.0.0.0/8 or ::1), got '" + host + "'");
+  }
+  return host;
+}
+
 // An endpoint as `host` and `port` keys; a simulated device must be on loopback.
 template <class S>
 void add_endpoint(KeyTable<S>& table, const std::string& prefix, Endpoint S::*member, std::string meaning) {
   table.push_back(custom<S>(
       prefix + "host", {{}, "required", "IP address", std::move(meaning)},
       [member](MapReader& map, std::string_view leaf, S& s) {
-        std::string host = map.text(leaf);
-        boost::system::error_code ec;
-        const auto address = boost::asio::ip::make_address(host, ec);
-        if (ec) map.fail(leaf, "expected an IP address, got '" + host + "'");
-        if (s.mode == DeviceMode::Simulated && !address.is_loopback()) {
-          map.fail(leaf, "a simulated device must be on loopback (127.0.0.0/8 or ::1), got '" + host + "'");
-        }
-        (s.*member).host = std::move(host);
+        (s.*member).host = device_address(map, leaf, s.mode);
       },
       [member](const S& s) { return YAML::Node((s.*member).host); }, Need::Required));
   table.push_back(custom<S>(
@@ -86,6 +91,19 @@ const KeyTable<RobotLinkConfig>& robot_keys() {
                                       "`client`: thermocell connects to the KRC's EKI server socket; `server`: the KRC "
                                       "connects to us"));
     add_endpoint(t, "eki.", &R::eki, "EKI endpoint (robot side 54600-54615)");
+    t.push_back(custom<R>(
+                    "address", {{}, "eki.host in the client role", "IP address",
+                                "the KRC's address: the only sender RSI answers and, in the EKI server role, the only "
+                                "peer accepted; others are refused, counted and logged. Required in the server role"},
+                    [](MapReader& map, std::string_view leaf, R& r) {
+                      if (map.has(leaf)) r.address = device_address(map, leaf, r.mode);
+                    },
+                    [](const R& r) { return YAML::Node(robot_address(r)); }, Need::Optional)
+                    .must([](const R& r) {
+                      return r.eki_role == R::EkiRole::Server && r.address.empty()
+                                 ? "required in the EKI server role: the KRC's IP address, the only peer accepted"
+                                 : ok();
+                    }));
     t.push_back(
         integer("eki.connect_timeout_ms", &R::eki_connect_timeout_ms, 10, kMaxTimeoutMs, "a connection attempt"));
     t.push_back(integer("eki.heartbeat_ms", &R::eki_heartbeat_ms, 10, kMaxTimeoutMs, "status request interval"));

@@ -3,6 +3,8 @@
 #include <spdlog/common.h>
 #include <spdlog/logger.h>
 
+#include <chrono>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <optional>
@@ -46,6 +48,32 @@ void setup_with_sink(std::shared_ptr<spdlog::sinks::sink> sink, spdlog::level::l
 
 // The logger of one component (see components()); before setup() it writes to stderr.
 std::shared_ptr<spdlog::logger> get(std::string_view component);
+
+// For what a peer can repeat at will (a refused connection, a stranger's datagram):
+// at most one message per interval. allow() says whether to log now; the number
+// held back since the last message goes with it. One thread.
+class Throttle {
+ public:
+  explicit Throttle(std::chrono::steady_clock::duration interval = std::chrono::seconds(10)) : interval_(interval) {}
+  bool allow(std::uint64_t& held_back) {
+    const auto now = std::chrono::steady_clock::now();
+    if (logged_ && now - last_ < interval_) {
+      ++held_;
+      return false;
+    }
+    held_back = held_;
+    held_ = 0;
+    last_ = now;
+    logged_ = true;
+    return true;
+  }
+
+ private:
+  std::chrono::steady_clock::duration interval_;
+  std::chrono::steady_clock::time_point last_{};
+  bool logged_ = false;
+  std::uint64_t held_ = 0;
+};
 
 // Flushes and stops the background thread; call once before exit.
 void shutdown();

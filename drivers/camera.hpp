@@ -36,7 +36,8 @@ struct StreamRequest {
 struct StreamStats {
   std::uint64_t frames = 0;
   std::uint64_t lost = 0;
-  std::uint64_t incomplete = 0;
+  std::uint64_t incomplete = 0;  // not delivered whole (malformed ones included)
+  std::uint64_t malformed = 0;   // whole, but not the configured size or pixel format
   std::uint64_t underruns = 0;
 };
 

@@ -365,7 +365,26 @@ void AravisCamera::on_buffer(void* raw) {
   // holds for it whatever the camera's counter did.
   unwrapped_id_ = last_frame_id_ ? unwrapped_id_ + (id > *last_frame_id_ ? id - *last_frame_id_ : id + 65535 - *last_frame_id_) : id;
   last_frame_id_ = id;
-  if (status != ARV_BUFFER_STATUS_SUCCESS) {
+  // The buffer's own leader says what it holds; a camera that answers with another
+  // region or pixel format than configured (or a payload shorter than its leader
+  // claims) would be read past its end. Such a frame is lost, and named in the log.
+  std::size_t size = 0;
+  const auto* pixels = static_cast<const std::uint16_t*>(arv_buffer_get_data(buffer, &size));
+  const int width = static_cast<int>(arv_buffer_get_image_width(buffer));
+  const int height = static_cast<int>(arv_buffer_get_image_height(buffer));
+  const bool well_formed = status == ARV_BUFFER_STATUS_SUCCESS && pixels != nullptr && width == width_ &&
+                           height == height_ && arv_buffer_get_image_pixel_format(buffer) == ARV_PIXEL_FORMAT_MONO_16 &&
+                           size >= static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_) * 2;
+  if (status == ARV_BUFFER_STATUS_SUCCESS && !well_formed) {
+    ++s.malformed;
+    if (std::uint64_t held = 0; malformed_log_.allow(held)) {
+      logging::get("camera")->warn("camera {}: frame {} is {}x{} in pixel format 0x{:08x} with {} bytes, expected {}x{} Mono16 "
+                                   "({} bytes); dropped ({} more since the last message)",
+                                   config_.device, id, width, height, arv_buffer_get_image_pixel_format(buffer), size, width_,
+                                   height_, static_cast<std::size_t>(width_) * height_ * 2, held);
+    }
+  }
+  if (!well_formed) {
     ++s.incomplete;
     if (sink_ != nullptr && streaming_) sink_->on_frame_lost(id, id);
     const std::lock_guard lock(stats_mutex_);
@@ -401,10 +420,6 @@ void AravisCamera::on_buffer(void* raw) {
     stats_.clock_residual_rms_s = std::sqrt(std::max(0.0, (fit_syy_ - 2 * rate * fit_sxy_ + rate * rate * fit_sxx_) / fit_n_ -
                                                                mean_lag * mean_lag));
   }
-  std::size_t size = 0;
-  const auto* pixels = static_cast<const std::uint16_t*>(arv_buffer_get_data(buffer, &size));
-  const int width = static_cast<int>(arv_buffer_get_image_width(buffer));
-  const int height = static_cast<int>(arv_buffer_get_image_height(buffer));
   if (streaming_ && sink_ != nullptr) {
     FrameView view;
     view.pixels = pixels;

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/logging.hpp"
 #include "config/cell.hpp"
 #include "drivers/camera.hpp"
 
@@ -125,6 +126,7 @@ class AravisCamera final : public Camera {
   std::optional<double> last_host_s_;
 
   mutable std::mutex stats_mutex_;
+  logging::Throttle malformed_log_;  // on_buffer only
   CameraStatistics stats_;
   std::map<std::string, std::string> recorded_;
 };

@@ -42,6 +42,7 @@ Clock::duration seconds(double s) {
 TcpLinkSettings link_settings(const config::RobotLinkConfig& c) {
   TcpLinkSettings s = TcpLinkSettings::to("robot", FaultSource::Robot, c.eki, std::chrono::milliseconds(c.eki_connect_timeout_ms));
   s.server = c.eki_role == config::RobotLinkConfig::EkiRole::Server;
+  if (s.server) s.allowed_peer = config::robot_address(c);
   return s;
 }
 
@@ -417,6 +418,7 @@ void KukaRobot::watch_rsi() {
   rsi_watch_timer_.expires_after(std::chrono::milliseconds(10));
   rsi_watch_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (ec || state() != LifecycleState::Active) return;
+    log_foreign_rsi();
     if (!rsi_.robot_sending()) {
       fault(error(FaultStatus::Disconnected, "RSI: no packet from the robot for " + std::to_string(link_config_.rsi_silence_ms) +
                                                   " ms (RSI stopped on the KRC?)"));
@@ -424,6 +426,18 @@ void KukaRobot::watch_rsi() {
     }
     watch_rsi();
   });
+}
+
+void KukaRobot::log_foreign_rsi() {
+  const RsiStatistics s = rsi_.statistics();
+  if (s.foreign_packets == foreign_rsi_logged_) return;
+  std::uint64_t held = 0;
+  if (!foreign_rsi_log_.allow(held)) return;
+  const std::uint32_t a = s.last_foreign_sender;
+  logging::get("robot")->warn("RSI: {} datagrams from senders other than the robot ({}) ignored, the last from {}.{}.{}.{}",
+                              s.foreign_packets - foreign_rsi_logged_, config::robot_address(link_config_), a >> 24,
+                              (a >> 16) & 0xFF, (a >> 8) & 0xFF, a & 0xFF);
+  foreign_rsi_logged_ = s.foreign_packets;
 }
 
 // ---- pose ----
@@ -449,6 +463,7 @@ StandstillReport KukaRobot::standstill_report() const {
 KukaRobotStatistics KukaRobot::statistics() const {
   KukaRobotStatistics s = stats_;
   s.rsi = rsi_.statistics();
+  s.eki_refused_peers = link_.statistics().refused_peers;
   return s;
 }
 

@@ -16,6 +16,7 @@
 #include "config/cell.hpp"
 #include "drivers/kuka/rsi_server.hpp"
 #include "drivers/link/tcp_link.hpp"
+#include "core/logging.hpp"
 #include "drivers/robot.hpp"
 #include "protocols/kuka_eki.hpp"
 
@@ -31,6 +32,7 @@ struct KukaRobotStatistics {
   RsiStatistics rsi;
   std::uint64_t eki_connections = 0;
   std::uint64_t eki_link_drops = 0;
+  std::uint64_t eki_refused_peers = 0;  // server role: connections from another address than the robot's
   std::uint64_t heartbeat_timeouts = 0;
   std::uint64_t stale_answers = 0;  // answers to commands no longer pending (after a timeout or stop)
   std::uint64_t protocol_errors = 0;
@@ -85,6 +87,7 @@ class KukaRobot final : public Robot {
   void send(std::string message);
   void link_lost(const std::string& why);
   void heartbeat();
+  void log_foreign_rsi();  // rate-limited: a stranger can send as fast as it likes
   void watch_rsi();
   void on_message(const eki::RobotMessage& message);
   void complete(std::uint32_t sequence, const Fault* error, const eki::InPosition* in_position);
@@ -106,6 +109,8 @@ class KukaRobot final : public Robot {
   TcpLink link_;
   eki::Framer framer_;
   boost::asio::steady_timer heartbeat_timer_;
+  logging::Throttle foreign_rsi_log_;
+  std::uint64_t foreign_rsi_logged_ = 0;
   boost::asio::steady_timer rsi_watch_timer_;
   int unanswered_heartbeats_ = 0;  // state queries sent since the last readable message
   std::function<void()> on_first_state_;  // configure's completion, waiting for the first <State>

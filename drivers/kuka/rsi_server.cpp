@@ -80,6 +80,15 @@ void RsiServer::start() {
     socket_ = -1;
     throw failure(FaultStatus::ConfigurationError, "cannot listen on " + where + ": " + std::strerror(e));
   }
+  // RSI answers the robot alone: a datagram from anyone else would otherwise steer
+  // the reply address and the published pose.
+  in_addr robot{};
+  if (inet_pton(AF_INET, robot_address(link_).c_str(), &robot) != 1) {
+    ::close(socket_);
+    socket_ = -1;
+    throw failure(FaultStatus::ConfigurationError, "the robot's address '" + robot_address(link_) + "' is not an IPv4 address (RSI is IPv4)");
+  }
+  robot_ = robot.s_addr;
   socklen_t length = sizeof(address);
   getsockname(socket_, reinterpret_cast<sockaddr*>(&address), &length);
   bound_port_ = ntohs(address.sin_port);
@@ -179,14 +188,21 @@ void RsiServer::loop() {
     int newest = -1;
     ssize_t newest_size = 0;
     std::uint64_t drained = 0;
-    for (int slot = 0;; slot ^= 1) {
+    for (int slot = 0;;) {
       socklen_t peer_length = sizeof(peers[slot]);
       const ssize_t n = ::recvfrom(socket_, buffers[slot], sizeof(buffers[slot]), MSG_DONTWAIT,
                                    reinterpret_cast<sockaddr*>(&peers[slot]), &peer_length);
       if (n < 0) break;
+      if (peers[slot].sin_addr.s_addr != robot_) {
+        // Counted, never answered; the slot is read into again. The event loop logs it.
+        foreign_.fetch_add(1, std::memory_order_relaxed);
+        last_foreign_.store(ntohl(peers[slot].sin_addr.s_addr), std::memory_order_relaxed);
+        continue;
+      }
       newest = slot;
       newest_size = n;
       ++drained;
+      slot ^= 1;
     }
     if (newest < 0) continue;
     const std::int64_t received_ns = monotonic_ns();
@@ -342,6 +358,8 @@ RsiStatistics RsiServer::statistics() const {
   s.missed_cycles = missed_.load();
   s.parse_errors = parse_errors_.load();
   s.wrong_type = wrong_type_.load();
+  s.foreign_packets = foreign_.load();
+  s.last_foreign_sender = last_foreign_.load();
   s.robot_delay = robot_delay_.load();
   s.max_robot_delay = max_robot_delay_.load();
   s.silences = silences_.load();

@@ -35,6 +35,8 @@ struct RsiStatistics {
   std::uint64_t missed_cycles = 0;  // IPOC gaps and packets superseded before they were answered
   std::uint64_t parse_errors = 0;   // datagrams that are no valid <Rob> (not answered: no IPOC to echo)
   std::uint64_t wrong_type = 0;     // packets whose Type is not the configured sensor type
+  std::uint64_t foreign_packets = 0;  // datagrams from an address other than the robot's, never answered
+  std::uint32_t last_foreign_sender = 0;  // IPv4, host byte order
   std::int64_t robot_delay = 0;     // the robot's own count of late answers (Delay D), latest
   std::int64_t max_robot_delay = 0;
   std::uint64_t silences = 0;       // times the robot stopped sending for silence_ms
@@ -103,6 +105,7 @@ class RsiServer {
   const Clock& clock_;
   int socket_ = -1;
   std::uint16_t bound_port_ = 0;
+  std::uint32_t robot_ = 0;  // the one sender answered (robot_address), network byte order
   std::thread thread_;
   std::atomic<bool> running_{false};
   std::atomic<bool> sending_{false};
@@ -120,7 +123,8 @@ class RsiServer {
 
   // Statistics, written by the loop only.
   std::atomic<std::uint64_t> packets_{0}, answered_{0}, late_{0}, missed_{0}, parse_errors_{0}, wrong_type_{0},
-      silences_{0}, clamped_{0};
+      silences_{0}, clamped_{0}, foreign_{0};
+  std::atomic<std::uint32_t> last_foreign_{0};
   std::atomic<std::int64_t> robot_delay_{0}, max_robot_delay_{0};
   std::atomic<bool> realtime_granted_{false}, memory_locked_{false};
   std::array<std::atomic<std::uint64_t>, RsiLatency::kBuckets> latency_buckets_{};

@@ -46,6 +46,7 @@ TcpLink::TcpLink(asio::io_context& io, TcpLinkSettings settings)
       connect_timer_(io),
       reconnect_timer_(io),
       reply_timer_(io),
+      accept_retry_timer_(io),
       backoff_(settings_.backoff_initial) {
   settings_.check();
 }
@@ -79,6 +80,7 @@ void TcpLink::close() {
   wanted_ = false;
   first_ = nullptr;
   connect_timer_.cancel();
+  accept_retry_timer_.cancel();
   reconnect_timer_.cancel();
   boost::system::error_code ignored;
   if (acceptor_) {
@@ -168,18 +170,26 @@ void TcpLink::accept() {
     accepting_ = false;
     if (!wanted_ || !acceptor_) return;
     if (ec) {
-      // Out of descriptors or a connection reset before we took it: the listener stays.
-      logging::get(settings_.name)->warn("accept on {}: {}", this->peer(), ec.message());
-      accept();
+      // Out of descriptors or a connection reset before we took it: the listener
+      // stays, and accepts again shortly (at once, out of descriptors, it would spin).
+      if (std::uint64_t held = 0; accept_log_.allow(held)) {
+        logging::get(settings_.name)->warn("accept on {}: {}; accepting again in 100 ms ({} more since the last message)", this->peer(), ec.message(), held);
+      }
+      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
+      accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
+        if (!e) accept();
+      });
       return;
     }
     boost::system::error_code e;
     const tcp::endpoint from = peer.remote_endpoint(e);
     if (e || !allowed(from)) {
       ++stats_.refused_peers;
-      logging::get(settings_.name)->warn("connection from {} refused: only {} may connect",
-                                         e ? std::string("a peer already gone") : from.address().to_string(),
-                                         settings_.allowed_peer);
+      if (std::uint64_t held = 0; refused_log_.allow(held)) {
+        logging::get(settings_.name)->warn("connection from {} refused: only {} may connect ({} more refused since the last message)",
+                                           e ? std::string("a peer already gone") : from.address().to_string(),
+                                           settings_.allowed_peer, held);
+      }
       accept();
       return;
     }

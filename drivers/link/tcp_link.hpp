@@ -14,6 +14,7 @@
 #include <string_view>
 
 #include "config/cell.hpp"
+#include "core/logging.hpp"
 #include "drivers/device.hpp"
 
 // The one TCP link under every TCP device driver (libfranka's single Network under
@@ -132,6 +133,9 @@ class TcpLink {
   boost::asio::steady_timer connect_timer_;
   boost::asio::steady_timer reconnect_timer_;
   boost::asio::steady_timer reply_timer_;
+  boost::asio::steady_timer accept_retry_timer_;
+  logging::Throttle refused_log_;
+  logging::Throttle accept_log_;
   std::uint64_t reply_request_ = 0;  // bumped by every await_reply, answer and loss
   std::chrono::milliseconds backoff_;
   std::function<void(Result<>)> first_;

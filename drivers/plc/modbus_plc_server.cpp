@@ -82,7 +82,9 @@ void ModbusPlcServer::accept() {
     if (ec) {
       // A connection reset before we took it, or no descriptor left: the listener
       // stays, and tries again shortly (not at once: out of descriptors, it would spin).
-      logging::get("plc")->warn("accept on {}: {}; accepting again", config_.listen.to_string(), ec.message());
+      if (std::uint64_t held = 0; accept_log_.allow(held)) {
+        logging::get("plc")->warn("accept on {}: {}; accepting again ({} more since the last message)", config_.listen.to_string(), ec.message(), held);
+      }
       accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
       accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
         if (!e) accept();
@@ -92,16 +94,21 @@ void ModbusPlcServer::accept() {
     // Checked before anything that can throw: the peer may be gone already (a reset).
     boost::system::error_code peer_ec;
     const boost::asio::ip::tcp::endpoint from = socket.remote_endpoint(peer_ec);
+    std::uint64_t held = 0;
     if (peer_ec || !allowed(from.address())) {
       ++refused_;
-      logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients",
-                                peer_ec ? std::string("a peer already gone") : from.address().to_string());
+      if (refused_log_.allow(held)) {
+        logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients ({} more refused since the last message)",
+                                  peer_ec ? std::string("a peer already gone") : from.address().to_string(), held);
+      }
       boost::system::error_code ignored;
       socket.close(ignored);
     } else if (sessions_.size() >= kMaxSessions) {
       ++refused_;
-      logging::get("plc")->warn("refused a Modbus connection from {}: {} sessions are open already",
-                                from.address().to_string(), kMaxSessions);
+      if (refused_log_.allow(held)) {
+        logging::get("plc")->warn("refused a Modbus connection from {}: {} sessions are open already ({} more refused since the last message)",
+                                  from.address().to_string(), kMaxSessions, held);
+      }
       boost::system::error_code ignored;
       socket.close(ignored);
     } else {
@@ -144,7 +151,10 @@ void ModbusPlcServer::handle(std::list<Session>::iterator session) {
 void ModbusPlcServer::close_session(std::list<Session>::iterator session, const std::string& why) {
   boost::system::error_code ec;
   const auto peer = session->socket.remote_endpoint(ec);
-  logging::get("plc")->info("Modbus session with {} ended: {}", ec ? std::string("a peer") : peer.address().to_string(), why);
+  if (std::uint64_t held = 0; session_log_.allow(held)) {
+    logging::get("plc")->info("Modbus session with {} ended: {} ({} more ended since the last message)",
+                              ec ? std::string("a peer") : peer.address().to_string(), why, held);
+  }
   session->socket.close(ec);
   sessions_.erase(session);
 }

@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "core/asio_clock.hpp"
+#include "core/logging.hpp"
 #include "config/cell.hpp"
 #include "drivers/plc_link.hpp"
 #include "protocols/modbus.hpp"
@@ -89,6 +90,9 @@ class ModbusPlcServer final : public PlcLink {
   std::list<Session> sessions_;
   std::uint16_t bound_port_ = 0;
   std::uint64_t refused_ = 0;
+  logging::Throttle refused_log_;
+  logging::Throttle accept_log_;
+  logging::Throttle session_log_{std::chrono::seconds(1)};
 
   CellStatus status_;
   bool have_sequence_ = false;

@@ -3,7 +3,7 @@
 #include <arpa/inet.h>
 #include <modbus.h>
 #include <netinet/in.h>
-#include <sys/select.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -45,6 +45,9 @@ void LampSimulator::start() {
   if (context_ == nullptr) throw Error("lamp simulator: cannot create a Modbus context for " + host_);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, map_.span(), 0, 0);
   if (mapping_ == nullptr) throw Error("lamp simulator: cannot allocate the register map");
+  // A request arrives whole on loopback: a peer that trickles bytes holds the
+  // simulator's loop for at most this long per byte, then loses its connection.
+  modbus_set_byte_timeout(ctx(context_), 0, 20'000);
   listen_socket_ = modbus_tcp_listen(ctx(context_), 4);
   if (listen_socket_ < 0) {
     const std::string why = modbus_strerror(errno);
@@ -83,22 +86,24 @@ void LampSimulator::serve() {
       for (int c : clients) ::close(c);
       clients.clear();
     }
-    fd_set readable;
-    FD_ZERO(&readable);
-    FD_SET(listen_socket_, &readable);
-    int highest = listen_socket_;
-    for (int c : clients) {
-      FD_SET(c, &readable);
-      highest = std::max(highest, c);
+    // poll, not select: a descriptor above FD_SETSIZE (a process with many open) is fine.
+    std::vector<pollfd> watched;
+    watched.push_back({listen_socket_, POLLIN, 0});
+    for (int c : clients) watched.push_back({c, POLLIN, 0});
+    const int timeout_ms = static_cast<int>(std::max<std::int64_t>(1, std::chrono::duration_cast<std::chrono::milliseconds>(options_.step).count()));
+    const int ready = ::poll(watched.data(), watched.size(), timeout_ms);
+    if (ready > 0 && (watched[0].revents & POLLIN) != 0) {
+      const int client = ::accept4(listen_socket_, nullptr, nullptr, SOCK_CLOEXEC);
+      // A device takes a few Modbus clients; more are closed at once.
+      if (client >= 0 && clients.size() >= kMaxClients) {
+        ::close(client);
+      } else if (client >= 0) {
+        clients.push_back(client);
+      }
     }
-    timeval timeout{0, static_cast<suseconds_t>(std::chrono::microseconds(options_.step).count())};
-    const int ready = ::select(highest + 1, &readable, nullptr, nullptr, &timeout);
-    if (ready > 0 && FD_ISSET(listen_socket_, &readable)) {
-      const int client = ::accept(listen_socket_, nullptr, nullptr);
-      if (client >= 0) clients.push_back(client);
-    }
-    for (auto it = clients.begin(); ready > 0 && it != clients.end();) {
-      if (!FD_ISSET(*it, &readable)) {
+    std::size_t slot = 1;
+    for (auto it = clients.begin(); ready > 0 && it != clients.end(); ++slot) {
+      if (slot >= watched.size() || (watched[slot].revents & (POLLIN | POLLHUP | POLLERR)) == 0) {
         ++it;
         continue;
       }

@@ -62,6 +62,9 @@ class LampSimulator {
   // Closes every client connection (a controller restarting); it accepts new ones.
   void drop_clients() { drop_clients_ = true; }
 
+  // Connections served at once; more are closed on accept.
+  static constexpr std::size_t kMaxClients = 8;
+
  private:
   void serve();
   void step(Clock::time_point now);

@@ -5,6 +5,7 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/read_until.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
 
@@ -40,7 +41,16 @@ bool numbers(std::istringstream& in, double* out, int count) {
 
 struct ProjectorSimulator::Impl {
   Impl(std::string h, std::uint16_t p, double residual)
-      : host(std::move(h)), port(p), alignment_residual(residual), work(asio::make_work_guard(io)), acceptor(io) {}
+      : host(std::move(h)),
+        port(p),
+        alignment_residual(residual),
+        work(asio::make_work_guard(io)),
+        acceptor(io),
+        input(kMaxLine),
+        accept_retry(io) {}
+
+  // The dialect's longest command (a polyline point) is some 60 bytes.
+  static constexpr std::size_t kMaxLine = 4096;
 
   std::string host;
   std::uint16_t port;
@@ -50,7 +60,8 @@ struct ProjectorSimulator::Impl {
   asio::executor_work_guard<asio::io_context::executor_type> work;
   tcp::acceptor acceptor;
   std::unique_ptr<tcp::socket> client;
-  asio::streambuf input;
+  asio::streambuf input;  // bounded: a longer line drops the client
+  asio::steady_timer accept_retry;
   std::deque<std::string> output;
   std::uint64_t generation = 0;
   std::thread thread;
@@ -64,7 +75,15 @@ struct ProjectorSimulator::Impl {
 
   void accept() {
     acceptor.async_accept([this](boost::system::error_code ec, tcp::socket peer) {
-      if (ec) return;
+      if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
+      if (ec) {
+        // A reset before the accept, or no descriptor left: keep listening, a little later.
+        accept_retry.expires_after(std::chrono::milliseconds(100));
+        accept_retry.async_wait([this](boost::system::error_code e) {
+          if (!e) accept();
+        });
+        return;
+      }
       drop();  // one client at a time
       client = std::make_unique<tcp::socket>(std::move(peer));
       input.consume(input.size());

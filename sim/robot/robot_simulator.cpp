@@ -231,7 +231,15 @@ struct RobotSimulator::Impl {
 
   void accept() {
     acceptor.async_accept([this](boost::system::error_code ec, tcp::socket peer) {
-      if (ec) return;
+      if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
+      if (ec) {
+        // A reset before the accept, or no descriptor left: keep listening, a little later.
+        connect_timer.expires_after(std::chrono::milliseconds(100));
+        connect_timer.async_wait([this](boost::system::error_code e) {
+          if (!e) accept();
+        });
+        return;
+      }
       // One client at a time, like an EKI channel: a new connection replaces the old.
       drop_connection();
       socket = std::move(peer);

@@ -113,6 +113,12 @@ void SimulatedGigECamera::set_packet_loss(double ratio) {
   if (camera_ != nullptr) g_object_set(static_cast<ArvGvFakeCamera*>(camera_), "gvsp-lost-ratio", ratio, nullptr);
 }
 
+void SimulatedGigECamera::set_region_width(int width) {
+  if (camera_ == nullptr) return;
+  ArvFakeCamera* fake = arv_gv_fake_camera_get_fake_camera(static_cast<ArvGvFakeCamera*>(camera_));
+  arv_fake_camera_write_register(fake, ARV_FAKE_CAMERA_REGISTER_WIDTH, static_cast<guint32>(width > 0 ? width : scene_.width()));
+}
+
 void SimulatedGigECamera::render_into(void* arv_buffer) {
   auto* buffer = static_cast<ArvBuffer*>(arv_buffer);
   // While the fake camera fills it, the buffer reports no received size yet; its

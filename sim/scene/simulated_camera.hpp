@@ -36,6 +36,9 @@ class SimulatedGigECamera {
   bool running() const { return camera_ != nullptr; }
   // GVSP packets dropped on purpose, 0..1 (Aravis' gvsp-lost-ratio).
   void set_packet_loss(double ratio);
+  // The sensor region's width changed under the driver (another GigE Vision client,
+  // a firmware reset): frames go out with it. 0 restores the scene's width.
+  void set_region_width(int width);
   const std::string& address() const { return address_; }
   const std::string& serial() const { return serial_; }
   std::uint64_t frames_rendered() const { return frames_.load(); }

@@ -36,6 +36,7 @@ struct CollectingSink final : drivers::FrameSink {
     if (f.device_timestamp_ns == 0) ++unstamped;  // Catch2 asserts only on the test's thread
     centre.push_back(f.pixels[static_cast<std::size_t>(f.height / 2) * f.stride_px + f.width / 2]);
     width = f.width;
+    narrowest = narrowest == 0 ? f.width : std::min(narrowest, f.width);
   }
   void on_frame_lost(std::uint64_t, std::uint64_t) override { ++lost; }
   std::size_t frames() {
@@ -47,6 +48,7 @@ struct CollectingSink final : drivers::FrameSink {
   std::vector<double> times;
   std::vector<std::uint16_t> centre;
   int width = 0;
+  int narrowest = 0;
   std::atomic<int> lost{0};
   std::atomic<int> unstamped{0};
 };
@@ -166,6 +168,25 @@ TEST_CASE("Camera: lost stream packets without resend are reported frames, never
   const auto stats = cell.stop();
   REQUIRE(stats.ok());
   CHECK(stats.value().lost + stats.value().incomplete >= 5);
+}
+
+TEST_CASE("Camera: frames of another size than configured are dropped and counted, never read past their end", "[camera]") {
+  CameraCell cell;
+  REQUIRE(cell.configure().ok());
+  REQUIRE(cell.activate().ok());
+  CollectingSink sink;
+  REQUIRE(cell.start(sink, 50).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 5; }));
+  cell.device.set_region_width(cell.scene.width() / 2);
+  REQUIRE(eventually([&] { return sink.lost >= 5; }));
+  cell.device.set_region_width(0);
+  const std::size_t before = sink.frames();
+  REQUIRE(eventually([&] { return sink.frames() >= before + 5; }));
+  const auto stats = cell.stop();
+  REQUIRE(stats.ok());
+  CHECK(stats.value().malformed >= 5);
+  const std::lock_guard lock(sink.mutex);
+  CHECK(sink.narrowest == cell.scene.width());  // no frame of the other width reached the sink
 }
 
 TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with its configuration", "[camera]") {

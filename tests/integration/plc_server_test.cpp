@@ -16,6 +16,8 @@
 #include "protocols/plc_registers.hpp"
 #include "sim/plc/plc_simulator.hpp"
 #include "tests/support/event_loop.hpp"
+#include "tests/support/eventually.hpp"
+#include "tests/support/hostile_peer.hpp"
 #include "tests/support/run_command.hpp"
 
 using namespace std::chrono_literals;
@@ -264,18 +266,7 @@ TEST_CASE("thermocell-sim plc sends a command and reports the answer", "[drivers
 namespace {
 
 // A plain TCP client on loopback, for peers no Modbus library would be.
-int raw_connect(std::uint16_t port) {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  REQUIRE(fd >= 0);
-  sockaddr_in to{};
-  to.sin_family = AF_INET;
-  to.sin_port = htons(port);
-  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == 0);
-  const timeval wait{3, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
-  return fd;
-}
+int raw_connect(std::uint16_t port) { return test::tcp_connect(port); }
 
 // 0 when the server closed the connection, -1 on the receive timeout, else bytes read.
 ssize_t raw_read(int fd, std::uint8_t* buffer, std::size_t size) { return ::recv(fd, buffer, size, 0); }
@@ -343,15 +334,26 @@ TEST_CASE("PLC server: sessions beyond the cap are refused, the open ones keep b
 
 TEST_CASE("PLC server: a storm of connections reset at once leaves it serving", "[drivers][plc]") {
   Server server(plc_config());
-  for (int i = 0; i < 10; ++i) {
-    // Connected, then reset (SO_LINGER 0) before the server may have looked at the peer.
-    const int fd = raw_connect(server.port());
-    const linger reset{1, 0};
-    ::setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset, sizeof(reset));
-    ::close(fd);
-  }
+  // Connected, then reset (SO_LINGER 0) before the server may have looked at the peer.
+  test::reset_storm(server.port(), 10);
   Plc plc(server.port());
   REQUIRE(plc.connected());
   REQUIRE(plc.write(5, 0x3) == 1);
   CHECK(plc.status().state == PackMlState::Stopped);
+}
+
+TEST_CASE("PLC server: out of descriptors, the listener waits and serves once they are back", "[drivers][plc]") {
+  Server server(plc_config());
+  test::DescriptorExhaustion exhaustion(1);  // one left: the client's own socket
+  REQUIRE(exhaustion.held() > 0);
+  const int fd = test::tcp_connect(server.port(), nullptr, 500);
+  const std::uint8_t request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 100, 0, 1};
+  REQUIRE(::send(fd, request, sizeof request, MSG_NOSIGNAL) == 12);
+  std::uint8_t answer[64];
+  CHECK(raw_read(fd, answer, sizeof answer) == -1);  // in the backlog, not accepted
+  exhaustion.release();
+  const timeval wait{5, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
+  CHECK(raw_read(fd, answer, sizeof answer) == 11);  // one register read
+  ::close(fd);
 }

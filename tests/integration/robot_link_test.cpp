@@ -8,8 +8,16 @@
 
 #include <boost/asio/ip/tcp.hpp>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cstdio>
+
 #include "core/asio_clock.hpp"
 #include "drivers/kuka/kuka_robot.hpp"
+#include "protocols/kuka_rsi.hpp"
 #include "reconstruction/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
@@ -57,10 +65,13 @@ std::uint16_t free_tcp_port() {
 
 // The driver on its event loop and the simulated KRC, connected on loopback.
 struct RobotCell {
+  // `robot_address`: the only peer the driver accepts (the simulator is 127.0.0.1).
   explicit RobotCell(config::RobotSimulation simulation = {},
-                     config::RobotLinkConfig::EkiRole role = config::RobotLinkConfig::EkiRole::Client)
+                     config::RobotLinkConfig::EkiRole role = config::RobotLinkConfig::EkiRole::Client,
+                     std::string robot_address = {})
       : clock(kScale), binding(clock), link(link_config(role)) {
     link.eki.port = free_tcp_port();
+    link.address = std::move(robot_address);
     robot.emplace(loop.io(), link, no_realtime(), clock);
     robot->set_fault_handler([this](const Fault& e) {
       faults.fetch_add(1);
@@ -152,6 +163,14 @@ TEST_CASE("Robot link: the robot connects to us in the server role", "[robot]") 
   cell.bring_up();
   CHECK(cell.move(pose(1100, 50, 1150)).ok());
   CHECK(cell.simulator->status().eki_connections == 1);
+}
+
+TEST_CASE("Robot link: in the server role a peer at another address than the robot's is refused", "[robot]") {
+  RobotCell cell({}, config::RobotLinkConfig::EkiRole::Server, "127.0.0.2");
+  // The simulated KRC connects from 127.0.0.1: never served, so configure times out.
+  CHECK_FALSE(cell.configure().ok());
+  CHECK(cell.robot->statistics().eki_refused_peers >= 1);
+  CHECK(cell.robot->statistics().eki_connections == 0);
 }
 
 TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes back, the move is not repeated", "[robot]") {
@@ -371,4 +390,61 @@ TEST_CASE("RSI server: a taken port and a refused real-time policy are configura
     CHECK_THAT(e.fault().detail, Catch::Contains("enforce"));
   }
   CHECK_FALSE(strict.running());
+}
+
+namespace {
+
+int udp_socket_from(const char* address) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_in local{};
+  local.sin_family = AF_INET;
+  ::inet_pton(AF_INET, address, &local.sin_addr);
+  REQUIRE(::bind(fd, reinterpret_cast<sockaddr*>(&local), sizeof(local)) == 0);
+  const timeval wait{0, 300'000};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
+  return fd;
+}
+
+// Sends one valid <Rob> packet to the RSI server from `fd`; the answer, or "" after 300 ms.
+std::string rob_exchange(int fd, std::uint16_t port, std::uint64_t ipoc) {
+  rsi::RobotPacket packet;
+  std::snprintf(packet.type.data(), packet.type.size(), "%s", "ImFree");
+  packet.actual = {1000, 0, 1200, 180, 0, 180};
+  packet.has_actual = true;
+  packet.ipoc = ipoc;
+  char datagram[2048];
+  const std::size_t n = rsi::write_robot(packet, datagram, sizeof datagram);
+  REQUIRE(n > 0);
+  sockaddr_in to{};
+  to.sin_family = AF_INET;
+  to.sin_port = htons(port);
+  to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::sendto(fd, datagram, n, 0, reinterpret_cast<sockaddr*>(&to), sizeof(to)) == static_cast<ssize_t>(n));
+  char answer[2048];
+  const ssize_t got = ::recv(fd, answer, sizeof answer, 0);
+  return got > 0 ? std::string(answer, static_cast<std::size_t>(got)) : std::string();
+}
+
+}  // namespace
+
+TEST_CASE("RSI server: datagrams from another address than the robot's are counted and never answered", "[robot]") {
+  const SteadyClock clock;
+  config::RobotLinkConfig link = link_config();
+  link.address = "127.0.0.2";  // the robot; 127.0.0.1 is a stranger here
+  drivers::kuka::RsiServer server(link, no_realtime(), clock);
+  server.start();
+  const int stranger = udp_socket_from("127.0.0.1");
+  const int robot = udp_socket_from("127.0.0.2");
+  CHECK(rob_exchange(stranger, server.port(), 1000).empty());
+  CHECK_FALSE(server.latest().has_value());  // the stranger's pose was not published
+  const std::string answer = rob_exchange(robot, server.port(), 1004);
+  CHECK_THAT(answer, Catch::Contains("<IPOC>1004</IPOC>"));
+  CHECK(eventually([&] { return server.statistics().answered == 1; }));  // counted after the send
+  const auto stats = server.statistics();
+  CHECK(stats.foreign_packets == 1);
+  CHECK(stats.last_foreign_sender == 0x7F000001);
+  CHECK(stats.packets == 1);
+  ::close(stranger);
+  ::close(robot);
 }

@@ -66,7 +66,7 @@ std::shared_ptr<const YamlSource> load_yaml(const fs::path& file) {
   source->dir = fs::absolute(file).parent_path();
   try {
     source->root = YAML::Load(in);
-  } catch (const YAML::ParserException& e) {
+  } catch (const YAML::Exception& e) {
     throw ConfigError(file, e.mark.line + 1, e.mark.column + 1, "", "YAML syntax error: " + e.msg);
   }
   return source;
@@ -82,6 +82,11 @@ MapReader::MapReader(std::shared_ptr<const YamlSource> source, YAML::Node node, 
   // hand-edited file is almost always a mistake, so name it.
   std::set<std::string> seen;
   for (const auto& entry : node_) {
+    // `? [a, b] : 1` is YAML, but no key of ours is a list or a mapping.
+    if (!entry.first.IsScalar()) {
+      fail_at_node(*source_, entry.first, key_path_.empty() ? "(top level)" : key_path_,
+                   "a key must be plain text, got " + describe_value(entry.first));
+    }
     const std::string key = entry.first.as<std::string>();
     if (!seen.insert(key).second) fail_at_node(*source_, entry.first, child_path(key), "duplicate key");
   }

@@ -5,6 +5,7 @@
 #include "core/durable_file.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -41,6 +42,13 @@ Journal::Journal(fs::path file, bool read_only) : file_(std::move(file)) {
   errno = 0;
   std::string text;
   {
+    // A job writes a few records per field; a journal this large is not one.
+    std::error_code size_error;
+    const std::uintmax_t size = fs::file_size(file_, size_error);
+    if (!size_error && size > kMaxBytes) {
+      throw StorageError(file_.string() + ": " + std::to_string(size) + " bytes, more than a journal holds (" +
+                         std::to_string(kMaxBytes) + "); not a thermocell journal");
+    }
     std::ifstream in(file_, std::ios::binary);
     std::ostringstream all;
     all << in.rdbuf();
@@ -53,7 +61,9 @@ Journal::Journal(fs::path file, bool read_only) : file_(std::move(file)) {
     const bool last = end == std::string::npos || text.find_first_not_of(" \t\r\n", end + 1) == std::string::npos;
     const std::string_view content(text.data() + start, (end == std::string::npos ? text.size() : end) - start);
     json record = json::parse(content, nullptr, false);
-    if (end == std::string::npos || record.is_discarded()) {
+    // Every record is an object naming its event; anything else is damage too.
+    const bool well_formed = !record.is_discarded() && record.is_object() && record.contains("event") && record["event"].is_string();
+    if (end == std::string::npos || !well_formed) {
       if (!last) {
         throw StorageError(file_.string() + ":" + std::to_string(line) + ": a damaged journal record before the last one");
       }
@@ -85,8 +95,19 @@ void Journal::append(const json& record) {
   errno = 0;
   if (fd_ < 0) fail_file(file_, "the journal is open read-only");
   const std::string line = record.dump() + "\n";
-  write_all(fd_, line, file_);
-  if (::fdatasync(fd_) != 0) fail_file(file_, "fdatasync failed");
+  // A write that fails half-way (a full disk) is cut back, so that the journal ends
+  // on its last whole record and the next append starts a clean line.
+  struct stat before {};
+  if (::fstat(fd_, &before) != 0) fail_file(file_, "fstat failed");
+  try {
+    write_all(fd_, line, file_);
+    if (::fdatasync(fd_) != 0) fail_file(file_, "fdatasync failed");
+  } catch (const StorageError&) {
+    const int saved = errno;
+    if (::ftruncate(fd_, before.st_size) == 0) ::fdatasync(fd_);
+    errno = saved;
+    throw;
+  }
   records_.push_back(record);
 }
 

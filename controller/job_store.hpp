@@ -34,6 +34,7 @@ class Journal {
   // damage, not a crash: StorageError names the file and line.
   // `read_only`: only read (listing jobs); nothing is cut or appended.
   explicit Journal(std::filesystem::path file, bool read_only = false);
+  static constexpr std::uintmax_t kMaxBytes = 64 * 1024 * 1024;
   ~Journal();
   Journal(Journal&& other) noexcept;
   Journal& operator=(Journal&&) = delete;

@@ -21,6 +21,7 @@ add_library(thermocell_reconstruction STATIC
   texture.cpp
   model_export.cpp
   field_io.cpp
+  tiff_header.cpp
   plan_generator.cpp
   pose_selection.cpp)
 thermocell_target_defaults(thermocell_reconstruction)

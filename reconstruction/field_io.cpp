@@ -2,6 +2,7 @@
 
 #include "core/durable_file.hpp"
 #include "reconstruction/frames.hpp"
+#include "reconstruction/tiff_header.hpp"
 
 #include <algorithm>
 #include <fstream>
@@ -23,6 +24,10 @@ std::string frequency_name(double f) {
 namespace {
 
 cv::Mat read_tiff(const fs::path& file, const CameraIntrinsics& camera) {
+  // The header first: a file of another size or kind never reaches the decoder.
+  const std::vector<TiffPage> pages = read_tiff_pages(file, 2);
+  if (pages.size() != 1) throw std::runtime_error(file.string() + ": expected one image, the file holds more");
+  require_tiff_pages(file, pages, static_cast<std::uint32_t>(camera.width_px), static_cast<std::uint32_t>(camera.height_px), 32, 3);
   cv::Mat image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
   if (image.empty()) throw std::runtime_error(file.string() + ": cannot read the image");
   if (image.type() != CV_32FC1) throw std::runtime_error(file.string() + ": expected a 32-bit float one-channel TIFF");
@@ -52,9 +57,9 @@ void write_field(const fs::path& dir, const FieldData& field) {
     write_float_tiff(dir / ("phase_" + frequency_name(layer.frequency_hz) + ".tiff"), layer.phase);
   }
   // pose.json last: a field folder without it is incomplete and is not read.
-  const fs::path temporary = dir / "pose.json.tmp";
-  std::ofstream(temporary) << pose_json(field.field_id, field.camera).dump(2) << "\n";
-  fs::rename(temporary, dir / "pose.json");
+  // Through write_atomically: a full disk is a StorageError naming the file, never a
+  // pose.json cut short.
+  write_atomically(dir / "pose.json", pose_json(field.field_id, field.camera).dump(2) + "\n");
 }
 
 json matrix_json(const Rigid3d& transform) {

@@ -1,6 +1,9 @@
 #include "reconstruction/record.hpp"
 
+#include "reconstruction/tiff_header.hpp"
+
 #include <bit>
+#include <charconv>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -12,6 +15,8 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr const char* kMagic = "# thermocell-record-v1";
+// The largest IR sensors are 1280 x 1024; a header beyond this is corrupt.
+constexpr int kMaxDimension = 16384;
 
 // Mono16 is little-endian on the wire and in the file; x86 and ARM are too.
 static_assert(std::endian::native == std::endian::little, "record I/O assumes a little-endian host");
@@ -47,17 +52,32 @@ RecordReader::RecordReader(const fs::path& csv) : csv_(csv) {
   std::ifstream in(csv);
   if (!in) throw std::runtime_error(csv.string() + ": cannot open the record");
   std::string line;
-  std::getline(in, line);
+  // Lines end in LF or CRLF (a record copied through a Windows tool).
+  const auto next_line = [&in](std::string& out) {
+    if (!std::getline(in, out)) return false;
+    if (!out.empty() && out.back() == '\r') out.pop_back();
+    return true;
+  };
+  next_line(line);
   if (line.rfind(kMagic, 0) != 0) {
     throw std::runtime_error(csv.string() + ":1: expected '" + std::string(kMagic) + " width=W height=H data=raw|tiff'");
   }
   std::istringstream header(line.substr(std::string(kMagic).size()));
   std::string field, data;
+  const auto dimension = [&](const std::string& key, const std::string& value) {
+    int v = 0;
+    const auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), v);
+    if (ec != std::errc() || end != value.data() + value.size() || v <= 0 || v > kMaxDimension) {
+      throw std::runtime_error(csv.string() + ":1: " + key + " must be a whole number in [1, " + std::to_string(kMaxDimension) +
+                               "], got '" + value + "'");
+    }
+    return v;
+  };
   while (header >> field) {
     const auto eq = field.find('=');
     const std::string key = field.substr(0, eq), value = eq == std::string::npos ? "" : field.substr(eq + 1);
-    if (key == "width") width_ = std::atoi(value.c_str());
-    else if (key == "height") height_ = std::atoi(value.c_str());
+    if (key == "width") width_ = dimension(key, value);
+    else if (key == "height") height_ = dimension(key, value);
     else if (key == "data") data = value;
     else throw std::runtime_error(csv.string() + ":1: unknown header field '" + field + "'");
   }
@@ -65,15 +85,16 @@ RecordReader::RecordReader(const fs::path& csv) : csv_(csv) {
   if (data != "raw" && data != "tiff") throw std::runtime_error(csv.string() + ":1: data must be raw or tiff");
   tiff_ = data == "tiff";
   data_ = fs::path(csv).replace_extension(tiff_ ? ".tiff" : ".raw");
-  std::getline(in, line);
+  next_line(line);
   if (line != "frame_id,time_s") throw std::runtime_error(csv.string() + ":2: expected the column line 'frame_id,time_s'");
-  for (int number = 3; std::getline(in, line); ++number) {
+  for (int number = 3; next_line(line); ++number) {
     if (line.empty()) continue;
     std::istringstream row(line);
     std::uint64_t id = 0;
     char comma = 0;
     double t = 0;
-    if (!(row >> id >> comma >> t) || comma != ',' || !std::isfinite(t)) {
+    std::string rest;
+    if (!(row >> id >> comma >> t) || comma != ',' || !std::isfinite(t) || (row >> rest)) {
       throw std::runtime_error(csv.string() + ":" + std::to_string(number) + ": expected 'frame_id,time_s', got '" + line + "'");
     }
     ids_.push_back(id);
@@ -88,8 +109,14 @@ RecordReader::RecordReader(const fs::path& csv) : csv_(csv) {
                                std::to_string(ids_.size()) + " frames of " + std::to_string(width_) + "x" +
                                std::to_string(height_) + " (" + std::to_string(expected) + " bytes)");
     }
-  } else if (!fs::is_regular_file(data_)) {
-    throw std::runtime_error(data_.string() + ": cannot open the frame data");
+  } else {
+    // Every page's size and kind from the header, before a page is decoded.
+    const std::vector<TiffPage> pages = read_tiff_pages(data_, ids_.size() + 1);
+    if (pages.size() != ids_.size()) {
+      throw std::runtime_error(data_.string() + ": holds " + std::to_string(pages.size()) + " pages, the CSV lists " +
+                               std::to_string(ids_.size()) + " frames");
+    }
+    require_tiff_pages(data_, pages, static_cast<std::uint32_t>(width_), static_cast<std::uint32_t>(height_), 16, 1);
   }
 }
 

@@ -6,7 +6,10 @@ set(THERMOCELL_FUZZ_TARGETS
   fuzz_eki:thermocell_protocols
   fuzz_rsi:thermocell_protocols
   fuzz_projector:thermocell_config
-  fuzz_plan:thermocell_config)
+  fuzz_plan:thermocell_config
+  fuzz_tiff:thermocell_reconstruction
+  fuzz_record:thermocell_reconstruction
+  fuzz_journal:thermocell_controller)
 
 foreach(entry IN LISTS THERMOCELL_FUZZ_TARGETS)
   string(REPLACE ":" ";" parts "${entry}")

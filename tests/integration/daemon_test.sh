@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# thermocelld's command line: --version, --check-config on the shipped and on a
-# broken configuration, and a clean end on SIGTERM and SIGINT with the demo cell's
+# thermocelld's command line: --version, --check-config on the shipped and on
+# broken configurations (a misspelt key, hostile YAML), and a clean end on SIGTERM and SIGINT with the demo cell's
 # simulators running (so this test runs alone: they bind the cell's fixed ports), and
 # one daemon per socket and jobs root.
 set -uo pipefail
@@ -30,6 +30,17 @@ code=$?
 # the unknown key; either way the message names file, line and key.
 grep -qE "demo.yaml:[0-9]+:[0-9]+: devices\.lamps\.(profile|profle): " "$work/err" ||
   fail "error does not name file, line and key: $(cat "$work/err")"
+
+# YAML no key table expects: a list as a key, and nesting deeper than any file of
+# ours. A refusal naming the file (exit 78), never an abort.
+printf 'format: thermocell-cell-v1\n? [a, b]\n: 1\n' >"$work/list-key.yaml"
+printf 'format: thermocell-cell-v1\nname: %s%s\n' "$(printf '[%.0s' $(seq 1 20000))" "$(printf ']%.0s' $(seq 1 20000))" >"$work/deep.yaml"
+for bad in list-key deep; do
+  "$daemon" --config "$work/$bad.yaml" --check-config >/dev/null 2>"$work/err"
+  code=$?
+  [ "$code" -eq 78 ] || fail "$bad.yaml exited $code, expected 78: $(head -c 300 "$work/err")"
+  grep -q "$bad.yaml:[0-9]*:[0-9]*: " "$work/err" || fail "$bad.yaml: the error does not name file and place: $(head -c 300 "$work/err")"
+done
 
 "$daemon" --check-config >/dev/null 2>&1
 [ $? -eq 64 ] || fail "missing --config should be a usage error (64)"

@@ -1,13 +1,18 @@
 #include <catch2/catch.hpp>
 
 #include <signal.h>
+#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "controller/job_store.hpp"
+#include "core/durable_file.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
@@ -145,4 +150,37 @@ TEST_CASE("Job store: kill -9 while appending keeps every acknowledged record", 
   // Every record the child was told is on disk is there, in order, whole.
   REQUIRE(static_cast<int>(j.records().size()) > last);
   for (std::size_t k = 0; k < j.records().size(); ++k) CHECK(j.records()[k]["i"] == static_cast<int>(k));
+}
+
+TEST_CASE("Job store: an append the full disk refuses half-way is cut back to the last whole record", "[jobs][storage]") {
+  test::TempDir dir;
+  const fs::path small = dir.path() / "small";
+  fs::create_directories(small);
+  if (::mount("tmpfs", small.c_str(), "tmpfs", 0, "size=256k") != 0) {
+    std::cout << "THERMOCELL-SKIP: cannot mount a 256 KiB tmpfs on " << small.string() << " (" << std::strerror(errno)
+              << "); this test needs root\n";
+    return;
+  }
+  struct Unmount {
+    fs::path at;
+    ~Unmount() { ::umount2(at.c_str(), MNT_DETACH); }
+  } unmount{small};
+  const fs::path file = small / "journal.jsonl";
+  std::uintmax_t whole = 0;
+  {
+    Journal journal(file);
+    journal.append({{"event", "job_created"}});
+    journal.append({{"event", "field_complete"}, {"field", 1}});
+    whole = fs::file_size(file);
+    // Most of the space taken by another file, then a record larger than what is left.
+    std::ofstream(small / "filler", std::ios::binary) << std::string(200 * 1024, 'f');
+    CHECK_THROWS_AS(journal.append({{"event", "field_complete"}, {"padding", std::string(100 * 1024, 'p')}}), StorageError);
+    CHECK(fs::file_size(file) == whole);
+    fs::remove(small / "filler");
+    journal.append({{"event", "field_complete"}, {"field", 2}});
+  }
+  const Journal reread(file, true);
+  CHECK_FALSE(reread.dropped_torn_line());
+  REQUIRE(reread.records().size() == 3);
+  CHECK(reread.records()[2]["field"] == 2);
 }

@@ -1,0 +1,3 @@
+format: thermocell-plan-v1
+? [a, b]
+: 1

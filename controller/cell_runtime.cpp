@@ -1,9 +1,11 @@
 #include "controller/cell_runtime.hpp"
 
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
 
 #include <functional>
 #include <map>
+#include <stdexcept>
 
 #include "core/logging.hpp"
 #include "reconstruction/frames.hpp"
@@ -222,6 +224,11 @@ std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault,
       {"robot_garbage", when(robot_sim_.get(), [&] { robot_sim_->set_link_fault(garbage); })},
       {"robot_drop", when(robot_sim_.get(), [&] { if (on) robot_sim_->drop_eki(); })},
       {"plc_heartbeat_loss", when(plc_sim_.get(), [&] { on ? plc_sim_->stop_heartbeat() : plc_sim_->start_heartbeat(); })},
+      // A bug in an event-loop handler, as thermocelld meets one (daemon.cpp): only
+      // in a dry run, where the PLC is simulated.
+      {"handler_exception", when(plc_sim_.get(), [&] {
+         if (on) boost::asio::post(io_, [] { throw std::logic_error("a simulated handler failure (dry-run fault handler_exception)"); });
+       })},
   };
   const auto it = faults.find(fault);
   if (it == faults.end() || !it->second) {
@@ -242,7 +249,8 @@ json CellRuntime::statistics() const {
                     {"rsi_missed_cycles", s.rsi.missed_cycles}, {"rsi_parse_errors", s.rsi.parse_errors},
                     {"rsi_max_robot_delay", s.rsi.max_robot_delay}, {"rsi_silences", s.rsi.silences},
                     {"rsi_realtime", s.rsi.realtime},      {"eki_connections", s.eki_connections},
-                    {"eki_link_drops", s.eki_link_drops},  {"moves", s.moves_done}};
+                    {"eki_link_drops", s.eki_link_drops},  {"moves", s.moves_done},
+                    {"rsi_foreign_packets", s.rsi.foreign_packets}, {"eki_refused_peers", s.eki_refused_peers}};
   }
   if (camera_) {
     const auto s = camera_->statistics();

@@ -29,6 +29,7 @@
 #include <thread>
 
 #include "tests/support/eventually.hpp"
+#include "tests/support/hostile_peer.hpp"
 #include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -444,6 +445,10 @@ TEST_CASE("Dry run fault matrix: robot E-stop and link drop in each phase, a sil
                     {"robot_garbage", 1, "LockIn", "robot"}});
 }
 
+TEST_CASE("Dry run fault matrix: an exception out of an event-loop handler aborts the job safe, the daemon goes on", "[e2e]") {
+  run_fault_matrix({{"handler_exception", 2, "LockIn", "sequencer"}});
+}
+
 TEST_CASE("Dry run fault matrix: PLC heartbeat loss in each phase", "[e2e]") {
   run_fault_matrix({{"plc_heartbeat_loss", 2, "ReferencePoints", "plc"}, {"plc_heartbeat_loss", 2, "LockIn", "plc"}});
 }
@@ -719,5 +724,91 @@ TEST_CASE("Dry run: the robot E-stopped or disconnected mid-move aborts the move
   resume_after_clear();
   REQUIRE(daemon.reach("Complete", 60000ms));
   check_report(daemon.job(id)["report"]);
+  CHECK(daemon.stop(SIGTERM) == 0);
+}
+
+namespace {
+
+// Everything a hostile host on the plant network can do to the PLC port, over and
+// over until `stop`: connections reset at once; strangers (127.0.0.9 is not in the
+// allow-list) sending garbage; from the allowed address a request trickled a byte
+// every 400 ms, a frame whose lengths lie, and a write of Abort whose quantity and
+// byte count disagree (which must change nothing).
+void storm_plc_port(std::uint16_t port, const std::atomic<bool>& stop, std::atomic<int>& rounds) {
+  using namespace thermocell::test;
+  const std::string garbage = "\xff\xfe\x00\x00\xff\xffGET / HTTP/1.0\r\n\r\n";
+  const std::uint8_t lying_length[8] = {0, 9, 0, 0, 0xFF, 0xFF, 1, 3};
+  const std::uint8_t bad_abort[15] = {0, 7, 0, 0, 0, 9, 0xFF, 0x10, 0, 1, 0, 2, 2, 0, 8};
+  const std::uint8_t read_request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 100, 0, 1};
+  int trickler = -1;
+  std::size_t trickled = 0;
+  while (!stop) {
+    try {
+      reset_storm(port, 10);
+      for (int i = 0; i < 3; ++i) {
+        const int stranger = tcp_connect(port, "127.0.0.9", 200);
+        ::send(stranger, garbage.data(), garbage.size(), MSG_NOSIGNAL);
+        reset_close(stranger);
+      }
+      for (const auto& [bytes, size] : {std::pair<const std::uint8_t*, std::size_t>{lying_length, sizeof lying_length},
+                                        std::pair<const std::uint8_t*, std::size_t>{bad_abort, sizeof bad_abort}}) {
+        const int liar = tcp_connect(port, nullptr, 200);
+        ::send(liar, bytes, size, MSG_NOSIGNAL);
+        char answer[64];
+        ::recv(liar, answer, sizeof answer, 0);
+        ::close(liar);
+      }
+      if (trickler < 0) {
+        trickler = tcp_connect(port, nullptr, 10);
+        trickled = 0;
+      }
+      if (::send(trickler, read_request + trickled % sizeof read_request, 1, MSG_NOSIGNAL) != 1) {
+        ::close(trickler);
+        trickler = -1;
+      }
+      ++trickled;
+    } catch (const std::exception&) {
+      // A refused connect under load: the next round tries again.
+    }
+    ++rounds;
+    std::this_thread::sleep_for(400ms);
+  }
+  if (trickler >= 0) ::close(trickler);
+}
+
+}  // namespace
+
+TEST_CASE("Dry run: a job under a storm of hostile PLC-port clients and operator lines completes with the same report", "[e2e][hostile]") {
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  const std::string id = start_job(daemon);
+  std::atomic<bool> stop{false};
+  std::atomic<int> rounds{0};
+  std::thread storm([&] { storm_plc_port(15121, stop, rounds); });
+  // The operator socket meanwhile: invalid UTF-8, alone and inside a string, and a
+  // line over the 64 KiB limit; each refused, and status answers after each.
+  const std::string socket = (dir.path() / "ctl.sock").string();
+  for (const std::string& bad : {std::string("\xff\n"), std::string("{\"command\": \"st\xc3\x28tus\"}\n"),
+                                 std::string(70 * 1024, 'x') + "\n"}) {
+    const int fd = thermocell::test::unix_connect(socket);
+    ::send(fd, bad.data(), bad.size(), MSG_NOSIGNAL);
+    bool closed = false;
+    const std::string answer = thermocell::test::read_until_closed(fd, closed);
+    ::close(fd);
+    CHECK_THAT(answer, Catch::Contains("\"ok\":false"));
+    CHECK(daemon.status()["state"].is_string());
+  }
+  const bool complete = daemon.reach("Complete", 120000ms);
+  stop = true;
+  storm.join();
+  REQUIRE(complete);
+  CHECK(rounds > 5);
+  const json job = daemon.job(id);
+  check_report(job["report"]);
+  const json s = daemon.status();
+  CHECK(s["plc_heartbeat_stale"] == false);
+  CHECK(s["stop_reason"] == "");
+  CHECK(lamps_dark(daemon));
   CHECK(daemon.stop(SIGTERM) == 0);
 }

@@ -92,4 +92,52 @@ StatusBlock decode_status_block(const std::array<std::uint16_t, kStatusBlockSize
   return b;
 }
 
+namespace {
+
+bool in_command_block(int first, int count) {
+  return first >= kCommandBlockStart && first + count <= kCommandBlockStart + kCommandBlockSize;
+}
+bool in_status_block(int first, int count) {
+  return first >= kStatusBlockStart && first + count <= kStatusBlockStart + kStatusBlockSize;
+}
+
+}  // namespace
+
+RequestVerdict check_request(std::span<const std::uint8_t> pdu) {
+  RequestVerdict v;
+  if (pdu.empty()) {
+    v.exception = 1;
+    return v;
+  }
+  const int function = pdu[0];
+  const auto word = [&](std::size_t i) { return i + 1 < pdu.size() ? pdu[i] << 8 | pdu[i + 1] : -1; };
+  if (function != 0x03 && function != 0x06 && function != 0x10) {
+    v.exception = 1;
+    return v;
+  }
+  v.write = function != 0x03;
+  v.address = word(1);
+  v.count = function == 0x06 ? 1 : word(3);
+  bool well_formed = pdu.size() == 5 && (function == 0x06 || (v.count >= 1 && v.count <= 125));
+  if (function == 0x10) {
+    well_formed = pdu.size() >= 6 && v.count >= 1 && v.count <= 123 && pdu[5] == 2 * v.count &&
+                  pdu.size() == 6 + 2 * static_cast<std::size_t>(v.count);
+  }
+  if (!well_formed) {
+    v.exception = 3;
+    return v;
+  }
+  // The status block is thermocell's; the gap between the blocks is nobody's.
+  if (v.write ? !in_command_block(v.address, v.count)
+              : !(in_command_block(v.address, v.count) || in_status_block(v.address, v.count))) {
+    v.exception = 2;
+    return v;
+  }
+  if (function == 0x06) v.values.push_back(static_cast<std::uint16_t>(word(3)));
+  if (function == 0x10) {
+    for (int i = 0; i < v.count; ++i) v.values.push_back(static_cast<std::uint16_t>(word(6 + 2 * static_cast<std::size_t>(i))));
+  }
+  return v;
+}
+
 }  // namespace thermocell::plc

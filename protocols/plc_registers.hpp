@@ -2,7 +2,9 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string_view>
+#include <vector>
 
 #include "core/fault.hpp"
 #include "protocols/packml.hpp"
@@ -74,5 +76,18 @@ CommandBlock decode_command_block(const std::array<std::uint16_t, kCommandBlockS
 std::array<std::uint16_t, kCommandBlockSize> encode_command_block(const CommandBlock& block);  // for the PLC simulator
 std::array<std::uint16_t, kStatusBlockSize> encode_status_block(const StatusBlock& block);
 StatusBlock decode_status_block(const std::array<std::uint16_t, kStatusBlockSize>& registers);  // for the PLC simulator
+
+// What the PLC server does with one request PDU (Modbus Application Protocol
+// V1.1b3 6.3, 6.6, 6.12): the exception to answer (0: none), or the registers it
+// reads or writes. A write whose quantity and byte count disagree is exception 3
+// and writes nothing; writes reach the command block only, reads either block.
+struct RequestVerdict {
+  int exception = 0;       // 1 illegal function, 2 illegal address, 3 illegal value
+  bool write = false;
+  int address = 0;
+  int count = 0;
+  std::vector<std::uint16_t> values;  // a write's values, `count` of them
+};
+RequestVerdict check_request(std::span<const std::uint8_t> pdu);
 
 }  // namespace thermocell::plc

@@ -14,13 +14,6 @@ namespace {
 modbus_t* ctx(void* p) { return static_cast<modbus_t*>(p); }
 modbus_mapping_t* table(void* p) { return static_cast<modbus_mapping_t*>(p); }
 
-bool in_command_block(int first, int count) {
-  return first >= plc::kCommandBlockStart && first + count <= plc::kCommandBlockStart + plc::kCommandBlockSize;
-}
-bool in_status_block(int first, int count) {
-  return first >= plc::kStatusBlockStart && first + count <= plc::kStatusBlockStart + plc::kStatusBlockSize;
-}
-
 bool known_command(PackMlCommand c) {
   return (static_cast<std::uint16_t>(c) >= 1 && static_cast<std::uint16_t>(c) <= 9) || c == PackMlCommand::Resume;
 }
@@ -53,7 +46,8 @@ void ModbusPlcServer::on_configure(Deadline, Completion<> done) {
   acceptor_.open(endpoint.protocol(), ec);
   if (!ec) acceptor_.set_option(boost::asio::socket_base::reuse_address(true), ec);
   if (!ec) acceptor_.bind(endpoint, ec);
-  if (!ec) acceptor_.listen(8, ec);
+  // A deep backlog: a storm of connections reset at once must not crowd out the PLC.
+  if (!ec) acceptor_.listen(boost::asio::socket_base::max_listen_connections, ec);
   if (ec) {
     return done(Fault{FaultSource::Plc, FaultStatus::ConfigurationError,
                             "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
@@ -176,9 +170,7 @@ void ModbusPlcServer::sweep_sessions() {
   });
 }
 
-// Modbus Application Protocol V1.1b3 6.3, 6.6, 6.12: what a request must hold. A
-// write whose quantity and byte count disagree is answered with exception 3 and
-// changes nothing.
+// What a request must hold: plc::check_request.
 bool ModbusPlcServer::serve(Session& session, const modbus::Adu& request) {
   // Modbus Messaging on TCP/IP V1.0b 4.4.2: a device reached directly takes 0xFF
   // (what libmodbus clients send) or 0; another unit id is meant for a device
@@ -189,38 +181,16 @@ bool ModbusPlcServer::serve(Session& session, const modbus::Adu& request) {
   std::copy(adu.begin(), adu.end(), query);
   const int length = static_cast<int>(adu.size());
   modbus_set_socket(ctx(modbus_), session.socket.native_handle());
-  const std::vector<std::uint8_t>& pdu = request.pdu;
-  const int function = pdu[0];
-  const bool is_write = function == 0x06 || function == 0x10;
-  const auto word = [&](std::size_t i) { return i + 1 < pdu.size() ? pdu[i] << 8 | pdu[i + 1] : -1; };
-  const int address = word(1);
-  const int count = function == 0x06 ? 1 : word(3);
-  bool well_formed = pdu.size() >= 5;
-  if (function == 0x03) well_formed = pdu.size() == 5 && count >= 1 && count <= 125;
-  if (function == 0x06) well_formed = pdu.size() == 5;
-  if (function == 0x10) {
-    well_formed = pdu.size() >= 6 && count >= 1 && count <= 123 && pdu[5] == 2 * count &&
-                  pdu.size() == 6 + 2 * static_cast<std::size_t>(count);
-  }
+  const plc::RequestVerdict verdict = plc::check_request(request.pdu);
   int sent = 0;
-  if (function != 0x03 && !is_write) {
-    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_FUNCTION);
-  } else if (!well_formed) {
-    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE);
-  } else if (is_write ? !in_command_block(address, count) : !(in_command_block(address, count) || in_status_block(address, count))) {
-    // The status block is thermocell's; the gap between the blocks is nobody's.
-    sent = modbus_reply_exception(ctx(modbus_), query, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+  if (verdict.exception != 0) {
+    sent = modbus_reply_exception(ctx(modbus_), query, static_cast<unsigned>(verdict.exception));
   } else {
-    if (is_write) {
+    if (verdict.write) {
       // Apply the write and run the command before answering, so that the reply
       // already finds the acknowledgement in the status block; modbus_reply then
       // writes the same values again.
-      std::uint16_t* registers = table(mapping_)->tab_registers;
-      if (function == 0x06) {
-        registers[address] = static_cast<std::uint16_t>(word(3));
-      } else {
-        for (int i = 0; i < count; ++i) registers[address + i] = static_cast<std::uint16_t>(word(6 + 2 * static_cast<std::size_t>(i)));
-      }
+      std::copy(verdict.values.begin(), verdict.values.end(), table(mapping_)->tab_registers + verdict.address);
       after_write();
     }
     sent = modbus_reply(ctx(modbus_), query, length, table(mapping_));

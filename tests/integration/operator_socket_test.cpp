@@ -178,12 +178,15 @@ TEST_CASE("Operator socket: a line trickled one byte every 400 ms stalls nobody 
 
 TEST_CASE("Operator socket: out of descriptors, the listener waits and serves once they are back", "[operator]") {
   EchoServer server;
+  // No check runs while the descriptors are gone: a sanitizer's runtime needs one.
   test::DescriptorExhaustion exhaustion(1);  // one left: the client's own socket
-  REQUIRE(exhaustion.held() > 0);
+  const std::size_t held = exhaustion.held();
   const int fd = test::unix_connect(server.path(), 500);
   // Queued in the backlog; the server cannot accept it, and does not spin or die.
-  CHECK(ask_raw(fd, "{\"command\": \"status\"}\n").empty());
+  const std::string while_exhausted = ask_raw(fd, "{\"command\": \"status\"}\n");
   exhaustion.release();
+  REQUIRE(held > 0);
+  CHECK(while_exhausted.empty());
   const timeval wait{5, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
   std::string answer;

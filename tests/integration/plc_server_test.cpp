@@ -344,14 +344,18 @@ TEST_CASE("PLC server: a storm of connections reset at once leaves it serving", 
 
 TEST_CASE("PLC server: out of descriptors, the listener waits and serves once they are back", "[drivers][plc]") {
   Server server(plc_config());
+  // No check runs while the descriptors are gone: a sanitizer's runtime needs one.
   test::DescriptorExhaustion exhaustion(1);  // one left: the client's own socket
-  REQUIRE(exhaustion.held() > 0);
+  const std::size_t held = exhaustion.held();
   const int fd = test::tcp_connect(server.port(), nullptr, 500);
   const std::uint8_t request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 100, 0, 1};
-  REQUIRE(::send(fd, request, sizeof request, MSG_NOSIGNAL) == 12);
+  const ssize_t sent = ::send(fd, request, sizeof request, MSG_NOSIGNAL);
   std::uint8_t answer[64];
-  CHECK(raw_read(fd, answer, sizeof answer) == -1);  // in the backlog, not accepted
+  const ssize_t while_exhausted = raw_read(fd, answer, sizeof answer);
   exhaustion.release();
+  REQUIRE(held > 0);
+  REQUIRE(sent == 12);
+  CHECK(while_exhausted == -1);  // in the backlog, not accepted
   const timeval wait{5, 0};
   ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &wait, sizeof(wait));
   CHECK(raw_read(fd, answer, sizeof answer) == 11);  // one register read

@@ -896,7 +896,17 @@ const KeyTable<Map>& register_block_keys() {
       generator_register("frequency_hz", &Map::frequency_hz),
       generator_register("amplitude_pct", &Map::amplitude_pct),
       generator_register("offset_pct", &Map::offset_pct),
-      generator_register("run", &Map::run)};
+      generator_register("run", &Map::run),
+      custom<Map>(
+          "max_on_time_s", {{}, "none", "", "`{address, type, scale, offset}`: the device's own maximum on-time, where it has one; thermocell writes devices.lamps.max_on_time_s into it"},
+          [](MapReader& map, std::string_view leaf, Map& m) {
+            if (!map.has(leaf)) return;
+            MapReader sub = map.map(leaf);
+            modbus::Register r;
+            read_keys(sub, register_keys(), r);
+            m.max_on_time_s = r;
+          },
+          [](const Map& m) { return m.max_on_time_s ? to_yaml(register_keys(), *m.max_on_time_s) : YAML::Node(); })};
   return table;
 }
 
@@ -924,6 +934,7 @@ std::string overlap(const Map& m) {
   claim(m.amplitude_pct, "amplitude_pct");
   claim(m.offset_pct, "offset_pct");
   claim(m.run, "run");
+  claim(m.max_on_time_s, "max_on_time_s");
   return problem;
 }
 

@@ -16,6 +16,9 @@ struct ExcitationCommand {
 
 struct ExcitationStarted {
   Clock::time_point phase_reference;  // t0, the time of zero phase the demodulator refers to
+  // How far the device's true start may lie from phase_reference: a generator
+  // started by a request is known only within the round trip that started it.
+  Clock::duration uncertainty{};
 };
 
 struct LampReadback {

@@ -26,6 +26,9 @@ struct LampRegisterMap {
   std::optional<modbus::Register> amplitude_pct;
   std::optional<modbus::Register> offset_pct;
   std::optional<modbus::Register> run;  // 1 starts the sine at zero phase, 0 stops it and the power
+  // The device's own limit on continuous power, in seconds (0 disarms), where it
+  // has one: it switches off by itself after this long, whatever thermocell sends.
+  std::optional<modbus::Register> max_on_time_s;
   int on_bit = 0;
   int over_temperature_bit = 1;
   int device_fault_bit = 2;

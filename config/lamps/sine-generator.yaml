@@ -2,7 +2,8 @@ format: thermocell-lamp-registers-v1
 name: sine-generator
 comment: >
   A lamp controller with a built-in sine generator: frequency in micro-hertz
-  (32 bit), amplitude and offset in 0.01 %, run starts the sine at zero phase.
+  (32 bit), amplitude and offset in 0.01 %, run starts the sine at zero phase,
+  and a maximum on-time in seconds after which the controller switches off.
   Check the addresses against the device manual before use.
 profile: generator
 word_order: high_first
@@ -15,4 +16,7 @@ registers:
   amplitude_pct: {address: 12, type: u16, scale: 0.01}
   offset_pct: {address: 13, type: u16, scale: 0.01}
   run: {address: 14, type: u16}
+  # The controller's own limit on continuous power (s); thermocell writes
+  # devices.lamps.max_on_time_s into it at activation.
+  max_on_time_s: {address: 15, type: u16}
 status_bits: {on: 0, over_temperature: 1, device_fault: 2}

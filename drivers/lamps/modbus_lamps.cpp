@@ -272,11 +272,21 @@ void ModbusLamps::on_configure(Deadline deadline, Completion<> done) {
 }
 
 void ModbusLamps::on_activate(Deadline deadline, Completion<> done) {
-  write(config_.register_map.watchdog_ms, config_.watchdog_ms, deadline, [this, done](Result<> r) {
+  write(config_.register_map.watchdog_ms, config_.watchdog_ms, deadline, [this, deadline, done](Result<> r) {
     if (!r.ok()) return done(r.error());
-    keepalive_active_ = true;
-    schedule_keepalive();
-    done(Done{});
+    const auto keep_alive = [this, done] {
+      keepalive_active_ = true;
+      schedule_keepalive();
+      done(Done{});
+    };
+    if (!config_.register_map.max_on_time_s) return keep_alive();
+    // The device's own maximum on-time as well as ours (arm_max_on_time): it holds
+    // when the daemon's timer does not run (a hung or killed daemon whose
+    // keep-alive another client feeds).
+    write(*config_.register_map.max_on_time_s, config_.max_on_time_s, deadline, [done, keep_alive](Result<> w) {
+      if (!w.ok()) return done(w.error());
+      keep_alive();
+    });
   });
 }
 
@@ -333,10 +343,11 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
           if (!run.ok()) return done(run.error());
           // The device starts its sine when the request arrives: half the fastest
           // round trip of this link after sending (a slow acknowledgement says
-          // nothing about the way there).
+          // nothing about the way there). It may have started anywhere up to the
+          // acknowledgement: that is the uncertainty.
           phase_reference_ = sent_at_ + min_round_trip_ / 2;
           exciting_ = true;
-          done(ExcitationStarted{phase_reference_});
+          done(ExcitationStarted{phase_reference_, (clock_.now() - sent_at_) - min_round_trip_ / 2});
         });
       });
     });

@@ -181,6 +181,23 @@ void LampSimulator::step(Clock::time_point now) {
     const double offset = read_value(m, *map_.offset_pct, map_.word_order);
     commanded = offset + amplitude * std::cos(2 * std::numbers::pi * f * to_seconds(now - *run_started_));
   }
+  // The device's maximum on-time, where its map has one: continuous power for
+  // longer than it is switched off (setpoint and run cleared), as by the watchdog.
+  if (map_.max_on_time_s) {
+    const double limit_s = read_value(m, *map_.max_on_time_s, map_.word_order);
+    if (commanded <= 0) {
+      on_since_.reset();
+    } else if (!on_since_) {
+      on_since_ = now;
+    } else if (limit_s > 0 && to_seconds(now - *on_since_) > limit_s) {
+      ++max_on_trips_;
+      write_value(m, map_.power_setpoint, 0, map_.word_order);
+      if (map_.run) write_value(m, *map_.run, 0, map_.word_order);
+      run_ = false;
+      on_since_.reset();
+      commanded = 0;
+    }
+  }
   if (over_temperature_ || device_fault_) commanded = 0;  // the controller switches off by itself
   commanded = std::clamp(commanded, 0.0, 100.0);
   commanded_ = commanded;

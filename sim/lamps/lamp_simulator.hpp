@@ -47,6 +47,8 @@ class LampSimulator {
   std::optional<Clock::time_point> generator_started_at() const;
   std::uint64_t telegrams() const { return telegrams_.load(); }
   std::uint64_t watchdog_trips() const { return watchdog_trips_.load(); }
+  // Times the device's own maximum on-time switched the power off.
+  std::uint64_t max_on_trips() const { return max_on_trips_.load(); }
 
   // Receipt times of the write requests (setpoints, commands), the latest first out.
   std::vector<Clock::time_point> write_times() const;
@@ -92,6 +94,8 @@ class LampSimulator {
   std::atomic<bool> ignore_off_{false};
   std::atomic<std::uint64_t> telegrams_{0};
   std::atomic<std::uint64_t> watchdog_trips_{0};
+  std::atomic<std::uint64_t> max_on_trips_{0};
+  std::optional<Clock::time_point> on_since_;  // serve thread only
 
   // Server thread only.
   Clock::time_point last_telegram_{};

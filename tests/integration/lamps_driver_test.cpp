@@ -300,6 +300,44 @@ TEST_CASE("Lamp driver, generator profile: the maximum on-time ends a run at the
   REQUIRE(test::eventually([&] { return cell.device.commanded_pct() == 0 && cell.device.radiated_pct() < 0.5; }));
 }
 
+TEST_CASE("Lamp driver, generator profile: the device's own maximum on-time holds when the daemon's timer does not run", "[drivers][lamps]") {
+  const SteadyClock clock;
+  const auto base = lamps_config("sine-generator.yaml", 0);
+  REQUIRE(base.register_map.max_on_time_s.has_value());
+  sim::LampSimulator device(base.register_map, "127.0.0.1", 0, clock, {0.0, 1ms});
+  device.start();
+  config::LampsConfig c = lamps_config("sine-generator.yaml", device.port());
+  c.max_on_time_s = 1;
+  {
+    Loop loop;
+    drivers::ModbusLamps lamps(loop.io(), c, clock);
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.configure(soon(clock), done); }).ok());
+    REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps.activate(soon(clock), done); }).ok());
+    REQUIRE(loop.call<drivers::ExcitationStarted>([&](auto done) { lamps.start({0.5, 20, 50, 60s}, soon(clock), done); }).ok());
+    // The daemon hangs here: its timers stop, no off is sent.
+    loop.stop();
+  }
+  // Another client keeps the device's communication watchdog fed, as a hung
+  // daemon's keep-alive might; only the device's own limit switches off.
+  modbus_t* other = modbus_new_tcp("127.0.0.1", device.port());
+  REQUIRE(modbus_connect(other) == 0);
+  std::uint16_t limit = 0;
+  REQUIRE(modbus_read_registers(other, base.register_map.max_on_time_s->address, 1, &limit) == 1);
+  CHECK(limit == 1);  // written by the driver at activation
+  CHECK(device.commanded_pct() > 20);
+  const auto until = std::chrono::steady_clock::now() + 1500ms;
+  std::uint16_t word = 0;
+  while (std::chrono::steady_clock::now() < until) {
+    modbus_read_registers(other, 1, 1, &word);
+    std::this_thread::sleep_for(100ms);
+  }
+  modbus_close(other);
+  modbus_free(other);
+  CHECK(device.max_on_trips() == 1);
+  CHECK(device.watchdog_trips() == 0);
+  CHECK(device.commanded_pct() == 0);
+}
+
 TEST_CASE("Lamp driver: lamps.max_on_time_s caps a run that asks for longer", "[drivers][lamps]") {
   const SteadyClock clock;
   ActiveLamps cell(clock, "thyristor-setpoint.yaml", 50, 0.3);

@@ -389,7 +389,7 @@ TEST_CASE("Lamp register maps: both shipped profiles load, overlaps and mismatch
   const auto generator = load_lamp_registers(thermocell::test::source_dir() / "config/lamps/sine-generator.yaml");
   REQUIRE(generator.frequency_hz.has_value());
   CHECK(generator.frequency_hz->type == thermocell::modbus::ValueType::U32);
-  CHECK(generator.span() == 15);
+  CHECK(generator.span() == 16);
 
   ConfigTree tree;
   SECTION("overlapping registers") {

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <atomic>
+#include <numbers>
 #include <stdexcept>
 
 #include "core/logging.hpp"
@@ -79,6 +80,7 @@ void FieldRunnerSettings::check() const {
   require(margin > Clock::duration::zero(), "margin must be above 0");
   require(safe_margin > Clock::duration::zero(), "safe_margin must be above 0");
   require(tick > std::chrono::milliseconds::zero(), "tick must be above 0");
+  require(max_phase_reference_error_rad > 0, "max_phase_reference_error_rad must be above 0");
 }
 
 namespace {
@@ -462,9 +464,21 @@ FieldState FieldRunner::after_stream_on(const FieldEvent&) { return S::LampsOn; 
 
 FieldState FieldRunner::after_lamps_on(const FieldEvent& e) {
   const config::LockInStep& step = run_->plan.lockin[run_->step];
+  const auto& started = std::get<drivers::ExcitationStarted>(e.value);
+  // A phase reference known only to a fraction of a period shifts the whole
+  // field's phase; fields stitched with different shifts show seams that the
+  // detector takes for defects. Such a run is void, never a finding.
+  const double phase_error_rad = 2 * std::numbers::pi * step.frequency_hz * to_seconds(started.uncertainty);
+  if (phase_error_rad > settings_.max_phase_reference_error_rad) {
+    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Lamps, FaultStatus::MeasurementVoid,
+        fmt::format("the lamps' start at {} Hz was acknowledged only {:.1f} ms after it was sent: the phase reference is "
+                    "uncertain by {:.0f} mrad (limit {:.0f}); the field is void",
+                    step.frequency_hz, 1000 * to_seconds(started.uncertainty), 1000 * phase_error_rad,
+                    1000 * settings_.max_phase_reference_error_rad)}});
+  }
   LockInOutcome outcome;
   outcome.step = step;
-  outcome.phase_reference = std::get<drivers::ExcitationStarted>(e.value).phase_reference;
+  outcome.phase_reference = started.phase_reference;
   run_->result.lockin.push_back(outcome);
   LockInSettings settings;
   settings.width = settings_.intrinsics.width_px;

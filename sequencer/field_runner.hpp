@@ -130,6 +130,10 @@ struct FieldRunnerSettings {
   Clock::duration safe_margin = std::chrono::seconds(5);
   // How often the loop looks at the frame sink and the state's deadline.
   std::chrono::milliseconds tick{5};
+  // A lock-in run whose phase reference is less certain than this is void. The
+  // demo's clean dry runs spread 2-80 mrad between fields with no false defect;
+  // under load, spreads of 260-320 mrad gave hundreds (tools/bench soak).
+  double max_phase_reference_error_rad = 0.15;
 
   // Throws ConfigError-free std::invalid_argument naming the member: these are
   // built in code (from the cell file), so a bad value is a programming error.

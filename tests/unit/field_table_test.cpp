@@ -298,6 +298,32 @@ TEST_CASE("Field table: a lost frame voids the measurement, the devices are not 
   CHECK(t.fault->source == FaultSource::Camera);
 }
 
+TEST_CASE("Field table: a lamp start acknowledged too late voids the run, lamps off first", "[field][table]") {
+  Table t;
+  t.start();
+  t.advance_to(S::LampsOn);
+  const std::size_t before = t.devices.log.size();
+  // The plan's first run is at 0.5 Hz: 100 ms of uncertainty is 314 mrad, above the 150 mrad limit.
+  t.devices.lamps.started.complete(drivers::ExcitationStarted{t.clock.now(), std::chrono::milliseconds(100)});
+  CHECK(t.runner->state() == S::CleanupLamps);
+  while (t.runner->running()) t.advance();
+  REQUIRE(t.fault);
+  CHECK(t.fault->status == FaultStatus::MeasurementVoid);
+  CHECK(t.fault->source == FaultSource::Lamps);
+  CHECK_THAT(t.fault->detail, Catch::Contains("uncertain by 314 mrad"));
+  const auto log = t.log_since(before);
+  REQUIRE_FALSE(log.empty());
+  CHECK(log.front() == "lamps.off");
+}
+
+TEST_CASE("Field table: a lamp start acknowledged within the limit goes on to the record", "[field][table]") {
+  Table t;
+  t.start();
+  t.advance_to(S::LampsOn);
+  t.devices.lamps.started.complete(drivers::ExcitationStarted{t.clock.now(), std::chrono::milliseconds(40)});  // 126 mrad
+  CHECK(t.runner->state() == S::Record);
+}
+
 TEST_CASE("Field table: the robot creeping during the lock-in fails the stillness check", "[field][table]") {
   Table t;
   t.start();

@@ -25,3 +25,10 @@ target_link_libraries(thermocellctl PRIVATE Boost::headers CLI11::CLI11 nlohmann
 add_executable(thermocell-plan plan/thermocell_plan.cpp)
 thermocell_target_defaults(thermocell-plan)
 target_link_libraries(thermocell-plan PRIVATE thermocell_reconstruction thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(thermocell-soak soak/thermocell_soak.cpp)
+thermocell_target_defaults(thermocell-soak)
+target_compile_definitions(thermocell-soak PRIVATE THERMOCELL_SOURCE_DIR="${THERMOCELL_ROOT}"
+  THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
+target_link_libraries(thermocell-soak PRIVATE Boost::headers CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp)
+add_dependencies(thermocell-soak thermocelld)

@@ -12,17 +12,14 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
-#include <boost/asio/local/stream_protocol.hpp>
-#include <boost/asio/read_until.hpp>
-#include <boost/asio/streambuf.hpp>
-#include <boost/asio/write.hpp>
-
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
 #include <set>
 #include <sstream>
 #include <thread>
+
+#include "tools/operator_client.hpp"
 
 namespace {
 
@@ -31,30 +28,7 @@ constexpr int kNoDaemon = 2;
 constexpr int kRefused = 3;
 constexpr int kWaitFailed = 4;
 
-class Connection {
- public:
-  explicit Connection(const std::string& path) : socket_(io_) {
-    try {
-      socket_.connect(boost::asio::local::stream_protocol::endpoint(path));
-    } catch (const boost::system::system_error& e) {
-      throw std::runtime_error("cannot connect to thermocelld at " + path + ": " + e.code().message() +
-                               " (is the daemon running? --socket or THERMOCELL_SOCKET name another socket)");
-    }
-  }
-  json ask(const json& request) {
-    boost::asio::write(socket_, boost::asio::buffer(request.dump() + "\n"));
-    boost::asio::read_until(socket_, input_, '\n');
-    std::istream in(&input_);
-    std::string line;
-    std::getline(in, line);
-    return json::parse(line);
-  }
-
- private:
-  boost::asio::io_context io_;
-  boost::asio::local::stream_protocol::socket socket_;
-  boost::asio::streambuf input_;
-};
+using Connection = thermocell::tools::OperatorConnection;
 
 // Final states: a wait for something else ends when one of these is reached instead.
 const std::set<std::string> kFinal = {"Complete", "Aborted", "Stopped"};

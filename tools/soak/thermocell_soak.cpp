@@ -1,0 +1,420 @@
+// thermocell-soak (tools/bench soak): demo jobs back to back in one thermocelld,
+// with seeded faults, each interrupted job resumed to the end. Prints one JSON
+// line per job (outcome, RSS, descriptors, threads, status round-trip p99) and a
+// last line with the growth after warm-up.
+//
+// The daemon runs a copy of the cell file on ports of its own (+1000). The
+// simulated camera keeps GigE Vision's fixed port 3956 on 127.0.0.1 (Aravis' fake
+// camera serves an interface's address only), so no demo or e2e test may run
+// beside a soak. The first job runs clean: its defects are the reference every
+// later job must reproduce.
+#include <CLI/CLI.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "tools/operator_client.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace std::chrono_literals;
+using thermocell::tools::OperatorConnection;
+
+// The device faults a job may meet (thermocellctl simulate): each one aborts the
+// job, and the job resumes once it is cleared.
+const std::vector<std::string> kFaults = {"lamps_drop",    "lamps_garbage", "projector_drop", "projector_garbage",
+                                          "robot_drop",    "robot_estop",   "camera_freeze",  "lamps_silent"};
+
+struct Options {
+  int jobs = 20;
+  unsigned seed = 1;
+  int kill_every = 8;  // a kill -9 and restart in every kill_every-th job
+  fs::path cell;
+  fs::path daemon;
+  fs::path work;
+};
+
+// ---- the daemon ----
+
+class Daemon {
+ public:
+  Daemon(fs::path binary, fs::path cell, fs::path socket, fs::path log)
+      : binary_(std::move(binary)), cell_(std::move(cell)), socket_(std::move(socket)), log_(std::move(log)) {}
+  ~Daemon() { kill(SIGTERM); }
+
+  void start() {
+    pid_ = ::fork();
+    if (pid_ < 0) throw std::runtime_error("fork failed");
+    if (pid_ == 0) {
+      const int out = ::open(log_.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      ::dup2(out, 1);
+      ::dup2(out, 2);
+      ::execl(binary_.c_str(), binary_.c_str(), "--config", cell_.c_str(), "--socket", socket_.c_str(), static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    const auto end = std::chrono::steady_clock::now() + 30s;
+    while (std::chrono::steady_clock::now() < end) {
+      if (answers()) return;
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        throw std::runtime_error("thermocelld " +
+                                 (WIFEXITED(status) ? "exited with " + std::to_string(WEXITSTATUS(status))
+                                                    : "was killed by signal " + std::to_string(WTERMSIG(status))) +
+                                 " at start; see " + log_.string());
+      }
+      std::this_thread::sleep_for(100ms);
+    }
+    throw std::runtime_error("thermocelld did not answer within 30 s; see " + log_.string());
+  }
+  void kill(int signal) {
+    if (pid_ <= 0) return;
+    ::kill(pid_, signal);
+    int status = 0;
+    ::waitpid(pid_, &status, 0);
+    pid_ = -1;
+  }
+  pid_t pid() const { return pid_; }
+  json ask(const json& request) { return OperatorConnection(socket_.string()).ask(request); }
+  json status() { return ask({{"command", "status"}})["status"]; }
+  std::string state() { return status()["state"].get<std::string>(); }
+  bool answers() {
+    try {
+      return ask({{"command", "status"}}).value("ok", false);
+    } catch (const std::exception&) {
+      return false;
+    }
+  }
+  bool reach(const std::string& wanted, std::chrono::seconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (state() == wanted) return true;
+      std::this_thread::sleep_for(100ms);
+    }
+    return false;
+  }
+  const fs::path& socket() const { return socket_; }
+
+ private:
+  fs::path binary_, cell_, socket_, log_;
+  pid_t pid_ = -1;
+};
+
+// What /proc says of the daemon process.
+struct ProcessFigures {
+  double rss_mb = 0;
+  int threads = 0;
+  int descriptors = 0;
+};
+
+ProcessFigures process_figures(pid_t pid) {
+  ProcessFigures f;
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(status, line);) {
+    std::istringstream in(line);
+    std::string key;
+    double value = 0;
+    in >> key >> value;
+    if (key == "VmRSS:") f.rss_mb = value / 1024;
+    if (key == "Threads:") f.threads = static_cast<int>(value);
+  }
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc/" + std::to_string(pid) + "/fd", ec)) {
+    (void)e;
+    ++f.descriptors;
+  }
+  return f;
+}
+
+// Asks `status` every 50 ms on a thread of its own and keeps the round trips: the
+// event loop's latency as the operator sees it.
+class StatusPinger {
+ public:
+  explicit StatusPinger(fs::path socket) : socket_(std::move(socket)), thread_([this] { run(); }) {}
+  ~StatusPinger() {
+    stop_ = true;
+    thread_.join();
+  }
+  // The p99 since the last call, in ms, and the number of requests that failed.
+  std::pair<double, int> take() {
+    const std::lock_guard lock(mutex_);
+    std::vector<double> t;
+    t.swap(times_ms_);
+    const int failed = std::exchange(failed_, 0);
+    if (t.empty()) return {NAN, failed};
+    std::sort(t.begin(), t.end());
+    return {t[std::min(t.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(t.size()))) - 1)], failed};
+  }
+
+ private:
+  void run() {
+    while (!stop_) {
+      const auto begin = std::chrono::steady_clock::now();
+      bool ok = false;
+      try {
+        ok = OperatorConnection(socket_.string()).ask({{"command", "status"}}).value("ok", false);
+      } catch (const std::exception&) {
+      }
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - begin).count();
+      {
+        const std::lock_guard lock(mutex_);
+        if (ok) {
+          times_ms_.push_back(ms);
+        } else {
+          ++failed_;  // a restart in progress, counted apart
+        }
+      }
+      std::this_thread::sleep_for(50ms);
+    }
+  }
+  fs::path socket_;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::vector<double> times_ms_;
+  int failed_ = 0;
+  std::thread thread_;
+};
+
+// ---- the cell copy ----
+
+// The cell file with its paths made absolute (they were relative to its folder),
+// ports moved by +1000 and the jobs in `work`.
+fs::path write_cell(const fs::path& cell, const fs::path& work) {
+  YAML::Node root = YAML::LoadFile(cell.string());
+  const fs::path dir = fs::absolute(cell).parent_path();
+  const auto absolute = [&](YAML::Node node) {
+    if (node && node.IsScalar()) node = (dir / node.as<std::string>()).lexically_normal().string();
+  };
+  YAML::Node devices = root["devices"];
+  devices["robot"]["eki"]["port"] = devices["robot"]["eki"]["port"].as<int>() + 1000;
+  devices["robot"]["rsi"]["port"] = devices["robot"]["rsi"]["port"].as<int>() + 1000;
+  for (const char* d : {"lamps", "projector", "plc"}) devices[d]["port"] = devices[d]["port"].as<int>() + 1000;
+  absolute(devices["lamps"]["register_map"]);
+  absolute(devices["projector"]["dialect"]);
+  absolute(root["calibration"]["intrinsics"]);
+  absolute(root["calibration"]["hand_eye"]);
+  absolute(root["simulation"]["scene"]);
+  for (YAML::Node plan : root["plans"]) absolute(plan["file"]);
+  root["storage"]["jobs_root"] = (work / "jobs").string();
+  root["name"] = root["name"].as<std::string>() + "-soak";
+  const fs::path out = work / "cell.yaml";
+  std::ofstream(out) << YAML::Dump(root) << "\n";
+  return out;
+}
+
+// ---- one job ----
+
+struct JobResult {
+  std::string id;
+  std::string scenario = "clean";
+  std::string outcome;
+  int resumes = 0;
+  double wall_s = 0;
+  json defects;
+};
+
+json must(Daemon& d, const json& request) {
+  const json answer = d.ask(request);
+  if (!answer.value("ok", false)) throw std::runtime_error(request.dump() + " refused: " + answer.dump());
+  return answer;
+}
+
+void reset_to_idle(Daemon& d) {
+  const auto end = std::chrono::steady_clock::now() + 60s;
+  // Interlocks close a moment after start; an unconfirmed off holds Reset.
+  while (std::chrono::steady_clock::now() < end) {
+    const json s = d.status();
+    if (s["state"] == "Idle") return;
+    if (s["state"] == "Aborted") d.ask({{"command", "clear"}});
+    if (s["state"] == "Complete") d.ask({{"command", "reset"}});
+    if (s["state"] == "Stopped" && !s.contains("alarms") && s["interlocks"]["door_closed"] == true) d.ask({{"command", "reset"}});
+    std::this_thread::sleep_for(200ms);
+  }
+  throw std::runtime_error("the cell did not reach Idle within 60 s: " + d.status().dump());
+}
+
+// Waits until `fields_done` reaches `field` (or the job ends).
+void wait_fields(Daemon& d, int field) {
+  const auto end = std::chrono::steady_clock::now() + 600s;
+  while (std::chrono::steady_clock::now() < end) {
+    const json s = d.status();
+    if (s["fields_done"].get<int>() >= field || s["state"] != "Execute") return;
+    std::this_thread::sleep_for(100ms);
+  }
+}
+
+JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
+  JobResult r;
+  const auto begin = std::chrono::steady_clock::now();
+  reset_to_idle(d);
+  r.id = must(d, {{"command", "start"}, {"plan", "1"}})["job"].get<std::string>();
+  const int fields = d.status()["fields_total"].get<int>();
+  std::uniform_int_distribution<int> at(1, std::max(1, fields - 2));
+  const bool kill = o.kill_every > 0 && index % o.kill_every == o.kill_every - 1;
+  const bool fault = index > 0 && !kill && std::bernoulli_distribution(0.6)(rng);
+  if (kill) {
+    r.scenario = "kill -9 and restart";
+    wait_fields(d, at(rng));
+    d.kill(SIGKILL);
+    d.start();
+  } else if (fault) {
+    r.scenario = kFaults[std::uniform_int_distribution<std::size_t>(0, kFaults.size() - 1)(rng)];
+    wait_fields(d, at(rng));
+    must(d, {{"command", "simulate"}, {"fault", r.scenario}, {"on", true}});
+    const auto end = std::chrono::steady_clock::now() + 120s;
+    while (d.state() != "Aborted" && d.state() != "Complete" && std::chrono::steady_clock::now() < end) std::this_thread::sleep_for(100ms);
+    must(d, {{"command", "simulate"}, {"fault", r.scenario}, {"on", false}});
+  }
+  for (;;) {
+    const auto end = std::chrono::steady_clock::now() + 900s;
+    std::string state;
+    while ((state = d.state()) != "Complete" && state != "Aborted" && state != "Stopped" &&
+           std::chrono::steady_clock::now() < end) {
+      std::this_thread::sleep_for(200ms);
+    }
+    if (state == "Complete") break;
+    if (r.resumes == 3) {
+      r.outcome = "failed: still " + state + " after 3 resumes (" + d.status()["stop_reason"].get<std::string>() + ")";
+      return r;
+    }
+    reset_to_idle(d);
+    must(d, {{"command", "resume"}, {"job", r.id}});
+    ++r.resumes;
+  }
+  const json job = must(d, {{"command", "job"}, {"job", r.id}});
+  r.defects = job["report"]["defects"];
+  r.outcome = r.resumes == 0 ? "complete" : "complete after " + std::to_string(r.resumes) + " resume(s)";
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+  return r;
+}
+
+// The same defects as the reference: as many, each within 1 mm of one of them.
+bool same_defects(const json& reference, const json& defects) {
+  if (!reference.is_array() || !defects.is_array() || reference.size() != defects.size()) return false;
+  for (const json& d : defects) {
+    const auto& c = d["centroid_mm"];
+    bool matched = false;
+    for (const json& ref : reference) {
+      const auto& q = ref["centroid_mm"];
+      const double dx = c[0].get<double>() - q[0].get<double>(), dy = c[1].get<double>() - q[1].get<double>(),
+                   dz = c[2].get<double>() - q[2].get<double>();
+      matched = matched || std::sqrt(dx * dx + dy * dy + dz * dz) <= 1.0;
+    }
+    if (!matched) return false;
+  }
+  return true;
+}
+
+double growth_pct(double warm, double last) { return warm > 0 ? 100 * (last - warm) / warm : 0; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  o.cell = fs::path(THERMOCELL_SOURCE_DIR) / "config/cells/demo.yaml";
+  o.daemon = THERMOCELL_DAEMON_BINARY;
+  o.work = fs::path(THERMOCELL_SOURCE_DIR) / "var/soak";
+  CLI::App app{"thermocell-soak: demo jobs back to back in one thermocelld, with seeded faults"};
+  app.add_option("--jobs", o.jobs, "jobs to run")->check(CLI::Range(1, 10000));
+  app.add_option("--seed", o.seed, "seed of the fault schedule");
+  app.add_option("--kill-every", o.kill_every, "a kill -9 and restart in every Nth job (0: never)")->check(CLI::Range(0, 10000));
+  app.add_option("--cell", o.cell, "the cell file (its ports are moved by +1000)")->check(CLI::ExistingFile);
+  app.add_option("--daemon", o.daemon, "the thermocelld binary")->check(CLI::ExistingFile);
+  app.add_option("--work", o.work, "folder for the cell copy, the jobs and the log (emptied first)");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    fs::remove_all(o.work);
+    fs::create_directories(o.work);
+    const fs::path cell = write_cell(o.cell, o.work);
+    Daemon daemon(o.daemon, cell, o.work / "thermocelld.sock", o.work / "thermocelld.log");
+    daemon.start();
+    std::mt19937 rng(o.seed);
+    StatusPinger pinger(daemon.socket());
+    json reference;
+    struct Sample {
+      ProcessFigures process;
+      pid_t pid;
+    };
+    std::vector<Sample> samples;
+    int failures = 0, mismatches = 0;
+    double worst_p99 = 0;
+    for (int i = 0; i < o.jobs; ++i) {
+      JobResult r;
+      try {
+        r = run_job(daemon, i, rng, o);
+      } catch (const std::exception& e) {
+        r.outcome = std::string("failed: ") + e.what();
+      }
+      const auto [p99, failed_pings] = pinger.take();
+      const ProcessFigures p = process_figures(daemon.pid());
+      samples.push_back({p, daemon.pid()});
+      if (i == 0) reference = r.defects;
+      const bool same = r.outcome.rfind("complete", 0) == 0 && same_defects(reference, r.defects);
+      failures += r.outcome.rfind("complete", 0) == 0 ? 0 : 1;
+      mismatches += same ? 0 : 1;
+      if (std::isfinite(p99)) worst_p99 = std::max(worst_p99, p99);
+      std::cout << json{{"bench", "soak"},
+                        {"job", i + 1},
+                        {"id", r.id},
+                        {"scenario", r.scenario},
+                        {"outcome", r.outcome},
+                        {"wall_s", std::round(r.wall_s * 10) / 10},
+                        {"defects", r.defects.is_array() ? r.defects.size() : 0},
+                        {"same_defects_as_job_1", same},
+                        {"rss_mb", std::round(p.rss_mb * 10) / 10},
+                        {"descriptors", p.descriptors},
+                        {"threads", p.threads},
+                        {"status_p99_ms", std::isfinite(p99) ? json(std::round(p99 * 10) / 10) : json(nullptr)},
+                        {"status_failed", failed_pings}}
+                       .dump()
+                << std::endl;
+    }
+    // Growth after warm-up, within the daemon process that served the most jobs
+    // (a restart starts a fresh process): from its third job to its last.
+    std::size_t best_begin = 0, best_length = 0;
+    for (std::size_t b = 0; b < samples.size();) {
+      std::size_t e = b;
+      while (e < samples.size() && samples[e].pid == samples[b].pid) ++e;
+      if (e - b > best_length) best_begin = b, best_length = e - b;
+      b = e;
+    }
+    json summary = {{"bench", "soak"}, {"jobs", o.jobs}, {"seed", o.seed}, {"failed_jobs", failures},
+                    {"jobs_with_other_defects", mismatches}, {"worst_status_p99_ms", std::round(worst_p99 * 10) / 10},
+                    {"longest_process_jobs", best_length}};
+    if (best_length >= 4) {
+      const ProcessFigures& warm = samples[best_begin + 2].process;
+      const ProcessFigures& last = samples[best_begin + best_length - 1].process;
+      summary["rss_growth_pct"] = std::round(growth_pct(warm.rss_mb, last.rss_mb) * 100) / 100;
+      summary["descriptor_growth_pct"] = std::round(growth_pct(warm.descriptors, last.descriptors) * 100) / 100;
+      summary["thread_growth_pct"] = std::round(growth_pct(warm.threads, last.threads) * 100) / 100;
+    }
+    std::cout << summary.dump() << std::endl;
+    daemon.kill(SIGTERM);
+    return failures == 0 && mismatches == 0 ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-soak: " << e.what() << "\n";
+    return 2;
+  }
+}

@@ -11,16 +11,20 @@ target_compile_definitions(thermocell_test_support PUBLIC THERMOCELL_SOURCE_DIR=
 # watchdogs), so they do not share the two cores with other tests. A test that
 # cannot run here (a tmpfs needs root) prints THERMOCELL-SKIP: and ctest reports
 # it skipped.
+# TIMEOUT: seconds a test case may take (120 unless given).
 function(thermocell_test name)
-  cmake_parse_arguments(ARG "SERIAL" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "SERIAL" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 120)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   thermocell_target_defaults(${name})
   target_link_libraries(${name} PRIVATE thermocell_test_support ${ARG_LIBS})
   if(ARG_SERIAL)
-    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT ${ARG_TIMEOUT} RUN_SERIAL TRUE
       SKIP_REGULAR_EXPRESSION "THERMOCELL-SKIP:")
   else()
-    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT 120
+    catch_discover_tests(${name} TEST_PREFIX "${name}: " PROPERTIES TIMEOUT ${ARG_TIMEOUT}
       SKIP_REGULAR_EXPRESSION "THERMOCELL-SKIP:")
   endif()
 endfunction()
@@ -93,7 +97,8 @@ thermocell_test(camera_tests SERIAL
 
 # End to end: thermocelld with a small cell, every device simulated on loopback
 # (fixed ports and the GVCP port: alone).
-thermocell_test(e2e_tests SERIAL
+# 300 s: a fault matrix runs several jobs, and a sanitizer build runs them slower.
+thermocell_test(e2e_tests SERIAL TIMEOUT 300
   SOURCES e2e/dry_run_test.cpp
   LIBS Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS)
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"

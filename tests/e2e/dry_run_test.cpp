@@ -15,7 +15,6 @@
 #include <nlohmann/json.hpp>
 
 #include <modbus/modbus.h>
-#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -30,6 +29,7 @@
 
 #include "tests/support/eventually.hpp"
 #include "tests/support/hostile_peer.hpp"
+#include "tests/support/small_filesystem.hpp"
 #include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -488,21 +488,12 @@ TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Sta
   CHECK(daemon.reach("Execute", 20000ms));
 }
 
-// A small filesystem of the test's own (tmpfs, so root is needed; without it the
-// case says so and ctest reports it skipped, not passed).
+// On a small filesystem of the test's own (tests/support/small_filesystem.hpp).
 TEST_CASE("A full disk ends the field safe with a storage fault, and the job resumes once space is back", "[e2e][storage]") {
   thermocell::test::TempDir dir;
-  const fs::path jobs = dir.path() / "jobs";
-  fs::create_directories(jobs);
-  if (::mount("tmpfs", jobs.c_str(), "tmpfs", 0, "size=48m") != 0) {
-    std::cout << "THERMOCELL-SKIP: cannot mount a 48 MiB tmpfs on " << jobs.string() << " (" << std::strerror(errno)
-              << "; needs root): the full-disk case did not run\n";
-    return;
-  }
-  struct Unmount {
-    fs::path at;
-    ~Unmount() { ::umount2(at.c_str(), MNT_DETACH); }
-  } unmount{jobs};
+  const thermocell::test::SmallFilesystem filesystem(dir.path() / "jobs", "48m");
+  if (!filesystem.mounted()) return;
+  const fs::path jobs = filesystem.path();
   const std::string root_line = "jobs_root: " + jobs.string() + "\n";
   Daemon daemon(dir, DaemonOptions{"", false, {{root_line, root_line + "  min_free_gb: 0\n"}}});
   daemon.start();

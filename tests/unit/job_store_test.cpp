@@ -1,18 +1,15 @@
 #include <catch2/catch.hpp>
 
 #include <signal.h>
-#include <sys/mount.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <cerrno>
-#include <cstring>
 #include <fstream>
-#include <iostream>
 #include <sstream>
 
 #include "controller/job_store.hpp"
 #include "core/durable_file.hpp"
+#include "tests/support/small_filesystem.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
@@ -154,17 +151,9 @@ TEST_CASE("Job store: kill -9 while appending keeps every acknowledged record", 
 
 TEST_CASE("Job store: an append the full disk refuses half-way is cut back to the last whole record", "[jobs][storage]") {
   test::TempDir dir;
-  const fs::path small = dir.path() / "small";
-  fs::create_directories(small);
-  if (::mount("tmpfs", small.c_str(), "tmpfs", 0, "size=256k") != 0) {
-    std::cout << "THERMOCELL-SKIP: cannot mount a 256 KiB tmpfs on " << small.string() << " (" << std::strerror(errno)
-              << "); this test needs root\n";
-    return;
-  }
-  struct Unmount {
-    fs::path at;
-    ~Unmount() { ::umount2(at.c_str(), MNT_DETACH); }
-  } unmount{small};
+  const test::SmallFilesystem filesystem(dir.path() / "small", "256k");
+  if (!filesystem.mounted()) return;
+  const fs::path small = filesystem.path();
   const fs::path file = small / "journal.jsonl";
   std::uintmax_t whole = 0;
   {

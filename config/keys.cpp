@@ -985,10 +985,13 @@ const KeyTable<projector::Dialect>& dialect_keys() {
           d.line_end = map.text_or(leaf, "\r\n");
         },
         [](const D& d) { return YAML::Node(d.line_end == "\r\n" ? "CR LF" : d.line_end); }));
-    for (auto [key, member] : std::initializer_list<std::pair<const char*, std::string D::*>>{
+    // A plain pair, not a structured binding: clang 14 (the fuzz build) cannot capture one.
+    for (const auto& command : std::initializer_list<std::pair<const char*, std::string D::*>>{
              {"hello", &D::hello}, {"alignment", &D::alignment}, {"circle", &D::circle}, {"cross", &D::cross},
              {"polyline_begin", &D::polyline_begin}, {"polyline_point", &D::polyline_point},
              {"polyline_end", &D::polyline_end}, {"blank", &D::blank}, {"status", &D::status}}) {
+      const char* key = command.first;
+      std::string D::*member = command.second;
       // Every placeholder must be one the driver fills.
       t.push_back(text(std::string("commands.") + key, member,
                        "template; placeholders `{x}` `{y}` `{z}` (mm, part coordinates), `{size}` (mm), `{n}` (points)")

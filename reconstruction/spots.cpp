@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -32,6 +33,45 @@ double robust_sigma(const cv::Mat& region) {
   const double m = median_of(values);
   for (auto& v : values) v = static_cast<float>(std::abs(v - m));
   return 1.4826 * median_of(values);
+}
+
+// Levels the search region of `diff` (whole image, float): a robust least-squares
+// plane over the region, refitted without the pixels beyond 3 sigma of the first
+// fit (the spot, a bad pixel), subtracted from the whole image. A part cooling
+// after a lamp run cools faster where the lamps heated more, so the change since
+// the background frame is a slope across the region, not only a level.
+void subtract_plane(cv::Mat& diff, const cv::Rect& region) {
+  std::vector<float> residual;
+  Eigen::Vector3d plane = Eigen::Vector3d::Zero();  // a + b (u - u0) + c (v - v0)
+  const double u0 = region.x + region.width / 2.0, v0 = region.y + region.height / 2.0;
+  double limit = std::numeric_limits<double>::infinity();
+  for (int pass = 0; pass < 2; ++pass) {
+    Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+    for (int v = region.y; v < region.y + region.height; ++v) {
+      const float* row = diff.ptr<float>(v);
+      for (int u = region.x; u < region.x + region.width; ++u) {
+        const Eigen::Vector3d x(1, u - u0, v - v0);
+        if (std::abs(row[u] - plane.dot(x)) > limit) continue;
+        normal += x * x.transpose();
+        rhs += x * row[u];
+      }
+    }
+    plane = normal.ldlt().solve(rhs);
+    if (!plane.allFinite()) return;
+    residual.clear();
+    for (int v = region.y; v < region.y + region.height; ++v) {
+      const float* row = diff.ptr<float>(v);
+      for (int u = region.x; u < region.x + region.width; ++u) {
+        residual.push_back(static_cast<float>(row[u] - plane.dot(Eigen::Vector3d(1, u - u0, v - v0))));
+      }
+    }
+    limit = 3 * std::max(robust_sigma(cv::Mat(residual, false)), 1e-6);
+  }
+  for (int v = 0; v < diff.rows; ++v) {
+    float* row = diff.ptr<float>(v);
+    for (int u = 0; u < diff.cols; ++u) row[u] -= static_cast<float>(plane.dot(Eigen::Vector3d(1, u - u0, v - v0)));
+  }
 }
 
 // The elliptical Gaussian as a pixel sees it: the spot's covariance plus the
@@ -191,17 +231,14 @@ SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in,
   }
   cv::Mat diff;
   if (!background_in.empty()) {
-    diff = frame - to_float(background_in);
     // The background frame was taken a few seconds earlier; a part still cooling
-    // from the last lamp run (or warming) shifts the whole region by more than a
-    // spot's height. Its level is matched in the search region; the spot covers
-    // too little of it to move the median.
-    const cv::Mat roi = diff(region);
-    diff -= median_of(std::vector<float>(roi.begin<float>(), roi.end<float>()));
+    // from the last lamp run (or warming) shifts the region by more than a spot's
+    // height, and tilts it: the plane is matched in the search region.
+    diff = frame - to_float(background_in);
   } else {
-    const cv::Mat roi = frame(region);
-    diff = frame - median_of(std::vector<float>(roi.begin<float>(), roi.end<float>()));
+    diff = frame.clone();
   }
+  subtract_plane(diff, region);
   const cv::Mat diff_region = diff(region);
   const double sigma_noise = std::max(robust_sigma(diff_region), 1e-6);
 

@@ -238,7 +238,8 @@ std::vector<float> boundary_distance(const Mesh& mesh, const VertexAdjacency& ad
 
 std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adjacency, const std::vector<float>& areas,
                                    const TexturedModel& model, const std::vector<TomographyLayer>& layers,
-                                   const DefectOptions& options) {
+                                   const DefectOptions& options, std::vector<double>* thresholds_rad) {
+  if (thresholds_rad != nullptr) thresholds_rad->assign(layers.size(), options.min_contrast_rad);
   struct Component {
     std::size_t layer;
     std::vector<std::uint32_t> vertices;
@@ -262,6 +263,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     // Robust sigma of the contrast: 1.4826 * median absolute value.
     const double sigma = 1.4826 * median(magnitudes);
     const double threshold = std::max(options.threshold_sigma * sigma, options.min_contrast_rad);
+    if (thresholds_rad != nullptr) (*thresholds_rad)[l] = threshold;
     std::vector<char> flagged(phase.size(), 0), visited(phase.size(), 0);
     for (std::size_t v = 0; v < phase.size(); ++v) {
       flagged[v] = std::isfinite(contrast[v]) && std::abs(contrast[v]) > threshold && to_edge[v] >= options.edge_margin_mm;

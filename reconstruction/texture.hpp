@@ -122,8 +122,10 @@ struct Defect {
   std::vector<std::size_t> layers;  // every layer it appears on
 };
 
+// `thresholds_rad`, when given, gets each layer's contrast threshold (5 sigma of its
+// noise or min_contrast_rad): what the report's detectability claim is made from.
 std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adjacency, const std::vector<float>& areas,
                                    const TexturedModel& model, const std::vector<TomographyLayer>& layers,
-                                   const DefectOptions& options);
+                                   const DefectOptions& options, std::vector<double>* thresholds_rad = nullptr);
 
 }  // namespace thermocell

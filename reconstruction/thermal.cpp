@@ -1,5 +1,7 @@
 #include "reconstruction/thermal.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 
@@ -27,6 +29,82 @@ std::complex<double> thermal_wave_surface_response(double conductivity_w_mk, dou
   const std::complex<double> sigma(1 / mu_m, 1 / mu_m);
   const std::complex<double> echo = reflection * std::exp(-2.0 * sigma * (depth_mm * 1e-3));
   return 1.0 / (conductivity_w_mk * sigma) * (1.0 + echo) / (1.0 - echo);
+}
+
+std::complex<double> layered_surface_response(std::span<const ThermalLayer> layers, double frequency_hz) {
+  const double omega = 2 * std::numbers::pi * frequency_hz;
+  std::complex<double> below(0, 0);
+  bool adiabatic = true;  // below the last slab nothing conducts: Z' is infinite
+  for (auto layer = layers.rbegin(); layer != layers.rend(); ++layer) {
+    if (layer->thickness_mm <= 0) {
+      if (!adiabatic) below += layer->resistance_m2k_w;  // behind an adiabatic face a resistance changes nothing
+      continue;
+    }
+    const std::complex<double> q = std::sqrt(std::complex<double>(0, omega / (layer->diffusivity_mm2_s * 1e-6)));
+    const std::complex<double> kq = layer->conductivity_w_mk * q;
+    const std::complex<double> th = std::tanh(q * (layer->thickness_mm * 1e-3));
+    below = adiabatic ? 1.0 / (kq * th) : (below + th / kq) / (kq * th * below + 1.0);
+    adiabatic = false;
+  }
+  return below;
+}
+
+std::span<const InsertKind> reference_inserts() {
+  // Air 0.026 W/mK, 22 mm^2/s; PTFE 0.25, 0.124; FEP release film 0.2, 0.08;
+  // aluminium 237, 97.
+  static constexpr std::array<InsertKind, 4> kinds{{
+      {"air_gap", 0.026, 22, 0.05, 0},
+      {"ptfe_film", 0.25, 0.124, 0.1, 2e-4},
+      {"release_film", 0.2, 0.08, 0.05, 2e-4},
+      {"aluminium_foil", 237, 97, 0.02, 2e-4},
+  }};
+  return kinds;
+}
+
+const InsertKind* find_insert(std::string_view name) {
+  for (const InsertKind& k : reference_inserts()) {
+    if (k.name == name) return &k;
+  }
+  return nullptr;
+}
+
+std::vector<ThermalLayer> sound_stack(const Laminate& l) {
+  return {{l.thickness_mm, l.conductivity_w_mk, l.diffusivity_mm2_s, 0}};
+}
+
+std::vector<ThermalLayer> insert_stack(const Laminate& l, const InsertKind& insert, double depth_mm, double thickness_mm) {
+  const double film = thickness_mm > 0 ? thickness_mm : insert.thickness_mm;
+  const double top = std::max(depth_mm, 1e-3);
+  // At least a micrometre of laminate behind the insert: a film on the back wall
+  // is a back wall.
+  const double rest = std::max(l.thickness_mm - top - film, 1e-3);
+  return {{top, l.conductivity_w_mk, l.diffusivity_mm2_s, 0},
+          {0, 0, 0, insert.contact_resistance_m2k_w / 2},
+          {film, insert.conductivity_w_mk, insert.diffusivity_mm2_s, 0},
+          {0, 0, 0, insert.contact_resistance_m2k_w / 2},
+          {rest, l.conductivity_w_mk, l.diffusivity_mm2_s, 0}};
+}
+
+double insert_phase_contrast_rad(const Laminate& l, const InsertKind& insert, double depth_mm, double frequency_hz) {
+  const std::complex<double> sound = layered_surface_response(sound_stack(l), frequency_hz);
+  const std::complex<double> flawed = layered_surface_response(insert_stack(l, insert, depth_mm), frequency_hz);
+  return std::arg(flawed / sound);
+}
+
+double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::span<const double> frequencies_hz,
+                           std::span<const double> thresholds_rad) {
+  double deepest = 0;
+  const std::size_t n = std::min(frequencies_hz.size(), thresholds_rad.size());
+  for (int step = 1; step * 0.05 < l.thickness_mm - insert.thickness_mm; ++step) {
+    const double d = step * 0.05;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (std::abs(insert_phase_contrast_rad(l, insert, d, frequencies_hz[i])) >= thresholds_rad[i]) {
+        deepest = d;
+        break;
+      }
+    }
+  }
+  return deepest;
 }
 
 double constant_flux_rise_k(double flux_w_m2, double effusivity_si, double seconds) {

@@ -1,6 +1,9 @@
 #pragma once
 
 #include <complex>
+#include <span>
+#include <string_view>
+#include <vector>
 
 namespace thermocell {
 
@@ -28,6 +31,63 @@ double thermal_reflection(double effusivity_1, double effusivity_2);
 // a semi-infinite body.
 std::complex<double> thermal_wave_surface_response(double conductivity_w_mk, double diffusivity_mm2_s,
                                                    double frequency_hz, double depth_mm, double reflection);
+
+// One layer of a laminate for the thermal quadrupole method (Maillet, Andre,
+// Batsale, Degiovanni, Moyne: Thermal Quadrupoles, Wiley 2000, ch. 1 and 3): a
+// slab of its thickness, conductivity and diffusivity, or, with thickness 0, a
+// contact resistance (an unbonded interface).
+struct ThermalLayer {
+  double thickness_mm = 0;
+  double conductivity_w_mk = 0;
+  double diffusivity_mm2_s = 0;
+  double resistance_m2k_w = 0;  // of a contact layer (thickness 0)
+};
+
+// Surface temperature phasor of a stack of layers, the first heated by a periodic
+// flux of 1 W/m^2 at frequency f, the last with an adiabatic back face, in the
+// convention of thermal_wave_surface_response (1 / (k sigma) for a thick slab).
+// Each slab's quadrupole [[ch, sh / (k q)], [k q sh, ch]] (q = sqrt(i omega / alpha))
+// is applied as an impedance from the back up, Z = (Z' + th / (k q)) / (k q th Z' + 1),
+// which stays finite for slabs many diffusion lengths thick.
+std::complex<double> layered_surface_response(std::span<const ThermalLayer> layers, double frequency_hz);
+
+// Reference inserts as planted in NDT reference panels, from handbook values:
+// conductivity and diffusivity of the film, its usual thickness, and the contact
+// resistance of its two unbonded faces (a film does not bond to the resin; about
+// 1e-4 m^2 K / W a face, an air film of 2.6 um).
+struct InsertKind {
+  std::string_view name;
+  double conductivity_w_mk = 0;
+  double diffusivity_mm2_s = 0;
+  double thickness_mm = 0;
+  double contact_resistance_m2k_w = 0;  // both faces together
+};
+std::span<const InsertKind> reference_inserts();  // air_gap, ptfe_film, release_film, aluminium_foil
+const InsertKind* find_insert(std::string_view name);
+
+// The laminate without and with an insert at `depth_mm` (to its top face) of
+// `thickness_mm` (0: the kind's usual).
+struct Laminate {
+  double thickness_mm = 0;
+  double conductivity_w_mk = 0;
+  double diffusivity_mm2_s = 0;
+};
+std::vector<ThermalLayer> sound_stack(const Laminate& laminate);
+std::vector<ThermalLayer> insert_stack(const Laminate& laminate, const InsertKind& insert, double depth_mm,
+                                       double thickness_mm = 0);
+
+// Phase contrast of a wide insert (the 1D limit) at frequency f, rad: arg of the
+// flawed surface response minus arg of the sound one. The lock-in phase lag is
+// -arg, so this is minus the phase-image contrast in ARCHITECTURE.md's sign.
+double insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& insert, double depth_mm,
+                                 double frequency_hz);
+
+// The deepest depth at which a wide insert of this kind still shows a phase
+// contrast of at least its frequency's threshold at one of the frequencies
+// (`thresholds_rad[i]` for `frequencies_hz[i]`): searched from the surface in
+// 0.05 mm steps to the back wall (0: not even at the surface).
+double detectable_depth_mm(const Laminate& laminate, const InsertKind& insert, std::span<const double> frequencies_hz,
+                           std::span<const double> thresholds_rad);
 
 // Temperature rise of a semi-infinite body's surface under a constant flux q for
 // t seconds: 2 q / e * sqrt(t / pi). The slow warm-up under the lamps' mean power.

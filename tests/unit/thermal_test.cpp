@@ -3,6 +3,8 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <vector>
+#include <algorithm>
 
 #include "reconstruction/thermal.hpp"
 
@@ -45,4 +47,78 @@ TEST_CASE("Thermal-wave response: semi-infinite limit, deeper defects fainter, p
   const double rise = constant_flux_rise_k(750, e_cfrp, 100);
   CHECK(rise == Approx(2 * 750 / e_cfrp * std::sqrt(100 / std::numbers::pi)));
   CHECK(constant_flux_rise_k(750, e_cfrp, 400) == Approx(2 * rise));
+}
+
+// The layered model against closed forms it does not share code with: the
+// reflection formula (an interface between two half-spaces), the adiabatic slab
+// 1 / (k sigma tanh(sigma L)), and the series rule for a resistance at the surface.
+TEST_CASE("Layered thermal waves: the quadrupole stack reproduces the closed forms", "[thermal]") {
+  using namespace thermocell;
+  const double k = 0.6, alpha = 0.4, f = 0.1;
+  const double mu_m = thermal_diffusion_length_mm(alpha, f) * 1e-3;
+  const std::complex<double> sigma(1 / mu_m, 1 / mu_m);
+
+  // An adiabatic slab of 2 mm.
+  const std::vector<ThermalLayer> slab{{2, k, alpha, 0}};
+  const std::complex<double> expected_slab = 1.0 / (k * sigma * std::tanh(sigma * 2e-3));
+  CHECK(std::abs(layered_surface_response(slab, f) - expected_slab) < 1e-9 * std::abs(expected_slab));
+
+  // 0.8 mm of CFRP on a very thick layer of aluminium: the two-medium reflection.
+  const std::vector<ThermalLayer> on_aluminium{{0.8, k, alpha, 0}, {500, 237, 97, 0}};
+  const double r = thermal_reflection(effusivity(k, alpha), effusivity(237, 97));
+  const auto expected_al = thermal_wave_surface_response(k, alpha, f, 0.8, r);
+  CHECK(std::abs(layered_surface_response(on_aluminium, f) - expected_al) < 1e-6 * std::abs(expected_al));
+
+  // A resistance on top adds in series.
+  const std::vector<ThermalLayer> resisted{{0, 0, 0, 3e-4}, {2, k, alpha, 0}};
+  CHECK(std::abs(layered_surface_response(resisted, f) - (expected_slab + 3e-4)) < 1e-9 * std::abs(expected_slab));
+
+  // A film of the laminate's own material and no contact resistance is no defect.
+  const InsertKind same{"same", k, alpha, 0.1, 0};
+  const Laminate laminate{4, k, alpha};
+  CHECK(std::abs(insert_phase_contrast_rad(laminate, same, 1.0, f)) < 1e-9);
+}
+
+TEST_CASE("Layered thermal waves: inserts fainter with depth and thinner films, the claim follows the threshold", "[thermal]") {
+  using namespace thermocell;
+  const Laminate laminate{4, 0.6, 0.4};
+  const InsertKind& air = *find_insert("air_gap");
+  const InsertKind& ptfe = *find_insert("ptfe_film");
+  REQUIRE(find_insert("release_film") != nullptr);
+  REQUIRE(find_insert("aluminium_foil") != nullptr);
+  CHECK(find_insert("steel") == nullptr);
+  // At 0.4 Hz (mu 0.56 mm) an air gap at 0.3 mm shows far more than a PTFE film there,
+  // and both fade by 1.5 mm.
+  const double air_shallow = std::abs(insert_phase_contrast_rad(laminate, air, 0.3, 0.4));
+  const double ptfe_shallow = std::abs(insert_phase_contrast_rad(laminate, ptfe, 0.3, 0.4));
+  CHECK(air_shallow > 0.1);
+  CHECK(ptfe_shallow > 0.01);
+  CHECK(air_shallow > 3 * ptfe_shallow);
+  CHECK(std::abs(insert_phase_contrast_rad(laminate, air, 1.5, 0.4)) < 0.01);
+  // A thicker film of the same kind shows more.
+  const InsertKind thick_ptfe{"ptfe", ptfe.conductivity_w_mk, ptfe.diffusivity_mm2_s, 0.3, ptfe.contact_resistance_m2k_w};
+  CHECK(std::abs(insert_phase_contrast_rad(laminate, thick_ptfe, 0.6, 0.1)) >
+        std::abs(insert_phase_contrast_rad(laminate, ptfe, 0.6, 0.1)));
+
+  // The claim: deeper with lower frequencies, shallower with a higher threshold, and
+  // at the claimed depth the contrast is at least the threshold while 0.1 mm deeper
+  // it is not at any frequency.
+  const std::vector<double> demo{0.4, 0.1, 0.05}, fast{0.4};
+  const std::vector<double> low(3, 0.005), high(3, 0.02);
+  const double air_demo = detectable_depth_mm(laminate, air, demo, low);
+  CHECK(air_demo > detectable_depth_mm(laminate, air, fast, low));
+  CHECK(detectable_depth_mm(laminate, air, demo, high) < air_demo);
+  CHECK(detectable_depth_mm(laminate, ptfe, demo, low) < air_demo);
+  // A noisy lowest frequency takes its depth away.
+  CHECK(detectable_depth_mm(laminate, air, demo, std::vector<double>{0.005, 0.005, 0.5}) < air_demo);
+  double best_at = 0, best_deeper = 0;
+  for (double f : demo) {
+    best_at = std::max(best_at, std::abs(insert_phase_contrast_rad(laminate, air, air_demo, f)));
+    best_deeper = std::max(best_deeper, std::abs(insert_phase_contrast_rad(laminate, air, air_demo + 0.1, f)));
+  }
+  CHECK(best_at >= 0.005);
+  CHECK(best_deeper < 0.005);
+  // Beyond about 2 mu of the lowest frequency (3.19 mm) nothing shows.
+  CHECK(air_demo < 3.2);
+  CHECK(air_demo > 2.0);
 }

@@ -611,6 +611,9 @@ const KeyTable<PlanConfig>& plan_keys() {
     t.push_back(text("material.name", &P::material, "material name"));
     t.push_back(real("material.diffusivity_mm2_s", &P::diffusivity_mm2_s, 1e-3, 1e3,
                      "thermal diffusivity; sets the depth of each frequency", Need::Required));
+    t.push_back(real("material.conductivity_w_mk", &P::conductivity_w_mk, 1e-3, 1e3,
+                     "through the thickness; with the thickness, the detectable depth per insert kind"));
+    t.push_back(real("material.thickness_mm", &P::thickness_mm, 0, 1000, "to the back wall; 0: unknown (thick)"));
     t.push_back(section("robot", &P::robot, &motion_keys));
     t.push_back(
         choice<P, PoseMethod>("pose_method", &P::pose_method,
@@ -655,6 +658,14 @@ const KeyTable<PlanConfig>& plan_keys() {
 
 // ---- The scene -------------------------------------------------------------------
 
+const KeyTable<PartDeviation>& part_deviation_keys() {
+  using D = PartDeviation;
+  static const KeyTable<D> table{
+      real("amplitude_mm", &D::amplitude_mm, 0, 100, "peak deviation of the real part from its mesh, along the normal"),
+      real("length_mm", &D::length_mm, 1, 1e5, "wavelength of that waviness")};
+  return table;
+}
+
 const KeyTable<ThermalMaterial>& material_keys() {
   using M = ThermalMaterial;
   static const KeyTable<M> table{
@@ -690,8 +701,13 @@ const KeyTable<PlantedDefect>& defect_keys() {
       real("depth_mm", &D::depth_mm, 0.01, 1000, "below the surface, less than the thickness", Need::Required),
       choice<D, D::Kind>(
           "kind", &D::kind,
-          {{"air_gap", D::Kind::AirGap}, {"ptfe_film", D::Kind::PtfeFilm}, {"aluminium_foil", D::Kind::AluminiumFoil}},
-          "", Need::Required)};
+          {{"air_gap", D::Kind::AirGap},
+           {"ptfe_film", D::Kind::PtfeFilm},
+           {"release_film", D::Kind::ReleaseFilm},
+           {"aluminium_foil", D::Kind::AluminiumFoil}},
+          "", Need::Required),
+      real("thickness_mm", &D::thickness_mm, 0, 100,
+           "of the layer; 0: the kind's typical insert (air 0.05, PTFE 0.1, release film 0.05, foil 0.02)")};
   return table;
 }
 
@@ -705,7 +721,9 @@ const KeyTable<RobotErrorModel>& robot_error_keys() {
                    : ok();
       }),
       real("orientation_error_deg", &R::orientation_error_deg, 0, 10, "absolute orientation error"),
-      real("thermal_drift_mm_per_h", &R::thermal_drift_mm_per_h, 0, 100, "drift as the robot warms up")};
+      real("thermal_drift_mm_per_h", &R::thermal_drift_mm_per_h, 0, 100, "steady drift over the job"),
+      real("warm_up_drift_mm", &R::warm_up_drift_mm, 0, 100, "drift until the motors settle (thesis: 1.25)"),
+      real("warm_up_minutes", &R::warm_up_minutes, 0.1, 1000, "time constant of that warm-up")};
   return table;
 }
 
@@ -752,7 +770,11 @@ const KeyTable<SceneCamera>& scene_camera_keys() {
       real("netd_mk", &C::netd_mk, 1, 1000, "noise-equivalent temperature difference", Need::Required),
       integer("bits", &C::bits, 8, 16, "digitisation depth inside the Mono16 word"),
       real("counts_per_kelvin", &C::counts_per_kelvin, 1, 1e5, "", Need::Required),
-      real("ambient_k", &C::ambient_k, 200, 400, "")};
+      real("ambient_k", &C::ambient_k, 200, 400, ""),
+      real("fpn_offset_mk", &C::fpn_offset_mk, 0, 10000, "fixed-pattern offset left after the NUC (sigma per pixel)"),
+      real("fpn_gain_pct", &C::fpn_gain_pct, 0, 50, "fixed-pattern gain non-uniformity (sigma per pixel)"),
+      integer("bad_pixels", &C::bad_pixels, 0, 100000, "pixels stuck at a random count"),
+      real("nuc_drift_mk_per_h", &C::nuc_drift_mk_per_h, 0, 100000, "the offsets' drift since the last NUC")};
   return table;
 }
 
@@ -761,7 +783,9 @@ const KeyTable<SceneLamps>& scene_lamps_keys() {
   static const KeyTable<L> table{
       real("irradiance_w_m2", &L::irradiance_w_m2, 1, 1e6, "at 100 % power and normal incidence", Need::Required),
       real("time_constant_s", &L::time_constant_s, 0, 60, "first-order lag of the halogen filament", Need::Required),
-      real("edge_falloff", &L::edge_falloff, 0, 0.9, "irradiance lost at the image corners (the lamps' pattern)")};
+      real("edge_falloff", &L::edge_falloff, 0, 0.9, "irradiance lost at the image corners (the lamps' pattern)"),
+      real("pattern_nonuniformity_pct", &L::pattern_nonuniformity_pct, 0, 50, "smooth patches of the reflectors (sigma)"),
+      real("drift_pct_per_h", &L::drift_pct_per_h, -100, 100, "irradiance drift over a job")};
   return table;
 }
 
@@ -769,7 +793,17 @@ const KeyTable<SceneProjector>& scene_projector_keys() {
   using P = SceneProjector;
   static const KeyTable<P> table{
       real("alignment_residual_mm", &P::alignment_residual_mm, 0, 10, "of its fit to the jig's reflectors"),
-      real("spot_delta_k", &P::spot_delta_k, 0.01, 100, "heating of a lit mark's centre")};
+      real("spot_delta_k", &P::spot_delta_k, 0.01, 100, "heating of a lit mark's centre when laser_power_mw is 0"),
+      boolean("pose_error", &P::pose_error, "the true pose is off by a rigid error of the alignment residual's size"),
+      real("pointing_jitter_mm", &P::pointing_jitter_mm, 0, 10, "per point, across the beam (sigma)"),
+      custom<P>(
+          "position_mm", {{}, "[0, 0, 3000]", "a point", "the beams' origin in part coordinates"},
+          [](MapReader& map, std::string_view leaf, P& p) {
+            if (map.has(leaf)) p.position_in_part = map.point3(leaf);
+          },
+          [](const P& p) { return yaml_point(p.position_in_part); }),
+      real("laser_power_mw", &P::laser_power_mw, 0, 1000, "laser power in a spot, absorbed as the emissivity; 0: spot_delta_k"),
+      real("beam_diameter_mm", &P::beam_diameter_mm, 0.05, 20, "1/e^2, square to the beam")};
   return table;
 }
 
@@ -786,6 +820,7 @@ const KeyTable<SceneConfig>& scene_keys() {
         },
         [](const S& s) { return YAML::Node(s.seed); }));
     t.push_back(section("part", &S::part, &part_keys));
+    t.push_back(section("part_deviation", &S::part_deviation, &part_deviation_keys, Need::Optional));
     t.push_back(section("material", &S::material, &material_keys));
     t.push_back(list<S, PlantedDefect>(
         "defects", &S::defects, &defect_keys, 0, "the planted defects (the truth a dry run is graded against)",

@@ -33,6 +33,7 @@ const KeyTable<LockInStep>& lockin_keys();
 const KeyTable<FieldPlan>& field_keys();
 const KeyTable<PlanConfig>& plan_keys();
 
+const KeyTable<PartDeviation>& part_deviation_keys();
 const KeyTable<ThermalMaterial>& material_keys();
 const KeyTable<PlantedDefect>& defect_keys();
 const KeyTable<RobotErrorModel>& robot_error_keys();

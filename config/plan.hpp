@@ -69,6 +69,8 @@ struct PlanConfig {
   PartConfig part;
   std::string material;
   double diffusivity_mm2_s = 0;
+  double conductivity_w_mk = 0.6;  // CFRP through the thickness
+  double thickness_mm = 0;         // 0: unknown, taken as thick
   RobotMotion robot;
   PoseMethod pose_method = PoseMethod::Pnp;
   FieldOrder field_order = FieldOrder::AsPlanned;

@@ -118,7 +118,7 @@ void CellRuntime::start() {
   config::ProjectorConfig projector = cell_.projector;
   if (simulated(projector.mode)) {
     projector_sim_ = std::make_unique<sim::ProjectorSimulator>(projector.endpoint.host, projector.endpoint.port,
-                                                               scene->projector.alignment_residual_mm);
+                                                               scene->projector.alignment_residual_mm, &clock_);
     projector_sim_->start();
     projector.endpoint.port = projector_sim_->port();
     log->info("projector: simulated on {}", projector.endpoint.to_string());

@@ -1,9 +1,14 @@
 format: thermocell-scene-v1
 name: demo-panel
 comment: >
-  The demo panel of plans/demo.yaml with seven planted defects. D1-D6 lie within
-  the phase depth of the plan's lowest frequency (2 mu = 3.19 mm at 0.05 Hz);
-  D7 at 3.6 mm lies beyond it and must not be found.
+  The demo panel of plans/demo.yaml with seven planted defects, as thin layers
+  (air 0.05 mm, PTFE 0.1 mm, aluminium foil 0.02 mm). D1-D6 lie within the depth
+  the plan can show for their kind; D7 at 3.6 mm lies beyond 2 mu of the lowest
+  frequency (3.19 mm at 0.05 Hz) and must not be found. The error sources of a
+  real cell are on at the seed thesis' sizes: the part off its CAD mesh, the
+  projector's pose error and jitter, laser spots heated by their power, the
+  camera's fixed pattern and drift, the lamps' pattern and drift, the robot's
+  warm-up.
 seed: 20261213
 part:
   surface: {kind: cylinder_sector, radius_mm: 2000, length_mm: 1000, width_mm: 500, vertex_spacing_mm: 2}
@@ -28,6 +33,18 @@ robot_error:
   position_error_max_mm: 2.6
   orientation_error_deg: 0.05
   thermal_drift_mm_per_h: 0.25
+  warm_up_drift_mm: 1.25
+  warm_up_minutes: 20
+part_deviation:
+  amplitude_mm: 0.5
+  length_mm: 300
+projector:
+  alignment_residual_mm: 0.2
+  pose_error: true
+  pointing_jitter_mm: 0.05
+  position_mm: [0, 0, 3000]
+  laser_power_mw: 2
+  beam_diameter_mm: 1.0
 camera:
   intrinsics: ../calibration/thesis-camera.yaml
   # The true flange_from_cam differs from the calibrated one by this much.
@@ -36,6 +53,12 @@ camera:
   bits: 14
   counts_per_kelvin: 100
   ambient_k: 295.15
+  fpn_offset_mk: 30
+  fpn_gain_pct: 1
+  bad_pixels: 40
+  nuc_drift_mk_per_h: 50
 lamps:
   irradiance_w_m2: 1500
   time_constant_s: 0.3
+  pattern_nonuniformity_pct: 5
+  drift_pct_per_h: -1

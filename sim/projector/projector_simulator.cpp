@@ -40,9 +40,10 @@ bool numbers(std::istringstream& in, double* out, int count) {
 }  // namespace
 
 struct ProjectorSimulator::Impl {
-  Impl(std::string h, std::uint16_t p, double residual)
+  Impl(std::string h, std::uint16_t p, double residual, const Clock* c)
       : host(std::move(h)),
         port(p),
+        clock(c),
         alignment_residual(residual),
         work(asio::make_work_guard(io)),
         acceptor(io),
@@ -54,6 +55,7 @@ struct ProjectorSimulator::Impl {
 
   std::string host;
   std::uint16_t port;
+  const Clock* clock;  // stamps when a mark is lit; null: marks count as steady
   std::atomic<double> alignment_residual;
   std::atomic<LinkFault> link_fault{LinkFault::None};
   asio::io_context io;
@@ -185,7 +187,7 @@ struct ProjectorSimulator::Impl {
         ++status.errors;
         return "ERR 2 expected X Y Z SIZE";
       }
-      marks.assign(1, LitMark{Eigen::Vector3d(v[0], v[1], v[2]), v[3]});
+      marks.assign(1, LitMark{Eigen::Vector3d(v[0], v[1], v[2]), v[3], clock ? clock->now() : Clock::time_point{}});
       return "OK";
     }
     if (word == "POLY") {
@@ -223,8 +225,9 @@ struct ProjectorSimulator::Impl {
   }
 };
 
-ProjectorSimulator::ProjectorSimulator(std::string host, std::uint16_t port, double alignment_residual_mm)
-    : impl_(std::make_unique<Impl>(std::move(host), port, alignment_residual_mm)) {}
+ProjectorSimulator::ProjectorSimulator(std::string host, std::uint16_t port, double alignment_residual_mm,
+                                       const Clock* clock)
+    : impl_(std::make_unique<Impl>(std::move(host), port, alignment_residual_mm, clock)) {}
 
 ProjectorSimulator::~ProjectorSimulator() { stop(); }
 

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/clock.hpp"
 #include "sim/link_fault.hpp"
 
 #include "sim/scene/thermal_scene.hpp"
@@ -29,8 +30,9 @@ struct ProjectorSimulatorStatus {
 
 class ProjectorSimulator {
  public:
-  // `port` 0: the system picks one; port() tells which after start().
-  ProjectorSimulator(std::string host, std::uint16_t port, double alignment_residual_mm);
+  // `port` 0: the system picks one; port() tells which after start(). `clock`
+  // stamps when each mark is lit (its heating grows with the dwell).
+  ProjectorSimulator(std::string host, std::uint16_t port, double alignment_residual_mm, const Clock* clock = nullptr);
   ~ProjectorSimulator();
   ProjectorSimulator(const ProjectorSimulator&) = delete;
   ProjectorSimulator& operator=(const ProjectorSimulator&) = delete;

@@ -128,7 +128,10 @@ Rigid3d RobotErrorField::error_at(const Rigid3d& reported, double hours) const {
   Eigen::Vector3d direction(wave(1), wave(2), wave(3) + 0.5);
   if (direction.norm() < 1e-6) direction = Eigen::Vector3d::UnitZ();
   direction.normalize();
-  const Eigen::Vector3d offset = magnitude * direction + model_.thermal_drift_mm_per_h * std::max(0.0, hours) * drift_direction_;
+  // Thermal drift: the warm-up until the motors settle, then the steady rate.
+  const double warm_up = model_.warm_up_drift_mm * (1 - std::exp(-std::max(0.0, hours) * 60 / model_.warm_up_minutes));
+  const Eigen::Vector3d offset =
+      magnitude * direction + (warm_up + model_.thermal_drift_mm_per_h * std::max(0.0, hours)) * drift_direction_;
   const Eigen::Vector3d axis = Eigen::Vector3d(wave(2), wave(3), wave(1)).normalized();
   const double angle = model_.orientation_error_deg * kDeg * wave(0);
   const Eigen::Quaterniond q(Eigen::AngleAxisd(angle, axis.allFinite() ? axis : Eigen::Vector3d::UnitX()));

@@ -1,5 +1,7 @@
 #include "sim/scene/thermal_scene.hpp"
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -16,16 +18,23 @@ namespace {
 
 constexpr double kLampOnPct = 0.5;  // radiated power above this counts as "lamps on" for the warm-up
 
-// Effusivities of what lies behind an interface (W s^0.5 / m^2 K), from handbook
-// conductivities and diffusivities: air 0.026 W/mK, 22 mm^2/s; PTFE 0.25, 0.124;
-// aluminium 237, 97.
-double effusivity_of(config::PlantedDefect::Kind kind) {
-  switch (kind) {
-    case config::PlantedDefect::Kind::AirGap: return effusivity(0.026, 22);
-    case config::PlantedDefect::Kind::PtfeFilm: return effusivity(0.25, 0.124);
-    case config::PlantedDefect::Kind::AluminiumFoil: return effusivity(237, 97);
+const InsertKind& insert_of(config::PlantedDefect::Kind kind) {
+  const InsertKind* insert = find_insert(config::to_string(kind));
+  return insert != nullptr ? *insert : reference_inserts().front();
+}
+
+Laminate laminate_of(const config::ThermalMaterial& m) { return {m.thickness_mm, m.conductivity_w_mk, m.diffusivity_mm2_s}; }
+
+std::uint64_t hash_pose(const Rigid3d& pose, std::uint64_t seed) {
+  // 1 mm and 1 mrad cells: two runs of one plan put a field's camera within
+  // micrometres of each other, so they draw the same noise.
+  std::uint64_t h = seed * 0x9E3779B97F4A7C15ull;
+  const Eigen::Vector3d t = pose.translation();
+  const Eigen::Vector3d r = pose.rotation().vec() * 1000;
+  for (double x : {t.x(), t.y(), t.z(), r.x(), r.y(), r.z()}) {
+    h ^= static_cast<std::uint64_t>(std::llround(x)) + 0x9E3779B97F4A7C15ull + (h << 6) + (h >> 2);
   }
-  return effusivity(0.026, 22);
+  return h;
 }
 
 double seconds_between(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -38,37 +47,30 @@ ThermalScene::ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_
       true_flange_from_cam_(calibrated_flange_from_cam * scene_.camera.calibration_error),
       sources_(std::move(sources)),
       clock_(clock),
-      mesh_(config::build_part_mesh(scene_.part)),
+      nominal_(config::build_part_mesh(scene_.part)),
+      deviation_(scene_.part_deviation, scene_.seed),
+      mesh_(real_surface(nominal_, deviation_)),
       index_(mesh_),
+      projector_model_(scene_, nominal_),
       projector_(mesh_, index_) {
   const config::ThermalMaterial& m = scene_.material;
   effusivity_ = effusivity(m.conductivity_w_mk, m.diffusivity_mm2_s);
-  back_reflection_ = thermal_reflection(effusivity_, effusivity_of(config::PlantedDefect::Kind::AirGap));
 
-  // Defects sit on the nearest surface point, in the tangent frame of the fibres there.
-  for (const config::PlantedDefect& d : scene_.defects) {
-    std::size_t nearest = 0;
-    double best = std::numeric_limits<double>::infinity();
-    for (std::size_t i = 0; i < mesh_.vertices.size(); ++i) {
-      const double dist = (mesh_.vertices[i].cast<double>() - d.center_in_part).squaredNorm();
-      if (dist < best) {
-        best = dist;
-        nearest = i;
-      }
-    }
+  // Defects sit on the real surface over their nominal point (scene_geometry.hpp),
+  // in the tangent frame of the fibres there, as thin layers of their material.
+  placed_ = place_defects(scene_, nominal_);
+  for (std::size_t i = 0; i < scene_.defects.size(); ++i) {
+    const config::PlantedDefect& d = scene_.defects[i];
     Defect defect;
-    defect.normal = mesh_.normals[nearest].cast<double>().normalized();
-    // The nearest vertex's tangent plane stands for the surface there (off by
-    // spacing^2 / 2R on a curved part, micrometres for the shipped parts).
-    const Eigen::Vector3d vertex = mesh_.vertices[nearest].cast<double>();
-    defect.center = d.center_in_part - (d.center_in_part - vertex).dot(defect.normal) * defect.normal;
+    defect.normal = placed_[i].normal;
+    defect.center = placed_[i].real;
     Eigen::Vector3d along = m.fibre_direction_in_part - m.fibre_direction_in_part.dot(defect.normal) * defect.normal;
     if (along.norm() < 1e-6) along = defect.normal.unitOrthogonal();
     defect.along = along.normalized();
     defect.across = defect.normal.cross(defect.along);
     defect.half_size_mm = d.size_mm / 2;
     defect.depth_mm = d.depth_mm;
-    defect.reflection = thermal_reflection(effusivity_, effusivity_of(d.kind));
+    defect.stack = insert_stack(laminate_of(m), insert_of(d.kind), d.depth_mm, config::thickness_mm(d));
     defect.square = d.shape == config::PlantedDefect::Shape::Square;
     defects_.push_back(defect);
   }
@@ -77,6 +79,51 @@ ThermalScene::ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_
   std::normal_distribution<float> normal(0, 1);
   noise_.resize(1u << 20);
   for (float& n : noise_) n = normal(random);
+
+  // The camera's fixed pattern and the lamps' pattern, drawn once per scene.
+  const config::SceneCamera& cam = scene_.camera;
+  const CameraIntrinsics& ki = cam.true_intrinsics;
+  const std::size_t pixels = static_cast<std::size_t>(ki.width_px) * ki.height_px;
+  std::mt19937_64 pattern_random(scene_.seed ^ 0x66706eull);
+  pixel_gain_.assign(pixels, 1.f);
+  pixel_offset_.assign(pixels, 0.f);
+  pixel_drift_.assign(pixels, 0.f);
+  stuck_.assign(pixels, -1);
+  if (cam.fpn_offset_mk > 0 || cam.fpn_gain_pct > 0 || cam.nuc_drift_mk_per_h > 0) {
+    const double cpk = cam.counts_per_kelvin;
+    for (std::size_t i = 0; i < pixels; ++i) {
+      pixel_gain_[i] = static_cast<float>(1 + cam.fpn_gain_pct / 100 * normal(pattern_random));
+      pixel_offset_[i] = static_cast<float>(cam.fpn_offset_mk / 1000 * cpk * normal(pattern_random));
+      // Half the drift common to the array, half per pixel.
+      pixel_drift_[i] = static_cast<float>(cam.nuc_drift_mk_per_h / 1000 * cpk * (0.5 + 0.5 * normal(pattern_random)));
+    }
+  }
+  if (cam.bad_pixels > 0 && pixels > 0) {
+    std::uniform_int_distribution<std::size_t> where(0, pixels - 1);
+    std::uniform_int_distribution<std::int32_t> count(0, (1 << cam.bits) - 1);
+    for (int b = 0; b < cam.bad_pixels; ++b) stuck_[where(pattern_random)] = count(pattern_random);
+  }
+  lamp_pattern_.assign(pixels, 1.f);
+  if (scene_.lamps.pattern_nonuniformity_pct > 0) {
+    // Three smooth patches a field wide: cosines of 0.7-2 periods over the image,
+    // summed to the asked sigma (each has variance 1/2).
+    std::uniform_real_distribution<double> unit(0, 1);
+    struct Patch { double ku, kv, phase; };
+    std::vector<Patch> patches;
+    for (int j = 0; j < 3; ++j) {
+      patches.push_back({2 * std::numbers::pi * (0.7 + 1.3 * unit(pattern_random)) / ki.width_px * (unit(pattern_random) < 0.5 ? 1 : -1),
+                         2 * std::numbers::pi * (0.7 + 1.3 * unit(pattern_random)) / ki.height_px,
+                         2 * std::numbers::pi * unit(pattern_random)});
+    }
+    const double scale = scene_.lamps.pattern_nonuniformity_pct / 100 * std::sqrt(2.0 / 3.0);
+    for (int v = 0; v < ki.height_px; ++v) {
+      for (int u = 0; u < ki.width_px; ++u) {
+        double sum = 0;
+        for (const Patch& p : patches) sum += std::cos(p.ku * u + p.kv * v + p.phase);
+        lamp_pattern_[static_cast<std::size_t>(v) * ki.width_px + u] = static_cast<float>(1 + scale * sum);
+      }
+    }
+  }
 
   const CameraIntrinsics& k = scene_.camera.true_intrinsics;
   rays_.resize(static_cast<std::size_t>(k.width_px) * k.height_px);
@@ -156,7 +203,7 @@ void ThermalScene::build_field(const Rigid3d& cam_from_part) {
       // The lamps sit beside the camera: they light the field along the line of sight,
       // weaker towards the image corners.
       const double r2 = ((u - cx) * (u - cx) + (v - cy) * (v - cy)) / corner2;
-      const double pattern = 1 - scene_.lamps.edge_falloff * r2;
+      const double pattern = (1 - scene_.lamps.edge_falloff * r2) * lamp_pattern_[i];
       // Absorbed flux per % of lamp power (absorptivity = emissivity), seen with the emissivity.
       gain_[i] = static_cast<float>(emissivity * emissivity * scene_.lamps.irradiance_w_m2 / 100 * cos_incidence * pattern);
       depth_mm_[i] = p.z();
@@ -197,14 +244,9 @@ void ThermalScene::build_frequency() {
   built_frequency_hz_ = frequency_hz_;
   ++stats_.frequency_builds;
   if (frequency_hz_ <= 0) return;
-  const config::ThermalMaterial& m = scene_.material;
-  const std::complex<double> sound = thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s, frequency_hz_,
-                                                                   m.thickness_mm, back_reflection_);
+  const std::complex<double> sound = layered_surface_response(sound_stack(laminate_of(scene_.material)), frequency_hz_);
   std::vector<std::complex<double>> flawed;
-  for (const Defect& d : defects_) {
-    flawed.push_back(thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s, frequency_hz_, d.depth_mm,
-                                                   d.reflection));
-  }
+  for (const Defect& d : defects_) flawed.push_back(layered_surface_response(d.stack, frequency_hz_));
   for (std::size_t i = 0; i < n; ++i) {
     if (gain_[i] == 0) continue;
     std::complex<double> z = sound;
@@ -263,6 +305,7 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   std::vector<LitMark> marks = sources_.lit_marks ? sources_.lit_marks() : std::vector<LitMark>{};
 
   const std::lock_guard lock(mutex_);
+  if (!start_) start_ = t;
   const Rigid3d cam_from_part = camera_pose(t);
   // A new field when the camera moved by more than a tenth of a pixel's footprint
   // (20 um and 2e-5 rad are 0.07 and 0.04 px at 550 mm): the robot's thermal drift
@@ -271,6 +314,7 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   if (!field_pose_ || (field_pose_->translation() - cam_from_part.translation()).norm() > kRebuildTranslationMm ||
       rotation_angle_between(*field_pose_, cam_from_part) > kRebuildRotationRad) {
     build_field(cam_from_part);
+    field_key_ = hash_pose(cam_from_part, scene_.seed);
   }
   if (built_frequency_hz_ != frequency_hz_) build_frequency();
   update_lamps(t, power);
@@ -287,66 +331,174 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   }
   const double dc = warm_up(t) * 2 / (effusivity_ * std::sqrt(std::numbers::pi));
 
-  // Marks: a Gaussian heat spot of the mark's size where its point projects,
-  // elongated along the fibres (faster lateral diffusion: the spot's width grows
-  // with the diffusion length, sqrt(alpha), so by anisotropy^(1/4)).
+  // Marks: a Gaussian heat spot where the projector truly lights the point, its
+  // footprint mapped into the image through the local projection's Jacobian.
   struct Spot {
-    double u, v, sigma_px;
-    Eigen::Vector2d along;  // unit, the fibres' direction in the image
-    double sigma_along_px;
+    double u, v;
+    Eigen::Matrix2d inverse_px2;  // of the spot's covariance in pixels
+    double rise_counts;
   };
   std::vector<Spot> spots;
   const CameraIntrinsics& k = scene_.camera.true_intrinsics;
-  const Eigen::Vector3d fibre = scene_.material.fibre_direction_in_part.normalized();
   for (const LitMark& mark : marks) {
-    const Eigen::Vector3d p = cam_from_part * mark.point_in_part;
+    // The dwell in real time: a scaled clock speeds up the lock-in periods, not the
+    // projector's and camera's handshakes, which keep their real pace; a spot lit
+    // and grabbed in 100 ms of real time is heated as a cell's would be, not for
+    // the seconds of scaled time those 100 ms stand for.
+    const double dwell = mark.lit_at == Clock::time_point{}
+                             ? 1e3
+                             : std::chrono::duration<double>(clock_.real_wait(std::max(Clock::duration{0}, t - mark.lit_at))).count();
+    const MarkSpot spot = mark_spot(mark, dwell);
+    const Eigen::Vector3d p = cam_from_part * spot.point;
     if (p.z() <= 0) continue;
     const Eigen::Vector2d uv = project(k, p);
-    const Eigen::Vector2d next = project(k, cam_from_part * (mark.point_in_part + fibre));
-    Eigen::Vector2d along = next - uv;
-    along = along.norm() > 1e-9 ? along.normalized() : Eigen::Vector2d::UnitX();
-    const double mm_per_px = p.z() / k.fx;
-    const double sigma = std::max(0.7, mark.size_mm / 2 / mm_per_px);
-    spots.push_back({uv.x(), uv.y(), sigma, along, sigma * std::pow(scene_.material.in_plane_anisotropy, 0.25)});
+    Eigen::Matrix2d jacobian;  // px per mm along t1, t2
+    jacobian.col(0) = project(k, cam_from_part * (spot.point + spot.t1)) - uv;
+    jacobian.col(1) = project(k, cam_from_part * (spot.point + spot.t2)) - uv;
+    // A pixel's own extent (its integration) keeps a spot at least 0.7 px wide.
+    const Eigen::Matrix2d covariance = jacobian * spot.covariance_mm2 * jacobian.transpose() + 0.49 * Eigen::Matrix2d::Identity();
+    spots.push_back({uv.x(), uv.y(), covariance.inverse(), spot.rise_k * scene_.camera.counts_per_kelvin});
   }
 
   const double netd_k = scene_.camera.netd_mk / 1000;
   const double cpk = scene_.camera.counts_per_kelvin;
   const double max_count = std::ldexp(1.0, scene_.camera.bits) - 1;
+  const double hours = hours_since_start(t);
+  const double lamp_drift = 1 + scene_.lamps.drift_pct_per_h / 100 * hours;
   const std::size_t mask = noise_.size() - 1;
-  std::size_t noise_at = static_cast<std::size_t>((frame_counter_++ * 0x9E3779B97F4A7C15ull) >> 20) & mask;
+  // The n-th frame seen from a pose draws the same noise in every run of the scene;
+  // a pose seen again (a rebuild for drift, back across a cell's edge) continues
+  // its count, so no two frames of a run share their noise.
+  const std::uint64_t nth = frames_per_pose_[field_key_]++;
+  std::size_t noise_at = static_cast<std::size_t>(((field_key_ ^ (nth * 0xD1B54A32D192ED03ull)) * 0x9E3779B97F4A7C15ull) >> 20) & mask;
   const int kw = k.width_px;
   for (int v = 0; v < height; ++v) {
     std::uint16_t* row = pixels + static_cast<std::size_t>(v) * stride_px;
     for (int u = 0; u < width; ++u) {
       double kelvin = 0;  // above ambient, apparent
+      double gain = 1, offset = 0;
+      std::int32_t stuck = -1;
       if (u < kw && v < k.height_px) {
         const std::size_t i = static_cast<std::size_t>(v) * kw + u;
-        kelvin = gain_[i] * dc + re_[i] * c_re - im_[i] * c_im;
+        kelvin = lamp_drift * (gain_[i] * dc + re_[i] * c_re - im_[i] * c_im);
+        gain = pixel_gain_[i];
+        offset = pixel_offset_[i] + pixel_drift_[i] * hours;
+        stuck = stuck_[i];
       }
       kelvin += netd_k * noise_[noise_at];
       noise_at = (noise_at + 1) & mask;
-      const double counts = std::clamp(std::round(kAmbientCounts + kelvin * cpk), 0.0, max_count);
+      const double counts = stuck >= 0 ? stuck : std::clamp(std::round(kAmbientCounts + gain * kelvin * cpk + offset), 0.0, max_count);
       row[u] = static_cast<std::uint16_t>(counts);
     }
   }
   for (const Spot& s : spots) {
-    const double reach = 3 * std::max(s.sigma_px, s.sigma_along_px);
+    // 3 sigma of the wider axis: the covariance's largest eigenvalue is 1 / the
+    // inverse's smallest.
+    const double widest = 1 / std::max(1e-9, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(s.inverse_px2).eigenvalues()(0));
+    const double reach = 3 * std::sqrt(widest);
     const int u0 = std::max(0, static_cast<int>(std::floor(s.u - reach))), u1 = std::min(width - 1, static_cast<int>(std::ceil(s.u + reach)));
     const int v0 = std::max(0, static_cast<int>(std::floor(s.v - reach))), v1 = std::min(height - 1, static_cast<int>(std::ceil(s.v + reach)));
     for (int v = v0; v <= v1; ++v) {
       for (int u = u0; u <= u1; ++u) {
-        const double du = u - s.u, dv = v - s.v;
-        const double a = du * s.along.x() + dv * s.along.y(), c = -du * s.along.y() + dv * s.along.x();
-        const double e = a * a / (s.sigma_along_px * s.sigma_along_px) + c * c / (s.sigma_px * s.sigma_px);
-        const double add = scene_.projector.spot_delta_k * std::exp(-e / 2) * cpk;
+        const Eigen::Vector2d d(u - s.u, v - s.v);
+        const double add = s.rise_counts * std::exp(-0.5 * d.dot(s.inverse_px2 * d));
         std::uint16_t& px = pixels[static_cast<std::size_t>(v) * stride_px + u];
+        if (u < kw && v < k.height_px && stuck_[static_cast<std::size_t>(v) * kw + u] >= 0) continue;
         px = static_cast<std::uint16_t>(std::min(max_count, px + std::round(add)));
       }
     }
   }
   ++stats_.frames;
   stats_.last_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
+}
+
+double ThermalScene::hours_since_start(Clock::time_point t) const {
+  return start_ ? std::max(0.0, seconds_between(*start_, t) / 3600) : 0;
+}
+
+ThermalScene::SurfacePoint ThermalScene::nominal_surface_near(const Eigen::Vector3d& p) const {
+  const std::lock_guard lock(surface_mutex_);
+  for (const auto& [commanded, surface] : surface_cache_) {
+    if ((commanded - p).squaredNorm() < 1e-12) return surface;
+  }
+  std::size_t nearest = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < nominal_.vertices.size(); ++i) {
+    const double dist = (nominal_.vertices[i].cast<double>() - p).squaredNorm();
+    if (dist < best) {
+      best = dist;
+      nearest = i;
+    }
+  }
+  SurfacePoint surface{p, Eigen::Vector3d::UnitZ()};
+  if (!nominal_.vertices.empty()) {
+    surface.normal = nominal_.normals[nearest].cast<double>().normalized();
+    const Eigen::Vector3d vertex = nominal_.vertices[nearest].cast<double>();
+    surface.point = p - (p - vertex).dot(surface.normal) * surface.normal;
+  }
+  // A job lights a few hundred points; the cache keeps the last thousand.
+  if (surface_cache_.size() >= 1024) surface_cache_.erase(surface_cache_.begin());
+  surface_cache_.emplace_back(p, surface);
+  return surface;
+}
+
+Eigen::Vector3d ThermalScene::true_mark_point(const Eigen::Vector3d& commanded) const {
+  const config::SceneProjector& pr = scene_.projector;
+  if (!pr.pose_error && pr.pointing_jitter_mm == 0 && deviation_.none()) return commanded;
+  const SurfacePoint surface = nominal_surface_near(commanded);
+  return hit_real_surface(projector_model_.beam_to(commanded), surface.point, surface.normal, deviation_).point;
+}
+
+ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell) const {
+  const config::SceneProjector& pr = scene_.projector;
+  const config::ThermalMaterial& m = scene_.material;
+  MarkSpot spot;
+  spot.point = true_mark_point(mark.point_in_part);
+  const SurfacePoint surface = nominal_surface_near(mark.point_in_part);
+  // The tangent basis: t1 along the fibres, t2 across them.
+  const Eigen::Vector3d n = surface.normal;
+  Eigen::Vector3d fibre = m.fibre_direction_in_part - m.fibre_direction_in_part.dot(n) * n;
+  if (fibre.norm() < 1e-6) fibre = n.unitOrthogonal();
+  spot.t1 = fibre.normalized();
+  spot.t2 = n.cross(spot.t1);
+  const Eigen::Matrix2d fibres = Eigen::Vector2d(std::sqrt(m.in_plane_anisotropy), 1).asDiagonal();
+  if (pr.laser_power_mw <= 0) {
+    // The fixed heating: a spot of the mark's size, sqrt(anisotropy) times the
+    // variance along the fibres (the diffusion length grows with sqrt(alpha)).
+    spot.rise_k = pr.spot_delta_k;
+    spot.covariance_mm2 = std::pow(mark.size_mm / 2, 2) * fibres;
+    return spot;
+  }
+  // Heating by the absorbed power over the dwell: the scanned figure and the beam
+  // as one Gaussian source of sigma s (a 1/e^2 diameter is 4 sigma), stretched by
+  // 1 / cos along the beam's trace on an inclined surface. Centre rise of a
+  // semi-infinite body under a Gaussian source switched on t ago (integrating the
+  // instantaneous Gaussian source over the dwell; Carslaw and Jaeger 10.4):
+  //   dT = P / (sqrt(2) pi^(3/2) k s) * atan(sqrt(2 alpha t) / s).
+  const ProjectorModel::Beam beam = projector_model_.beam_to(mark.point_in_part);
+  const double cos_incidence = std::max(0.1, std::abs(beam.direction.dot(n)));
+  const double s = std::hypot(mark.size_mm / 4, pr.beam_diameter_mm / 4);
+  const double s_stretched = s / cos_incidence;
+  const double s_mean = std::sqrt(s * s_stretched) * 1e-3;  // m
+  const double absorbed_w = pr.laser_power_mw * 1e-3 * m.emissivity;
+  const double rise = absorbed_w / (std::numbers::sqrt2 * std::pow(std::numbers::pi, 1.5) * m.conductivity_w_mk * s_mean) *
+                      std::atan(std::sqrt(2 * m.diffusivity_mm2_s * 1e-6 * dwell) / s_mean);
+  spot.rise_k = rise * m.emissivity;  // seen through the emissivity
+  // The footprint: the source's shape plus the heat's spread over the dwell,
+  // faster along the fibres. Carslaw and Jaeger's spread is s^2 + 2 alpha tau for
+  // heat released tau ago; the mean over the dwell, alpha t, stands for it.
+  const Eigen::Vector3d trace = beam.direction - beam.direction.dot(n) * n;
+  Eigen::Matrix2d source = Eigen::Matrix2d::Identity() * s * s;
+  if (trace.norm() > 1e-6) {
+    const Eigen::Vector2d b(trace.normalized().dot(spot.t1), trace.normalized().dot(spot.t2));
+    source += (s_stretched * s_stretched - s * s) * b * b.transpose();
+  }
+  spot.covariance_mm2 = source + m.diffusivity_mm2_s * std::min(dwell, 10.0) * fibres;
+  return spot;
+}
+
+double ThermalScene::spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const {
+  return mark_spot(LitMark{commanded, size_mm, {}}, dwell_s).rise_k;
 }
 
 std::complex<double> ThermalScene::pixel_response(int u, int v) const {

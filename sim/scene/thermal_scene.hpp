@@ -6,6 +6,7 @@
 #include <functional>
 #include <mutex>
 #include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include "core/clock.hpp"
@@ -13,11 +14,18 @@
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/projection.hpp"
 #include "reconstruction/rigid.hpp"
+#include "reconstruction/thermal.hpp"
+#include "sim/scene/scene_geometry.hpp"
 
 // What the IR camera of the simulated cell sees: the part seen from the robot's
 // true pose through the true lens, heated by the lamps' radiated power, with the
 // scene's subsurface defects in it by one-dimensional thermal-wave theory, the
-// projector's laser marks, a slow warm-up, sensor noise and 14-bit digitisation.
+// projector's laser marks, a slow warm-up, sensor noise and 14-bit digitisation,
+// and the error sources of a real cell that the scene switches on: the real part
+// off its CAD mesh, the projector's pose error and jitter, laser spots heated by
+// their power and dwell, the camera's fixed pattern, bad pixels and NUC drift, and
+// the lamps' pattern and drift. Defects are thin layers in the laminate (thermal
+// quadrupoles, reconstruction/thermal.hpp).
 //
 // Geometry, visibility and each pixel's complex response at the excitation
 // frequency are computed once per field and frequency; a frame is one pass over
@@ -27,8 +35,10 @@
 namespace thermocell::sim {
 
 struct LitMark {
-  Eigen::Vector3d point_in_part = Eigen::Vector3d::Zero();
+  Eigen::Vector3d point_in_part = Eigen::Vector3d::Zero();  // as commanded
   double size_mm = 2;  // diameter of the projected circle or cross
+  // When it was lit, for the spot's heating; the epoch: long enough ago to be steady.
+  Clock::time_point lit_at{};
 };
 
 // The world around the camera, in-process; an empty function means "absent".
@@ -73,13 +83,19 @@ class ThermalScene {
   // Apparent temperature phasor of a pixel per % of lamp power swing, at the
   // frequency and pose of the last frame (K); 0 off the part.
   std::complex<double> pixel_response(int u, int v) const;
+  // Where the projector truly lights a commanded point: off by its pose error and
+  // jitter, on the real surface.
+  Eigen::Vector3d true_mark_point(const Eigen::Vector3d& commanded) const;
+  // Apparent heating of a lit mark's centre after `dwell_s` (K).
+  double spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const;
   // The planted defect a pixel shows (index into scene.defects) and its weight, at the last frame's pose.
   std::optional<std::pair<std::size_t, double>> defect_at_pixel(int u, int v) const;
   double counts_per_kelvin() const { return scene_.camera.counts_per_kelvin; }
   double counts_at_ambient() const { return kAmbientCounts; }
   SceneStatistics statistics() const;
   const config::SceneConfig& scene() const { return scene_; }
-  const Mesh& mesh() const { return mesh_; }
+  const Mesh& mesh() const { return mesh_; }  // the real surface
+  const std::vector<PlacedDefect>& placed_defects() const { return placed_; }
 
   static constexpr double kAmbientCounts = 2000;
   // Camera motion below these keeps the built field (thermal_scene.cpp says why).
@@ -88,11 +104,20 @@ class ThermalScene {
 
  private:
   struct Defect {
-    Eigen::Vector3d center, normal, along, across;  // on the surface; along = fibre direction in the tangent plane
+    Eigen::Vector3d center, normal, along, across;  // on the real surface; along = fibre direction in the tangent plane
     double half_size_mm = 0;
     double depth_mm = 0;
-    double reflection = 0;
+    std::vector<ThermalLayer> stack;
     bool square = false;
+  };
+  struct MarkSpot {  // a mark where it truly falls, its heating and footprint
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();
+    double rise_k = 0;
+    Eigen::Matrix2d covariance_mm2 = Eigen::Matrix2d::Identity();  // in the tangent basis t1, t2
+    Eigen::Vector3d t1 = Eigen::Vector3d::UnitX(), t2 = Eigen::Vector3d::UnitY();
+  };
+  struct SurfacePoint {
+    Eigen::Vector3d point, normal;  // the nominal surface nearest to a commanded point
   };
   struct WarmInterval {
     Clock::time_point on, off;  // off == on: still on
@@ -104,18 +129,29 @@ class ThermalScene {
   void build_frequency();                          // mutex held
   void update_lamps(Clock::time_point t, double power_pct);
   double warm_up(Clock::time_point t) const;       // W(t): sum of mean % * sqrt-time terms, s^0.5
+  SurfacePoint nominal_surface_near(const Eigen::Vector3d& p) const;  // cached per commanded point
+  MarkSpot mark_spot(const LitMark& mark, double dwell_s) const;
+  double hours_since_start(Clock::time_point t) const;
   Rigid3d camera_pose(Clock::time_point t) const;
 
   config::SceneConfig scene_;
   Rigid3d true_flange_from_cam_;
   SceneSources sources_;
   const Clock& clock_;
-  Mesh mesh_;
+  Mesh nominal_;
+  SurfaceDeviation deviation_;
+  Mesh mesh_;  // the real surface
   MeshIndex index_;
+  ProjectorModel projector_model_;
   double effusivity_ = 0;
-  double back_reflection_ = 0;
+  std::vector<PlacedDefect> placed_;
   std::vector<Defect> defects_;
-  std::vector<float> noise_;  // N(0, 1), read at a random offset each frame
+  std::vector<float> noise_;  // N(0, 1), read at an offset seeded by the field and the frame in it
+  // The camera's fixed pattern: per pixel gain and offset (counts), its NUC drift
+  // per hour (counts), bad pixels (stuck count, or -1).
+  std::vector<float> pixel_gain_, pixel_offset_, pixel_drift_;
+  std::vector<std::int32_t> stuck_;
+  std::vector<float> lamp_pattern_;  // the lamps' smooth non-uniformity, a factor per pixel
   std::vector<Eigen::Vector2f> rays_;  // undistorted normalised ray of each pixel; NaN outside the lens model
 
   mutable std::mutex mutex_;
@@ -132,7 +168,11 @@ class ThermalScene {
   // Per pixel, for the built field and frequency.
   std::vector<float> re_, im_;
   std::vector<WarmInterval> warm_;
-  std::uint64_t frame_counter_ = 0;
+  std::optional<Clock::time_point> start_;  // the first frame: the job's hour 0 for the drifts
+  std::uint64_t field_key_ = 0;  // the built field's pose, hashed
+  std::unordered_map<std::uint64_t, std::uint64_t> frames_per_pose_;
+  mutable std::mutex surface_mutex_;
+  mutable std::vector<std::pair<Eigen::Vector3d, SurfacePoint>> surface_cache_;
   SceneStatistics stats_;
 };
 

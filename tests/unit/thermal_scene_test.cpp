@@ -2,7 +2,7 @@
 // detector: a scene no code knows (a flat plate with three air gaps at 0.4, 1.0
 // and 3.5 mm) is rendered from a fixed camera and demodulated; each defect must
 // appear at the pixel its 3D position projects to, with the phase contrast that
-// one-dimensional thermal-wave theory predicts, deeper ones fainter, and the one
+// one-dimensional thermal-wave theory of a thin air layer predicts, and the one
 // beyond 3 mu invisible.
 #include <catch2/catch.hpp>
 
@@ -36,7 +36,7 @@ double wrap(double a) { return std::remainder(a, 2 * std::numbers::pi); }
 
 }  // namespace
 
-TEST_CASE("Thermal scene: defects appear where they project, with the thermal-wave contrast, deeper ones fainter", "[scene]") {
+TEST_CASE("Thermal scene: defects appear where they project, with the layered thermal-wave contrast, the deepest unseen", "[scene]") {
   const ManualClock clock;
   sim::SceneSources sources;
   sources.lamp_power_pct = [](Clock::time_point t) {
@@ -76,23 +76,21 @@ TEST_CASE("Thermal scene: defects appear where they project, with the thermal-wa
   CHECK(scene.statistics().field_builds == 1);  // one pose: geometry computed once
 
   // Sound material, between the defects: the semi-infinite 45 degrees corrected for
-  // the back wall at 5 mm (4.4 mu: negligible).
+  // the back wall at 5 mm (4.4 mu: negligible). The defects are air layers of
+  // 0.05 mm in the laminate (the layered model, checked against closed forms in
+  // thermal_test.cpp).
   const config::ThermalMaterial& m = scene.scene().material;
-  const double e = effusivity(m.conductivity_w_mk, m.diffusivity_mm2_s);
-  const double r_air = thermal_reflection(e, effusivity(0.026, 22));
-  const double sound_lag = -std::arg(thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s, kFrequency,
-                                                                   m.thickness_mm, r_air));
+  const Laminate laminate{m.thickness_mm, m.conductivity_w_mk, m.diffusivity_mm2_s};
+  const double sound_lag = -std::arg(layered_surface_response(sound_stack(laminate), kFrequency));
   const auto sound_px = scene.true_pixel_of(Eigen::Vector3d(-27.5, -30, 0), {});
   REQUIRE(sound_px);
   CHECK(std::abs(wrap(phase_at(sound_px->x(), sound_px->y()) - sound_lag)) < 1.0 * std::numbers::pi / 180);
 
-  double last_contrast = 1e9;
   for (const auto& d : scene.scene().defects) {
     INFO(d.id << " at depth " << d.depth_mm << " mm");
     const auto px = scene.true_pixel_of(d.center_in_part, {});
     REQUIRE(px);
-    const double predicted = -std::arg(thermal_wave_surface_response(m.conductivity_w_mk, m.diffusivity_mm2_s,
-                                                                     kFrequency, d.depth_mm, r_air)) - sound_lag;
+    const double predicted = -insert_phase_contrast_rad(laminate, *find_insert("air_gap"), d.depth_mm, kFrequency);
     // Mean contrast over the central 3 x 3 pixels.
     double measured = 0;
     for (int dv = -1; dv <= 1; ++dv) {
@@ -102,8 +100,9 @@ TEST_CASE("Thermal scene: defects appear where they project, with the thermal-wa
     if (d.depth_mm < 2) {
       // 8 mm radius over 0.4 or 1 mm depth: the one-dimensional contrast, within 15 % and the noise.
       CHECK(std::abs(measured - predicted) < 0.15 * std::abs(predicted) + 0.5 * std::numbers::pi / 180);
-      CHECK(measured_deg < last_contrast);
-      last_contrast = measured_deg;
+      // Not monotonic in depth: a thin air layer at 0.4 mm shows less at 0.1 Hz than one
+      // at 1 mm (the model's near-surface lobe), so the contrast is checked per defect.
+      CHECK(measured_deg > 2);
       // Where: the centroid of the pixels above half the contrast lies on the projected centre.
       double su = 0, sv = 0, sw = 0;
       for (int v = static_cast<int>(px->y()) - 50; v <= px->y() + 50; ++v) {
@@ -184,4 +183,136 @@ TEST_CASE("Thermal scene: seen from the simulated robot's true pose, not the one
   // Elongated along the fibres (x in the part, u in this image).
   CHECK(found.spot.sigma_major_px > 1.2 * found.spot.sigma_minor_px);
   CHECK(std::abs(std::cos(found.spot.angle_rad)) > 0.95);
+}
+
+namespace {
+
+std::vector<std::uint16_t> render_at(sim::ThermalScene& scene, double seconds) {
+  std::vector<std::uint16_t> frame(static_cast<std::size_t>(scene.width()) * scene.height());
+  scene.render(Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds))),
+               frame.data(), scene.width(), scene.height(), static_cast<std::size_t>(scene.width()));
+  return frame;
+}
+
+}  // namespace
+
+TEST_CASE("Thermal scene: the camera's fixed pattern, bad pixels and NUC drift, the same for a seed", "[scene]") {
+  const ManualClock clock;
+  config::SceneConfig s = plate_scene();
+  s.camera.fpn_offset_mk = 30;
+  s.camera.bad_pixels = 20;
+  s.camera.nuc_drift_mk_per_h = 1000;
+  const Rigid3d cam_from_part = test::camera_above(Eigen::Vector3d(0, 0, 0), 550);
+  sim::ThermalScene scene(s, Rigid3d(), {}, clock), twin(s, Rigid3d(), {}, clock);
+  scene.set_fixed_camera(cam_from_part);
+  twin.set_fixed_camera(cam_from_part);
+  config::SceneConfig other_seed = s;
+  other_seed.seed = s.seed + 1;
+  sim::ThermalScene other(other_seed, Rigid3d(), {}, clock);
+  other.set_fixed_camera(cam_from_part);
+
+  // Without lamps a frame is ambient, the fixed pattern and the noise. The mean of
+  // 16 frames leaves the pattern (30 mK = 3 counts) and a quarter of the noise.
+  const std::size_t n = static_cast<std::size_t>(scene.width()) * scene.height();
+  std::vector<double> mean(n, 0);
+  std::vector<std::uint16_t> first;
+  std::size_t same_as_twin = 0, same_as_other = 0;
+  for (int k = 0; k < 16; ++k) {
+    const auto frame = render_at(scene, k * 0.02);
+    const auto twin_frame = render_at(twin, k * 0.02);
+    const auto other_frame = render_at(other, k * 0.02);
+    if (k == 0) first = frame;
+    for (std::size_t i = 0; i < n; ++i) {
+      mean[i] += frame[i] / 16.0;
+      same_as_twin += frame[i] == twin_frame[i];
+      same_as_other += frame[i] == other_frame[i];
+    }
+  }
+  CHECK(same_as_twin == 16 * n);      // the same scene and seed: the same frames
+  CHECK(same_as_other < 16 * n / 2);  // another seed: other noise and pattern
+  double square = 0;
+  std::size_t working = 0;
+  for (double m : mean) {
+    const double d = m - sim::ThermalScene::kAmbientCounts;
+    if (std::abs(d) > 30) continue;  // a stuck pixel
+    square += d * d;
+    ++working;
+  }
+  const double spread = std::sqrt(square / static_cast<double>(working));
+  // sqrt(3^2 + (2.2 / 4)^2) = 3.05 counts.
+  CHECK(spread == Approx(3.05).margin(0.15));
+
+  // Stuck pixels: the same count in frames whose noise differs.
+  const auto later = render_at(scene, 1.0);
+  std::size_t stuck = 0;
+  for (std::size_t i = 0; i < n; ++i) stuck += first[i] == later[i] && std::abs(first[i] - 2000) > 30;
+  CHECK(stuck >= 15);
+  CHECK(stuck <= 20);
+
+  // An hour later the offsets have drifted by about half the rate on average (half
+  // of the drift is common to the array): 1000 mK/h -> about 50 counts.
+  const auto hour = render_at(scene, 3600.0);
+  double drift = 0;
+  for (std::size_t i = 0; i < n; ++i) drift += (static_cast<double>(hour[i]) - first[i]) / static_cast<double>(n);
+  CHECK(drift == Approx(50).margin(5));
+}
+
+TEST_CASE("Thermal scene: a laser spot heats by its power and dwell as the Gaussian source solution", "[scene]") {
+  const ManualClock clock;
+  config::SceneConfig s = plate_scene();
+  s.projector.laser_power_mw = 2;
+  s.projector.beam_diameter_mm = 1;
+  const sim::ThermalScene scene(s, Rigid3d(), {}, clock);
+  const Eigen::Vector3d point(10, 5, 0);
+  const config::ThermalMaterial& m = s.material;
+  // The instantaneous Gaussian surface source on a semi-infinite body (Carslaw and
+  // Jaeger 10.2), integrated over the dwell by the midpoint rule: the centre rise
+  // of 2 P / (rho c) / (2 pi (s^2 + 2 alpha tau)) / sqrt(4 pi alpha tau), seen
+  // through the emissivity.
+  const double s_m = std::hypot(2.0 / 4, 1.0 / 4) * 1e-3, alpha = m.diffusivity_mm2_s * 1e-6;
+  const double rho_c = m.conductivity_w_mk / alpha, power = 2e-3 * m.emissivity;
+  const auto numeric = [&](double dwell) {
+    const int steps = 200000;
+    double sum = 0;
+    for (int i = 0; i < steps; ++i) {
+      // tau = dwell * x^2 takes the 1/sqrt(tau) singularity out of the integrand.
+      const double x = (i + 0.5) / steps, tau = dwell * x * x, dtau = 2 * dwell * x / steps;
+      sum += 2 * power / rho_c / (2 * std::numbers::pi * (s_m * s_m + 2 * alpha * tau)) /
+             std::sqrt(4 * std::numbers::pi * alpha * tau) * dtau;
+    }
+    return sum * m.emissivity;
+  };
+  for (double dwell : {0.05, 0.3, 2.0}) {
+    INFO("dwell " << dwell << " s");
+    CHECK(scene.spot_rise_k(point, 2, dwell) == Approx(numeric(dwell)).epsilon(0.002));
+  }
+  CHECK(scene.spot_rise_k(point, 2, 0.05) < scene.spot_rise_k(point, 2, 0.3));
+  // A beam at 60 degrees to the plate spreads its power: a fainter spot.
+  config::SceneConfig slanted = s;
+  slanted.projector.position_in_part = Eigen::Vector3d(10 + 3000 * std::sqrt(3.0) / 2, 5, 1500);
+  const sim::ThermalScene side(slanted, Rigid3d(), {}, clock);
+  CHECK(side.spot_rise_k(point, 2, 0.3) < 0.85 * scene.spot_rise_k(point, 2, 0.3));
+}
+
+TEST_CASE("Thermal scene: the projector lights a point off by its pose error, on the real surface", "[scene]") {
+  const ManualClock clock;
+  config::SceneConfig s = plate_scene();
+  const Eigen::Vector3d point(40, -20, 0);
+  CHECK((sim::ThermalScene(s, Rigid3d(), {}, clock).true_mark_point(point) - point).norm() == 0);
+  s.projector.pose_error = true;
+  s.projector.alignment_residual_mm = 0.3;
+  s.part_deviation = {0.5, 300};
+  const sim::ThermalScene scene(s, Rigid3d(), {}, clock);
+  const Eigen::Vector3d lit = scene.true_mark_point(point);
+  // Off by about the residual across the plate, and up or down by the deviation.
+  const double lateral = std::hypot(lit.x() - point.x(), lit.y() - point.y());
+  CHECK(lateral > 0.01);
+  CHECK(lateral < 1.0);
+  const sim::SurfaceDeviation deviation(s.part_deviation, s.seed);
+  CHECK(lit.z() == Approx(deviation.at(point)).margin(0.02));
+  // The rendered part is the real surface: its vertices stand off the nominal plate.
+  double off = 0;
+  for (const auto& v : scene.mesh().vertices) off = std::max(off, static_cast<double>(std::abs(v.z())));
+  CHECK(off > 0.2);
+  CHECK(off <= 0.5 + 1e-4);
 }

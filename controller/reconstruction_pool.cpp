@@ -194,7 +194,8 @@ void ReconstructionPool::build(const fs::path& model_dir,
     model_.finish();
     summary.layers = build_tomography(mesh_, model_, plan_.diffusivity_mm2_s);
     const auto areas = vertex_areas(mesh_);
-    summary.defects = detect_defects(mesh_, vertex_adjacency(mesh_), areas, model_, summary.layers, {});
+    summary.defects =
+        detect_defects(mesh_, vertex_adjacency(mesh_), areas, model_, summary.layers, {}, &summary.layer_threshold_rad);
     summary.coverage = model_.coverage(areas);
     const ModelFiles files = write_model(model_dir, mesh_, model_, summary.layers);
     summary.files = files.layers;

@@ -64,6 +64,7 @@ struct FieldReconstruction {
 struct ReconstructionSummary {
   std::vector<FieldReconstruction> fields;  // in field-id order
   std::vector<TomographyLayer> layers;
+  std::vector<double> layer_threshold_rad;  // per layer: the defect threshold its noise set
   std::vector<Defect> defects;
   Coverage coverage;
   std::vector<std::filesystem::path> files;

@@ -7,7 +7,8 @@
 #include <numbers>
 
 #include "reconstruction/field_io.hpp"
-#include "sim/truth/defect_match.hpp"
+#include "reconstruction/thermal.hpp"
+#include "sim/truth/grader.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;
@@ -39,11 +40,38 @@ json statistics(std::vector<double> v) {
 
 }  // namespace
 
-double detectable_depth_mm(const config::PlanConfig& plan) {
-  double lowest = std::numeric_limits<double>::infinity();
-  for (const auto& step : plan.lockin) lowest = std::min(lowest, step.frequency_hz);
-  if (!std::isfinite(lowest) || plan.diffusivity_mm2_s <= 0) return 0;
-  return 2 * std::sqrt(plan.diffusivity_mm2_s / (std::numbers::pi * lowest));
+json detectability_claims(const config::PlanConfig& plan, const ReconstructionSummary& r) {
+  // The layers' frequencies and thresholds; without a model (no field measured),
+  // the plan's frequencies at the detector's floor.
+  std::vector<double> frequencies, thresholds;
+  for (std::size_t i = 0; i < r.layers.size(); ++i) {
+    frequencies.push_back(r.layers[i].frequency_hz);
+    thresholds.push_back(i < r.layer_threshold_rad.size() ? r.layer_threshold_rad[i] : DefectOptions{}.min_contrast_rad);
+  }
+  if (frequencies.empty()) {
+    for (const auto& step : plan.lockin) {
+      frequencies.push_back(step.frequency_hz);
+      thresholds.push_back(DefectOptions{}.min_contrast_rad);
+    }
+  }
+  const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
+  json claims = {{"model", "layered 1D thermal waves (thermal quadrupoles), wide inserts"}};
+  json per_layer = json::array();
+  for (std::size_t i = 0; i < frequencies.size(); ++i) {
+    per_layer.push_back({{"frequency_hz", frequencies[i]}, {"threshold_rad", thresholds[i]}});
+  }
+  claims["thresholds"] = std::move(per_layer);
+  json depths = json::object();
+  if (lowest > 0 && plan.diffusivity_mm2_s > 0) {
+    const double thickness =
+        plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
+    const Laminate laminate{thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s};
+    for (const InsertKind& k : reference_inserts()) {
+      depths[std::string(k.name)] = detectable_depth_mm(laminate, k, frequencies, thresholds);
+    }
+  }
+  claims["detectable_depth_mm"] = std::move(depths);
+  return claims;
 }
 
 namespace {
@@ -76,7 +104,7 @@ JournalFigures read_journal(const std::vector<json>& journal) {
 
 // The figures collected over the fields, for the job's summaries.
 struct FieldFigures {
-  std::vector<double> pnp_rms, est_error, disagreement, truth_error, robot_truth_error, seconds;
+  std::vector<double> pnp_rms, est_error, disagreement, seconds;
   std::uint64_t frames_lost = 0;
   std::map<double, std::vector<double>> phase_offsets;
 };
@@ -104,8 +132,6 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
   if (f.error_vs_truth) {
     o["pose_error_mm"] = to_json(*f.error_vs_truth);
     o["robot_pose_error_mm"] = to_json(*f.robot_vs_truth);
-    figures.truth_error.push_back(f.error_vs_truth->mean_mm);
-    figures.robot_truth_error.push_back(f.robot_vs_truth->mean_mm);
   }
   const auto t = journal.fields.find(f.field_id);
   if (t != journal.fields.end()) {
@@ -136,46 +162,6 @@ json defects_json(const ReconstructionSummary& r) {
                        {"fields", d.fields}});
   }
   return defects;
-}
-
-// Dry runs: the found defects graded against the scene (sim/truth/defect_match.hpp).
-json truth_json(const config::SceneConfig& scene, const ReconstructionSummary& r, double detectable,
-                const FieldFigures& figures) {
-  std::vector<sim::FoundDefect> found;
-  for (const Defect& d : r.defects) found.push_back({d.id, d.centroid_in_part});
-  const sim::DefectGrade g = sim::match_defects(found, scene.defects, detectable);
-  json truth;
-  truth["scene"] = scene.name;
-  truth["detectable_depth_mm"] = detectable;
-  json matches = json::array();
-  for (const sim::DefectMatch& m : g.matches) {
-    matches.push_back({{"defect", m.found}, {"planted", scene.defects[m.planted].id}, {"localisation_error_mm", m.error_mm},
-                       {"fragment", m.fragment}});
-  }
-  json false_positives = json::array();
-  for (const sim::FoundDefect& d : g.false_positives) {
-    false_positives.push_back({{"defect", d.id}, {"centroid_mm", point_json(d.centroid_in_part)}});
-  }
-  json missed = json::array();
-  for (const std::size_t i : g.missed) {
-    const auto& p = scene.defects[i];
-    missed.push_back({{"planted", p.id}, {"depth_mm", p.depth_mm}, {"size_mm", p.size_mm}});
-  }
-  json beyond = json::array();
-  for (const std::size_t i : g.beyond) {
-    const auto& p = scene.defects[i];
-    beyond.push_back({{"planted", p.id}, {"depth_mm", p.depth_mm}, {"found", static_cast<bool>(g.planted_found[i])}});
-  }
-  truth["matches"] = std::move(matches);
-  truth["missed"] = std::move(missed);
-  truth["beyond_detectable_depth"] = std::move(beyond);
-  truth["false_positives"] = std::move(false_positives);
-  truth["planted_expected"] = g.expected;
-  truth["planted_found"] = g.found;
-  truth["localisation_error_mm"] = statistics(g.localisation_mm);
-  truth["pose_error_mm"] = statistics(figures.truth_error);
-  truth["robot_pose_error_mm"] = statistics(figures.robot_truth_error);
-  return truth;
 }
 
 }  // namespace
@@ -221,7 +207,10 @@ json build_report(const ReportInputs& in) {
     for (double o : offsets) square += (o - mean) * (o - mean) / static_cast<double>(offsets.size());
     report["devices"]["lamps"]["phase_reference_spread_mrad"][frequency_name(frequency)] = 1000 * std::sqrt(square);
   }
-  if (in.truth != nullptr) report["truth"] = truth_json(*in.truth, r, detectable_depth_mm(plan), figures);
+  report["claims"] = detectability_claims(plan, r);
+  // Dry runs: the grade the outside grader gives this report (sim/truth/grader.hpp),
+  // for the operator's summary; tests and tools/bench grade report.json themselves.
+  if (in.truth != nullptr) report["truth"] = sim::grade_report(*in.truth, report);
   return report;
 }
 

@@ -27,8 +27,12 @@ struct ReportInputs {
 
 nlohmann::json build_report(const ReportInputs& in);
 
-// The planted defects a plan can show: the phase images of its lowest frequency
-// reach about two diffusion lengths (ARCHITECTURE.md), deeper ones are not expected.
-double detectable_depth_mm(const config::PlanConfig& plan);
+// The report's claim of what the job could show: per reference insert kind
+// (reconstruction/thermal.hpp), the deepest depth at which a wide insert's phase
+// contrast reaches the defect threshold of one of the layers (5 sigma of that
+// layer's measured noise, or the detector's floor), by the layered 1D model of the
+// plan's laminate. A part of unknown thickness is taken as thick (ten diffusion
+// lengths of the lowest frequency).
+nlohmann::json detectability_claims(const config::PlanConfig& plan, const ReconstructionSummary& reconstruction);
 
 }  // namespace thermocell::controller

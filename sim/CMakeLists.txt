@@ -8,8 +8,9 @@ add_library(thermocell_sim STATIC
   scene/thermal_scene.cpp
   scene/simulated_camera.cpp
   projector/projector_simulator.cpp
-  truth/defect_match.cpp)
+  truth/defect_match.cpp
+  truth/grader.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
-  PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction
+  PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction nlohmann_json::nlohmann_json
   PRIVATE PkgConfig::MODBUS PkgConfig::ARAVIS Threads::Threads)

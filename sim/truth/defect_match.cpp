@@ -3,11 +3,15 @@
 #include <algorithm>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 
 namespace thermocell::sim {
 
 DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vector<config::PlantedDefect>& planted,
-                          double detectable_depth_mm) {
+                          const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& detectable_depth_mm) {
+  if (centres.size() != planted.size() || detectable_depth_mm.size() != planted.size()) {
+    throw std::invalid_argument("match_defects: one centre and one detectable depth per planted defect");
+  }
   DefectGrade g;
   g.planted_found.assign(planted.size(), false);
   std::vector<double> best(planted.size(), std::numeric_limits<double>::infinity());
@@ -15,7 +19,7 @@ DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vect
     std::optional<std::size_t> nearest;
     double nearest_mm = std::numeric_limits<double>::infinity();
     for (std::size_t i = 0; i < planted.size(); ++i) {
-      const double distance = (d.centroid_in_part - planted[i].center_in_part).norm();
+      const double distance = (d.centroid_in_part - centres[i]).norm();
       if (distance <= planted[i].size_mm / 2 + kDefectMatchMarginMm && distance < nearest_mm) {
         nearest = i;
         nearest_mm = distance;
@@ -34,7 +38,7 @@ DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vect
     if (e < std::numeric_limits<double>::infinity()) g.localisation_mm.push_back(e);
   }
   for (std::size_t i = 0; i < planted.size(); ++i) {
-    if (planted[i].depth_mm > detectable_depth_mm) {
+    if (planted[i].depth_mm > detectable_depth_mm[i]) {
       g.beyond.push_back(i);
       continue;
     }

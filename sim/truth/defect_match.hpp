@@ -31,8 +31,8 @@ struct DefectMatch {
 struct DefectGrade {
   std::vector<DefectMatch> matches;
   std::vector<FoundDefect> false_positives;
-  std::vector<std::size_t> missed;  // planted within the detectable depth and not found
-  std::vector<std::size_t> beyond;  // planted deeper than the detectable depth
+  std::vector<std::size_t> missed;  // planted within their detectable depth and not found
+  std::vector<std::size_t> beyond;  // planted deeper than their detectable depth
   std::vector<bool> planted_found;  // per planted defect
   int expected = 0;                 // planted within the detectable depth
   int found = 0;                    // of those, found
@@ -41,8 +41,10 @@ struct DefectGrade {
 
 // Each found defect goes to the nearest planted one within reach (its radius plus
 // kDefectMatchMarginMm) or is a false positive; the nearest match of each planted
-// defect counts for localisation, the others are fragments.
+// defect counts for localisation, the others are fragments. `centres` are where
+// the planted defects truly are (sim/scene/scene_geometry.hpp place_defects), and
+// `detectable_depth_mm` the depth claimed for each one's kind.
 DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vector<config::PlantedDefect>& planted,
-                          double detectable_depth_mm);
+                          const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& detectable_depth_mm);
 
 }  // namespace thermocell::sim

@@ -173,7 +173,7 @@ class Daemon {
   Daemon(const thermocell::test::TempDir& dir, const DaemonOptions& options)
       : socket_((dir.path() / "ctl.sock").string()) {
     for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
-    dir.write("scene.yaml", scene_yaml() + options.scene_extra);
+    scene_ = dir.write("scene.yaml", scene_yaml() + options.scene_extra);
     std::string cell = cell_yaml(dir.path());
     if (options.external_lamps) {
       // A device outside the daemon: hardware mode, so the clock must be real time,
@@ -240,6 +240,7 @@ class Daemon {
     return reached;
   }
   json job(const std::string& id) { return ask({{"command", "job"}, {"job", id}}); }
+  const fs::path& scene_file() const { return scene_; }
   // The end of the daemon's log, for the message of a failed check.
   std::string log_tail() const {
     std::ifstream in(log_);
@@ -248,6 +249,7 @@ class Daemon {
   }
 
  private:
+  fs::path scene_;
   bool connected() {
     try {
       return ask({{"command", "status"}})["ok"] == true;
@@ -291,12 +293,24 @@ thermocell::test::CommandRun plc(const std::string& action, int plan = 0) {
                                        (plan > 0 ? " --plan " + std::to_string(plan) : ""));
 }
 
+// The grade from outside the daemon: thermocell-sim grade reads the scene file and
+// the job's report.json (sim/truth/grader.hpp), not what the daemon says of its truth.
+json grade(const fs::path& scene, const json& job) {
+  const fs::path report = fs::path(job["dir"].get<std::string>()) / "report.json";
+  const auto run = thermocell::test::run_command(std::string(THERMOCELL_SIM_BINARY) + " grade --scene '" + scene.string() +
+                                                 "' --report '" + report.string() + "'");
+  INFO(run.out);
+  REQUIRE(run.exit_code == 0);
+  return json::parse(run.out);
+}
+
 // Both planted defects found within `max_error_mm`, nothing else reported.
 // `pose_error_mm`: the bound of each field's mean pose error on the part.
-void check_report(const json& report, const std::string& method = "pnp", double max_error_mm = 1.0,
+void check_report(const Daemon& daemon, const json& job, const std::string& method = "pnp", double max_error_mm = 1.0,
                   double pose_error_mm = 0.5) {
-  INFO(report["truth"].dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
-  const json& truth = report["truth"];
+  const json& report = job["report"];
+  const json truth = grade(daemon.scene_file(), job);
+  INFO(truth.dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
   CHECK(truth["planted_expected"] == 2);
   CHECK(truth["planted_found"] == 2);
   CHECK(truth["false_positives"].empty());
@@ -331,7 +345,7 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   REQUIRE(daemon.reach("Complete", 90000ms));
   const json job = daemon.job(id);
   REQUIRE(job["ok"] == true);
-  check_report(job["report"]);
+  check_report(daemon, job);
   const fs::path job_dir = job["dir"].get<std::string>();
   for (const char* f : {"plan.yaml", "journal.jsonl", "report.json", "model/model.glb", "model/model.wrl", "model/coverage.ply",
                         "fields/1/amplitude_0.4.tiff", "fields/1/phase_0.4.tiff", "fields/2/spots.json", "fields/2/pose.json"}) {
@@ -374,7 +388,7 @@ void resume_to_the_end(Daemon& daemon, const std::string& id) {
   INFO(resumed.dump());
   REQUIRE(resumed["ok"] == true);
   REQUIRE(daemon.reach("Complete", 60000ms));
-  check_report(daemon.job(id)["report"]);
+  check_report(daemon, daemon.job(id));
 }
 
 void run_fault_matrix(const std::vector<FaultCase>& cases) {
@@ -659,7 +673,7 @@ TEST_CASE("Dry run: kill -9 at any moment leaves a job the PLC resumes without t
       REQUIRE(resume.exit_code == 0);
       REQUIRE(daemon.reach("Complete", 60000ms));
       CHECK(daemon.status()["job"] == id);
-      check_report(daemon.job(id)["report"]);
+      check_report(daemon, daemon.job(id));
       CHECK(folder_contents(fields / "1") == before);
       CHECK(daemon.stop(SIGTERM) == 0);
     }
@@ -674,13 +688,14 @@ TEST_CASE("Dry run: the robot and the hybrid pose methods find the defects withi
     const std::string id = start_job(daemon, "2");
     REQUIRE(daemon.reach("Complete", 90000ms));
     // The simulated robot misses by 0.5-2.6 mm, the hand-eye adds its error.
-    check_report(daemon.job(id)["report"], "robot", 3.5, 3.5);
+    check_report(daemon, daemon.job(id), "robot", 3.5, 3.5);
   }
   SECTION("hybrid: the robot pose refined by the laser points") {
     const std::string id = start_job(daemon, "3");
     REQUIRE(daemon.reach("Complete", 90000ms));
-    const json report = daemon.job(id)["report"];
-    check_report(report, "hybrid");
+    const json job = daemon.job(id);
+    const json& report = job["report"];
+    check_report(daemon, job, "hybrid");
     // Both poses are kept; their disagreement is the cell's health figure.
     for (const json& f : report["fields"]) CHECK(f["robot_vs_pnp"]["mean_mm"].get<double>() > 0);
   }
@@ -714,7 +729,7 @@ TEST_CASE("Dry run: the robot E-stopped or disconnected mid-move aborts the move
 
   resume_after_clear();
   REQUIRE(daemon.reach("Complete", 60000ms));
-  check_report(daemon.job(id)["report"]);
+  check_report(daemon, daemon.job(id));
   CHECK(daemon.stop(SIGTERM) == 0);
 }
 
@@ -796,7 +811,7 @@ TEST_CASE("Dry run: a job under a storm of hostile PLC-port clients and operator
   REQUIRE(complete);
   CHECK(rounds > 5);
   const json job = daemon.job(id);
-  check_report(job["report"]);
+  check_report(daemon, job);
   const json s = daemon.status();
   CHECK(s["plc_heartbeat_stale"] == false);
   CHECK(s["stop_reason"] == "");

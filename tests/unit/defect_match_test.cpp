@@ -17,6 +17,12 @@ config::PlantedDefect planted(const char* id, Eigen::Vector3d centre, double siz
   return p;
 }
 
+std::vector<Eigen::Vector3d> centres(const std::vector<config::PlantedDefect>& scene) {
+  std::vector<Eigen::Vector3d> out;
+  for (const auto& p : scene) out.push_back(p.center_in_part);
+  return out;
+}
+
 }  // namespace
 
 TEST_CASE("Defect match: nearest within reach, fragments, false positives, missed and too deep", "[truth]") {
@@ -31,7 +37,7 @@ TEST_CASE("Defect match: nearest within reach, fragments, false positives, misse
       {3, {50, 0, 0}},      // nothing within 5 + 5 mm
       {4, {200, 9.9, 0}},   // C at 9.9 mm: within radius 5 + margin 5
   };
-  const sim::DefectGrade g = sim::match_defects(found, scene, 2.0);
+  const sim::DefectGrade g = sim::match_defects(found, scene, centres(scene), {2.0, 2.0, 2.0});
   REQUIRE(g.matches.size() == 3);
   CHECK(g.matches[0].found == 1);
   CHECK(g.matches[0].planted == 0);
@@ -53,9 +59,20 @@ TEST_CASE("Defect match: nearest within reach, fragments, false positives, misse
 
 TEST_CASE("Defect match: a found defect between two planted ones goes to the nearer", "[truth]") {
   const std::vector<config::PlantedDefect> scene = {planted("A", {0, 0, 0}, 20, 0.5), planted("B", {12, 0, 0}, 20, 0.5)};
-  const sim::DefectGrade g = sim::match_defects({{7, {8, 0, 0}}}, scene, 2.0);
+  const sim::DefectGrade g = sim::match_defects({{7, {8, 0, 0}}}, scene, centres(scene), {2.0, 2.0});
   REQUIRE(g.matches.size() == 1);
   CHECK(g.matches[0].planted == 1);
   CHECK(g.found == 1);
   CHECK(g.missed == std::vector<std::size_t>{0});
+}
+
+TEST_CASE("Defect match: truth at the given centres, depth limits per planted defect", "[truth]") {
+  const std::vector<config::PlantedDefect> scene = {planted("A", {0, 0, 50}, 10, 1.0), planted("B", {100, 0, 0}, 10, 1.0)};
+  // A's truth lies 50 mm below its scene centre; B's limit is shallower than B.
+  const sim::DefectGrade g = sim::match_defects({{1, {0.5, 0, 0}}}, scene, {{0, 0, 0}, {100, 0, 0}}, {2.0, 0.5});
+  REQUIRE(g.matches.size() == 1);
+  CHECK(g.matches[0].error_mm == Approx(0.5));
+  CHECK(g.expected == 1);
+  CHECK(g.beyond == std::vector<std::size_t>{1});
+  CHECK_THROWS(sim::match_defects({}, scene, {{0, 0, 0}}, {2.0, 2.0}));
 }

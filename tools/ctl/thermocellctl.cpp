@@ -104,16 +104,8 @@ int summary(const json& job, bool json_lines) {
     line("rsi_late_replies", or_null(or_null(report["devices"], "robot"), "rsi_late_replies"), "cycles");
     line("pnp_rms_px_mean", or_null(or_null(report["poses"], "pnp_rms_px"), "mean"), "px");
     line("robot_vs_pnp_mm_mean", or_null(or_null(report["poses"], "robot_vs_pnp_mm"), "mean"), "mm");
-    if (truth.is_object()) {
-      line("planted_expected", truth["planted_expected"], "defects");
-      line("planted_found", truth["planted_found"], "defects");
-      line("false_positives", truth["false_positives"].size(), "defects");
-      line("localisation_error_mm_mean", or_null(truth["localisation_error_mm"], "mean"), "mm");
-      line("localisation_error_mm_max", or_null(truth["localisation_error_mm"], "max"), "mm");
-      line("pose_error_mm_mean", or_null(truth["pose_error_mm"], "mean"), "mm");
-      line("pose_error_mm_max", or_null(truth["pose_error_mm"], "max"), "mm");
-      line("robot_pose_error_mm_mean", or_null(truth["robot_pose_error_mm"], "mean"), "mm");
-    }
+    // The truth's figures come from the grader (thermocell-sim grade), which reads
+    // the scene and report.json from outside: tools/demo --json-lines prints them.
     return 0;
   }
   const std::string dir = job.value("dir", "");
@@ -137,15 +129,18 @@ int summary(const json& job, bool json_lines) {
   if (truth.is_object()) {
     std::cout << "  against the simulator's truth (scene " << truth.value("scene", "") << "):\n"
               << "    planted defects found " << truth["planted_found"] << " of " << truth["planted_expected"]
-              << " within the detectable depth (" << mm(truth["detectable_depth_mm"]) << "), false " << truth["false_positives"].size()
+              << " within their kind's detectable depth, false " << truth["false_positives"].size()
               << "\n";
     for (const json& m : truth["matches"]) {
       std::cout << "    " << m["planted"].get<std::string>() << " <- #" << m["defect"] << ": localisation error "
-                << mm(m["localisation_error_mm"]) << (m.value("fragment", false) ? " (fragment)" : "") << "\n";
+                << mm(m["localisation_error_mm"]) << (m.value("fragment", false) ? " (fragment)" : "");
+      if (m.contains("depth_mm")) std::cout << ", depth " << mm(m["depth_mm"]) << " (off by " << mm(m["depth_error_mm"]) << ")";
+      std::cout << "\n";
     }
     for (const json& m : truth["missed"]) std::cout << "    " << m["planted"].get<std::string>() << ": missed\n";
     for (const json& b : truth["beyond_detectable_depth"]) {
-      std::cout << "    " << b["planted"].get<std::string>() << " at " << mm(b["depth_mm"]) << ": beyond the detectable depth, "
+      std::cout << "    " << b["planted"].get<std::string>() << " at " << mm(b["depth_mm"]) << ": beyond the detectable depth of "
+                << b.value("kind", "") << " (" << mm(b["detectable_depth_mm"]) << "), "
                 << (b.value("found", false) ? "found anyway" : "not found") << "\n";
     }
     std::cout << "    pose error on the part per field: mean " << mm(or_null(truth["pose_error_mm"], "mean")) << ", max "

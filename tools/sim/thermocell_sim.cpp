@@ -4,6 +4,8 @@
 //   thermocell-sim lamps --map config/lamps/thyristor-setpoint.yaml --port P [--host H] [--record FILE]
 //                        (until Ctrl-C; FILE gets a JSON line whenever the power changes)
 //   thermocell-sim robot --cell config/cells/demo.yaml   (the cell's robot link and scene, until Ctrl-C)
+//   thermocell-sim grade --scene SCENE.yaml --report JOB/report.json [--json-lines]
+//                        (the report graded against the scene's truth, from the two files)
 // Exit codes: 0 done (a command acknowledged and accepted), 2 bad input or no
 // connection, 3 a command refused or not acknowledged.
 #include <CLI/CLI.hpp>
@@ -24,6 +26,7 @@
 #include "sim/lamps/lamp_simulator.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"
+#include "sim/truth/grader.hpp"
 
 namespace {
 
@@ -183,6 +186,26 @@ int robot_command(const std::string& cell_file) {
 
 }  // namespace
 
+int grade_command(const std::string& scene_file, const std::string& report_file, bool json_lines) {
+  try {
+    const thermocell::config::SceneConfig scene = thermocell::config::load_scene(scene_file);
+    std::ifstream in(report_file, std::ios::binary);
+    if (!in) throw std::runtime_error(report_file + ": cannot be read");
+    nlohmann::json report;
+    try {
+      report = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+      throw std::runtime_error(report_file + ": not JSON (" + e.what() + ")");
+    }
+    const nlohmann::json grade = thermocell::sim::grade_report(scene, report);
+    std::cout << (json_lines ? thermocell::sim::grade_json_lines(grade) : grade.dump(1) + "\n");
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-sim grade: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"thermocell-sim: device simulators speaking the real protocols"};
   app.require_subcommand(1);
@@ -214,6 +237,13 @@ int main(int argc, char** argv) {
   std::string cell_file;
   robot->add_option("--cell", cell_file, "cell configuration with a simulated robot")->required()->check(CLI::ExistingFile);
 
+  CLI::App* grade = app.add_subcommand("grade", "grade a dry run's report.json against its scene's truth");
+  std::string scene_file, report_file;
+  bool json_lines = false;
+  grade->add_option("--scene", scene_file, "the scene the dry run simulated")->required()->check(CLI::ExistingFile);
+  grade->add_option("--report", report_file, "the job's report.json")->required()->check(CLI::ExistingFile);
+  grade->add_flag("--json-lines", json_lines, "the headline figures as tools/bench JSON lines");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -221,5 +251,6 @@ int main(int argc, char** argv) {
   }
   if (plc->parsed()) return plc_command(action, host, port, plan, !no_door, !no_safety);
   if (robot->parsed()) return robot_command(cell_file);
+  if (grade->parsed()) return grade_command(scene_file, report_file, json_lines);
   return lamps_command(map_file, host, port, record);
 }

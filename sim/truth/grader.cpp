@@ -1,0 +1,171 @@
+#include "sim/truth/grader.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "config/part_mesh.hpp"
+#include "sim/scene/scene_geometry.hpp"
+#include "sim/truth/defect_match.hpp"
+
+namespace thermocell::sim {
+namespace {
+
+using nlohmann::json;
+
+json statistics(std::vector<double> v) {
+  if (v.empty()) return nullptr;
+  std::sort(v.begin(), v.end());
+  double sum = 0;
+  for (double x : v) sum += x;
+  return {{"mean", sum / static_cast<double>(v.size())}, {"median", v[v.size() / 2]}, {"max", v.back()}, {"n", v.size()}};
+}
+
+const json& member(const json& object, const char* key, const std::string& where) {
+  if (!object.is_object() || !object.contains(key)) throw GradeError("report: " + where + " has no '" + key + "'");
+  return object[key];
+}
+
+double number(const json& object, const char* key, const std::string& where) {
+  const json& v = member(object, key, where);
+  if (!v.is_number()) throw GradeError("report: " + where + "." + key + " is not a number");
+  return v.get<double>();
+}
+
+Eigen::Vector3d point(const json& v, const std::string& where) {
+  if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number()) {
+    throw GradeError("report: " + where + " is not a point [x, y, z]");
+  }
+  return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+}
+
+// A figure of each field, where the report has it.
+std::vector<double> field_figures(const json& fields, const char* key) {
+  std::vector<double> out;
+  if (!fields.is_array()) return out;
+  for (const json& f : fields) {
+    if (f.is_object() && f.contains(key) && f[key].is_object() && f[key].contains("mean_mm") && f[key]["mean_mm"].is_number()) {
+      out.push_back(f[key]["mean_mm"].get<double>());
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+json grade_report(const config::SceneConfig& scene, const json& report) {
+  const json& claims = member(report, "claims", "the report");
+  const json& depth_claims = member(claims, "detectable_depth_mm", "claims");
+  std::vector<double> detectable;
+  for (const config::PlantedDefect& d : scene.defects) {
+    const std::string kind(config::to_string(d.kind));
+    detectable.push_back(number(depth_claims, kind.c_str(), "claims.detectable_depth_mm"));
+  }
+
+  std::vector<FoundDefect> found;
+  std::vector<const json*> found_json;
+  const json& defects = member(report, "defects", "the report");
+  if (!defects.is_array()) throw GradeError("report: defects is not a list");
+  for (std::size_t i = 0; i < defects.size(); ++i) {
+    const std::string where = "defects[" + std::to_string(i) + "]";
+    const json& d = defects[i];
+    const json& id = member(d, "id", where);
+    if (!id.is_number_integer()) throw GradeError("report: " + where + ".id is not an integer");
+    found.push_back({id.get<int>(), point(member(d, "centroid_mm", where), where + ".centroid_mm")});
+    found_json.push_back(&d);
+  }
+
+  const std::vector<PlacedDefect> placed = place_defects(scene, config::build_part_mesh(scene.part));
+  std::vector<Eigen::Vector3d> centres;
+  for (const PlacedDefect& p : placed) centres.push_back(p.nominal);
+  const DefectGrade g = match_defects(found, scene.defects, centres, detectable);
+
+  json grade;
+  grade["scene"] = scene.name;
+  json matches = json::array(), depths = json::array();
+  std::vector<double> depth_errors;
+  int depth_graded = 0, depth_within = 0;
+  for (const DefectMatch& m : g.matches) {
+    const config::PlantedDefect& p = scene.defects[m.planted];
+    json match = {{"defect", m.found}, {"planted", p.id}, {"localisation_error_mm", m.error_mm}, {"fragment", m.fragment}};
+    const auto it = std::find_if(found.begin(), found.end(), [&](const FoundDefect& f) { return f.id == m.found; });
+    const json& d = *found_json[static_cast<std::size_t>(it - found.begin())];
+    if (!m.fragment && d.contains("depth_estimate") && d["depth_estimate"].is_object() &&
+        d["depth_estimate"].contains("depth_mm") && d["depth_estimate"]["depth_mm"].is_number()) {
+      const double estimate = d["depth_estimate"]["depth_mm"].get<double>();
+      const double error = estimate - p.depth_mm;
+      // The bound: 25 % of the true depth or 0.3 mm, whichever is larger.
+      const bool within = std::abs(error) <= std::max(0.25 * p.depth_mm, 0.3);
+      match["depth_mm"] = estimate;
+      match["depth_error_mm"] = error;
+      match["depth_within_bound"] = within;
+      depth_errors.push_back(std::abs(error));
+      ++depth_graded;
+      depth_within += within ? 1 : 0;
+    }
+    matches.push_back(std::move(match));
+  }
+  json detectable_json = json::object();
+  for (std::size_t i = 0; i < scene.defects.size(); ++i) detectable_json[scene.defects[i].id] = detectable[i];
+  json false_positives = json::array();
+  for (const FoundDefect& d : g.false_positives) {
+    false_positives.push_back({{"defect", d.id}, {"centroid_mm", {d.centroid_in_part.x(), d.centroid_in_part.y(), d.centroid_in_part.z()}}});
+  }
+  json missed = json::array();
+  for (const std::size_t i : g.missed) {
+    const auto& p = scene.defects[i];
+    missed.push_back({{"planted", p.id}, {"kind", config::to_string(p.kind)}, {"depth_mm", p.depth_mm}, {"size_mm", p.size_mm}});
+  }
+  json beyond = json::array();
+  for (const std::size_t i : g.beyond) {
+    const auto& p = scene.defects[i];
+    beyond.push_back({{"planted", p.id}, {"kind", config::to_string(p.kind)}, {"depth_mm", p.depth_mm},
+                      {"detectable_depth_mm", detectable[i]}, {"found", static_cast<bool>(g.planted_found[i])}});
+  }
+  // The planted centres the grade used, for whoever checks the grader.
+  json truth_points = json::object();
+  for (std::size_t i = 0; i < placed.size(); ++i) {
+    truth_points[scene.defects[i].id] = {placed[i].nominal.x(), placed[i].nominal.y(), placed[i].nominal.z()};
+  }
+  grade["detectable_depth_mm"] = std::move(detectable_json);
+  grade["planted_centres_mm"] = std::move(truth_points);
+  grade["matches"] = std::move(matches);
+  grade["missed"] = std::move(missed);
+  grade["beyond_detectable_depth"] = std::move(beyond);
+  grade["false_positives"] = std::move(false_positives);
+  grade["planted_expected"] = g.expected;
+  grade["planted_found"] = g.found;
+  grade["localisation_error_mm"] = statistics(g.localisation_mm);
+  grade["depth_error_mm"] = statistics(depth_errors);
+  grade["depth_graded"] = depth_graded;
+  grade["depth_within_bound"] = depth_within;
+  const json& fields = report.contains("fields") ? report["fields"] : json();
+  grade["pose_error_mm"] = statistics(field_figures(fields, "pose_error_mm"));
+  grade["robot_pose_error_mm"] = statistics(field_figures(fields, "robot_pose_error_mm"));
+  return grade;
+}
+
+std::string grade_json_lines(const json& grade) {
+  std::ostringstream out;
+  const auto line = [&](const char* metric, const json& value, const char* unit) {
+    if (value.is_null()) return;
+    out << json{{"bench", "dryrun"}, {"case", grade.value("scene", "")}, {"metric", "graded_" + std::string(metric)},
+                {"value", value}, {"unit", unit}}.dump()
+        << "\n";
+  };
+  const auto stat = [](const json& s, const char* key) { return s.is_object() ? s[key] : json(nullptr); };
+  line("planted_expected", grade["planted_expected"], "defects");
+  line("planted_found", grade["planted_found"], "defects");
+  line("false_positives", grade["false_positives"].size(), "defects");
+  line("localisation_error_mm_mean", stat(grade["localisation_error_mm"], "mean"), "mm");
+  line("localisation_error_mm_max", stat(grade["localisation_error_mm"], "max"), "mm");
+  line("depth_within_bound", grade["depth_within_bound"], "defects");
+  line("depth_graded", grade["depth_graded"], "defects");
+  line("depth_error_mm_max", stat(grade["depth_error_mm"], "max"), "mm");
+  line("pose_error_mm_mean", stat(grade["pose_error_mm"], "mean"), "mm");
+  line("pose_error_mm_max", stat(grade["pose_error_mm"], "max"), "mm");
+  line("robot_pose_error_mm_mean", stat(grade["robot_pose_error_mm"], "mean"), "mm");
+  return out.str();
+}
+
+}  // namespace thermocell::sim

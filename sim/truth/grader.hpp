@@ -1,0 +1,32 @@
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "config/scene.hpp"
+
+// The dry run's grade, from outside the daemon: the scene file's truth against what
+// report.json claims, and nothing the daemon computed about the truth. Planted
+// defects are where the scene puts them (sim/scene/scene_geometry.hpp, the point
+// the renderer uses); the report's found defects are matched to them
+// (defect_match.hpp); which planted defects must be found follows from the
+// report's own claim of detectable depth per insert kind (report "claims").
+namespace thermocell::sim {
+
+class GradeError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Throws GradeError naming the report key that is missing or malformed.
+//   scene, detectable_depth_mm (per planted defect's kind), matches, missed,
+//   beyond_detectable_depth, false_positives, planted_expected, planted_found,
+//   localisation_error_mm {mean, median, max, n}, pose_error_mm and
+//   robot_pose_error_mm over the fields, depth (per match with a depth estimate:
+//   error and whether it is within 25 % or 0.3 mm).
+nlohmann::json grade_report(const config::SceneConfig& scene, const nlohmann::json& report);
+
+// One JSON object per line of the grade's headline figures, for tools/bench dryrun.
+std::string grade_json_lines(const nlohmann::json& grade);
+
+}  // namespace thermocell::sim

@@ -109,7 +109,14 @@ struct FieldFigures {
   std::map<double, std::vector<double>> phase_offsets;
 };
 
-json field_json(const FieldReconstruction& f, const JournalFigures& journal, FieldFigures& figures) {
+// The 95 % radius of a two-dimensional Gaussian error whose variance (both axes
+// together) is 1: sqrt(-2 ln 0.05) / sqrt(2).
+constexpr double kRadius95PerSigma = 1.731;
+
+// `reference_error_mm`: the reference points' own error (the projector's alignment
+// residual), added in quadrature to the pose covariance's mapping error.
+json field_json(const FieldReconstruction& f, const JournalFigures& journal, FieldFigures& figures,
+                double reference_error_mm) {
   json o = {{"field", f.field_id}, {"reconstructed", f.ok}, {"pose_method", std::string(to_string(f.method))},
             {"spots_found", f.spots_found}, {"spots", f.spots_total}, {"visible_vertices", f.visible_vertices},
             {"reconstruction_s", f.seconds}};
@@ -122,6 +129,11 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
     o["pnp"] = {{"solver", std::string(to_string(f.pnp->method))}, {"rms_px", f.pnp->rms_px},
                 {"est_error_mm", f.pnp->est_error_mm}, {"outliers", f.pnp->outliers.size()},
                 {"coplanarity_ratio", f.pnp->coplanarity.singular_value_ratio}};
+    // The accuracy budget: what this field's mapping error should stay within, 19
+    // times in 20, from the spots' scatter and the projector's stated residual.
+    if (f.method != PoseMethod::Robot) {
+      o["predicted_error_95_mm"] = kRadius95PerSigma * std::hypot(f.pnp->est_error_mm, reference_error_mm);
+    }
     figures.pnp_rms.push_back(f.pnp->rms_px);
     figures.est_error.push_back(f.pnp->est_error_mm);
   }
@@ -148,7 +160,34 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
   return o;
 }
 
-json defects_json(const ReconstructionSummary& r) {
+// Each defect's depth in millimetres, inverted from its core contrast on every
+// layer through the layered 1D model (reconstruction/thermal.hpp invert_depth);
+// a layer's noise sigma is a fifth of its detection threshold.
+json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSummary& r, const Defect& d) {
+  std::vector<double> frequencies, sigmas;
+  for (std::size_t i = 0; i < r.layers.size(); ++i) {
+    frequencies.push_back(r.layers[i].frequency_hz);
+    sigmas.push_back((i < r.layer_threshold_rad.size() ? r.layer_threshold_rad[i] : DefectOptions{}.min_contrast_rad) / 5);
+  }
+  const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
+  if (lowest <= 0 || plan.diffusivity_mm2_s <= 0 || d.core_contrast_rad.size() != frequencies.size()) return nullptr;
+  const double thickness =
+      plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
+  const DepthEstimate e = invert_depth({thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s}, frequencies,
+                                       d.core_contrast_rad, sigmas);
+  if (!e.valid) return nullptr;
+  json contrasts = json::array();
+  for (double c : d.core_contrast_rad) contrasts.push_back(std::isfinite(c) ? json(c) : json(nullptr));
+  return {{"depth_mm", e.depth_mm},
+          {"uncertainty_mm", e.uncertainty_mm},
+          {"kind", std::string(e.kind)},
+          {"frequencies_above_5_sigma", e.frequencies_above_5_sigma},
+          {"constrained", e.constrained},
+          {"chi2", e.chi2},
+          {"core_contrast_rad", std::move(contrasts)}};
+}
+
+json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r) {
   json defects = json::array();
   for (const Defect& d : r.defects) {
     defects.push_back({{"id", d.id},
@@ -159,7 +198,8 @@ json defects_json(const ReconstructionSummary& r) {
                        {"depth_class", depth_class(d.depth_layer, r.layers.size())},
                        {"phase_contrast_rad", d.contrast_rad},
                        {"layers", d.layers},
-                       {"fields", d.fields}});
+                       {"fields", d.fields},
+                       {"depth_estimate", depth_estimate_json(plan, r, d)}});
   }
   return defects;
 }
@@ -178,12 +218,17 @@ json build_report(const ReportInputs& in) {
 
   FieldFigures figures;
   json fields = json::array();
-  for (const FieldReconstruction& f : r.fields) fields.push_back(field_json(f, journal, figures));
+  const json& projector = in.devices.contains("projector") ? in.devices["projector"] : json();
+  const double reference_error = projector.is_object() && projector.contains("alignment_residual_mm") &&
+                                         projector["alignment_residual_mm"].is_number()
+                                     ? projector["alignment_residual_mm"].get<double>()
+                                     : 0;
+  for (const FieldReconstruction& f : r.fields) fields.push_back(field_json(f, journal, figures, reference_error));
   report["fields"] = std::move(fields);
   report["poses"] = {{"pnp_rms_px", statistics(figures.pnp_rms)},
                      {"pnp_est_error_mm", statistics(figures.est_error)},
                      {"robot_vs_pnp_mm", statistics(figures.disagreement)}};
-  report["defects"] = defects_json(r);
+  report["defects"] = defects_json(plan, r);
   json layers = json::array();
   for (const auto& l : r.layers) layers.push_back({{"frequency_hz", l.frequency_hz}, {"depth_mm", l.depth_mm}});
   report["layers"] = std::move(layers);

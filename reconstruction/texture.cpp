@@ -248,6 +248,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     double contrast;
   };
   std::vector<Component> components;
+  std::vector<std::vector<float>> contrasts(layers.size());  // per layer, per vertex
   const std::vector<float> to_edge = boundary_distance(mesh, adjacency, options.edge_margin_mm);
   for (std::size_t l = 0; l < layers.size(); ++l) {
     const std::vector<float>& phase = layers[l].values->phase;
@@ -297,6 +298,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
       c.contrast /= c.area;
       components.push_back(std::move(c));
     }
+    contrasts[l] = std::move(contrast);
   }
   // One defect per place: components on different layers whose centroids lie
   // within the larger one's radius are the same defect seen at several depths.
@@ -329,6 +331,23 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     d.contrast_rad = shallowest->contrast;
     d.layers.assign(layer_set.begin(), layer_set.end());
     d.fields.assign(field_set.begin(), field_set.end());
+    for (std::size_t l = 0; l < layers.size(); ++l) {
+      std::vector<float> values;
+      if (!contrasts[l].empty()) {
+        for (const auto v : shallowest->vertices) {
+          if (std::isfinite(contrasts[l][v])) values.push_back(contrasts[l][v]);
+        }
+      }
+      if (values.empty()) {
+        d.core_contrast_rad.push_back(kNaN);
+        continue;
+      }
+      std::sort(values.begin(), values.end(), [](float a, float b) { return std::abs(a) > std::abs(b); });
+      const std::size_t quarter = std::max<std::size_t>(1, values.size() / 4);
+      double sum = 0;
+      for (std::size_t k = 0; k < quarter; ++k) sum += values[k];
+      d.core_contrast_rad.push_back(sum / static_cast<double>(quarter));
+    }
     defects.push_back(std::move(d));
   }
   return defects;

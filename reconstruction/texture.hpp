@@ -120,6 +120,10 @@ struct Defect {
   double contrast_rad = 0;      // mean phase contrast on that layer
   std::vector<int> fields;      // the fields its values came from
   std::vector<std::size_t> layers;  // every layer it appears on
+  // Per layer, the phase contrast at its core (the strongest quarter of its
+  // footprint on the shallowest layer; NaN where unseen): what its depth is
+  // inverted from.
+  std::vector<double> core_contrast_rad;
 };
 
 // `thresholds_rad`, when given, gets each layer's contrast threshold (5 sigma of its

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 namespace thermocell {
@@ -105,6 +106,54 @@ double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::spa
     }
   }
   return deepest;
+}
+
+DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencies_hz, std::span<const double> contrasts_rad,
+                           std::span<const double> sigmas_rad) {
+  DepthEstimate e;
+  std::vector<std::size_t> used;
+  for (std::size_t i = 0; i < frequencies_hz.size() && i < contrasts_rad.size() && i < sigmas_rad.size(); ++i) {
+    if (!std::isfinite(contrasts_rad[i]) || !(sigmas_rad[i] > 0)) continue;
+    used.push_back(i);
+    if (std::abs(contrasts_rad[i]) >= 5 * sigmas_rad[i]) ++e.frequencies_above_5_sigma;
+  }
+  e.constrained = e.frequencies_above_5_sigma >= 2;
+  if (used.empty()) return e;
+  constexpr double kStep = 0.02;
+  std::vector<double> depths, best_chi2;
+  double overall = std::numeric_limits<double>::infinity();
+  for (int step = 1; step * kStep < l.thickness_mm - 0.05; ++step) {
+    const double d = step * kStep;
+    double best = std::numeric_limits<double>::infinity();
+    for (const InsertKind& kind : reference_inserts()) {
+      if (d + kind.thickness_mm >= l.thickness_mm) continue;
+      double chi2 = 0;
+      for (const std::size_t i : used) {
+        const double model = -insert_phase_contrast_rad(l, kind, d, frequencies_hz[i]);
+        chi2 += std::pow((contrasts_rad[i] - model) / sigmas_rad[i], 2);
+      }
+      best = std::min(best, chi2);
+      if (chi2 < overall) {
+        overall = chi2;
+        e.depth_mm = d;
+        e.kind = kind.name;
+      }
+    }
+    depths.push_back(d);
+    best_chi2.push_back(best);
+  }
+  if (!std::isfinite(overall)) return e;
+  double low = e.depth_mm, high = e.depth_mm;
+  for (std::size_t k = 0; k < depths.size(); ++k) {
+    if (best_chi2[k] <= overall + 1) {
+      low = std::min(low, depths[k]);
+      high = std::max(high, depths[k]);
+    }
+  }
+  e.valid = true;
+  e.chi2 = overall;
+  e.uncertainty_mm = std::max(kStep, (high - low) / 2);
+  return e;
 }
 
 double constant_flux_rise_k(double flux_w_m2, double effusivity_si, double seconds) {

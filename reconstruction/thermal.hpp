@@ -89,6 +89,25 @@ double insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& ins
 double detectable_depth_mm(const Laminate& laminate, const InsertKind& insert, std::span<const double> frequencies_hz,
                            std::span<const double> thresholds_rad);
 
+// A defect's depth from its phase contrast at several frequencies (phase-image
+// sign, lag: minus insert_phase_contrast_rad) and each one's noise sigma: the
+// depth and reference insert kind whose wide-insert contrasts fit best in least
+// squares, searched in 0.02 mm steps. The uncertainty is the half-width of the
+// depths whose best fit over the kinds lies within chi^2_min + 1 (one sigma of one
+// parameter), never below the step. `constrained`: the contrast reaches 5 sigma at
+// two frequencies or more, what a depth needs to be more than a guess.
+struct DepthEstimate {
+  bool valid = false;
+  double depth_mm = 0;
+  double uncertainty_mm = 0;
+  std::string_view kind;
+  int frequencies_above_5_sigma = 0;
+  bool constrained = false;
+  double chi2 = 0;
+};
+DepthEstimate invert_depth(const Laminate& laminate, std::span<const double> frequencies_hz,
+                           std::span<const double> contrasts_rad, std::span<const double> sigmas_rad);
+
 // Temperature rise of a semi-infinite body's surface under a constant flux q for
 // t seconds: 2 q / e * sqrt(t / pi). The slow warm-up under the lamps' mean power.
 double constant_flux_rise_k(double flux_w_m2, double effusivity_si, double seconds);

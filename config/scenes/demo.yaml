@@ -43,7 +43,7 @@ projector:
   pose_error: true
   pointing_jitter_mm: 0.05
   position_mm: [0, 0, 3000]
-  laser_power_mw: 2
+  laser_power_mw: 3
   beam_diameter_mm: 1.0
 camera:
   intrinsics: ../calibration/thesis-camera.yaml

@@ -90,8 +90,11 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     json match = {{"defect", m.found}, {"planted", p.id}, {"localisation_error_mm", m.error_mm}, {"fragment", m.fragment}};
     const auto it = std::find_if(found.begin(), found.end(), [&](const FoundDefect& f) { return f.id == m.found; });
     const json& d = *found_json[static_cast<std::size_t>(it - found.begin())];
+    // A depth is graded where the report says it is constrained (5 sigma at two
+    // frequencies or more), the condition for the bound.
     if (!m.fragment && d.contains("depth_estimate") && d["depth_estimate"].is_object() &&
-        d["depth_estimate"].contains("depth_mm") && d["depth_estimate"]["depth_mm"].is_number()) {
+        d["depth_estimate"].value("constrained", false) && d["depth_estimate"].contains("depth_mm") &&
+        d["depth_estimate"]["depth_mm"].is_number()) {
       const double estimate = d["depth_estimate"]["depth_mm"].get<double>();
       const double error = estimate - p.depth_mm;
       // The bound: 25 % of the true depth or 0.3 mm, whichever is larger.
@@ -140,6 +143,19 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["depth_graded"] = depth_graded;
   grade["depth_within_bound"] = depth_within;
   const json& fields = report.contains("fields") ? report["fields"] : json();
+  // The accuracy budget: fields whose true mapping error (its largest over the
+  // reference points) stayed within the report's 95 % prediction.
+  int budgeted = 0, within = 0;
+  if (fields.is_array()) {
+    for (const json& f : fields) {
+      if (!f.is_object() || !f.contains("predicted_error_95_mm") || !f["predicted_error_95_mm"].is_number()) continue;
+      if (!f.contains("pose_error_mm") || !f["pose_error_mm"].is_object() || !f["pose_error_mm"].contains("max_mm")) continue;
+      ++budgeted;
+      within += f["pose_error_mm"]["max_mm"].get<double>() <= f["predicted_error_95_mm"].get<double>() ? 1 : 0;
+    }
+  }
+  grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
+                              {"fraction", budgeted > 0 ? json(static_cast<double>(within) / budgeted) : json(nullptr)}};
   grade["pose_error_mm"] = statistics(field_figures(fields, "pose_error_mm"));
   grade["robot_pose_error_mm"] = statistics(field_figures(fields, "robot_pose_error_mm"));
   return grade;
@@ -162,6 +178,7 @@ std::string grade_json_lines(const json& grade) {
   line("depth_within_bound", grade["depth_within_bound"], "defects");
   line("depth_graded", grade["depth_graded"], "defects");
   line("depth_error_mm_max", stat(grade["depth_error_mm"], "max"), "mm");
+  line("fields_within_95_prediction", grade["accuracy_budget"]["fraction"], "fraction");
   line("pose_error_mm_mean", stat(grade["pose_error_mm"], "mean"), "mm");
   line("pose_error_mm_max", stat(grade["pose_error_mm"], "max"), "mm");
   line("robot_pose_error_mm_mean", stat(grade["robot_pose_error_mm"], "mean"), "mm");

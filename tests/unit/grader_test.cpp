@@ -47,7 +47,7 @@ json report_with(const json& defects, const json& depths = {{"air_gap", 2.0}, {"
 
 json found(int id, const Eigen::Vector3d& p, double depth = -1) {
   json d = {{"id", id}, {"centroid_mm", {p.x(), p.y(), p.z()}}};
-  if (depth >= 0) d["depth_estimate"] = {{"depth_mm", depth}, {"uncertainty_mm", 0.1}};
+  if (depth >= 0) d["depth_estimate"] = {{"depth_mm", depth}, {"uncertainty_mm", 0.1}, {"constrained", true}};
   return d;
 }
 
@@ -104,6 +104,10 @@ TEST_CASE("Grader: each planted defect is expected to the depth the report claim
   const json bad = sim::grade_report(scene, report_with(json::array({found(4, {0, 0, 0}, 2.0)})));
   CHECK(bad["depth_within_bound"] == 0);
   CHECK(bad["matches"][0]["depth_within_bound"] == false);
+  // A depth the report itself calls unconstrained is not graded.
+  json loose = found(4, {0, 0, 0}, 2.0);
+  loose["depth_estimate"]["constrained"] = false;
+  CHECK(sim::grade_report(scene, report_with(json::array({loose})))["depth_graded"] == 0);
 }
 
 TEST_CASE("Grader: a report without its claims or with a malformed defect is refused by name", "[truth]") {
@@ -187,4 +191,20 @@ TEST_CASE("Scene geometry: the projector's true pose is off by its alignment res
   CHECK(hit.point.z() == Approx(up).margin(1e-9));
   CHECK(hit.point.y() == Approx(-up).margin(1e-9));
   CHECK(hit.cos_incidence == Approx(std::sqrt(0.5)));
+}
+
+TEST_CASE("Grader: the accuracy budget counts the fields whose true error stayed within the 95 % prediction", "[truth]") {
+  config::SceneConfig scene = dome_scene();
+  json report = report_with(json::array());
+  report["fields"] = json::array({
+      {{"field", 1}, {"predicted_error_95_mm", 0.4}, {"pose_error_mm", {{"mean_mm", 0.2}, {"max_mm", 0.3}}}},
+      {{"field", 2}, {"predicted_error_95_mm", 0.4}, {"pose_error_mm", {{"mean_mm", 0.3}, {"max_mm", 0.5}}}},
+      {{"field", 3}, {"pose_error_mm", {{"mean_mm", 2.0}, {"max_mm", 2.5}}}},  // robot pose: no prediction
+  });
+  const json grade = sim::grade_report(scene, report);
+  CHECK(grade["accuracy_budget"]["fields"] == 2);
+  CHECK(grade["accuracy_budget"]["within_95_prediction"] == 1);
+  CHECK(grade["accuracy_budget"]["fraction"].get<double>() == Approx(0.5));
+  CHECK(grade["pose_error_mm"]["n"] == 3);
+  CHECK(grade["pose_error_mm"]["max"].get<double>() == Approx(2.0));
 }

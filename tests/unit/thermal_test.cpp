@@ -122,3 +122,33 @@ TEST_CASE("Layered thermal waves: inserts fainter with depth and thinner films, 
   CHECK(air_demo < 3.2);
   CHECK(air_demo > 2.0);
 }
+
+TEST_CASE("Depth inversion: contrasts of the model with noise give back the depth, kind and an honest uncertainty", "[thermal]") {
+  using namespace thermocell;
+  const Laminate laminate{4, 0.6, 0.4};
+  const std::vector<double> frequencies{0.4, 0.1, 0.05};
+  const std::vector<double> sigmas(3, 0.002);
+  // Phase-image sign: minus the response's arg contrast. A fixed "noise" of
+  // +1.5 sigma, -1 sigma, +0.5 sigma.
+  const std::vector<double> noise{0.003, -0.002, 0.001};
+  for (const auto& [kind, depth] : {std::pair{"air_gap", 0.6}, std::pair{"air_gap", 1.5}, std::pair{"ptfe_film", 0.8}}) {
+    INFO(kind << " at " << depth << " mm");
+    std::vector<double> contrasts;
+    for (std::size_t i = 0; i < 3; ++i) {
+      contrasts.push_back(-insert_phase_contrast_rad(laminate, *find_insert(kind), depth, frequencies[i]) + noise[i]);
+    }
+    const DepthEstimate e = invert_depth(laminate, frequencies, contrasts, sigmas);
+    REQUIRE(e.valid);
+    CHECK(e.constrained);
+    CHECK(std::abs(e.depth_mm - depth) <= std::max(0.25 * depth, 0.3));
+    CHECK(std::abs(e.depth_mm - depth) <= 3 * e.uncertainty_mm);
+    CHECK(e.uncertainty_mm >= 0.02);
+  }
+  // Nothing above 5 sigma: a guess, said so.
+  const DepthEstimate faint = invert_depth(laminate, frequencies, std::vector<double>{0.004, -0.003, 0.002}, sigmas);
+  CHECK_FALSE(faint.constrained);
+  CHECK(faint.frequencies_above_5_sigma == 0);
+  // No usable layer: no estimate.
+  const double nan = std::nan("");
+  CHECK_FALSE(invert_depth(laminate, frequencies, std::vector<double>{nan, nan, nan}, sigmas).valid);
+}

@@ -124,7 +124,13 @@ int summary(const json& job, bool json_lines) {
     const json& c = d["centroid_mm"];
     std::cout << "    #" << d["id"] << " at (" << static_cast<int>(c[0].get<double>()) << ", " << static_cast<int>(c[1].get<double>())
               << ", " << static_cast<int>(c[2].get<double>()) << ") mm, " << static_cast<int>(d["equivalent_diameter_mm"].get<double>())
-              << " mm across, " << d["depth_class"].get<std::string>() << "\n";
+              << " mm across, " << d["depth_class"].get<std::string>();
+    const json& e = or_null(d, "depth_estimate");
+    if (e.is_object()) {
+      std::cout << ", depth " << mm(e["depth_mm"]) << " +- " << mm(e["uncertainty_mm"]) << " (as " << e.value("kind", "")
+                << (e.value("constrained", false) ? "" : "; under 5 sigma at two frequencies: a guess") << ")";
+    }
+    std::cout << "\n";
   }
   if (truth.is_object()) {
     std::cout << "  against the simulator's truth (scene " << truth.value("scene", "") << "):\n"

@@ -133,7 +133,9 @@ TEST_CASE("Lamp driver, generator profile: the phase reference is when the devic
   ActiveLamps cell(clock, "sine-generator.yaml");
   const auto started = cell.start({0.5, 20, 50, 60s}, clock);
   REQUIRE(started.ok());
-  REQUIRE(cell.device.generator_started_at().has_value());
+  // The simulator stamps the start with the time it took the request, before its
+  // reply, but notes it after the reply has gone: the test may ask in between.
+  REQUIRE(test::eventually([&] { return cell.device.generator_started_at().has_value(); }, 1000ms));
   CHECK(std::abs(to_seconds(started.value().phase_reference - *cell.device.generator_started_at())) < 0.001);
   REQUIRE(cell.loop.call<drivers::LampReadback>([&](auto done) { cell.lamps->off(soon(clock), done); }).ok());
   std::this_thread::sleep_for(20ms);

@@ -7,6 +7,7 @@
 #include <numbers>
 
 #include "reconstruction/field_io.hpp"
+#include "reconstruction/figure_summary.hpp"
 #include "reconstruction/thermal.hpp"
 #include "sim/truth/grader.hpp"
 
@@ -30,13 +31,6 @@ struct FieldTimes {
   json summary = json::object();
 };
 
-json statistics(std::vector<double> v) {
-  if (v.empty()) return nullptr;
-  std::sort(v.begin(), v.end());
-  double sum = 0;
-  for (double x : v) sum += x;
-  return {{"mean", sum / static_cast<double>(v.size())}, {"median", v[v.size() / 2]}, {"max", v.back()}, {"n", v.size()}};
-}
 
 }  // namespace
 
@@ -225,9 +219,9 @@ json build_report(const ReportInputs& in) {
                                      : 0;
   for (const FieldReconstruction& f : r.fields) fields.push_back(field_json(f, journal, figures, reference_error));
   report["fields"] = std::move(fields);
-  report["poses"] = {{"pnp_rms_px", statistics(figures.pnp_rms)},
-                     {"pnp_est_error_mm", statistics(figures.est_error)},
-                     {"robot_vs_pnp_mm", statistics(figures.disagreement)}};
+  report["poses"] = {{"pnp_rms_px", summary_statistics(figures.pnp_rms)},
+                     {"pnp_est_error_mm", summary_statistics(figures.est_error)},
+                     {"robot_vs_pnp_mm", summary_statistics(figures.disagreement)}};
   report["defects"] = defects_json(plan, r);
   json layers = json::array();
   for (const auto& l : r.layers) layers.push_back({{"frequency_hz", l.frequency_hz}, {"depth_mm", l.depth_mm}});
@@ -239,7 +233,7 @@ json build_report(const ReportInputs& in) {
   report["model_files"] = std::move(files);
   const double measured = journal.last - journal.first;
   report["timings"] = {{"measurement_s", std::isfinite(measured) ? json(measured) : json(nullptr)},
-                       {"field_s", statistics(figures.seconds)},
+                       {"field_s", summary_statistics(figures.seconds)},
                        {"model_build_s", r.finish_seconds},
                        {"wall_s", in.wall_seconds}};
   report["devices"] = in.devices;

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "config/part_mesh.hpp"
+#include "reconstruction/figure_summary.hpp"
 #include "sim/scene/scene_geometry.hpp"
 #include "sim/truth/defect_match.hpp"
 
@@ -13,13 +14,6 @@ namespace {
 
 using nlohmann::json;
 
-json statistics(std::vector<double> v) {
-  if (v.empty()) return nullptr;
-  std::sort(v.begin(), v.end());
-  double sum = 0;
-  for (double x : v) sum += x;
-  return {{"mean", sum / static_cast<double>(v.size())}, {"median", v[v.size() / 2]}, {"max", v.back()}, {"n", v.size()}};
-}
 
 const json& member(const json& object, const char* key, const std::string& where) {
   if (!object.is_object() || !object.contains(key)) throw GradeError("report: " + where + " has no '" + key + "'");
@@ -138,8 +132,8 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["false_positives"] = std::move(false_positives);
   grade["planted_expected"] = g.expected;
   grade["planted_found"] = g.found;
-  grade["localisation_error_mm"] = statistics(g.localisation_mm);
-  grade["depth_error_mm"] = statistics(depth_errors);
+  grade["localisation_error_mm"] = summary_statistics(g.localisation_mm);
+  grade["depth_error_mm"] = summary_statistics(depth_errors);
   grade["depth_graded"] = depth_graded;
   grade["depth_within_bound"] = depth_within;
   const json& fields = report.contains("fields") ? report["fields"] : json();
@@ -156,8 +150,8 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   }
   grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
                               {"fraction", budgeted > 0 ? json(static_cast<double>(within) / budgeted) : json(nullptr)}};
-  grade["pose_error_mm"] = statistics(field_figures(fields, "pose_error_mm"));
-  grade["robot_pose_error_mm"] = statistics(field_figures(fields, "robot_pose_error_mm"));
+  grade["pose_error_mm"] = summary_statistics(field_figures(fields, "pose_error_mm"));
+  grade["robot_pose_error_mm"] = summary_statistics(field_figures(fields, "robot_pose_error_mm"));
   return grade;
 }
 

@@ -372,6 +372,10 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   const std::uint64_t nth = frames_per_pose_[field_key_]++;
   std::size_t noise_at = static_cast<std::size_t>(((field_key_ ^ (nth * 0xD1B54A32D192ED03ull)) * 0x9E3779B97F4A7C15ull) >> 20) & mask;
   const int kw = k.width_px;
+  // The fixed pattern's per-pixel work only where the scene has one: the camera
+  // thread renders every frame, and a sanitizer build is slow enough already.
+  const bool fixed_pattern = scene_.camera.fpn_offset_mk > 0 || scene_.camera.fpn_gain_pct > 0 ||
+                             scene_.camera.nuc_drift_mk_per_h > 0 || scene_.camera.bad_pixels > 0;
   for (int v = 0; v < height; ++v) {
     std::uint16_t* row = pixels + static_cast<std::size_t>(v) * stride_px;
     for (int u = 0; u < width; ++u) {
@@ -381,9 +385,11 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
       if (u < kw && v < k.height_px) {
         const std::size_t i = static_cast<std::size_t>(v) * kw + u;
         kelvin = lamp_drift * (gain_[i] * dc + re_[i] * c_re - im_[i] * c_im);
-        gain = pixel_gain_[i];
-        offset = pixel_offset_[i] + pixel_drift_[i] * hours;
-        stuck = stuck_[i];
+        if (fixed_pattern) {
+          gain = pixel_gain_[i];
+          offset = pixel_offset_[i] + pixel_drift_[i] * hours;
+          stuck = stuck_[i];
+        }
       }
       kelvin += netd_k * noise_[noise_at];
       noise_at = (noise_at + 1) & mask;

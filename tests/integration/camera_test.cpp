@@ -138,11 +138,15 @@ TEST_CASE("Camera: configured over GigE Vision, features recorded, frames stream
   // The frame times map the camera's clock at the nominal rate (1 on the steady
   // clock). Aravis' fake camera stamps frames on its own schedule, which runs ahead of
   // what it sends when the machine is loaded (ASan), so only the rate delivered is
-  // checked against the rate asked.
+  // checked against the rate asked: at most 15 % above it and at least 60 % of it.
+  // A loaded machine delivers less (84.8 frames/s once under ASan with the whole
+  // suite running beside it), so the floor is loose.
   const double span = sink.times.back() - sink.times.front();
   CHECK(cell.camera->statistics().clock_rate == 1.0);
   CHECK(sink.unstamped == 0);
-  CHECK(static_cast<double>(sink.ids.size() - 1) / span == Approx(100).epsilon(0.15));
+  const double delivered = static_cast<double>(sink.ids.size() - 1) / span;
+  CHECK(delivered > 60);
+  CHECK(delivered < 115);
 }
 
 TEST_CASE("Camera: a feature the camera does not have fails configure and names it", "[camera]") {

@@ -57,27 +57,32 @@ Mesh real_surface(const Mesh& nominal, const SurfaceDeviation& deviation) {
   return real;
 }
 
+SurfacePoint nearest_surface_point(const Mesh& nominal, const Eigen::Vector3d& p) {
+  SurfacePoint surface{p, Eigen::Vector3d::UnitZ()};
+  if (nominal.vertices.empty()) return surface;
+  std::size_t nearest = 0;
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < nominal.vertices.size(); ++i) {
+    const double dist = (nominal.vertices[i].cast<double>() - p).squaredNorm();
+    if (dist < best) {
+      best = dist;
+      nearest = i;
+    }
+  }
+  surface.normal = nominal.normals[nearest].cast<double>().normalized();
+  const Eigen::Vector3d vertex = nominal.vertices[nearest].cast<double>();
+  surface.point = p - (p - vertex).dot(surface.normal) * surface.normal;
+  return surface;
+}
+
 std::vector<PlacedDefect> place_defects(const config::SceneConfig& scene, const Mesh& nominal) {
   const SurfaceDeviation deviation(scene.part_deviation, scene.seed);
   std::vector<PlacedDefect> placed;
   for (const config::PlantedDefect& d : scene.defects) {
-    std::size_t nearest = 0;
-    double best = std::numeric_limits<double>::infinity();
-    for (std::size_t i = 0; i < nominal.vertices.size(); ++i) {
-      const double dist = (nominal.vertices[i].cast<double>() - d.center_in_part).squaredNorm();
-      if (dist < best) {
-        best = dist;
-        nearest = i;
-      }
-    }
+    const SurfacePoint surface = nearest_surface_point(nominal, d.center_in_part);
     PlacedDefect p;
-    if (!nominal.vertices.empty()) {
-      p.normal = nominal.normals[nearest].cast<double>().normalized();
-      const Eigen::Vector3d vertex = nominal.vertices[nearest].cast<double>();
-      p.nominal = d.center_in_part - (d.center_in_part - vertex).dot(p.normal) * p.normal;
-    } else {
-      p.nominal = d.center_in_part;
-    }
+    p.nominal = surface.point;
+    p.normal = surface.normal;
     p.real = p.nominal + deviation.at(p.nominal) * p.normal;
     placed.push_back(p);
   }

@@ -33,6 +33,15 @@ class SurfaceDeviation {
 // amplitude / wavelength, a few mrad).
 Mesh real_surface(const Mesh& nominal, const SurfaceDeviation& deviation);
 
+// The point of the nominal surface nearest to `p` and the outward normal there: the
+// nearest vertex's tangent plane stands for the surface (off by spacing^2 / 2R on a
+// curved part, micrometres for the shipped parts). An empty mesh: `p` itself.
+struct SurfacePoint {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+};
+SurfacePoint nearest_surface_point(const Mesh& nominal, const Eigen::Vector3d& p);
+
 // A planted defect in the world: `nominal` is the point of the CAD surface nearest
 // to the scene's centre_mm (its truth, in part coordinates, as an examiner would
 // mark it on the CAD model), `real` the same point on the real surface.
@@ -42,8 +51,6 @@ struct PlacedDefect {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // outward
 };
 
-// The nearest vertex's tangent plane stands for the surface there (off by
-// spacing^2 / 2R on a curved part, micrometres for the shipped parts).
 std::vector<PlacedDefect> place_defects(const config::SceneConfig& scene, const Mesh& nominal);
 
 // The projector as it truly stands: a rigid error of its calibrated pose whose RMS

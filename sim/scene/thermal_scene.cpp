@@ -422,26 +422,12 @@ double ThermalScene::hours_since_start(Clock::time_point t) const {
   return start_ ? std::max(0.0, seconds_between(*start_, t) / 3600) : 0;
 }
 
-ThermalScene::SurfacePoint ThermalScene::nominal_surface_near(const Eigen::Vector3d& p) const {
+SurfacePoint ThermalScene::nominal_surface_near(const Eigen::Vector3d& p) const {
   const std::lock_guard lock(surface_mutex_);
   for (const auto& [commanded, surface] : surface_cache_) {
     if ((commanded - p).squaredNorm() < 1e-12) return surface;
   }
-  std::size_t nearest = 0;
-  double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < nominal_.vertices.size(); ++i) {
-    const double dist = (nominal_.vertices[i].cast<double>() - p).squaredNorm();
-    if (dist < best) {
-      best = dist;
-      nearest = i;
-    }
-  }
-  SurfacePoint surface{p, Eigen::Vector3d::UnitZ()};
-  if (!nominal_.vertices.empty()) {
-    surface.normal = nominal_.normals[nearest].cast<double>().normalized();
-    const Eigen::Vector3d vertex = nominal_.vertices[nearest].cast<double>();
-    surface.point = p - (p - vertex).dot(surface.normal) * surface.normal;
-  }
+  const SurfacePoint surface = nearest_surface_point(nominal_, p);
   // A job lights a few hundred points; the cache keeps the last thousand.
   if (surface_cache_.size() >= 1024) surface_cache_.erase(surface_cache_.begin());
   surface_cache_.emplace_back(p, surface);
@@ -459,8 +445,11 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   const config::SceneProjector& pr = scene_.projector;
   const config::ThermalMaterial& m = scene_.material;
   MarkSpot spot;
-  spot.point = true_mark_point(mark.point_in_part);
   const SurfacePoint surface = nominal_surface_near(mark.point_in_part);
+  const ProjectorModel::Beam beam = projector_model_.beam_to(mark.point_in_part);
+  spot.point = pr.pose_error || pr.pointing_jitter_mm > 0 || !deviation_.none()
+                   ? hit_real_surface(beam, surface.point, surface.normal, deviation_).point
+                   : mark.point_in_part;
   // The tangent basis: t1 along the fibres, t2 across them.
   const Eigen::Vector3d n = surface.normal;
   Eigen::Vector3d fibre = m.fibre_direction_in_part - m.fibre_direction_in_part.dot(n) * n;
@@ -481,7 +470,6 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   // semi-infinite body under a Gaussian source switched on t ago (integrating the
   // instantaneous Gaussian source over the dwell; Carslaw and Jaeger 10.4):
   //   dT = P / (sqrt(2) pi^(3/2) k s) * atan(sqrt(2 alpha t) / s).
-  const ProjectorModel::Beam beam = projector_model_.beam_to(mark.point_in_part);
   const double cos_incidence = std::max(0.1, std::abs(beam.direction.dot(n)));
   const double s = std::hypot(mark.size_mm / 4, pr.beam_diameter_mm / 4);
   const double s_stretched = s / cos_incidence;

@@ -116,9 +116,6 @@ class ThermalScene {
     Eigen::Matrix2d covariance_mm2 = Eigen::Matrix2d::Identity();  // in the tangent basis t1, t2
     Eigen::Vector3d t1 = Eigen::Vector3d::UnitX(), t2 = Eigen::Vector3d::UnitY();
   };
-  struct SurfacePoint {
-    Eigen::Vector3d point, normal;  // the nominal surface nearest to a commanded point
-  };
   struct WarmInterval {
     Clock::time_point on, off;  // off == on: still on
     double mean_pct = 0;

@@ -8,6 +8,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(THERMOCELL_WERROR "Treat compiler warnings as errors (on in CI)" OFF)
 option(THERMOCELL_BUILD_TESTS "Build the test suite" ON)
+option(THERMOCELL_BENCHMARKS "Build thermocell-bench and thermocell-soak (tools/bench); no test runs them" ON)
 option(THERMOCELL_FUZZ "Link the fuzz targets with libFuzzer (clang; tools/fuzz)" OFF)
 
 include(cmake/Dependencies.cmake)

@@ -164,46 +164,26 @@ float median(std::vector<float>& values) {
 // The sound-area background of a value on the mesh: medians over cells of
 // radius / 2, then at each vertex the median of the 27 cells around its own. A
 // defect smaller than about the radius does not move it.
-//
-// Cells are kept apart by the field a value came from: each field's phase is
-// measured against its own lamp start and its own camera clock mapping, so two
-// fields may differ by a constant that is no property of the part (under a loaded
-// host, tens of mrad at the simulated clock's scale). Against a background of
-// mixed fields that constant is a false defect along every seam; against the
-// field's own background it cancels.
-std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& values, const std::vector<int>& source_field,
-                                    double radius_mm) {
+std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& values, double radius_mm) {
   const float cell = static_cast<float>(radius_mm / 2);
-  struct CellKey {
-    std::uint64_t cell;
-    int field;
-    bool operator==(const CellKey&) const = default;
-  };
-  struct CellHash {
-    std::size_t operator()(const CellKey& k) const {
-      return std::hash<std::uint64_t>{}(k.cell ^ (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.field)) << 1));
-    }
-  };
-  const auto key_of = [&](std::size_t v, int dx, int dy, int dz) {
-    const Eigen::Vector3f& p = mesh.vertices[v];
+  const auto key_of = [&](const Eigen::Vector3f& p, int dx, int dy, int dz) {
     const long x = std::lround(std::floor(p.x() / cell)) + dx, y = std::lround(std::floor(p.y() / cell)) + dy,
                z = std::lround(std::floor(p.z() / cell)) + dz;
-    return CellKey{(static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
-                       static_cast<std::uint64_t>(z & 0x1FFFFF),
-                   source_field[v]};
+    return (static_cast<std::uint64_t>(x & 0x1FFFFF) << 42) | (static_cast<std::uint64_t>(y & 0x1FFFFF) << 21) |
+           static_cast<std::uint64_t>(z & 0x1FFFFF);
   };
-  std::unordered_map<CellKey, std::vector<float>, CellHash> cells;
+  std::unordered_map<std::uint64_t, std::vector<float>> cells;
   for (std::size_t v = 0; v < values.size(); ++v) {
-    if (std::isfinite(values[v])) cells[key_of(v, 0, 0, 0)].push_back(values[v]);
+    if (std::isfinite(values[v])) cells[key_of(mesh.vertices[v], 0, 0, 0)].push_back(values[v]);
   }
-  std::unordered_map<CellKey, float, CellHash> cell_median;
+  std::unordered_map<std::uint64_t, float> cell_median;
   for (auto& [key, list] : cells) cell_median[key] = median(list);
   std::vector<float> background(values.size(), kNaN);
-  std::unordered_map<CellKey, float, CellHash> memo;
+  std::unordered_map<std::uint64_t, float> memo;
   std::vector<float> around;
   for (std::size_t v = 0; v < values.size(); ++v) {
     if (!std::isfinite(values[v])) continue;
-    const CellKey own = key_of(v, 0, 0, 0);
+    const std::uint64_t own = key_of(mesh.vertices[v], 0, 0, 0);
     const auto known = memo.find(own);
     if (known != memo.end()) {
       background[v] = known->second;
@@ -213,7 +193,7 @@ std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& 
     for (int dx = -1; dx <= 1; ++dx) {
       for (int dy = -1; dy <= 1; ++dy) {
         for (int dz = -1; dz <= 1; ++dz) {
-          const auto it = cell_median.find(key_of(v, dx, dy, dz));
+          const auto it = cell_median.find(key_of(mesh.vertices[v], dx, dy, dz));
           if (it != cell_median.end()) around.push_back(it->second);
         }
       }
@@ -272,7 +252,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
   const std::vector<float> to_edge = boundary_distance(mesh, adjacency, options.edge_margin_mm);
   for (std::size_t l = 0; l < layers.size(); ++l) {
     const std::vector<float>& phase = layers[l].values->phase;
-    const std::vector<float> background = local_background(mesh, phase, model.source_field(), options.background_radius_mm);
+    const std::vector<float> background = local_background(mesh, phase, options.background_radius_mm);
     std::vector<float> contrast(phase.size(), kNaN);
     std::vector<float> magnitudes;
     for (std::size_t v = 0; v < phase.size(); ++v) {

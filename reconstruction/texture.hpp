@@ -93,8 +93,7 @@ struct TomographyLayer {
 std::vector<TomographyLayer> build_tomography(const Mesh& mesh, const TexturedModel& model, double diffusivity_mm2_s);
 
 // Defects on the layers: phase contrast against the local sound-area background
-// of the same field (robust median over a grid of background_radius cells, of the
-// values that field gave; texture.cpp says why), threshold at
+// (robust median over a grid of background_radius cells), threshold at
 // threshold_sigma robust standard deviations, connected components over the mesh.
 struct DefectOptions {
   double background_radius_mm = 40;

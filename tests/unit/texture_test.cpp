@@ -3,7 +3,6 @@
 #include <cmath>
 #include <fstream>
 #include <random>
-#include <sstream>
 
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/mesh_io.hpp"
@@ -248,60 +247,6 @@ TEST_CASE("Planted defects are found where they are, a sound part yields none", 
       CHECK(match->equivalent_diameter_mm == Approx(2 * d.radius).epsilon(0.15));
       CHECK(match->contrast_rad == Approx(d.contrast).epsilon(0.3));
       CHECK(match->fields == std::vector<int>{3});
-    }
-  }
-}
-
-// Each field's phase has its own reference (its lamp start, its camera clock
-// mapping), so two fields of a sound part can differ by a constant. The seam
-// between them is no defect; defects on either side, and one at the seam, are.
-TEST_CASE("Fields whose phase differs by a constant show no seam defect, and their defects are still found", "[texture][defects]") {
-  const Mesh plate = make_flat_plate(300, 200, 2);
-  const MeshIndex index(plate);
-  FieldProjector projector(plate, index);
-  const VertexAdjacency adjacency = vertex_adjacency(plate);
-  const std::vector<float> areas = vertex_areas(plate);
-  const std::vector<std::pair<Eigen::Vector3d, float>> planted = {
-      {{-70, 30, 0}, -0.08f}, {{70, -30, 0}, -0.08f}, {{8, 40, 0}, -0.08f}};
-  std::mt19937_64 rng(5);
-  std::normal_distribution<float> noise(0, 0.004f);
-  const auto phase_of = [&](float offset, bool with_defects) {
-    return [&, offset, with_defects](const Eigen::Vector3d& p) {
-      float value = -0.6f + offset + noise(rng);
-      if (with_defects) {
-        for (const auto& [centre, contrast] : planted) {
-          if ((p - centre).norm() < 8) value += contrast;
-        }
-      }
-      return value;
-    };
-  };
-  const auto amplitude = [](const Eigen::Vector3d&) { return 10.0f; };
-  for (const bool with_defects : {false, true}) {
-    INFO((with_defects ? "with defects" : "sound"));
-    TexturedModel model(plate, {0.1}, StitchPolicy::BestView);
-    // 0.15 rad: 30 threshold widths of this noise, far more than a loaded host's.
-    const FieldData left = field_of(1, test::camera_above({-60, 0, 0}, 550), test::hit_plate, amplitude, phase_of(0, with_defects));
-    const FieldData right =
-        field_of(2, test::camera_above({60, 0, 0}, 550), test::hit_plate, amplitude, phase_of(0.15f, with_defects));
-    model.add_field(left, projector.visible_vertices(left.camera));
-    model.add_field(right, projector.visible_vertices(right.camera));
-    const auto layers = build_tomography(plate, model, 0.4);
-    const auto defects = detect_defects(plate, adjacency, areas, model, layers, {});
-    std::ostringstream found;
-    for (const Defect& d : defects) found << " (" << d.centroid_in_part.x() << ", " << d.centroid_in_part.y() << ")";
-    INFO("found:" << found.str());
-    if (!with_defects) {
-      CHECK(defects.empty());
-      continue;
-    }
-    REQUIRE(defects.size() == planted.size());
-    for (const auto& [centre, contrast] : planted) {
-      const auto match = std::min_element(defects.begin(), defects.end(), [&](const Defect& a, const Defect& b) {
-        return (a.centroid_in_part - centre).norm() < (b.centroid_in_part - centre).norm();
-      });
-      CHECK((match->centroid_in_part - centre).norm() < 1.0);
-      CHECK(match->contrast_rad == Approx(contrast).epsilon(0.3));
     }
   }
 }

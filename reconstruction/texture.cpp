@@ -243,9 +243,11 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
   struct Component {
     std::size_t layer;
     std::vector<std::uint32_t> vertices;
+    std::vector<std::uint32_t> core;  // those above the threshold, not only the growth threshold
     Eigen::Vector3d centroid;
     double area;
     double contrast;
+    double strength = 0;  // mean |contrast| over its layer's threshold
   };
   std::vector<Component> components;
   std::vector<std::vector<float>> contrasts(layers.size());  // per layer, per vertex
@@ -264,14 +266,18 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     // Robust sigma of the contrast: 1.4826 * median absolute value.
     const double sigma = 1.4826 * median(magnitudes);
     const double threshold = std::max(options.threshold_sigma * sigma, options.min_contrast_rad);
+    const double grow_threshold = std::min(threshold, std::max(options.grow_sigma * sigma, 0.5 * options.min_contrast_rad));
     if (thresholds_rad != nullptr) (*thresholds_rad)[l] = threshold;
-    std::vector<char> flagged(phase.size(), 0), visited(phase.size(), 0);
+    // 2: above the threshold (a seed), 1: above the growth threshold.
+    std::vector<char> level(phase.size(), 0), visited(phase.size(), 0);
     for (std::size_t v = 0; v < phase.size(); ++v) {
-      flagged[v] = std::isfinite(contrast[v]) && std::abs(contrast[v]) > threshold && to_edge[v] >= options.edge_margin_mm;
+      if (!std::isfinite(contrast[v]) || to_edge[v] < options.edge_margin_mm) continue;
+      const double magnitude = std::abs(contrast[v]);
+      level[v] = magnitude > threshold ? 2 : magnitude > grow_threshold ? 1 : 0;
     }
     for (std::uint32_t seed = 0; seed < phase.size(); ++seed) {
-      if (!flagged[seed] || visited[seed]) continue;
-      Component c{l, {}, Eigen::Vector3d::Zero(), 0, 0};
+      if (level[seed] != 2 || visited[seed]) continue;
+      Component c{l, {}, {}, Eigen::Vector3d::Zero(), 0, 0};
       std::vector<std::uint32_t> stack{seed};
       visited[seed] = 1;
       // Same sign only: a bright and a dark blob touching are two things.
@@ -280,22 +286,32 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
         const auto v = stack.back();
         stack.pop_back();
         c.vertices.push_back(v);
+        if (level[v] == 2) c.core.push_back(v);
         for (auto k = adjacency.offsets[v]; k < adjacency.offsets[v + 1]; ++k) {
           const auto n = adjacency.neighbours[k];
-          if (flagged[n] && !visited[n] && (contrast[n] > 0) == positive) {
+          if (level[n] != 0 && !visited[n] && (contrast[n] > 0) == positive) {
             visited[n] = 1;
             stack.push_back(n);
           }
         }
       }
+      // The centroid weighs each vertex by its contrast: the centre of the thermal
+      // signature, which the faint fringe the growth adds hardly moves.
+      double weight = 0;
       for (const auto v : c.vertices) {
         c.area += areas[v];
-        c.centroid += areas[v] * mesh.vertices[v].cast<double>();
+        c.centroid += areas[v] * std::abs(contrast[v]) * mesh.vertices[v].cast<double>();
+        weight += areas[v] * std::abs(contrast[v]);
         c.contrast += areas[v] * contrast[v];
       }
-      if (c.area < options.min_area_mm2) continue;
-      c.centroid /= c.area;
+      // Judged by what stands above the threshold, as without the growth: the
+      // growth joins and completes footprints, it never makes a component pass.
+      double core_area = 0;
+      for (const auto v : c.core) core_area += areas[v];
+      if (core_area < options.min_area_mm2) continue;
+      c.centroid /= weight;
       c.contrast /= c.area;
+      c.strength = std::abs(c.contrast) / threshold;
       components.push_back(std::move(c));
     }
     contrasts[l] = std::move(contrast);
@@ -308,7 +324,11 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     if (merged[i]) continue;
     Defect d;
     d.id = static_cast<int>(defects.size()) + 1;
+    // The depth is the shallowest layer's; the place, size and core are taken on
+    // the layer where the defect stands out most, since on a layer where it is
+    // barely above the threshold only part of its footprint passes.
     const Component* shallowest = &components[i];
+    const Component* strongest = &components[i];
     std::set<std::size_t> layer_set{components[i].layer};
     std::set<int> field_set;
     for (std::size_t j = i + 1; j < components.size(); ++j) {
@@ -318,11 +338,12 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
       merged[j] = 1;
       layer_set.insert(components[j].layer);
       if (components[j].layer < shallowest->layer) shallowest = &components[j];
+      if (components[j].strength > strongest->strength) strongest = &components[j];
     }
-    d.centroid_in_part = shallowest->centroid;
-    d.area_mm2 = shallowest->area;
-    d.equivalent_diameter_mm = 2 * std::sqrt(shallowest->area / M_PI);
-    for (const auto v : shallowest->vertices) {
+    d.centroid_in_part = strongest->centroid;
+    d.area_mm2 = strongest->area;
+    d.equivalent_diameter_mm = 2 * std::sqrt(strongest->area / M_PI);
+    for (const auto v : strongest->vertices) {
       d.bounds.extend(mesh.vertices[v].cast<double>());
       if (model.source_field()[v] >= 0) field_set.insert(model.source_field()[v]);
     }
@@ -334,7 +355,7 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
     for (std::size_t l = 0; l < layers.size(); ++l) {
       std::vector<float> values;
       if (!contrasts[l].empty()) {
-        for (const auto v : shallowest->vertices) {
+        for (const auto v : strongest->core) {
           if (std::isfinite(contrasts[l][v])) values.push_back(contrasts[l][v]);
         }
       }

@@ -94,12 +94,18 @@ std::vector<TomographyLayer> build_tomography(const Mesh& mesh, const TexturedMo
 
 // Defects on the layers: phase contrast against the local sound-area background
 // (robust median over a grid of background_radius cells), threshold at
-// threshold_sigma robust standard deviations, connected components over the mesh.
+// threshold_sigma robust standard deviations, connected components over the mesh
+// grown down to grow_sigma.
 struct DefectOptions {
   double background_radius_mm = 40;
   double threshold_sigma = 5;
+  // A component seeded above threshold_sigma grows over its neighbours above
+  // grow_sigma (hysteresis, as Canny links edges): where noise makes a weak
+  // defect's edge ragged, its footprint stays one piece instead of fragments whose
+  // centroids miss its centre. A noise vertex alone never starts one.
+  double grow_sigma = 2.5;
   double min_contrast_rad = 0.005;  // below this a component is noise, whatever sigma says
-  double min_area_mm2 = 8;
+  double min_area_mm2 = 8;  // of a component's vertices above the threshold
   // Vertices closer than this to the mesh's boundary are not judged: their
   // background is one-sided and the part's edge conducts heat differently.
   double edge_margin_mm = 10;
@@ -111,7 +117,8 @@ std::vector<float> boundary_distance(const Mesh& mesh, const VertexAdjacency& ad
 
 struct Defect {
   int id = 0;
-  Eigen::Vector3d centroid_in_part = Eigen::Vector3d::Zero();  // on the surface
+  // Place and size on the layer where the defect stands out most (texture.cpp).
+  Eigen::Vector3d centroid_in_part = Eigen::Vector3d::Zero();  // contrast-weighted, on the surface
   double area_mm2 = 0;
   double equivalent_diameter_mm = 0;
   Eigen::AlignedBox3d bounds;
@@ -121,8 +128,8 @@ struct Defect {
   std::vector<int> fields;      // the fields its values came from
   std::vector<std::size_t> layers;  // every layer it appears on
   // Per layer, the phase contrast at its core (the strongest quarter of its
-  // footprint on the shallowest layer; NaN where unseen): what its depth is
-  // inverted from.
+  // footprint above the threshold, on the layer where it stands out most; NaN where
+  // unseen): what its depth is inverted from.
   std::vector<double> core_contrast_rad;
 };
 

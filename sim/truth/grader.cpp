@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
+#include <optional>
 #include <sstream>
 
 #include "config/part_mesh.hpp"
@@ -45,7 +47,21 @@ std::vector<double> field_figures(const json& fields, const char* key) {
   return out;
 }
 
+// The largest of `key`'s max_mm in a field, where the field has it.
+std::optional<double> field_max(const json& field, const char* key) {
+  if (!field.is_object() || !field.contains(key) || !field[key].is_object() || !field[key].contains("max_mm") ||
+      !field[key]["max_mm"].is_number()) {
+    return std::nullopt;
+  }
+  return field[key]["max_mm"].get<double>();
+}
+
 }  // namespace
+
+double robot_error_bound_mm(const config::RobotErrorModel& m) {
+  return m.position_error_max_mm + m.warm_up_drift_mm + m.thermal_drift_mm_per_h * 1.0 +
+         kRobotLeverMm * std::tan(m.orientation_error_deg * std::numbers::pi / 180);
+}
 
 json grade_report(const config::SceneConfig& scene, const json& report) {
   const json& claims = member(report, "claims", "the report");
@@ -150,6 +166,30 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   }
   grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
                               {"fraction", budgeted > 0 ? json(static_cast<double>(within) / budgeted) : json(nullptr)}};
+  // The robot against its own model: the fields whose pose came from the robot,
+  // and the robot's reported pose in every field, within the largest error the
+  // scene's robot model can make at the part.
+  const double robot_bound = robot_error_bound_mm(scene.robot_error);
+  int robot_method = 0, robot_method_within = 0, robot_pose = 0, robot_pose_within = 0;
+  if (fields.is_array()) {
+    for (const json& f : fields) {
+      if (f.is_object() && f.value("pose_method", "") == "robot") {
+        if (const auto e = field_max(f, "pose_error_mm")) {
+          ++robot_method;
+          robot_method_within += *e <= robot_bound ? 1 : 0;
+        }
+      }
+      if (const auto e = field_max(f, "robot_pose_error_mm")) {
+        ++robot_pose;
+        robot_pose_within += *e <= robot_bound ? 1 : 0;
+      }
+    }
+  }
+  grade["robot_error"] = {{"bound_mm", robot_bound},
+                          {"robot_method_fields", robot_method},
+                          {"robot_method_within_bound", robot_method_within},
+                          {"robot_pose_fields", robot_pose},
+                          {"robot_pose_within_bound", robot_pose_within}};
   grade["pose_error_mm"] = summary_statistics(field_figures(fields, "pose_error_mm"));
   grade["robot_pose_error_mm"] = summary_statistics(field_figures(fields, "robot_pose_error_mm"));
   return grade;
@@ -176,6 +216,11 @@ std::string grade_json_lines(const json& grade) {
   line("pose_error_mm_mean", stat(grade["pose_error_mm"], "mean"), "mm");
   line("pose_error_mm_max", stat(grade["pose_error_mm"], "max"), "mm");
   line("robot_pose_error_mm_mean", stat(grade["robot_pose_error_mm"], "mean"), "mm");
+  const json& robot = grade["robot_error"];
+  line("robot_error_bound_mm", robot["bound_mm"], "mm");
+  if (robot["robot_method_fields"].get<int>() > 0) line("robot_method_fields_within_bound", robot["robot_method_within_bound"], "fields");
+  line("robot_pose_fields_within_bound", robot["robot_pose_within_bound"], "fields");
+  line("robot_pose_fields", robot["robot_pose_fields"], "fields");
   return out.str();
 }
 

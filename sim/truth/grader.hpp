@@ -24,7 +24,16 @@ class GradeError : public std::runtime_error {
 //   localisation_error_mm {mean, median, max, n}, pose_error_mm and
 //   robot_pose_error_mm over the fields, depth (per match with a depth estimate:
 //   error and whether it is within 25 % or 0.3 mm).
+//   robot_error {bound_mm, robot_method_fields, robot_method_within_bound,
+//   robot_pose_fields, robot_pose_within_bound}: the robot's pose against its model.
 nlohmann::json grade_report(const config::SceneConfig& scene, const nlohmann::json& report);
+
+// The largest error the scene's robot model makes at the part: its position error
+// at most, all of its warm-up drift, an hour of its steady drift, and its
+// orientation error over a lever of kRobotLeverMm, longer than a cell's flange to
+// part (the demo cell: 550 mm standoff plus the camera's tool).
+inline constexpr double kRobotLeverMm = 1000;
+double robot_error_bound_mm(const config::RobotErrorModel& model);
 
 // One JSON object per line of the grade's headline figures, for tools/bench dryrun.
 std::string grade_json_lines(const nlohmann::json& grade);

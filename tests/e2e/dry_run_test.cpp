@@ -317,6 +317,10 @@ void check_report(const Daemon& daemon, const json& job, const std::string& meth
   for (const json& m : truth["matches"]) {
     if (!m.value("fragment", false)) CHECK(m["localisation_error_mm"].get<double>() < max_error_mm);
   }
+  // The robot's pose in every field, and the robot method's, within the largest
+  // error the scene's robot model can make (the grader's bound).
+  CHECK(truth["robot_error"]["robot_pose_within_bound"] == 2);
+  if (method == "robot") CHECK(truth["robot_error"]["robot_method_within_bound"] == 2);
   REQUIRE(report["fields"].size() == 2);
   for (const json& f : report["fields"]) {
     CHECK(f["pose_method"] == method);

@@ -208,3 +208,33 @@ TEST_CASE("Grader: the accuracy budget counts the fields whose true error stayed
   CHECK(grade["pose_error_mm"]["n"] == 3);
   CHECK(grade["pose_error_mm"]["max"].get<double>() == Approx(2.0));
 }
+
+TEST_CASE("Grader: the robot's pose is graded against the largest error of the scene's robot model", "[truth]") {
+  config::SceneConfig scene = dome_scene();
+  scene.robot_error.position_error_max_mm = 2.0;
+  scene.robot_error.warm_up_drift_mm = 1.0;
+  scene.robot_error.thermal_drift_mm_per_h = 0.5;
+  scene.robot_error.orientation_error_deg = 0.0;
+  CHECK(sim::robot_error_bound_mm(scene.robot_error) == Approx(3.5));
+  scene.robot_error.orientation_error_deg = 0.1;
+  // 0.1 degree over the 1 m lever: 1.745 mm more.
+  const double bound = sim::robot_error_bound_mm(scene.robot_error);
+  CHECK(bound == Approx(3.5 + 1000 * std::tan(0.1 * std::numbers::pi / 180)));
+  json report = report_with(json::array());
+  report["fields"] = json::array({
+      {{"field", 1}, {"pose_method", "robot"}, {"pose_error_mm", {{"mean_mm", 2.0}, {"max_mm", 3.0}}},
+       {"robot_pose_error_mm", {{"mean_mm", 2.0}, {"max_mm", 3.0}}}},
+      {{"field", 2}, {"pose_method", "robot"}, {"pose_error_mm", {{"mean_mm", 5.0}, {"max_mm", 6.0}}},
+       {"robot_pose_error_mm", {{"mean_mm", 5.0}, {"max_mm", 6.0}}}},
+      {{"field", 3}, {"pose_method", "pnp"}, {"pose_error_mm", {{"mean_mm", 0.1}, {"max_mm", 0.2}}},
+       {"robot_pose_error_mm", {{"mean_mm", 1.0}, {"max_mm", 1.5}}}},
+  });
+  const json grade = sim::grade_report(scene, report);
+  const json& robot = grade["robot_error"];
+  CHECK(robot["bound_mm"].get<double>() == Approx(bound));
+  CHECK(robot["robot_method_fields"] == 2);
+  CHECK(robot["robot_method_within_bound"] == 1);
+  CHECK(robot["robot_pose_fields"] == 3);
+  CHECK(robot["robot_pose_within_bound"] == 2);
+  CHECK_THAT(sim::grade_json_lines(grade), Catch::Contains("graded_robot_method_fields_within_bound"));
+}

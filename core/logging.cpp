@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <mutex>
 
@@ -124,6 +125,9 @@ void setup(const Settings& config) {
   }
   if (!s.asynchronous) {
     spdlog::init_thread_pool(kQueueSize, 1);
+    // Warnings are flushed at once; everything else within a second, so that the
+    // file a maintenance engineer reads (or a test quotes) is never far behind.
+    spdlog::flush_every(std::chrono::seconds(1));
     s.asynchronous = true;
   }
   rebuild(s);

@@ -236,7 +236,15 @@ class Daemon {
       UNSCOPED_INFO("the daemon stopped answering (" << e.what() << "); its log ends:\n" << log_tail());
       throw;
     }
-    if (!reached) UNSCOPED_INFO("never reached " << wanted << "; the daemon's log ends:\n" << log_tail());
+    if (!reached) {
+      std::string now;
+      try {
+        now = status().dump();
+      } catch (const std::exception& e) {
+        now = std::string("no answer (") + e.what() + ")";
+      }
+      UNSCOPED_INFO("never reached " << wanted << "; the daemon's status: " << now << "\nits log ends:\n" << log_tail());
+    }
     return reached;
   }
   json job(const std::string& id) { return ask({{"command", "job"}, {"job", id}}); }

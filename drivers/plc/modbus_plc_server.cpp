@@ -21,7 +21,14 @@ bool known_command(PackMlCommand c) {
 }  // namespace
 
 ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock)
-    : io_(io), config_(std::move(config)), clock_(clock), acceptor_(io), heartbeat_timer_(io), accept_retry_timer_(io), sweep_timer_(io) {
+    : io_(io),
+      config_(std::move(config)),
+      clock_(clock),
+      acceptor_(io),
+      heartbeat_(std::chrono::milliseconds(config_.heartbeat_timeout_ms)),
+      heartbeat_timer_(io),
+      accept_retry_timer_(io),
+      sweep_timer_(io) {
   modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
   if (modbus_ == nullptr || mapping_ == nullptr) {
@@ -204,7 +211,7 @@ void ModbusPlcServer::after_write() {
   const plc::CommandBlock block = plc::decode_command_block(words);
   if (block.plc_heartbeat != last_heartbeat_) {
     last_heartbeat_ = block.plc_heartbeat;
-    heartbeat_changed_at_ = clock_.now();
+    heartbeat_.beat(clock_.now());
     if (heartbeat_stale_) logging::get("plc")->info("the PLC heartbeat moves again");
     heartbeat_stale_ = false;
   }
@@ -245,7 +252,7 @@ Interlocks ModbusPlcServer::interlocks() const {
 
 void ModbusPlcServer::on_activate(Deadline, Completion<> done) {
   watching_ = true;
-  heartbeat_changed_at_ = clock_.now();
+  heartbeat_.start(clock_.now());
   watch_heartbeat();
   done(Done{});
 }
@@ -254,17 +261,37 @@ void ModbusPlcServer::watch_heartbeat() {
   heartbeat_timer_.expires_after(std::chrono::milliseconds(std::max(10, config_.heartbeat_timeout_ms / 4)));
   heartbeat_timer_.async_wait([this](const boost::system::error_code& ec) {
     if (ec || !watching_) return;
-    const auto stale = clock_.now() - heartbeat_changed_at_;
-    if (stale > std::chrono::milliseconds(config_.heartbeat_timeout_ms)) {
+    if (const auto stale = heartbeat_.check(clock_.now())) {
       const Fault e{FaultSource::Plc, FaultStatus::Timeout,
-                          "the PLC heartbeat (register 0) has not changed for " +
-                              std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(stale).count()) + " ms"};
+                    "the PLC heartbeat (register 0) has not changed for " +
+                        std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(*stale).count()) + " ms"};
       heartbeat_stale_ = true;
-      heartbeat_changed_at_ = clock_.now();  // one report per stale period
       report_fault(e);
     }
     watch_heartbeat();
   });
+}
+
+void HeartbeatWatch::start(Clock::time_point now) {
+  changed_at_ = last_check_ = now;
+  passed_over_ = false;
+}
+
+std::optional<Clock::duration> HeartbeatWatch::check(Clock::time_point now) {
+  const bool held_up = now - last_check_ > timeout_ / 2;
+  last_check_ = now;
+  const Clock::duration age = now - changed_at_;
+  if (age <= timeout_) {
+    passed_over_ = false;
+    return std::nullopt;
+  }
+  if (held_up && !passed_over_) {
+    passed_over_ = true;
+    return std::nullopt;
+  }
+  passed_over_ = false;
+  changed_at_ = now;  // one report per stale period
+  return age;
 }
 
 void ModbusPlcServer::on_deactivate(Deadline, Completion<> done) {

@@ -5,8 +5,8 @@
 #include <boost/asio/steady_timer.hpp>
 
 #include <list>
-#include <optional>
 #include <memory>
+#include <optional>
 
 #include "core/asio_clock.hpp"
 #include "core/logging.hpp"
@@ -20,6 +20,29 @@
 // allow-list are served; writes to the status block are answered with exception
 // 2; a command executes once per new sequence number.
 namespace thermocell::drivers {
+
+// Judges the PLC heartbeat's age at each of the server loop's checks. A check that
+// comes more than half the timeout after the one before means the loop itself was
+// held up (a long handler, a loaded host), and the PLC's writes may still wait in
+// the socket behind it: that check is no verdict, the next one is. One check is
+// passed over so, never two in a row, so a loop held up again and again still
+// notices a silent PLC.
+class HeartbeatWatch {
+ public:
+  explicit HeartbeatWatch(Clock::duration timeout) : timeout_(timeout) {}
+  void start(Clock::time_point now);
+  void beat(Clock::time_point now) { changed_at_ = now; }
+  // The heartbeat's age if it is stale at `now`; the next report comes a timeout
+  // later.
+  std::optional<Clock::duration> check(Clock::time_point now);
+
+ private:
+  Clock::duration timeout_;
+  Clock::time_point changed_at_{};
+  Clock::time_point last_check_{};
+  bool passed_over_ = false;
+};
+
 
 // Lives on one event loop: call it from the loop's thread, and destroy it only
 // after that loop has stopped.
@@ -98,7 +121,7 @@ class ModbusPlcServer final : public PlcLink {
   bool have_sequence_ = false;
   std::uint16_t last_sequence_ = 0;
   std::uint16_t last_heartbeat_ = 0;
-  Clock::time_point heartbeat_changed_at_;
+  HeartbeatWatch heartbeat_;
   bool heartbeat_stale_ = false;
   AsioTimer heartbeat_timer_;
   boost::asio::steady_timer accept_retry_timer_;

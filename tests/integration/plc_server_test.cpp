@@ -180,6 +180,34 @@ TEST_CASE("PLC server: a stale PLC heartbeat is a fault", "[drivers][plc]") {
   CHECK_THAT(server.fault.detail, Catch::StartsWith("the PLC heartbeat (register 0) has not changed for"));
 }
 
+// The verdict alone, on a manual time line: the daemon's own loop held up is not
+// the PLC gone silent (the sanitizer CI aborted a job so, right after a field's
+// files were written), and a PLC silent through repeated hold-ups is still caught.
+TEST_CASE("PLC heartbeat: a check the loop held up is no verdict, the next one is", "[drivers][plc]") {
+  using T = Clock::time_point;
+  drivers::HeartbeatWatch watch(200ms);
+  watch.start(T{});
+  CHECK_FALSE(watch.check(T{50ms}));
+  watch.beat(T{60ms});
+  CHECK_FALSE(watch.check(T{100ms}));
+  // The loop held up for 400 ms; the beat waiting in the socket is read next.
+  CHECK_FALSE(watch.check(T{500ms}));
+  watch.beat(T{501ms});
+  CHECK_FALSE(watch.check(T{550ms}));
+  // Silent from here: the next check on time is the verdict.
+  CHECK_FALSE(watch.check(T{600ms}));
+  CHECK_FALSE(watch.check(T{650ms}));
+  const auto stale = watch.check(T{750ms});
+  REQUIRE(stale);
+  CHECK(*stale == 249ms);
+  // Held up at every check, silent: passed over once, caught the time after.
+  watch.start(T{1000ms});
+  CHECK_FALSE(watch.check(T{1400ms}));
+  const auto again = watch.check(T{1800ms});
+  REQUIRE(again);
+  CHECK(*again == 800ms);
+}
+
 TEST_CASE("PLC server: several clients at once", "[drivers][plc]") {
   Server server(plc_config());
   Plc first(server.port());

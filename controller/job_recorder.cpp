@@ -18,6 +18,7 @@ using nlohmann::json;
 
 StoreRecorder::StoreRecorder(Job& job, const Clock& clock, RecorderOptions options)
     : job_(job), clock_(clock), options_(std::move(options)) {
+  if (options_.io != nullptr) storage_ = std::make_unique<boost::asio::thread_pool>(1);
   if (options_.reconstruction == nullptr) return;
   for (const int id : job_.completed_fields()) options_.reconstruction->add_field(job_.dir() / "fields" / std::to_string(id));
 }
@@ -48,29 +49,54 @@ void StoreRecorder::event(const std::string& name, const std::string& detail) {
   job_.record(name, clock_.now(), {{"detail", detail}});
 }
 
-void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Completion<> done) {
+namespace {
+
+// One field's folder, owned by its write: the write may outlive the field runner's
+// result and, on a storage thread, must not share it.
+struct FieldFiles {
+  std::filesystem::path dir;
+  FieldData data;
+  std::vector<SpotRecord> spots;
+  RobotPoseRecord robot;
+  std::optional<Rigid3d> truth;
+};
+
+// Writes and syncs every file of the field; the error, or "".
+std::string write_files(const FieldFiles& f) {
   try {
-    const std::filesystem::path dir = job_.field_dir(field.field_id);
-    FieldData data;
-    data.field_id = field.field_id;
-    data.camera = ViewCamera{options_.intrinsics, field.base_from_cam_robot.inverse()};
+    write_field(f.dir, f.data);
+    write_spots(f.dir, f.data.field_id, f.spots);
+    write_robot_pose(f.dir, f.robot);
+    if (f.truth) write_truth(f.dir, f.data.field_id, *f.truth);
+    return "";
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+}
+
+}  // namespace
+
+void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Completion<> done) {
+  auto files = std::make_shared<FieldFiles>();
+  json summary;
+  try {
+    files->dir = job_.field_dir(field.field_id);
+    files->data.field_id = field.field_id;
+    files->data.camera = ViewCamera{options_.intrinsics, field.base_from_cam_robot.inverse()};
     json lockin = json::array();
     for (const auto& outcome : field.lockin) {
       const LockInResult& r = outcome.result;
       LayerImages layer;
       layer.frequency_hz = outcome.step.frequency_hz;
-      // Views of the result's images: they are written below, while `field` lives.
-      layer.amplitude = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.amplitude.data()));
-      layer.phase = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.phase.data()));
-      data.layers.push_back(std::move(layer));
+      layer.amplitude = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.amplitude.data())).clone();
+      layer.phase = cv::Mat(r.height, r.width, CV_32FC1, const_cast<float*>(r.phase.data())).clone();
+      files->data.layers.push_back(std::move(layer));
       lockin.push_back({{"frequency_hz", outcome.step.frequency_hz},
                         {"phase_reference_s", to_seconds(outcome.phase_reference)},
                         {"frames_used", r.stats.frames_used},
                         {"frames_lost", outcome.stream.lost + outcome.stream.incomplete},
                         {"standstill_max_mm", outcome.standstill.max_translation_mm}});
     }
-    write_field(dir, data);
-    std::vector<SpotRecord> spots;
     int found = 0;
     for (const auto& o : field.spots) {
       SpotRecord r{o.index, o.point_in_part, o.predicted_px, o.detection.found, {}, 0, 0, ""};
@@ -82,22 +108,47 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
       } else {
         r.reason = o.detection.reason;
       }
-      spots.push_back(std::move(r));
+      files->spots.push_back(std::move(r));
     }
-    write_spots(dir, field.field_id, spots);
-    write_robot_pose(dir, {field.field_id, field.base_from_cam_robot.inverse(), field.move.base_from_tool_actual,
-                           to_seconds(field.move.in_position_at)});
-    if (options_.true_cam_from_part) {
-      if (const auto truth = options_.true_cam_from_part(field)) write_truth(dir, field.field_id, *truth);
-    }
-    job_.field_complete(field.field_id, clock_.now(), {{"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}});
-    if (options_.reconstruction != nullptr) options_.reconstruction->add_field(dir);
+    files->robot = {field.field_id, field.base_from_cam_robot.inverse(), field.move.base_from_tool_actual,
+                    to_seconds(field.move.in_position_at)};
+    // The simulator's truth is read here, on the loop, where the simulator lives.
+    if (options_.true_cam_from_part) files->truth = options_.true_cam_from_part(field);
+    summary = {{"spots_found", found}, {"spots", field.spots.size()}, {"lockin", lockin}};
   } catch (const std::exception& e) {
-    done(Fault{FaultSource::Storage, FaultStatus::DeviceFault,
-                              "field " + std::to_string(field.field_id) + " not stored: " + e.what()});
+    done(Fault{FaultSource::Storage, FaultStatus::DeviceFault, "field " + std::to_string(field.field_id) + " not stored: " + e.what()});
     return;
   }
-  done(drivers::Done{});
+  // Only once its files are synced is a field complete in the journal, on the loop.
+  auto complete = [this, files, summary = std::move(summary)](const std::string& error, drivers::Completion<> reply) {
+    const int id = files->data.field_id;
+    if (!error.empty()) {
+      reply(Fault{FaultSource::Storage, FaultStatus::DeviceFault, "field " + std::to_string(id) + " not stored: " + error});
+      return;
+    }
+    try {
+      job_.field_complete(id, clock_.now(), summary);
+    } catch (const std::exception& e) {
+      reply(Fault{FaultSource::Storage, FaultStatus::DeviceFault, "field " + std::to_string(id) + " not stored: " + e.what()});
+      return;
+    }
+    if (options_.reconstruction != nullptr) options_.reconstruction->add_field(files->dir);
+    reply(drivers::Done{});
+  };
+  if (options_.io == nullptr) {
+    complete(write_files(*files), std::move(done));
+    return;
+  }
+  // Off the loop: two TIFFs per frequency, each synced, took over 300 ms on a loaded
+  // host, long enough for the PLC heartbeat check and the status requests to stall.
+  boost::asio::post(*storage_, [files, complete = std::move(complete), done = std::move(done), io = options_.io,
+                                alive = std::weak_ptr<char>(alive_)]() mutable {
+    std::string error = write_files(*files);
+    boost::asio::post(*io, [alive, error = std::move(error), complete = std::move(complete), done = std::move(done)]() mutable {
+      // A recorder gone (its job given up for a new one) takes no more records.
+      if (alive.lock()) complete(error, std::move(done));
+    });
+  });
 }
 
 void StoreRecorder::finish(drivers::Completion<> done) {

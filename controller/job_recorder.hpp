@@ -1,9 +1,11 @@
 #pragma once
 
 #include <boost/asio/io_context.hpp>
+#include <boost/asio/thread_pool.hpp>
 
 #include <chrono>
 #include <functional>
+#include <memory>
 #include <optional>
 
 #include <nlohmann/json.hpp>
@@ -50,7 +52,8 @@ class StoreRecorder final : public sequencer::JobRecorder {
 
   std::set<int> completed_fields() override { return job_.completed_fields(); }
   void event(const std::string& name, const std::string& detail) override;
-  // On the event loop: the writes of one field (two TIFFs per frequency) take tens of ms.
+  // The field's files are written and synced on the recorder's storage thread when
+  // it has a loop (options.io), the journal record and `done` follow on the loop.
   void persist(const sequencer::FieldResult& field, drivers::Completion<> done) override;
   void finish(drivers::Completion<> done) override;
   std::optional<Fault> storage_problem() override { return free_space_problem(job_.dir(), options_.min_free_gb); }
@@ -64,6 +67,10 @@ class StoreRecorder final : public sequencer::JobRecorder {
   RecorderOptions options_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::optional<int> defects_reported_;
+  // Expires with the recorder: a write still in flight then records nothing.
+  std::shared_ptr<char> alive_ = std::make_shared<char>();
+  // Last, so that it is joined first: an in-flight write finishes before the rest goes.
+  std::unique_ptr<boost::asio::thread_pool> storage_;
 };
 
 }  // namespace thermocell::controller

@@ -282,11 +282,25 @@ bool lamps_dark(Daemon& daemon) {
   return dark;
 }
 
-// Reset, then Start `plan` (its number): the job's id. The simulated PLC closes
-// the interlocks a moment after the daemon serves; Reset is refused until then.
+// What Reset waits for, as a PLC program would: the simulated PLC closes the
+// interlocks a moment after the daemon serves, and the lamps' off at start-up is
+// confirmed by the device a moment after it connects (a loaded host: hundreds of
+// ms). Reset is refused until both.
+bool ready_for_reset(Daemon& d) {
+  const json s = d.status();
+  return s["interlocks"]["door_closed"] == true && s["interlocks"]["safety_circuit_ok"] == true && !s.contains("alarms");
+}
+
+void press_reset(Daemon& d) {
+  REQUIRE(thermocell::test::eventually([&] { return ready_for_reset(d); }, 10000ms));
+  const json answer = d.ask({{"command", "reset"}});
+  INFO(answer.dump());
+  REQUIRE(answer["ok"] == true);
+}
+
+// Reset, then Start `plan` (its number): the job's id.
 std::string start_job(Daemon& d, const std::string& plan = "1") {
-  REQUIRE(thermocell::test::eventually([&] { return d.status()["interlocks"]["door_closed"] == true; }, 10000ms));
-  REQUIRE(d.ask({{"command", "reset"}})["ok"] == true);
+  press_reset(d);
   REQUIRE(d.reach("Idle", 20000ms));
   const json started = d.ask({{"command", "start"}, {"plan", plan}});
   INFO(started.dump());
@@ -483,8 +497,7 @@ TEST_CASE("Dry run: a stale PLC heartbeat with no job open is a warning, and Sta
   thermocell::test::TempDir dir;
   Daemon daemon(dir);
   daemon.start();
-  REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
-  REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+  press_reset(daemon);
   REQUIRE(daemon.reach("Idle", 20000ms));
   const auto plc_warnings = [] {
     const auto seen = plc("status");
@@ -670,7 +683,7 @@ TEST_CASE("Dry run: kill -9 at any moment leaves a job the PLC resumes without t
 
       daemon.start();
       CHECK(daemon.state() == "Stopped");
-      REQUIRE(thermocell::test::eventually([&] { return daemon.status()["interlocks"]["door_closed"] == true; }, 10000ms));
+      REQUIRE(thermocell::test::eventually([&] { return ready_for_reset(daemon); }, 10000ms));
       const json jobs = daemon.ask({{"command", "jobs"}});
       REQUIRE(jobs["jobs"].size() == 1);
       CHECK(jobs["jobs"][0]["resumable"] == true);
@@ -730,7 +743,7 @@ TEST_CASE("Dry run: the robot E-stopped or disconnected mid-move aborts the move
   const auto resume_after_clear = [&] {
     REQUIRE(daemon.ask({{"command", "clear"}})["ok"] == true);
     REQUIRE(daemon.reach("Stopped", 20000ms));
-    REQUIRE(daemon.ask({{"command", "reset"}})["ok"] == true);
+    press_reset(daemon);
     REQUIRE(daemon.reach("Idle", 30000ms));
     REQUIRE(daemon.ask({{"command", "resume"}, {"job", id}})["ok"] == true);
   };

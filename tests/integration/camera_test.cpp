@@ -206,8 +206,10 @@ TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with
   CHECK(sink.lost >= 1);
   CHECK(cell.camera->state() == drivers::LifecycleState::Error);
   cell.device.start();
+  // The reconnect is counted on the camera's thread a moment before the driver
+  // reports itself Inactive on the loop: wait for both.
   REQUIRE(eventually([&] { return cell.camera->statistics().reconnects == 1; }, 15000ms));
-  CHECK(cell.camera->state() == drivers::LifecycleState::Inactive);
+  CHECK(eventually([&] { return cell.camera->state() == drivers::LifecycleState::Inactive; }, 2000ms));
   CHECK(cell.camera->recorded_features().at("IRFormat") == "TemperatureLinear10mK");
   REQUIRE(cell.activate().ok());
   CollectingSink again;

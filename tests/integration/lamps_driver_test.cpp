@@ -368,8 +368,9 @@ TEST_CASE("Lamp driver: it reconnects by itself after the device comes back, lam
   REQUIRE(faults >= 1);
   device = std::make_unique<sim::LampSimulator>(base.register_map, "127.0.0.1", port, clock, sim::LampSimulatorOptions{0.0, 1ms});
   device->start();
-  for (int i = 0; i < 400 && lamps.reconnects() == 0; ++i) std::this_thread::sleep_for(10ms);
-  CHECK(lamps.reconnects() == 1);
+  const auto reconnects = [&] { return loop.get([&] { return lamps.reconnects(); }); };
+  for (int i = 0; i < 400 && reconnects() == 0; ++i) std::this_thread::sleep_for(10ms);
+  CHECK(reconnects() == 1);
   CHECK(device->commanded_pct() == 0);
   loop.stop();
   CHECK(lamps.state() == drivers::LifecycleState::Inactive);

@@ -44,8 +44,11 @@ class Server {
       return r.command == PackMlCommand::Start && !server_.interlocks().all_ok() ? drivers::CommandResult::BlockedByInterlock
                                                                                   : drivers::CommandResult::Accepted;
     });
+    // On the loop; `fault` is written before `faulted` is set, and read only after.
     server_.set_fault_handler([this](const Fault& e) {
-      if (!faulted.exchange(true)) fault = e;
+      if (faulted) return;
+      fault = e;
+      faulted = true;
     });
     REQUIRE(loop_.call<drivers::Done>([&](auto done) { server_.configure(clock_.now() + 1s, done); }).ok());
     REQUIRE(loop_.call<drivers::Done>([&](auto done) { server_.activate(clock_.now() + 1s, done); }).ok());
@@ -56,6 +59,7 @@ class Server {
     loop_.run([&] { server_.publish(s); });
   }
   drivers::ModbusPlcServer& raw() { return server_; }
+  std::uint64_t refused_connections() { return loop_.get([&] { return server_.refused_connections(); }); }
 
   std::atomic<int> commands{0};
   std::atomic<PackMlCommand> last_command{PackMlCommand::None};
@@ -162,8 +166,8 @@ TEST_CASE("PLC server: clients outside the allow-list are refused", "[drivers][p
   std::uint16_t words[1];
   // The TCP connection is accepted and closed at once; no request gets an answer.
   CHECK((!plc.connected() || modbus_read_registers(plc.raw(), 0, 1, words) == -1));
-  for (int i = 0; i < 100 && server.raw().refused_connections() == 0; ++i) std::this_thread::sleep_for(5ms);
-  CHECK(server.raw().refused_connections() == 1);
+  for (int i = 0; i < 100 && server.refused_connections() == 0; ++i) std::this_thread::sleep_for(5ms);
+  CHECK(server.refused_connections() == 1);
 }
 
 TEST_CASE("PLC server: a stale PLC heartbeat is a fault", "[drivers][plc]") {
@@ -353,7 +357,7 @@ TEST_CASE("PLC server: sessions beyond the cap are refused, the open ones keep b
   std::uint8_t answer[64];
   CHECK(raw_read(one_more, answer, sizeof answer) == 0);  // closed at once
   ::close(one_more);
-  CHECK(server.raw().refused_connections() == 1);
+  CHECK(server.refused_connections() == 1);
   const std::uint8_t request[12] = {0, 1, 0, 0, 0, 6, 0xFF, 3, 0, 100, 0, 1};
   REQUIRE(::send(open.front(), request, sizeof request, MSG_NOSIGNAL) == 12);
   CHECK(raw_read(open.front(), answer, sizeof answer) == 11);  // one register read

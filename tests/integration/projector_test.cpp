@@ -128,7 +128,7 @@ TEST_CASE("Projector: a dropped link blanks the projector, is a fault, and comes
   CHECK(r.error().status == FaultStatus::Disconnected);
   CHECK(cell.faults >= 1);
   // Reconnected by itself, blank, and the alignment must be checked again.
-  REQUIRE(eventually([&] { return cell.projector->statistics().reconnects == 1; }));
+  REQUIRE(eventually([&] { return cell.loop.get([&] { return cell.projector->statistics(); }).reconnects == 1; }));
   REQUIRE(cell.call([&](auto done) { cell.projector->activate(cell.soon(), done); }).ok());
   const auto unchecked = cell.point({6, 6, 0});
   REQUIRE_FALSE(unchecked.ok());

@@ -144,7 +144,7 @@ TEST_CASE("Robot link: a move sequence against the simulated KRC, pose live over
   CHECK(status.moves_received == 3);
   CHECK(status.moves_completed == 3);
   CHECK_FALSE(status.rsi_timed_out);
-  const auto stats = cell.robot->statistics();
+  const auto stats = cell.loop.get([&] { return cell.robot->statistics(); });
   CHECK(stats.moves_done == 3);
   CHECK(stats.rsi.packets > 20);
   CHECK(stats.rsi.answered > 20);
@@ -169,8 +169,8 @@ TEST_CASE("Robot link: in the server role a peer at another address than the rob
   RobotCell cell({}, config::RobotLinkConfig::EkiRole::Server, "127.0.0.2");
   // The simulated KRC connects from 127.0.0.1: never served, so configure times out.
   CHECK_FALSE(cell.configure().ok());
-  CHECK(cell.robot->statistics().eki_refused_peers >= 1);
-  CHECK(cell.robot->statistics().eki_connections == 0);
+  CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).eki_refused_peers >= 1);
+  CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).eki_connections == 0);
 }
 
 TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes back, the move is not repeated", "[robot]") {
@@ -186,7 +186,7 @@ TEST_CASE("Robot link: a disconnect mid-move is a typed error, the link comes ba
   CHECK(cell.faults >= 1);
   CHECK(cell.robot->state() == drivers::LifecycleState::Error);
   // The driver reconnects on its own; the sequencer configures and activates again.
-  REQUIRE(eventually([&] { return cell.robot->statistics().eki_connections == 2; }));
+  REQUIRE(eventually([&] { return cell.loop.get([&] { return cell.robot->statistics(); }).eki_connections == 2; }));
   REQUIRE(cell.configure().ok());
   REQUIRE(cell.activate().ok());
   REQUIRE(cell.move(pose(1000, 0, 1200)).ok());
@@ -202,8 +202,8 @@ TEST_CASE("Robot link: a KRC that answers nothing but garbage is lost to the hea
     // Three heartbeats without a readable message.
     REQUIRE(eventually([&] { return cell.faults >= 1; }, std::chrono::milliseconds(5 * cell.link.eki_heartbeat_ms)));
     CHECK(cell.last_fault_status == static_cast<int>(FaultStatus::Disconnected));
-    CHECK(cell.robot->statistics().heartbeat_timeouts == 1);
-    if (fault == sim::LinkFault::Garbage) CHECK(cell.robot->statistics().protocol_errors >= 2);
+    CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).heartbeat_timeouts == 1);
+    if (fault == sim::LinkFault::Garbage) CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).protocol_errors >= 2);
   }
 }
 
@@ -281,7 +281,7 @@ TEST_CASE("Robot link: late RSI answers stop the robot after the KRC's timeout c
   CHECK_FALSE(status.moving);
   // Our side sees the robot fall silent.
   CHECK(eventually([&] { return !cell.robot->rsi().robot_sending(); }));
-  CHECK(cell.robot->statistics().rsi.silences >= 1);
+  CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).rsi.silences >= 1);
 }
 
 TEST_CASE("Robot link: RSI corrections are clamped to the configured limits", "[robot]") {
@@ -292,7 +292,7 @@ TEST_CASE("Robot link: RSI corrections are clamped to the configured limits", "[
   REQUIRE(eventually([&] { return cell.simulator->status().last_correction_norm_mm > 0; }));
   CHECK(cell.simulator->status().last_correction_norm_mm == Approx(cell.link.rsi_max_correction_mm));
   CHECK(cell.simulator->status().rsi_answers > before);
-  CHECK(cell.robot->statistics().rsi.clamped_corrections == 1);
+  CHECK(cell.loop.get([&] { return cell.robot->statistics(); }).rsi.clamped_corrections == 1);
   CHECK(cell.robot->rsi().set_correction({0.1, 0, 0, 0, 0, 0}));  // within the limit: sent as asked
   REQUIRE(eventually([&] { return std::abs(cell.simulator->status().last_correction_norm_mm - 0.1) < 1e-9; }));
 }
@@ -316,8 +316,8 @@ TEST_CASE("Robot link: lost and garbled RSI packets are counted, never answered 
   simulation.faults.rsi_garble_every = 7;  // a cycle both dropped and garbled is dropped
   RobotCell cell(simulation);
   cell.bring_up();
-  REQUIRE(eventually([&] { return cell.robot->statistics().rsi.packets > 120; }));
-  const auto stats = cell.robot->statistics().rsi;
+  REQUIRE(eventually([&] { return cell.loop.get([&] { return cell.robot->statistics(); }).rsi.packets > 120; }));
+  const auto stats = cell.loop.get([&] { return cell.robot->statistics(); }).rsi;
   CHECK(stats.missed_cycles >= 10);  // every 10th IPOC never arrived
   CHECK(stats.parse_errors >= 10);   // every 7th was cut short
   CHECK(stats.answered <= stats.packets);

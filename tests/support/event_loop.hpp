@@ -37,6 +37,14 @@ class EventLoop {
     });
     done.get_future().get();
   }
+  // `f()` on the loop, its value here: what a driver keeps is read on its own
+  // thread, as the daemon reads it (ThreadSanitizer sees any other read as a race).
+  template <class F>
+  auto get(F&& f) {
+    std::promise<decltype(f())> value;
+    boost::asio::post(io_, [&] { value.set_value(f()); });
+    return value.get_future().get();
+  }
   // Drivers are destroyed only after their loop has stopped (as in the daemon).
   void stop() {
     work_.reset();

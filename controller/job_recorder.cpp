@@ -120,16 +120,17 @@ void StoreRecorder::persist(const sequencer::FieldResult& field, drivers::Comple
     return;
   }
   // Only once its files are synced is a field complete in the journal, on the loop.
-  auto complete = [this, files, summary = std::move(summary)](const std::string& error, drivers::Completion<> reply) {
+  auto complete = [this, files, summary = std::move(summary)](std::string error, drivers::Completion<> reply) {
     const int id = files->data.field_id;
+    if (error.empty()) {
+      try {
+        job_.field_complete(id, clock_.now(), summary);
+      } catch (const std::exception& e) {
+        error = e.what();
+      }
+    }
     if (!error.empty()) {
       reply(Fault{FaultSource::Storage, FaultStatus::DeviceFault, "field " + std::to_string(id) + " not stored: " + error});
-      return;
-    }
-    try {
-      job_.field_complete(id, clock_.now(), summary);
-    } catch (const std::exception& e) {
-      reply(Fault{FaultSource::Storage, FaultStatus::DeviceFault, "field " + std::to_string(id) + " not stored: " + e.what()});
       return;
     }
     if (options_.reconstruction != nullptr) options_.reconstruction->add_field(files->dir);

@@ -43,7 +43,6 @@ class HeartbeatWatch {
   bool passed_over_ = false;
 };
 
-
 // Lives on one event loop: call it from the loop's thread, and destroy it only
 // after that loop has stopped.
 class ModbusPlcServer final : public PlcLink {

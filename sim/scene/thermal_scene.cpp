@@ -434,9 +434,13 @@ SurfacePoint ThermalScene::nominal_surface_near(const Eigen::Vector3d& p) const 
   return surface;
 }
 
-Eigen::Vector3d ThermalScene::true_mark_point(const Eigen::Vector3d& commanded) const {
+bool ThermalScene::marks_leave_command() const {
   const config::SceneProjector& pr = scene_.projector;
-  if (!pr.pose_error && pr.pointing_jitter_mm == 0 && deviation_.none()) return commanded;
+  return pr.pose_error || pr.pointing_jitter_mm > 0 || !deviation_.none();
+}
+
+Eigen::Vector3d ThermalScene::true_mark_point(const Eigen::Vector3d& commanded) const {
+  if (!marks_leave_command()) return commanded;
   const SurfacePoint surface = nominal_surface_near(commanded);
   return hit_real_surface(projector_model_.beam_to(commanded), surface.point, surface.normal, deviation_).point;
 }
@@ -447,9 +451,8 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   MarkSpot spot;
   const SurfacePoint surface = nominal_surface_near(mark.point_in_part);
   const ProjectorModel::Beam beam = projector_model_.beam_to(mark.point_in_part);
-  spot.point = pr.pose_error || pr.pointing_jitter_mm > 0 || !deviation_.none()
-                   ? hit_real_surface(beam, surface.point, surface.normal, deviation_).point
-                   : mark.point_in_part;
+  spot.point = marks_leave_command() ? hit_real_surface(beam, surface.point, surface.normal, deviation_).point
+                                     : mark.point_in_part;
   // The tangent basis: t1 along the fibres, t2 across them.
   const Eigen::Vector3d n = surface.normal;
   Eigen::Vector3d fibre = m.fibre_direction_in_part - m.fibre_direction_in_part.dot(n) * n;

@@ -127,6 +127,9 @@ class ThermalScene {
   void update_lamps(Clock::time_point t, double power_pct);
   double warm_up(Clock::time_point t) const;       // W(t): sum of mean % * sqrt-time terms, s^0.5
   SurfacePoint nominal_surface_near(const Eigen::Vector3d& p) const;  // cached per commanded point
+  // A projector pose error, pointing jitter or a real surface off the mesh: marks do
+  // not land where they are commanded.
+  bool marks_leave_command() const;
   MarkSpot mark_spot(const LitMark& mark, double dwell_s) const;
   double hours_since_start(Clock::time_point t) const;
   Rigid3d camera_pose(Clock::time_point t) const;

@@ -35,25 +35,23 @@ Eigen::Vector3d point(const json& v, const std::string& where) {
   return {v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
 }
 
-// A figure of each field, where the report has it.
+// A field's figure `key`.`stat` (mean_mm, max_mm), where the field has it.
+std::optional<double> field_figure(const json& field, const char* key, const char* stat) {
+  if (!field.is_object() || !field.contains(key) || !field[key].is_object() || !field[key].contains(stat) ||
+      !field[key][stat].is_number()) {
+    return std::nullopt;
+  }
+  return field[key][stat].get<double>();
+}
+
+// The mean of `key` in each field, where the report has it.
 std::vector<double> field_figures(const json& fields, const char* key) {
   std::vector<double> out;
   if (!fields.is_array()) return out;
   for (const json& f : fields) {
-    if (f.is_object() && f.contains(key) && f[key].is_object() && f[key].contains("mean_mm") && f[key]["mean_mm"].is_number()) {
-      out.push_back(f[key]["mean_mm"].get<double>());
-    }
+    if (const auto mean = field_figure(f, key, "mean_mm")) out.push_back(*mean);
   }
   return out;
-}
-
-// The largest of `key`'s max_mm in a field, where the field has it.
-std::optional<double> field_max(const json& field, const char* key) {
-  if (!field.is_object() || !field.contains(key) || !field[key].is_object() || !field[key].contains("max_mm") ||
-      !field[key]["max_mm"].is_number()) {
-    return std::nullopt;
-  }
-  return field[key]["max_mm"].get<double>();
 }
 
 }  // namespace
@@ -159,9 +157,10 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   if (fields.is_array()) {
     for (const json& f : fields) {
       if (!f.is_object() || !f.contains("predicted_error_95_mm") || !f["predicted_error_95_mm"].is_number()) continue;
-      if (!f.contains("pose_error_mm") || !f["pose_error_mm"].is_object() || !f["pose_error_mm"].contains("max_mm")) continue;
+      const auto error = field_figure(f, "pose_error_mm", "max_mm");
+      if (!error) continue;
       ++budgeted;
-      within += f["pose_error_mm"]["max_mm"].get<double>() <= f["predicted_error_95_mm"].get<double>() ? 1 : 0;
+      within += *error <= f["predicted_error_95_mm"].get<double>() ? 1 : 0;
     }
   }
   grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
@@ -174,12 +173,12 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   if (fields.is_array()) {
     for (const json& f : fields) {
       if (f.is_object() && f.value("pose_method", "") == "robot") {
-        if (const auto e = field_max(f, "pose_error_mm")) {
+        if (const auto e = field_figure(f, "pose_error_mm", "max_mm")) {
           ++robot_method;
           robot_method_within += *e <= robot_bound ? 1 : 0;
         }
       }
-      if (const auto e = field_max(f, "robot_pose_error_mm")) {
+      if (const auto e = field_figure(f, "robot_pose_error_mm", "max_mm")) {
         ++robot_pose;
         robot_pose_within += *e <= robot_bound ? 1 : 0;
       }

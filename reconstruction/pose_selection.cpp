@@ -89,17 +89,28 @@ std::vector<Eigen::Vector3d> evaluation_points(const std::vector<Eigen::Vector3d
 }
 
 std::optional<float> reference_phase(cv::Mat& phase, const std::vector<VisibleVertex>& visible) {
+  constexpr auto kTwoPi = static_cast<float>(2 * std::numbers::pi);
   std::vector<float> samples;
+  double c = 0, s = 0;
   for (std::size_t i = 0; i < visible.size(); i += 7) {
-    const float p = sample_bilinear(phase, visible[i].u, visible[i].v);
-    if (std::isfinite(p)) samples.push_back(p);
+    const float p = sample_phase(phase, visible[i].u, visible[i].v);
+    if (!std::isfinite(p)) continue;
+    samples.push_back(p);
+    c += std::cos(p);
+    s += std::sin(p);
   }
   if (samples.empty()) return std::nullopt;
+  // A phase on a circle has no order: near +-pi a plain median of the samples lands
+  // between the two ends of the wrap, far from either. So the samples are first
+  // turned about their circular mean, where they lie well inside (-pi, pi], and the
+  // median (robust against the defects in view) is taken there.
+  const auto mean = static_cast<float>(std::atan2(s, c));
+  for (float& p : samples) p = std::remainder(p - mean, kTwoPi);
   std::nth_element(samples.begin(), samples.begin() + static_cast<std::ptrdiff_t>(samples.size() / 2), samples.end());
-  const float offset = samples[samples.size() / 2];
+  const float offset = std::remainder(mean + samples[samples.size() / 2], kTwoPi);
   cv::Mat referenced = phase - offset;
   for (int y = 0; y < referenced.rows; ++y) {
-    for (float& p : cv::Mat_<float>(referenced.row(y))) p = std::remainder(p, static_cast<float>(2 * std::numbers::pi));
+    for (float& p : cv::Mat_<float>(referenced.row(y))) p = std::remainder(p, kTwoPi);
   }
   phase = referenced;
   return offset;

@@ -57,8 +57,8 @@ PoseSelection select_pose(PoseMethod wanted, const CameraIntrinsics& intrinsics,
 std::vector<Eigen::Vector3d> evaluation_points(const std::vector<Eigen::Vector3d>& reference_points, const Mesh& mesh,
                                                const Rigid3d& cam_from_part);
 
-// Refers a field's phase image to its own sound area, the median over the part it
-// sees (every seventh visible vertex), wrapped to (-pi, pi]. Each lock-in run's
+// Refers a field's phase image to its own sound area, the circular median over the
+// part it sees (every seventh visible vertex), wrapped to (-pi, pi]. Each lock-in run's
 // phase reference carries its own timing error (tens of mrad per ms of lamp
 // latency at 0.4 Hz), which would otherwise show as a step at every field seam.
 // Returns the offset removed; nothing (the image unchanged) when no visible

@@ -38,10 +38,6 @@ float sample_bilinear(const cv::Mat& image, float u, float v) {
   return (1 - fv) * ((1 - fu) * r0[u0] + fu * r0[u0 + 1]) + fv * ((1 - fu) * r1[u0] + fu * r1[u0 + 1]);
 }
 
-namespace {
-
-// Phase sampled bilinearly, or as a unit vector where the four neighbours straddle
-// the wrap, so the interpolation never averages +pi and -pi into 0.
 float sample_phase(const cv::Mat& phase, float u, float v) {
   const int u0 = std::clamp(static_cast<int>(std::floor(u)), 0, phase.cols - 2);
   const int v0 = std::clamp(static_cast<int>(std::floor(v)), 0, phase.rows - 2);
@@ -58,6 +54,8 @@ float sample_phase(const cv::Mat& phase, float u, float v) {
   }
   return std::atan2(s, c);
 }
+
+namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 

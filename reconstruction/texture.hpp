@@ -81,6 +81,9 @@ class TexturedModel {
 
 // Bilinear sample of a CV_32FC1 image at a pixel (OpenCV convention).
 float sample_bilinear(const cv::Mat& image, float u, float v);
+// The same for a phase image (rad): as a unit vector where the four neighbours
+// straddle the wrap, so the interpolation never averages +pi and -pi into 0.
+float sample_phase(const cv::Mat& phase, float u, float v);
 
 // Thermo-tomography: one layer per frequency, the surface offset inward by the
 // thermal diffusion length mu = sqrt(alpha / (pi f)) along the vertex normals.

@@ -20,6 +20,7 @@
 
 #include <cerrno>
 #include <csignal>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <iostream>
@@ -333,6 +334,13 @@ void check_report(const Daemon& daemon, const json& job, const std::string& meth
   const json& report = job["report"];
   const json truth = grade(daemon.scene_file(), job);
   INFO(truth.dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
+  // First, so that a truncated log still shows them.
+  INFO("false positives: " + truth["false_positives"].dump());
+  if (const char* keep = std::getenv("THERMOCELL_E2E_KEEP"); keep != nullptr && !truth["false_positives"].empty()) {
+    fs::copy(job["dir"].get<std::string>(), fs::path(keep) / fs::path(job["dir"].get<std::string>()).filename(),
+             fs::copy_options::recursive);
+    std::ofstream(fs::path(keep) / (fs::path(job["dir"].get<std::string>()).filename().string() + ".log")) << daemon.log_tail();
+  }
   CHECK(truth["planted_expected"] == 2);
   CHECK(truth["planted_found"] == 2);
   CHECK(truth["false_positives"].empty());

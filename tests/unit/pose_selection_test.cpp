@@ -102,3 +102,25 @@ TEST_CASE("Pose selection: a field's phase is referred to the median of what it 
   cv::Mat empty(4, 4, CV_32FC1, cv::Scalar(std::nanf("")));
   CHECK_FALSE(reference_phase(empty, visible));
 }
+
+// The sound area's phase at the wrap, as a lock-in run's timing can put it: its
+// pixels alternate between just under +pi and just over -pi.
+TEST_CASE("Pose selection: a field whose phase lies across the wrap is referred to it, not to a point between", "[pose]") {
+  cv::Mat phase(40, 40, CV_32FC1);
+  for (int y = 0; y < phase.rows; ++y) {
+    for (int x = 0; x < phase.cols; ++x) phase.at<float>(y, x) = (x + y) % 2 == 0 ? 3.10f : -3.12f;
+  }
+  // A defect in view, 0.8 rad ahead of the sound area.
+  for (int y = 5; y < 15; ++y) {
+    for (int x = 5; x < 15; ++x) phase.at<float>(y, x) = static_cast<float>(std::remainder(3.10 + 0.8, 2 * M_PI));
+  }
+  std::vector<VisibleVertex> visible;  // between the pixels: every sample interpolated
+  for (std::uint32_t i = 0; i < 38 * 38; ++i) visible.push_back({i, static_cast<float>(i % 38) + 0.5f, static_cast<float>(i / 38) + 0.5f, 500, 1});
+  const auto offset = reference_phase(phase, visible);
+  REQUIRE(offset);
+  const double sound = std::atan2(std::sin(3.10) + std::sin(-3.12), std::cos(3.10) + std::cos(-3.12));
+  CHECK(std::abs(std::remainder(*offset - sound, 2 * M_PI)) < 0.02);
+  CHECK(std::abs(phase.at<float>(30, 30)) < 0.05);
+  CHECK(std::abs(phase.at<float>(30, 31)) < 0.05);
+  CHECK(phase.at<float>(10, 10) == Approx(0.8).margin(0.05));
+}

@@ -240,6 +240,11 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
     return refused(CommandResult::BlockedByInterlock, std::string(resumed ? "resume" : "Start") + " refused: " + *problem);
   }
 
+  std::erase_if(retired_, [](const auto& pool) { return pool->idle(); });
+  if (reconstruction_ && !reconstruction_->idle()) {
+    logging::get("controller")->warn("the last job's model is still being built; it goes on beside the new job");
+    retired_.push_back(std::move(reconstruction_));
+  }
   reconstruction_.reset();
   recorder_.reset();
   job_ = std::move(job);

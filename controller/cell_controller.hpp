@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -71,12 +72,15 @@ class CellController {
   bool heartbeat_warned_ = false;  // once per stale period of an idle cell
 
   // The job being run, or the last one; replaced by the next Start or resume.
-  // The reconstruction is destroyed first: it joins its workers, whose last task
-  // may still be writing for the recorder.
+  // The reconstruction is destroyed first: it joins its workers.
   std::optional<config::PlanConfig> plan_;
   std::unique_ptr<Job> job_;
   std::unique_ptr<StoreRecorder> recorder_;
   std::unique_ptr<ReconstructionPool> reconstruction_;
+  // Pools replaced while still building (a Completing timeout, then a new job): kept
+  // until they are idle, so that the loop never joins a model build. Their builds own
+  // what they use; their completions find their recorder gone and record nothing.
+  std::vector<std::unique_ptr<ReconstructionPool>> retired_;
 };
 
 }  // namespace thermocell::controller

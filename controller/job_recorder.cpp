@@ -158,33 +158,44 @@ void StoreRecorder::finish(drivers::Completion<> done) {
     done(drivers::Done{});
     return;
   }
-  // Everything the report needs from the loop's side is taken here, on the loop.
-  auto inputs = std::make_shared<ReportInputs>();
-  inputs->plan = options_.plan;
-  inputs->journal = job_.records();
-  if (options_.device_statistics) inputs->devices = options_.device_statistics();
-  inputs->truth = options_.truth;
+  // Everything the report needs from the loop's side is taken here, on the loop, and
+  // owned by the build's completion: after a Completing timeout a new job replaces
+  // this recorder, its job and the controller's plan while the build still runs.
+  struct Owned {
+    std::optional<config::PlanConfig> plan;
+    ReportInputs inputs;
+  };
+  auto owned = std::make_shared<Owned>();
+  if (options_.plan != nullptr) owned->plan = *options_.plan;
+  owned->inputs.plan = owned->plan ? &*owned->plan : nullptr;
+  owned->inputs.journal = job_.records();
+  if (options_.device_statistics) owned->inputs.devices = options_.device_statistics();
+  owned->inputs.truth = options_.truth;
   boost::asio::io_context& io = *options_.io;
   logging::get("controller")->info("job {}: measurement complete, waiting for the reconstruction of the last fields", job_.id());
   options_.reconstruction->finish(
-      job_.dir() / "model", [this, inputs, &io, done = std::move(done)](std::optional<ReconstructionSummary> summary, std::string error) {
-        // On a reconstruction worker.
+      job_.dir() / "model", [this, owned, &io, report_file = job_.dir() / "report.json", started = started_,
+                             alive = std::weak_ptr<char>(alive_), done = std::move(done)](std::optional<ReconstructionSummary> summary,
+                                                                                         std::string error) {
+        // On a reconstruction worker: nothing of the recorder's is touched here.
         std::optional<Fault> failure;
         int defects = 0;
         if (!summary) {
           failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, error};
         } else {
           try {
-            inputs->reconstruction = &*summary;
-            inputs->wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
-            const json report = build_report(*inputs);
+            owned->inputs.reconstruction = &*summary;
+            owned->inputs.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+            const json report = build_report(owned->inputs);
             defects = static_cast<int>(report["defects"].size());
-            write_atomically(job_.dir() / "report.json", report.dump(2) + "\n");
+            write_atomically(report_file, report.dump(2) + "\n");
           } catch (const std::exception& e) {
             failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
           }
         }
-        boost::asio::post(io, [this, failure, defects, done] {
+        boost::asio::post(io, [this, alive, failure, defects, done] {
+          // A recorder given up for a new job: its job stays resumable, the new one goes on.
+          if (!alive.lock()) return;
           if (failure) {
             done(*failure);
             return;

@@ -74,9 +74,9 @@ void ReconstructionPool::add_field(const fs::path& field_dir) {
   });
 }
 
-std::size_t ReconstructionPool::fields_reconstructed() const {
+bool ReconstructionPool::idle() const {
   const std::lock_guard lock(mutex_);
-  return fields_.size();
+  return pending_ == 0 && !building_;
 }
 
 // One field, read back from its folder: the pose the plan asks for (or the robot's,
@@ -139,6 +139,7 @@ void ReconstructionPool::reconstruct(const fs::path& dir) {
   r.seconds = seconds_since(start);
   const std::lock_guard lock(mutex_);
   fields_[r.field_id] = std::move(r);
+  reconstructed_.store(fields_.size(), std::memory_order_relaxed);
 }
 
 json ReconstructionPool::pose_document(const FieldReconstruction& r, const ViewCamera& camera) {
@@ -175,8 +176,11 @@ void ReconstructionPool::finish(const fs::path& model_dir,
   auto run = [this, model_dir, done = std::move(done)] {
     lower_worker_priority();
     build(model_dir, done);
+    const std::lock_guard lock(mutex_);
+    building_ = false;
   };
   const std::lock_guard lock(mutex_);
+  building_ = true;
   if (pending_ == 0) {
     boost::asio::post(pool_, std::move(run));
   } else {

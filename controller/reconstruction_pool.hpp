@@ -2,6 +2,7 @@
 
 #include <boost/asio/thread_pool.hpp>
 
+#include <atomic>
 #include <condition_variable>
 #include <filesystem>
 #include <functional>
@@ -86,7 +87,10 @@ class ReconstructionPool {
   // on a worker thread with the summary, or with the error text.
   void finish(const std::filesystem::path& model_dir,
               std::function<void(std::optional<ReconstructionSummary>, std::string error)> done);
-  std::size_t fields_reconstructed() const;
+  // Without the lock, which the model build holds for seconds: the loop's status asks.
+  std::size_t fields_reconstructed() const { return reconstructed_.load(std::memory_order_relaxed); }
+  // No field queued and no build running: destroying the pool then waits for nothing.
+  bool idle() const;
 
  private:
   void reconstruct(const std::filesystem::path& field_dir);
@@ -106,6 +110,8 @@ class ReconstructionPool {
   std::map<int, FieldReconstruction> fields_;
   std::size_t pending_ = 0;
   std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0
+  bool building_ = false;             // under mutex_: from finish() until its `done` returned
+  std::atomic<std::size_t> reconstructed_{0};
   boost::asio::thread_pool pool_;
 };
 

@@ -3,9 +3,12 @@
 // fields back, and the journal is what a resume starts from.
 #include <catch2/catch.hpp>
 
+#include <boost/asio/io_context.hpp>
+
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "config/part_mesh.hpp"
 #include "controller/job_recorder.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/frames.hpp"
@@ -88,4 +91,42 @@ TEST_CASE("Job run: a sequencer job stored field by field, readable by the textu
   const auto jobs = store.list();
   REQUIRE(jobs.size() == 1);
   CHECK_FALSE(jobs[0].resumable);
+}
+
+// A Completing timeout, then a new job: the controller replaces the recorder (and
+// its job and plan) while the old model still builds. The build's completion must
+// find nothing of the recorder's and record nothing; a recorder kept gets it.
+TEST_CASE("Job run: a recorder given up while its model builds is not reached by the build", "[jobs]") {
+  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
+  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
+  SteadyClock clock;
+  test::TempDir dir;
+  controller::JobStore store(dir.path() / "jobs");
+  boost::asio::io_context io;  // run only after the recorder is gone
+  for (const bool kept : {false, true}) {
+    INFO((kept ? "recorder kept" : "recorder given up"));
+    auto pool = std::make_unique<controller::ReconstructionPool>(plan, config::build_part_mesh(plan.part), intrinsics, 1);
+    auto job = std::make_unique<controller::Job>(
+        store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), kept ? 1797163201 : 1797163200));
+    const fs::path job_dir = job->dir();
+    controller::RecorderOptions options;
+    options.intrinsics = intrinsics;
+    options.reconstruction = pool.get();
+    options.plan = &plan;
+    options.io = &io;
+    auto recorder = std::make_unique<controller::StoreRecorder>(*job, clock, options);
+    int completions = 0;
+    recorder->finish([&](drivers::Result<>) { ++completions; });
+    if (!kept) {
+      recorder.reset();
+      job.reset();
+    }
+    pool.reset();  // joins the build, whose completion is now queued on the loop
+    io.restart();
+    io.run();
+    CHECK(completions == (kept ? 1 : 0));
+    // The build itself ran to its end either way: the job's folder has its report.
+    CHECK(fs::exists(job_dir / "report.json"));
+  }
 }

@@ -53,6 +53,7 @@ struct Options {
   fs::path cell;
   fs::path daemon;
   fs::path work;
+  double vertex_spacing_mm = 0;  // the plans' part meshes at this spacing (0: as the plans say)
 };
 
 // ---- the daemon ----
@@ -156,15 +157,22 @@ class StatusPinger {
     stop_ = true;
     thread_.join();
   }
-  // The p99 since the last call, in ms, and the number of requests that failed.
-  std::pair<double, int> take() {
+  struct Figures {
+    double p99_ms = NAN, max_ms = NAN;
+    int failed = 0;  // requests without an answer (a restart in progress)
+  };
+  // The round trips since the last call.
+  Figures take() {
     const std::lock_guard lock(mutex_);
     std::vector<double> t;
     t.swap(times_ms_);
-    const int failed = std::exchange(failed_, 0);
-    if (t.empty()) return {NAN, failed};
+    Figures f;
+    f.failed = std::exchange(failed_, 0);
+    if (t.empty()) return f;
     std::sort(t.begin(), t.end());
-    return {t[std::min(t.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(t.size()))) - 1)], failed};
+    f.p99_ms = t[std::min(t.size() - 1, static_cast<std::size_t>(std::ceil(0.99 * static_cast<double>(t.size()))) - 1)];
+    f.max_ms = t.back();
+    return f;
   }
 
  private:
@@ -199,8 +207,10 @@ class StatusPinger {
 // ---- the cell copy ----
 
 // The cell file with its paths made absolute (they were relative to its folder),
-// ports moved by +1000 and the jobs in `work`.
-fs::path write_cell(const fs::path& cell, const fs::path& work) {
+// ports moved by +1000 and the jobs in `work`. With `vertex_spacing_mm`, each plan
+// is copied into `work` with its part meshed at that spacing: the demo panel at
+// 0.56 mm has the 1.6 M vertices of the thesis' fuselage panel (ARCHITECTURE.md).
+fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_spacing_mm) {
   YAML::Node root = YAML::LoadFile(cell.string());
   const fs::path dir = fs::absolute(cell).parent_path();
   const auto absolute = [&](YAML::Node node) {
@@ -215,7 +225,15 @@ fs::path write_cell(const fs::path& cell, const fs::path& work) {
   absolute(root["calibration"]["intrinsics"]);
   absolute(root["calibration"]["hand_eye"]);
   absolute(root["simulation"]["scene"]);
-  for (YAML::Node plan : root["plans"]) absolute(plan["file"]);
+  for (YAML::Node plan : root["plans"]) {
+    absolute(plan["file"]);
+    if (vertex_spacing_mm <= 0) continue;
+    YAML::Node plan_file = YAML::LoadFile(plan["file"].as<std::string>());
+    plan_file["part"]["surface"]["vertex_spacing_mm"] = vertex_spacing_mm;
+    const fs::path copy = work / ("plan-" + plan["number"].as<std::string>() + ".yaml");
+    std::ofstream(copy) << YAML::Dump(plan_file) << "\n";
+    plan["file"] = copy.string();
+  }
   root["storage"]["jobs_root"] = (work / "jobs").string();
   root["name"] = root["name"].as<std::string>() + "-soak";
   const fs::path out = work / "cell.yaml";
@@ -232,6 +250,8 @@ struct JobResult {
   int resumes = 0;
   double wall_s = 0;
   json defects;
+  json vertices;     // the model's, from the report
+  json model_build_s;
 };
 
 json must(Daemon& d, const json& request) {
@@ -304,6 +324,8 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
   }
   const json job = must(d, {{"command", "job"}, {"job", r.id}});
   r.defects = job["report"]["defects"];
+  r.vertices = job["report"].value("coverage", json::object()).value("vertices", json(nullptr));
+  r.model_build_s = job["report"].value("timings", json::object()).value("model_build_s", json(nullptr));
   r.outcome = r.resumes == 0 ? "complete" : "complete after " + std::to_string(r.resumes) + " resume(s)";
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   return r;
@@ -328,6 +350,9 @@ bool same_defects(const json& reference, const json& defects) {
 
 double growth_pct(double warm, double last) { return warm > 0 ? 100 * (last - warm) / warm : 0; }
 
+// A figure in ms to 0.1 ms, or null when nothing was measured.
+json figure(double ms) { return std::isfinite(ms) ? json(std::round(ms * 10) / 10) : json(nullptr); }
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -342,12 +367,14 @@ int main(int argc, char** argv) {
   app.add_option("--cell", o.cell, "the cell file (its ports are moved by +1000)")->check(CLI::ExistingFile);
   app.add_option("--daemon", o.daemon, "the thermocelld binary")->check(CLI::ExistingFile);
   app.add_option("--work", o.work, "folder for the cell copy, the jobs and the log (emptied first)");
+  app.add_option("--vertex-spacing", o.vertex_spacing_mm, "mesh the plans' parts at this spacing, mm (0.56: 1.6 M vertices)")
+      ->check(CLI::Range(0.1, 100.0));
   CLI11_PARSE(app, argc, argv);
 
   try {
     fs::remove_all(o.work);
     fs::create_directories(o.work);
-    const fs::path cell = write_cell(o.cell, o.work);
+    const fs::path cell = write_cell(o.cell, o.work, o.vertex_spacing_mm);
     Daemon daemon(o.daemon, cell, o.work / "thermocelld.sock", o.work / "thermocelld.log");
     daemon.start();
     std::mt19937 rng(o.seed);
@@ -359,7 +386,7 @@ int main(int argc, char** argv) {
     };
     std::vector<Sample> samples;
     int failures = 0, mismatches = 0;
-    double worst_p99 = 0;
+    double worst_p99 = 0, worst_max = 0;
     for (int i = 0; i < o.jobs; ++i) {
       JobResult r;
       try {
@@ -367,14 +394,15 @@ int main(int argc, char** argv) {
       } catch (const std::exception& e) {
         r.outcome = std::string("failed: ") + e.what();
       }
-      const auto [p99, failed_pings] = pinger.take();
+      const StatusPinger::Figures round_trip = pinger.take();
       const ProcessFigures p = process_figures(daemon.pid());
       samples.push_back({p, daemon.pid()});
       if (i == 0) reference = r.defects;
       const bool same = r.outcome.rfind("complete", 0) == 0 && same_defects(reference, r.defects);
       failures += r.outcome.rfind("complete", 0) == 0 ? 0 : 1;
       mismatches += same ? 0 : 1;
-      if (std::isfinite(p99)) worst_p99 = std::max(worst_p99, p99);
+      if (std::isfinite(round_trip.p99_ms)) worst_p99 = std::max(worst_p99, round_trip.p99_ms);
+      if (std::isfinite(round_trip.max_ms)) worst_max = std::max(worst_max, round_trip.max_ms);
       std::cout << json{{"bench", "soak"},
                         {"job", i + 1},
                         {"id", r.id},
@@ -383,11 +411,14 @@ int main(int argc, char** argv) {
                         {"wall_s", std::round(r.wall_s * 10) / 10},
                         {"defects", r.defects.is_array() ? r.defects.size() : 0},
                         {"same_defects_as_job_1", same},
+                        {"vertices", r.vertices},
+                        {"model_build_s", r.model_build_s},
                         {"rss_mb", std::round(p.rss_mb * 10) / 10},
                         {"descriptors", p.descriptors},
                         {"threads", p.threads},
-                        {"status_p99_ms", std::isfinite(p99) ? json(std::round(p99 * 10) / 10) : json(nullptr)},
-                        {"status_failed", failed_pings}}
+                        {"status_p99_ms", figure(round_trip.p99_ms)},
+                        {"status_max_ms", figure(round_trip.max_ms)},
+                        {"status_failed", round_trip.failed}}
                        .dump()
                 << std::endl;
     }
@@ -402,6 +433,7 @@ int main(int argc, char** argv) {
     }
     json summary = {{"bench", "soak"}, {"jobs", o.jobs}, {"seed", o.seed}, {"failed_jobs", failures},
                     {"jobs_with_other_defects", mismatches}, {"worst_status_p99_ms", std::round(worst_p99 * 10) / 10},
+                    {"worst_status_max_ms", std::round(worst_max * 10) / 10}, {"vertex_spacing_mm", o.vertex_spacing_mm},
                     {"longest_process_jobs", best_length}};
     if (best_length >= 4) {
       const ProcessFigures& warm = samples[best_begin + 2].process;

@@ -1,5 +1,7 @@
 #include "controller/cell_controller.hpp"
 
+#include <boost/asio/post.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <ctime>
@@ -249,8 +251,15 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
   recorder_.reset();
   job_ = std::move(job);
   plan_ = plan;
-  reconstruction_ = std::make_unique<ReconstructionPool>(*plan_, config::build_part_mesh(plan_->part), cell_.calibration.intrinsics,
-                                                     worker_threads());
+  // The part is meshed on a worker: the loop goes on, and a part that cannot be
+  // meshed (a corrupt mesh file) aborts the job as soon as it is known.
+  reconstruction_ = std::make_unique<ReconstructionPool>(
+      *plan_, [part = plan_->part] { return config::build_part_mesh(part); }, cell_.calibration.intrinsics, worker_threads(),
+      [this, id = job_->id()](const std::string& reason) {
+        boost::asio::post(io_, [this, id, reason] {
+          if (job_ && job_->id() == id) sequencer_.fault(Fault{FaultSource::Reconstruction, FaultStatus::Refused, reason});
+        });
+      });
   RecorderOptions options;
   options.intrinsics = cell_.calibration.intrinsics;
   options.reconstruction = reconstruction_.get();

@@ -42,18 +42,36 @@ double seconds_since(std::chrono::steady_clock::time_point start) {
 
 json to_json(const MappingError& e) { return {{"mean_mm", e.mean_mm}, {"max_mm", e.max_mm}}; }
 
-ReconstructionPool::ReconstructionPool(const config::PlanConfig& plan, Mesh mesh, CameraIntrinsics intrinsics, int threads)
+ReconstructionPool::ReconstructionPool(const config::PlanConfig& plan, std::function<Mesh()> make_mesh, CameraIntrinsics intrinsics,
+                                       int threads, std::function<void(const std::string&)> on_mesh_failure)
     : plan_(plan),
-      mesh_(std::move(mesh)),
-      index_(mesh_),
       intrinsics_(std::move(intrinsics)),
       frequencies_([&] {
         std::vector<double> f;
         for (const auto& step : plan.lockin) f.push_back(step.frequency_hz);
         return f;
       }()),
-      model_(mesh_, frequencies_, StitchPolicy::BestView),
-      pool_(static_cast<std::size_t>(std::max(1, threads))) {}
+      pool_(static_cast<std::size_t>(std::max(1, threads))) {
+  auto built = std::make_shared<std::promise<void>>();
+  surface_ready_ = built->get_future().share();
+  boost::asio::post(pool_, [this, built, make_mesh = std::move(make_mesh), on_mesh_failure = std::move(on_mesh_failure)] {
+    lower_worker_priority();
+    try {
+      surface_ = std::make_unique<Surface>(make_mesh(), frequencies_);
+      built->set_value();
+    } catch (const std::exception& e) {
+      const std::string reason = std::string("the part could not be meshed: ") + e.what();
+      logging::get("reconstruction")->error("{}; the fields are measured and kept, no model can be built", reason);
+      built->set_exception(std::make_exception_ptr(std::runtime_error(reason)));
+      if (on_mesh_failure) on_mesh_failure(reason);
+    }
+  });
+}
+
+ReconstructionPool::Surface& ReconstructionPool::surface() {
+  surface_ready_.get();
+  return *surface_;
+}
 
 ReconstructionPool::~ReconstructionPool() { pool_.join(); }
 
@@ -110,7 +128,7 @@ void ReconstructionPool::reconstruct(const fs::path& dir) {
         if (f.id == r.field_id) reference_points = f.reference_points_in_part;
       }
     }
-    reference_points = evaluation_points(reference_points, mesh_, r.cam_from_part_robot);
+    reference_points = evaluation_points(reference_points, surface().mesh, r.cam_from_part_robot);
     if (const auto truth = read_truth(dir)) {
       r.error_vs_truth = mapping_error(*truth, r.cam_from_part, reference_points);
       r.robot_vs_truth = mapping_error(*truth, r.cam_from_part_robot, reference_points);
@@ -157,7 +175,8 @@ json ReconstructionPool::pose_document(const FieldReconstruction& r, const ViewC
 
 void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, FieldReconstruction& r) {
   FieldData data = read_field(dir);
-  FieldProjector projector(mesh_, index_);
+  Surface& part = surface();
+  FieldProjector projector(part.mesh, part.index);
   const auto visible = projector.visible_vertices(camera);
   r.visible_vertices = visible.size();
   // Stitched with each field's phase referred to its own sound area; the files keep the raw phase.
@@ -166,7 +185,7 @@ void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, 
   }
   {
     const std::lock_guard lock(mutex_);
-    model_.add_field(data, visible);
+    part.model.add_field(data, visible);
   }
   r.ok = true;
 }
@@ -193,15 +212,16 @@ void ReconstructionPool::build(const fs::path& model_dir,
   const auto start = std::chrono::steady_clock::now();
   ReconstructionSummary summary;
   try {
+    Surface& part = surface();
     const std::lock_guard lock(mutex_);
     for (const auto& [id, f] : fields_) summary.fields.push_back(f);
-    model_.finish();
-    summary.layers = build_tomography(mesh_, model_, plan_.diffusivity_mm2_s);
-    const auto areas = vertex_areas(mesh_);
-    summary.defects =
-        detect_defects(mesh_, vertex_adjacency(mesh_), areas, model_, summary.layers, {}, &summary.layer_threshold_rad);
-    summary.coverage = model_.coverage(areas);
-    const ModelFiles files = write_model(model_dir, mesh_, model_, summary.layers);
+    part.model.finish();
+    summary.layers = build_tomography(part.mesh, part.model, plan_.diffusivity_mm2_s);
+    const auto areas = vertex_areas(part.mesh);
+    summary.defects = detect_defects(part.mesh, vertex_adjacency(part.mesh), areas, part.model, summary.layers, {},
+                                     &summary.layer_threshold_rad);
+    summary.coverage = part.model.coverage(areas);
+    const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers);
     summary.files = files.layers;
     summary.files.push_back(files.vrml);
     summary.files.push_back(files.glb);

@@ -6,6 +6,7 @@
 #include <condition_variable>
 #include <filesystem>
 #include <functional>
+#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -74,8 +75,13 @@ struct ReconstructionSummary {
 
 class ReconstructionPool {
  public:
-  // `mesh`: the part's surface in part coordinates; `threads` workers.
-  ReconstructionPool(const config::PlanConfig& plan, Mesh mesh, CameraIntrinsics intrinsics, int threads);
+  // `make_mesh`: the part's surface in part coordinates, built on the first worker
+  // (0.8 s for the 1.6 M vertices of a fuselage panel, longer from a file: the event
+  // loop must not wait for it); every task waits for it. If it throws,
+  // `on_mesh_failure` runs on that worker with the reason, and every field and the
+  // model fail with it, their measured data kept. `threads` workers.
+  ReconstructionPool(const config::PlanConfig& plan, std::function<Mesh()> make_mesh, CameraIntrinsics intrinsics, int threads,
+                     std::function<void(const std::string&)> on_mesh_failure = nullptr);
   ~ReconstructionPool();
   ReconstructionPool(const ReconstructionPool&) = delete;
   ReconstructionPool& operator=(const ReconstructionPool&) = delete;
@@ -99,14 +105,23 @@ class ReconstructionPool {
   void build(const std::filesystem::path& model_dir,
              const std::function<void(std::optional<ReconstructionSummary>, std::string)>& done);
 
+  struct Surface {
+    Surface(Mesh m, const std::vector<double>& frequencies)
+        : mesh(std::move(m)), index(mesh), model(mesh, frequencies, StitchPolicy::BestView) {}
+    Mesh mesh;
+    MeshIndex index;
+    TexturedModel model;  // under mutex_
+  };
+  // Waits for the mesh; throws its error.
+  Surface& surface();
+
   config::PlanConfig plan_;
-  Mesh mesh_;
-  MeshIndex index_;
   CameraIntrinsics intrinsics_;
   std::vector<double> frequencies_;
+  std::unique_ptr<Surface> surface_;  // set once by the first task, before surface_ready_
+  std::shared_future<void> surface_ready_;
 
   mutable std::mutex mutex_;
-  TexturedModel model_;  // under mutex_
   std::map<int, FieldReconstruction> fields_;
   std::size_t pending_ = 0;
   std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0

@@ -6,6 +6,8 @@
 #include <boost/asio/io_context.hpp>
 
 #include <fstream>
+#include <future>
+#include <thread>
 #include <nlohmann/json.hpp>
 
 #include "config/part_mesh.hpp"
@@ -106,7 +108,7 @@ TEST_CASE("Job run: a recorder given up while its model builds is not reached by
   boost::asio::io_context io;  // run only after the recorder is gone
   for (const bool kept : {false, true}) {
     INFO((kept ? "recorder kept" : "recorder given up"));
-    auto pool = std::make_unique<controller::ReconstructionPool>(plan, config::build_part_mesh(plan.part), intrinsics, 1);
+    auto pool = std::make_unique<controller::ReconstructionPool>(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
     auto job = std::make_unique<controller::Job>(
         store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), kept ? 1797163201 : 1797163200));
     const fs::path job_dir = job->dir();
@@ -129,4 +131,30 @@ TEST_CASE("Job run: a recorder given up while its model builds is not reached by
     // The build itself ran to its end either way: the job's folder has its report.
     CHECK(fs::exists(job_dir / "report.json"));
   }
+}
+
+// The part is meshed on a worker, not on the loop that asks for the pool: a mesh
+// that cannot be built is reported from there, and the model's build fails with it.
+TEST_CASE("Job run: a part that cannot be meshed is reported by the pool, and no model is built", "[jobs]") {
+  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
+  const std::thread::id caller = std::this_thread::get_id();
+  std::promise<std::pair<std::string, std::thread::id>> reported;
+  controller::ReconstructionPool pool(
+      plan, []() -> Mesh { throw std::runtime_error("part.stl: triangle 7 of 12 truncated"); },
+      test::plate_scene().camera.true_intrinsics, 2,
+      [&](const std::string& reason) { reported.set_value({reason, std::this_thread::get_id()}); });
+  auto report = reported.get_future();
+  REQUIRE(report.wait_for(5s) == std::future_status::ready);
+  const auto [reason, thread] = report.get();
+  CHECK_THAT(reason, Catch::Contains("could not be meshed") && Catch::Contains("part.stl: triangle 7 of 12 truncated"));
+  CHECK(thread != caller);
+
+  test::TempDir dir;
+  std::promise<std::string> built;
+  pool.finish(dir.path() / "model", [&](std::optional<controller::ReconstructionSummary> summary, std::string error) {
+    built.set_value(summary ? std::string("built") : error);
+  });
+  auto outcome = built.get_future();
+  REQUIRE(outcome.wait_for(5s) == std::future_status::ready);
+  CHECK_THAT(outcome.get(), Catch::Contains("part.stl: triangle 7 of 12 truncated"));
 }

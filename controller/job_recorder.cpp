@@ -176,19 +176,21 @@ void StoreRecorder::finish(drivers::Completion<> done) {
   options_.reconstruction->finish(
       job_.dir() / "model", [this, owned, &io, report_file = job_.dir() / "report.json", started = started_,
                              alive = std::weak_ptr<char>(alive_), done = std::move(done)](std::optional<ReconstructionSummary> summary,
-                                                                                         std::string error) {
+                                                                                         std::optional<Fault> failure) {
         // On a reconstruction worker: nothing of the recorder's is touched here.
-        std::optional<Fault> failure;
         int defects = 0;
-        if (!summary) {
-          failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, error};
-        } else {
+        if (summary) {
+          json report;
           try {
             owned->inputs.reconstruction = &*summary;
             owned->inputs.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-            const json report = build_report(owned->inputs);
+            report = build_report(owned->inputs);
             defects = static_cast<int>(report["defects"].size());
-            write_atomically(report_file, report.dump(2) + "\n");
+          } catch (const std::exception& e) {
+            failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the report could not be built: ") + e.what()};
+          }
+          try {
+            if (!failure) write_atomically(report_file, report.dump(2) + "\n");
           } catch (const std::exception& e) {
             failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
           }

@@ -191,7 +191,7 @@ void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, 
 }
 
 void ReconstructionPool::finish(const fs::path& model_dir,
-                            std::function<void(std::optional<ReconstructionSummary>, std::string)> done) {
+                            BuildDone done) {
   auto run = [this, model_dir, done = std::move(done)] {
     lower_worker_priority();
     build(model_dir, done);
@@ -207,21 +207,26 @@ void ReconstructionPool::finish(const fs::path& model_dir,
   }
 }
 
-void ReconstructionPool::build(const fs::path& model_dir,
-                           const std::function<void(std::optional<ReconstructionSummary>, std::string)>& done) {
+void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done) {
   const auto start = std::chrono::steady_clock::now();
   ReconstructionSummary summary;
+  const std::lock_guard lock(mutex_);
+  Surface* part = nullptr;
   try {
-    Surface& part = surface();
-    const std::lock_guard lock(mutex_);
+    part = &surface();
     for (const auto& [id, f] : fields_) summary.fields.push_back(f);
-    part.model.finish();
-    summary.layers = build_tomography(part.mesh, part.model, plan_.diffusivity_mm2_s);
-    const auto areas = vertex_areas(part.mesh);
-    summary.defects = detect_defects(part.mesh, vertex_adjacency(part.mesh), areas, part.model, summary.layers, {},
+    part->model.finish();
+    summary.layers = build_tomography(part->mesh, part->model, plan_.diffusivity_mm2_s);
+    const auto areas = vertex_areas(part->mesh);
+    summary.defects = detect_defects(part->mesh, vertex_adjacency(part->mesh), areas, part->model, summary.layers, {},
                                      &summary.layer_threshold_rad);
-    summary.coverage = part.model.coverage(areas);
-    const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers);
+    summary.coverage = part->model.coverage(areas);
+  } catch (const std::exception& e) {
+    done(std::nullopt, Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the model could not be built: ") + e.what()});
+    return;
+  }
+  try {
+    const ModelFiles files = write_model(model_dir, part->mesh, part->model, summary.layers);
     summary.files = files.layers;
     summary.files.push_back(files.vrml);
     summary.files.push_back(files.glb);
@@ -229,11 +234,11 @@ void ReconstructionPool::build(const fs::path& model_dir,
     for (const auto& f : summary.files) sync_path(f);
     sync_path(model_dir);
   } catch (const std::exception& e) {
-    done(std::nullopt, std::string("the model could not be built: ") + e.what());
+    done(std::nullopt, Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("the model was not written: ") + e.what()});
     return;
   }
   summary.finish_seconds = seconds_since(start);
-  done(std::move(summary), "");
+  done(std::move(summary), std::nullopt);
 }
 
 }  // namespace thermocell::controller

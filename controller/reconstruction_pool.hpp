@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "config/plan.hpp"
+#include "core/fault.hpp"
 #include "reconstruction/camera.hpp"
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/pnp.hpp"
@@ -88,11 +89,14 @@ class ReconstructionPool {
 
   // Queues the field folder; returns at once.
   void add_field(const std::filesystem::path& field_dir);
+  // The summary, or why there is none: a Storage fault when the model's files could
+  // not be written (a full disk: resume once there is space), a Reconstruction fault
+  // when it could not be computed.
+  using BuildDone = std::function<void(std::optional<ReconstructionSummary>, std::optional<Fault>)>;
   // After the last add_field: waits for the fields on the workers, then builds the
   // layers, detects the defects and writes the model into `model_dir`. `done` runs
-  // on a worker thread with the summary, or with the error text.
-  void finish(const std::filesystem::path& model_dir,
-              std::function<void(std::optional<ReconstructionSummary>, std::string error)> done);
+  // on a worker thread.
+  void finish(const std::filesystem::path& model_dir, BuildDone done);
   // Without the lock, which the model build holds for seconds: the loop's status asks.
   std::size_t fields_reconstructed() const { return reconstructed_.load(std::memory_order_relaxed); }
   // No field queued and no build running: destroying the pool then waits for nothing.
@@ -102,8 +106,7 @@ class ReconstructionPool {
   void reconstruct(const std::filesystem::path& field_dir);
   static nlohmann::json pose_document(const FieldReconstruction& r, const ViewCamera& camera);
   void texture(const std::filesystem::path& field_dir, const ViewCamera& camera, FieldReconstruction& r);
-  void build(const std::filesystem::path& model_dir,
-             const std::function<void(std::optional<ReconstructionSummary>, std::string)>& done);
+  void build(const std::filesystem::path& model_dir, const BuildDone& done);
 
   struct Surface {
     Surface(Mesh m, const std::vector<double>& frequencies)

@@ -38,14 +38,19 @@ void write_atomically(const fs::path& path, std::string_view content) {
   const fs::path temporary = path.string() + ".tmp";
   const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) fail_file(temporary, "cannot create");
+  // A temporary left by a failed write would hold the space a resume needs.
   try {
     write_all(fd, content, temporary);
   } catch (...) {
     ::close(fd);
+    ::unlink(temporary.c_str());
     throw;
   }
   if (::fsync(fd) != 0) {
+    const int reason = errno;
     ::close(fd);
+    ::unlink(temporary.c_str());
+    errno = reason;
     fail_file(temporary, "fsync failed");
   }
   ::close(fd);

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/durable_file.hpp"
+
 namespace thermocell {
 namespace fs = std::filesystem;
 
@@ -368,18 +370,14 @@ Rgb ColorMap::operator()(float value) const {
 
 namespace {
 
-// Writes to a temporary name and renames: a crash never leaves half a model.
+// Composed in memory, then through the job directory's write_atomically: a crash
+// never leaves half a model, and a full disk is a StorageError naming the file and
+// the system's reason.
 template <class Body>
-void write_atomically(const fs::path& file, Body&& body) {
-  const fs::path temporary = file.string() + ".tmp";
-  {
-    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-    if (!out) fail(temporary, "cannot create the file");
-    body(out);
-    out.flush();
-    if (!out) fail(temporary, "writing failed (disk full?)");
-  }
-  fs::rename(temporary, file);
+void write_model_file(const fs::path& file, Body&& body) {
+  std::ostringstream out(std::ios::binary);
+  body(out);
+  thermocell::write_atomically(file, std::move(out).str());
 }
 
 }  // namespace
@@ -387,7 +385,7 @@ void write_atomically(const fs::path& file, Body&& body) {
 void write_ply(const fs::path& file, const Mesh& mesh, const std::vector<Eigen::Vector3f>& positions,
                const std::map<std::string, std::vector<float>>& scalars, const std::vector<Rgb>& colors,
                const std::vector<std::string>& comments) {
-  write_atomically(file, [&](std::ofstream& out) {
+  write_model_file(file, [&](std::ostream& out) {
     out << "ply\nformat binary_little_endian 1.0\n";
     for (const auto& c : comments) out << "comment " << c << "\n";
     out << "element vertex " << positions.size() << "\n";
@@ -412,7 +410,7 @@ void write_ply(const fs::path& file, const Mesh& mesh, const std::vector<Eigen::
 }
 
 void write_vrml(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers) {
-  write_atomically(file, [&](std::ofstream& out) {
+  write_model_file(file, [&](std::ostream& out) {
     out << "#VRML V2.0 utf8\n";
     out.setf(std::ios::fixed);
     out.precision(4);
@@ -492,7 +490,7 @@ void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportL
   gltf["buffers"] = {{{"byteLength", bin.size()}}};
   std::string json = gltf.dump();
   while (json.size() % 4 != 0) json.push_back(' ');
-  write_atomically(file, [&](std::ofstream& out) {
+  write_model_file(file, [&](std::ostream& out) {
     const auto u32 = [&out](std::uint32_t v) { out.write(reinterpret_cast<const char*>(&v), 4); };
     u32(0x46546C67);  // "glTF"
     u32(2);

@@ -21,6 +21,7 @@
 #include "tests/support/field_render.hpp"
 #include "tests/support/plate_scene.hpp"
 #include "tests/support/scene_devices.hpp"
+#include "tests/support/small_filesystem.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
@@ -151,10 +152,66 @@ TEST_CASE("Job run: a part that cannot be meshed is reported by the pool, and no
 
   test::TempDir dir;
   std::promise<std::string> built;
-  pool.finish(dir.path() / "model", [&](std::optional<controller::ReconstructionSummary> summary, std::string error) {
-    built.set_value(summary ? std::string("built") : error);
+  pool.finish(dir.path() / "model", [&](std::optional<controller::ReconstructionSummary> summary, std::optional<Fault> error) {
+    built.set_value(summary ? std::string("built") : error ? error->to_string() : std::string("no summary, no fault"));
   });
   auto outcome = built.get_future();
   REQUIRE(outcome.wait_for(5s) == std::future_status::ready);
   CHECK_THAT(outcome.get(), Catch::Contains("part.stl: triangle 7 of 12 truncated"));
+}
+
+// On a small filesystem of the test's own (tests/support/small_filesystem.hpp), with
+// room for the journal's records but not for the model's files.
+TEST_CASE("Job run: a full disk at the model is a storage fault, and the model is built once space is back", "[jobs][storage]") {
+  test::TempDir dir;
+  const test::SmallFilesystem filesystem(dir.path() / "jobs", "4m");
+  if (!filesystem.mounted()) return;
+  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
+  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
+  SteadyClock clock;
+  controller::JobStore store(filesystem.path());
+  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), 1797163200);
+  {
+    std::ofstream(filesystem.path() / "reserve", std::ios::binary) << std::string(64 * 1024, 'r');
+    std::ofstream filler(filesystem.path() / "filler", std::ios::binary);
+    const std::string chunk(64 * 1024, 'x');
+    while (filler.write(chunk.data(), static_cast<std::streamsize>(chunk.size())) && filler.flush()) {
+    }
+  }
+  fs::remove(filesystem.path() / "reserve");
+
+  boost::asio::io_context io;
+  const auto finish = [&] {
+    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
+    controller::RecorderOptions options;
+    options.intrinsics = intrinsics;
+    options.reconstruction = &pool;
+    options.plan = &plan;
+    options.io = &io;
+    controller::StoreRecorder recorder(job, clock, options);
+    std::optional<drivers::Result<>> outcome;
+    recorder.finish([&](drivers::Result<> r) { outcome = std::move(r); });
+    REQUIRE(test::eventually(
+        [&] {
+          io.restart();
+          io.poll();
+          return outcome.has_value();
+        },
+        20000ms));
+    return *outcome;
+  };
+  const drivers::Result<> full = finish();
+  REQUIRE_FALSE(full.ok());
+  INFO(full.error().to_string());
+  CHECK(full.error().source == FaultSource::Storage);
+  CHECK_THAT(full.error().to_string(), Catch::Contains("No space left on device"));
+  CHECK_FALSE(fs::exists(job.dir() / "report.json"));
+  CHECK(store.open(job.id()).last_event() != "report");
+
+  fs::remove(filesystem.path() / "filler");
+  const drivers::Result<> again = finish();
+  CHECK(again.ok());
+  CHECK(fs::exists(job.dir() / "report.json"));
+  CHECK(store.open(job.id()).last_event() == "report");
 }

@@ -14,6 +14,31 @@
 
 #include "core/logging.hpp"
 
+#if defined(__SANITIZE_THREAD__)
+#include <sanitizer/tsan_interface.h>
+#endif
+
+namespace {
+
+// Aravis fills a buffer on its stream thread and hands it to the camera thread
+// through a GLib queue, whose futex locking ThreadSanitizer cannot see (Debian
+// builds GLib and Aravis without it): every read of the pixels showed as a race.
+// Under ThreadSanitizer the handover is told to it, a release when the stream
+// thread is done with the buffer and an acquire when the camera thread pops it;
+// elsewhere the stream has no callback and the acquire is nothing.
+#if defined(__SANITIZE_THREAD__)
+void stream_callback(void*, ArvStreamCallbackType type, ArvBuffer* buffer) {
+  if (type == ARV_STREAM_CALLBACK_TYPE_BUFFER_DONE && buffer != nullptr) __tsan_release(buffer);
+}
+constexpr ArvStreamCallback kStreamCallback = stream_callback;
+void taken_over(ArvBuffer* buffer) { __tsan_acquire(buffer); }
+#else
+constexpr ArvStreamCallback kStreamCallback = nullptr;
+void taken_over(ArvBuffer*) {}
+#endif
+
+}  // namespace
+
 namespace thermocell::drivers {
 namespace {
 
@@ -209,7 +234,7 @@ bool AravisCamera::open(std::string& why) {
       }
     }
   }
-  ArvStream* stream = arv_camera_create_stream(camera, nullptr, nullptr, &e);
+  ArvStream* stream = arv_camera_create_stream(camera, kStreamCallback, nullptr, &e);
   if (stream == nullptr) return fail("cannot create the stream");
   stream_ = stream;
   if (ARV_IS_GV_STREAM(stream)) {
@@ -326,6 +351,7 @@ void AravisCamera::pump_stream() {
     return;
   }
   consecutive_timeouts_ = 0;
+  taken_over(buffer);
   on_buffer(buffer);
   if (stream_ != nullptr) arv_stream_push_buffer(stm(stream_), buffer);
 }

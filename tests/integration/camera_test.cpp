@@ -28,6 +28,8 @@ using test::eventually;
 
 namespace {
 
+// Declared before the camera in each test: the camera's thread writes into it until
+// the stream stops, also when a failed REQUIRE ends the test first.
 struct CollectingSink final : drivers::FrameSink {
   void on_frame(const drivers::FrameView& f) override {
     const std::lock_guard lock(mutex);
@@ -53,11 +55,24 @@ struct CollectingSink final : drivers::FrameSink {
   std::atomic<int> unstamped{0};
 };
 
+// Under ThreadSanitizer every memory access of the scene's renderer and every
+// call the stream thread makes is checked, and the simulated camera cannot keep up
+// with a 100 fps stream of 1400-byte packets: no frame was complete within the
+// 600 ms that fail the stream. There the tests stream ten times slower, with ten
+// times the frame timeout: they look for races, the release suite for throughput.
+#if defined(__SANITIZE_THREAD__)
+constexpr int kSlowdown = 10;
+#else
+constexpr int kSlowdown = 1;
+#endif
+constexpr double stream_hz(double hz) { return hz / kSlowdown; }
+constexpr std::chrono::milliseconds scaled(std::chrono::milliseconds wait) { return wait * kSlowdown; }
+
 config::CameraConfig camera_config() {
   config::CameraConfig c;
   c.device = "127.0.0.1";
   c.buffer_count = 32;
-  c.frame_timeout_ms = 200;
+  c.frame_timeout_ms = 200 * kSlowdown;
   c.features = {{"IRFormat", "TemperatureLinear10mK"}};
   return c;
 }
@@ -106,6 +121,7 @@ struct CameraCell {
 }  // namespace
 
 TEST_CASE("Camera: configured over GigE Vision, features recorded, frames streamed without loss", "[camera]") {
+  CollectingSink sink;
   CameraCell cell;
   REQUIRE(cell.configure().ok());
   const auto recorded = cell.camera->recorded_features();
@@ -114,9 +130,8 @@ TEST_CASE("Camera: configured over GigE Vision, features recorded, frames stream
   CHECK(recorded.at("DeviceSerialNumber") == "THERMOCELL-SIM");
   REQUIRE(cell.activate().ok());
 
-  CollectingSink sink;
-  REQUIRE(cell.start(sink, 100).ok());
-  REQUIRE(eventually([&] { return sink.frames() >= 60; }));
+  REQUIRE(cell.start(sink, stream_hz(100)).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 60; }, scaled(3000ms)));
   const auto stats = cell.stop();
   REQUIRE(stats.ok());
   CHECK(stats.value().lost == 0);
@@ -145,8 +160,8 @@ TEST_CASE("Camera: configured over GigE Vision, features recorded, frames stream
   CHECK(cell.camera->statistics().clock_rate == 1.0);
   CHECK(sink.unstamped == 0);
   const double delivered = static_cast<double>(sink.ids.size() - 1) / span;
-  CHECK(delivered > 60);
-  CHECK(delivered < 115);
+  CHECK(delivered > stream_hz(60));
+  CHECK(delivered < stream_hz(115));
 }
 
 TEST_CASE("Camera: a feature the camera does not have fails configure and names it", "[camera]") {
@@ -162,30 +177,30 @@ TEST_CASE("Camera: a feature the camera does not have fails configure and names 
 TEST_CASE("Camera: lost stream packets without resend are reported frames, never skipped", "[camera]") {
   config::CameraConfig c = camera_config();
   c.packet_resend = false;
+  CollectingSink sink;
   CameraCell cell(c);
   cell.device.set_packet_loss(0.002);  // about one frame in three loses a packet (470 packets a frame)
   REQUIRE(cell.configure().ok());
   REQUIRE(cell.activate().ok());
-  CollectingSink sink;
-  REQUIRE(cell.start(sink, 100).ok());
-  REQUIRE(eventually([&] { return sink.lost >= 5; }));
+  REQUIRE(cell.start(sink, stream_hz(100)).ok());
+  REQUIRE(eventually([&] { return sink.lost >= 5; }, scaled(3000ms)));
   const auto stats = cell.stop();
   REQUIRE(stats.ok());
   CHECK(stats.value().lost + stats.value().incomplete >= 5);
 }
 
 TEST_CASE("Camera: frames of another size than configured are dropped and counted, never read past their end", "[camera]") {
+  CollectingSink sink;
   CameraCell cell;
   REQUIRE(cell.configure().ok());
   REQUIRE(cell.activate().ok());
-  CollectingSink sink;
-  REQUIRE(cell.start(sink, 50).ok());
-  REQUIRE(eventually([&] { return sink.frames() >= 5; }));
+  REQUIRE(cell.start(sink, stream_hz(50)).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 5; }, scaled(3000ms)));
   cell.device.set_region_width(cell.scene.width() / 2);
-  REQUIRE(eventually([&] { return sink.lost >= 5; }));
+  REQUIRE(eventually([&] { return sink.lost >= 5; }, scaled(3000ms)));
   cell.device.set_region_width(0);
   const std::size_t before = sink.frames();
-  REQUIRE(eventually([&] { return sink.frames() >= before + 5; }));
+  REQUIRE(eventually([&] { return sink.frames() >= before + 5; }, scaled(3000ms)));
   const auto stats = cell.stop();
   REQUIRE(stats.ok());
   CHECK(stats.value().malformed >= 5);
@@ -194,27 +209,27 @@ TEST_CASE("Camera: frames of another size than configured are dropped and counte
 }
 
 TEST_CASE("Camera: a camera that vanishes fails the stream, then comes back with its configuration", "[camera]") {
+  CollectingSink sink;
+  CollectingSink again;
   CameraCell cell;
   REQUIRE(cell.configure().ok());
   REQUIRE(cell.activate().ok());
-  CollectingSink sink;
-  REQUIRE(cell.start(sink, 100).ok());
-  REQUIRE(eventually([&] { return sink.frames() >= 10; }));
+  REQUIRE(cell.start(sink, stream_hz(100)).ok());
+  REQUIRE(eventually([&] { return sink.frames() >= 10; }, scaled(3000ms)));
   cell.device.stop();
-  REQUIRE(eventually([&] { return cell.faults > 0; }, 5000ms));
+  REQUIRE(eventually([&] { return cell.faults > 0; }, scaled(5000ms)));
   CHECK(cell.fault_status == static_cast<int>(FaultStatus::Disconnected));
   CHECK(sink.lost >= 1);
   CHECK(cell.camera->state() == drivers::LifecycleState::Error);
   cell.device.start();
   // The reconnect is counted on the camera's thread a moment before the driver
   // reports itself Inactive on the loop: wait for both.
-  REQUIRE(eventually([&] { return cell.camera->statistics().reconnects == 1; }, 15000ms));
-  CHECK(eventually([&] { return cell.camera->state() == drivers::LifecycleState::Inactive; }, 2000ms));
+  REQUIRE(eventually([&] { return cell.camera->statistics().reconnects == 1; }, scaled(15000ms)));
+  CHECK(eventually([&] { return cell.camera->state() == drivers::LifecycleState::Inactive; }, scaled(2000ms)));
   CHECK(cell.camera->recorded_features().at("IRFormat") == "TemperatureLinear10mK");
   REQUIRE(cell.activate().ok());
-  CollectingSink again;
-  REQUIRE(cell.start(again, 100).ok());
-  CHECK(eventually([&] { return again.frames() >= 10; }));
+  REQUIRE(cell.start(again, stream_hz(100)).ok());
+  CHECK(eventually([&] { return again.frames() >= 10; }, scaled(3000ms)));
   CHECK(cell.stop().ok());
 }
 
@@ -268,12 +283,12 @@ TEST_CASE("Camera: Aravis' in-process fake camera streams through the same drive
   c.device = "Fake_1";
   c.discovery = true;
   c.features.clear();
+  CollectingSink sink;
   drivers::AravisCamera camera(loop.io(), c, 640, 512, clock);
   REQUIRE(loop.call<Done>([&](auto done) { camera.configure(clock.now() + 5s, done); }).ok());
   REQUIRE(loop.call<Done>([&](auto done) { camera.activate(clock.now() + 5s, done); }).ok());
-  CollectingSink sink;
   REQUIRE(loop.call<Done>([&](auto done) { camera.start_stream({100}, sink, clock.now() + 5s, done); }).ok());
-  REQUIRE(eventually([&] { return sink.frames() >= 20; }));
+  REQUIRE(eventually([&] { return sink.frames() >= 20; }, scaled(3000ms)));
   const auto stats = loop.call<drivers::StreamStats>([&](auto done) { camera.stop_stream(clock.now() + 5s, done); });
   REQUIRE(stats.ok());
   CHECK(stats.value().lost == 0);

@@ -93,6 +93,7 @@ void ReconstructionPool::add_field(const fs::path& field_dir) {
 }
 
 bool ReconstructionPool::idle() const {
+  if (surface_ready_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;  // still meshing
   const std::lock_guard lock(mutex_);
   return pending_ == 0 && !building_;
 }

@@ -99,7 +99,7 @@ class ReconstructionPool {
   void finish(const std::filesystem::path& model_dir, BuildDone done);
   // Without the lock, which the model build holds for seconds: the loop's status asks.
   std::size_t fields_reconstructed() const { return reconstructed_.load(std::memory_order_relaxed); }
-  // No field queued and no build running: destroying the pool then waits for nothing.
+  // Meshed, no field queued and no build running: destroying the pool then waits for nothing.
   bool idle() const;
 
  private:

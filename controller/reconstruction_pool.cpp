@@ -94,7 +94,6 @@ void ReconstructionPool::add_field(const fs::path& field_dir) {
 
 bool ReconstructionPool::idle() const {
   if (surface_ready_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;  // still meshing
-  const std::lock_guard lock(mutex_);
   return pending_ == 0 && !building_;
 }
 
@@ -196,7 +195,6 @@ void ReconstructionPool::finish(const fs::path& model_dir,
   auto run = [this, model_dir, done = std::move(done)] {
     lower_worker_priority();
     build(model_dir, done);
-    const std::lock_guard lock(mutex_);
     building_ = false;
   };
   const std::lock_guard lock(mutex_);
@@ -211,31 +209,34 @@ void ReconstructionPool::finish(const fs::path& model_dir,
 void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done) {
   const auto start = std::chrono::steady_clock::now();
   ReconstructionSummary summary;
-  const std::lock_guard lock(mutex_);
-  Surface* part = nullptr;
-  try {
-    part = &surface();
-    for (const auto& [id, f] : fields_) summary.fields.push_back(f);
-    part->model.finish();
-    summary.layers = build_tomography(part->mesh, part->model, plan_.diffusivity_mm2_s);
-    const auto areas = vertex_areas(part->mesh);
-    summary.defects = detect_defects(part->mesh, vertex_adjacency(part->mesh), areas, part->model, summary.layers, {},
-                                     &summary.layer_threshold_rad);
-    summary.coverage = part->model.coverage(areas);
-  } catch (const std::exception& e) {
-    done(std::nullopt, Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the model could not be built: ") + e.what()});
-    return;
+  std::optional<Fault> failure;
+  {
+    const std::lock_guard lock(mutex_);
+    try {
+      Surface& part = surface();
+      for (const auto& [id, f] : fields_) summary.fields.push_back(f);
+      part.model.finish();
+      summary.layers = build_tomography(part.mesh, part.model, plan_.diffusivity_mm2_s);
+      const auto areas = vertex_areas(part.mesh);
+      summary.defects = detect_defects(part.mesh, vertex_adjacency(part.mesh), areas, part.model, summary.layers, {},
+                                       &summary.layer_threshold_rad);
+      summary.coverage = part.model.coverage(areas);
+      try {
+        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers);
+        summary.files = files.layers;
+        summary.files.push_back(files.vrml);
+        summary.files.push_back(files.glb);
+        summary.files.push_back(files.coverage);  // each file and its folder entry synced by write_atomically
+      } catch (const std::exception& e) {
+        failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("the model was not written: ") + e.what()};
+      }
+    } catch (const std::exception& e) {
+      failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the model could not be built: ") + e.what()};
+    }
   }
-  try {
-    const ModelFiles files = write_model(model_dir, part->mesh, part->model, summary.layers);
-    summary.files = files.layers;
-    summary.files.push_back(files.vrml);
-    summary.files.push_back(files.glb);
-    summary.files.push_back(files.coverage);
-    for (const auto& f : summary.files) sync_path(f);
-    sync_path(model_dir);
-  } catch (const std::exception& e) {
-    done(std::nullopt, Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("the model was not written: ") + e.what()});
+  // Outside the lock: `done` builds and writes the report.
+  if (failure) {
+    done(std::nullopt, failure);
     return;
   }
   summary.finish_seconds = seconds_since(start);

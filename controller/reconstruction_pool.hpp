@@ -126,9 +126,11 @@ class ReconstructionPool {
 
   mutable std::mutex mutex_;
   std::map<int, FieldReconstruction> fields_;
-  std::size_t pending_ = 0;
+  // Changed under mutex_, atomic so that idle() needs no lock: the model build holds
+  // mutex_ for seconds, and the loop asks idle() at the next Start.
+  std::atomic<std::size_t> pending_{0};
   std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0
-  bool building_ = false;             // under mutex_: from finish() until its `done` returned
+  std::atomic<bool> building_{false};  // from finish() until its `done` returned
   std::atomic<std::size_t> reconstructed_{0};
   boost::asio::thread_pool pool_;
 };

@@ -27,8 +27,9 @@ LockInDemodulator::LockInDemodulator(const LockInSettings& settings) : settings_
   window_end_s_ = window_start_s_ + settings.measurement_periods * period;
   window_mid_s_ = 0.5 * (window_start_s_ + window_end_s_);
   pixels_ = static_cast<std::size_t>(settings.width) * static_cast<std::size_t>(settings.height);
+  padded_pixels_ = (pixels_ + kRunPixels - 1) / kRunPixels * kRunPixels;
   batch_design_.assign(3 * kBatchFrames, 0.0);
-  sums_.assign(pixels_ * 5, 0.0);
+  sums_.assign(padded_pixels_ * 5, 0.0);
 }
 
 void LockInDemodulator::invalidate(const std::string& reason) {
@@ -89,8 +90,8 @@ void LockInDemodulator::add(const Pixel* pixels, std::size_t stride_px, std::uin
     if (!batch_mono16_.empty() || !batch_float_.empty()) {
       throw std::invalid_argument("LockInDemodulator: Mono16 and float frames cannot be mixed in one record");
     }
-    batch.resize(pixels_ * kBatchFrames);
-    reference_.resize(pixels_);
+    batch.assign(padded_pixels_ * kBatchFrames, Pixel{});
+    reference_.assign(padded_pixels_, 0.0f);
     for (int y = 0; y < height; ++y) {
       for (int x = 0; x < width; ++x) {
         reference_[static_cast<std::size_t>(y) * width + x] = static_cast<float>(pixels[y * stride_px + x]);
@@ -115,12 +116,23 @@ void LockInDemodulator::add(const Pixel* pixels, std::size_t stride_px, std::uin
   for (int i = 0; i < 4; ++i) {
     for (int j = 0; j < 4; ++j) normal_[i][j] += design[i] * design[j];
   }
-  if (batch.size() != pixels_ * kBatchFrames) {
+  if (batch.size() != padded_pixels_ * kBatchFrames) {
     throw std::invalid_argument("LockInDemodulator: Mono16 and float frames cannot be mixed in one record");
   }
-  Pixel* slot = batch.data() + static_cast<std::size_t>(batch_count_) * pixels_;
+  // Run-major: pixel q of this frame goes to run q / kRunPixels, row batch_count_
+  // of that run, so that the frame is written in long contiguous runs and a run's
+  // frames lie close together for accumulate_batch.
+  Pixel* slot = batch.data() + static_cast<std::size_t>(batch_count_) * kRunPixels;
+  std::size_t q = 0;
   for (int y = 0; y < height; ++y) {
-    std::copy_n(pixels + y * stride_px, width, slot + static_cast<std::size_t>(y) * width);
+    const Pixel* row = pixels + y * stride_px;
+    for (std::size_t x = 0; x < static_cast<std::size_t>(width);) {
+      const std::size_t offset = q % kRunPixels;
+      const std::size_t n = std::min(kRunPixels - offset, static_cast<std::size_t>(width) - x);
+      std::copy_n(row + x, n, slot + q / kRunPixels * kBatchFrames * kRunPixels + offset);
+      x += n;
+      q += n;
+    }
   }
   batch_design_[3 * batch_count_] = tau;
   batch_design_[3 * batch_count_ + 1] = design[2];
@@ -130,73 +142,55 @@ void LockInDemodulator::add(const Pixel* pixels, std::size_t stride_px, std::uin
 
 namespace {
 
-// Folds `count` buffered frames into the per-pixel sums. Pixels go in blocks of 64
-// so that the five partial sums stay in registers / L1 across the batch; each
-// accumulator is then read and written once per batch instead of once per frame.
-template <class Pixel>
-inline void accumulate_block(const Pixel* batch, std::size_t pixels, std::size_t start, int count,
-                             const float* reference, const float* tau, const float* cosine, const float* sine,
-                             double* sums) {
-  constexpr std::size_t kBlock = 64;
-  float s0[kBlock] = {}, s1[kBlock] = {}, s2[kBlock] = {}, s3[kBlock] = {}, s4[kBlock] = {};
-  const float* ref = reference + start;
-  for (int k = 0; k < count; ++k) {
-    const Pixel* v = batch + static_cast<std::size_t>(k) * pixels + start;
-    const float t = tau[k], c = cosine[k], s = sine[k];
-    for (std::size_t p = 0; p < kBlock; ++p) {
-      const float value = static_cast<float>(v[p]) - ref[p];
-      s0[p] += value;
-      s1[p] += value * t;
-      s2[p] += value * c;
-      s3[p] += value * s;
-      s4[p] += value * value;
-    }
-  }
-  double* out = sums + 5 * start;
-  for (std::size_t p = 0; p < kBlock; ++p) {
-    out[5 * p] += s0[p];
-    out[5 * p + 1] += s1[p];
-    out[5 * p + 2] += s2[p];
-    out[5 * p + 3] += s3[p];
-    out[5 * p + 4] += s4[p];
-  }
-}
-
-template <class Pixel>
-void accumulate_tail(const Pixel* batch, std::size_t pixels, std::size_t start, int count, const float* reference,
-                     const float* tau, const float* cosine, const float* sine, double* sums) {
-  for (std::size_t p = start; p < pixels; ++p) {
-    double* out = sums + 5 * p;
-    for (int k = 0; k < count; ++k) {
-      const float value = static_cast<float>(batch[static_cast<std::size_t>(k) * pixels + p]) - reference[p];
-      out[0] += value;
-      out[1] += value * tau[k];
-      out[2] += value * cosine[k];
-      out[3] += value * sine[k];
-      out[4] += value * value;
-    }
-  }
-}
-
-// GCC clones this for AVX2 and picks the clone at load time; clang (the fuzz
-// build) does not clone templates, and gets the default code.
+// GCC compiles this once per instruction set below and picks the clone at load
+// time; clang (the fuzz build) does not clone templates and gets the default code.
+// Everything the clone runs is in its own body: a helper it calls would be
+// compiled for the default target only (SSE2, partial sums spilled to the stack).
 #if defined(__clang__)
-#define THERMOCELL_AVX2_CLONES
+#define THERMOCELL_SIMD_CLONES
 #else
-#define THERMOCELL_AVX2_CLONES __attribute__((target_clones("avx2", "default")))
+#define THERMOCELL_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #endif
 
+// Folds `count` buffered frames into the per-pixel sums, one block of kBlock pixels
+// at a time. A block's five partial sums stay in vector registers across the batch
+// (5 x 32 floats: twenty of the 32 AVX-512VL registers), and its frames are read at
+// a constant stride within one run of the batch (see add()); each double sum is
+// read and written once per batch, not once per frame.
 template <class Pixel>
-THERMOCELL_AVX2_CLONES void accumulate_batch(const Pixel* batch, std::size_t pixels,
-                                                                        int count, const float* reference,
-                                                                        const float* tau, const float* cosine,
-                                                                        const float* sine, double* sums) {
-  constexpr std::size_t kBlock = 64;
-  const std::size_t whole = pixels / kBlock * kBlock;
-  for (std::size_t start = 0; start < whole; start += kBlock) {
-    accumulate_block(batch, pixels, start, count, reference, tau, cosine, sine, sums);
+THERMOCELL_SIMD_CLONES void accumulate_batch(const Pixel* batch, std::size_t blocks, int count,
+                                             const float* reference, const float* tau, const float* cosine,
+                                             const float* sine, double* sums) {
+  constexpr std::size_t kBlock = LockInDemodulator::kBlockPixels;
+  constexpr std::size_t kRun = LockInDemodulator::kRunPixels;
+  constexpr std::size_t kBlocksPerRun = kRun / kBlock;
+  const std::size_t plane = blocks * kBlock;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::size_t start = b * kBlock;
+    const Pixel* block = batch + b / kBlocksPerRun * LockInDemodulator::kBatchFrames * kRun + b % kBlocksPerRun * kBlock;
+    float s0[kBlock] = {}, s1[kBlock] = {}, s2[kBlock] = {}, s3[kBlock] = {}, s4[kBlock] = {};
+    float ref[kBlock];
+    for (std::size_t p = 0; p < kBlock; ++p) ref[p] = reference[start + p];
+    for (int k = 0; k < count; ++k) {
+      const Pixel* v = block + static_cast<std::size_t>(k) * kRun;
+      const float t = tau[k], c = cosine[k], s = sine[k];
+      for (std::size_t p = 0; p < kBlock; ++p) {
+        const float value = static_cast<float>(v[p]) - ref[p];
+        s0[p] += value;
+        s1[p] += value * t;
+        s2[p] += value * c;
+        s3[p] += value * s;
+        s4[p] += value * value;
+      }
+    }
+    for (std::size_t p = 0; p < kBlock; ++p) {
+      sums[start + p] += s0[p];
+      sums[plane + start + p] += s1[p];
+      sums[2 * plane + start + p] += s2[p];
+      sums[3 * plane + start + p] += s3[p];
+      sums[4 * plane + start + p] += s4[p];
+    }
   }
-  accumulate_tail(batch, pixels, whole, count, reference, tau, cosine, sine, sums);
 }
 
 }  // namespace
@@ -209,10 +203,11 @@ void LockInDemodulator::flush_batch() {
     cosine[k] = static_cast<float>(batch_design_[3 * k + 1]);
     sine[k] = static_cast<float>(batch_design_[3 * k + 2]);
   }
+  const std::size_t blocks = padded_pixels_ / kBlockPixels;
   if (!batch_mono16_.empty()) {
-    accumulate_batch(batch_mono16_.data(), pixels_, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
+    accumulate_batch(batch_mono16_.data(), blocks, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
   } else {
-    accumulate_batch(batch_float_.data(), pixels_, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
+    accumulate_batch(batch_float_.data(), blocks, batch_count_, reference_.data(), tau, cosine, sine, sums_.data());
   }
   batch_count_ = 0;
 }
@@ -284,11 +279,11 @@ LockInResult LockInDemodulator::finish() {
   r.noise.resize(pixels_);
   r.snr.resize(pixels_);
   for (std::size_t p = 0; p < pixels_; ++p) {
-    const double* s = sums_.data() + 5 * p;
-    const Eigen::Vector4d b(s[0], s[1], s[2], s[3]);
+    const std::size_t plane = padded_pixels_;
+    const Eigen::Vector4d b(sums_[p], sums_[plane + p], sums_[2 * plane + p], sums_[3 * plane + p]);
     const Eigen::Vector4d beta = g_inverse * b;
     const double amplitude = std::hypot(beta(2), beta(3));
-    const double rss = std::max(0.0, s[4] - beta.dot(b));
+    const double rss = std::max(0.0, sums_[4 * plane + p] - beta.dot(b));
     const double noise = std::sqrt(rss / std::max(1.0, n - 4));
     r.amplitude[p] = static_cast<float>(amplitude);
     r.phase[p] = static_cast<float>(wrap_phase(std::atan2(beta(3), beta(2))));

@@ -59,6 +59,11 @@ class LockInDemodulator {
   // Frames buffered before their sums are folded into the per-pixel accumulators;
   // this is what keeps the accumulation near memory speed.
   static constexpr int kBatchFrames = 32;
+  // The batch is stored in runs of kRunPixels consecutive pixels, each run holding
+  // its pixels of every buffered frame; sums are accumulated kBlockPixels at a time
+  // (lockin.cpp accumulate_batch).
+  static constexpr std::size_t kRunPixels = 1024;
+  static constexpr std::size_t kBlockPixels = 32;
 
   explicit LockInDemodulator(const LockInSettings& settings);
 
@@ -89,15 +94,16 @@ class LockInDemodulator {
   double window_end_s_ = 0;
   double window_mid_s_ = 0;
   std::size_t pixels_ = 0;
+  std::size_t padded_pixels_ = 0;  // pixels_ rounded up to whole runs
 
   std::vector<float> reference_;  // first used frame, subtracted for float accuracy
-  // kBatchFrames frames as they came: Mono16 frames stay 2 bytes a pixel. The first
-  // frame fixes which one is used.
+  // kBatchFrames frames, run-major (run, frame, pixel in run): Mono16 frames stay
+  // 2 bytes a pixel. The first frame fixes which one is used.
   std::vector<std::uint16_t> batch_mono16_;
   std::vector<float> batch_float_;
   std::vector<double> batch_design_;  // per buffered frame: tau, cos, sin
   int batch_count_ = 0;
-  std::vector<double> sums_;        // per pixel: sum v, v tau, v cos, v sin, v^2
+  std::vector<double> sums_;        // five planes of one sum per pixel: v, v tau, v cos, v sin, v^2
   double normal_[4][4] = {};        // sum of x x^T, x = (1, tau, cos, sin)
 
   bool have_last_ = false;

@@ -210,3 +210,66 @@ TEST_CASE("A plain DFT is biased by offset leakage on a non-integer record, the 
   CHECK(std::abs(dft.amplitude - 20) / 20 > 0.1);  // tens of percent
   CHECK(r.amplitude[0] == Approx(20).epsilon(1e-5));
 }
+
+TEST_CASE("Each pixel keeps its own signal across batch runs, row padding and a partial last batch", "[lockin]") {
+  // 37 x 29 pixels: rows of no whole block, more pixels than one run of the batch,
+  // rows padded to a stride of 41; 7.3 periods of 29 frames, so the record ends in a
+  // partial batch. Every pixel has its own amplitude, phase and offset, so a pixel
+  // folded into its neighbour's sums shows.
+  const int width = 37, height = 29;
+  const std::size_t stride = 41;
+  static_assert(width * height > static_cast<int>(LockInDemodulator::kRunPixels));
+  LockInSettings s;
+  s.width = width;
+  s.height = height;
+  s.frequency_hz = 0.5;
+  s.phase_reference_s = 1.0;
+  s.transient_periods = 0;
+  s.measurement_periods = 7.3;
+  const auto amplitude = [](int x, int y) { return 5.0 + 0.5 * x + 0.25 * y; };
+  const auto phase = [](int x, int y) { return 0.05 * x - 0.07 * y; };
+  const auto offset = [](int x, int y) { return 900.0 + 3 * x + 11 * y; };
+  for (const bool mono16 : {false, true}) {
+    LockInDemodulator d(s);
+    std::vector<float> value(stride * height, -1.0f);
+    std::vector<std::uint16_t> counts(stride * height, 0xffff);
+    const double interval = 1 / (29 * s.frequency_hz);
+    std::uint64_t id = 0;
+    for (double t = s.phase_reference_s + 0.5 * interval; !d.window_complete(); t += interval) {
+      const double theta = 2 * std::numbers::pi * s.frequency_hz * (t - s.phase_reference_s);
+      for (int y = 0; y < height; ++y) {
+        for (int x = 0; x < width; ++x) {
+          const double v = offset(x, y) + amplitude(x, y) * std::cos(theta - phase(x, y));
+          value[y * stride + static_cast<std::size_t>(x)] = static_cast<float>(v);
+          counts[y * stride + static_cast<std::size_t>(x)] = static_cast<std::uint16_t>(std::lround(v * 16));
+        }
+      }
+      if (mono16) {
+        d.add_frame(counts.data(), stride, ++id, t);
+      } else {
+        d.add_frame(value.data(), stride, ++id, t);
+      }
+    }
+    const LockInResult r = d.finish();
+    INFO((mono16 ? "Mono16, 16 counts a unit" : "float"));
+    REQUIRE(r.valid);
+    REQUIRE(r.stats.frames_used % LockInDemodulator::kBatchFrames != 0);
+    // Mono16 rounds each sample to 1/16 of a unit: sigma 0.018, 0.003 on the fit.
+    const double scale = mono16 ? 16 : 1, tolerance = mono16 ? 0.02 : 2e-3;
+    int wrong = 0;
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const std::size_t p = static_cast<std::size_t>(y) * width + x;
+        const bool ok = std::abs(r.amplitude[p] / scale - amplitude(x, y)) < tolerance &&
+                        std::abs(wrap_phase(r.phase[p] - phase(x, y))) < tolerance / 4 &&
+                        std::abs(r.offset[p] / scale - offset(x, y)) < tolerance;
+        if (!ok && wrong++ < 3) {
+          UNSCOPED_INFO("pixel (" << x << ", " << y << "): A " << r.amplitude[p] / scale << " want " << amplitude(x, y)
+                                  << ", phi " << r.phase[p] << " want " << phase(x, y) << ", offset "
+                                  << r.offset[p] / scale << " want " << offset(x, y));
+        }
+      }
+    }
+    CHECK(wrong == 0);
+  }
+}

@@ -2,6 +2,7 @@
 // accuracy against the noise limit sigma_A = sigma sqrt(2/N), sigma_phi = sigma_A / A.
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <random>
 
@@ -12,7 +13,23 @@
 namespace thermocell::bench {
 namespace {
 
-void throughput(int width, int height, int frames) {
+// One core's memory bandwidth, read and write counted: the best of five copies of
+// 256 MB, a buffer far larger than any cache.
+double memory_bandwidth_gb_per_s() {
+  const std::size_t bytes = std::size_t{256} << 20;
+  std::vector<char> from(bytes, 1), to(bytes, 0);
+  double best = 0;
+  for (int trial = 0; trial < 5; ++trial) {
+    const auto start = std::chrono::steady_clock::now();
+    std::memcpy(to.data(), from.data(), bytes);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    best = std::max(best, 2.0 * static_cast<double>(bytes) / seconds / 1e9);
+    from[static_cast<std::size_t>(trial)] = to[bytes - 1];  // the copy is used
+  }
+  return best;
+}
+
+void throughput(int width, int height, int frames, double bandwidth_gb_per_s) {
   // 32 distinct frames of noise around an offset, cycled with increasing ids and times.
   std::mt19937_64 rng(1);
   std::normal_distribution<double> noise(8000, 30);
@@ -38,12 +55,17 @@ void throughput(int width, int height, int frames) {
   const std::string c = std::to_string(width) + "x" + std::to_string(height) + " mono16";
   const double fps = frames / seconds;
   emit("lockin", c, "frames_per_s", fps, "frames/s");
-  // Per pixel and frame: read 2 B, write and read the 2 B batch copy, and the
-  // five double sums read and written once per batch.
-  const double bytes_per_pixel = 2 + 2 + 2 + 5 * 8 * 2.0 / LockInDemodulator::kBatchFrames;
-  emit("lockin", c, "memory_traffic_gb_per_s", fps * static_cast<double>(pixels) * bytes_per_pixel / 1e9, "GB/s");
+  // DRAM traffic per pixel and frame: the camera's 2 B read, the batch copy
+  // written (2 B, plus the 2 B the write-allocate reads) and read back (2 B), and
+  // the five double sums read and written once per batch.
+  const double bytes_per_pixel = 2 + 2 + 2 + 2 + 5 * 8 * 2.0 / LockInDemodulator::kBatchFrames;
+  const double traffic = fps * static_cast<double>(pixels) * bytes_per_pixel / 1e9;
+  emit("lockin", c, "memory_traffic_gb_per_s", traffic, "GB/s");
+  emit("lockin", c, "fraction_of_memory_bandwidth", traffic / bandwidth_gb_per_s, "ratio");
+  emit("lockin", c, "frames_per_s_at_memory_bandwidth", bandwidth_gb_per_s * 1e9 / (static_cast<double>(pixels) * bytes_per_pixel),
+       "frames/s");
   emit("lockin", c, "finish_ms", finish_s * 1e3, "ms");
-  emit("lockin", c, "ratio_frames_per_s_vs_target_3000", fps / 3000, "ratio");
+  emit("lockin", c, "ratio_frames_per_s_vs_target_8000", fps / 8000, "ratio");
   if (r.stats.frames_used != frames) emit("lockin", c, "error_frames_lost", frames - r.stats.frames_used, "frames");
 }
 
@@ -129,8 +151,10 @@ void accuracy() {
 }  // namespace
 
 int run_lockin_bench(int /*trials*/) {
-  throughput(640, 512, 3000);
-  throughput(1024, 768, 1500);
+  const double bandwidth = memory_bandwidth_gb_per_s();
+  emit("lockin", "memcpy of 256 MB, one core", "memory_bandwidth_gb_per_s", bandwidth, "GB/s");
+  throughput(640, 512, 6000, bandwidth);
+  throughput(1024, 768, 3000, bandwidth);
   accuracy();
   return 0;
 }

@@ -122,35 +122,65 @@ std::vector<Candidate> fallback_candidates(const PointSet& set, const PlaneFit& 
   return out;
 }
 
-Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const PnpOptions& options) {
+Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const PlaneFit& plane, const PnpOptions& options) {
   Solved out;
-  const PlaneFit plane = fit_plane(set.points);
   std::string failure;
   const auto try_candidates = [&](const std::vector<Candidate>& list) {
     for (const Candidate& c : list) {
       Rigid3d pose = c.seed;
       Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
+      double cost = 0;
       if (options.refine) {
         const PoseRefinement refined = refine_pose(camera, set.points, set.pixels, c.seed);
         pose = refined.cam_from_part;
         information = refined.information;
+        cost = refined.rms_px * refined.rms_px * static_cast<double>(set.points.size());
       } else {
         for (const auto& p : set.points) {
           const Eigen::Matrix<double, 2, 6> j = projection_jacobian(camera, pose, p);
           information += j.transpose() * j;
         }
+        cost = reprojection_cost(camera, pose, set);
       }
-      const double cost = reprojection_cost(camera, pose, set);
       if (cost < out.cost) out = {true, "", pose, c.method, cost, information};
     }
   };
-  const std::vector<Candidate> first = candidates(options.method, set, plane, failure);
-  try_candidates(first);
   // Chi-square check on the best pose: with 2n - 6 degrees of freedom a cost above
   // 3 (2n - 6) sigma^2 happens by chance far less than once in a thousand fields.
   const double dof = std::max(1.0, 2.0 * static_cast<double>(set.points.size()) - 6.0);
   const double sigma2 = options.pixel_sigma_px * options.pixel_sigma_px;
-  if (options.method == PnpMethod::Auto && options.refine && (!out.ok || out.cost > 3 * dof * sigma2)) {
+  const bool automatic = options.method == PnpMethod::Auto && options.refine;
+  // The quick seeds first. Six or more points well off a plane have one minimum of
+  // the reprojection error near EPnP's first approximation; a flat set has two, the
+  // planar EPnP pose's and its mirror's. Refined, a pose that passes the check is
+  // the minimum the full list of seeds below would end in again, at three to six
+  // times the cost (tools/bench pnp).
+  if (automatic) {
+    const double ratio = plane.singular_value_ratio;
+    if (set.points.size() >= 6 && ratio >= kFlipAmbiguityRatio) {
+      if (const PnpSolution s = solve_epnp_first_approximation(set.points, set.normalized); s.ok) {
+        try_candidates({{PnpMethod::Epnp, s.cam_from_part}});
+      }
+    } else if (ratio < kFlipAmbiguityRatio) {
+      if (const PnpSolution s = solve_epnp_planar(set.points, set.normalized); s.ok) {
+        try_candidates({{PnpMethod::Epnp, s.cam_from_part}});
+        // The second minimum lies near the mirrored pose only where the view is
+        // close enough to affine for both to explain the points; where the mirror
+        // reprojects a hundred times worse than the noise allows, refining it cannot
+        // end in a pose that explains them better (tools/bench pnp: same errors).
+        if (out.ok) {
+          const Rigid3d mirror = mirrored(out.pose, plane);
+          if (reprojection_cost(camera, mirror, set) <= 100 * 3 * dof * sigma2) {
+            try_candidates({{PnpMethod::Epnp, mirror}});
+          }
+        }
+      }
+    }
+    if (out.ok && out.cost <= 3 * dof * sigma2) return out;
+  }
+  const std::vector<Candidate> first = candidates(options.method, set, plane, failure);
+  try_candidates(first);
+  if (automatic && (!out.ok || out.cost > 3 * dof * sigma2)) {
     try_candidates(fallback_candidates(set, plane, first));
   }
   if (!out.ok) out.failure = failure.empty() ? "no solver produced a pose in front of the camera" : failure;
@@ -251,7 +281,8 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
     return result;
   }
 
-  Solved solved = solve_set(camera, all, options);
+  Solved solved = solve_set(camera, all, result.coplanarity, options);
+  PlaneFit kept_plane = result.coplanarity;
   if (!solved.ok) {
     result.failure = solved.failure;
     return result;
@@ -273,7 +304,7 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
     Solved best;
     for (std::size_t skip = 0; skip < all.points.size(); ++skip) {
       const PointSet rest = without(all, skip);
-      const Solved s = solve_set(camera, rest, options);
+      const Solved s = solve_set(camera, rest, fit_plane(rest.points), options);
       if (s.ok && s.cost < best_rest) {
         best_rest = s.cost;
         best_skip = skip;
@@ -288,6 +319,7 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
         result.outliers.push_back({all.ids[best_skip], left_out});
         solved = best;
         kept = rest;
+        kept_plane = fit_plane(kept.points);
       }
     }
   }
@@ -302,10 +334,17 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
   result.rms_px = std::sqrt(solved.cost / n);
   const double dof = 2 * n - 6;
   const double sigma2 = std::max(dof > 0 ? solved.cost / dof : 0.0, options.pixel_sigma_px * options.pixel_sigma_px);
-  const Eigen::CompleteOrthogonalDecomposition<Eigen::Matrix<double, 6, 6>> inverse(solved.information);
-  result.covariance = sigma2 * inverse.pseudoInverse();
+  // The information is positive definite for any pose that four points not on a line
+  // fix; the pseudo-inverse is for the degenerate rest.
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> cholesky(solved.information);
+  if (cholesky.info() == Eigen::Success) {
+    result.covariance = sigma2 * cholesky.solve(Eigen::Matrix<double, 6, 6>::Identity());
+  } else {
+    const Eigen::CompleteOrthogonalDecomposition<Eigen::Matrix<double, 6, 6>> inverse(solved.information);
+    result.covariance = sigma2 * inverse.pseudoInverse();
+  }
   result.est_error_mm =
-      estimated_error_mm(camera, solved.pose, fit_plane(kept.points), kept.points, result.covariance);
+      estimated_error_mm(camera, solved.pose, kept_plane, kept.points, result.covariance);
   return result;
 }
 

@@ -216,3 +216,63 @@ TEST_CASE("solve_pnp refuses what cannot give a pose, with the reason", "[pnp]")
   nan.push_back({4, {5, 5, std::nan("")}, {310, 210}});
   CHECK(solve_pnp(camera, nan).failure == "point 4 has a coordinate that is not a finite number");
 }
+
+TEST_CASE("The automatic choice ends in the lowest minimum any single solver's refined pose reaches", "[pnp]") {
+  // solve_pnp's quick seeds stop at the first refined pose that passes the noise
+  // check. That pose must be as good as what the full list of seeds would have kept:
+  // here no solver, refined from its own closed form, ends in a lower reprojection
+  // error. Noisy sets in general position, quasi-singular boxes and flat targets.
+  const CameraIntrinsics camera = test::epnp_protocol_camera();
+  std::mt19937_64 rng(2026);
+  std::uniform_real_distribution<double> xy(-2, 2), z(4, 8), near_axis(1, 2);
+  const auto cost = [&](const Rigid3d& pose, const std::vector<PnpCorrespondence>& c) {
+    double sum = 0;
+    for (const auto& p : c) sum += (project(camera, pose * p.point_in_part) - p.pixel).squaredNorm();
+    return sum;
+  };
+  int worse = 0, compared = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const int kind = trial % 3;  // general, quasi-singular, planar
+    const int n = 6 + trial % 5;
+    const double sigma = 0.5 + (trial % 4) * 1.5;
+    const Eigen::Matrix3d r = test::random_rotation(rng);
+    std::vector<Eigen::Vector3d> in_cam;
+    for (int i = 0; i < n; ++i) {
+      if (kind == 1) {
+        in_cam.emplace_back(near_axis(rng), near_axis(rng), z(rng));
+      } else {
+        in_cam.emplace_back(xy(rng), xy(rng), z(rng));
+      }
+    }
+    Rigid3d cam_from_part(r, Eigen::Vector3d(0.1, -0.2, 0.3));
+    std::vector<Eigen::Vector3d> in_part;
+    for (const auto& p : in_cam) in_part.push_back(cam_from_part.inverse() * p);
+    if (kind == 2) {
+      cam_from_part = Rigid3d(Eigen::AngleAxisd(0.3 + 0.002 * trial, Eigen::Vector3d::UnitX()).toRotationMatrix(),
+                              Eigen::Vector3d(0.3, -0.2, 6));
+      for (auto& p : in_part) p.z() = 0;
+    }
+    const Scene s = make_scene(camera, cam_from_part, in_part, sigma, rng);
+    PnpOptions options;
+    options.pixel_sigma_px = sigma;
+    options.reject_outlier = false;
+    const PnpResult automatic = solve_pnp(camera, s.correspondences, options);
+    REQUIRE(automatic.ok);
+    const double automatic_cost = cost(automatic.cam_from_part, s.correspondences);
+    for (const PnpMethod m : {PnpMethod::Dlt, PnpMethod::Epnp, PnpMethod::Lhm}) {
+      options.method = m;
+      const PnpResult single = solve_pnp(camera, s.correspondences, options);
+      if (!single.ok) continue;
+      ++compared;
+      if (cost(single.cam_from_part, s.correspondences) < automatic_cost * (1 - 1e-6)) {
+        if (worse++ < 3) {
+          UNSCOPED_INFO("trial " << trial << " (kind " << kind << ", n " << n << ", sigma " << sigma << "): "
+                                 << to_string(m) << " reaches " << cost(single.cam_from_part, s.correspondences)
+                                 << " px^2, the automatic choice " << automatic_cost);
+        }
+      }
+    }
+  }
+  CHECK(compared > 600);
+  CHECK(worse == 0);
+}

@@ -148,7 +148,7 @@ void synthetic_protocol(int trials) {
         for (int i = 0; i < trials; ++i) data.push_back(synthetic_trial(camera, set, n, sigma, rng));
         const std::string case_name = std::string(set_name) + " n=" + std::to_string(n) + " sigma=" + 
                                       nlohmann::json(sigma).dump();
-        std::map<std::string, double> mean_rotation;
+        std::map<std::string, double> mean_rotation, us_per_solve;
         for (const Method& m : all) {
           if (m.planar_only && set != PointSet::Planar) continue;
           std::vector<double> rotation, translation;
@@ -176,6 +176,7 @@ void synthetic_protocol(int trials) {
           emit("pnp", c, "trials_above_5deg", above_5deg + failed, "trials");
           emit("pnp", c, "us_per_solve", us, "us");
           mean_rotation[m.name] = mean(rotation);
+          us_per_solve[m.name] = us;
         }
         double best_opencv = INFINITY;
         std::string best_name;
@@ -187,6 +188,8 @@ void synthetic_protocol(int trials) {
         }
         emit("pnp", case_name + " ours_auto vs " + best_name, "ratio_rot_err_mean_auto_vs_best_opencv",
              mean_rotation["ours_auto"] / best_opencv, "ratio");
+        emit("pnp", case_name, "ratio_us_auto_vs_opencv_sqpnp", us_per_solve["ours_auto"] / us_per_solve["opencv_sqpnp"],
+             "ratio");
       }
     }
   }
@@ -239,6 +242,7 @@ void field_protocol(int trials) {
     }
     const std::string case_name = "field sigma=" + nlohmann::json(sigma).dump();
     std::map<std::string, std::pair<double, double>> surface;  // mean, p95
+    std::map<std::string, double> us_per_solve;
     for (const Method& m : all) {
       std::vector<double> per_field_max;
       int failed = 0;
@@ -264,6 +268,7 @@ void field_protocol(int trials) {
       emit("pnp", c, "surface_err_mm_p95", percentile(per_field_max, 95), "mm");
       emit("pnp", c, "failed_fields", failed, "fields");
       emit("pnp", c, "us_per_solve", us, "us");
+      us_per_solve[m.name] = us;
       surface[m.name] = {mean(per_field_max), percentile(per_field_max, 95)};
     }
     double best_mean = INFINITY, best_p95 = INFINITY;
@@ -274,6 +279,8 @@ void field_protocol(int trials) {
     }
     emit("pnp", case_name, "ratio_surface_err_mean_auto_vs_best_opencv", surface["ours_auto"].first / best_mean, "ratio");
     emit("pnp", case_name, "ratio_surface_err_p95_auto_vs_best_opencv", surface["ours_auto"].second / best_p95, "ratio");
+    emit("pnp", case_name, "ratio_us_auto_vs_opencv_sqpnp", us_per_solve["ours_auto"] / us_per_solve["opencv_sqpnp"],
+         "ratio");
   }
 }
 

@@ -47,37 +47,42 @@ MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
 FieldProjector::FieldProjector(const Mesh& mesh, const MeshIndex& index)
     : mesh_(mesh), index_(index), stamp_(mesh.vertices.size(), 0), projected_(mesh.vertices.size()) {}
 
-bool FieldProjector::project_vertex(const ViewCamera& camera, std::uint32_t vertex) {
+FieldProjector::Pass::Pass(const ViewCamera& camera)
+    : intrinsics(camera.intrinsics),
+      rotation(camera.cam_from_part.rotation_matrix()),
+      translation(camera.cam_from_part.translation()),
+      // Beyond about 1.5 x the image's half diagonal the polynomial lens model folds
+      // back; such points are outside the view anyway.
+      fold_limit(1.5 * std::hypot(camera.intrinsics.width_px / camera.intrinsics.fx,
+                                  camera.intrinsics.height_px / camera.intrinsics.fy) / 2) {}
+
+bool FieldProjector::project_vertex(const Pass& pass, std::uint32_t vertex) {
   if (stamp_[vertex] == pass_) return projected_[vertex].z() > 0;
   stamp_[vertex] = pass_;
-  const Eigen::Vector3d x = camera.cam_from_part * mesh_.vertices[vertex].cast<double>();
+  const Eigen::Vector3d x = pass.rotation * mesh_.vertices[vertex].cast<double>() + pass.translation;
   if (x.z() <= 1.0) {
     projected_[vertex] = Eigen::Vector3f(0, 0, -1);
     return false;
   }
-  // Beyond about 1.5 x the image's half diagonal the polynomial lens model folds
-  // back; such points are outside the view anyway.
   const Eigen::Vector2d n = x.head<2>() / x.z();
-  const double limit = 1.5 * std::hypot(camera.intrinsics.width_px / camera.intrinsics.fx,
-                                        camera.intrinsics.height_px / camera.intrinsics.fy) / 2;
-  if (n.norm() > limit) {
+  if (n.squaredNorm() > pass.fold_limit * pass.fold_limit) {
     projected_[vertex] = Eigen::Vector3f(0, 0, -1);
     return false;
   }
-  const Eigen::Vector2d uv = normalized_to_pixel(camera.intrinsics, distort_normalized(camera.intrinsics, n));
+  const Eigen::Vector2d uv = normalized_to_pixel(pass.intrinsics, distort_normalized(pass.intrinsics, n));
   projected_[vertex] = Eigen::Vector3f(static_cast<float>(uv.x()), static_cast<float>(uv.y()), static_cast<float>(x.z()));
   return true;
 }
 
-void FieldProjector::render_depth(const ViewCamera& camera, const std::vector<std::uint32_t>& cells) {
-  const int w = camera.intrinsics.width_px, h = camera.intrinsics.height_px;
+void FieldProjector::render_depth(const Pass& pass, const std::vector<std::uint32_t>& cells) {
+  const int w = pass.intrinsics.width_px, h = pass.intrinsics.height_px;
   depth_.width = w;
   depth_.height = h;
   depth_.depth.assign(static_cast<std::size_t>(w) * h, std::numeric_limits<float>::infinity());
   for (const auto c : cells) {
     for (const auto t : index_.cells()[c].triangles) {
       const auto& tri = mesh_.triangles[t];
-      if (!project_vertex(camera, tri[0]) || !project_vertex(camera, tri[1]) || !project_vertex(camera, tri[2])) continue;
+      if (!project_vertex(pass, tri[0]) || !project_vertex(pass, tri[1]) || !project_vertex(pass, tri[2])) continue;
       const Eigen::Vector3f& a = projected_[tri[0]];
       const Eigen::Vector3f& b = projected_[tri[1]];
       const Eigen::Vector3f& p = projected_[tri[2]];
@@ -90,12 +95,13 @@ void FieldProjector::render_depth(const ViewCamera& camera, const std::vector<st
       if (std::abs(area) < 1e-12f) continue;
       // Perspective-correct depth: 1/z is linear in the image.
       const float ia = 1 / a.z(), ib = 1 / b.z(), ip = 1 / p.z();
+      const float inverse_area = 1 / area;
       for (int v = v0; v <= v1; ++v) {
         const auto fv = static_cast<float>(v);
         for (int u = u0; u <= u1; ++u) {
           const auto fu = static_cast<float>(u);
-          const float wa = ((b.x() - fu) * (p.y() - fv) - (b.y() - fv) * (p.x() - fu)) / area;
-          const float wb = ((p.x() - fu) * (a.y() - fv) - (p.y() - fv) * (a.x() - fu)) / area;
+          const float wa = ((b.x() - fu) * (p.y() - fv) - (b.y() - fv) * (p.x() - fu)) * inverse_area;
+          const float wb = ((p.x() - fu) * (a.y() - fv) - (p.y() - fv) * (a.x() - fu)) * inverse_area;
           const float wp = 1 - wa - wb;
           if (wa < -1e-5f || wb < -1e-5f || wp < -1e-5f) continue;
           const float z = 1 / (wa * ia + wb * ib + wp * ip);
@@ -116,6 +122,8 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
   // Frustum culling: a cell whose box lies wholly outside the image (pinhole, with
   // a margin for the lens) or behind the camera is skipped.
   std::vector<std::uint32_t> cells;
+  const Eigen::Matrix3d rotation = camera.cam_from_part.rotation_matrix();
+  const Eigen::Vector3d& translation = camera.cam_from_part.translation();
   const double margin = 0.25 * std::max(k.width_px, k.height_px);
   for (std::uint32_t c = 0; c < index_.cells().size(); ++c) {
     const auto& box = index_.cells()[c].box;
@@ -123,7 +131,8 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
     bool straddles = false;
     int behind = 0;
     for (int corner = 0; corner < 8; ++corner) {
-      const Eigen::Vector3d x = camera.cam_from_part * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(corner)).cast<double>();
+      const Eigen::Vector3d x =
+          rotation * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(corner)).cast<double>() + translation;
       if (x.z() <= 1.0) {
         ++behind;
         straddles = true;
@@ -139,13 +148,17 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
     if (!straddles && (u_hi < -margin || u_lo > k.width_px + margin || v_hi < -margin || v_lo > k.height_px + margin)) continue;
     cells.push_back(c);
   }
-  render_depth(camera, cells);
+  const Pass pass(camera);
+  render_depth(pass, cells);
   std::vector<VisibleVertex> out;
+  std::size_t candidates = 0;
+  for (const auto c : cells) candidates += index_.cells()[c].vertices.size();
+  out.reserve(candidates);
   const Eigen::Vector3d centre = camera.cam_from_part.inverse().translation();
   const float pixel_angle = static_cast<float>(1 / (0.5 * (k.fx + k.fy)));
   for (const auto c : cells) {
     for (const auto vertex : index_.cells()[c].vertices) {
-      if (!project_vertex(camera, vertex)) continue;
+      if (!project_vertex(pass, vertex)) continue;
       const Eigen::Vector3f& p = projected_[vertex];
       if (p.x() < 0 || p.y() < 0 || p.x() > static_cast<float>(k.width_px - 1) || p.y() > static_cast<float>(k.height_px - 1)) continue;
       const Eigen::Vector3f to_camera = (centre.cast<float>() - mesh_.vertices[vertex]).normalized();

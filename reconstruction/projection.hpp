@@ -61,8 +61,16 @@ class FieldProjector {
   const DepthBuffer& depth_buffer() const { return depth_; }
 
  private:
-  void render_depth(const ViewCamera& camera, const std::vector<std::uint32_t>& cells);
-  bool project_vertex(const ViewCamera& camera, std::uint32_t vertex);
+  // One camera's transform as a matrix, and its lens' fold-back limit.
+  struct Pass {
+    explicit Pass(const ViewCamera& camera);
+    const CameraIntrinsics& intrinsics;
+    Eigen::Matrix3d rotation;
+    Eigen::Vector3d translation;
+    double fold_limit;  // on the normalised radius
+  };
+  void render_depth(const Pass& pass, const std::vector<std::uint32_t>& cells);
+  bool project_vertex(const Pass& pass, std::uint32_t vertex);
 
   const Mesh& mesh_;
   const MeshIndex& index_;

@@ -1,12 +1,19 @@
 #include "reconstruction/texture.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
+#include <mutex>
+#include <optional>
 #include <queue>
 #include <set>
+#include <thread>
 #include <unordered_map>
 
 #include "reconstruction/thermal.hpp"
@@ -119,6 +126,66 @@ void TexturedModel::finish() {
       layers_[l].phase[v] = std::atan2(sum(2), sum(1));
     }
   }
+}
+
+void texture_fields(const Mesh& mesh, const MeshIndex& index, const std::vector<FieldData>& fields,
+                    TexturedModel& model, int threads, std::vector<double>* seconds_per_field) {
+  using Clock = std::chrono::steady_clock;
+  const auto seconds_since = [](Clock::time_point start) {
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  std::vector<double> seconds(fields.size(), 0.0);
+  if (threads <= 1 || fields.size() < 2) {
+    FieldProjector projector(mesh, index);
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      const auto start = Clock::now();
+      model.add_field(fields[i], projector.visible_vertices(fields[i].camera));
+      seconds[i] = seconds_since(start);
+    }
+  } else {
+    std::vector<std::optional<std::vector<VisibleVertex>>> visible(fields.size());
+    std::mutex mutex;
+    std::condition_variable projected;
+    std::atomic<std::size_t> next{0};
+    std::exception_ptr failure;
+    const auto work = [&] {
+      FieldProjector projector(mesh, index);
+      for (std::size_t i; (i = next.fetch_add(1)) < fields.size();) {
+        const auto start = Clock::now();
+        std::vector<VisibleVertex> result;
+        std::exception_ptr error;
+        try {
+          result = projector.visible_vertices(fields[i].camera);
+        } catch (...) {
+          error = std::current_exception();
+        }
+        {
+          const std::lock_guard lock(mutex);
+          if (error && !failure) failure = error;
+          visible[i] = std::move(result);
+          seconds[i] = seconds_since(start);
+        }
+        projected.notify_all();
+      }
+    };
+    std::vector<std::jthread> workers;
+    for (int t = 0; t < std::min<int>(threads, static_cast<int>(fields.size())); ++t) workers.emplace_back(work);
+    for (std::size_t i = 0; i < fields.size(); ++i) {
+      std::vector<VisibleVertex> mine;
+      {
+        std::unique_lock lock(mutex);
+        projected.wait(lock, [&] { return visible[i].has_value(); });
+        mine = std::move(*visible[i]);
+        visible[i].reset();
+      }
+      const auto start = Clock::now();
+      model.add_field(fields[i], mine);
+      seconds[i] += seconds_since(start);
+    }
+    workers.clear();  // joins
+    if (failure) std::rethrow_exception(failure);
+  }
+  if (seconds_per_field != nullptr) *seconds_per_field = std::move(seconds);
 }
 
 Coverage TexturedModel::coverage(const std::vector<float>& vertex_areas) const {

@@ -79,6 +79,15 @@ class TexturedModel {
   std::vector<std::vector<Eigen::Vector4f>> feather_;
 };
 
+// Textures `fields` into `model`, the projections (FieldProjector::visible_vertices,
+// most of the work) on `threads` workers with a projector each. The model takes the
+// fields in their order whichever projection ends first, so the result is the
+// one-thread build's exactly. A projection that throws is rethrown once the others
+// are done. `seconds_per_field`, when given, gets each field's projection and
+// stitching time.
+void texture_fields(const Mesh& mesh, const MeshIndex& index, const std::vector<FieldData>& fields,
+                    TexturedModel& model, int threads, std::vector<double>* seconds_per_field = nullptr);
+
 // Bilinear sample of a CV_32FC1 image at a pixel (OpenCV convention).
 float sample_bilinear(const cv::Mat& image, float u, float v);
 // The same for a phase image (rad): as a unit vector where the four neighbours

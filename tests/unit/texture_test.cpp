@@ -326,3 +326,39 @@ TEST_CASE("Distance to the mesh boundary: zero on the rim, along the surface ins
     }
   }
 }
+
+TEST_CASE("Fields textured on several threads give the one-thread model exactly", "[texture]") {
+  // Twelve overlapping fields over a plate, each with its own pattern: in the
+  // overlaps the stitching policy decides by order (first wins, the feathered sums'
+  // rounding), so any field taken out of turn shows.
+  const Mesh plate = make_flat_plate(400, 200, 2);
+  const MeshIndex index(plate);
+  std::vector<FieldData> fields;
+  for (int i = 0; i < 12; ++i) {
+    const double x = -150 + 300.0 * (i % 6) / 5, y = i < 6 ? -40 : 40;
+    const auto pattern = [i](const Eigen::Vector3d& p) { return static_cast<float>(0.1 * i + 0.001 * p.x() - 0.002 * p.y()); };
+    fields.push_back(field_of(i + 1, test::camera_above({x, y, 0}, 450), test::hit_plate, pattern, pattern));
+  }
+  for (const StitchPolicy policy : {StitchPolicy::BestView, StitchPolicy::FirstWins, StitchPolicy::Feathered}) {
+    INFO(to_string(policy));
+    TexturedModel one(plate, {0.1}, policy), many(plate, {0.1}, policy);
+    texture_fields(plate, index, fields, one, 1);
+    std::vector<double> seconds;
+    texture_fields(plate, index, fields, many, 3, &seconds);
+    one.finish();
+    many.finish();
+    REQUIRE(seconds.size() == fields.size());
+    CHECK(std::all_of(seconds.begin(), seconds.end(), [](double s) { return s > 0; }));
+    std::size_t differ = 0, seen = 0;
+    for (std::size_t v = 0; v < plate.vertex_count(); ++v) {
+      seen += one.source_field()[v] >= 0 ? 1 : 0;
+      const float a1 = one.layers()[0].amplitude[v], a2 = many.layers()[0].amplitude[v];
+      const float p1 = one.layers()[0].phase[v], p2 = many.layers()[0].phase[v];
+      const bool same = one.source_field()[v] == many.source_field()[v] && one.fields_seen()[v] == many.fields_seen()[v] &&
+                        (a1 == a2 || (std::isnan(a1) && std::isnan(a2))) && (p1 == p2 || (std::isnan(p1) && std::isnan(p2)));
+      differ += same ? 0 : 1;
+    }
+    CHECK(seen > plate.vertex_count() / 2);
+    CHECK(differ == 0);
+  }
+}

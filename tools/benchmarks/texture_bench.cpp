@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <thread>
 
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/mesh_io.hpp"
@@ -66,20 +67,35 @@ std::vector<FieldData> grid_fields(double arc_mm, double width_mm, int along, in
   return fields;
 }
 
+// The layers' values and sources of two builds: vertices that differ.
+std::size_t differing_vertices(const TexturedModel& a, const TexturedModel& b) {
+  std::size_t differ = 0;
+  for (std::size_t v = 0; v < a.source_field().size(); ++v) {
+    bool same = a.source_field()[v] == b.source_field()[v];
+    for (std::size_t l = 0; l < a.layers().size(); ++l) {
+      const float pa = a.layers()[l].phase[v], pb = b.layers()[l].phase[v];
+      same = same && (pa == pb || (std::isnan(pa) && std::isnan(pb)));
+    }
+    differ += same ? 0 : 1;
+  }
+  return differ;
+}
+
 void model_case(const std::string& name, const Mesh& mesh, const std::vector<FieldData>& fields) {
   auto start = Clock::now();
   const MeshIndex index(mesh);
   const double index_s = seconds_since(start);
-  FieldProjector projector(mesh, index);
+  const int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  TexturedModel one_thread(mesh, {0.1}, StitchPolicy::BestView);
+  start = Clock::now();
+  texture_fields(mesh, index, fields, one_thread, 1);
+  const double one_thread_s = seconds_since(start);
   TexturedModel model(mesh, {0.1}, StitchPolicy::BestView);
-  std::vector<double> per_field_ms;
+  std::vector<double> seconds_per_field;
   const auto all = Clock::now();
-  for (const FieldData& f : fields) {
-    start = Clock::now();
-    const auto visible = projector.visible_vertices(f.camera);
-    model.add_field(f, visible);
-    per_field_ms.push_back(1e3 * seconds_since(start));
-  }
+  texture_fields(mesh, index, fields, model, threads, &seconds_per_field);
+  std::vector<double> per_field_ms;
+  for (double s : seconds_per_field) per_field_ms.push_back(1e3 * s);
   model.finish();
   const double fields_s = seconds_since(all);
   start = Clock::now();
@@ -95,7 +111,12 @@ void model_case(const std::string& name, const Mesh& mesh, const std::vector<Fie
   emit("texture", name, "per_field_ms_max", percentile(per_field_ms, 100), "ms");
   const auto slowest = std::max_element(per_field_ms.begin(), per_field_ms.end()) - per_field_ms.begin();
   emit("texture", name, "slowest_field_index", static_cast<double>(slowest), "index");
+  emit("texture", name, "threads", threads, "threads");
   emit("texture", name, "model_total_s", index_s + fields_s, "s");
+  emit("texture", name, "model_total_s_one_thread", index_s + one_thread_s, "s");
+  emit("texture", name, "ratio_fields_s_one_thread_vs_threads", one_thread_s / fields_s, "ratio");
+  emit("texture", name, "vertices_differing_from_one_thread", static_cast<double>(differing_vertices(one_thread, model)),
+       "vertices");
   emit("texture", name, "tomography_and_defects_s", analysis_s, "s");
   emit("texture", name, "seen_fraction", coverage.seen_fraction(), "fraction");
   emit("texture", name, "defects_on_featureless_part", static_cast<double>(defects.size()), "defects");

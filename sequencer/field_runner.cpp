@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <numbers>
 #include <stdexcept>
@@ -116,6 +117,21 @@ FaultSource source_of(FieldState state) {
     case S::StillnessCheck: return FaultSource::Sequencer;
   }
   return FaultSource::Sequencer;
+}
+
+// Below this median pixel SNR a lock-in record holds no lamp modulation
+// (stillness_check).
+constexpr double kMinMedianSnr = 5;
+
+// The median of every 16th pixel's SNR: the image's, to a fraction of a percent,
+// at a sixteenth of the work on the loop.
+double median_snr(const std::vector<float>& snr) {
+  std::vector<float> sample;
+  for (std::size_t i = 0; i < snr.size(); i += 16) sample.push_back(snr[i]);
+  if (sample.empty()) return 0;
+  const auto middle = sample.begin() + static_cast<std::ptrdiff_t>(sample.size() / 2);
+  std::nth_element(sample.begin(), middle, sample.end());
+  return *middle;
 }
 
 }  // namespace
@@ -398,6 +414,20 @@ void FieldRunner::stillness_check() {
                            "mean, {:.4f} s max, jitter {:.4f} s rms, {} id gaps)",
                            outcome.step.frequency_hz, outcome.result.invalid_reason, st.frames_used, st.frames_discarded,
                            st.mean_interval_s, st.max_interval_s, st.interval_jitter_rms_s, st.gaps)});
+    return;
+  }
+  // The lamps' sine must be in the record. Where the lamps did not follow the
+  // excitation (their watchdog or a breaker switched them off, and the start was
+  // acknowledged all the same), every pixel's phase is noise, and stitched into the
+  // model it is a field of false defects (soak at 2026-12-18, one field at 0.1 Hz:
+  // amplitude 0.56 counts against 53 around it, 82 false defects). Noise alone has a
+  // median SNR near 1.2; a lit field has hundreds.
+  const double snr = median_snr(outcome.result.snr);
+  if (!(snr >= kMinMedianSnr)) {
+    done(Fault{FaultSource::Lamps, FaultStatus::MeasurementVoid,
+               fmt::format("no lamp modulation in the lock-in record at {} Hz: median SNR {:.1f} over the image "
+                           "(at least {:.0f}); the lamps did not follow the excitation; the field is void",
+                           outcome.step.frequency_hz, snr, kMinMedianSnr)});
     return;
   }
   done(drivers::Done{});

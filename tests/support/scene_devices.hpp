@@ -112,7 +112,7 @@ class SceneDevices {
     std::optional<Fault> unconfirmed_off() const override { return std::nullopt; }
     double power(Clock::time_point t) const {
       const std::lock_guard lock(mutex);
-      if (!on || t < t0) return 0;
+      if (!on || t < t0 || dark) return 0;
       return command.offset_pct + command.amplitude_pct * std::cos(2 * std::numbers::pi * command.frequency_hz * to_seconds(t - t0));
     }
     mutable std::mutex mutex;
@@ -121,6 +121,9 @@ class SceneDevices {
     std::atomic<bool> on{false};
     std::atomic<int> starts{0}, offs{0};
     bool refuse_start = false;
+    // A power stage that does not follow (a tripped breaker, or the device's own
+    // watchdog having switched off): every command is acknowledged, no light comes.
+    bool dark = false;
   };
 
   struct FakeProjector final : drivers::Projector, Base {

@@ -135,6 +135,17 @@ TEST_CASE("Field runner: a failing device ends the field with its error, lamps o
     CHECK(bench.devices.lamps.on == false);
     CHECK_FALSE(bench.devices.camera.streaming);
   }
+  SECTION("lamps that acknowledge the start and stay dark") {
+    Bench bench;
+    bench.devices.lamps.dark = true;
+    const auto r = bench.run(plate_plan());
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().source == FaultSource::Lamps);
+    CHECK(r.error().status == FaultStatus::MeasurementVoid);
+    CHECK_THAT(r.error().detail, Catch::Contains("no lamp modulation"));
+    CHECK(bench.devices.lamps.on == false);
+    CHECK_FALSE(bench.devices.camera.streaming);
+  }
   SECTION("the robot creeps during the lock-in run") {
     Bench bench;
     bench.devices.robot.creep_mm = 0.3;

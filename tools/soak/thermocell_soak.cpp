@@ -54,6 +54,7 @@ struct Options {
   fs::path daemon;
   fs::path work;
   double vertex_spacing_mm = 0;  // the plans' part meshes at this spacing (0: as the plans say)
+  double clock_scale = 0;        // the cell's simulated clock at this scale (0: as the cell says)
 };
 
 // ---- the daemon ----
@@ -210,7 +211,7 @@ class StatusPinger {
 // ports moved by +1000 and the jobs in `work`. With `vertex_spacing_mm`, each plan
 // is copied into `work` with its part meshed at that spacing: the demo panel at
 // 0.56 mm has the 1.6 M vertices of the thesis' fuselage panel (ARCHITECTURE.md).
-fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_spacing_mm) {
+fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_spacing_mm, double clock_scale) {
   YAML::Node root = YAML::LoadFile(cell.string());
   const fs::path dir = fs::absolute(cell).parent_path();
   const auto absolute = [&](YAML::Node node) {
@@ -234,6 +235,7 @@ fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_sp
     std::ofstream(copy) << YAML::Dump(plan_file) << "\n";
     plan["file"] = copy.string();
   }
+  if (clock_scale > 0) root["clock"]["scale"] = clock_scale;
   root["storage"]["jobs_root"] = (work / "jobs").string();
   root["name"] = root["name"].as<std::string>() + "-soak";
   const fs::path out = work / "cell.yaml";
@@ -367,6 +369,8 @@ int main(int argc, char** argv) {
   app.add_option("--cell", o.cell, "the cell file (its ports are moved by +1000)")->check(CLI::ExistingFile);
   app.add_option("--daemon", o.daemon, "the thermocelld binary")->check(CLI::ExistingFile);
   app.add_option("--work", o.work, "folder for the cell copy, the jobs and the log (emptied first)");
+  app.add_option("--clock-scale", o.clock_scale, "run the cell's simulated clock this many times faster than real time")
+      ->check(CLI::Range(1.0, 1000.0));
   app.add_option("--vertex-spacing", o.vertex_spacing_mm, "mesh the plans' parts at this spacing, mm (0.56: 1.6 M vertices)")
       ->check(CLI::Range(0.1, 100.0));
   CLI11_PARSE(app, argc, argv);
@@ -374,7 +378,8 @@ int main(int argc, char** argv) {
   try {
     fs::remove_all(o.work);
     fs::create_directories(o.work);
-    const fs::path cell = write_cell(o.cell, o.work, o.vertex_spacing_mm);
+    const fs::path cell = write_cell(o.cell, o.work, o.vertex_spacing_mm, o.clock_scale);
+    const double scale = YAML::LoadFile(cell.string())["clock"]["scale"].as<double>(1.0);
     Daemon daemon(o.daemon, cell, o.work / "thermocelld.sock", o.work / "thermocelld.log");
     daemon.start();
     std::mt19937 rng(o.seed);
@@ -409,6 +414,8 @@ int main(int argc, char** argv) {
                         {"scenario", r.scenario},
                         {"outcome", r.outcome},
                         {"wall_s", std::round(r.wall_s * 10) / 10},
+                        {"clock_scale", scale},
+                        {"simulated_s", std::round(r.wall_s * scale)},
                         {"defects", r.defects.is_array() ? r.defects.size() : 0},
                         {"same_defects_as_job_1", same},
                         {"vertices", r.vertices},

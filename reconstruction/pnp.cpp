@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -152,7 +151,7 @@ Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const Plan
   const bool automatic = options.method == PnpMethod::Auto && options.refine;
   // The quick seeds first. Six or more points well off a plane have one minimum of
   // the reprojection error near EPnP's first approximation; a flat set has two, the
-  // planar EPnP pose's and its mirror's. Refined, a pose that passes the check is
+  // planar EPnP pose's (its first approximation from six points on) and its mirror's. Refined, a pose that passes the check is
   // the minimum the full list of seeds below would end in again, at three to six
   // times the cost (tools/bench pnp).
   if (automatic) {
@@ -162,7 +161,10 @@ Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const Plan
         try_candidates({{PnpMethod::Epnp, s.cam_from_part}});
       }
     } else if (ratio < kFlipAmbiguityRatio) {
-      if (const PnpSolution s = solve_epnp_planar(set.points, set.normalized); s.ok) {
+      const bool first_approximation = set.points.size() >= 6;
+      if (const PnpSolution s = first_approximation ? solve_epnp_first_approximation(set.points, set.normalized, true)
+                                                    : solve_epnp_planar(set.points, set.normalized);
+          s.ok) {
         try_candidates({{PnpMethod::Epnp, s.cam_from_part}});
         // The second minimum lies near the mirrored pose only where the view is
         // close enough to affine for both to explain the points; where the mirror
@@ -255,13 +257,16 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
     return result;
   }
   PointSet all;
-  std::set<int> ids;
+  all.ids.reserve(correspondences.size());
+  all.points.reserve(correspondences.size());
+  all.pixels.reserve(correspondences.size());
+  all.normalized.reserve(correspondences.size());
   for (const auto& c : correspondences) {
     if (!c.point_in_part.allFinite() || !c.pixel.allFinite()) {
       result.failure = "point " + std::to_string(c.id) + " has a coordinate that is not a finite number";
       return result;
     }
-    if (!ids.insert(c.id).second) {
+    if (std::find(all.ids.begin(), all.ids.end(), c.id) != all.ids.end()) {
       result.failure = "point id " + std::to_string(c.id) + " appears twice";
       return result;
     }
@@ -327,6 +332,7 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
   result.ok = true;
   result.cam_from_part = solved.pose;
   result.method = solved.method;
+  result.residuals_px.reserve(all.points.size());
   for (std::size_t i = 0; i < all.points.size(); ++i) {
     result.residuals_px.push_back((project(camera, solved.pose * all.points[i]) - all.pixels[i]).norm());
   }

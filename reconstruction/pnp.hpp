@@ -32,10 +32,11 @@ PnpSolution solve_dlt(const std::vector<Eigen::Vector3d>& points_in_part, const 
 PnpSolution solve_epnp(const std::vector<Eigen::Vector3d>& points_in_part,
                        const std::vector<Eigen::Vector2d>& normalized);
 // The paper's first approximation alone (N = 1: the kernel's smallest vector, by
-// inverse iteration, and Gauss-Newton on its one beta), for points in general
-// position; a quarter of the full solution's cost. solve_pnp's first seed.
+// inverse iteration, and Gauss-Newton on its one beta), with four control points or
+// with the planar variant's three; a quarter of the full solution's cost.
+// solve_pnp's first seed.
 PnpSolution solve_epnp_first_approximation(const std::vector<Eigen::Vector3d>& points_in_part,
-                                          const std::vector<Eigen::Vector2d>& normalized);
+                                          const std::vector<Eigen::Vector2d>& normalized, bool planar = false);
 // The planar variant only, also for near-planar sets (their out-of-plane part is dropped).
 PnpSolution solve_epnp_planar(const std::vector<Eigen::Vector3d>& points_in_part,
                               const std::vector<Eigen::Vector2d>& normalized);

@@ -252,8 +252,8 @@ PnpSolution solve_epnp(const std::vector<Eigen::Vector3d>& points, const std::ve
 }
 
 PnpSolution solve_epnp_first_approximation(const std::vector<Eigen::Vector3d>& points,
-                                          const std::vector<Eigen::Vector2d>& image) {
-  return epnp(points, image, false, true);
+                                          const std::vector<Eigen::Vector2d>& image, bool planar) {
+  return epnp(points, image, planar, true);
 }
 
 PnpSolution solve_epnp_planar(const std::vector<Eigen::Vector3d>& points, const std::vector<Eigen::Vector2d>& image) {

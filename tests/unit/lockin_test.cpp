@@ -219,13 +219,8 @@ TEST_CASE("Each pixel keeps its own signal across batch runs, row padding and a 
   const int width = 37, height = 29;
   const std::size_t stride = 41;
   static_assert(width * height > static_cast<int>(LockInDemodulator::kRunPixels));
-  LockInSettings s;
-  s.width = width;
-  s.height = height;
-  s.frequency_hz = 0.5;
-  s.phase_reference_s = 1.0;
-  s.transient_periods = 0;
-  s.measurement_periods = 7.3;
+  const LockInSettings s{.width = width, .height = height, .frequency_hz = 0.5, .phase_reference_s = 1.0,
+                         .transient_periods = 0, .measurement_periods = 7.3};
   const auto amplitude = [](int x, int y) { return 5.0 + 0.5 * x + 0.25 * y; };
   const auto phase = [](int x, int y) { return 0.05 * x - 0.07 * y; };
   const auto offset = [](int x, int y) { return 900.0 + 3 * x + 11 * y; };

@@ -19,28 +19,56 @@ MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
     const double spacing = std::sqrt(2 * area / static_cast<double>(std::max<std::size_t>(1, mesh.triangles.size())));
     cell_mm = static_cast<float>(std::max(1.0, 32 * spacing));
   }
+  // Cells on a regular grid over the bounds, numbered in the order a vertex or a
+  // triangle first falls in them. The grid's slots are a dense array where it is
+  // small enough (every real part: the 4 m fuselage has 24 000), a hash otherwise.
   const Eigen::Vector3f origin = bounds.min();
-  const auto cell_of = [&](const Eigen::Vector3f& p) {
-    const Eigen::Vector3f c = ((p - origin) / cell_mm).array().floor();
-    return (static_cast<std::uint64_t>(c.x()) << 40) | (static_cast<std::uint64_t>(c.y()) << 20) | static_cast<std::uint64_t>(c.z());
+  const Eigen::Vector3f extent = bounds.isEmpty() ? Eigen::Vector3f::Zero() : Eigen::Vector3f(bounds.max() - origin);
+  const Eigen::Array3f span = (extent / cell_mm).array().floor() + 1;
+  const double grid_cells = static_cast<double>(span.x()) * span.y() * span.z();
+  constexpr double kDenseGridCells = 16e6;
+  const auto nx = static_cast<std::uint64_t>(span.x()), ny = static_cast<std::uint64_t>(span.y());
+  const auto key_of = [&](const Eigen::Vector3f& p) {
+    // Clamped: a triangle's centroid, rounded, may lie a hair outside the bounds.
+    const Eigen::Array3f c = ((p - origin) / cell_mm).array().floor().max(0.0f).min(span - 1);
+    return (static_cast<std::uint64_t>(c.z()) * ny + static_cast<std::uint64_t>(c.y())) * nx + static_cast<std::uint64_t>(c.x());
   };
-  std::unordered_map<std::uint64_t, std::size_t> slot;
-  const auto cell_for = [&](const Eigen::Vector3f& p) -> Cell& {
-    const auto [it, inserted] = slot.try_emplace(cell_of(p), cells_.size());
-    if (inserted) cells_.emplace_back();
-    return cells_[it->second];
+  std::vector<std::uint32_t> dense;
+  std::unordered_map<std::uint64_t, std::uint32_t> sparse;
+  constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  if (grid_cells <= kDenseGridCells) dense.assign(static_cast<std::size_t>(grid_cells), kNone);
+  const auto slot_of = [&](const Eigen::Vector3f& p) -> std::uint32_t {
+    const std::uint64_t key = key_of(p);
+    std::uint32_t& slot = dense.empty() ? sparse.try_emplace(key, kNone).first->second : dense[key];
+    if (slot == kNone) {
+      slot = static_cast<std::uint32_t>(cells_.size());
+      cells_.emplace_back();
+    }
+    return slot;
   };
+  // Two passes, counting first, so that each cell's lists are sized once.
+  std::vector<std::uint32_t> vertex_cell(mesh.vertices.size()), triangle_cell(mesh.triangles.size());
+  for (std::uint32_t v = 0; v < mesh.vertices.size(); ++v) vertex_cell[v] = slot_of(mesh.vertices[v]);
+  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    triangle_cell[t] = slot_of((mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0f);
+  }
+  std::vector<std::uint32_t> vertex_count(cells_.size(), 0), triangle_count(cells_.size(), 0);
+  for (const auto c : vertex_cell) ++vertex_count[c];
+  for (const auto c : triangle_cell) ++triangle_count[c];
+  for (std::size_t c = 0; c < cells_.size(); ++c) {
+    cells_[c].vertices.reserve(vertex_count[c]);
+    cells_[c].triangles.reserve(triangle_count[c]);
+  }
   for (std::uint32_t v = 0; v < mesh.vertices.size(); ++v) {
-    Cell& c = cell_for(mesh.vertices[v]);
+    Cell& c = cells_[vertex_cell[v]];
     c.vertices.push_back(v);
     c.box.extend(mesh.vertices[v]);
   }
   for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
-    const auto& tri = mesh.triangles[t];
-    const Eigen::Vector3f centroid = (mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0f;
-    Cell& c = cell_for(centroid);
+    Cell& c = cells_[triangle_cell[t]];
     c.triangles.push_back(t);
-    for (const auto v : tri) c.box.extend(mesh.vertices[v]);
+    for (const auto v : mesh.triangles[t]) c.box.extend(mesh.vertices[v]);
   }
 }
 
@@ -96,17 +124,19 @@ void FieldProjector::render_depth(const Pass& pass, const std::vector<std::uint3
       // Perspective-correct depth: 1/z is linear in the image.
       const float ia = 1 / a.z(), ib = 1 / b.z(), ip = 1 / p.z();
       const float inverse_area = 1 / area;
+      // The barycentric weights are linear in u: stepped along each row.
+      const float step_a = (b.y() - p.y()) * inverse_area, step_b = (p.y() - a.y()) * inverse_area;
+      const auto fu0 = static_cast<float>(u0);
       for (int v = v0; v <= v1; ++v) {
         const auto fv = static_cast<float>(v);
-        for (int u = u0; u <= u1; ++u) {
-          const auto fu = static_cast<float>(u);
-          const float wa = ((b.x() - fu) * (p.y() - fv) - (b.y() - fv) * (p.x() - fu)) * inverse_area;
-          const float wb = ((p.x() - fu) * (a.y() - fv) - (p.y() - fv) * (a.x() - fu)) * inverse_area;
+        float wa = ((b.x() - fu0) * (p.y() - fv) - (b.y() - fv) * (p.x() - fu0)) * inverse_area;
+        float wb = ((p.x() - fu0) * (a.y() - fv) - (p.y() - fv) * (a.x() - fu0)) * inverse_area;
+        float* row = depth_.depth.data() + static_cast<std::size_t>(v) * w;
+        for (int u = u0; u <= u1; ++u, wa += step_a, wb += step_b) {
           const float wp = 1 - wa - wb;
           if (wa < -1e-5f || wb < -1e-5f || wp < -1e-5f) continue;
           const float z = 1 / (wa * ia + wb * ib + wp * ip);
-          float& d = depth_.depth[static_cast<std::size_t>(v) * w + u];
-          d = std::min(d, z);
+          row[u] = std::min(row[u], z);
         }
       }
     }

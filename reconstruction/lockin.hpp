@@ -64,6 +64,7 @@ class LockInDemodulator {
   // (lockin.cpp accumulate_batch).
   static constexpr std::size_t kRunPixels = 1024;
   static constexpr std::size_t kBlockPixels = 32;
+  static_assert(kRunPixels % kBlockPixels == 0, "a run holds whole blocks");
 
   explicit LockInDemodulator(const LockInSettings& settings);
 

@@ -151,9 +151,9 @@ Solved solve_set(const CameraIntrinsics& camera, const PointSet& set, const Plan
   const bool automatic = options.method == PnpMethod::Auto && options.refine;
   // The quick seeds first. Six or more points well off a plane have one minimum of
   // the reprojection error near EPnP's first approximation; a flat set has two, the
-  // planar EPnP pose's (its first approximation from six points on) and its mirror's. Refined, a pose that passes the check is
-  // the minimum the full list of seeds below would end in again, at three to six
-  // times the cost (tools/bench pnp).
+  // planar EPnP pose's (its first approximation from six points on) and its
+  // mirror's. Refined, a pose that passes the check is the minimum the full list of
+  // seeds below would end in again, at three to six times the cost (tools/bench pnp).
   if (automatic) {
     const double ratio = plane.singular_value_ratio;
     if (set.points.size() >= 6 && ratio >= kFlipAmbiguityRatio) {
@@ -307,13 +307,16 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
     double best_rest = std::numeric_limits<double>::infinity();
     std::size_t best_skip = 0;
     Solved best;
+    PlaneFit best_plane;
     for (std::size_t skip = 0; skip < all.points.size(); ++skip) {
       const PointSet rest = without(all, skip);
-      const Solved s = solve_set(camera, rest, fit_plane(rest.points), options);
+      const PlaneFit plane = fit_plane(rest.points);
+      const Solved s = solve_set(camera, rest, plane, options);
       if (s.ok && s.cost < best_rest) {
         best_rest = s.cost;
         best_skip = skip;
         best = s;
+        best_plane = plane;
       }
     }
     if (best.ok) {
@@ -324,7 +327,7 @@ PnpResult solve_pnp(const CameraIntrinsics& camera, const std::vector<PnpCorresp
         result.outliers.push_back({all.ids[best_skip], left_out});
         solved = best;
         kept = rest;
-        kept_plane = fit_plane(kept.points);
+        kept_plane = best_plane;
       }
     }
   }

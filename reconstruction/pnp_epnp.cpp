@@ -21,23 +21,26 @@ double normalized_reprojection_error(const Rigid3d& cam_from_part, const std::ve
 }
 
 using Square12 = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 12, 12>;
+using Vector12 = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1>;
 
 // The unit eigenvector of the smallest eigenvalue of a positive semi-definite
 // matrix, by inverse iteration (Golub & Van Loan, "Matrix Computations", 4th ed.,
 // 8.2.2): each step shrinks the other components by lambda_1 / lambda_2. None when
 // that ratio is too close to 1 for ten steps to settle: the kernel is not one vector.
-std::optional<Eigen::VectorXd> smallest_eigenvector(const Square12& g) {
+std::optional<Vector12> smallest_eigenvector(const Square12& g) {
   const Eigen::Index size = g.rows();
   // The shift keeps the factorisation regular when the data are exact (lambda_1 = 0).
   const double shift = 1e-13 * g.trace();
   const Eigen::LDLT<Square12> factor(g + shift * Square12::Identity(size, size));
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1> v = Eigen::VectorXd::Ones(size).normalized();
+  Vector12 v = Vector12::Ones(size);
+  v.normalize();
   for (int step = 0; step < 10; ++step) {
-    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1> next = factor.solve(v).normalized();
+    Vector12 next = factor.solve(v);
+    next.normalize();
     if (!next.allFinite()) return std::nullopt;
     const double change = 1 - std::abs(next.dot(v));
     v = next;
-    if (change < 1e-15) return Eigen::VectorXd(v);
+    if (change < 1e-15) return v;
   }
   return std::nullopt;
 }
@@ -201,8 +204,8 @@ PnpSolution epnp(const std::vector<Eigen::Vector3d>& points, const std::vector<E
     // Gauss-Newton on the distance residuals (paper, eq. 15), by its normal
     // equations: the 4 x 4 solve costs a tenth of a pivoting QR of J, and the
     // refinement on the reprojection error follows anyway. Five steps, as in the
-    // authors' code; converged starts stop earlier.
-    // With two betas (planar), the unused two get a unit diagonal and no gradient.
+    // authors' code; converged starts stop earlier. The betas not in use (two when
+    // planar, three for the first approximation) get a unit diagonal and no gradient.
     for (int iteration = 0; iteration < 5; ++iteration) {
       Eigen::Matrix4d jtj = Eigen::Matrix4d::Zero();
       Eigen::Vector4d jtr = Eigen::Vector4d::Zero();
@@ -221,7 +224,7 @@ PnpSolution epnp(const std::vector<Eigen::Vector3d>& points, const std::vector<E
       beta += step;
       if (step.norm() < 1e-12 * (1 + beta.norm())) break;
     }
-    Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 12, 1> x = Eigen::VectorXd::Zero(3 * nc);
+    Vector12 x = Vector12::Zero(3 * nc);
     for (int k = 0; k < max_betas; ++k) x += beta(k) * kernel.col(k);
     double mean_z = 0;
     for (std::size_t i = 0; i < n; ++i) {

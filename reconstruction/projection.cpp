@@ -152,8 +152,7 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
   // Frustum culling: a cell whose box lies wholly outside the image (pinhole, with
   // a margin for the lens) or behind the camera is skipped.
   std::vector<std::uint32_t> cells;
-  const Eigen::Matrix3d rotation = camera.cam_from_part.rotation_matrix();
-  const Eigen::Vector3d& translation = camera.cam_from_part.translation();
+  const Pass pass(camera);
   const double margin = 0.25 * std::max(k.width_px, k.height_px);
   for (std::uint32_t c = 0; c < index_.cells().size(); ++c) {
     const auto& box = index_.cells()[c].box;
@@ -162,7 +161,7 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
     int behind = 0;
     for (int corner = 0; corner < 8; ++corner) {
       const Eigen::Vector3d x =
-          rotation * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(corner)).cast<double>() + translation;
+          pass.rotation * box.corner(static_cast<Eigen::AlignedBox3f::CornerType>(corner)).cast<double>() + pass.translation;
       if (x.z() <= 1.0) {
         ++behind;
         straddles = true;
@@ -178,7 +177,6 @@ std::vector<VisibleVertex> FieldProjector::visible_vertices(const ViewCamera& ca
     if (!straddles && (u_hi < -margin || u_lo > k.width_px + margin || v_hi < -margin || v_lo > k.height_px + margin)) continue;
     cells.push_back(c);
   }
-  const Pass pass(camera);
   render_depth(pass, cells);
   std::vector<VisibleVertex> out;
   std::size_t candidates = 0;

@@ -118,7 +118,12 @@ void ModbusLamps::pump() {
   // Each request its own transaction id: a late answer to an earlier, timed-out
   // request cannot pass for this one.
   in_transaction_ = next_transaction_++;
-  sent_at_ = clock_.now();
+  const Clock::time_point now = clock_.now();
+  // The device's watchdog counts from its last telegram: a longer silence during a
+  // run (a stalled loop or link) has switched the lamps off there, and the record
+  // is dark from then on. The keep-alive reports it (schedule_keepalive).
+  if (exciting_ && sent_at_ != Clock::time_point{}) longest_silence_ = std::max(longest_silence_, now - sent_at_);
+  sent_at_ = now;
   const Result<> sent =
       link_.send(modbus::encode_adu({in_transaction_, static_cast<std::uint8_t>(config_.unit_id), t.pdu}));
   if (!sent.ok()) {
@@ -297,16 +302,47 @@ void ModbusLamps::schedule_keepalive() {
   keepalive_timer_.expires_after(std::chrono::milliseconds(std::max(10, config_.watchdog_ms / 4)));
   keepalive_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
     if (ec || generation != generation_ || !keepalive_active_) return;
-    poll_status(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms / 2), [this, generation](Result<LampReadback> r) {
+    const Deadline deadline = clock_.now() + std::chrono::milliseconds(config_.watchdog_ms / 2);
+    poll_status(deadline, [this, generation, deadline](Result<LampReadback> r) {
       if (generation != generation_) return;
       if (r.ok() && (r.value().over_temperature || r.value().device_fault)) {
         const bool hot = r.value().over_temperature;
         off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
         fault(error(FaultStatus::DeviceFault, hot ? "the device reports over-temperature" : "the device reports a fault"));
       }
-      schedule_keepalive();
+      if (!exciting_) return schedule_keepalive();
+      check_excitation_running(deadline, [this, generation] {
+        if (generation == generation_) schedule_keepalive();
+      });
     });
   });
+}
+
+// During a run, whether the device still excites: a device that stopped by itself
+// (its communication watchdog, its own maximum on-time) answers every request and
+// reports no fault, while the lamps are dark and the record it lights is void.
+void ModbusLamps::check_excitation_running(Deadline deadline, std::function<void()> then) {
+  const auto stopped = [this](const std::string& why) {
+    off(clock_.now() + std::chrono::milliseconds(config_.watchdog_ms), [](Result<LampReadback>) {});
+    fault(error(FaultStatus::DeviceFault, why));
+  };
+  const auto silence_ms = std::chrono::duration_cast<std::chrono::milliseconds>(longest_silence_).count();
+  if (silence_ms > config_.watchdog_ms) {
+    stopped("no telegram went to the device for " + std::to_string(silence_ms) + " ms during the run, longer than its watchdog (" +
+            std::to_string(config_.watchdog_ms) + " ms): the device has switched the lamps off");
+    return then();
+  }
+  const LampRegisterMap& m = config_.register_map;
+  if (!m.run) return then();
+  read_registers(m.run->address, static_cast<std::uint16_t>(modbus::word_count(m.run->type)), deadline,
+                 [this, stopped, then = std::move(then)](auto run) {
+                   const LampRegisterMap& rm = config_.register_map;
+                   if (exciting_ && run.ok() && modbus::decode(*rm.run, run.value().data(), rm.word_order) == 0) {
+                     stopped("the device's sine generator stopped by itself during the run (its watchdog or its own "
+                             "maximum on-time): the lamps are off");
+                   }
+                   then();
+                 });
 }
 
 void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Completion<ExcitationStarted> done) {
@@ -328,6 +364,7 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
     phase_reference_ = clock_.now() + seconds(1 / config_.setpoint_rate_hz);
     next_setpoint_ = phase_reference_;
     exciting_ = true;
+    longest_silence_ = {};
     setpoints_sent_ = 0;
     late_in_a_row_ = 0;
     schedule_setpoint();
@@ -347,6 +384,7 @@ void ModbusLamps::start(const ExcitationCommand& command, Deadline deadline, Com
           // acknowledgement: that is the uncertainty.
           phase_reference_ = sent_at_ + min_round_trip_ / 2;
           exciting_ = true;
+          longest_silence_ = {};
           done(ExcitationStarted{phase_reference_, (clock_.now() - sent_at_) - min_round_trip_ / 2});
         });
       });

@@ -77,6 +77,7 @@ class ModbusLamps final : public Lamps {
   void fail_pending(const Fault& e);  // every queued and in-flight request, with e
   void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
   void schedule_keepalive();
+  void check_excitation_running(Deadline deadline, std::function<void()> then);
   void schedule_setpoint();
   void arm_max_on_time();
   void confirm_off(Deadline deadline, std::function<void(Result<>)> done);
@@ -102,6 +103,7 @@ class ModbusLamps final : public Lamps {
   std::optional<Fault> unconfirmed_off_;
   std::uint64_t generation_ = 0;  // bumped when the link drops: stale timer callbacks see it and stop
   Clock::time_point sent_at_;     // of the request in flight
+  Clock::duration longest_silence_{};  // between two telegrams during the run
   Clock::duration min_round_trip_ = Clock::duration::max();
 
   // Excitation.

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <atomic>
 #include <future>
+#include <memory>
 #include <numbers>
 #include <optional>
 #include <thread>
@@ -62,10 +63,11 @@ double fitted_delay_s(const sim::LampSimulator& lamps, Clock::time_point t0, dou
 
 // A simulated device and a driver connected to it and activated.
 struct ActiveLamps {
-  ActiveLamps(const SteadyClock& clock, const char* map, double rate_hz = 50, double max_on_time_s = 1800)
-      : device(lamps_config(map, 0).register_map, "127.0.0.1", 0, clock, {0.0, std::chrono::milliseconds(1)}) {
+  ActiveLamps(const SteadyClock& clock, const char* map_file, double rate_hz = 50, double max_on_time_s = 1800)
+      : map(lamps_config(map_file, 0).register_map),
+        device(map, "127.0.0.1", 0, clock, {0.0, std::chrono::milliseconds(1)}) {
     device.start();
-    config::LampsConfig c = lamps_config(map, device.port(), rate_hz);
+    config::LampsConfig c = lamps_config(map_file, device.port(), rate_hz);
     c.max_on_time_s = max_on_time_s;
     lamps.emplace(loop.io(), c, clock);
     REQUIRE(loop.call<drivers::Done>([&](auto done) { lamps->configure(soon(clock), done); }).ok());
@@ -75,6 +77,7 @@ struct ActiveLamps {
     return loop.call<drivers::ExcitationStarted>([&](auto done) { lamps->start(command, soon(clock), done); });
   }
   ~ActiveLamps() { loop.stop(); }
+  LampRegisterMap map;
   sim::LampSimulator device;
   Loop loop;
   std::optional<drivers::ModbusLamps> lamps;
@@ -338,6 +341,70 @@ TEST_CASE("Lamp driver, generator profile: the device's own maximum on-time hold
   CHECK(device.max_on_trips() == 1);
   CHECK(device.watchdog_trips() == 0);
   CHECK(device.commanded_pct() == 0);
+}
+
+// The first fault a driver reports, however many follow. The handler owns what it
+// sets: the driver may report again after this is gone, until its loop stops.
+class FirstFault {
+ public:
+  explicit FirstFault(drivers::ModbusLamps& lamps) {
+    lamps.set_fault_handler([state = state_](const Fault& e) {
+      if (!state->reported.exchange(true)) state->promise.set_value(e);
+    });
+  }
+  std::optional<Fault> within(std::chrono::milliseconds wait) {
+    auto f = state_->promise.get_future();
+    if (f.wait_for(wait) != std::future_status::ready) return std::nullopt;
+    return f.get();
+  }
+
+ private:
+  struct State {
+    std::atomic<bool> reported = false;
+    std::promise<Fault> promise;
+  };
+  std::shared_ptr<State> state_ = std::make_shared<State>();
+};
+
+TEST_CASE("Lamp driver, generator profile: a device that stops its sine by itself during a run is a fault", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "sine-generator.yaml");
+  FirstFault first(*cell.lamps);
+  REQUIRE(cell.start({0.5, 20, 50, 60s}, clock).ok());
+  // The device's own maximum on-time set lower at the device (its panel, another
+  // tool) than the daemon's: it stops the sine and reports no fault bit.
+  modbus_t* other = modbus_new_tcp("127.0.0.1", cell.device.port());
+  REQUIRE(modbus_connect(other) == 0);
+  REQUIRE(modbus_write_register(other, cell.map.max_on_time_s->address, 1) == 1);
+  modbus_close(other);
+  modbus_free(other);
+  const std::optional<Fault> e = first.within(3s);
+  REQUIRE(e.has_value());
+  CHECK(e->status == FaultStatus::DeviceFault);
+  CHECK_THAT(e->detail, Catch::Contains("stopped by itself during the run"));
+  CHECK(cell.device.max_on_trips() == 1);
+  CHECK(cell.device.watchdog_trips() == 0);
+}
+
+// The setpoint profile meets a stall as late setpoints (kMaxLateSetpointsInARow);
+// a generator runs on between telegrams, so only the silence tells.
+TEST_CASE("Lamp driver, generator profile: a stalled loop that let the device's watchdog trip during a run is a fault", "[drivers][lamps]") {
+  const SteadyClock clock;
+  ActiveLamps cell(clock, "sine-generator.yaml");  // watchdog 300 ms
+  FirstFault first(*cell.lamps);
+  REQUIRE(cell.start({0.5, 20, 50, 60s}, clock).ok());
+  std::this_thread::sleep_for(200ms);
+  REQUIRE(cell.device.commanded_pct() > 20);
+  cell.loop.run([] { std::this_thread::sleep_for(500ms); });  // the loop starved, as by a blocking call
+  const std::optional<Fault> e = first.within(2s);
+  REQUIRE(e.has_value());
+  CHECK(e->status == FaultStatus::DeviceFault);
+  CHECK_THAT(e->detail, Catch::Contains("longer than its watchdog (300 ms)"));
+  CHECK(cell.device.watchdog_trips() == 1);
+  // Read at the device: the driver's off followed, and the stream did not resume.
+  REQUIRE(test::eventually([&] { return cell.device.commanded_pct() == 0; }));
+  std::this_thread::sleep_for(100ms);
+  CHECK(cell.device.commanded_pct() == 0);
 }
 
 TEST_CASE("Lamp driver: lamps.max_on_time_s caps a run that asks for longer", "[drivers][lamps]") {

@@ -50,11 +50,17 @@ thermocell_test(sequencer_tests
   SOURCES unit/packml_machine_test.cpp unit/field_runner_test.cpp unit/field_table_test.cpp unit/field_order_test.cpp unit/sequencer_test.cpp
     unit/sequencer_safety_test.cpp
   LIBS thermocell_sequencer thermocell_sim thermocell_config)
+# Writes that fail on request (support/failing_writes.hpp): shared, so that its
+# write() and fsync() come before the C library's for the whole test process.
+add_library(thermocell_failing_writes SHARED support/failing_writes.cpp)
+thermocell_target_defaults(thermocell_failing_writes)
+target_link_libraries(thermocell_failing_writes PRIVATE ${CMAKE_DL_LIBS})
+
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL
   SOURCES unit/job_store_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
     integration/operator_socket_test.cpp
-  LIBS thermocell_controller thermocell_reconstruction)
+  LIBS thermocell_failing_writes thermocell_controller thermocell_reconstruction)
 target_compile_definitions(controller_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
 add_dependencies(controller_tests thermocelld)
 

@@ -18,6 +18,7 @@
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"
 #include "tests/support/eventually.hpp"
+#include "tests/support/failing_writes.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/plate_scene.hpp"
 #include "tests/support/scene_devices.hpp"
@@ -94,6 +95,80 @@ TEST_CASE("Job run: a sequencer job stored field by field, readable by the textu
   const auto jobs = store.list();
   REQUIRE(jobs.size() == 1);
   CHECK_FALSE(jobs[0].resumable);
+}
+
+// A disk that fails while a field is stored (tests/support/failing_writes.hpp), at
+// each kind of the field's files and at the journal record that completes it: the
+// field is not complete, the job aborts with a storage fault that names the file
+// and the errno, the lamps are dark at the device, and once the disk works the
+// same job resumes and completes. Every write of the product goes through the two
+// calls the shim fails (core/durable_file.cpp, the journal's append).
+TEST_CASE("Job run: an I/O error on any of a field's files aborts safe with a storage fault, and the job resumes", "[jobs][storage]") {
+  struct Case {
+    const char* file;
+    test::FailingCalls calls;
+  };
+  const Case c = GENERATE(Case{"amplitude_0.4.tiff", test::FailingCalls::WritesAndSyncs}, Case{"pose.json", test::FailingCalls::Writes},
+                          Case{"spots.json", test::FailingCalls::Syncs}, Case{"journal.jsonl", test::FailingCalls::Syncs});
+  INFO(c.file);
+  const Rigid3d flange_from_cam = test::thesis_flange_from_cam();
+  ScaledClock clock(20);
+  const ClockBinding binding(clock);
+  test::EventLoop loop;
+  test::SceneDevices devices(loop.io(), clock);
+  sim::ThermalScene scene(test::plate_scene(), flange_from_cam, devices.sources(), clock);
+  devices.attach(scene);
+  scene.set_excitation_frequency(0.4);
+  const config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
+                                                   {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0),
+                                                    Eigen::Vector3d(0, 25, 0), Eigen::Vector3d(-25, 25, 0)},
+                                                   {0.4, 1, 1, 8}, 10);
+  test::TempDir dir;
+  controller::JobStore store(dir.path() / "jobs");
+  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {10, 11}, clock.now(), 1797163200);
+  controller::StoreRecorder recorder(job, clock, scene.scene().camera.true_intrinsics);
+  sequencer::FieldRunnerSettings settings;
+  settings.intrinsics = scene.scene().camera.true_intrinsics;
+  settings.flange_from_cam = flange_from_cam;
+  std::optional<sequencer::Sequencer> sequencer;
+  sequencer.emplace(loop.io(), sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
+                    settings, clock);
+  const auto status = [&] {
+    sequencer::SequencerStatus s;
+    loop.run([&] { s = sequencer->status(); });
+    return s;
+  };
+  const auto run = [&](PackMlState until) {
+    loop.run([&] {
+      REQUIRE(sequencer->select(plan, recorder).accepted);
+      REQUIRE(sequencer->command(PackMlCommand::Reset).accepted);
+    });
+    REQUIRE(test::eventually([&] { return status().state == PackMlState::Idle; }, 5000ms));
+    loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Start).accepted); });
+    REQUIRE(test::eventually([&] { return status().state == until; }, 20000ms));
+  };
+  {
+    const test::FailingWrites failing(c.file, EIO, c.calls);
+    const long failed = test::failed_writes();
+    run(PackMlState::Aborted);
+    CHECK(test::failed_writes() > failed);
+  }
+  const sequencer::SequencerStatus aborted = status();
+  INFO(aborted.stop_reason());
+  REQUIRE(aborted.stop);
+  CHECK(aborted.stop->source == FaultSource::Storage);
+  CHECK_THAT(aborted.stop_reason(), Catch::Contains("field 10 not stored") && Catch::Contains(c.file) &&
+                                        Catch::Contains("Input/output error"));
+  CHECK(devices.lamps.power(clock.now()) == 0);  // the device's own state, not what the sequencer believes
+  CHECK(store.open(job.id()).completed_fields().empty());
+
+  loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Clear).accepted); });
+  REQUIRE(test::eventually([&] { return status().state == PackMlState::Stopped; }, 5000ms));
+  run(PackMlState::Complete);
+  devices.camera.stop_thread();
+  loop.stop();
+  CHECK(store.open(job.id()).completed_fields() == std::set<int>{10, 11});
+  for (int id : {10, 11}) CHECK(read_field(job.dir() / "fields" / std::to_string(id)).layers.size() == 1);
 }
 
 // A Completing timeout, then a new job: the controller replaces the recorder (and
@@ -213,5 +288,64 @@ TEST_CASE("Job run: a full disk at the model is a storage fault, and the model i
   const drivers::Result<> again = finish();
   CHECK(again.ok());
   CHECK(fs::exists(job.dir() / "report.json"));
+  CHECK(store.open(job.id()).last_event() == "report");
+}
+
+// The last writes of a job, each failing alone (tests/support/failing_writes.hpp):
+// the report refused for want of space while the model was written, or one of the
+// model's files failing with an I/O error. The job is not finished (no report, no
+// "report" record) and is, once the disk works.
+TEST_CASE("Job run: a full disk at the report alone, or an I/O error at a model file, is a storage fault, and the job finishes after", "[jobs][storage]") {
+  struct Case {
+    const char* file;
+    int error;
+    const char* message;
+  };
+  const Case c = GENERATE(Case{"report.json", ENOSPC, "No space left on device"}, Case{"model.glb", EIO, "Input/output error"},
+                          Case{"layers_", EIO, "Input/output error"});
+  INFO(c.file);
+  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
+  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
+  SteadyClock clock;
+  test::TempDir dir;
+  controller::JobStore store(dir.path() / "jobs");
+  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), 1797163200);
+  boost::asio::io_context io;
+  const auto finish = [&] {
+    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
+    controller::RecorderOptions options;
+    options.intrinsics = intrinsics;
+    options.reconstruction = &pool;
+    options.plan = &plan;
+    options.io = &io;
+    controller::StoreRecorder recorder(job, clock, options);
+    std::optional<drivers::Result<>> outcome;
+    recorder.finish([&](drivers::Result<> r) { outcome = std::move(r); });
+    REQUIRE(test::eventually(
+        [&] {
+          io.restart();
+          io.poll();
+          return outcome.has_value();
+        },
+        20000ms));
+    return *outcome;
+  };
+  {
+    const test::FailingWrites failing(c.file, c.error);
+    const drivers::Result<> failed = finish();
+    REQUIRE_FALSE(failed.ok());
+    INFO(failed.error().to_string());
+    CHECK(failed.error().source == FaultSource::Storage);
+    CHECK_THAT(failed.error().to_string(), Catch::Contains(c.file) && Catch::Contains(c.message));
+  }
+  CHECK_FALSE(fs::exists(job.dir() / "report.json"));
+  CHECK(store.open(job.id()).last_event() != "report");
+  if (std::string(c.file) == "report.json") CHECK(fs::exists(job.dir() / "model" / "model.glb"));  // the report alone failed
+
+  const drivers::Result<> again = finish();
+  CHECK(again.ok());
+  CHECK(fs::exists(job.dir() / "report.json"));
+  CHECK(fs::exists(job.dir() / "model" / "model.glb"));
   CHECK(store.open(job.id()).last_event() == "report");
 }

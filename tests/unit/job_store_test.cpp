@@ -9,6 +9,7 @@
 
 #include "controller/job_store.hpp"
 #include "core/durable_file.hpp"
+#include "tests/support/failing_writes.hpp"
 #include "tests/support/small_filesystem.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -172,4 +173,39 @@ TEST_CASE("Job store: an append the full disk refuses half-way is cut back to th
   CHECK_FALSE(reread.dropped_torn_line());
   REQUIRE(reread.records().size() == 3);
   CHECK(reread.records()[2]["field"] == 2);
+}
+
+// A disk that fails (tests/support/failing_writes.hpp): the write refused, or
+// accepted and then not stored (the sync fails). Either way the record is not in
+// the journal, the journal ends on its last whole record, and the error names the
+// file and the errno.
+TEST_CASE("Job store: an append the disk fails with an I/O error is a storage error, cut back, and the next one works", "[jobs][storage]") {
+  test::TempDir dir;
+  const fs::path file = dir.path() / "journal.jsonl";
+  const auto calls = GENERATE(test::FailingCalls::Writes, test::FailingCalls::Syncs);
+  INFO((calls == test::FailingCalls::Writes ? "the write fails" : "the sync fails"));
+  std::uintmax_t whole = 0;
+  {
+    Journal journal(file);
+    journal.append({{"event", "job_created"}});
+    whole = fs::file_size(file);
+    {
+      const test::FailingWrites failing("journal.jsonl", EIO, calls);
+      const long before = test::failed_writes();
+      try {
+        journal.append({{"event", "field_complete"}, {"field", 1}});
+        FAIL("the append did not fail");
+      } catch (const StorageError& e) {
+        CHECK_THAT(e.what(), Catch::Contains(file.string()) && Catch::Contains("Input/output error"));
+      }
+      CHECK(test::failed_writes() > before);
+    }
+    CHECK(fs::file_size(file) == whole);
+    REQUIRE(journal.records().size() == 1);
+    journal.append({{"event", "field_complete"}, {"field", 2}});
+  }
+  const Journal reread(file, true);
+  CHECK_FALSE(reread.dropped_torn_line());
+  REQUIRE(reread.records().size() == 2);
+  CHECK(reread.records()[1]["field"] == 2);
 }

@@ -32,6 +32,6 @@ if(THERMOCELL_BENCHMARKS)
   thermocell_target_defaults(thermocell-soak)
   target_compile_definitions(thermocell-soak PRIVATE THERMOCELL_SOURCE_DIR="${THERMOCELL_ROOT}"
     THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
-  target_link_libraries(thermocell-soak PRIVATE Boost::headers CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp)
+  target_link_libraries(thermocell-soak PRIVATE thermocell_sim thermocell_config Boost::headers CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp)
   add_dependencies(thermocell-soak thermocelld)
 endif()

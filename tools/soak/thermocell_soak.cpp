@@ -23,6 +23,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <random>
@@ -32,6 +33,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "config/load.hpp"
+#include "sim/truth/grader.hpp"
 #include "tools/operator_client.hpp"
 
 namespace {
@@ -251,7 +254,7 @@ struct JobResult {
   std::string outcome;
   int resumes = 0;
   double wall_s = 0;
-  json defects;
+  json report;
   json vertices;     // the model's, from the report
   json model_build_s;
 };
@@ -325,7 +328,7 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
     ++r.resumes;
   }
   const json job = must(d, {{"command", "job"}, {"job", r.id}});
-  r.defects = job["report"]["defects"];
+  r.report = job["report"];
   r.vertices = job["report"].value("coverage", json::object()).value("vertices", json(nullptr));
   r.model_build_s = job["report"].value("timings", json::object()).value("model_build_s", json(nullptr));
   r.outcome = r.resumes == 0 ? "complete" : "complete after " + std::to_string(r.resumes) + " resume(s)";
@@ -333,21 +336,60 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
   return r;
 }
 
-// The same defects as the reference: as many, each within 1 mm of one of them.
-bool same_defects(const json& reference, const json& defects) {
-  if (!reference.is_array() || !defects.is_array() || reference.size() != defects.size()) return false;
-  for (const json& d : defects) {
-    const auto& c = d["centroid_mm"];
-    bool matched = false;
-    for (const json& ref : reference) {
-      const auto& q = ref["centroid_mm"];
-      const double dx = c[0].get<double>() - q[0].get<double>(), dy = c[1].get<double>() - q[1].get<double>(),
-                   dz = c[2].get<double>() - q[2].get<double>();
-      matched = matched || std::sqrt(dx * dx + dy * dy + dz * dz) <= 1.0;
-    }
-    if (!matched) return false;
+// A job's defects against the scene's truth (sim/truth/grader.hpp) and against
+// the first job's. A job has the same defects as the clean first one when the
+// grader matches the same planted defects, each within kLocalisationBoundMm (the
+// end-to-end tests' bound), and finds nothing else. The truth is the reference,
+// not the first job's centroids: two runs within 0.6 mm of it each may lie 1.2 mm
+// apart, which says nothing against either; that distance is printed as a figure.
+constexpr double kLocalisationBoundMm = 1.0;
+
+struct DefectComparison {
+  bool same = false;
+  std::string why;          // when not the same
+  json found_planted;       // planted ids found, sorted
+  double localisation_max_mm = 0;
+  double shift_from_first_mm = 0;  // largest distance of a defect to the nearest of the first job's
+};
+
+json planted_found(const json& grade) {
+  std::vector<std::string> ids;
+  for (const json& m : grade["matches"]) {
+    if (!m.value("fragment", false)) ids.push_back(m["planted"].get<std::string>());
   }
-  return true;
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
+
+DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, const json& report, const json& first) {
+  DefectComparison c;
+  const json grade = thermocell::sim::grade_report(scene, report);
+  c.found_planted = planted_found(grade);
+  for (const json& m : grade["matches"]) {
+    if (!m.value("fragment", false)) c.localisation_max_mm = std::max(c.localisation_max_mm, m["localisation_error_mm"].get<double>());
+  }
+  const json& defects = report["defects"];
+  for (const json& d : defects) {
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const json& f : first["defects"]) {
+      double squared = 0;
+      for (std::size_t k = 0; k < 3; ++k) squared += std::pow(d["centroid_mm"][k].get<double>() - f["centroid_mm"][k].get<double>(), 2);
+      nearest = std::min(nearest, std::sqrt(squared));
+    }
+    c.shift_from_first_mm = std::max(c.shift_from_first_mm, nearest);
+  }
+  const json first_found = planted_found(thermocell::sim::grade_report(scene, first));
+  if (!grade["false_positives"].empty()) {
+    c.why = std::to_string(grade["false_positives"].size()) + " false positive(s)";
+  } else if (c.found_planted != first_found) {
+    c.why = "found planted " + c.found_planted.dump() + ", the first job " + first_found.dump();
+  } else if (c.localisation_max_mm > kLocalisationBoundMm) {
+    c.why = "a defect " + std::to_string(c.localisation_max_mm) + " mm from its planted centre";
+  } else if (defects.size() != first["defects"].size()) {
+    c.why = std::to_string(defects.size()) + " defects, the first job " + std::to_string(first["defects"].size());
+  }
+  c.same = c.why.empty();
+  return c;
 }
 
 double growth_pct(double warm, double last) { return warm > 0 ? 100 * (last - warm) / warm : 0; }
@@ -378,9 +420,11 @@ int main(int argc, char** argv) {
   try {
     fs::remove_all(o.work);
     fs::create_directories(o.work);
-    const fs::path cell = write_cell(o.cell, o.work, o.vertex_spacing_mm, o.clock_scale);
-    const double scale = YAML::LoadFile(cell.string())["clock"]["scale"].as<double>(1.0);
-    Daemon daemon(o.daemon, cell, o.work / "thermocelld.sock", o.work / "thermocelld.log");
+    const fs::path cell_file = write_cell(o.cell, o.work, o.vertex_spacing_mm, o.clock_scale);
+    const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
+    if (!cell.scene) throw std::runtime_error(cell_file.string() + " simulates no scene: the soak grades against one");
+    const double scale = cell.clock.scale;
+    Daemon daemon(o.daemon, cell_file, o.work / "thermocelld.sock", o.work / "thermocelld.log");
     daemon.start();
     std::mt19937 rng(o.seed);
     StatusPinger pinger(daemon.socket());
@@ -402,9 +446,18 @@ int main(int argc, char** argv) {
       const StatusPinger::Figures round_trip = pinger.take();
       const ProcessFigures p = process_figures(daemon.pid());
       samples.push_back({p, daemon.pid()});
-      if (i == 0) reference = r.defects;
-      const bool same = r.outcome.rfind("complete", 0) == 0 && same_defects(reference, r.defects);
-      failures += r.outcome.rfind("complete", 0) == 0 ? 0 : 1;
+      const bool complete = r.outcome.rfind("complete", 0) == 0;
+      if (i == 0) reference = r.report;
+      DefectComparison defects;
+      if (complete && reference.is_object()) {
+        try {
+          defects = compare_defects(*cell.scene, r.report, reference);
+        } catch (const std::exception& e) {
+          defects.why = std::string("the report cannot be graded: ") + e.what();
+        }
+      }
+      const bool same = complete && defects.same;
+      failures += complete ? 0 : 1;
       mismatches += same ? 0 : 1;
       if (std::isfinite(round_trip.p99_ms)) worst_p99 = std::max(worst_p99, round_trip.p99_ms);
       if (std::isfinite(round_trip.max_ms)) worst_max = std::max(worst_max, round_trip.max_ms);
@@ -416,8 +469,12 @@ int main(int argc, char** argv) {
                         {"wall_s", std::round(r.wall_s * 10) / 10},
                         {"clock_scale", scale},
                         {"simulated_s", std::round(r.wall_s * scale)},
-                        {"defects", r.defects.is_array() ? r.defects.size() : 0},
+                        {"defects", r.report.contains("defects") ? r.report["defects"].size() : 0},
+                        {"planted_found", defects.found_planted},
+                        {"localisation_max_mm", std::round(defects.localisation_max_mm * 100) / 100},
+                        {"shift_from_job_1_mm", std::round(defects.shift_from_first_mm * 100) / 100},
                         {"same_defects_as_job_1", same},
+                        {"defects_differ", defects.why.empty() ? json(nullptr) : json(defects.why)},
                         {"vertices", r.vertices},
                         {"model_build_s", r.model_build_s},
                         {"rss_mb", std::round(p.rss_mb * 10) / 10},

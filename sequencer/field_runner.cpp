@@ -1,5 +1,7 @@
 #include "sequencer/field_runner.hpp"
 
+#include <boost/asio/post.hpp>
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -175,6 +177,7 @@ struct FieldRunner::Run {
   drivers::Completion<FieldResult> done;
   FieldResult result;
   std::optional<Fault> failure;    // set on the way into the cleanup
+  FieldState failed_in = FieldState::Idle;  // the state the failure ended
   Clock::time_point deadline;      // of the current state
   std::size_t point = 0;           // reference point being measured
   std::size_t step = 0;            // lock-in frequency being measured
@@ -216,6 +219,7 @@ FieldRunner::FieldRunner(boost::asio::io_context& io, Devices devices, FieldRunn
       timer_(io),
       sink_(std::make_unique<DemodulatorSink>()) {
   settings_.check();
+  if (settings_.demodulate_off_loop) finisher_ = std::make_unique<boost::asio::thread_pool>(1);
 }
 
 FieldRunner::~FieldRunner() { sink_->attach(nullptr); }
@@ -352,8 +356,14 @@ void FieldRunner::enter(FieldState next) {
       run_->deadline = run_->result.lockin.back().phase_reference + seconds(periods / step.frequency_hz) + settings_.margin;
       return;
     }
-    case S::LampsOff:
-    case S::CleanupLamps: devices_.lamps.off(next == S::LampsOff ? soon() : safe_soon(), reply<drivers::LampReadback>()); return;
+    case S::LampsOff: devices_.lamps.off(soon(), reply<drivers::LampReadback>()); return;
+    case S::CleanupLamps:
+      devices_.lamps.off(safe_soon(), reply<drivers::LampReadback>());
+      // Logged once the lamps are commanded off: a log on a full or slow disk must
+      // not hold them on.
+      logging::get("sequencer")->error("field {} in {}: {}; cleaning up (lamps off, stream off, projector blank)", run_->field.id,
+                                       to_string(run_->failed_in), run_->failure->to_string());
+      return;
     case S::StreamOff:
     case S::CleanupStream:
       devices_.camera.stop_stream(next == S::StreamOff ? soon() : safe_soon(), reply<drivers::StreamStats>());
@@ -395,12 +405,32 @@ void FieldRunner::lamps_on() {
 }
 
 void FieldRunner::stillness_check() {
+  auto done = reply<drivers::Done>();
+  std::shared_ptr<LockInDemodulator> demodulator(std::move(run_->demodulator));
+  if (!finisher_) {
+    conclude_lockin(demodulator->finish(), std::move(done));
+    return;
+  }
+  // The images are computed on the finisher's thread (36 ms at 640x512), not on
+  // the loop that answers the PLC, the operator and the lamps' keep-alive. The
+  // task owns the demodulator; its result comes back through the loop, where an
+  // abort in the meantime (a new operation) leaves it unused.
+  boost::asio::post(*finisher_, [this, demodulator, done = std::move(done), operation = operation_,
+                                 loop = timer_.get_executor()]() mutable {
+    auto result = std::make_shared<LockInResult>(demodulator->finish());
+    boost::asio::post(loop, [this, result, done = std::move(done), operation]() mutable {
+      if (!run_ || operation != operation_ || state_ != S::StillnessCheck) return;
+      conclude_lockin(std::move(*result), std::move(done));
+    });
+  });
+}
+
+void FieldRunner::conclude_lockin(LockInResult result, drivers::Completion<drivers::Done> done) {
   // Decided here, raised as the state's own completion so that the table says where it leads.
   LockInOutcome& outcome = run_->result.lockin.back();
   outcome.stream = run_->stream;
-  outcome.result = run_->demodulator->finish();
+  outcome.result = std::move(result);
   outcome.standstill = devices_.robot.standstill_report();
-  auto done = reply<drivers::Done>();
   if (!outcome.standstill.still) {
     done(Fault{FaultSource::Robot, FaultStatus::DeviceFault,
                fmt::format("the robot moved during the lock-in run ({:.3f} mm): the field is void",
@@ -554,8 +584,7 @@ FieldState FieldRunner::after_persist(const FieldEvent&) { return S::Idle; }
 
 FieldState FieldRunner::on_failure(const FieldEvent& e) {
   run_->failure = e.fault.value_or(Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"});
-  logging::get("sequencer")->error("field {} in {}: {}; cleaning up (lamps off, stream off, projector blank)", run_->field.id,
-                                   to_string(state_), run_->failure->to_string());
+  run_->failed_in = state_;
   return S::CleanupLamps;
 }
 

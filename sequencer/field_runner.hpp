@@ -2,6 +2,7 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/steady_timer.hpp>
+#include <boost/asio/thread_pool.hpp>
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -134,6 +135,9 @@ struct FieldRunnerSettings {
   // demo's clean dry runs spread 2-80 mrad between fields with no false defect;
   // under load, spreads of 260-320 mrad gave hundreds (tools/bench soak).
   double max_phase_reference_error_rad = 0.15;
+  // The lock-in images of a run are finished on a thread of the runner's, the
+  // verdict taken back on the loop. Off for a test that never runs the loop.
+  bool demodulate_off_loop = true;
 
   // Throws ConfigError-free std::invalid_argument naming the member: these are
   // built in code (from the cell file), so a bad value is a programming error.
@@ -205,6 +209,7 @@ class FieldRunner {
   void move();
   void lamps_on();
   void stillness_check();
+  void conclude_lockin(LockInResult result, drivers::Completion<drivers::Done> done);
   void finish();
 
   // Transition actions.
@@ -243,6 +248,8 @@ class FieldRunner {
   std::uint64_t operation_ = 0;  // the device operation the current state waits for
   std::deque<FieldEvent> queue_;
   bool dispatching_ = false;
+  // Last, so that it is joined first: a finish still running owns what it uses.
+  std::unique_ptr<boost::asio::thread_pool> finisher_;
 };
 
 }  // namespace thermocell::sequencer

@@ -56,8 +56,8 @@ ModbusLamps::~ModbusLamps() {
 }
 
 void ModbusLamps::fault(const Fault& e) {
+  raise_fault(e);  // the cell goes safe first; the log may wait on its disk
   logging::get("lamps")->error("{}; switching the lamps off", e.to_string());
-  raise_fault(e);
 }
 
 void ModbusLamps::link_failed(FaultStatus status, const std::string& detail) {

@@ -43,6 +43,7 @@ struct Table {
     s.intrinsics.cy = 3;
     s.margin = 30s;
     s.safe_margin = 5s;
+    s.demodulate_off_loop = false;  // the loop never runs: the verdict is taken at once
     runner.emplace(io, devices.devices(), s, clock);
   }
 

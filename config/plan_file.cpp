@@ -45,7 +45,9 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
   out << YAML::Key << "part" << YAML::Value;
   emit_part(out, plan.part, file.parent_path().empty() ? fs::path(".") : file.parent_path());
   out << YAML::Key << "material" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value
-      << plan.material << YAML::Key << "diffusivity_mm2_s" << YAML::Value << plan.diffusivity_mm2_s << YAML::EndMap;
+      << plan.material << YAML::Key << "diffusivity_mm2_s" << YAML::Value << plan.diffusivity_mm2_s << YAML::Key
+      << "conductivity_w_mk" << YAML::Value << plan.conductivity_w_mk << YAML::Key << "thickness_mm" << YAML::Value
+      << plan.thickness_mm << YAML::EndMap;
 
   out << YAML::Key << "robot" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "base" << YAML::Value << plan.robot.base_number;

@@ -67,9 +67,44 @@ TEST_CASE("thermocell-plan keeps a template's settings and part", "[cli][plan]")
   CHECK(plan.name == demo.name);
   CHECK(plan.part.kind == config::PartConfig::Kind::CylinderSector);
   CHECK(plan.pose_method == demo.pose_method);
+  // The material in full: conductivity and thickness set the detectable depth per insert kind.
+  CHECK(plan.diffusivity_mm2_s == demo.diffusivity_mm2_s);
+  CHECK(plan.conductivity_w_mk == demo.conductivity_w_mk);
+  CHECK(plan.thickness_mm == demo.thickness_mm);
   REQUIRE(plan.lockin.size() == demo.lockin.size());
   CHECK(plan.lockin[0].frame_rate_hz == demo.lockin[0].frame_rate_hz);
   for (const auto& f : plan.fields) CHECK(f.reference_points_in_part.size() == 12);
+}
+
+// The shipped second demo part: its plan is what thermocell-plan writes from it
+// with the options its comment names, so that the file shows the tool's work and
+// a change to the tool that moves its fields is seen.
+TEST_CASE("The shipped bulkhead plan is what thermocell-plan writes for its doubly curved part", "[cli][plan]") {
+  test::TempDir dir;
+  const auto shipped_file = test::source_dir() / "config/plans/bulkhead.yaml";
+  const auto out = dir.path() / "bulkhead-again.yaml";
+  const auto r = test::run_command(plan_tool() + " --template " + shipped_file.string() + " --camera " + camera_file() +
+                                   " --standoff-mm 550 --overlap 0.1 --points 3x3 -o " + out.string());
+  INFO(r.out);
+  REQUIRE(r.exit_code == 0);
+  const config::PlanConfig shipped = config::load_plan(shipped_file);
+  const config::PlanConfig again = config::load_plan(out);
+  CHECK(shipped.part.kind == config::PartConfig::Kind::DomeSector);
+  REQUIRE(again.fields.size() == shipped.fields.size());
+  CHECK(shipped.fields.size() >= 12);
+  for (std::size_t i = 0; i < shipped.fields.size(); ++i) {
+    INFO("field " << shipped.fields[i].id);
+    CHECK(again.fields[i].id == shipped.fields[i].id);
+    // The file holds the poses to 3 decimals (mm) and 6 (rotation).
+    CHECK((again.fields[i].base_from_cam.translation() - shipped.fields[i].base_from_cam.translation()).norm() < 0.01);
+    CHECK(again.fields[i].base_from_cam.rotation().angularDistance(shipped.fields[i].base_from_cam.rotation()) < 1e-4);
+    REQUIRE(again.fields[i].reference_points_in_part.size() == shipped.fields[i].reference_points_in_part.size());
+    for (std::size_t k = 0; k < shipped.fields[i].reference_points_in_part.size(); ++k) {
+      CHECK((again.fields[i].reference_points_in_part[k] - shipped.fields[i].reference_points_in_part[k]).norm() < 0.01);
+    }
+  }
+  const json summary = last_line_json(r.out);
+  CHECK(summary["inner_covered_fraction"].get<double>() == Approx(1.0));
 }
 
 TEST_CASE("thermocell-plan refuses bad input and unplannable parts, saying why", "[cli][plan]") {

@@ -58,6 +58,7 @@ struct Options {
   fs::path work;
   double vertex_spacing_mm = 0;  // the plans' part meshes at this spacing (0: as the plans say)
   double clock_scale = 0;        // the cell's simulated clock at this scale (0: as the cell says)
+  bool clean = false;            // no faults, no kills: the same job again, for its spread
 };
 
 // ---- the daemon ----
@@ -296,8 +297,8 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
   r.id = must(d, {{"command", "start"}, {"plan", "1"}})["job"].get<std::string>();
   const int fields = d.status()["fields_total"].get<int>();
   std::uniform_int_distribution<int> at(1, std::max(1, fields - 2));
-  const bool kill = o.kill_every > 0 && index % o.kill_every == o.kill_every - 1;
-  const bool fault = index > 0 && !kill && std::bernoulli_distribution(0.6)(rng);
+  const bool kill = !o.clean && o.kill_every > 0 && index % o.kill_every == o.kill_every - 1;
+  const bool fault = !o.clean && index > 0 && !kill && std::bernoulli_distribution(0.6)(rng);
   if (kill) {
     r.scenario = "kill -9 and restart";
     wait_fields(d, at(rng));
@@ -413,6 +414,8 @@ int main(int argc, char** argv) {
   app.add_option("--work", o.work, "folder for the cell copy, the jobs and the log (emptied first)");
   app.add_option("--clock-scale", o.clock_scale, "run the cell's simulated clock this many times faster than real time")
       ->check(CLI::Range(1.0, 1000.0));
+  app.add_flag("--clean", o.clean,
+               "no faults and no kills: every job the same clean run, so that the shift from job 1 is the run-to-run spread");
   app.add_option("--vertex-spacing", o.vertex_spacing_mm, "mesh the plans' parts at this spacing, mm (0.56: 1.6 M vertices)")
       ->check(CLI::Range(0.1, 100.0));
   CLI11_PARSE(app, argc, argv);
@@ -435,7 +438,7 @@ int main(int argc, char** argv) {
     };
     std::vector<Sample> samples;
     int failures = 0, mismatches = 0;
-    double worst_p99 = 0, worst_max = 0;
+    double worst_p99 = 0, worst_max = 0, largest_shift = 0, largest_localisation = 0;
     for (int i = 0; i < o.jobs; ++i) {
       JobResult r;
       try {
@@ -457,6 +460,8 @@ int main(int argc, char** argv) {
         }
       }
       const bool same = complete && defects.same;
+      largest_shift = std::max(largest_shift, defects.shift_from_first_mm);
+      largest_localisation = std::max(largest_localisation, defects.localisation_max_mm);
       failures += complete ? 0 : 1;
       mismatches += same ? 0 : 1;
       if (std::isfinite(round_trip.p99_ms)) worst_p99 = std::max(worst_p99, round_trip.p99_ms);
@@ -497,7 +502,10 @@ int main(int argc, char** argv) {
     }
     json summary = {{"bench", "soak"}, {"jobs", o.jobs}, {"seed", o.seed}, {"failed_jobs", failures},
                     {"jobs_with_other_defects", mismatches}, {"worst_status_p99_ms", std::round(worst_p99 * 10) / 10},
-                    {"worst_status_max_ms", std::round(worst_max * 10) / 10}, {"vertex_spacing_mm", o.vertex_spacing_mm},
+                    {"worst_status_max_ms", std::round(worst_max * 10) / 10},
+                    {"largest_shift_from_job_1_mm", std::round(largest_shift * 100) / 100},
+                    {"largest_localisation_mm", std::round(largest_localisation * 100) / 100},
+                    {"clean", o.clean}, {"vertex_spacing_mm", o.vertex_spacing_mm},
                     {"longest_process_jobs", best_length}};
     if (best_length >= 4) {
       const ProcessFigures& warm = samples[best_begin + 2].process;

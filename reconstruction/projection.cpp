@@ -3,40 +3,19 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <thread>
 #include <unordered_map>
 
 namespace thermocell {
-
-namespace {
-
-// `work(begin, end)` over [0, n) in two halves, the second on a thread of its own:
-// the index is built once per model and sits on its critical path. Two fixed
-// halves, whatever the machine, so that sums come out the same everywhere.
-template <class Work>
-void in_two_halves(std::size_t n, Work work) {
-  std::thread second([&] { work(n / 2, n); });
-  work(std::size_t{0}, n / 2);
-  second.join();
-}
-
-}  // namespace
 
 MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
   Eigen::AlignedBox3f bounds;
   for (const auto& v : mesh.vertices) bounds.extend(v);
   if (cell_mm <= 0) {
     // Mean edge length from the surface area per vertex, 32 of them per cell side.
-    double halves[2] = {0, 0};
-    in_two_halves(mesh.triangles.size(), [&](std::size_t begin, std::size_t end) {
-      double area = 0;
-      for (std::size_t i = begin; i < end; ++i) {
-        const auto& t = mesh.triangles[i];
-        area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
-      }
-      halves[begin == 0 ? 0 : 1] = area;
-    });
-    const double area = halves[0] + halves[1];
+    double area = 0;
+    for (const auto& t : mesh.triangles) {
+      area += 0.5 * (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]).norm();
+    }
     const double spacing = std::sqrt(2 * area / static_cast<double>(std::max<std::size_t>(1, mesh.triangles.size())));
     cell_mm = static_cast<float>(std::max(1.0, 32 * spacing));
   }
@@ -54,23 +33,12 @@ MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
     const Eigen::Array3f c = ((p - origin) / cell_mm).array().floor().max(0.0f).min(span - 1);
     return (static_cast<std::uint64_t>(c.z()) * ny + static_cast<std::uint64_t>(c.y())) * nx + static_cast<std::uint64_t>(c.x());
   };
-  // Each vertex's and triangle's grid key, on both halves at once; the numbering
-  // of the cells that follows is in order, on this thread.
-  std::vector<std::uint64_t> vertex_key(mesh.vertices.size()), triangle_key(mesh.triangles.size());
-  in_two_halves(mesh.vertices.size(), [&](std::size_t begin, std::size_t end) {
-    for (std::size_t v = begin; v < end; ++v) vertex_key[v] = key_of(mesh.vertices[v]);
-  });
-  in_two_halves(mesh.triangles.size(), [&](std::size_t begin, std::size_t end) {
-    for (std::size_t t = begin; t < end; ++t) {
-      const auto& tri = mesh.triangles[t];
-      triangle_key[t] = key_of((mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0f);
-    }
-  });
   std::vector<std::uint32_t> dense;
   std::unordered_map<std::uint64_t, std::uint32_t> sparse;
   constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
   if (grid_cells <= kDenseGridCells) dense.assign(static_cast<std::size_t>(grid_cells), kNone);
-  const auto slot_of = [&](std::uint64_t key) -> std::uint32_t {
+  const auto slot_of = [&](const Eigen::Vector3f& p) -> std::uint32_t {
+    const std::uint64_t key = key_of(p);
     std::uint32_t& slot = dense.empty() ? sparse.try_emplace(key, kNone).first->second : dense[key];
     if (slot == kNone) {
       slot = static_cast<std::uint32_t>(cells_.size());
@@ -80,8 +48,11 @@ MeshIndex::MeshIndex(const Mesh& mesh, float cell_mm) {
   };
   // Two passes, counting first, so that each cell's lists are sized once.
   std::vector<std::uint32_t> vertex_cell(mesh.vertices.size()), triangle_cell(mesh.triangles.size());
-  for (std::size_t v = 0; v < mesh.vertices.size(); ++v) vertex_cell[v] = slot_of(vertex_key[v]);
-  for (std::size_t t = 0; t < mesh.triangles.size(); ++t) triangle_cell[t] = slot_of(triangle_key[t]);
+  for (std::uint32_t v = 0; v < mesh.vertices.size(); ++v) vertex_cell[v] = slot_of(mesh.vertices[v]);
+  for (std::uint32_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    triangle_cell[t] = slot_of((mesh.vertices[tri[0]] + mesh.vertices[tri[1]] + mesh.vertices[tri[2]]) / 3.0f);
+  }
   std::vector<std::uint32_t> vertex_count(cells_.size(), 0), triangle_count(cells_.size(), 0);
   for (const auto c : vertex_cell) ++vertex_count[c];
   for (const auto c : triangle_cell) ++triangle_count[c];

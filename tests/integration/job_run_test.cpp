@@ -29,45 +29,98 @@ using namespace thermocell;
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
-TEST_CASE("Job run: a sequencer job stored field by field, readable by the texturing, resumable", "[jobs]") {
-  const Rigid3d flange_from_cam = test::thesis_flange_from_cam();
-  ScaledClock clock(20);
-  const ClockBinding binding(clock);
-  test::EventLoop loop;
-  test::SceneDevices devices(loop.io(), clock);
-  sim::ThermalScene scene(test::plate_scene(), flange_from_cam, devices.sources(), clock);
-  devices.attach(scene);
-  scene.set_excitation_frequency(0.4);
+namespace {
 
-  const config::PlanConfig plan = test::plate_plan(
-      {Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
-      {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 25, 0), Eigen::Vector3d(-25, 25, 0)},
-      {0.4, 1, 1, 8}, 10);
+// The end of a job (model and report) through a recorder with a reconstruction pool
+// of one worker, its completions run by polling `io`: what the job's finish returned.
+drivers::Result<> finish_job(controller::Job& job, const config::PlanConfig& plan, const CameraIntrinsics& intrinsics,
+                             const Clock& clock, boost::asio::io_context& io) {
+  controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
+  controller::RecorderOptions options;
+  options.intrinsics = intrinsics;
+  options.reconstruction = &pool;
+  options.plan = &plan;
+  options.io = &io;
+  controller::StoreRecorder recorder(job, clock, options);
+  std::optional<drivers::Result<>> outcome;
+  recorder.finish([&](drivers::Result<> r) { outcome = std::move(r); });
+  REQUIRE(test::eventually(
+      [&] {
+        io.restart();
+        io.poll();
+        return outcome.has_value();
+      },
+      20000ms));
+  return *outcome;
+}
 
-  test::TempDir dir;
-  controller::JobStore store(dir.path() / "jobs");
-  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {10, 11}, clock.now(), 1797163200);
-  controller::StoreRecorder recorder(job, clock, scene.scene().camera.true_intrinsics);
-  sequencer::FieldRunnerSettings settings;
-  settings.intrinsics = scene.scene().camera.true_intrinsics;
-  settings.flange_from_cam = flange_from_cam;
-  std::optional<sequencer::Sequencer> sequencer;
-  sequencer.emplace(loop.io(), sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
-                    settings, clock);
-  const auto state = [&] {
-    PackMlState s{};
-    loop.run([&] { s = sequencer->status().state; });
+// A two-field plate job (fields 10 and 11) run by a sequencer over in-process devices
+// around the thermal scene, on a clock 20 times real time, stored by the
+// controller's recorder.
+struct PlateJob {
+  PlateJob()
+      : binding(clock),
+        devices(loop.io(), clock),
+        scene(test::plate_scene(), flange_from_cam, devices.sources(), clock),
+        plan(test::plate_plan({Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
+                              {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0), Eigen::Vector3d(0, 25, 0),
+                               Eigen::Vector3d(-25, 25, 0)},
+                              {0.4, 1, 1, 8}, 10)),
+        store(dir.path() / "jobs"),
+        job(store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {10, 11}, clock.now(), 1797163200)),
+        recorder(job, clock, scene.scene().camera.true_intrinsics) {
+    devices.attach(scene);
+    scene.set_excitation_frequency(0.4);
+    sequencer::FieldRunnerSettings settings;
+    settings.intrinsics = scene.scene().camera.true_intrinsics;
+    settings.flange_from_cam = flange_from_cam;
+    sequencer.emplace(loop.io(), sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
+                      settings, clock);
+  }
+  ~PlateJob() { stop(); }
+  sequencer::SequencerStatus status() {
+    sequencer::SequencerStatus s;
+    loop.run([&] { s = sequencer->status(); });
     return s;
-  };
-  loop.run([&] {
-    REQUIRE(sequencer->select(plan, recorder).accepted);
-    REQUIRE(sequencer->command(PackMlCommand::Reset).accepted);
-  });
-  REQUIRE(test::eventually([&] { return state() == PackMlState::Idle; }, 5000ms));
-  loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Start).accepted); });
-  REQUIRE(test::eventually([&] { return state() == PackMlState::Complete; }, 20000ms));
-  devices.camera.stop_thread();
-  loop.stop();
+  }
+  // Select, Reset, Start, then wait for `until`.
+  void run(PackMlState until) {
+    loop.run([&] {
+      REQUIRE(sequencer->select(plan, recorder).accepted);
+      REQUIRE(sequencer->command(PackMlCommand::Reset).accepted);
+    });
+    REQUIRE(test::eventually([&] { return status().state == PackMlState::Idle; }, 5000ms));
+    loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Start).accepted); });
+    REQUIRE(test::eventually([&] { return status().state == until; }, 20000ms));
+  }
+  void stop() {
+    devices.camera.stop_thread();
+    loop.stop();
+  }
+
+  const Rigid3d flange_from_cam = test::thesis_flange_from_cam();
+  ScaledClock clock{20};
+  const ClockBinding binding;
+  test::EventLoop loop;
+  test::SceneDevices devices;
+  sim::ThermalScene scene;
+  const config::PlanConfig plan;
+  test::TempDir dir;
+  controller::JobStore store;
+  controller::Job job;
+  controller::StoreRecorder recorder;
+  std::optional<sequencer::Sequencer> sequencer;
+};
+
+}  // namespace
+
+TEST_CASE("Job run: a sequencer job stored field by field, readable by the texturing, resumable", "[jobs]") {
+  PlateJob t;
+  t.run(PackMlState::Complete);
+  t.stop();
+  const config::PlanConfig& plan = t.plan;
+  controller::JobStore& store = t.store;
+  const controller::Job& job = t.job;
 
   // The folder as ARCHITECTURE.md lays it out, and the texturing reads it.
   for (int id : {10, 11}) {
@@ -111,64 +164,28 @@ TEST_CASE("Job run: an I/O error on any of a field's files aborts safe with a st
   const Case c = GENERATE(Case{"amplitude_0.4.tiff", test::FailingCalls::WritesAndSyncs}, Case{"pose.json", test::FailingCalls::Writes},
                           Case{"spots.json", test::FailingCalls::Syncs}, Case{"journal.jsonl", test::FailingCalls::Syncs});
   INFO(c.file);
-  const Rigid3d flange_from_cam = test::thesis_flange_from_cam();
-  ScaledClock clock(20);
-  const ClockBinding binding(clock);
-  test::EventLoop loop;
-  test::SceneDevices devices(loop.io(), clock);
-  sim::ThermalScene scene(test::plate_scene(), flange_from_cam, devices.sources(), clock);
-  devices.attach(scene);
-  scene.set_excitation_frequency(0.4);
-  const config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(-40, 0, 0), Eigen::Vector3d(40, 0, 0)},
-                                                   {Eigen::Vector3d(-30, -20, 0), Eigen::Vector3d(30, -20, 0),
-                                                    Eigen::Vector3d(0, 25, 0), Eigen::Vector3d(-25, 25, 0)},
-                                                   {0.4, 1, 1, 8}, 10);
-  test::TempDir dir;
-  controller::JobStore store(dir.path() / "jobs");
-  controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {10, 11}, clock.now(), 1797163200);
-  controller::StoreRecorder recorder(job, clock, scene.scene().camera.true_intrinsics);
-  sequencer::FieldRunnerSettings settings;
-  settings.intrinsics = scene.scene().camera.true_intrinsics;
-  settings.flange_from_cam = flange_from_cam;
-  std::optional<sequencer::Sequencer> sequencer;
-  sequencer.emplace(loop.io(), sequencer::Sequencer::Devices{devices.robot, devices.lamps, devices.projector, devices.camera},
-                    settings, clock);
-  const auto status = [&] {
-    sequencer::SequencerStatus s;
-    loop.run([&] { s = sequencer->status(); });
-    return s;
-  };
-  const auto run = [&](PackMlState until) {
-    loop.run([&] {
-      REQUIRE(sequencer->select(plan, recorder).accepted);
-      REQUIRE(sequencer->command(PackMlCommand::Reset).accepted);
-    });
-    REQUIRE(test::eventually([&] { return status().state == PackMlState::Idle; }, 5000ms));
-    loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Start).accepted); });
-    REQUIRE(test::eventually([&] { return status().state == until; }, 20000ms));
-  };
+  PlateJob t;
   {
     const test::FailingWrites failing(c.file, EIO, c.calls);
     const long failed = test::failed_writes();
-    run(PackMlState::Aborted);
+    t.run(PackMlState::Aborted);
     CHECK(test::failed_writes() > failed);
   }
-  const sequencer::SequencerStatus aborted = status();
+  const sequencer::SequencerStatus aborted = t.status();
   INFO(aborted.stop_reason());
   REQUIRE(aborted.stop);
   CHECK(aborted.stop->source == FaultSource::Storage);
   CHECK_THAT(aborted.stop_reason(), Catch::Contains("field 10 not stored") && Catch::Contains(c.file) &&
                                         Catch::Contains("Input/output error"));
-  CHECK(devices.lamps.power(clock.now()) == 0);  // the device's own state, not what the sequencer believes
-  CHECK(store.open(job.id()).completed_fields().empty());
+  CHECK(t.devices.lamps.power(t.clock.now()) == 0);  // the device's own state, not what the sequencer believes
+  CHECK(t.store.open(t.job.id()).completed_fields().empty());
 
-  loop.run([&] { REQUIRE(sequencer->command(PackMlCommand::Clear).accepted); });
-  REQUIRE(test::eventually([&] { return status().state == PackMlState::Stopped; }, 5000ms));
-  run(PackMlState::Complete);
-  devices.camera.stop_thread();
-  loop.stop();
-  CHECK(store.open(job.id()).completed_fields() == std::set<int>{10, 11});
-  for (int id : {10, 11}) CHECK(read_field(job.dir() / "fields" / std::to_string(id)).layers.size() == 1);
+  t.loop.run([&] { REQUIRE(t.sequencer->command(PackMlCommand::Clear).accepted); });
+  REQUIRE(test::eventually([&] { return t.status().state == PackMlState::Stopped; }, 5000ms));
+  t.run(PackMlState::Complete);
+  t.stop();
+  CHECK(t.store.open(t.job.id()).completed_fields() == std::set<int>{10, 11});
+  for (int id : {10, 11}) CHECK(read_field(t.job.dir() / "fields" / std::to_string(id)).layers.size() == 1);
 }
 
 // A Completing timeout, then a new job: the controller replaces the recorder (and
@@ -257,25 +274,7 @@ TEST_CASE("Job run: a full disk at the model is a storage fault, and the model i
   fs::remove(filesystem.path() / "reserve");
 
   boost::asio::io_context io;
-  const auto finish = [&] {
-    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
-    controller::RecorderOptions options;
-    options.intrinsics = intrinsics;
-    options.reconstruction = &pool;
-    options.plan = &plan;
-    options.io = &io;
-    controller::StoreRecorder recorder(job, clock, options);
-    std::optional<drivers::Result<>> outcome;
-    recorder.finish([&](drivers::Result<> r) { outcome = std::move(r); });
-    REQUIRE(test::eventually(
-        [&] {
-          io.restart();
-          io.poll();
-          return outcome.has_value();
-        },
-        20000ms));
-    return *outcome;
-  };
+  const auto finish = [&] { return finish_job(job, plan, intrinsics, clock, io); };
   const drivers::Result<> full = finish();
   REQUIRE_FALSE(full.ok());
   INFO(full.error().to_string());
@@ -312,25 +311,7 @@ TEST_CASE("Job run: a full disk at the report alone, or an I/O error at a model 
   controller::JobStore store(dir.path() / "jobs");
   controller::Job job = store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), 1797163200);
   boost::asio::io_context io;
-  const auto finish = [&] {
-    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
-    controller::RecorderOptions options;
-    options.intrinsics = intrinsics;
-    options.reconstruction = &pool;
-    options.plan = &plan;
-    options.io = &io;
-    controller::StoreRecorder recorder(job, clock, options);
-    std::optional<drivers::Result<>> outcome;
-    recorder.finish([&](drivers::Result<> r) { outcome = std::move(r); });
-    REQUIRE(test::eventually(
-        [&] {
-          io.restart();
-          io.poll();
-          return outcome.has_value();
-        },
-        20000ms));
-    return *outcome;
-  };
+  const auto finish = [&] { return finish_job(job, plan, intrinsics, clock, io); };
   {
     const test::FailingWrites failing(c.file, c.error);
     const drivers::Result<> failed = finish();

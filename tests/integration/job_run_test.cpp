@@ -31,6 +31,13 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// One field on a 200 x 160 mm plate meshed at 2 mm: a model that builds in a moment.
+config::PlanConfig small_plate_plan() {
+  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
+  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  return plan;
+}
+
 // The end of a job (model and report) through a recorder with a reconstruction pool
 // of one worker, its completions run by polling `io`: what the job's finish returned.
 drivers::Result<> finish_job(controller::Job& job, const config::PlanConfig& plan, const CameraIntrinsics& intrinsics,
@@ -192,8 +199,7 @@ TEST_CASE("Job run: an I/O error on any of a field's files aborts safe with a st
 // its job and plan) while the old model still builds. The build's completion must
 // find nothing of the recorder's and record nothing; a recorder kept gets it.
 TEST_CASE("Job run: a recorder given up while its model builds is not reached by the build", "[jobs]") {
-  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
-  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const config::PlanConfig plan = small_plate_plan();
   const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
   SteadyClock clock;
   test::TempDir dir;
@@ -258,8 +264,7 @@ TEST_CASE("Job run: a full disk at the model is a storage fault, and the model i
   test::TempDir dir;
   const test::SmallFilesystem filesystem(dir.path() / "jobs", "4m");
   if (!filesystem.mounted()) return;
-  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
-  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const config::PlanConfig plan = small_plate_plan();
   const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
   SteadyClock clock;
   controller::JobStore store(filesystem.path());
@@ -303,8 +308,7 @@ TEST_CASE("Job run: a full disk at the report alone, or an I/O error at a model 
   const Case c = GENERATE(Case{"report.json", ENOSPC, "No space left on device"}, Case{"model.glb", EIO, "Input/output error"},
                           Case{"layers_", EIO, "Input/output error"});
   INFO(c.file);
-  config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
-  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  const config::PlanConfig plan = small_plate_plan();
   const CameraIntrinsics intrinsics = test::plate_scene().camera.true_intrinsics;
   SteadyClock clock;
   test::TempDir dir;

@@ -59,6 +59,7 @@ struct Options {
   double vertex_spacing_mm = 0;  // the plans' part meshes at this spacing (0: as the plans say)
   double clock_scale = 0;        // the cell's simulated clock at this scale (0: as the cell says)
   bool clean = false;            // no faults, no kills: the same job again, for its spread
+  std::string pose_method;       // the plans' pose method ("": as the plans say)
 };
 
 // ---- the daemon ----
@@ -215,7 +216,9 @@ class StatusPinger {
 // ports moved by +1000 and the jobs in `work`. With `vertex_spacing_mm`, each plan
 // is copied into `work` with its part meshed at that spacing: the demo panel at
 // 0.56 mm has the 1.6 M vertices of the thesis' fuselage panel (ARCHITECTURE.md).
-fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_spacing_mm, double clock_scale) {
+// With `pose_method`, each plan is copied with that pose method.
+fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_spacing_mm, double clock_scale,
+                    const std::string& pose_method) {
   YAML::Node root = YAML::LoadFile(cell.string());
   const fs::path dir = fs::absolute(cell).parent_path();
   const auto absolute = [&](YAML::Node node) {
@@ -232,9 +235,10 @@ fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_sp
   absolute(root["simulation"]["scene"]);
   for (YAML::Node plan : root["plans"]) {
     absolute(plan["file"]);
-    if (vertex_spacing_mm <= 0) continue;
+    if (vertex_spacing_mm <= 0 && pose_method.empty()) continue;
     YAML::Node plan_file = YAML::LoadFile(plan["file"].as<std::string>());
-    plan_file["part"]["surface"]["vertex_spacing_mm"] = vertex_spacing_mm;
+    if (vertex_spacing_mm > 0) plan_file["part"]["surface"]["vertex_spacing_mm"] = vertex_spacing_mm;
+    if (!pose_method.empty()) plan_file["pose_method"] = pose_method;
     const fs::path copy = work / ("plan-" + plan["number"].as<std::string>() + ".yaml");
     std::ofstream(copy) << YAML::Dump(plan_file) << "\n";
     plan["file"] = copy.string();
@@ -339,8 +343,9 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
 
 // A job's defects against the scene's truth (sim/truth/grader.hpp) and against
 // the first job's. A job has the same defects as the clean first one when the
-// grader matches the same planted defects, each within kLocalisationBoundMm (the
-// end-to-end tests' bound), and finds nothing else. The truth is the reference,
+// grader matches the same planted defects, each within the bound (with PnP poses
+// kLocalisationBoundMm, the end-to-end tests' bound; with the robot's, the scene's
+// robot error bound), and finds nothing else. The truth is the reference,
 // not the first job's centroids: two runs within 0.6 mm of it each may lie 1.2 mm
 // apart, which says nothing against either; that distance is printed as a figure.
 constexpr double kLocalisationBoundMm = 1.0;
@@ -351,6 +356,8 @@ struct DefectComparison {
   json found_planted;       // planted ids found, sorted
   double localisation_max_mm = 0;
   double shift_from_first_mm = 0;  // largest distance of a defect to the nearest of the first job's
+  int robot_fields = 0;               // fields whose pose came from the robot (grader)
+  int robot_fields_within_bound = 0;  // of those, within the scene's robot error bound
 };
 
 json planted_found(const json& grade) {
@@ -362,9 +369,12 @@ json planted_found(const json& grade) {
   return ids;
 }
 
-DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, const json& report, const json& first) {
+DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, const json& report, const json& first,
+                                 double bound_mm) {
   DefectComparison c;
   const json grade = thermocell::sim::grade_report(scene, report);
+  c.robot_fields = grade["robot_error"]["robot_method_fields"].get<int>();
+  c.robot_fields_within_bound = grade["robot_error"]["robot_method_within_bound"].get<int>();
   c.found_planted = planted_found(grade);
   for (const json& m : grade["matches"]) {
     if (!m.value("fragment", false)) c.localisation_max_mm = std::max(c.localisation_max_mm, m["localisation_error_mm"].get<double>());
@@ -384,7 +394,7 @@ DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, c
     c.why = std::to_string(grade["false_positives"].size()) + " false positive(s)";
   } else if (c.found_planted != first_found) {
     c.why = "found planted " + c.found_planted.dump() + ", the first job " + first_found.dump();
-  } else if (c.localisation_max_mm > kLocalisationBoundMm) {
+  } else if (c.localisation_max_mm > bound_mm) {
     c.why = "a defect " + std::to_string(c.localisation_max_mm) + " mm from its planted centre";
   } else if (defects.size() != first["defects"].size()) {
     c.why = std::to_string(defects.size()) + " defects, the first job " + std::to_string(first["defects"].size());
@@ -416,6 +426,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1.0, 1000.0));
   app.add_flag("--clean", o.clean,
                "no faults and no kills: every job the same clean run, so that the shift from job 1 is the run-to-run spread");
+  app.add_option("--pose-method", o.pose_method, "run the plans with this pose method; a defect then counts as found "
+                                                "within the scene's robot error bound, not 1 mm")
+      ->check(CLI::IsMember({"pnp", "robot", "hybrid"}));
   app.add_option("--vertex-spacing", o.vertex_spacing_mm, "mesh the plans' parts at this spacing, mm (0.56: 1.6 M vertices)")
       ->check(CLI::Range(0.1, 100.0));
   CLI11_PARSE(app, argc, argv);
@@ -423,10 +436,13 @@ int main(int argc, char** argv) {
   try {
     fs::remove_all(o.work);
     fs::create_directories(o.work);
-    const fs::path cell_file = write_cell(o.cell, o.work, o.vertex_spacing_mm, o.clock_scale);
+    const fs::path cell_file = write_cell(o.cell, o.work, o.vertex_spacing_mm, o.clock_scale, o.pose_method);
     const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
     if (!cell.scene) throw std::runtime_error(cell_file.string() + " simulates no scene: the soak grades against one");
     const double scale = cell.clock.scale;
+    // The robot's own error, not the PnP bound, where the robot gives the poses.
+    const double bound_mm = o.pose_method == "robot" ? thermocell::sim::robot_error_bound_mm(cell.scene->robot_error)
+                                                      : kLocalisationBoundMm;
     Daemon daemon(o.daemon, cell_file, o.work / "thermocelld.sock", o.work / "thermocelld.log");
     daemon.start();
     std::mt19937 rng(o.seed);
@@ -454,7 +470,7 @@ int main(int argc, char** argv) {
       DefectComparison defects;
       if (complete && reference.is_object()) {
         try {
-          defects = compare_defects(*cell.scene, r.report, reference);
+          defects = compare_defects(*cell.scene, r.report, reference, bound_mm);
         } catch (const std::exception& e) {
           defects.why = std::string("the report cannot be graded: ") + e.what();
         }
@@ -480,6 +496,8 @@ int main(int argc, char** argv) {
                         {"shift_from_job_1_mm", std::round(defects.shift_from_first_mm * 100) / 100},
                         {"same_defects_as_job_1", same},
                         {"defects_differ", defects.why.empty() ? json(nullptr) : json(defects.why)},
+                        {"robot_method_fields", defects.robot_fields},
+                        {"robot_method_fields_within_bound", defects.robot_fields_within_bound},
                         {"vertices", r.vertices},
                         {"model_build_s", r.model_build_s},
                         {"rss_mb", std::round(p.rss_mb * 10) / 10},
@@ -506,6 +524,8 @@ int main(int argc, char** argv) {
                     {"largest_shift_from_job_1_mm", std::round(largest_shift * 100) / 100},
                     {"largest_localisation_mm", std::round(largest_localisation * 100) / 100},
                     {"clean", o.clean}, {"vertex_spacing_mm", o.vertex_spacing_mm},
+                    {"pose_method", o.pose_method.empty() ? json("as planned") : json(o.pose_method)},
+                    {"localisation_bound_mm", bound_mm},
                     {"longest_process_jobs", best_length}};
     if (best_length >= 4) {
       const ProcessFigures& warm = samples[best_begin + 2].process;

@@ -146,7 +146,11 @@ namespace {
 // time; clang (the fuzz build) does not clone templates and gets the default code.
 // Everything the clone runs is in its own body: a helper it calls would be
 // compiled for the default target only (SSE2, partial sums spilled to the stack).
-#if defined(__clang__)
+// Not under ThreadSanitizer: the clone's resolver runs while the dynamic linker
+// relocates, before the TSan runtime is set up, and its instrumented entry
+// crashed every TSan binary that links this file (gdb: accumulate_batch [clone
+// .resolver] in _dl_relocate_object).
+#if defined(__clang__) || defined(__SANITIZE_THREAD__)
 #define THERMOCELL_SIMD_CLONES
 #else
 #define THERMOCELL_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))

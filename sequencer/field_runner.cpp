@@ -406,21 +406,19 @@ void FieldRunner::lamps_on() {
 
 void FieldRunner::stillness_check() {
   auto done = reply<drivers::Done>();
-  std::shared_ptr<LockInDemodulator> demodulator(std::move(run_->demodulator));
   if (!finisher_) {
-    conclude_lockin(demodulator->finish(), std::move(done));
+    conclude_lockin(run_->demodulator->finish(), std::move(done));
     return;
   }
   // The images are computed on the finisher's thread (36 ms at 640x512), not on
   // the loop that answers the PLC, the operator and the lamps' keep-alive. The
   // task owns the demodulator; its result comes back through the loop, where an
   // abort in the meantime (a new operation) leaves it unused.
-  boost::asio::post(*finisher_, [this, demodulator, done = std::move(done), operation = operation_,
-                                 loop = timer_.get_executor()]() mutable {
-    auto result = std::make_shared<LockInResult>(demodulator->finish());
-    boost::asio::post(loop, [this, result, done = std::move(done), operation]() mutable {
+  boost::asio::post(*finisher_, [this, demodulator = std::move(run_->demodulator), done = std::move(done),
+                                 operation = operation_, loop = timer_.get_executor()]() mutable {
+    boost::asio::post(loop, [this, result = demodulator->finish(), done = std::move(done), operation]() mutable {
       if (!run_ || operation != operation_ || state_ != S::StillnessCheck) return;
-      conclude_lockin(std::move(*result), std::move(done));
+      conclude_lockin(std::move(result), std::move(done));
     });
   });
 }

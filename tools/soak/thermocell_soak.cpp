@@ -350,56 +350,61 @@ JobResult run_job(Daemon& d, int index, std::mt19937& rng, const Options& o) {
 // apart, which says nothing against either; that distance is printed as a figure.
 constexpr double kLocalisationBoundMm = 1.0;
 
-struct DefectComparison {
-  bool same = false;
-  std::string why;          // when not the same
-  json found_planted;       // planted ids found, sorted
+// What the grader says of one job's report.
+struct Graded {
+  json planted_found = json::array();  // planted ids matched (not as fragments), sorted
   double localisation_max_mm = 0;
-  double shift_from_first_mm = 0;  // largest distance of a defect to the nearest of the first job's
-  int robot_fields = 0;               // fields whose pose came from the robot (grader)
+  std::size_t false_positives = 0;
+  int robot_fields = 0;               // fields whose pose came from the robot
   int robot_fields_within_bound = 0;  // of those, within the scene's robot error bound
 };
 
-json planted_found(const json& grade) {
+Graded graded(const thermocell::config::SceneConfig& scene, const json& report) {
+  const json grade = thermocell::sim::grade_report(scene, report);
+  Graded g;
   std::vector<std::string> ids;
   for (const json& m : grade["matches"]) {
-    if (!m.value("fragment", false)) ids.push_back(m["planted"].get<std::string>());
+    if (m.value("fragment", false)) continue;
+    ids.push_back(m["planted"].get<std::string>());
+    g.localisation_max_mm = std::max(g.localisation_max_mm, m["localisation_error_mm"].get<double>());
   }
   std::sort(ids.begin(), ids.end());
-  return ids;
+  g.planted_found = ids;
+  g.false_positives = grade["false_positives"].size();
+  g.robot_fields = grade["robot_error"]["robot_method_fields"].get<int>();
+  g.robot_fields_within_bound = grade["robot_error"]["robot_method_within_bound"].get<int>();
+  return g;
 }
 
-DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, const json& report, const json& first,
-                                 double bound_mm) {
+struct DefectComparison {
+  Graded grade;
+  std::string why;                 // empty: the same defects
+  double shift_from_first_mm = 0;  // largest distance of a defect to the nearest of the first job's
+};
+
+DefectComparison compare_defects(const thermocell::config::SceneConfig& scene, const json& report, const json& first_report,
+                                 const Graded& first, double bound_mm) {
   DefectComparison c;
-  const json grade = thermocell::sim::grade_report(scene, report);
-  c.robot_fields = grade["robot_error"]["robot_method_fields"].get<int>();
-  c.robot_fields_within_bound = grade["robot_error"]["robot_method_within_bound"].get<int>();
-  c.found_planted = planted_found(grade);
-  for (const json& m : grade["matches"]) {
-    if (!m.value("fragment", false)) c.localisation_max_mm = std::max(c.localisation_max_mm, m["localisation_error_mm"].get<double>());
-  }
+  c.grade = graded(scene, report);
   const json& defects = report["defects"];
   for (const json& d : defects) {
     double nearest = std::numeric_limits<double>::infinity();
-    for (const json& f : first["defects"]) {
+    for (const json& f : first_report["defects"]) {
       double squared = 0;
       for (std::size_t k = 0; k < 3; ++k) squared += std::pow(d["centroid_mm"][k].get<double>() - f["centroid_mm"][k].get<double>(), 2);
       nearest = std::min(nearest, std::sqrt(squared));
     }
     c.shift_from_first_mm = std::max(c.shift_from_first_mm, nearest);
   }
-  const json first_found = planted_found(thermocell::sim::grade_report(scene, first));
-  if (!grade["false_positives"].empty()) {
-    c.why = std::to_string(grade["false_positives"].size()) + " false positive(s)";
-  } else if (c.found_planted != first_found) {
-    c.why = "found planted " + c.found_planted.dump() + ", the first job " + first_found.dump();
-  } else if (c.localisation_max_mm > bound_mm) {
-    c.why = "a defect " + std::to_string(c.localisation_max_mm) + " mm from its planted centre";
-  } else if (defects.size() != first["defects"].size()) {
-    c.why = std::to_string(defects.size()) + " defects, the first job " + std::to_string(first["defects"].size());
+  if (c.grade.false_positives > 0) {
+    c.why = std::to_string(c.grade.false_positives) + " false positive(s)";
+  } else if (c.grade.planted_found != first.planted_found) {
+    c.why = "found planted " + c.grade.planted_found.dump() + ", the first job " + first.planted_found.dump();
+  } else if (c.grade.localisation_max_mm > bound_mm) {
+    c.why = "a defect " + std::to_string(c.grade.localisation_max_mm) + " mm from its planted centre";
+  } else if (defects.size() != first_report["defects"].size()) {
+    c.why = std::to_string(defects.size()) + " defects, the first job " + std::to_string(first_report["defects"].size());
   }
-  c.same = c.why.empty();
   return c;
 }
 
@@ -448,6 +453,7 @@ int main(int argc, char** argv) {
     std::mt19937 rng(o.seed);
     StatusPinger pinger(daemon.socket());
     json reference;
+    Graded reference_grade;  // graded once, when job 1 ends
     struct Sample {
       ProcessFigures process;
       pid_t pid;
@@ -466,18 +472,21 @@ int main(int argc, char** argv) {
       const ProcessFigures p = process_figures(daemon.pid());
       samples.push_back({p, daemon.pid()});
       const bool complete = r.outcome.rfind("complete", 0) == 0;
-      if (i == 0) reference = r.report;
       DefectComparison defects;
-      if (complete && reference.is_object()) {
-        try {
-          defects = compare_defects(*cell.scene, r.report, reference, bound_mm);
-        } catch (const std::exception& e) {
-          defects.why = std::string("the report cannot be graded: ") + e.what();
+      try {
+        if (i == 0 && complete) {
+          reference = r.report;
+          reference_grade = graded(*cell.scene, reference);
         }
+        if (complete && reference.is_object()) {
+          defects = compare_defects(*cell.scene, r.report, reference, reference_grade, bound_mm);
+        }
+      } catch (const std::exception& e) {
+        defects.why = std::string("the report cannot be graded: ") + e.what();
       }
-      const bool same = complete && defects.same;
+      const bool same = complete && reference.is_object() && defects.why.empty();
       largest_shift = std::max(largest_shift, defects.shift_from_first_mm);
-      largest_localisation = std::max(largest_localisation, defects.localisation_max_mm);
+      largest_localisation = std::max(largest_localisation, defects.grade.localisation_max_mm);
       failures += complete ? 0 : 1;
       mismatches += same ? 0 : 1;
       if (std::isfinite(round_trip.p99_ms)) worst_p99 = std::max(worst_p99, round_trip.p99_ms);
@@ -491,13 +500,13 @@ int main(int argc, char** argv) {
                         {"clock_scale", scale},
                         {"simulated_s", std::round(r.wall_s * scale)},
                         {"defects", r.report.contains("defects") ? r.report["defects"].size() : 0},
-                        {"planted_found", defects.found_planted},
-                        {"localisation_max_mm", std::round(defects.localisation_max_mm * 100) / 100},
+                        {"planted_found", defects.grade.planted_found},
+                        {"localisation_max_mm", std::round(defects.grade.localisation_max_mm * 100) / 100},
                         {"shift_from_job_1_mm", std::round(defects.shift_from_first_mm * 100) / 100},
                         {"same_defects_as_job_1", same},
                         {"defects_differ", defects.why.empty() ? json(nullptr) : json(defects.why)},
-                        {"robot_method_fields", defects.robot_fields},
-                        {"robot_method_fields_within_bound", defects.robot_fields_within_bound},
+                        {"robot_method_fields", defects.grade.robot_fields},
+                        {"robot_method_fields_within_bound", defects.grade.robot_fields_within_bound},
                         {"vertices", r.vertices},
                         {"model_build_s", r.model_build_s},
                         {"rss_mb", std::round(p.rss_mb * 10) / 10},

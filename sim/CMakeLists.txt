@@ -4,6 +4,7 @@ add_library(thermocell_sim STATIC
   lamps/lamp_simulator.cpp
   plc/plc_simulator.cpp
   robot/robot_simulator.cpp
+  scene/lateral_heat_flow.cpp
   scene/scene_geometry.cpp
   scene/thermal_scene.cpp
   scene/simulated_camera.cpp

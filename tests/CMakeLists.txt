@@ -81,7 +81,7 @@ target_compile_definitions(cli_tests PRIVATE
 add_dependencies(cli_tests thermocell-recon thermocell-calib thermocell-plan)
 
 thermocell_test(sim_tests SERIAL
-  SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp
+  SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp unit/lateral_heat_flow_test.cpp
     unit/defect_match_test.cpp unit/grader_test.cpp
   LIBS thermocell_sim thermocell_config thermocell_reconstruction PkgConfig::MODBUS)
 

@@ -68,10 +68,9 @@ ThermalScene::ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_
     if (along.norm() < 1e-6) along = defect.normal.unitOrthogonal();
     defect.along = along.normalized();
     defect.across = defect.normal.cross(defect.along);
-    defect.half_size_mm = d.size_mm / 2;
-    defect.depth_mm = d.depth_mm;
+    defect.footprint = {d.size_mm / 2, d.shape == config::PlantedDefect::Shape::Square, d.depth_mm};
+    defect.reach_mm = LateralContrastMap::geometric_reach_mm(laminate_of(m), m.in_plane_anisotropy, defect.footprint);
     defect.stack = insert_stack(laminate_of(m), insert_of(d.kind), d.depth_mm, config::thickness_mm(d));
-    defect.square = d.shape == config::PlantedDefect::Shape::Square;
     defects_.push_back(defect);
   }
 
@@ -180,7 +179,7 @@ void ThermalScene::build_field(const Rigid3d& cam_from_part) {
   }
   gain_.assign(n, 0.f);
   defect_.assign(n, -1);
-  weight_.assign(n, 0.f);
+  tangent_mm_.assign(n, Eigen::Vector2f::Zero());
   depth_mm_.assign(n, 0.f);
   const config::ThermalMaterial& m = scene_.material;
   const double emissivity = m.emissivity;
@@ -208,25 +207,23 @@ void ThermalScene::build_field(const Rigid3d& cam_from_part) {
       gain_[i] = static_cast<float>(emissivity * emissivity * scene_.lamps.irradiance_w_m2 / 100 * cos_incidence * pattern);
       depth_mm_[i] = p.z();
 
-      // Defects: the footprint's edge blurs over about the depth, sqrt(anisotropy)
-      // times more along the fibres (faster lateral diffusion); small deep defects
-      // show less of their one-dimensional contrast.
+      // Defects: the pixel's place in the tangent frame of the nearest one whose
+      // heat reaches it; build_frequency shapes the contrast there by the lateral
+      // heat flow (lateral_heat_flow.hpp).
       const Eigen::Vector3d q = part_from_cam * p.cast<double>();
+      double nearest_edge = std::numeric_limits<double>::infinity();
       for (std::size_t d = 0; d < defects_.size(); ++d) {
         const Defect& f = defects_[d];
         const Eigen::Vector3d offset = q - f.center;
-        if (std::abs(offset.dot(f.normal)) > 5 + f.depth_mm) continue;  // other side of the part
+        if (std::abs(offset.dot(f.normal)) > 5 + f.footprint.depth_mm) continue;  // other side of the part
         const double a = offset.dot(f.along), c = offset.dot(f.across);
-        const double rho = f.square ? std::max(std::abs(a), std::abs(c)) - f.half_size_mm : std::hypot(a, c) - f.half_size_mm;
-        if (rho > 6 * std::max(f.depth_mm, 0.3) * std::sqrt(m.in_plane_anisotropy)) continue;
-        const double radial2 = a * a + c * c;
-        const double stretch = radial2 > 0 ? std::sqrt((a * a * m.in_plane_anisotropy + c * c) / radial2) : 1;
-        const double blur = std::max(f.depth_mm, 0.3) * stretch;
-        const double size_factor = 1 - std::exp(-std::pow(f.half_size_mm / f.depth_mm, 2));
-        const double w = 0.5 * std::erfc(rho / (blur * std::numbers::sqrt2)) * size_factor;
-        if (w > weight_[i]) {
-          weight_[i] = static_cast<float>(w);
+        if (std::hypot(a, c) > f.reach_mm) continue;
+        const double edge = f.footprint.square ? std::max(std::abs(a), std::abs(c)) - f.footprint.half_size_mm
+                                               : std::hypot(a, c) - f.footprint.half_size_mm;
+        if (edge < nearest_edge) {
+          nearest_edge = edge;
           defect_[i] = static_cast<std::int16_t>(d);
+          tangent_mm_[i] = Eigen::Vector2f(static_cast<float>(a), static_cast<float>(c));
         }
       }
     }
@@ -245,12 +242,25 @@ void ThermalScene::build_frequency() {
   ++stats_.frequency_builds;
   if (frequency_hz_ <= 0) return;
   const std::complex<double> sound = layered_surface_response(sound_stack(laminate_of(scene_.material)), frequency_hz_);
+  const Laminate laminate = laminate_of(scene_.material);
   std::vector<std::complex<double>> flawed;
+  std::vector<const LateralContrastMap*> lateral(defects_.size(), nullptr);
   for (const Defect& d : defects_) flawed.push_back(layered_surface_response(d.stack, frequency_hz_));
   for (std::size_t i = 0; i < n; ++i) {
     if (gain_[i] == 0) continue;
     std::complex<double> z = sound;
-    if (defect_[i] >= 0) z += static_cast<double>(weight_[i]) * (flawed[static_cast<std::size_t>(defect_[i])] - sound);
+    if (defect_[i] >= 0) {
+      const auto d = static_cast<std::size_t>(defect_[i]);
+      if (lateral[d] == nullptr) {
+        // Per defect and frequency, for the scene's life: a map is a few FFTs of a
+        // few hundred cells a side, and a job returns to its frequencies every field.
+        lateral[d] = &lateral_maps_
+                          .try_emplace({d, frequency_hz_}, laminate, scene_.material.in_plane_anisotropy,
+                                       defects_[d].footprint, frequency_hz_)
+                          .first->second;
+      }
+      z += lateral[d]->at(tangent_mm_[i].x(), tangent_mm_[i].y()) * (flawed[d] - sound);
+    }
     const std::complex<double> h = static_cast<double>(gain_[i]) * z;
     re_[i] = static_cast<float>(h.real());
     im_[i] = static_cast<float>(h.imag());
@@ -503,14 +513,6 @@ std::complex<double> ThermalScene::pixel_response(int u, int v) const {
   if (re_.empty() || u < 0 || v < 0 || u >= width() || v >= height()) return {};
   const std::size_t i = static_cast<std::size_t>(v) * width() + u;
   return {re_[i], im_[i]};
-}
-
-std::optional<std::pair<std::size_t, double>> ThermalScene::defect_at_pixel(int u, int v) const {
-  const std::lock_guard lock(mutex_);
-  if (defect_.empty() || u < 0 || v < 0 || u >= width() || v >= height()) return std::nullopt;
-  const std::size_t i = static_cast<std::size_t>(v) * width() + u;
-  if (defect_[i] < 0) return std::nullopt;
-  return std::make_pair(static_cast<std::size_t>(defect_[i]), static_cast<double>(weight_[i]));
 }
 
 SceneStatistics ThermalScene::statistics() const {

@@ -4,6 +4,7 @@
 #include <complex>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <unordered_map>
@@ -15,11 +16,13 @@
 #include "reconstruction/projection.hpp"
 #include "reconstruction/rigid.hpp"
 #include "reconstruction/thermal.hpp"
+#include "sim/scene/lateral_heat_flow.hpp"
 #include "sim/scene/scene_geometry.hpp"
 
 // What the IR camera of the simulated cell sees: the part seen from the robot's
 // true pose through the true lens, heated by the lamps' radiated power, with the
-// scene's subsurface defects in it by one-dimensional thermal-wave theory, the
+// scene's subsurface defects in it by thermal-wave theory (1D layer stacks shaped
+// by the lateral heat flow around each defect, lateral_heat_flow.hpp), the
 // projector's laser marks, a slow warm-up, sensor noise and 14-bit digitisation,
 // and the error sources of a real cell that the scene switches on: the real part
 // off its CAD mesh, the projector's pose error and jitter, laser spots heated by
@@ -88,8 +91,6 @@ class ThermalScene {
   Eigen::Vector3d true_mark_point(const Eigen::Vector3d& commanded) const;
   // Apparent heating of a lit mark's centre after `dwell_s` (K).
   double spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const;
-  // The planted defect a pixel shows (index into scene.defects) and its weight, at the last frame's pose.
-  std::optional<std::pair<std::size_t, double>> defect_at_pixel(int u, int v) const;
   double counts_per_kelvin() const { return scene_.camera.counts_per_kelvin; }
   double counts_at_ambient() const { return kAmbientCounts; }
   SceneStatistics statistics() const;
@@ -105,10 +106,9 @@ class ThermalScene {
  private:
   struct Defect {
     Eigen::Vector3d center, normal, along, across;  // on the real surface; along = fibre direction in the tangent plane
-    double half_size_mm = 0;
-    double depth_mm = 0;
+    LateralFootprint footprint;
+    double reach_mm = 0;  // of its heat, at any frequency
     std::vector<ThermalLayer> stack;
-    bool square = false;
   };
   struct MarkSpot {  // a mark where it truly falls, its heating and footprint
     Eigen::Vector3d point = Eigen::Vector3d::Zero();
@@ -162,11 +162,12 @@ class ThermalScene {
   double built_frequency_hz_ = -1;
   // Per pixel, for the built field.
   std::vector<float> gain_;         // apparent K per W/m^2 of flux per % of lamp power (0 off the part)
-  std::vector<std::int16_t> defect_;
-  std::vector<float> weight_;
+  std::vector<std::int16_t> defect_;          // the nearest planted defect whose heat reaches the pixel, or -1
+  std::vector<Eigen::Vector2f> tangent_mm_;  // the pixel in that defect's frame (along, across the fibres)
   std::vector<float> depth_mm_;     // camera distance, for the marks' size
   // Per pixel, for the built field and frequency.
   std::vector<float> re_, im_;
+  std::map<std::pair<std::size_t, double>, LateralContrastMap> lateral_maps_;  // per defect and frequency
   std::vector<WarmInterval> warm_;
   std::optional<Clock::time_point> start_;  // the first frame: the job's hour 0 for the drifts
   std::uint64_t field_key_ = 0;  // the built field's pose, hashed

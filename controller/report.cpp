@@ -49,7 +49,8 @@ json detectability_claims(const config::PlanConfig& plan, const ReconstructionSu
     }
   }
   const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
-  json claims = {{"model", "layered 1D thermal waves (thermal quadrupoles), wide inserts"}};
+  json claims = {{"model", "layered 1D thermal waves (thermal quadrupoles), wide inserts"},
+                 {"depth_min_diameter_to_depth", kMinDiameterToDepth}};
   json per_layer = json::array();
   for (std::size_t i = 0; i < frequencies.size(); ++i) {
     per_layer.push_back({{"frequency_hz", frequencies[i]}, {"threshold_rad", thresholds[i]}});
@@ -156,7 +157,8 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
 
 // Each defect's depth in millimetres, inverted from its core contrast on every
 // layer through the layered 1D model (reconstruction/thermal.hpp invert_depth);
-// a layer's noise sigma is a fifth of its detection threshold.
+// a layer's noise sigma is a fifth of its detection threshold. A defect narrower
+// than the 1D model's domain keeps its estimate, marked not wide enough.
 json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSummary& r, const Defect& d) {
   std::vector<double> frequencies, sigmas;
   for (std::size_t i = 0; i < r.layers.size(); ++i) {
@@ -168,7 +170,7 @@ json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSum
   const double thickness =
       plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
   const DepthEstimate e = invert_depth({thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s}, frequencies,
-                                       d.core_contrast_rad, sigmas);
+                                       d.core_contrast_rad, sigmas, d.equivalent_diameter_mm);
   if (!e.valid) return nullptr;
   json contrasts = json::array();
   for (double c : d.core_contrast_rad) contrasts.push_back(std::isfinite(c) ? json(c) : json(nullptr));
@@ -176,6 +178,7 @@ json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSum
           {"uncertainty_mm", e.uncertainty_mm},
           {"kind", std::string(e.kind)},
           {"frequencies_above_5_sigma", e.frequencies_above_5_sigma},
+          {"wide_enough", e.wide_enough},
           {"constrained", e.constrained},
           {"chi2", e.chi2},
           {"core_contrast_rad", std::move(contrasts)}};

@@ -109,7 +109,7 @@ double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::spa
 }
 
 DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencies_hz, std::span<const double> contrasts_rad,
-                           std::span<const double> sigmas_rad) {
+                           std::span<const double> sigmas_rad, double equivalent_diameter_mm) {
   DepthEstimate e;
   std::vector<std::size_t> used;
   for (std::size_t i = 0; i < frequencies_hz.size() && i < contrasts_rad.size() && i < sigmas_rad.size(); ++i) {
@@ -152,6 +152,8 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
   }
   e.valid = true;
   e.chi2 = overall;
+  e.wide_enough = !(equivalent_diameter_mm > 0) || equivalent_diameter_mm >= kMinDiameterToDepth * e.depth_mm;
+  e.constrained = e.constrained && e.wide_enough;
   e.uncertainty_mm = std::max(kStep, (high - low) / 2);
   return e;
 }

@@ -95,18 +95,31 @@ double detectable_depth_mm(const Laminate& laminate, const InsertKind& insert, s
 // squares, searched in 0.02 mm steps. The uncertainty is the half-width of the
 // depths whose best fit over the kinds lies within chi^2_min + 1 (one sigma of one
 // parameter), never below the step. `constrained`: the contrast reaches 5 sigma at
-// two frequencies or more, what a depth needs to be more than a guess.
+// two frequencies or more, what a depth needs to be more than a guess, and the
+// defect is wide enough for the 1D model (below).
+//
+// The 1D model is the limit of a defect much wider than its depth: around a
+// narrower one heat flows past the edge, its contrast falls and shifts, and the
+// fit reads a wrong depth or kind. Against the simulator's lateral heat flow (a 3D
+// thermal-wave solution, sim/scene/lateral_heat_flow.hpp) in the demo's laminate
+// (fibres 4 times faster along), inverted depths of air gaps and PTFE films were
+// 0-8 % off at a diameter of 8 depths and up to 38 % off at 4 depths. A defect is
+// wide enough when its measured equivalent diameter (which the edge's blur widens)
+// is at least kMinDiameterToDepth times the depth found; 0: not known, not checked.
+inline constexpr double kMinDiameterToDepth = 8;
 struct DepthEstimate {
   bool valid = false;
   double depth_mm = 0;
   double uncertainty_mm = 0;
   std::string_view kind;
   int frequencies_above_5_sigma = 0;
+  bool wide_enough = true;
   bool constrained = false;
   double chi2 = 0;
 };
 DepthEstimate invert_depth(const Laminate& laminate, std::span<const double> frequencies_hz,
-                           std::span<const double> contrasts_rad, std::span<const double> sigmas_rad);
+                           std::span<const double> contrasts_rad, std::span<const double> sigmas_rad,
+                           double equivalent_diameter_mm = 0);
 
 // Temperature rise of a semi-infinite body's surface under a constant flux q for
 // t seconds: 2 q / e * sqrt(t / pi). The slow warm-up under the lamps' mean power.

@@ -1,10 +1,14 @@
 format: thermocell-scene-v1
 name: demo-panel
 comment: >
-  The demo panel of plans/demo.yaml with seven planted defects, as thin layers
-  (air 0.05 mm, PTFE 0.1 mm, aluminium foil 0.02 mm). D1-D6 lie within the depth
-  the plan can show for their kind; D7 at 3.6 mm lies beyond 2 mu of the lowest
-  frequency (3.19 mm at 0.05 Hz) and must not be found. The error sources of a
+  The demo panel of plans/demo.yaml with eight planted defects, as thin layers
+  (air 0.05 mm, PTFE 0.1 mm, aluminium foil 0.02 mm). D1-D5 lie within the depth
+  the plan can show for their kind; D6, a foil at 0.5 mm, lies beyond its kind's
+  (0.30 mm: a foil's contact resistances show little); D7 at 3.6 mm lies beyond 2 mu of the lowest
+  frequency (3.19 mm at 0.05 Hz) and must not be found. D8, 5 mm across at
+  1.2 mm, is narrow: the heat flowing past its edge takes a third of its 1D
+  contrast; it must be found, and its depth lies outside the 1D model's domain
+  (a diameter of 8 depths). The error sources of a
   real cell are on at the seed thesis' sizes: the part off its CAD mesh, the
   projector's pose error and jitter, laser spots heated by their power, the
   camera's fixed pattern and drift, the lamps' pattern and drift, the robot's
@@ -28,6 +32,7 @@ defects:
   - {id: D5, shape: square, size_mm: 20, center_mm: [377.718, -160.000, -35.992], depth_mm: 2.0, kind: ptfe_film}
   - {id: D6, shape: circle, size_mm: 10, center_mm: [-416.920, 170.000, -43.938], depth_mm: 0.5, kind: aluminium_foil}
   - {id: D7, shape: circle, size_mm: 20, center_mm: [119.928, -180.000, -3.599], depth_mm: 3.6, kind: air_gap}
+  - {id: D8, shape: circle, size_mm: 5, center_mm: [300.000, 60.000, -22.628], depth_mm: 1.2, kind: air_gap}
 robot_error:
   position_error_min_mm: 0.5
   position_error_max_mm: 2.6

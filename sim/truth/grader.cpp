@@ -92,27 +92,39 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["scene"] = scene.name;
   json matches = json::array(), depths = json::array();
   std::vector<double> depth_errors;
-  int depth_graded = 0, depth_within = 0;
+  std::vector<double> wide_errors;  // of defects the report calls wide enough for the 1D model
+  int depth_graded = 0, depth_within = 0, wide_graded = 0, wide_within = 0;
   for (const DefectMatch& m : g.matches) {
     const config::PlantedDefect& p = scene.defects[m.planted];
     json match = {{"defect", m.found}, {"planted", p.id}, {"localisation_error_mm", m.error_mm}, {"fragment", m.fragment}};
     const auto it = std::find_if(found.begin(), found.end(), [&](const FoundDefect& f) { return f.id == m.found; });
     const json& d = *found_json[static_cast<std::size_t>(it - found.begin())];
-    // A depth is graded where the report says it is constrained (5 sigma at two
-    // frequencies or more), the condition for the bound.
-    if (!m.fragment && d.contains("depth_estimate") && d["depth_estimate"].is_object() &&
-        d["depth_estimate"].value("constrained", false) && d["depth_estimate"].contains("depth_mm") &&
-        d["depth_estimate"]["depth_mm"].is_number()) {
-      const double estimate = d["depth_estimate"]["depth_mm"].get<double>();
+    // A depth is graded where its contrast reaches 5 sigma at two frequencies or
+    // more, the condition for the bound, as the report counts them (older
+    // reports: where it says constrained). A depth the report calls outside the 1D
+    // model (a defect narrower than its domain) is graded too, and counted apart.
+    const json& e = d.contains("depth_estimate") ? d["depth_estimate"] : json();
+    const bool strong = e.is_object() && (e.contains("frequencies_above_5_sigma")
+                                              ? e["frequencies_above_5_sigma"].is_number() && e["frequencies_above_5_sigma"].get<int>() >= 2
+                                              : e.value("constrained", false));
+    if (!m.fragment && strong && e.contains("depth_mm") && e["depth_mm"].is_number()) {
+      const double estimate = e["depth_mm"].get<double>();
       const double error = estimate - p.depth_mm;
       // The bound: 25 % of the true depth or 0.3 mm, whichever is larger.
       const bool within = std::abs(error) <= std::max(0.25 * p.depth_mm, 0.3);
+      const bool wide = e.value("wide_enough", true);
       match["depth_mm"] = estimate;
       match["depth_error_mm"] = error;
       match["depth_within_bound"] = within;
+      match["depth_in_1d_domain"] = wide;
       depth_errors.push_back(std::abs(error));
       ++depth_graded;
       depth_within += within ? 1 : 0;
+      if (wide) {
+        wide_errors.push_back(std::abs(error));
+        ++wide_graded;
+        wide_within += within ? 1 : 0;
+      }
     }
     matches.push_back(std::move(match));
   }
@@ -150,6 +162,8 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["depth_error_mm"] = summary_statistics(depth_errors);
   grade["depth_graded"] = depth_graded;
   grade["depth_within_bound"] = depth_within;
+  grade["depth_in_1d_domain"] = {{"graded", wide_graded}, {"within_bound", wide_within},
+                                 {"error_mm", summary_statistics(wide_errors)}};
   const json& fields = report.contains("fields") ? report["fields"] : json();
   // The accuracy budget: fields whose true mapping error (its largest over the
   // reference points) stayed within the report's 95 % prediction.
@@ -211,6 +225,10 @@ std::string grade_json_lines(const json& grade) {
   line("depth_within_bound", grade["depth_within_bound"], "defects");
   line("depth_graded", grade["depth_graded"], "defects");
   line("depth_error_mm_max", stat(grade["depth_error_mm"], "max"), "mm");
+  const json& wide = grade["depth_in_1d_domain"];
+  line("depth_in_1d_domain_within_bound", wide["within_bound"], "defects");
+  line("depth_in_1d_domain_graded", wide["graded"], "defects");
+  line("depth_in_1d_domain_error_mm_max", stat(wide["error_mm"], "max"), "mm");
   line("fields_within_95_prediction", grade["accuracy_budget"]["fraction"], "fraction");
   line("pose_error_mm_mean", stat(grade["pose_error_mm"], "mean"), "mm");
   line("pose_error_mm_max", stat(grade["pose_error_mm"], "max"), "mm");

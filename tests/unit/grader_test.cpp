@@ -108,6 +108,23 @@ TEST_CASE("Grader: each planted defect is expected to the depth the report claim
   json loose = found(4, {0, 0, 0}, 2.0);
   loose["depth_estimate"]["constrained"] = false;
   CHECK(sim::grade_report(scene, report_with(json::array({loose})))["depth_graded"] == 0);
+  // Strong at three frequencies but narrower than the 1D model's domain: graded,
+  // and counted apart from the depths inside the domain.
+  json narrow = found(4, {0, 0, 0}, 2.0);
+  narrow["depth_estimate"]["constrained"] = false;
+  narrow["depth_estimate"]["wide_enough"] = false;
+  narrow["depth_estimate"]["frequencies_above_5_sigma"] = 3;
+  const json narrow_grade = sim::grade_report(scene, report_with(json::array({narrow})));
+  CHECK(narrow_grade["depth_graded"] == 1);
+  CHECK(narrow_grade["depth_within_bound"] == 0);
+  CHECK(narrow_grade["matches"][0]["depth_in_1d_domain"] == false);
+  CHECK(narrow_grade["depth_in_1d_domain"]["graded"] == 0);
+  CHECK(good["depth_in_1d_domain"]["graded"] == 1);
+  CHECK(good["depth_in_1d_domain"]["within_bound"] == 1);
+  // Weak at all but one: not graded, whatever it claims.
+  json weak = found(4, {0, 0, 0}, 2.0);
+  weak["depth_estimate"]["frequencies_above_5_sigma"] = 1;
+  CHECK(sim::grade_report(scene, report_with(json::array({weak})))["depth_graded"] == 0);
 }
 
 TEST_CASE("Grader: a report without its claims or with a malformed defect is refused by name", "[truth]") {

@@ -144,6 +144,18 @@ TEST_CASE("Depth inversion: contrasts of the model with noise give back the dept
     CHECK(std::abs(e.depth_mm - depth) <= 3 * e.uncertainty_mm);
     CHECK(e.uncertainty_mm >= 0.02);
   }
+  // The same contrasts from a defect narrower than 8 depths: outside the 1D
+  // model's domain, not constrained however strong; as wide, constrained.
+  std::vector<double> strong;
+  for (std::size_t i = 0; i < 3; ++i) strong.push_back(-insert_phase_contrast_rad(laminate, *find_insert("air_gap"), 1.0, frequencies[i]));
+  const DepthEstimate narrow = invert_depth(laminate, frequencies, strong, sigmas, 6);
+  CHECK(narrow.valid);
+  CHECK_FALSE(narrow.wide_enough);
+  CHECK_FALSE(narrow.constrained);
+  CHECK(narrow.frequencies_above_5_sigma >= 2);
+  const DepthEstimate wide = invert_depth(laminate, frequencies, strong, sigmas, 8.5);
+  CHECK(wide.wide_enough);
+  CHECK(wide.constrained);
   // Nothing above 5 sigma: a guess, said so.
   const DepthEstimate faint = invert_depth(laminate, frequencies, std::vector<double>{0.004, -0.003, 0.002}, sigmas);
   CHECK_FALSE(faint.constrained);

@@ -120,6 +120,9 @@ int summary(const json& job, bool json_lines) {
             << static_cast<int>(timings.value("measurement_s", 0.0)) << " s of simulated measurement; model built in "
             << static_cast<int>(1000 * timings.value("model_build_s", 0.0)) << " ms\n";
   std::cout << "  defects " << report["defects"].size() << " reported\n";
+  const json& claims = or_null(report, "claims");
+  const std::string narrowest =
+      claims.is_object() && claims.contains("depth_min_diameter_to_depth") ? claims["depth_min_diameter_to_depth"].dump() : "?";
   for (const json& d : report["defects"]) {
     const json& c = d["centroid_mm"];
     std::cout << "    #" << d["id"] << " at (" << static_cast<int>(c[0].get<double>()) << ", " << static_cast<int>(c[1].get<double>())
@@ -128,7 +131,10 @@ int summary(const json& job, bool json_lines) {
     const json& e = or_null(d, "depth_estimate");
     if (e.is_object()) {
       std::cout << ", depth " << mm(e["depth_mm"]) << " +- " << mm(e["uncertainty_mm"]) << " (as " << e.value("kind", "")
-                << (e.value("constrained", false) ? "" : "; under 5 sigma at two frequencies: a guess") << ")";
+                << (!e.value("wide_enough", true) ? "; narrower than " + narrowest + " depths, outside the 1D model: a guess"
+                    : e.value("constrained", false) ? ""
+                                                    : "; under 5 sigma at two frequencies: a guess")
+                << ")";
     }
     std::cout << "\n";
   }
@@ -140,7 +146,10 @@ int summary(const json& job, bool json_lines) {
     for (const json& m : truth["matches"]) {
       std::cout << "    " << m["planted"].get<std::string>() << " <- #" << m["defect"] << ": localisation error "
                 << mm(m["localisation_error_mm"]) << (m.value("fragment", false) ? " (fragment)" : "");
-      if (m.contains("depth_mm")) std::cout << ", depth " << mm(m["depth_mm"]) << " (off by " << mm(m["depth_error_mm"]) << ")";
+      if (m.contains("depth_mm")) {
+        std::cout << ", depth " << mm(m["depth_mm"]) << " (off by " << mm(m["depth_error_mm"])
+                  << (m.value("depth_in_1d_domain", true) ? ")" : "; outside the 1D model's domain)");
+      }
       std::cout << "\n";
     }
     for (const json& m : truth["missed"]) std::cout << "    " << m["planted"].get<std::string>() << ": missed\n";

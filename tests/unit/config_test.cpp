@@ -99,7 +99,7 @@ TEST_CASE("The shipped demo cell loads with every plan, the scene and the calibr
   CHECK(plan.lockin[2].measurement_periods == 3);
   CHECK(plan.part.kind == PartConfig::Kind::CylinderSector);
   REQUIRE(cell.scene.has_value());
-  CHECK(cell.scene->defects.size() == 7);
+  CHECK(cell.scene->defects.size() == 8);
   CHECK(cell.scene->camera.true_intrinsics.width_px == 640);
 }
 

@@ -113,7 +113,6 @@ void CellRuntime::start() {
     log->info("lamps: simulated power controller on {}", lamps.endpoint.to_string());
   }
   modbus_lamps_ = std::make_unique<drivers::ModbusLamps>(io_, lamps, clock_);
-  switch_lamps_off();
 
   config::ProjectorConfig projector = cell_.projector;
   if (simulated(projector.mode)) {
@@ -138,6 +137,10 @@ void CellRuntime::start() {
     lamps_ = std::make_unique<SceneLamps>(*modbus_lamps_, *scene_);
   }
   camera_ = std::make_unique<drivers::AravisCamera>(io_, cell_.camera, k.width_px, k.height_px, clock_);
+  // After the simulated scene is built (a CAD part takes a second or more to mesh):
+  // nothing is sent before the loop runs, and the off's deadline must count from
+  // then, not lapse while this constructor works.
+  switch_lamps_off();
   start_plc();
 }
 

@@ -36,6 +36,15 @@ thermocell_find_config(yaml-cpp libyaml-cpp-dev)
 thermocell_find_config(pugixml libpugixml-dev)
 thermocell_find_config(nlohmann_json nlohmann-json3-dev)
 thermocell_find_config(CLI11 libcli11-dev)
+# OpenCASCADE 7.6: STEP and IGES parts (reconstruction/cad_import.hpp). The
+# -dev packages of data exchange and modelling algorithms bring the rest.
+# Its version file refuses "find_package(OpenCASCADE 7.6)" with 7.6.3 installed:
+# the version is checked after.
+find_package(OpenCASCADE CONFIG QUIET)
+if(NOT OpenCASCADE_FOUND OR OpenCASCADE_VERSION VERSION_LESS 7.6)
+  thermocell_missing("OpenCASCADE (data exchange, modelling algorithms)"
+                     "libocct-data-exchange-dev libocct-modeling-algorithms-dev")
+endif()
 # Aravis' .pc file lists libusb-1.0 as a private requirement, so pkg-config fails
 # on it unless libusb-1.0-0-dev is installed too.
 pkg_check_modules(USB QUIET libusb-1.0)

@@ -488,12 +488,21 @@ const KeyTable<PartConfig>& surface_keys() {
   return table;
 }
 
+const KeyTable<CadTessellation>& tessellation_keys() {
+  using T = CadTessellation;
+  static const KeyTable<T> table{
+      real("chordal_tolerance_mm", &T::chordal_tolerance_mm, 0.001, 10, "largest distance of a triangle from the CAD surface"),
+      real("vertex_spacing_mm", &T::vertex_spacing_mm, 0.1, 100, "longest triangle edge: the 3D model's resolution")};
+  return table;
+}
+
 const KeyTable<PartConfig>& part_keys() {
   using P = PartConfig;
   static const KeyTable<P> table = [] {
     KeyTable<P> t;
     t.push_back(custom<P>(
-        "mesh", {{}, "one of", "an `.stl` or `.ply` file", "the part's mesh, in part coordinates"},
+        "mesh", {{}, "one of", "an `.stl`, `.ply`, `.step`/`.stp` or `.iges`/`.igs` file",
+                 "the part's mesh, or its CAD surface (tessellated), in part coordinates"},
         [](MapReader& map, std::string_view leaf, P& p) {
           if (map.has(leaf) == map.has("surface")) {
             map.fail_here("expected exactly one of 'mesh' (a file) or 'surface' (a shape)");
@@ -503,9 +512,29 @@ const KeyTable<PartConfig>& part_keys() {
           p.mesh_file = map.path(leaf, PathKind::File);
           std::string ext = p.mesh_file.extension().string();
           std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-          if (ext != ".stl" && ext != ".ply") map.fail(leaf, "expected an .stl or .ply file, got '" + ext + "'");
+          if (ext != ".stl" && ext != ".ply" && !is_cad_file(p.mesh_file)) {
+            map.fail(leaf, "expected an .stl, .ply, .step, .stp, .iges or .igs file, got '" + ext + "'");
+          }
         },
         [](const P& p) { return p.kind == P::Kind::MeshFile ? YAML::Node(p.mesh_file.string()) : YAML::Node(); }));
+    Key<P> tessellation = custom<P>(
+        "tessellation", {},
+        [](MapReader& map, std::string_view leaf, P& p) {
+          if (!map.has(leaf)) return;
+          if (p.kind != P::Kind::MeshFile || !is_cad_file(p.mesh_file)) {
+            map.fail(leaf, "applies to a STEP or IGES part only (a mesh file is used as it is)");
+          }
+          MapReader sub = map.map(leaf);
+          read_keys(sub, tessellation_keys(), p.tessellation);
+        },
+        [](const P& p) {
+          return p.kind == P::Kind::MeshFile && is_cad_file(p.mesh_file) ? to_yaml(tessellation_keys(), p.tessellation) : YAML::Node();
+        });
+    tessellation.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
+      out.push_back({prefix, "", "", "how a STEP or IGES part is meshed"});
+      for (KeyDoc& row : documentation(tessellation_keys(), prefix + ".")) out.push_back(std::move(row));
+    };
+    t.push_back(std::move(tessellation));
     Key<P> surface = custom<P>(
         "surface", {},
         [](MapReader& map, std::string_view leaf, P& p) {

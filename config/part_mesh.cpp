@@ -1,5 +1,6 @@
 #include "config/part_mesh.hpp"
 
+#include "reconstruction/cad_import.hpp"
 #include "reconstruction/mesh_io.hpp"
 
 namespace thermocell::config {
@@ -12,6 +13,7 @@ Mesh build_part_mesh(const PartConfig& part) {
     case PartConfig::Kind::DomeSector: return make_dome_sector(part.radius_mm, part.length_mm, part.vertex_spacing_mm);
     case PartConfig::Kind::MeshFile: break;
   }
+  if (is_cad_file(part.mesh_file)) return load_cad_mesh(part.mesh_file, part.tessellation);
   return load_mesh(part.mesh_file).mesh;
 }
 

@@ -5,8 +5,9 @@
 
 namespace thermocell::config {
 
-// The part's surface mesh: the parametric shape of `part`, or its mesh file
-// (welded, with normals). Throws Error naming the file when it cannot be read.
+// The part's surface mesh: the parametric shape of `part`, its mesh file (welded,
+// with normals), or its STEP or IGES file tessellated (reconstruction/cad_import.hpp).
+// Throws naming the file when it cannot be read.
 Mesh build_part_mesh(const PartConfig& part);
 
 }  // namespace thermocell::config

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "reconstruction/cad_import.hpp"
 #include "reconstruction/pose_selection.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -15,7 +16,8 @@ namespace thermocell::config {
 struct PartConfig {
   enum class Kind { MeshFile, FlatPlate, CylinderSector, DomeSector };
   Kind kind = Kind::MeshFile;
-  std::filesystem::path mesh_file;  // Kind::MeshFile; .stl or .ply
+  std::filesystem::path mesh_file;  // Kind::MeshFile; .stl, .ply, or a STEP or IGES part
+  CadTessellation tessellation;     // of a STEP or IGES part
   // Parametric shapes, in part coordinates. The plate spans x in [-length/2, length/2],
   // y in [-width/2, width/2] at z = 0. The cylinder sector has its axis along y
   // through (0, 0, -radius), so its crest lies on z = 0 with normal +z, arc length

@@ -22,6 +22,11 @@ void emit_part(YAML::Emitter& out, const PartConfig& part, const fs::path& plan_
     const fs::path mesh = fs::absolute(part.mesh_file).lexically_normal();
     const fs::path relative = mesh.lexically_relative(fs::absolute(plan_dir).lexically_normal());
     out << YAML::Key << "mesh" << YAML::Value << (relative.empty() ? mesh : relative).generic_string();
+    if (is_cad_file(part.mesh_file)) {
+      out << YAML::Key << "tessellation" << YAML::Value << YAML::BeginMap << YAML::Key << "chordal_tolerance_mm"
+          << YAML::Value << part.tessellation.chordal_tolerance_mm << YAML::Key << "vertex_spacing_mm" << YAML::Value
+          << part.tessellation.vertex_spacing_mm << YAML::EndMap;
+    }
   } else {
     out << YAML::Key << "surface" << YAML::Value << YAML::BeginMap;
     out << YAML::Key << "kind" << YAML::Value << std::string(to_string(part.kind));

@@ -17,6 +17,7 @@ add_library(thermocell_reconstruction STATIC
   spots.cpp
   mesh.cpp
   mesh_io.cpp
+  cad_import.cpp
   projection.cpp
   texture.cpp
   model_export.cpp
@@ -27,5 +28,8 @@ add_library(thermocell_reconstruction STATIC
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC thermocell_core Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PUBLIC nlohmann_json::nlohmann_json)
+# OpenCASCADE's headers are not written for our warnings: included as system headers.
+target_include_directories(thermocell_reconstruction SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(thermocell_reconstruction PRIVATE TKSTEP TKIGES TKXSBase TKMesh TKShHealing TKBRep TKG3d TKMath TKernel)
 # The lock-in accumulation is the hot loop of every field: full vectorisation.
 set_source_files_properties(lockin.cpp PROPERTIES COMPILE_OPTIONS "-O3")

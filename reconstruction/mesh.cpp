@@ -23,7 +23,7 @@ void compute_normals(Mesh& mesh) {
   }
 }
 
-void weld_vertices(Mesh& mesh, float tolerance_mm) {
+std::vector<std::uint32_t> weld_vertices(Mesh& mesh, float tolerance_mm) {
   // Hash on a grid of the tolerance; look in the 27 neighbouring cells.
   const float cell = std::max(tolerance_mm, 1e-6f);
   const auto key = [&](long x, long y, long z) {
@@ -67,6 +67,7 @@ void weld_vertices(Mesh& mesh, float tolerance_mm) {
   mesh.vertices = std::move(kept);
   mesh.triangles = std::move(triangles);
   compute_normals(mesh);
+  return remap;
 }
 
 VertexAdjacency vertex_adjacency(const Mesh& mesh) {

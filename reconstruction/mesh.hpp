@@ -22,8 +22,8 @@ struct Mesh {
 void compute_normals(Mesh& mesh);
 
 // Merges vertices closer than `tolerance_mm` (STL stores each triangle's corners
-// separately) and drops triangles that collapse.
-void weld_vertices(Mesh& mesh, float tolerance_mm);
+// separately) and drops triangles that collapse. Returns each old vertex's new index.
+std::vector<std::uint32_t> weld_vertices(Mesh& mesh, float tolerance_mm);
 
 // Vertex neighbours over the triangle edges, in compressed rows.
 struct VertexAdjacency {

@@ -111,3 +111,9 @@ target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_
   THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
 add_dependencies(e2e_tests thermocelld thermocell-sim)
 add_subdirectory(fuzz)
+
+# STEP and IGES parts through OpenCASCADE; the tests write their CAD files with it.
+thermocell_test(cad_tests
+  SOURCES unit/cad_import_test.cpp
+  LIBS thermocell_reconstruction TKSTEP TKIGES TKXSBase TKPrim TKBO TKTopAlgo TKBRep TKG3d TKMath TKernel)
+target_include_directories(cad_tests SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})

@@ -35,3 +35,9 @@ if(THERMOCELL_BENCHMARKS)
   target_link_libraries(thermocell-soak PRIVATE thermocell_sim thermocell_config Boost::headers CLI11::CLI11 nlohmann_json::nlohmann_json yaml-cpp)
   add_dependencies(thermocell-soak thermocelld)
 endif()
+
+# Writes the STEP demo's part (config/parts/fuselage-window.step).
+add_executable(thermocell-cad-part cad/thermocell_cad_part.cpp)
+thermocell_target_defaults(thermocell-cad-part)
+target_include_directories(thermocell-cad-part SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
+target_link_libraries(thermocell-cad-part PRIVATE TKSTEP TKXSBase TKPrim TKBO TKTopAlgo TKBRep TKG3d TKMath TKernel CLI11::CLI11)

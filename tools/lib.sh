@@ -7,11 +7,13 @@ THERMOCELL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # libusb-1.0-0-dev: aravis-0.8.pc names libusb-1.0 as a requirement. assimp-utils:
 # an independent reader that the export tests open our PLY, VRML and glTF files with.
 # mbpoll: an independent Modbus client that the PLC server tests talk to.
+# libocct-*: OpenCASCADE, for STEP and IGES parts (and the tests' CAD files).
 THERMOCELL_PACKAGES=(
   cmake ninja-build g++ pkg-config
   libboost-dev libboost-system-dev libeigen3-dev libopencv-dev
   libspdlog-dev libyaml-cpp-dev libpugixml-dev nlohmann-json3-dev libcli11-dev
   libaravis-dev libusb-1.0-0-dev libmodbus-dev libsystemd-dev
+  libocct-data-exchange-dev libocct-modeling-algorithms-dev
   catch2
   assimp-utils mbpoll
 )

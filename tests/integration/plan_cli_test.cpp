@@ -10,6 +10,7 @@
 
 using nlohmann::json;
 using namespace thermocell;
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -76,20 +77,20 @@ TEST_CASE("thermocell-plan keeps a template's settings and part", "[cli][plan]")
   for (const auto& f : plan.fields) CHECK(f.reference_points_in_part.size() == 12);
 }
 
-// The shipped second demo part: its plan is what thermocell-plan writes from it
-// with the options its comment names, so that the file shows the tool's work and
-// a change to the tool that moves its fields is seen.
-TEST_CASE("The shipped bulkhead plan is what thermocell-plan writes for its doubly curved part", "[cli][plan]") {
+// The shipped generated plans are what thermocell-plan writes from their parts
+// with the options their comment names, so that the files show the tool's work and
+// a change to the tool that moves their fields is seen.
+static void check_regenerated(const std::string& plan_name, const std::string& part_args, config::PartConfig::Kind kind) {
   test::TempDir dir;
-  const auto shipped_file = test::source_dir() / "config/plans/bulkhead.yaml";
-  const auto out = dir.path() / "bulkhead-again.yaml";
-  const auto r = test::run_command(plan_tool() + " --template " + shipped_file.string() + " --camera " + camera_file() +
+  const auto shipped_file = test::source_dir() / "config/plans" / (plan_name + ".yaml");
+  const auto out = dir.path() / (plan_name + "-again.yaml");
+  const auto r = test::run_command(plan_tool() + " " + part_args + " --camera " + camera_file() +
                                    " --standoff-mm 550 --overlap 0.1 --points 3x3 -o " + out.string());
   INFO(r.out);
   REQUIRE(r.exit_code == 0);
   const config::PlanConfig shipped = config::load_plan(shipped_file);
   const config::PlanConfig again = config::load_plan(out);
-  CHECK(shipped.part.kind == config::PartConfig::Kind::DomeSector);
+  CHECK(shipped.part.kind == kind);
   REQUIRE(again.fields.size() == shipped.fields.size());
   CHECK(shipped.fields.size() >= 12);
   for (std::size_t i = 0; i < shipped.fields.size(); ++i) {
@@ -105,6 +106,46 @@ TEST_CASE("The shipped bulkhead plan is what thermocell-plan writes for its doub
   }
   const json summary = last_line_json(r.out);
   CHECK(summary["inner_covered_fraction"].get<double>() == Approx(1.0));
+}
+
+TEST_CASE("The shipped bulkhead plan is what thermocell-plan writes for its doubly curved part", "[cli][plan]") {
+  check_regenerated("bulkhead", "--template " + (test::source_dir() / "config/plans/bulkhead.yaml").string(),
+                    config::PartConfig::Kind::DomeSector);
+}
+
+TEST_CASE("The shipped STEP plan is what thermocell-plan writes for its STEP part", "[cli][plan][cad]") {
+  const fs::path step = test::source_dir() / "config/parts/fuselage-window.step";
+  check_regenerated("fuselage-window",
+                    "--template " + (test::source_dir() / "config/plans/demo.yaml").string() + " --mesh " + step.string() +
+                        " --name fuselage-window",
+                    config::PartConfig::Kind::MeshFile);
+  const config::PlanConfig shipped = config::load_plan(test::source_dir() / "config/plans/fuselage-window.yaml");
+  CHECK(fs::equivalent(shipped.part.mesh_file, step));
+  CHECK(shipped.part.tessellation.chordal_tolerance_mm == 0.05);
+  CHECK(shipped.part.tessellation.vertex_spacing_mm == 2);
+  // No field looks at the window: each field's reference points lie on the part
+  // (thermocell-plan places them on the mesh), none within the cut-out.
+  for (const auto& f : shipped.fields) {
+    for (const auto& p : f.reference_points_in_part) CHECK(std::hypot(p.x() + 220, p.y() - 120) > 60 - 0.1);
+  }
+}
+
+TEST_CASE("thermocell-plan refuses a broken STEP part naming the entity, and tessellation options without one", "[cli][plan][cad]") {
+  test::TempDir dir;
+  const fs::path broken = dir.write("broken.step",
+      "ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION((''),'2;1');\nFILE_NAME('b','',(''),(''),'','','');\n"
+      "FILE_SCHEMA(('AUTOMOTIVE_DESIGN'));\nENDSEC;\nDATA;\n#1=ADVANCED_FACE('',(#2),#3,.T.);\nENDSEC;\nEND-ISO-10303-21;\n");
+  const auto r = test::run_command(plan_tool() + " --mesh " + broken.string() + " --camera " + camera_file() + " -o " +
+                                   (dir.path() / "p.yaml").string());
+  INFO(r.out);
+  CHECK(r.exit_code == 2);
+  CHECK(r.out.find("broken.step") != std::string::npos);
+  CHECK(r.out.find("#1") != std::string::npos);
+  const auto ply = write_mesh(dir, "plate.ply", make_flat_plate(600, 300, 2));
+  const auto r2 = test::run_command(plan_tool() + " --mesh " + ply.string() + " --vertex-spacing-mm 3 --camera " + camera_file() +
+                                    " -o " + (dir.path() / "p.yaml").string());
+  CHECK(r2.exit_code == 2);
+  CHECK(r2.out.find("STEP or IGES part only") != std::string::npos);
 }
 
 TEST_CASE("thermocell-plan refuses bad input and unplannable parts, saying why", "[cli][plan]") {

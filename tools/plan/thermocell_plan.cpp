@@ -10,10 +10,12 @@
 #include <algorithm>
 #include <chrono>
 #include <iostream>
+#include <optional>
 #include <tuple>
 
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
+#include "reconstruction/cad_import.hpp"
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/plan_generator.hpp"
 #include "tools/grid_option.hpp"
@@ -57,7 +59,14 @@ int main(int argc, char** argv) {
   CLI::App app{"thermocell-plan: cover a part with camera fields and place their laser reference points"};
   std::string mesh_file, template_file, camera_file, out_file, name, points_grid = "3x3";
   double standoff_mm = 550, overlap = 0.1, point_margin = 0.15;
-  app.add_option("--mesh", mesh_file, "the part, .stl or .ply in part coordinates (default: the template's part)");
+  app.add_option("--mesh", mesh_file,
+                 "the part in part coordinates: .stl, .ply, or a STEP (.step, .stp) or IGES (.iges, .igs) file "
+                 "(default: the template's part)");
+  std::optional<double> chordal_mm, spacing_mm;
+  app.add_option("--chordal-tolerance-mm", chordal_mm, "a STEP or IGES part's tessellation: largest distance from its surface")
+      ->check(CLI::Range(0.001, 10.0));
+  app.add_option("--vertex-spacing-mm", spacing_mm, "a STEP or IGES part's tessellation: longest triangle edge")
+      ->check(CLI::Range(0.1, 100.0));
   app.add_option("--template", template_file, "plan whose settings (lock-in, robot, material, pose method) to keep");
   app.add_option("--camera", camera_file, "camera intrinsics file (thermocell-camera-v1 or OpenCV)")->required();
   app.add_option("--standoff-mm", standoff_mm, "camera distance along the surface normal")->check(CLI::PositiveNumber);
@@ -99,6 +108,13 @@ int main(int argc, char** argv) {
       plan.part.kind = thermocell::config::PartConfig::Kind::MeshFile;
       plan.part.mesh_file = fs::absolute(mesh_file);
     }
+    if ((chordal_mm || spacing_mm) && !(plan.part.kind == thermocell::config::PartConfig::Kind::MeshFile &&
+                                        thermocell::is_cad_file(plan.part.mesh_file))) {
+      std::cerr << "thermocell-plan: --chordal-tolerance-mm and --vertex-spacing-mm apply to a STEP or IGES part only\n";
+      return kBadInput;
+    }
+    if (chordal_mm) plan.part.tessellation.chordal_tolerance_mm = *chordal_mm;
+    if (spacing_mm) plan.part.tessellation.vertex_spacing_mm = *spacing_mm;
     mesh = thermocell::config::build_part_mesh(plan.part);
   } catch (const std::exception& e) {
     std::cerr << "thermocell-plan: " << e.what() << "\n";

@@ -17,7 +17,6 @@ struct PartConfig {
   enum class Kind { MeshFile, FlatPlate, CylinderSector, DomeSector };
   Kind kind = Kind::MeshFile;
   std::filesystem::path mesh_file;  // Kind::MeshFile; .stl, .ply, or a STEP or IGES part
-  CadTessellation tessellation;     // of a STEP or IGES part
   // Parametric shapes, in part coordinates. The plate spans x in [-length/2, length/2],
   // y in [-width/2, width/2] at z = 0. The cylinder sector has its axis along y
   // through (0, 0, -radius), so its crest lies on z = 0 with normal +z, arc length
@@ -27,6 +26,7 @@ struct PartConfig {
   double length_mm = 0;  // plate x extent, cylinder arc length, dome arc diameter
   double width_mm = 0;   // plate y extent, cylinder axial width
   double vertex_spacing_mm = 0;
+  CadTessellation tessellation;  // of a STEP or IGES part (last: tests build parts by position)
 };
 
 // One lock-in measurement of a field (ARCHITECTURE.md "One field, end to end", 3).

@@ -34,7 +34,7 @@ namespace {
 // One field on a 200 x 160 mm plate meshed at 2 mm: a model that builds in a moment.
 config::PlanConfig small_plate_plan() {
   config::PlanConfig plan = test::plate_plan({Eigen::Vector3d(0, 0, 0)}, {Eigen::Vector3d(0, 0, 0)}, {0.4, 1, 1, 8});
-  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2};
+  plan.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 200, 160, 2, {}};
   return plan;
 }
 

@@ -12,6 +12,7 @@
 #include <IGESControl_Controller.hxx>
 #include <IGESControl_Writer.hxx>
 #include <Interface_Static.hxx>
+#include <STEPControl_Controller.hxx>
 #include <STEPControl_Writer.hxx>
 #include <TopoDS.hxx>
 #include <TopoDS_Face.hxx>
@@ -37,7 +38,10 @@ namespace {
 constexpr double kRadius = 400;  // mm
 
 void write_step(const TopoDS_Shape& shape, const fs::path& file, const char* unit = "MM") {
-  Interface_Static::SetCVal("write.step.unit", unit);
+  // The writer's parameters exist once its controller is set up: before, setting
+  // the unit is silently ignored (a test run alone would write millimetres).
+  STEPControl_Controller::Init();
+  REQUIRE(Interface_Static::SetCVal("write.step.unit", unit));
   STEPControl_Writer writer;
   REQUIRE(writer.Transfer(shape, STEPControl_AsIs) == IFSelect_RetDone);
   REQUIRE(writer.Write(file.string().c_str()) == IFSelect_RetDone);

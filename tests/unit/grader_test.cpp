@@ -165,7 +165,7 @@ TEST_CASE("Scene geometry: the real part deviates smoothly by at most its amplit
 TEST_CASE("Scene geometry: the projector's true pose is off by its alignment residual, the jitter by its sigma", "[truth]") {
   config::SceneConfig scene;
   scene.seed = 3;
-  scene.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 600, 400, 4};
+  scene.part = {config::PartConfig::Kind::FlatPlate, {}, 0, 600, 400, 4, {}};
   scene.projector.alignment_residual_mm = 0.3;
   scene.projector.pose_error = true;
   const Mesh mesh = config::build_part_mesh(scene.part);

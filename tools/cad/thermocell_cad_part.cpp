@@ -8,6 +8,7 @@
 #include <BRepPrimAPI_MakeCylinder.hxx>
 #include <Geom_CylindricalSurface.hxx>
 #include <Interface_Static.hxx>
+#include <STEPControl_Controller.hxx>
 #include <STEPControl_Writer.hxx>
 #include <gp_Ax2.hxx>
 #include <gp_Ax3.hxx>
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
     std::cerr << "thermocell-cad-part: the cut-out failed\n";
     return 1;
   }
+  STEPControl_Controller::Init();  // registers the writer's parameters set below
   Interface_Static::SetCVal("write.step.unit", "MM");
   Interface_Static::SetCVal("write.step.schema", "AP214IS");
   STEPControl_Writer writer;

@@ -99,14 +99,29 @@ double largest_centroid_error(const Mesh& m, Distance distance) {
   return worst;
 }
 
+// The shape through a STEP file of `name` and back, meshed at `spacing_mm`.
+Mesh round_trip(const TopoDS_Shape& shape, const test::TempDir& dir, const std::string& name, double spacing_mm) {
+  write_step(shape, dir.path() / name);
+  CadTessellation t;
+  t.vertex_spacing_mm = spacing_mm;
+  return load_cad_mesh(dir.path() / name, t);
+}
+
+// Every vertex normal on the same side of the cylinder about y (all out, or all in).
+bool one_side_of_cylinder(const Mesh& m) {
+  std::size_t outward = 0;
+  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
+    outward += m.normals[i].dot(Eigen::Vector3f(m.vertices[i].x(), 0, m.vertices[i].z()).normalized()) > 0.99f ? 1 : 0;
+  }
+  return outward == 0 || outward == m.vertices.size();
+}
+
 }  // namespace
 
 TEST_CASE("CAD import: a STEP cylinder shell is tessellated onto its surface, to the spacing, one side out", "[cad]") {
   const test::TempDir dir;
-  write_step(cylinder_shell(), dir.path() / "shell.step");
-  CadTessellation t;
-  t.vertex_spacing_mm = 4;
-  const Mesh m = load_cad_mesh(dir.path() / "shell.step", t);
+  const CadTessellation t{0.05, 0.5, 4};
+  const Mesh m = round_trip(cylinder_shell(), dir, "shell.step", t.vertex_spacing_mm);
   REQUIRE(m.triangles.size() > 1000);
   const auto radial = [](const Eigen::Vector3d& p) { return std::hypot(p.x(), p.z()) - kRadius; };
   for (const auto& v : m.vertices) {
@@ -120,22 +135,17 @@ TEST_CASE("CAD import: a STEP cylinder shell is tessellated onto its surface, to
   CHECK(longest_edge(m) <= 2 * t.vertex_spacing_mm * 1.001);
   // The analytic area: R * angle * length.
   CHECK(mesh_area(m) == Approx(kRadius * std::numbers::pi / 3 * 300).epsilon(0.001));
-  // One orientation over the sheet: every normal on the same side of the surface.
-  int outward = 0;
+  // One orientation over the sheet: every normal radial, all on the same side.
   for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    const Eigen::Vector3f radial_dir = Eigen::Vector3f(m.vertices[i].x(), 0, m.vertices[i].z()).normalized();
-    outward += m.normals[i].dot(radial_dir) > 0.99f ? 1 : 0;
-    REQUIRE(std::abs(m.normals[i].dot(radial_dir)) > 0.99f);
+    REQUIRE(std::abs(m.normals[i].dot(Eigen::Vector3f(m.vertices[i].x(), 0, m.vertices[i].z()).normalized())) > 0.99f);
   }
-  CHECK((outward == 0 || outward == static_cast<int>(m.vertices.size())));
+  CHECK(one_side_of_cylinder(m));
 }
 
 TEST_CASE("CAD import: a STEP dome and a plate with a hole match their analytic surfaces", "[cad]") {
   const test::TempDir dir;
-  write_step(dome(), dir.path() / "dome.stp");
-  CadTessellation t;
-  t.vertex_spacing_mm = 3;
-  const Mesh d = load_cad_mesh(dir.path() / "dome.stp", t);
+  const CadTessellation t{0.05, 0.5, 3};
+  const Mesh d = round_trip(dome(), dir, "dome.stp", t.vertex_spacing_mm);
   const auto spherical = [](const Eigen::Vector3d& p) { return p.norm() - kRadius; };
   for (const auto& v : d.vertices) REQUIRE(std::abs(spherical(v.cast<double>())) < 1e-3);
   CHECK(largest_centroid_error(d, spherical) <= t.chordal_tolerance_mm);
@@ -147,8 +157,7 @@ TEST_CASE("CAD import: a STEP dome and a plate with a hole match their analytic 
   for (std::size_t i = 0; i < d.vertices.size(); ++i) up += d.normals[i].dot(d.vertices[i].normalized()) > 0 ? 1 : -1;
   CHECK(std::abs(up) == static_cast<double>(d.vertices.size()));
 
-  write_step(plate_with_hole(), dir.path() / "plate.STEP");
-  const Mesh p = load_cad_mesh(dir.path() / "plate.STEP", t);
+  const Mesh p = round_trip(plate_with_hole(), dir, "plate.STEP", t.vertex_spacing_mm);
   for (const auto& v : p.vertices) {
     REQUIRE(std::abs(v.z()) < 1e-4f);
     // Nothing inside the hole; its rim within the chordal tolerance.
@@ -196,15 +205,8 @@ TEST_CASE("CAD import: two faces of one sheet wound against each other come out 
   sewing.Add(right);
   sewing.Perform();
   const test::TempDir dir;
-  write_step(sewing.SewedShape(), dir.path() / "two.step");
-  CadTessellation t;
-  t.vertex_spacing_mm = 5;
-  const Mesh m = load_cad_mesh(dir.path() / "two.step", t);
-  int outward = 0;
-  for (std::size_t i = 0; i < m.vertices.size(); ++i) {
-    outward += m.normals[i].dot(Eigen::Vector3f(m.vertices[i].x(), 0, m.vertices[i].z()).normalized()) > 0.99f ? 1 : 0;
-  }
-  CHECK((outward == 0 || outward == static_cast<int>(m.vertices.size())));
+  const Mesh m = round_trip(sewing.SewedShape(), dir, "two.step", 5);
+  CHECK(one_side_of_cylinder(m));
   CHECK(mesh_area(m) == Approx(kRadius * std::numbers::pi / 3 * 200).epsilon(0.001));
 }
 

@@ -228,6 +228,14 @@ void ThermalScene::build_field(const Rigid3d& cam_from_part) {
       }
     }
   }
+  std::vector<bool> seen(defects_.size(), false);
+  for (const std::int16_t d : defect_) {
+    if (d >= 0) seen[static_cast<std::size_t>(d)] = true;
+  }
+  field_defects_.clear();
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (seen[d]) field_defects_.push_back(d);
+  }
   field_pose_ = cam_from_part;
   built_frequency_hz_ = -1;
   ++stats_.field_builds;
@@ -242,7 +250,6 @@ void ThermalScene::build_frequency() {
   ++stats_.frequency_builds;
   if (frequency_hz_ <= 0) return;
   const std::complex<double> sound = layered_surface_response(sound_stack(laminate_of(scene_.material)), frequency_hz_);
-  const Laminate laminate = laminate_of(scene_.material);
   std::vector<std::complex<double>> flawed;
   std::vector<const LateralContrastMap*> lateral(defects_.size(), nullptr);
   for (const Defect& d : defects_) flawed.push_back(layered_surface_response(d.stack, frequency_hz_));
@@ -251,20 +258,51 @@ void ThermalScene::build_frequency() {
     std::complex<double> z = sound;
     if (defect_[i] >= 0) {
       const auto d = static_cast<std::size_t>(defect_[i]);
-      if (lateral[d] == nullptr) {
-        // Per defect and frequency, for the scene's life: a map is a few FFTs of a
-        // few hundred cells a side, and a job returns to its frequencies every field.
-        lateral[d] = &lateral_maps_
-                          .try_emplace({d, frequency_hz_}, laminate, scene_.material.in_plane_anisotropy,
-                                       defects_[d].footprint, frequency_hz_)
-                          .first->second;
-      }
+      if (lateral[d] == nullptr) lateral[d] = &lateral_map(d, frequency_hz_);
       z += lateral[d]->at(tangent_mm_[i].x(), tangent_mm_[i].y()) * (flawed[d] - sound);
     }
     const std::complex<double> h = static_cast<double>(gain_[i]) * z;
     re_[i] = static_cast<float>(h.real());
     im_[i] = static_cast<float>(h.imag());
   }
+}
+
+const LateralContrastMap& ThermalScene::lateral_map(std::size_t defect, double frequency_hz) {
+  // Per defect and frequency, for the scene's life: a map is a few FFTs of a few
+  // hundred cells a side, and a job returns to its frequencies every field. A map
+  // never moves once made (std::map), so the reference outlives the lock.
+  const std::lock_guard lock(lateral_mutex_);
+  return lateral_maps_
+      .try_emplace({defect, frequency_hz}, laminate_of(scene_.material), scene_.material.in_plane_anisotropy,
+                   defects_[defect].footprint, frequency_hz)
+      .first->second;
+}
+
+void ThermalScene::build_field_if_moved(const Rigid3d& cam_from_part) {
+  // A new field when the camera moved by more than a tenth of a pixel's footprint
+  // (20 um and 2e-5 rad are 0.07 and 0.04 px at 550 mm): the robot's thermal drift
+  // (about 12 um over a field) must not rebuild the geometry mid-lock-in, which
+  // would stall the camera's frames for the 40 ms a build takes.
+  if (!field_pose_ || (field_pose_->translation() - cam_from_part.translation()).norm() > kRebuildTranslationMm ||
+      rotation_angle_between(*field_pose_, cam_from_part) > kRebuildRotationRad) {
+    build_field(cam_from_part);
+    field_key_ = hash_pose(cam_from_part, scene_.seed);
+  }
+}
+
+void ThermalScene::prepare_lateral_maps(Clock::time_point t) {
+  std::vector<std::size_t> defects;
+  double frequency = 0;
+  {
+    const std::lock_guard lock(mutex_);
+    build_field_if_moved(camera_pose(t));
+    defects = field_defects_;
+    frequency = frequency_hz_;
+  }
+  // Outside the scene's lock: the event loop sets the frequency through it
+  // (SceneLamps) and must not wait for maps to be made.
+  if (frequency <= 0) return;
+  for (const std::size_t d : defects) lateral_map(d, frequency);
 }
 
 void ThermalScene::update_lamps(Clock::time_point t, double power_pct) {
@@ -314,18 +352,11 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   const double power = sources_.lamp_power_pct ? sources_.lamp_power_pct(t) : 0;
   std::vector<LitMark> marks = sources_.lit_marks ? sources_.lit_marks() : std::vector<LitMark>{};
 
+  prepare_lateral_maps(t);
   const std::lock_guard lock(mutex_);
   if (!start_) start_ = t;
   const Rigid3d cam_from_part = camera_pose(t);
-  // A new field when the camera moved by more than a tenth of a pixel's footprint
-  // (20 um and 2e-5 rad are 0.07 and 0.04 px at 550 mm): the robot's thermal drift
-  // (about 12 um over a field) must not rebuild the geometry mid-lock-in, which
-  // would stall the camera's frames for the 40 ms a build takes.
-  if (!field_pose_ || (field_pose_->translation() - cam_from_part.translation()).norm() > kRebuildTranslationMm ||
-      rotation_angle_between(*field_pose_, cam_from_part) > kRebuildRotationRad) {
-    build_field(cam_from_part);
-    field_key_ = hash_pose(cam_from_part, scene_.seed);
-  }
+  build_field_if_moved(cam_from_part);
   if (built_frequency_hz_ != frequency_hz_) build_frequency();
   update_lamps(t, power);
 

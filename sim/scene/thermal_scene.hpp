@@ -123,7 +123,12 @@ class ThermalScene {
   };
 
   void build_field(const Rigid3d& cam_from_part);  // mutex held
+  void build_field_if_moved(const Rigid3d& cam_from_part);  // mutex held
   void build_frequency();                          // mutex held
+  // The lateral maps of the field's defects at the frequency, made before a frame
+  // takes the scene's lock (mutex not held).
+  void prepare_lateral_maps(Clock::time_point t);
+  const LateralContrastMap& lateral_map(std::size_t defect, double frequency_hz);  // made once
   void update_lamps(Clock::time_point t, double power_pct);
   double warm_up(Clock::time_point t) const;       // W(t): sum of mean % * sqrt-time terms, s^0.5
   SurfacePoint nominal_surface_near(const Eigen::Vector3d& p) const;  // cached per commanded point
@@ -167,6 +172,8 @@ class ThermalScene {
   std::vector<float> depth_mm_;     // camera distance, for the marks' size
   // Per pixel, for the built field and frequency.
   std::vector<float> re_, im_;
+  std::vector<std::size_t> field_defects_;  // the planted defects the built field shows
+  std::mutex lateral_mutex_;  // guards lateral_maps_ only: never held with mutex_ taken after it
   std::map<std::pair<std::size_t, double>, LateralContrastMap> lateral_maps_;  // per defect and frequency
   std::vector<WarmInterval> warm_;
   std::optional<Clock::time_point> start_;  // the first frame: the job's hour 0 for the drifts

@@ -24,17 +24,16 @@ double kernel_scale_mm(const Laminate& l, const LateralFootprint& f, double freq
 
 double footprint_half_extent_mm(const LateralFootprint& f) { return f.square ? f.half_size_mm * std::numbers::sqrt2 : f.half_size_mm; }
 
-// Signed distance of (a, c) to the footprint's edge, negative inside.
-double edge_distance_mm(const LateralFootprint& f, double a, double c) {
-  return f.square ? std::max(std::abs(a), std::abs(c)) - f.half_size_mm : std::hypot(a, c) - f.half_size_mm;
-}
-
 double wave_number(int index, int n, double spacing_mm) {
   const int m = index <= n / 2 ? index : index - n;  // FFT order: 0, 1, ..., n/2, -(n/2 - 1), ..., -1
   return 2 * std::numbers::pi * m / (n * spacing_mm);
 }
 
 }  // namespace
+
+double edge_distance_mm(const LateralFootprint& f, double a, double c) {
+  return f.square ? std::max(std::abs(a), std::abs(c)) - f.half_size_mm : std::hypot(a, c) - f.half_size_mm;
+}
 
 std::complex<double> buried_jump_transfer(double thickness_mm, double diffusivity_mm2_s, double depth_mm,
                                           double kappa2_per_mm2, double frequency_hz) {
@@ -48,12 +47,6 @@ std::complex<double> buried_jump_transfer(double thickness_mm, double diffusivit
            (1.0 - std::exp(-2.0 * s * thickness_mm));
   };
   return transfer(kappa2_per_mm2 + q2) / transfer(q2);
-}
-
-double LateralContrastMap::reach_along_mm(const Laminate& laminate, double in_plane_anisotropy,
-                                          const LateralFootprint& footprint, double frequency_hz) {
-  return footprint_half_extent_mm(footprint) +
-         kReachScales * kernel_scale_mm(laminate, footprint, frequency_hz) * std::sqrt(in_plane_anisotropy);
 }
 
 double LateralContrastMap::geometric_reach_mm(const Laminate& laminate, double in_plane_anisotropy,

@@ -44,6 +44,9 @@ struct LateralFootprint {
   double depth_mm = 0;
 };
 
+// Signed distance of (along, across) to the footprint's edge, negative inside.
+double edge_distance_mm(const LateralFootprint& footprint, double along_mm, double across_mm);
+
 // G(kappa) / G(0) above: the front-face transfer of a temperature jump at `depth_mm`
 // for the in-plane wave number squared (anisotropy applied), relative to the 1D limit.
 std::complex<double> buried_jump_transfer(double thickness_mm, double diffusivity_mm2_s, double depth_mm,
@@ -58,14 +61,9 @@ class LateralContrastMap {
 
   // Bilinear in the grid; 0 beyond it (where the defect's heat no longer reaches).
   std::complex<double> at(double along_mm, double across_mm) const;
-  double spacing_mm() const { return spacing_mm_; }
-  int size_along() const { return n_along_; }
-  int size_across() const { return n_across_; }
 
-  // Half-widths the defect's influence reaches from its centre at a frequency, a
-  // geometry-only bound (no frequency) for the renderer to keep a pixel's defect.
-  static double reach_along_mm(const Laminate& laminate, double in_plane_anisotropy, const LateralFootprint& footprint,
-                               double frequency_hz);
+  // How far from its centre a defect's heat reaches at any frequency: the
+  // renderer keeps a pixel's defect within it.
   static double geometric_reach_mm(const Laminate& laminate, double in_plane_anisotropy,
                                    const LateralFootprint& footprint);
 

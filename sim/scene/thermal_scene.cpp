@@ -218,8 +218,7 @@ void ThermalScene::build_field(const Rigid3d& cam_from_part) {
         if (std::abs(offset.dot(f.normal)) > 5 + f.footprint.depth_mm) continue;  // other side of the part
         const double a = offset.dot(f.along), c = offset.dot(f.across);
         if (std::hypot(a, c) > f.reach_mm) continue;
-        const double edge = f.footprint.square ? std::max(std::abs(a), std::abs(c)) - f.footprint.half_size_mm
-                                               : std::hypot(a, c) - f.footprint.half_size_mm;
+        const double edge = edge_distance_mm(f.footprint, a, c);
         if (edge < nearest_edge) {
           nearest_edge = edge;
           defect_[i] = static_cast<std::int16_t>(d);
@@ -296,6 +295,7 @@ void ThermalScene::prepare_lateral_maps(Clock::time_point t) {
   {
     const std::lock_guard lock(mutex_);
     build_field_if_moved(camera_pose(t));
+    if (built_frequency_hz_ == frequency_hz_) return;  // this frame builds no responses
     defects = field_defects_;
     frequency = frequency_hz_;
   }

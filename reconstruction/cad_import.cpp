@@ -101,7 +101,7 @@ TopoDS_Shape read_shape(const std::filesystem::path& file) {
   const std::string load_fails = failed_entities(model, reader->WS()->ModelCheckList());
   if (!load_fails.empty()) fail(file, "a " + format + " entity is malformed: " + load_fails);
   const int roots = reader->NbRootsForTransfer();
-  if (roots == 0) fail(file, "holds no shape to transfer" + (load_fails.empty() ? "" : " (" + load_fails + ")"));
+  if (roots == 0) fail(file, "holds no shape to transfer");
   std::string refused;
   for (int i = 1; i <= roots; ++i) {
     if (reader->TransferOneRoot(i)) continue;
@@ -113,12 +113,11 @@ TopoDS_Shape read_shape(const std::filesystem::path& file) {
     }
   }
   if (reader->NbShapes() == 0) {
-    fail(file, "no " + format + " entity transfers to a shape" + (refused.empty() ? "" : ": " + refused + " is refused") +
-                   (load_fails.empty() ? "" : "; " + load_fails));
+    fail(file, "no " + format + " entity transfers to a shape" + (refused.empty() ? "" : ": " + refused + " is refused"));
   }
   if (!refused.empty()) {
     // A part with an entity left out would be inspected with a hole the CAD does not have.
-    fail(file, refused + " does not transfer to a shape" + (load_fails.empty() ? "" : "; " + load_fails));
+    fail(file, refused + " does not transfer to a shape");
   }
   return reader->OneShape();
 }
@@ -127,6 +126,8 @@ TopoDS_Shape read_shape(const std::filesystem::path& file) {
 std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
   return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
 }
+// The key of a triangle's edge e (from corner e to the next).
+std::uint64_t edge_key(const std::array<std::uint32_t, 3>& tri, std::size_t e) { return edge_key(tri[e], tri[(e + 1) % 3]); }
 // Per triangle its face, and per face its surface (placed), for new vertices.
 struct Tessellated {
   Mesh mesh;
@@ -182,15 +183,6 @@ Tessellated tessellate(const std::filesystem::path& file, const TopoDS_Shape& sh
   return out;
 }
 
-}  // namespace
-
-bool is_cad_file(const std::filesystem::path& file) {
-  const std::string ext = lower_extension(file);
-  return ext == ".step" || ext == ".stp" || ext == ".iges" || ext == ".igs";
-}
-
-namespace {
-
 // Longest-edge bisection (Rivara) to the vertex spacing: each pass marks the
 // longest edge of every triangle above the spacing, then, until stable, the
 // longest edge of every triangle with a marked edge, so that a triangle is always
@@ -201,10 +193,10 @@ void refine(Tessellated& t, double spacing_mm) {
   Mesh& mesh = t.mesh;
   const auto length2 = [&](std::uint32_t a, std::uint32_t b) { return (mesh.vertices[a] - mesh.vertices[b]).squaredNorm(); };
   const auto longest = [&](const std::array<std::uint32_t, 3>& tri) {
-    int best = 0;
+    std::size_t best = 0;
     float best_length = -1;
-    for (int e = 0; e < 3; ++e) {
-      const float l = length2(tri[static_cast<std::size_t>(e)], tri[static_cast<std::size_t>((e + 1) % 3)]);
+    for (std::size_t e = 0; e < 3; ++e) {
+      const float l = length2(tri[e], tri[(e + 1) % 3]);
       if (l > best_length) {
         best_length = l;
         best = e;
@@ -222,17 +214,16 @@ void refine(Tessellated& t, double spacing_mm) {
     constexpr std::uint32_t kPending = 0xFFFFFFFFu;
     for (const auto& tri : mesh.triangles) {
       const auto [e, l] = longest(tri);
-      if (l > limit2) marked.emplace(edge_key(tri[static_cast<std::size_t>(e)], tri[static_cast<std::size_t>((e + 1) % 3)]), kPending);
+      if (l > limit2) marked.emplace(edge_key(tri, e), kPending);
     }
     if (marked.empty()) return;
     for (bool grew = true; grew;) {
       grew = false;
       for (const auto& tri : mesh.triangles) {
         bool any = false;
-        for (int e = 0; e < 3 && !any; ++e) any = marked.count(edge_key(tri[static_cast<std::size_t>(e)], tri[static_cast<std::size_t>((e + 1) % 3)])) > 0;
+        for (std::size_t e = 0; e < 3 && !any; ++e) any = marked.count(edge_key(tri, e)) > 0;
         if (!any) continue;
-        const auto [e, l] = longest(tri);
-        grew |= marked.emplace(edge_key(tri[static_cast<std::size_t>(e)], tri[static_cast<std::size_t>((e + 1) % 3)]), kPending).second;
+        grew |= marked.emplace(edge_key(tri, longest(tri).first), kPending).second;
       }
     }
     // Midpoints: the chord's, projected onto the surface of the first triangle's
@@ -261,7 +252,7 @@ void refine(Tessellated& t, double spacing_mm) {
       };
       // Rotate so that edge 0 (v0 -> v1) is the longest, which is always marked
       // when any is.
-      const auto e = static_cast<std::size_t>(longest(tri).first);
+      const std::size_t e = longest(tri).first;
       const std::uint32_t v0 = tri[e], v1 = tri[(e + 1) % 3], v2 = tri[(e + 2) % 3];
       if (!marked.count(edge_key(v0, v1))) {
         add(v0, v1, v2);
@@ -296,13 +287,13 @@ void orient_consistently(Mesh& mesh) {
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> by_edge;
   for (std::uint32_t i = 0; i < mesh.triangles.size(); ++i) {
     const auto& t = mesh.triangles[i];
-    for (int e = 0; e < 3; ++e) by_edge[edge_key(t[static_cast<std::size_t>(e)], t[static_cast<std::size_t>((e + 1) % 3)])].push_back(i);
+    for (std::size_t e = 0; e < 3; ++e) by_edge[edge_key(t, e)].push_back(i);
   }
   const auto runs = [&](std::uint32_t tri, std::uint32_t a, std::uint32_t b) {  // +1: a -> b, -1: b -> a
     const auto& t = mesh.triangles[tri];
-    for (int e = 0; e < 3; ++e) {
-      if (t[static_cast<std::size_t>(e)] == a && t[static_cast<std::size_t>((e + 1) % 3)] == b) return 1;
-      if (t[static_cast<std::size_t>(e)] == b && t[static_cast<std::size_t>((e + 1) % 3)] == a) return -1;
+    for (std::size_t e = 0; e < 3; ++e) {
+      if (t[e] == a && t[(e + 1) % 3] == b) return 1;
+      if (t[e] == b && t[(e + 1) % 3] == a) return -1;
     }
     return 0;
   };
@@ -321,9 +312,9 @@ void orient_consistently(Mesh& mesh) {
       const std::uint32_t tri = open.front();
       open.pop();
       const auto& t = mesh.triangles[tri];
-      for (int e = 0; e < 3; ++e) {
-        const std::uint32_t a = t[static_cast<std::size_t>(e)], b = t[static_cast<std::size_t>((e + 1) % 3)];
-        const auto& around = by_edge[edge_key(a, b)];
+      for (std::size_t e = 0; e < 3; ++e) {
+        const std::uint32_t a = t[e], b = t[(e + 1) % 3];
+        const auto& around = by_edge.at(edge_key(a, b));
         if (around.size() != 2) continue;  // a border, or a non-manifold edge: no neighbour to agree with
         const std::uint32_t other = around[0] == tri ? around[1] : around[0];
         if (flip[other] >= 0) continue;
@@ -344,6 +335,11 @@ void orient_consistently(Mesh& mesh) {
 }
 
 }  // namespace
+
+bool is_cad_file(const std::filesystem::path& file) {
+  const std::string ext = lower_extension(file);
+  return ext == ".step" || ext == ".stp" || ext == ".iges" || ext == ".igs";
+}
 
 Mesh load_cad_mesh(const std::filesystem::path& file, const CadTessellation& tessellation) {
   if (!(tessellation.chordal_tolerance_mm > 0)) fail(file, "the chordal tolerance must be above 0 mm");

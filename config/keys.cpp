@@ -492,7 +492,8 @@ const KeyTable<CadTessellation>& tessellation_keys() {
   using T = CadTessellation;
   static const KeyTable<T> table{
       real("chordal_tolerance_mm", &T::chordal_tolerance_mm, 0.001, 10, "largest distance of a triangle from the CAD surface"),
-      real("vertex_spacing_mm", &T::vertex_spacing_mm, 0.1, 100, "longest triangle edge: the 3D model's resolution")};
+      real("vertex_spacing_mm", &T::vertex_spacing_mm, 0.1, 100,
+           "vertices as dense as a square grid of this spacing (edges up to twice it): the 3D model's resolution")};
   return table;
 }
 

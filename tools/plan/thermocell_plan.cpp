@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
   std::optional<double> chordal_mm, spacing_mm;
   app.add_option("--chordal-tolerance-mm", chordal_mm, "a STEP or IGES part's tessellation: largest distance from its surface")
       ->check(CLI::Range(0.001, 10.0));
-  app.add_option("--vertex-spacing-mm", spacing_mm, "a STEP or IGES part's tessellation: longest triangle edge")
+  app.add_option("--vertex-spacing-mm", spacing_mm, "a STEP or IGES part's tessellation: vertex spacing (edges up to twice it)")
       ->check(CLI::Range(0.1, 100.0));
   app.add_option("--template", template_file, "plan whose settings (lock-in, robot, material, pose method) to keep");
   app.add_option("--camera", camera_file, "camera intrinsics file (thermocell-camera-v1 or OpenCV)")->required();

@@ -42,6 +42,17 @@ namespace {
 
 std::string config(const std::string& name) { return (thermocell::test::source_dir() / "config" / name).string(); }
 
+// The daemon's clock runs this many times real time. A sanitizer build renders and
+// decodes several times slower, and on CI's two cores, loaded, it lost frames of a
+// 4 Hz stream at 40x (160 frames a second) and stalled the loop past the lamps'
+// 5 s watchdog (125 ms of real time): half the pace there.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr int kClockScale = 20;
+#else
+constexpr int kClockScale = 40;
+#endif
+const std::string kScaledClock = "clock:\n  kind: scaled\n  scale: " + std::to_string(kClockScale) + "\n";
+
 // Two fields 100 mm apart over a 320 x 200 mm plate, the camera 550 mm above
 // each centre, nine laser points on a 3 x 3 grid around it. The demo plan's
 // 0.4 Hz run: its four transient periods (250 ms of real time at 40x) cover the
@@ -99,7 +110,7 @@ std::string cell_yaml(const fs::path& dir) {
          "calibration:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
          "\n  hand_eye: " + config("calibration/thesis-hand-eye.yaml") +
          "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
-         "\nlogging:\n  level: info\nrealtime:\n  policy: off\nclock:\n  kind: scaled\n  scale: 40\n"
+         "\nlogging:\n  level: info\nrealtime:\n  policy: off\n" + kScaledClock +
          "plans:\n  - {number: 1, file: " + (dir / "plan-pnp.yaml").string() + "}\n"
          "  - {number: 2, file: " + (dir / "plan-robot.yaml").string() + "}\n"
          "  - {number: 3, file: " + (dir / "plan-hybrid.yaml").string() + "}\n"
@@ -184,7 +195,7 @@ class Daemon {
                        "\n    profile: setpoint\n");
       replace_once(cell, "lamps/sine-generator.yaml", "lamps/thyristor-setpoint.yaml");
       replace_once(cell, "\n    response_timeout_ms: 2500\n    watchdog_ms: 5000\n", "\n");
-      replace_once(cell, "clock:\n  kind: scaled\n  scale: 40\n", "clock:\n  kind: steady\n");
+      replace_once(cell, kScaledClock, "clock:\n  kind: steady\n");
     }
     for (const auto& [from, to] : options.cell_edits) replace_once(cell, from, to);
     cell_ = dir.write("cell.yaml", cell).string();
@@ -545,12 +556,14 @@ TEST_CASE("A full disk ends the field safe with a storage fault, and the job res
   Daemon daemon(dir, DaemonOptions{"", false, {{root_line, root_line + "  min_free_gb: 0\n"}}});
   daemon.start();
   const std::string id = start_job(daemon);
-  REQUIRE(thermocell::test::eventually(
+  const bool second_field = thermocell::test::eventually(
       [&] {
         const json s = daemon.status();
         return s["current_field"] == 2 && s["phase"] == "LockIn";
       },
-      30000ms));
+      30000ms);
+  if (!second_field) UNSCOPED_INFO("no lock-in in field 2; the daemon: " << daemon.status().dump() << "\n" << daemon.log_tail());
+  REQUIRE(second_field);
   // Fill what is left, as another writer on the same disk would.
   {
     std::ofstream filler(jobs / "filler", std::ios::binary);
@@ -572,7 +585,7 @@ TEST_CASE("A full disk ends the field safe with a storage fault, and the job res
 
 TEST_CASE("Lamps that ignore the off raise an alarm and block Reset until their watchdog darkens them", "[e2e][lamps]") {
   thermocell::test::TempDir dir;
-  // A 40 s watchdog on the 40x clock: a second of real time, so that the alarm
+  // A 40 s watchdog on the scaled clock: a second or two of real time, so that the alarm
   // holds long enough to be seen.
   Daemon daemon(dir, DaemonOptions{"", false, {{"watchdog_ms: 5000", "watchdog_ms: 40000"}}});
   daemon.start();

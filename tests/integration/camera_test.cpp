@@ -60,8 +60,13 @@ struct CollectingSink final : drivers::FrameSink {
 // with a 100 fps stream of 1400-byte packets: no frame was complete within the
 // 600 ms that fail the stream. There the tests stream ten times slower, with ten
 // times the frame timeout: they look for races, the release suite for throughput.
+// AddressSanitizer keeps up alone, but not beside another test on CI's two cores
+// (no frame within 600 ms, seen in CI and again here with both cores busy): four
+// times slower there.
 #if defined(__SANITIZE_THREAD__)
 constexpr int kSlowdown = 10;
+#elif defined(__SANITIZE_ADDRESS__)
+constexpr int kSlowdown = 4;
 #else
 constexpr int kSlowdown = 1;
 #endif

@@ -187,6 +187,8 @@ json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSum
 json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r) {
   json defects = json::array();
   for (const Defect& d : r.defects) {
+    json outline = json::array();
+    for (const Eigen::Vector3d& p : d.outline_in_part) outline.push_back(point_json(p));
     defects.push_back({{"id", d.id},
                        {"centroid_mm", point_json(d.centroid_in_part)},
                        {"area_mm2", d.area_mm2},
@@ -196,7 +198,8 @@ json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r
                        {"phase_contrast_rad", d.contrast_rad},
                        {"layers", d.layers},
                        {"fields", d.fields},
-                       {"depth_estimate", depth_estimate_json(plan, r, d)}});
+                       {"depth_estimate", depth_estimate_json(plan, r, d)},
+                       {"outline_mm", outline}});
   }
   return defects;
 }

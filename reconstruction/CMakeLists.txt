@@ -20,6 +20,7 @@ add_library(thermocell_reconstruction STATIC
   cad_import.cpp
   projection.cpp
   texture.cpp
+  outline.cpp
   model_export.cpp
   field_io.cpp
   tiff_header.cpp

@@ -1,5 +1,7 @@
 #include "reconstruction/texture.hpp"
 
+#include "reconstruction/outline.hpp"
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -433,6 +435,18 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
       double sum = 0;
       for (std::size_t k = 0; k < quarter; ++k) sum += values[k];
       d.core_contrast_rad.push_back(sum / static_cast<double>(quarter));
+    }
+    // The edge where the contrast is half the core's: on a wide defect's straight
+    // edge the thermal wave's contrast is half its value inside, however far the
+    // heat spreads (the 3D solution's symmetry about the edge, to first order), so
+    // the half level is the edge itself, not the footprint's blurred fringe.
+    const double core = d.core_contrast_rad[strongest->layer];
+    if (std::isfinite(core) && core != 0) {
+      std::vector<float> oriented(contrasts[strongest->layer].size());
+      const float sign = core > 0 ? 1.0f : -1.0f;
+      for (std::size_t v = 0; v < oriented.size(); ++v) oriented[v] = sign * contrasts[strongest->layer][v];
+      d.outline_in_part = simplify_closed_polyline(level_contour(mesh, strongest->vertices, oriented, std::abs(core) / 2),
+                                                   kOutlineToleranceMm);
     }
     defects.push_back(std::move(d));
   }

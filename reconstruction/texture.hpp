@@ -143,7 +143,14 @@ struct Defect {
   // footprint above the threshold, on the layer where it stands out most; NaN where
   // unseen): what its depth is inverted from.
   std::vector<double> core_contrast_rad;
+  // Its edge on the mesh, in part coordinates, for the projector to draw: where the
+  // contrast falls to half its core value on the layer where it stands out most,
+  // simplified to within kOutlineToleranceMm. A closed polyline, the first point not
+  // repeated; empty when no closed contour was found.
+  std::vector<Eigen::Vector3d> outline_in_part;
 };
+// The (#20) bound: a worker marks along the projected line.
+constexpr double kOutlineToleranceMm = 0.2;
 
 // `thresholds_rad`, when given, gets each layer's contrast threshold (5 sigma of its
 // noise or min_contrast_rad): what the report's detectability claim is made from.

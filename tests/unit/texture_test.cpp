@@ -6,6 +6,7 @@
 
 #include "reconstruction/mesh.hpp"
 #include "reconstruction/mesh_io.hpp"
+#include "reconstruction/outline.hpp"
 #include "reconstruction/model_export.hpp"
 #include "reconstruction/projection.hpp"
 #include "reconstruction/texture.hpp"
@@ -249,6 +250,84 @@ TEST_CASE("Planted defects are found where they are, a sound part yields none", 
       CHECK(match->fields == std::vector<int>{3});
     }
   }
+}
+
+TEST_CASE("A defect's outline is its edge, where the contrast falls to half, simplified within 0.2 mm", "[texture][defects]") {
+  const Mesh cylinder = make_cylinder_sector(2000, 220, 180, 1.5);
+  const MeshIndex index(cylinder);
+  FieldProjector projector(cylinder, index);
+  const VertexAdjacency adjacency = vertex_adjacency(cylinder);
+  const std::vector<float> areas = vertex_areas(cylinder);
+  // Discs whose edge is smooth, as a thermal wave's is (2 mm from 84 % to 16 %), one
+  // of them stronger, and the same noise as above.
+  struct Planted {
+    Eigen::Vector3d centre;
+    double radius;
+    float contrast;
+  };
+  const std::vector<Planted> planted = {{test::cylinder_point(-40, -30), 9, -0.08f}, {test::cylinder_point(35, 25), 6, 0.05f}};
+  std::mt19937_64 rng(11);
+  std::normal_distribution<float> noise(0, 0.004f);
+  const auto phase = [&](const Eigen::Vector3d& p) {
+    float value = -0.6f + noise(rng);
+    for (const auto& d : planted) {
+      value += d.contrast * static_cast<float>(0.5 * std::erfc(((p - d.centre).norm() - d.radius) / (std::sqrt(2.0) * 1.0)));
+    }
+    return value;
+  };
+  std::mt19937_64 camera_rng(2);
+  const FieldData field = field_of(3, test::field_camera(0, 0, 0.0, camera_rng), test::hit_cylinder(2000),
+                                   [](const Eigen::Vector3d&) { return 10.0f; }, phase);
+  TexturedModel model(cylinder, {0.1}, StitchPolicy::BestView);
+  model.add_field(field, projector.visible_vertices(field.camera));
+  const auto defects = detect_defects(cylinder, adjacency, areas, model, build_tomography(cylinder, model, 0.4), {});
+  REQUIRE(defects.size() == planted.size());
+  for (const auto& d : planted) {
+    const auto match = std::min_element(defects.begin(), defects.end(), [&](const Defect& a, const Defect& b) {
+      return (a.centroid_in_part - d.centre).norm() < (b.centroid_in_part - d.centre).norm();
+    });
+    const auto& outline = match->outline_in_part;
+    INFO("radius " << d.radius << ", " << outline.size() << " points");
+    // A closed loop round the disc, far fewer points than the contour's edge crossings.
+    REQUIRE(outline.size() >= 8);
+    CHECK(static_cast<double>(outline.size()) < 2 * M_PI * d.radius / 1.5);
+    double worst = 0, turned = 0;
+    for (std::size_t i = 0; i < outline.size(); ++i) {
+      const Eigen::Vector3d& p = outline[i];
+      worst = std::max(worst, std::abs((p - d.centre).norm() - d.radius));
+      // The vertices and the middle of each segment: a chord of the circle sags.
+      const Eigen::Vector3d mid = (p + outline[(i + 1) % outline.size()]) / 2;
+      worst = std::max(worst, std::abs((mid - d.centre).norm() - d.radius));
+      const Eigen::Vector3d a = p - d.centre, b = outline[(i + 1) % outline.size()] - d.centre;
+      turned += std::atan2(a.cross(b).norm(), a.dot(b));
+    }
+    CHECK(worst < 0.5);
+    CHECK(turned == Approx(2 * M_PI).margin(0.01));  // once round, no doubling back
+  }
+}
+
+TEST_CASE("A closed polyline is simplified to within its tolerance, and no further", "[texture][defects]") {
+  std::vector<Eigen::Vector3d> circle;
+  for (int i = 0; i < 400; ++i) circle.emplace_back(10 * std::cos(2 * M_PI * i / 400), 10 * std::sin(2 * M_PI * i / 400), 0.01 * i);
+  const auto simplified = simplify_closed_polyline(circle, 0.2);
+  // A sagitta of 0.2 mm on a 10 mm circle: chords of 2 * sqrt(2 * 10 * 0.2) = 4 mm, some 16 of them.
+  CHECK(simplified.size() >= 12);
+  CHECK(simplified.size() <= 24);
+  const auto distance_to_polyline = [&](const Eigen::Vector3d& p) {
+    double best = 1e9;
+    for (std::size_t i = 0; i < simplified.size(); ++i) {
+      const Eigen::Vector3d a = simplified[i], b = simplified[(i + 1) % simplified.size()];
+      const double t = std::clamp((p - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+      best = std::min(best, (p - (a + t * (b - a))).norm());
+    }
+    return best;
+  };
+  double worst = 0;
+  for (const auto& p : circle) worst = std::max(worst, distance_to_polyline(p));
+  CHECK(worst <= 0.2);
+  CHECK(worst > 0.1);  // it did simplify as far as allowed
+  const std::vector<Eigen::Vector3d> triangle = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  CHECK(simplify_closed_polyline(triangle, 0.2).size() == 3);
 }
 
 namespace {

@@ -145,6 +145,7 @@ json CellController::handle(const json& request) {
     if (name == "job") return job(text("job"));
     if (name == "start") return start(text("plan")).body;
     if (name == "resume") return resume(text("job")).body;
+    if (name == "project") return project(request).body;
     if (name == "simulate") {
       const bool on = !request.contains("on") || request.value("on", true);
       if (const auto why = runtime_.simulate_fault(text("fault"), on)) return refused(*why).body;
@@ -157,7 +158,7 @@ json CellController::handle(const json& request) {
     return refused(e.what()).body;
   }
   return refused(CommandResult::Unknown,
-                 "unknown command '" + name + "' (status, start, resume, stop, hold, unhold, abort, reset, clear, jobs, job)")
+                 "unknown command '" + name + "' (status, start, resume, stop, hold, unhold, abort, reset, clear, jobs, job, project)")
       .body;
 }
 
@@ -237,6 +238,82 @@ CellController::Answer CellController::resume_plan(int plan_number) {
   return resume(newest->id);
 }
 
+// The worker marks each found defect along the line the projector draws on the
+// part. Only while the cell stands with its devices up (Idle after Reset, or
+// Complete): the projector is aligned, nothing moves, and no field needs the
+// projector's marks. The next Start blanks it first; Reset, Stop and Abort blank it
+// as they do any mark.
+CellController::Answer CellController::project(const json& request) {
+  const PackMlState now = state();
+  if (now != PackMlState::Idle && now != PackMlState::Complete) {
+    return refused("project is allowed in Idle or Complete (now " + std::string(to_string(now)) + ")");
+  }
+  drivers::Projector& projector = runtime_.devices().projector;
+  if (request.value("off", false)) {
+    projection_ = {{"state", "blanking"}};
+    projector.blank(clock_.now() + std::chrono::seconds(10), [this](drivers::Result<> r) {
+      projection_ = r.ok() ? json{{"state", "blank"}} : json{{"state", "failed"}, {"error", r.error().to_string()}};
+    });
+    return accepted({{"projection", "blank"}});
+  }
+  const std::string id = request.contains("job") && request["job"].is_string() ? request["job"].get<std::string>() : "";
+  if (id.empty()) return refused("project needs a job id (thermocellctl jobs lists them)");
+  const bool all = request.value("all", false);
+  const bool one = request.contains("defect") && request["defect"].is_number_integer();
+  if (all == one) return refused("project needs either a defect number or all (not both)");
+  const Job job = store_.open(id);
+  const fs::path report_file = job.dir() / "report.json";
+  if (!fs::exists(report_file)) return refused("job " + id + " has no report yet: nothing to project");
+  std::ifstream in(report_file);
+  const json report = json::parse(in, nullptr, false);
+  if (report.is_discarded() || !report.contains("defects") || !report["defects"].is_array()) {
+    return refused(report_file.string() + " is not a report with a defect list");
+  }
+  std::vector<std::vector<Eigen::Vector3d>> outlines;
+  json ids = json::array();
+  for (const json& d : report["defects"]) {
+    if (one && d.value("id", -1) != request["defect"].get<int>()) continue;
+    if (!d.contains("outline_mm") || !d["outline_mm"].is_array() || d["outline_mm"].size() < 3) {
+      if (one) return refused("defect " + std::to_string(d.value("id", -1)) + " of job " + id + " has no outline in its report");
+      continue;
+    }
+    std::vector<Eigen::Vector3d> points;
+    for (const json& p : d["outline_mm"]) points.emplace_back(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
+    points.push_back(points.front());  // the dialect's polyline is open: closed by its first point
+    outlines.push_back(std::move(points));
+    ids.push_back(d.value("id", -1));
+  }
+  if (outlines.empty()) {
+    return refused(one ? "job " + id + " has no defect " + std::to_string(request["defect"].get<int>())
+                       : "job " + id + " has no defect with an outline");
+  }
+  projection_ = {{"job", id}, {"defects", ids}, {"state", "drawing"}};
+  // One outline after the other, after a blank: what was lit before goes.
+  const auto deadline = clock_.now() + std::chrono::seconds(30);
+  auto remaining = std::make_shared<std::vector<std::vector<Eigen::Vector3d>>>(std::move(outlines));
+  auto next = std::make_shared<std::function<void(drivers::Result<>)>>();
+  *next = [this, &projector, remaining, next, deadline, id](drivers::Result<> r) {
+    if (!r.ok()) {
+      logging::get("controller")->error("projecting the outlines of job {}: {}", id, r.error().to_string());
+      projection_["state"] = "failed";
+      projection_["error"] = r.error().to_string();
+      *next = nullptr;
+      return;
+    }
+    if (remaining->empty()) {
+      projection_["state"] = "lit";
+      *next = nullptr;
+      return;
+    }
+    std::vector<Eigen::Vector3d> outline = std::move(remaining->back());
+    remaining->pop_back();
+    projector.project_polyline(outline, deadline, *next);
+  };
+  projector.blank(deadline, *next);
+  logging::get("controller")->info("job {}: projecting the outlines of defects {}", id, ids.dump());
+  return accepted({{"projection", projection_}});
+}
+
 CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed) {
   if (const auto problem = job_start_problem()) {
     return refused(CommandResult::BlockedByInterlock, std::string(resumed ? "resume" : "Start") + " refused: " + *problem);
@@ -249,6 +326,13 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
   }
   reconstruction_.reset();
   recorder_.reset();
+  if (!projection_.is_null()) {
+    // Queued before the field's first mark: the projector answers one command at a time.
+    runtime_.devices().projector.blank(clock_.now() + std::chrono::seconds(10), [](drivers::Result<> r) {
+      if (!r.ok()) logging::get("controller")->warn("the outlines were not blanked before the job: {}", r.error().to_string());
+    });
+    projection_ = nullptr;
+  }
   job_ = std::move(job);
   plan_ = plan;
   // The part is meshed on a worker: the loop goes on, and a part that cannot be
@@ -303,6 +387,15 @@ json CellController::status() const {
     out["simulation"]["lamps"] = {{"setpoint_pct", device->commanded_pct()}, {"radiated_pct", device->radiated_pct()},
                                   {"watchdog_trips", device->watchdog_trips()}};
   }
+  if (const sim::ProjectorSimulator* device = runtime_.projector_simulator()) {
+    json lines = json::array();
+    for (const sim::LitPolyline& line : device->lit_polylines()) {
+      json points = json::array();
+      for (const Eigen::Vector3d& p : line.points_in_part) points.push_back({p.x(), p.y(), p.z()});
+      lines.push_back(std::move(points));
+    }
+    out["simulation"]["projector"] = {{"lit_marks", device->lit_marks().size()}, {"lit_polylines", std::move(lines)}};
+  }
   if (job_) {
     out["job"] = job_->id();
     out["job_dir"] = fs::absolute(job_->dir()).string();
@@ -310,6 +403,10 @@ json CellController::status() const {
     if (fs::exists(job_->dir() / "report.json")) out["report"] = fs::absolute(job_->dir() / "report.json").string();
   }
   if (recorder_ && recorder_->defects_reported()) out["defects"] = *recorder_->defects_reported();
+  // What was projected last: it stays lit only while the cell stands.
+  if (!projection_.is_null() && (s.state == PackMlState::Idle || s.state == PackMlState::Complete)) {
+    out["projection"] = projection_;
+  }
   if (reconstruction_) out["fields_reconstructed"] = reconstruction_->fields_reconstructed();
   return out;
 }

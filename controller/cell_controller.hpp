@@ -26,6 +26,8 @@
 //   resume {"job": ID}                  the fields of job ID not yet complete (needs Idle)
 //   jobs                              every job in the store
 //   job    {"job": ID}                  one job's summary and report
+//   project {"job": ID, "defect": N | "all": true | "off": true}
+//                                     a job's defect outlines drawn on the part (needs Idle or Complete)
 //   simulate {"fault": NAME, "on": bool}  dry runs: a simulated device's fault (cell_runtime.hpp)
 // Start, Reset and Unhold need the PLC's interlocks closed (door, safety circuit).
 // Runs on the loop; the PLC's commands arrive there too.
@@ -54,6 +56,7 @@ class CellController {
   // The PLC's Resume: the newest resumable job of the plan with this number.
   Answer resume_plan(int plan_number);
   Answer run_job(std::unique_ptr<Job> job, const config::PlanConfig& plan, bool resumed);
+  Answer project(const nlohmann::json& request);
   nlohmann::json jobs() const;
   nlohmann::json job(const std::string& job_id) const;
   std::optional<std::string> interlock_problem() const;
@@ -70,6 +73,9 @@ class CellController {
   sequencer::Sequencer sequencer_;
   boost::asio::steady_timer publish_timer_;
   bool heartbeat_warned_ = false;  // once per stale period of an idle cell
+  // The outlines last sent to the projector: job, defects, and "drawing", "lit",
+  // "blank" or "failed" with the error. Null when nothing was projected.
+  nlohmann::json projection_;
 
   // The job being run, or the last one; replaced by the next Start or resume.
   // The reconstruction is destroyed first: it joins its workers.

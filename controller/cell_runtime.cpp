@@ -129,7 +129,10 @@ void CellRuntime::start() {
     sim::SceneSources sources;
     if (robot_sim_) sources.base_from_flange = [this](Clock::time_point t) { return robot_sim_->true_pose_at(t); };
     if (lamp_sim_) sources.lamp_power_pct = [this](Clock::time_point t) { return lamp_sim_->radiated_pct_at(t); };
-    if (projector_sim_) sources.lit_marks = [this] { return projector_sim_->lit_marks(); };
+    if (projector_sim_) {
+      sources.lit_marks = [this] { return projector_sim_->lit_marks(); };
+      sources.lit_polylines = [this] { return projector_sim_->lit_polylines(); };
+    }
     scene_ = std::make_unique<sim::ThermalScene>(*scene, cell_.calibration.flange_from_cam, std::move(sources), clock_);
     camera_sim_ = std::make_unique<sim::SimulatedGigECamera>(*scene_, clock_, cell_.camera.device);
     camera_sim_->start();

@@ -106,10 +106,10 @@ thermocell_test(camera_tests SERIAL
 # 300 s: a fault matrix runs several jobs, and a sanitizer build runs them slower.
 thermocell_test(e2e_tests SERIAL TIMEOUT 300
   SOURCES e2e/dry_run_test.cpp
-  LIBS Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS)
+  LIBS thermocell_sim Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS)
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"
-  THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>")
-add_dependencies(e2e_tests thermocelld thermocell-sim)
+  THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>" THERMOCELL_CTL_BINARY="$<TARGET_FILE:thermocellctl>")
+add_dependencies(e2e_tests thermocelld thermocell-sim thermocellctl)
 add_subdirectory(fuzz)
 
 # STEP and IGES parts through OpenCASCADE; the tests write their CAD files with it.

@@ -70,7 +70,7 @@ struct ProjectorSimulator::Impl {
 
   mutable std::mutex mutex;  // what is lit and the status, read from other threads
   std::vector<LitMark> marks;
-  std::vector<std::vector<Eigen::Vector3d>> polylines;
+  std::vector<LitPolyline> polylines;
   std::vector<Eigen::Vector3d> polyline_building;
   int polyline_expected = -1;  // points still to come; -1 when not building
   ProjectorSimulatorStatus status;
@@ -216,7 +216,7 @@ struct ProjectorSimulator::Impl {
         ++status.errors;
         return "ERR 4 polyline point count does not match";
       }
-      polylines.push_back(std::move(polyline_building));
+      polylines.push_back({std::move(polyline_building), clock ? clock->now() : Clock::time_point{}});
       polyline_building.clear();
       return "OK";
     }
@@ -258,7 +258,7 @@ std::vector<LitMark> ProjectorSimulator::lit_marks() const {
   return impl_->marks;
 }
 
-std::vector<std::vector<Eigen::Vector3d>> ProjectorSimulator::lit_polylines() const {
+std::vector<LitPolyline> ProjectorSimulator::lit_polylines() const {
   const std::lock_guard lock(impl_->mutex);
   return impl_->polylines;
 }

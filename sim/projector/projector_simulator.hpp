@@ -43,7 +43,7 @@ class ProjectorSimulator {
   std::uint16_t port() const { return port_; }
 
   std::vector<LitMark> lit_marks() const;
-  std::vector<std::vector<Eigen::Vector3d>> lit_polylines() const;
+  std::vector<LitPolyline> lit_polylines() const;
   ProjectorSimulatorStatus status() const;
 
   void set_alignment_residual(double mm);

@@ -351,6 +351,10 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   const auto started = std::chrono::steady_clock::now();
   const double power = sources_.lamp_power_pct ? sources_.lamp_power_pct(t) : 0;
   std::vector<LitMark> marks = sources_.lit_marks ? sources_.lit_marks() : std::vector<LitMark>{};
+  if (sources_.lit_polylines) {
+    const std::vector<LitMark> lines = line_marks(sources_.lit_polylines());
+    marks.insert(marks.end(), lines.begin(), lines.end());
+  }
 
   prepare_lateral_maps(t);
   const std::lock_guard lock(mutex_);
@@ -506,6 +510,11 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
     // variance along the fibres (the diffusion length grows with sqrt(alpha)).
     spot.rise_k = pr.spot_delta_k;
     spot.covariance_mm2 = std::pow(mark.size_mm / 2, 2) * fibres;
+    // A line's stretches overlap: a ridge of Gaussians of sigma s spaced d apart is
+    // sqrt(2 pi) s / d times one of them, so each gets that fraction of the mark's rise.
+    if (mark.line_spacing_mm > 0) {
+      spot.rise_k *= std::min(1.0, mark.line_spacing_mm / (std::sqrt(2 * std::numbers::pi) * mark.size_mm / 2));
+    }
     return spot;
   }
   // Heating by the absorbed power over the dwell: the scanned figure and the beam
@@ -518,7 +527,7 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   const double s = std::hypot(mark.size_mm / 4, pr.beam_diameter_mm / 4);
   const double s_stretched = s / cos_incidence;
   const double s_mean = std::sqrt(s * s_stretched) * 1e-3;  // m
-  const double absorbed_w = pr.laser_power_mw * 1e-3 * m.emissivity;
+  const double absorbed_w = pr.laser_power_mw * 1e-3 * m.emissivity * mark.power_share;
   const double rise = absorbed_w / (std::numbers::sqrt2 * std::pow(std::numbers::pi, 1.5) * m.conductivity_w_mk * s_mean) *
                       std::atan(std::sqrt(2 * m.diffusivity_mm2_s * 1e-6 * dwell) / s_mean);
   spot.rise_k = rise * m.emissivity;  // seen through the emissivity
@@ -533,6 +542,32 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   }
   spot.covariance_mm2 = source + m.diffusivity_mm2_s * std::min(dwell, 10.0) * fibres;
   return spot;
+}
+
+std::vector<LitMark> ThermalScene::line_marks(const std::vector<LitPolyline>& lines) const {
+  const double beam = scene_.projector.beam_diameter_mm;
+  double total = 0;
+  for (const LitPolyline& line : lines) {
+    for (std::size_t i = 1; i < line.points_in_part.size(); ++i) total += (line.points_in_part[i] - line.points_in_part[i - 1]).norm();
+  }
+  if (total <= 0) return {};
+  // A beam's radius apart, and no more than 1000 stretches a frame: the outlines of
+  // a dozen defects, each a few hundred mm round.
+  const double spacing = std::max(beam / 2, total / 1000);
+  std::vector<LitMark> out;
+  for (const LitPolyline& line : lines) {
+    for (std::size_t i = 1; i < line.points_in_part.size(); ++i) {
+      const Eigen::Vector3d a = line.points_in_part[i - 1], b = line.points_in_part[i];
+      const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / spacing)));
+      const double step = (b - a).norm() / n;
+      for (int k = 0; k < n; ++k) {
+        // The fixed heating's mark is the beam's size; heated by power, the beam alone.
+        const double size = scene_.projector.laser_power_mw > 0 ? 0 : beam;
+        out.push_back({a + (b - a) * (static_cast<double>(k) / n), size, line.lit_at, step / total, step});
+      }
+    }
+  }
+  return out;
 }
 
 double ThermalScene::spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const {

@@ -42,6 +42,18 @@ struct LitMark {
   double size_mm = 2;  // diameter of the projected circle or cross
   // When it was lit, for the spot's heating; the epoch: long enough ago to be steady.
   Clock::time_point lit_at{};
+  // A stretch of a drawn line rather than a mark: its share of the laser power and
+  // the spacing of the stretches (mm); 0 for a mark.
+  double power_share = 1;
+  double line_spacing_mm = 0;
+};
+
+// A figure the projector draws as a line (a defect's outline, thermocellctl project):
+// it scans the figure over and over, so each stretch gets the laser power's share
+// of its length.
+struct LitPolyline {
+  std::vector<Eigen::Vector3d> points_in_part;  // as commanded, in order; closed by repeating the first
+  Clock::time_point lit_at{};
 };
 
 // The world around the camera, in-process; an empty function means "absent".
@@ -49,6 +61,7 @@ struct SceneSources {
   std::function<Rigid3d(Clock::time_point)> base_from_flange;  // the robot's true pose
   std::function<double(Clock::time_point)> lamp_power_pct;      // radiated power
   std::function<std::vector<LitMark>()> lit_marks;               // what the projector shows
+  std::function<std::vector<LitPolyline>()> lit_polylines;       // and draws as lines
 };
 
 struct SceneStatistics {
@@ -136,6 +149,8 @@ class ThermalScene {
   // not land where they are commanded.
   bool marks_leave_command() const;
   MarkSpot mark_spot(const LitMark& mark, double dwell_s) const;
+  // A drawn line as marks a beam's radius apart, each with its share of the power.
+  std::vector<LitMark> line_marks(const std::vector<LitPolyline>& lines) const;
   double hours_since_start(Clock::time_point t) const;
   Rigid3d camera_pose(Clock::time_point t) const;
 

@@ -28,7 +28,11 @@
 #include <sstream>
 #include <thread>
 
+#include "config/load.hpp"
+#include "reconstruction/camera.hpp"
+#include "sim/scene/thermal_scene.hpp"
 #include "tests/support/eventually.hpp"
+#include "tests/support/field_render.hpp"
 #include "tests/support/hostile_peer.hpp"
 #include "tests/support/small_filesystem.hpp"
 #include "tests/support/run_command.hpp"
@@ -380,6 +384,104 @@ std::map<std::string, std::string> folder_contents(const fs::path& dir) {
   return out;
 }
 
+// A planted defect's true edge on the plate, sampled every `step_mm`, with its
+// outward normal: a circle of its diameter, or a square of its side along the
+// fibres (x here), as the scene renders them. A square's corners are rounded by the
+// heat's spread: its sides only, 3 mm clear of the corners.
+struct EdgePoint {
+  Eigen::Vector2d point, normal;
+};
+
+std::vector<EdgePoint> true_edge(const thermocell::config::PlantedDefect& d, double step_mm) {
+  const Eigen::Vector2d c = d.center_in_part.head<2>();
+  const double half = d.size_mm / 2;
+  std::vector<EdgePoint> out;
+  if (d.shape == thermocell::config::PlantedDefect::Shape::Circle) {
+    const int n = static_cast<int>(std::ceil(2 * M_PI * half / step_mm));
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d u(std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n));
+      out.push_back({c + half * u, u});
+    }
+    return out;
+  }
+  for (const Eigen::Vector2d& n : {Eigen::Vector2d(1, 0), Eigen::Vector2d(-1, 0), Eigen::Vector2d(0, 1), Eigen::Vector2d(0, -1)}) {
+    const Eigen::Vector2d along(-n.y(), n.x());
+    for (double s = -half + 3; s <= half - 3 + 1e-9; s += step_mm) out.push_back({c + half * n + s * along, n});
+  }
+  return out;
+}
+
+float bilinear(const std::vector<float>& image, int width, int height, const Eigen::Vector2d& uv) {
+  const int u = static_cast<int>(std::floor(uv.x())), v = static_cast<int>(std::floor(uv.y()));
+  if (u < 0 || v < 0 || u + 1 >= width || v + 1 >= height) return std::nanf("");
+  const float a = static_cast<float>(uv.x() - u), b = static_cast<float>(uv.y() - v);
+  const auto at = [&](int x, int y) { return image[static_cast<std::size_t>(y) * width + x]; };
+  return (1 - b) * ((1 - a) * at(u, v) + a * at(u + 1, v)) + b * ((1 - a) * at(u, v + 1) + a * at(u + 1, v + 1));
+}
+
+// What the simulated projector has lit (its own record, read through the daemon's
+// status), rendered by the scene into the IR image of a camera 550 mm above each
+// planted defect, with the lines and without. Across each point of the defect's
+// true edge the line's ridge must peak within 1 mm of the edge.
+void check_projected_outlines(Daemon& daemon) {
+  using namespace thermocell;
+  const json lit = daemon.status()["simulation"]["projector"]["lit_polylines"];
+  const config::SceneConfig scene = config::load_scene(daemon.scene_file());
+  REQUIRE(lit.size() == scene.defects.size());
+  std::vector<sim::LitPolyline> lines;
+  for (const json& line : lit) {
+    sim::LitPolyline l;
+    for (const json& p : line) l.points_in_part.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+    lines.push_back(std::move(l));
+  }
+  const SteadyClock clock;
+  bool drawn = true;
+  sim::SceneSources sources;
+  sources.lit_polylines = [&] { return drawn ? lines : std::vector<sim::LitPolyline>{}; };
+  sim::ThermalScene world(scene, Rigid3d(), sources, clock);
+  const CameraIntrinsics& k = scene.camera.true_intrinsics;
+  const int w = k.width_px, h = k.height_px;
+  for (const config::PlantedDefect& d : scene.defects) {
+    const Rigid3d cam_from_part = test::camera_above(Eigen::Vector3d(d.center_in_part.x(), d.center_in_part.y(), 0), 550);
+    world.set_fixed_camera(cam_from_part);
+    std::vector<std::uint16_t> with(static_cast<std::size_t>(w) * h), without(with.size());
+    drawn = true;
+    world.render(clock.now(), with.data(), w, h, static_cast<std::size_t>(w));
+    drawn = false;
+    world.render(clock.now(), without.data(), w, h, static_cast<std::size_t>(w));
+    std::vector<float> line(with.size());
+    for (std::size_t i = 0; i < line.size(); ++i) line[i] = static_cast<float>(with[i]) - static_cast<float>(without[i]);
+    std::vector<float> magnitudes(line.size());
+    std::transform(line.begin(), line.end(), magnitudes.begin(), [](float x) { return std::abs(x); });
+    std::nth_element(magnitudes.begin(), magnitudes.begin() + magnitudes.size() / 2, magnitudes.end());
+    const double sigma = std::max(1.0, 1.4826 * magnitudes[magnitudes.size() / 2]);  // the frames' noise, counts
+    const std::vector<EdgePoint> edge = true_edge(d, 1.0);
+    int found = 0;
+    double worst = 0, sum = 0;
+    for (const EdgePoint& e : edge) {
+      double best = -1, at = 0;
+      for (double s = -3; s <= 3 + 1e-9; s += 0.05) {
+        const Eigen::Vector2d q = e.point + s * e.normal;
+        const float value = bilinear(line, w, h, project(k, cam_from_part * Eigen::Vector3d(q.x(), q.y(), 0)));
+        if (std::isfinite(value) && value > best) {
+          best = value;
+          at = s;
+        }
+      }
+      if (best < 10 * sigma) continue;
+      ++found;
+      worst = std::max(worst, std::abs(at));
+      sum += std::abs(at);
+    }
+    INFO("defect " << d.id << ": the line found across " << found << " of " << edge.size() << " edge points, off by "
+                   << (found ? sum / found : 0) << " mm mean, " << worst << " mm at most (noise " << sigma << " counts)");
+    CHECK(found >= static_cast<int>(0.95 * static_cast<double>(edge.size())));
+    CHECK(worst <= 1.0);
+    WARN("defect " << d.id << ": projected outline off its true edge by " << (found ? sum / found : 0) << " mm mean, "
+                   << worst << " mm max, over " << found << " of " << edge.size() << " edge points");
+  }
+}
+
 }  // namespace
 
 TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
@@ -403,6 +505,20 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   INFO(resume.out);
   CHECK(resume.exit_code != 0);
   CHECK_THAT(resume.out, Catch::Contains("nothing to resume"));
+
+  // The outlines, drawn by the projector on the part (thermocellctl project).
+  const std::string ctl = std::string(THERMOCELL_CTL_BINARY) + " --socket '" + (dir.path() / "ctl.sock").string() + "' ";
+  const auto projected = thermocell::test::run_command(ctl + "project " + id + " --all");
+  INFO(projected.out);
+  REQUIRE(projected.exit_code == 0);
+  CHECK(daemon.status()["projection"]["state"] == "lit");
+  check_projected_outlines(daemon);
+  const auto unknown = thermocell::test::run_command(ctl + "project " + id + " --defect 99");
+  CHECK(unknown.exit_code == 3);
+  CHECK_THAT(unknown.out, Catch::Contains("no defect 99"));
+  const auto blanked = thermocell::test::run_command(ctl + "project --off");
+  CHECK(blanked.exit_code == 0);
+  CHECK(daemon.status()["simulation"]["projector"]["lit_polylines"].empty());
   CHECK(daemon.stop(SIGTERM) == 0);
 }
 

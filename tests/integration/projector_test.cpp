@@ -86,7 +86,7 @@ TEST_CASE("Projector: aligned, a point and an outline lit, blanked", "[projector
                   cell.projector->project_polyline({{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}}, cell.soon(), done);
                 }).ok());
   REQUIRE(cell.simulator.lit_polylines().size() == 1);
-  CHECK(cell.simulator.lit_polylines()[0].size() == 4);
+  CHECK(cell.simulator.lit_polylines()[0].points_in_part.size() == 4);
   REQUIRE(cell.call([&](auto done) { cell.projector->blank(cell.soon(), done); }).ok());
   CHECK(cell.simulator.lit_marks().empty());
   CHECK(cell.simulator.lit_polylines().empty());

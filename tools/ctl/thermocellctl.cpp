@@ -5,6 +5,9 @@
 //   thermocellctl wait STATE[,STATE...] [--timeout S]   until the cell is in one of them
 //   thermocellctl summary ID [--json-lines]   a finished job's report in words (or as
 //                                           tools/bench figures)
+//   thermocellctl project ID (--defect N | --all) | project --off
+//                                           the job's defect outlines drawn on the part by the
+//                                           laser projector (the cell in Idle or Complete)
 //   thermocellctl simulate FAULT [--off]      dry runs: a simulated device's fault, for drills
 // The socket is --socket, else $THERMOCELL_SOCKET, else /run/thermocell/thermocelld.sock.
 // Exit codes: 0 done, 2 no daemon or bad usage, 3 the daemon refused (its reason on stderr),
@@ -82,6 +85,29 @@ const json& or_null(const json& object, const char* key) {
 
 // What tools/demo prints at the end: where the results are, and how they compare
 // with the simulator's truth when there is one.
+// The projector answers each outline's lines one by one: the daemon accepts at
+// once, and its status tells when they are all lit.
+int await_projection(Connection& c) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < end) {
+    const json status = c.ask({{"command", "status"}})["status"];
+    const json projection = status.value("projection", json());
+    const std::string state = projection.value("state", "");
+    if (state == "lit" || state == "blank") {
+      std::cout << projection.dump(2) << "\n";
+      return 0;
+    }
+    if (state != "drawing" && state != "blanking") {
+      std::cerr << "thermocellctl: projection " << (state.empty() ? "gone (the cell moved on)" : state) << ": "
+                << projection.value("error", "") << "\n";
+      return kRefused;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::cerr << "thermocellctl: the projector did not finish within 60 s\n";
+  return kWaitFailed;
+}
+
 int summary(const json& job, bool json_lines) {
   const json& report = or_null(job, "report");
   if (!report.is_object()) {
@@ -198,6 +224,15 @@ int main(int argc, char** argv) {
   CLI::App* simulate = app.add_subcommand("simulate", "dry runs: set a simulated device's fault (a fault drill)");
   simulate->add_option("FAULT", fault, "e.g. lamps_silent, camera_freeze, robot_estop (the daemon lists them)")->required();
   simulate->add_flag("--off", fault_off, "clear the fault again");
+  int defect = 0;
+  bool all_defects = false, projector_off = false;
+  CLI::App* project = app.add_subcommand("project", "draw a job's defect outlines on the part with the laser projector");
+  project->add_option("ID", job_id, "the job whose report.json holds the outlines");
+  CLI::Option* one = project->add_option("--defect", defect, "one defect, by its number in the report");
+  CLI::Option* all = project->add_flag("--all", all_defects, "every defect of the job");
+  CLI::Option* off = project->add_flag("--off", projector_off, "blank the projector");
+  one->excludes(all)->excludes(off);
+  all->excludes(off);
   CLI::App* wait = app.add_subcommand("wait", "wait until the cell is in one of STATES (comma-separated)");
   wait->add_option("STATES", states)->required();
   wait->add_option("--timeout", timeout_s, "seconds")->capture_default_str();
@@ -218,6 +253,25 @@ int main(int argc, char** argv) {
         return kRefused;
       }
       return summary(answer, json_lines);
+    }
+    if (command == "project") {
+      json request = {{"command", "project"}};
+      if (projector_off) {
+        request["off"] = true;
+      } else if (job_id.empty() || (!all_defects && one->count() == 0)) {
+        std::cerr << "thermocellctl: project needs ID and --defect N or --all, or --off\n";
+        return kNoDaemon;
+      } else {
+        request["job"] = job_id;
+        if (all_defects) request["all"] = true;
+        if (one->count() > 0) request["defect"] = defect;
+      }
+      const json answer = c.ask(request);
+      if (!answer.value("ok", false)) {
+        std::cerr << "thermocellctl: project refused: " << answer.value("error", "") << "\n";
+        return kRefused;
+      }
+      return await_projection(c);
     }
     json request = {{"command", command}};
     if (command == "start") request["plan"] = plan;

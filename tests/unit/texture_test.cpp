@@ -198,17 +198,33 @@ TEST_CASE("Tomography layers sit at the diffusion length below a curved shell", 
   }
 }
 
+namespace {
+
+// The cylinder sector of the defect tests, with what the detector needs of it; not
+// to be copied (the projector refers to the mesh and its index).
+struct DefectCylinder {
+  Mesh mesh = make_cylinder_sector(2000, 220, 180, 1.5);
+  MeshIndex index{mesh};
+  FieldProjector projector{mesh, index};
+  VertexAdjacency adjacency = vertex_adjacency(mesh);
+  std::vector<float> areas = vertex_areas(mesh);
+};
+
+// A disc of phase contrast planted on it.
+struct Planted {
+  Eigen::Vector3d centre;
+  double radius;
+  float contrast;
+};
+
+}  // namespace
+
 TEST_CASE("Planted defects are found where they are, a sound part yields none", "[texture][defects]") {
-  const Mesh cylinder = make_cylinder_sector(2000, 220, 180, 1.5);
-  const MeshIndex index(cylinder);
-  FieldProjector projector(cylinder, index);
-  const VertexAdjacency adjacency = vertex_adjacency(cylinder);
-  const std::vector<float> areas = vertex_areas(cylinder);
-  struct Planted {
-    Eigen::Vector3d centre;
-    double radius;
-    float contrast;
-  };
+  DefectCylinder c;
+  const Mesh& cylinder = c.mesh;
+  FieldProjector& projector = c.projector;
+  const VertexAdjacency& adjacency = c.adjacency;
+  const std::vector<float>& areas = c.areas;
   const std::vector<Planted> planted = {{test::cylinder_point(-40, -30), 8, -0.08f},
                                         {test::cylinder_point(35, 25), 5, -0.05f},
                                         {test::cylinder_point(10, -40), 10, 0.06f}};
@@ -253,18 +269,11 @@ TEST_CASE("Planted defects are found where they are, a sound part yields none", 
 }
 
 TEST_CASE("A defect's outline is its edge, where the contrast falls to half, simplified within 0.2 mm", "[texture][defects]") {
-  const Mesh cylinder = make_cylinder_sector(2000, 220, 180, 1.5);
-  const MeshIndex index(cylinder);
-  FieldProjector projector(cylinder, index);
-  const VertexAdjacency adjacency = vertex_adjacency(cylinder);
-  const std::vector<float> areas = vertex_areas(cylinder);
+  DefectCylinder c;
+  const Mesh& cylinder = c.mesh;
+  FieldProjector& projector = c.projector;
   // Discs whose edge is smooth, as a thermal wave's is (2 mm from 84 % to 16 %), one
   // of them stronger, and the same noise as above.
-  struct Planted {
-    Eigen::Vector3d centre;
-    double radius;
-    float contrast;
-  };
   const std::vector<Planted> planted = {{test::cylinder_point(-40, -30), 9, -0.08f}, {test::cylinder_point(35, 25), 6, 0.05f}};
   std::mt19937_64 rng(11);
   std::normal_distribution<float> noise(0, 0.004f);
@@ -280,7 +289,7 @@ TEST_CASE("A defect's outline is its edge, where the contrast falls to half, sim
                                    [](const Eigen::Vector3d&) { return 10.0f; }, phase);
   TexturedModel model(cylinder, {0.1}, StitchPolicy::BestView);
   model.add_field(field, projector.visible_vertices(field.camera));
-  const auto defects = detect_defects(cylinder, adjacency, areas, model, build_tomography(cylinder, model, 0.4), {});
+  const auto defects = detect_defects(cylinder, c.adjacency, c.areas, model, build_tomography(cylinder, model, 0.4), {});
   REQUIRE(defects.size() == planted.size());
   for (const auto& d : planted) {
     const auto match = std::min_element(defects.begin(), defects.end(), [&](const Defect& a, const Defect& b) {

@@ -81,6 +81,14 @@ CellController::~CellController() { publish_timer_.cancel(); }
 
 namespace {
 
+// A job's report.json; null when it has none yet, discarded when it does not parse.
+json read_report(const Job& job) {
+  const fs::path file = job.dir() / "report.json";
+  if (!fs::exists(file)) return nullptr;
+  std::ifstream in(file);
+  return json::parse(in, nullptr, false);
+}
+
 // A job is open from Starting until it completes, stops or aborts; Held is open too
 // (the job resumes on Unhold).
 bool job_open(PackMlState s) {
@@ -262,12 +270,10 @@ CellController::Answer CellController::project(const json& request) {
   const bool one = request.contains("defect") && request["defect"].is_number_integer();
   if (all == one) return refused("project needs either a defect number or all (not both)");
   const Job job = store_.open(id);
-  const fs::path report_file = job.dir() / "report.json";
-  if (!fs::exists(report_file)) return refused("job " + id + " has no report yet: nothing to project");
-  std::ifstream in(report_file);
-  const json report = json::parse(in, nullptr, false);
+  const json report = read_report(job);
+  if (report.is_null()) return refused("job " + id + " has no report yet: nothing to project");
   if (report.is_discarded() || !report.contains("defects") || !report["defects"].is_array()) {
-    return refused(report_file.string() + " is not a report with a defect list");
+    return refused((job.dir() / "report.json").string() + " is not a report with a defect list");
   }
   std::vector<std::vector<Eigen::Vector3d>> outlines;
   json ids = json::array();
@@ -288,28 +294,15 @@ CellController::Answer CellController::project(const json& request) {
                        : "job " + id + " has no defect with an outline");
   }
   projection_ = {{"job", id}, {"defects", ids}, {"state", "drawing"}};
-  // One outline after the other, after a blank: what was lit before goes.
-  const auto deadline = clock_.now() + std::chrono::seconds(30);
-  auto remaining = std::make_shared<std::vector<std::vector<Eigen::Vector3d>>>(std::move(outlines));
-  auto next = std::make_shared<std::function<void(drivers::Result<>)>>();
-  *next = [this, &projector, remaining, next, deadline, id](drivers::Result<> r) {
-    if (!r.ok()) {
-      logging::get("controller")->error("projecting the outlines of job {}: {}", id, r.error().to_string());
-      projection_["state"] = "failed";
-      projection_["error"] = r.error().to_string();
-      *next = nullptr;
-      return;
-    }
-    if (remaining->empty()) {
+  projector.project_polylines(outlines, clock_.now() + std::chrono::seconds(30), [this, id](drivers::Result<> r) {
+    if (r.ok()) {
       projection_["state"] = "lit";
-      *next = nullptr;
       return;
     }
-    std::vector<Eigen::Vector3d> outline = std::move(remaining->back());
-    remaining->pop_back();
-    projector.project_polyline(outline, deadline, *next);
-  };
-  projector.blank(deadline, *next);
+    logging::get("controller")->error("projecting the outlines of job {}: {}", id, r.error().to_string());
+    projection_["state"] = "failed";
+    projection_["error"] = r.error().to_string();
+  });
   logging::get("controller")->info("job {}: projecting the outlines of defects {}", id, ids.dump());
   return accepted({{"projection", projection_}});
 }
@@ -427,11 +420,7 @@ json CellController::job(const std::string& id) const {
   const Job j = store_.open(id);
   json out = {{"ok", true}, {"id", j.id()}, {"dir", fs::absolute(j.dir()).string()}, {"last_event", j.last_event()},
               {"fields_complete", j.completed_fields()}};
-  const fs::path report = j.dir() / "report.json";
-  if (fs::exists(report)) {
-    std::ifstream in(report);
-    out["report"] = json::parse(in, nullptr, false);
-  }
+  if (json report = read_report(j); !report.is_null()) out["report"] = std::move(report);
   return out;
 }
 

@@ -17,9 +17,11 @@ class Projector : public Device {
   virtual void check_alignment(Deadline deadline, Completion<AlignmentReport> done) = 0;
   // One reference point as the configured mark (circle or cross).
   virtual void project_point(const Eigen::Vector3d& point_in_part, Deadline deadline, Completion<> done) = 0;
-  // A closed outline, for showing a found defect on the part.
-  virtual void project_polyline(const std::vector<Eigen::Vector3d>& points_in_part, Deadline deadline,
-                                Completion<> done) = 0;
+  // Lines on the part (found defects' outlines), in place of whatever was lit: a
+  // blank first, then each polyline as given (open; repeat the first point to close
+  // it). A refusal on the way blanks, so that no figure stays half drawn.
+  virtual void project_polylines(const std::vector<std::vector<Eigen::Vector3d>>& polylines_in_part, Deadline deadline,
+                                 Completion<> done) = 0;
   virtual void blank(Deadline deadline, Completion<> done) = 0;
 };
 

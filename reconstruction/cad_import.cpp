@@ -122,12 +122,8 @@ TopoDS_Shape read_shape(const std::filesystem::path& file) {
   return reader->OneShape();
 }
 
-
-std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
-  return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
-}
 // The key of a triangle's edge e (from corner e to the next).
-std::uint64_t edge_key(const std::array<std::uint32_t, 3>& tri, std::size_t e) { return edge_key(tri[e], tri[(e + 1) % 3]); }
+std::uint64_t side_key(const std::array<std::uint32_t, 3>& tri, std::size_t e) { return edge_key(tri[e], tri[(e + 1) % 3]); }
 // Per triangle its face, and per face its surface (placed), for new vertices.
 struct Tessellated {
   Mesh mesh;
@@ -214,16 +210,16 @@ void refine(Tessellated& t, double spacing_mm) {
     constexpr std::uint32_t kPending = 0xFFFFFFFFu;
     for (const auto& tri : mesh.triangles) {
       const auto [e, l] = longest(tri);
-      if (l > limit2) marked.emplace(edge_key(tri, e), kPending);
+      if (l > limit2) marked.emplace(side_key(tri, e), kPending);
     }
     if (marked.empty()) return;
     for (bool grew = true; grew;) {
       grew = false;
       for (const auto& tri : mesh.triangles) {
         bool any = false;
-        for (std::size_t e = 0; e < 3 && !any; ++e) any = marked.count(edge_key(tri, e)) > 0;
+        for (std::size_t e = 0; e < 3 && !any; ++e) any = marked.count(side_key(tri, e)) > 0;
         if (!any) continue;
-        grew |= marked.emplace(edge_key(tri, longest(tri).first), kPending).second;
+        grew |= marked.emplace(side_key(tri, longest(tri).first), kPending).second;
       }
     }
     // Midpoints: the chord's, projected onto the surface of the first triangle's
@@ -259,21 +255,18 @@ void refine(Tessellated& t, double spacing_mm) {
         continue;
       }
       const std::uint32_t m = midpoint(v0, v1, face);
-      // Bisect through v2, then the halves through their own marked edges.
-      if (marked.count(edge_key(v1, v2))) {
-        const std::uint32_t r = midpoint(v1, v2, face);
-        add(m, v1, r);
-        add(m, r, v2);
-      } else {
-        add(m, v1, v2);
-      }
-      if (marked.count(edge_key(v2, v0))) {
-        const std::uint32_t l = midpoint(v2, v0, face);
-        add(v0, m, l);
-        add(m, v2, l);
-      } else {
-        add(v0, m, v2);
-      }
+      // Bisect through v2, then each half (m, b, c) through its edge b-c if marked.
+      const auto half = [&](std::uint32_t b, std::uint32_t c) {
+        if (!marked.count(edge_key(b, c))) {
+          add(m, b, c);
+          return;
+        }
+        const std::uint32_t r = midpoint(b, c, face);
+        add(m, b, r);
+        add(m, r, c);
+      };
+      half(v1, v2);
+      half(v2, v0);
     }
     mesh.triangles = std::move(triangles);
     t.triangle_face = std::move(faces);
@@ -287,7 +280,7 @@ void orient_consistently(Mesh& mesh) {
   std::unordered_map<std::uint64_t, std::vector<std::uint32_t>> by_edge;
   for (std::uint32_t i = 0; i < mesh.triangles.size(); ++i) {
     const auto& t = mesh.triangles[i];
-    for (std::size_t e = 0; e < 3; ++e) by_edge[edge_key(t, e)].push_back(i);
+    for (std::size_t e = 0; e < 3; ++e) by_edge[side_key(t, e)].push_back(i);
   }
   const auto runs = [&](std::uint32_t tri, std::uint32_t a, std::uint32_t b) {  // +1: a -> b, -1: b -> a
     const auto& t = mesh.triangles[tri];

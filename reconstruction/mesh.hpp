@@ -25,6 +25,11 @@ void compute_normals(Mesh& mesh);
 // separately) and drops triangles that collapse. Returns each old vertex's new index.
 std::vector<std::uint32_t> weld_vertices(Mesh& mesh, float tolerance_mm);
 
+// An undirected edge between two vertices as one key: (a, b) and (b, a) alike.
+inline std::uint64_t edge_key(std::uint32_t a, std::uint32_t b) {
+  return a < b ? (static_cast<std::uint64_t>(a) << 32) | b : (static_cast<std::uint64_t>(b) << 32) | a;
+}
+
 // Vertex neighbours over the triangle edges, in compressed rows.
 struct VertexAdjacency {
   std::vector<std::uint32_t> offsets;  // vertex_count + 1

@@ -8,9 +8,7 @@
 namespace thermocell {
 namespace {
 
-using EdgeKey = std::pair<std::uint32_t, std::uint32_t>;
-
-EdgeKey edge_key(std::uint32_t a, std::uint32_t b) { return a < b ? EdgeKey{a, b} : EdgeKey{b, a}; }
+using EdgeKey = std::uint64_t;  // mesh.hpp edge_key
 
 double distance_to_segment(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const Eigen::Vector3d ab = b - a;

@@ -258,18 +258,21 @@ void LapProjector::project_point(const Eigen::Vector3d& p, Deadline, Completion<
            std::move(done));
 }
 
-void LapProjector::project_polyline(const std::vector<Eigen::Vector3d>& points, Deadline, Completion<> done) {
+void LapProjector::project_polylines(const std::vector<std::vector<Eigen::Vector3d>>& polylines, Deadline,
+                                     Completion<> done) {
   if (!may_project(done)) return;
-  if (points.size() < 2) {
-    done(error(FaultStatus::Refused, "a polyline needs at least two points"));
-    return;
+  std::vector<std::string> lines{config_.dialect.blank};
+  for (const auto& points : polylines) {
+    if (points.size() < 2) {
+      done(error(FaultStatus::Refused, "a polyline needs at least two points"));
+      return;
+    }
+    lines.push_back(projector::format_command(config_.dialect.polyline_begin, {{"n", static_cast<double>(points.size())}}));
+    for (const auto& p : points) {
+      lines.push_back(projector::format_command(config_.dialect.polyline_point, {{"x", p.x()}, {"y", p.y()}, {"z", p.z()}}));
+    }
+    lines.push_back(config_.dialect.polyline_end);
   }
-  std::vector<std::string> lines;
-  lines.push_back(projector::format_command(config_.dialect.polyline_begin, {{"n", static_cast<double>(points.size())}}));
-  for (const auto& p : points) {
-    lines.push_back(projector::format_command(config_.dialect.polyline_point, {{"x", p.x()}, {"y", p.y()}, {"z", p.z()}}));
-  }
-  lines.push_back(config_.dialect.polyline_end);
   send_all(std::move(lines), std::move(done));
 }
 

@@ -43,7 +43,8 @@ class LapProjector final : public Projector {
 
   void check_alignment(Deadline deadline, Completion<AlignmentReport> done) override;
   void project_point(const Eigen::Vector3d& point_in_part, Deadline deadline, Completion<> done) override;
-  void project_polyline(const std::vector<Eigen::Vector3d>& points_in_part, Deadline deadline, Completion<> done) override;
+  void project_polylines(const std::vector<std::vector<Eigen::Vector3d>>& polylines_in_part, Deadline deadline,
+                         Completion<> done) override;
   void blank(Deadline deadline, Completion<> done) override;
 
   ProjectorStatistics statistics() const;

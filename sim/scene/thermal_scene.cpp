@@ -554,6 +554,8 @@ std::vector<LitMark> ThermalScene::line_marks(const std::vector<LitPolyline>& li
   // A beam's radius apart, and no more than 1000 stretches a frame: the outlines of
   // a dozen defects, each a few hundred mm round.
   const double spacing = std::max(beam / 2, total / 1000);
+  // The fixed heating's mark is the beam's size; heated by power, the beam alone.
+  const double size = scene_.projector.laser_power_mw > 0 ? 0 : beam;
   std::vector<LitMark> out;
   for (const LitPolyline& line : lines) {
     for (std::size_t i = 1; i < line.points_in_part.size(); ++i) {
@@ -561,8 +563,6 @@ std::vector<LitMark> ThermalScene::line_marks(const std::vector<LitPolyline>& li
       const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / spacing)));
       const double step = (b - a).norm() / n;
       for (int k = 0; k < n; ++k) {
-        // The fixed heating's mark is the beam's size; heated by power, the beam alone.
-        const double size = scene_.projector.laser_power_mw > 0 ? 0 : beam;
         out.push_back({a + (b - a) * (static_cast<double>(k) / n), size, line.lit_at, step / total, step});
       }
     }

@@ -83,7 +83,7 @@ TEST_CASE("Projector: aligned, a point and an outline lit, blanked", "[projector
   CHECK(lit[0].point_in_part.z() == Approx(0.125));
   CHECK(lit[0].size_mm == Approx(2));
   REQUIRE(cell.call([&](auto done) {
-                  cell.projector->project_polyline({{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}}, cell.soon(), done);
+                  cell.projector->project_polylines({{{0, 0, 0}, {10, 0, 0}, {10, 10, 0}, {0, 10, 0}}}, cell.soon(), done);
                 }).ok());
   REQUIRE(cell.simulator.lit_polylines().size() == 1);
   CHECK(cell.simulator.lit_polylines()[0].points_in_part.size() == 4);

@@ -142,7 +142,8 @@ class SceneDevices {
       }
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
-    void project_polyline(const std::vector<Eigen::Vector3d>&, drivers::Deadline, drivers::Completion<> d) override {
+    void project_polylines(const std::vector<std::vector<Eigen::Vector3d>>&, drivers::Deadline,
+                           drivers::Completion<> d) override {
       later<drivers::Done>(std::move(d), drivers::Done{});
     }
     void blank(drivers::Deadline, drivers::Completion<> d) override {

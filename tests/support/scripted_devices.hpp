@@ -102,8 +102,9 @@ class ScriptedDevices {
     void project_point(const Eigen::Vector3d&, drivers::Deadline, drivers::Completion<> d) override {
       hold("project_point", answered, std::move(d));
     }
-    void project_polyline(const std::vector<Eigen::Vector3d>&, drivers::Deadline, drivers::Completion<> d) override {
-      hold("project_polyline", answered, std::move(d));
+    void project_polylines(const std::vector<std::vector<Eigen::Vector3d>>&, drivers::Deadline,
+                           drivers::Completion<> d) override {
+      hold("project_polylines", answered, std::move(d));
     }
     void blank(drivers::Deadline, drivers::Completion<> d) override { hold("blank", answered, std::move(d)); }
     Pending<drivers::Done> answered;

@@ -255,18 +255,23 @@ void refine(Tessellated& t, double spacing_mm) {
         continue;
       }
       const std::uint32_t m = midpoint(v0, v1, face);
-      // Bisect through v2, then each half (m, b, c) through its edge b-c if marked.
-      const auto half = [&](std::uint32_t b, std::uint32_t c) {
-        if (!marked.count(edge_key(b, c))) {
-          add(m, b, c);
-          return;
-        }
-        const std::uint32_t r = midpoint(b, c, face);
-        add(m, b, r);
-        add(m, r, c);
-      };
-      half(v1, v2);
-      half(v2, v0);
+      // Bisect through v2, then the halves through their own marked edges. Written
+      // out: the corners' order decides which of two equal edges the next pass
+      // halves, and so the mesh and every plan made on it.
+      if (marked.count(edge_key(v1, v2))) {
+        const std::uint32_t r = midpoint(v1, v2, face);
+        add(m, v1, r);
+        add(m, r, v2);
+      } else {
+        add(m, v1, v2);
+      }
+      if (marked.count(edge_key(v2, v0))) {
+        const std::uint32_t l = midpoint(v2, v0, face);
+        add(v0, m, l);
+        add(m, v2, l);
+      } else {
+        add(v0, m, v2);
+      }
     }
     mesh.triangles = std::move(triangles);
     t.triangle_face = std::move(faces);

@@ -137,8 +137,9 @@ void read_keys(MapReader& map, const KeyTable<S>& table, S& s) {
 // A whole file read through its table into `s` (what the loader set before, such
 // as the file's own path, is kept).
 template <class S>
-S read_file(const std::filesystem::path& file, const KeyTable<S>& table, S s = S{}) {
-  const auto source = load_yaml(file);
+S read_file(const std::filesystem::path& file, const KeyTable<S>& table, S s = S{},
+            const std::filesystem::path& relative_to = {}) {
+  const auto source = load_yaml(file, relative_to);
   MapReader top(source, source->root, "");
   read_keys(top, table, s);
   return s;

@@ -19,10 +19,10 @@ CameraIntrinsics load_thermocell_intrinsics(const fs::path& file) { return read_
 
 Rigid3d load_hand_eye(const fs::path& file) { return read_file(file, hand_eye_keys()).flange_from_cam; }
 
-PlanConfig load_plan(const fs::path& file) {
+PlanConfig load_plan(const fs::path& file, const fs::path& relative_to) {
   PlanConfig plan;
   plan.file = fs::absolute(file).lexically_normal();
-  return read_file(file, plan_keys(), std::move(plan));
+  return read_file(file, plan_keys(), std::move(plan), relative_to);
 }
 
 SceneConfig load_scene(const fs::path& file) {

@@ -16,7 +16,9 @@ namespace thermocell::config {
 
 // The cell, with every plan and the scene it names, and the calibration files.
 CellConfig load_cell(const std::filesystem::path& file);
-PlanConfig load_plan(const std::filesystem::path& file);
+// `relative_to`: the folder the plan's relative paths (mesh, overlays) are named
+// from when not its own: a job's verbatim copy of a plan, whose original's they are.
+PlanConfig load_plan(const std::filesystem::path& file, const std::filesystem::path& relative_to = {});
 SceneConfig load_scene(const std::filesystem::path& file);
 // Our camera file (format: thermocell-camera-v1), or OpenCV's FileStorage layout
 // (camera_matrix, distortion_coefficients, image_width, image_height), as written by

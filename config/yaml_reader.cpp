@@ -58,12 +58,12 @@ double read_real(const YamlSource& source, const YAML::Node& node, const std::st
   return value;
 }
 
-std::shared_ptr<const YamlSource> load_yaml(const fs::path& file) {
+std::shared_ptr<const YamlSource> load_yaml(const fs::path& file, const fs::path& relative_to) {
   std::ifstream in(file);
   if (!in) throw ConfigError(file, 0, 0, "", "cannot open the file");
   auto source = std::make_shared<YamlSource>();
   source->file = file;
-  source->dir = fs::absolute(file).parent_path();
+  source->dir = relative_to.empty() ? fs::absolute(file).parent_path() : fs::absolute(relative_to);
   try {
     source->root = YAML::Load(in);
   } catch (const YAML::Exception& e) {

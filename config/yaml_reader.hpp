@@ -29,7 +29,8 @@ struct YamlSource {
 };
 
 // Loads and parses a file; a missing file or a YAML syntax error is a ConfigError.
-std::shared_ptr<const YamlSource> load_yaml(const std::filesystem::path& file);
+// Its relative paths are named from its own folder, or from `relative_to`.
+std::shared_ptr<const YamlSource> load_yaml(const std::filesystem::path& file, const std::filesystem::path& relative_to = {});
 
 enum class PathKind { File, Directory, Any };
 

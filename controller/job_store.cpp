@@ -152,6 +152,15 @@ std::set<int> Job::completed_fields() const {
   return done;
 }
 
+fs::path Job::plan_source() const {
+  for (const auto& r : journal_.records()) {
+    if (r.value("event", "") == "created" && r.contains("plan_file") && r["plan_file"].is_string()) {
+      return r["plan_file"].get<std::string>();
+    }
+  }
+  return {};
+}
+
 std::string Job::last_event() const {
   return journal_.records().empty() ? "" : journal_.records().back().value("event", "");
 }

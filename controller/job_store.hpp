@@ -75,6 +75,9 @@ class Job {
   std::set<int> completed_fields() const;
   // The last record's event ("created", "field_complete", "aborted", "complete", ...).
   std::string last_event() const;
+  // The plan file the job was created from (its "created" record); plan.yaml is
+  // its verbatim copy, whose relative paths are named from this file's folder.
+  std::filesystem::path plan_source() const;
   bool finished() const { return last_event() == "complete"; }
 
  private:

@@ -37,6 +37,7 @@ TEST_CASE("Job store: a job's folder, plan copy and journal, completed fields su
   Job job = store.create(kPlan, "demo panel", {1, 2, 3, 4}, clock.now(), 1797163200);
   CHECK(job.id() == "20261213T120000Z-demo_panel");
   CHECK(read_file(job.dir() / "plan.yaml") == read_file(kPlan));
+  CHECK(job.plan_source() == kPlan);  // the copy's relative paths are named from there
   REQUIRE(job.records().size() == 1);
   CHECK(job.records()[0]["event"] == "created");
   CHECK(job.records()[0]["fields"].size() == 4);

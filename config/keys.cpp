@@ -662,6 +662,27 @@ const KeyTable<PlanConfig>& plan_keys() {
           }}}));
     t.push_back(integer("frames_per_reference_point", &P::frames_per_reference_point, 1, 100,
                         "frames averaged per laser spot"));
+    t.push_back(custom<P>(
+        "overlays",
+        {{}, "none", "a list of `.json` or `.csv` files",
+         "CAD lines and points in part coordinates (edges, weld points), laid over the 3D model in model.glb "
+         "(reconstruction/overlay.hpp gives the formats)"},
+        [](MapReader& map, std::string_view leaf, P& p) {
+          if (!map.has(leaf)) return;
+          const SequenceReader files = map.sequence(leaf);
+          for (std::size_t j = 0; j < files.size(); ++j) {
+            try {
+              p.overlays.push_back(load_overlay(files.path(j, PathKind::File)));
+            } catch (const std::runtime_error& e) {
+              files.fail_at(j, e.what());
+            }
+          }
+        },
+        [](const P& p) {
+          YAML::Node node(YAML::NodeType::Sequence);
+          for (const Overlay& o : p.overlays) node.push_back(o.file.generic_string());
+          return node;
+        }));
     t.push_back(list<P, FieldPlan>("fields", &P::fields, &field_keys, 1, "the fields, measured in `field_order`",
                                    {{"id",
                                      [](const P&, std::span<const FieldPlan> before, const FieldPlan& field) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "reconstruction/cad_import.hpp"
+#include "reconstruction/overlay.hpp"
 #include "reconstruction/pose_selection.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -80,6 +81,8 @@ struct PlanConfig {
   std::vector<LockInStep> lockin;
   int frames_per_reference_point = 4;  // averaged for spot detection
   std::vector<FieldPlan> fields;
+  // CAD data laid over the model (reconstruction/overlay.hpp), read when the plan is.
+  std::vector<Overlay> overlays;
 };
 
 std::string_view to_string(FieldOrder order);

@@ -15,13 +15,17 @@ void emit_kuka(YAML::Emitter& out, const Rigid3d& pose) {
       << round_to(k.a_deg, 1e-4) << round_to(k.b_deg, 1e-4) << round_to(k.c_deg, 1e-4) << YAML::EndSeq;
 }
 
+// Relative to the plan, as the loader resolves it, so that the plan and its files move together.
+std::string path_from(const fs::path& plan_dir, const fs::path& file) {
+  const fs::path absolute = fs::absolute(file).lexically_normal();
+  const fs::path relative = absolute.lexically_relative(fs::absolute(plan_dir).lexically_normal());
+  return (relative.empty() ? absolute : relative).generic_string();
+}
+
 void emit_part(YAML::Emitter& out, const PartConfig& part, const fs::path& plan_dir) {
   out << YAML::Flow << YAML::BeginMap;
   if (part.kind == PartConfig::Kind::MeshFile) {
-    // Relative to the plan, as the loader resolves it, so plan and mesh move together.
-    const fs::path mesh = fs::absolute(part.mesh_file).lexically_normal();
-    const fs::path relative = mesh.lexically_relative(fs::absolute(plan_dir).lexically_normal());
-    out << YAML::Key << "mesh" << YAML::Value << (relative.empty() ? mesh : relative).generic_string();
+    out << YAML::Key << "mesh" << YAML::Value << path_from(plan_dir, part.mesh_file);
     if (is_cad_file(part.mesh_file)) {
       out << YAML::Key << "tessellation" << YAML::Value << YAML::BeginMap << YAML::Key << "chordal_tolerance_mm"
           << YAML::Value << part.tessellation.chordal_tolerance_mm << YAML::Key << "vertex_spacing_mm" << YAML::Value
@@ -48,7 +52,8 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
   out << YAML::Key << "name" << YAML::Value << plan.name;
   if (!comment.empty()) out << YAML::Key << "comment" << YAML::Value << YAML::Literal << comment;
   out << YAML::Key << "part" << YAML::Value;
-  emit_part(out, plan.part, file.parent_path().empty() ? fs::path(".") : file.parent_path());
+  const fs::path plan_dir = file.parent_path().empty() ? fs::path(".") : file.parent_path();
+  emit_part(out, plan.part, plan_dir);
   out << YAML::Key << "material" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value
       << plan.material << YAML::Key << "diffusivity_mm2_s" << YAML::Value << plan.diffusivity_mm2_s << YAML::Key
       << "conductivity_w_mk" << YAML::Value << plan.conductivity_w_mk << YAML::Key << "thickness_mm" << YAML::Value
@@ -74,6 +79,11 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
   }
   out << YAML::EndSeq;
   out << YAML::Key << "frames_per_reference_point" << YAML::Value << plan.frames_per_reference_point;
+  if (!plan.overlays.empty()) {
+    out << YAML::Key << "overlays" << YAML::Value << YAML::BeginSeq;
+    for (const Overlay& o : plan.overlays) out << path_from(plan_dir, o.file);
+    out << YAML::EndSeq;
+  }
 
   out << YAML::Key << "fields" << YAML::Value << YAML::BeginSeq;
   for (const FieldPlan& f : plan.fields) {

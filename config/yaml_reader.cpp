@@ -169,17 +169,28 @@ std::string MapReader::text_or(std::string_view key, std::string fallback) {
   return has(key) ? text(key) : std::move(fallback);
 }
 
-fs::path MapReader::path(std::string_view key, PathKind must_exist) {
-  const fs::path given = text(key);
-  const fs::path resolved = (given.is_absolute() ? given : source_->dir / given).lexically_normal();
+namespace {
+
+// `given` against the folder of the file it is written in; the problem when it is
+// not what `must_exist` asks for.
+std::pair<fs::path, std::string> resolve_path(const YamlSource& source, const fs::path& given, PathKind must_exist) {
+  const fs::path resolved = (given.is_absolute() ? given : source.dir / given).lexically_normal();
   std::error_code ec;
   const auto status = fs::status(resolved, ec);
   if (must_exist == PathKind::File && !fs::is_regular_file(status)) {
-    fail(key, "expected an existing file, but '" + resolved.string() + "' is not one");
+    return {resolved, "expected an existing file, but '" + resolved.string() + "' is not one"};
   }
   if (must_exist == PathKind::Directory && !fs::is_directory(status)) {
-    fail(key, "expected an existing folder, but '" + resolved.string() + "' is not one");
+    return {resolved, "expected an existing folder, but '" + resolved.string() + "' is not one"};
   }
+  return {resolved, ""};
+}
+
+}  // namespace
+
+fs::path MapReader::path(std::string_view key, PathKind must_exist) {
+  const auto [resolved, problem] = resolve_path(*source_, text(key), must_exist);
+  if (!problem.empty()) fail(key, problem);
   return resolved;
 }
 
@@ -277,6 +288,12 @@ std::string SequenceReader::text(std::size_t i) const {
 
 Eigen::Vector3d SequenceReader::point3(std::size_t i) const {
   return read_point3(*source_, node_[i], element_path(i));
+}
+
+fs::path SequenceReader::path(std::size_t i, PathKind must_exist) const {
+  const auto [resolved, problem] = resolve_path(*source_, text(i), must_exist);
+  if (!problem.empty()) fail_at(i, problem);
+  return resolved;
 }
 
 void SequenceReader::fail_here(const std::string& problem) const {

@@ -105,6 +105,8 @@ class SequenceReader {
   double real(std::size_t i, double lo, double hi) const;
   std::string text(std::size_t i) const;
   Eigen::Vector3d point3(std::size_t i) const;
+  // As MapReader::path: relative to this file's folder, absolute.
+  std::filesystem::path path(std::size_t i, PathKind must_exist) const;
   [[noreturn]] void fail_here(const std::string& problem) const;
   [[noreturn]] void fail_at(std::size_t i, const std::string& problem) const;
   const std::string& key_path() const { return key_path_; }

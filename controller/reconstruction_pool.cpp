@@ -222,7 +222,7 @@ void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done)
                                        &summary.layer_threshold_rad);
       summary.coverage = part.model.coverage(areas);
       try {
-        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers);
+        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays);
         summary.files = files.layers;
         summary.files.push_back(files.vrml);
         summary.files.push_back(files.glb);

@@ -21,6 +21,7 @@ add_library(thermocell_reconstruction STATIC
   projection.cpp
   texture.cpp
   outline.cpp
+  overlay.cpp
   model_export.cpp
   field_io.cpp
   tiff_header.cpp

@@ -436,7 +436,7 @@ void write_vrml(const fs::path& file, const Mesh& mesh, const std::vector<Export
   });
 }
 
-void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers) {
+void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers, const std::vector<Overlay>& overlays) {
   // glTF 2.0 specification, "GLB File Format Specification": a 12-byte header, a
   // JSON chunk padded with spaces and a BIN chunk padded with zeros, each to 4 bytes.
   std::string bin;
@@ -486,6 +486,47 @@ void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportL
                              {"extras", {{"scalar", layer.scalar_name}, {"legend_min", layer.colors.min},
                                          {"legend_max", layer.colors.max}, {"colormap", layer.colors.name}}}});
     gltf["scenes"][0]["nodes"].push_back(l);
+  }
+  // Overlays: positions as floats with their bounds (glTF requires them for
+  // POSITION), drawn in magenta, which no phase colour map uses.
+  const auto positions = [&](const std::vector<Eigen::Vector3f>& points) {
+    Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
+    for (const auto& p : points) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    const std::size_t offset = append(points.data(), points.size() * 12);
+    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", offset}, {"byteLength", points.size() * 12}, {"target", 34962}});
+    gltf["accessors"].push_back({{"bufferView", gltf["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", points.size()},
+                                 {"type", "VEC3"}, {"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}});
+    return gltf["accessors"].size() - 1;
+  };
+  if (!overlays.empty()) {
+    gltf["materials"].push_back({{"name", "cad overlay"}, {"pbrMetallicRoughness", {{"baseColorFactor", {1.0, 0.0, 1.0, 1.0}}}}});
+  }
+  for (const Overlay& o : overlays) {
+    nlohmann::json primitives = nlohmann::json::array();
+    nlohmann::json line_names = nlohmann::json::array(), point_names = nlohmann::json::array();
+    std::vector<Eigen::Vector3f> segments;  // LINES: each segment's two ends
+    for (const OverlayPolyline& l : o.polylines) {
+      for (std::size_t i = 1; i < l.points.size(); ++i) {
+        segments.push_back(l.points[i - 1].cast<float>());
+        segments.push_back(l.points[i].cast<float>());
+      }
+      line_names.push_back(l.name);
+    }
+    if (!segments.empty()) primitives.push_back({{"attributes", {{"POSITION", positions(segments)}}}, {"material", 0}, {"mode", 1}});
+    std::vector<Eigen::Vector3f> points;
+    for (const OverlayPoint& p : o.points) {
+      points.push_back(p.at.cast<float>());
+      point_names.push_back(p.name);
+    }
+    if (!points.empty()) primitives.push_back({{"attributes", {{"POSITION", positions(points)}}}, {"material", 0}, {"mode", 0}});
+    const std::size_t node = gltf["nodes"].size();
+    gltf["meshes"].push_back({{"name", "overlay: " + o.name}, {"primitives", std::move(primitives)}});
+    gltf["nodes"].push_back({{"name", "overlay: " + o.name}, {"mesh", gltf["meshes"].size() - 1},
+                             {"extras", {{"overlay", o.file.filename().string()}, {"polylines", line_names}, {"points", point_names}}}});
+    gltf["scenes"][0]["nodes"].push_back(node);
   }
   gltf["buffers"] = {{{"byteLength", bin.size()}}};
   std::string json = gltf.dump();

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "reconstruction/mesh.hpp"
+#include "reconstruction/overlay.hpp"
 
 // Mesh files: STL (binary and ASCII, welded on load), PLY (ASCII and binary
 // little-endian, per-vertex properties), and the exports that CAD and viewers
@@ -50,6 +51,9 @@ void write_ply(const std::filesystem::path& file, const Mesh& mesh, const std::v
                const std::map<std::string, std::vector<float>>& scalars, const std::vector<Rgb>& colors,
                const std::vector<std::string>& comments);
 void write_vrml(const std::filesystem::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers);
-void write_glb(const std::filesystem::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers);
+// CAD overlays (overlay.hpp) go in as one node each, named "overlay: NAME": its
+// polylines as a LINES primitive, its points as a POINTS primitive, in one colour.
+void write_glb(const std::filesystem::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers,
+               const std::vector<Overlay>& overlays = {});
 
 }  // namespace thermocell

@@ -41,7 +41,7 @@ std::string layer_name(const TomographyLayer& layer) {
 }  // namespace
 
 ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedModel& model,
-                       const std::vector<TomographyLayer>& layers) {
+                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays) {
   fs::create_directories(dir);
   ModelFiles files;
   std::vector<ExportLayer> exports;
@@ -68,7 +68,7 @@ ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedMode
   files.vrml = dir / "model.wrl";
   write_vrml(files.vrml, mesh, exports);
   files.glb = dir / "model.glb";
-  write_glb(files.glb, mesh, exports);
+  write_glb(files.glb, mesh, exports, overlays);
 
   std::vector<float> seen(mesh.vertices.size());
   std::vector<Rgb> colors(mesh.vertices.size());

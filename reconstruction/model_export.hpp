@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "reconstruction/mesh.hpp"
+#include "reconstruction/overlay.hpp"
 #include "reconstruction/texture.hpp"
 
 namespace thermocell {
@@ -21,7 +22,8 @@ struct ModelFiles {
 // all layers in model.wrl and model.glb, and coverage.ply (fields_seen per vertex,
 // unseen vertices red). Colour ranges are the 2nd-98th percentile of each layer's
 // phase, written into each file as its legend.
+// The plan's CAD overlays go into model.glb (write_glb).
 ModelFiles write_model(const std::filesystem::path& dir, const Mesh& mesh, const TexturedModel& model,
-                       const std::vector<TomographyLayer>& layers);
+                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays = {});
 
 }  // namespace thermocell

@@ -72,7 +72,7 @@ std::string plan_yaml(const std::string& pose_method) {
     << "pose_method: " << pose_method << "\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
     << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
     << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 2, frame_rate_hz: 1}\n"
-    << "frames_per_reference_point: 4\nfields:\n";
+    << "frames_per_reference_point: 4\noverlays: [welds.csv]\nfields:\n";
   int id = 1;
   for (const double x : {-50.0, 50.0}) {
     s << "  - id: " << id++ << "\n    base_from_cam: [" << x << ", 0, 550, 0, 0, 180]\n    reference_points_mm:\n";
@@ -189,6 +189,7 @@ class Daemon {
   Daemon(const thermocell::test::TempDir& dir, const DaemonOptions& options)
       : socket_((dir.path() / "ctl.sock").string()) {
     for (const char* method : {"pnp", "robot", "hybrid"}) dir.write(std::string("plan-") + method + ".yaml", plan_yaml(method));
+    dir.write("welds.csv", "kind,name,x,y,z\npoint,weld 1,-60,20,0\nline,stringer,-150,60,0\nline,stringer,150,60,0\n");
     scene_ = dir.write("scene.yaml", scene_yaml() + options.scene_extra);
     std::string cell = cell_yaml(dir.path());
     if (options.external_lamps) {
@@ -499,6 +500,10 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
     INFO(f);
     CHECK(fs::exists(job_dir / f));
   }
+  // The plan's CAD overlay is in the model (its glTF JSON names it).
+  std::ifstream glb(job_dir / "model/model.glb", std::ios::binary);
+  const std::string model((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
+  CHECK_THAT(model, Catch::Contains("\"overlay: welds\"") && Catch::Contains("\"stringer\""));
   // The PLC sees the result, and has nothing to resume.
   CHECK(daemon.status()["defects"] == 2);
   const auto resume = plc("resume", 1);

@@ -163,6 +163,33 @@ TEST_CASE("A saved plan loads back as it was, a mesh file named relative to the 
   CHECK(load_plan(dir.path() / "plans/mesh-plan.yaml").part.mesh_file == mesh.lexically_normal());
 }
 
+TEST_CASE("A plan's CAD overlays: read with the plan, saved relative to it, a bad one refused naming both files", "[config]") {
+  thermocell::test::TempDir dir;
+  dir.write("overlays/welds.csv", "point,weld 1,10,20,0\npoint,weld 2,30,20,0\n");
+  std::string text = read_text(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  text += "overlays: [overlays/welds.csv]\n";
+  const fs::path file = dir.write("plan.yaml", text);
+  const PlanConfig plan = load_plan(file);
+  REQUIRE(plan.overlays.size() == 1);
+  CHECK(plan.overlays[0].points.size() == 2);
+  CHECK(plan.overlays[0].file == (dir.path() / "overlays/welds.csv").lexically_normal());
+  fs::create_directories(dir.path() / "saved");
+  save_plan(dir.path() / "saved/plan.yaml", plan, "");
+  CHECK_THAT(read_text(dir.path() / "saved/plan.yaml"), Catch::Contains("../overlays/welds.csv"));
+  const PlanConfig back = load_plan(dir.path() / "saved/plan.yaml");
+  REQUIRE(back.overlays.size() == 1);
+  CHECK(back.overlays[0].points[1].at == Eigen::Vector3d(30, 20, 0));
+
+  dir.write("overlays/welds.csv", "point,weld 1,10,20\n");
+  try {
+    load_plan(file);
+    FAIL("a bad overlay was accepted");
+  } catch (const ConfigError& e) {
+    CHECK_THAT(std::string(e.what()), Catch::Contains("plan.yaml:") && Catch::Contains("overlays[0]") &&
+                                          Catch::Contains("welds.csv: line 1: expected kind,name,x,y,z"));
+  }
+}
+
 TEST_CASE("The example hardware cell loads", "[config]") {
   const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/kuka-cell.example.yaml");
   CHECK_FALSE(cell.any_simulated());

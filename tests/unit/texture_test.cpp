@@ -1,6 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <random>
 
@@ -393,6 +396,64 @@ TEST_CASE("The model exports open in an independent reader", "[texture][export]"
   CHECK(shapes == 2);
   CHECK(closed == 2 * plate.triangles.size());
   CHECK_THAT(wrl, Catch::Contains("colorPerVertex TRUE"));
+}
+
+TEST_CASE("CAD overlays go into model.glb as a node of lines and points", "[texture][export]") {
+  const Mesh plate = make_flat_plate(120, 80, 4);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  TexturedModel model(plate, {0.4}, StitchPolicy::BestView);
+  const auto ramp = [](const Eigen::Vector3d& p) { return static_cast<float>(0.01 * p.x()); };
+  const FieldData field = field_of(1, test::camera_above({0, 0, 0}, 550), test::hit_plate, ramp, ramp, 0.4);
+  model.add_field(field, projector.visible_vertices(field.camera));
+  Overlay overlay;
+  overlay.file = "frames.json";
+  overlay.name = "frames";
+  overlay.polylines = {{"frame 1", {{-50, -30, 0}, {-50, 30, 0}, {-40, 30, 0}}}, {"frame 2", {{50, -30, 0}, {50, 30, 0}}}};
+  overlay.points = {{"weld 1", {0, 10, 0}}};
+  test::TempDir dir;
+  const ModelFiles files = write_model(dir.path(), plate, model, build_tomography(plate, model, 0.4), {overlay});
+  // Read back from the GLB itself: the JSON chunk, and the positions in the BIN chunk.
+  std::ifstream in(files.glb, std::ios::binary);
+  const std::string glb((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto u32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    std::memcpy(&v, glb.data() + at, 4);
+    return v;
+  };
+  REQUIRE(glb.size() > 20);
+  const std::uint32_t json_length = u32(12);
+  const nlohmann::json gltf = nlohmann::json::parse(glb.substr(20, json_length));
+  const std::size_t bin = 20 + json_length + 8;
+  const auto node = std::find_if(gltf["nodes"].begin(), gltf["nodes"].end(), [](const auto& n) { return n["name"] == "overlay: frames"; });
+  REQUIRE(node != gltf["nodes"].end());
+  CHECK((*node)["extras"]["points"] == nlohmann::json::array({"weld 1"}));
+  const nlohmann::json& primitives = gltf["meshes"][(*node)["mesh"].get<std::size_t>()]["primitives"];
+  REQUIRE(primitives.size() == 2);
+  const auto positions = [&](const nlohmann::json& primitive) {
+    const nlohmann::json& accessor = gltf["accessors"][primitive["attributes"]["POSITION"].get<std::size_t>()];
+    const nlohmann::json& view = gltf["bufferViews"][accessor["bufferView"].get<std::size_t>()];
+    std::vector<float> xyz(3 * accessor["count"].get<std::size_t>());
+    std::memcpy(xyz.data(), glb.data() + bin + view["byteOffset"].get<std::size_t>(), xyz.size() * 4);
+    std::vector<Eigen::Vector3f> out;
+    for (std::size_t i = 0; i < xyz.size(); i += 3) out.emplace_back(xyz[i], xyz[i + 1], xyz[i + 2]);
+    return out;
+  };
+  CHECK(primitives[0]["mode"] == 1);  // LINES: three segments, each end written
+  const auto segments = positions(primitives[0]);
+  REQUIRE(segments.size() == 6);
+  CHECK(segments[1] == Eigen::Vector3f(-50, 30, 0));
+  CHECK(segments[2] == Eigen::Vector3f(-50, 30, 0));
+  CHECK(segments[5] == Eigen::Vector3f(50, 30, 0));
+  CHECK(primitives[1]["mode"] == 0);  // POINTS
+  const auto points = positions(primitives[1]);
+  REQUIRE(points.size() == 1);
+  CHECK(points[0] == Eigen::Vector3f(0, 10, 0));
+  // And an independent reader imports the file with the overlay in it.
+  const std::string info = assimp_info(files.glb);
+  INFO(info);
+  CHECK_THAT(info, Catch::Contains("Meshes:"));
+  CHECK_THAT(info, Catch::Contains("Lines") || Catch::Contains("lines"));
 }
 
 TEST_CASE("Distance to the mesh boundary: zero on the rim, along the surface inside, none beyond the limit", "[texture]") {

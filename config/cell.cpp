@@ -1,6 +1,6 @@
 #include "config/cell.hpp"
 
-#include <array>
+#include <vector>
 
 namespace thermocell::config {
 
@@ -12,11 +12,25 @@ std::string Endpoint::to_string() const {
 
 namespace {
 
-std::array<DeviceMode, 5> device_modes(const CellConfig& cell) {
-  return {cell.robot.mode, cell.lamps.mode, cell.projector.mode, cell.camera.mode, cell.plc.mode};
+std::vector<DeviceMode> device_modes(const CellConfig& cell) {
+  std::vector<DeviceMode> modes{cell.robot.mode, cell.lamps.mode, cell.camera.mode, cell.plc.mode};
+  for (const ProjectorConfig& p : cell.projectors) modes.push_back(p.mode);
+  return modes;
 }
 
 }  // namespace
+
+ProjectorSite ProjectorConfig::site() const {
+  ProjectorSite s;
+  s.name = name;
+  s.position_mm = position_mm;
+  s.axis = (aim_mm - position_mm).normalized();
+  s.field_of_view_deg = field_of_view_deg;
+  s.min_range_mm = min_range_mm;
+  s.max_range_mm = max_range_mm;
+  s.min_incidence_deg = min_incidence_deg;
+  return s;
+}
 
 bool CellConfig::any_simulated() const {
   for (DeviceMode m : device_modes(*this)) {

@@ -15,6 +15,7 @@
 #include "protocols/lamp_registers.hpp"
 #include "protocols/projector_dialect.hpp"
 #include "reconstruction/camera.hpp"
+#include "reconstruction/projector_reach.hpp"
 #include "reconstruction/rigid.hpp"
 
 namespace thermocell::config {
@@ -79,6 +80,7 @@ struct LampsConfig {
 
 struct ProjectorConfig {
   enum class Mark { Circle, Cross };
+  std::string name = "projector";  // unique in the cell; plans name it per reference point
   DeviceMode mode = DeviceMode::Simulated;
   Endpoint endpoint;
   int timeout_ms = 2000;
@@ -87,6 +89,15 @@ struct ProjectorConfig {
   double mark_size_mm = 2;
   std::filesystem::path dialect_file;
   projector::Dialect dialect;  // command templates and reply patterns (config/projectors/)
+  // Where it stands and what it reaches, in part coordinates (the pose its alignment
+  // to the jig gives, reconstruction/projector_reach.hpp).
+  Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d aim_mm = Eigen::Vector3d::Zero();  // a point on its optical axis
+  double field_of_view_deg = 60;
+  double min_range_mm = 500;
+  double max_range_mm = 10000;
+  double min_incidence_deg = 15;
+  ProjectorSite site() const;
 };
 
 struct CameraConfig {
@@ -153,7 +164,7 @@ struct CellConfig {
   std::string name;
   RobotLinkConfig robot;
   LampsConfig lamps;
-  ProjectorConfig projector;
+  std::vector<ProjectorConfig> projectors;  // at least one
   CameraConfig camera;
   PlcConfig plc;
   CalibrationConfig calibration;

@@ -273,6 +273,22 @@ Key<S> kuka_frame(std::string key, Rigid3d S::*member, std::string meaning, Need
   return k;
 }
 
+// A point [x, y, z] in part coordinates (mm).
+template <class S>
+Key<S> point_key(std::string key, Eigen::Vector3d S::*member, std::string meaning, Need need = Need::Required) {
+  Key<S> k;
+  k.key = std::move(key);
+  k.required = need == Need::Required;
+  const Eigen::Vector3d d = S{}.*member;
+  k.doc = {{}, need == Need::Required ? "required" : fmt::format("[{}, {}, {}]", d.x(), d.y(), d.z()), "a point",
+           std::move(meaning)};
+  k.read = [member, need](MapReader& map, std::string_view leaf, S& s) {
+    if (need == Need::Required || map.has(leaf)) s.*member = map.point3(leaf);
+  };
+  k.print = [member](const S& s) { return yaml_point(s.*member); };
+  return k;
+}
+
 // A key read and printed by hand, for values with rules of their own.
 template <class S>
 Key<S> custom(std::string key, KeyDoc doc, std::function<void(MapReader&, std::string_view, S&)> read,

@@ -204,6 +204,8 @@ const KeyTable<ProjectorConfig>& projector_keys() {
   using P = ProjectorConfig;
   static const KeyTable<P> table = [] {
     KeyTable<P> t;
+    t.push_back(text("name", &P::name, "unique in the cell; a plan names it for each reference point", Need::Optional)
+                    .must([](const P& p) { return p.name.empty() ? "must not be empty" : ok(); }));
     t.push_back(mode_key<P>());
     add_endpoint(t, "", &P::endpoint, "projector TCP API");
     t.push_back(integer("timeout_ms", &P::timeout_ms, 10, kMaxTimeoutMs, "per command"));
@@ -220,6 +222,18 @@ const KeyTable<ProjectorConfig>& projector_keys() {
           p.dialect = load_projector_dialect(p.dialect_file);
         },
         [](const P& p) { return YAML::Node(p.dialect_file.string()); }, Need::Required));
+    // Its reach (reconstruction/projector_reach.hpp): checked for every reference
+    // point of every plan when the daemon starts and by --check-config.
+    t.push_back(point_key<P>("position_mm", &P::position_mm, "the beams' origin (its galvo mirrors) in part coordinates"));
+    t.push_back(point_key<P>("aim_mm", &P::aim_mm, "a point of its optical axis, in part coordinates")
+                    .must([](const P& p) { return (p.aim_mm - p.position_mm).norm() < 1 ? "must differ from position_mm" : ok(); }));
+    t.push_back(real("field_of_view_deg", &P::field_of_view_deg, 1, 170,
+                     "full cone angle about the axis (a square field's inscribed circle)"));
+    t.push_back(real("min_range_mm", &P::min_range_mm, 0, 1e5, "nearest distance it focuses at"));
+    t.push_back(real("max_range_mm", &P::max_range_mm, 1, 1e5, "farthest")
+                    .must([](const P& p) { return p.max_range_mm <= p.min_range_mm ? "must exceed min_range_mm" : ok(); }));
+    t.push_back(real("min_incidence_deg", &P::min_incidence_deg, 0, 89,
+                     "least angle between beam and surface (90: square on); a grazing mark is an ellipse"));
     return t;
   }();
   return table;
@@ -402,7 +416,13 @@ const KeyTable<CellConfig>& cell_keys() {
     t.push_back(text("name", &C::name, "cell name, in logs and job records"));
     t.push_back(section("devices.robot", &C::robot, &robot_keys));
     t.push_back(section("devices.lamps", &C::lamps, &lamps_keys));
-    t.push_back(section("devices.projector", &C::projector, &projector_keys));
+    t.push_back(list<C, ProjectorConfig>(
+        "devices.projectors", &C::projectors, &projector_keys, 1,
+        "the laser projectors; each reference point and outline goes to one that reaches it",
+        {{"name", [](const C&, std::span<const ProjectorConfig> before, const ProjectorConfig& p) {
+            const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& q) { return q.name == p.name; });
+            return twice ? "projector name '" + p.name + "' appears twice" : ok();
+          }}}));
     t.push_back(section("devices.camera", &C::camera, &camera_keys));
     t.push_back(section("devices.plc", &C::plc, &plc_keys));
     t.push_back(section("calibration", &C::calibration, &calibration_keys));
@@ -627,6 +647,24 @@ const KeyTable<FieldPlan>& field_keys() {
             YAML::Node node(YAML::NodeType::Sequence);
             for (const auto& p : f.reference_points_in_part) node.push_back(yaml_point(p));
             return node;
+          }),
+      custom<F>(
+          "reference_projectors",
+          {{}, "none", "a list of projector names",
+           "per reference point, in order, the cell projector that draws it; none: the cell's only projector"},
+          [](MapReader& map, std::string_view leaf, F& f) {
+            if (!map.has(leaf)) return;
+            const SequenceReader names = map.sequence(leaf);
+            if (names.size() != f.reference_points_in_part.size()) {
+              names.fail_here(fmt::format("names {} projectors for {} reference points", names.size(),
+                                          f.reference_points_in_part.size()));
+            }
+            for (std::size_t j = 0; j < names.size(); ++j) f.reference_projectors.push_back(names.text(j));
+          },
+          [](const F& f) {
+            YAML::Node node(YAML::NodeType::Sequence);
+            for (const auto& name : f.reference_projectors) node.push_back(name);
+            return node;
           })};
   return table;
 }
@@ -847,12 +885,9 @@ const KeyTable<SceneProjector>& scene_projector_keys() {
       real("spot_delta_k", &P::spot_delta_k, 0.01, 100, "heating of a lit mark's centre when laser_power_mw is 0"),
       boolean("pose_error", &P::pose_error, "the true pose is off by a rigid error of the alignment residual's size"),
       real("pointing_jitter_mm", &P::pointing_jitter_mm, 0, 10, "per point, across the beam (sigma)"),
-      custom<P>(
-          "position_mm", {{}, "[0, 0, 3000]", "a point", "the beams' origin in part coordinates"},
-          [](MapReader& map, std::string_view leaf, P& p) {
-            if (map.has(leaf)) p.position_in_part = map.point3(leaf);
-          },
-          [](const P& p) { return yaml_point(p.position_in_part); }),
+      point_key("position_mm", &P::position_in_part,
+                "the beams' origin in part coordinates, for a scene alone (a cell's projectors stand where it says)",
+                Need::Optional),
       real("laser_power_mw", &P::laser_power_mw, 0, 1000, "laser power in a spot, absorbed as the emissivity; 0: spot_delta_k"),
       real("beam_diameter_mm", &P::beam_diameter_mm, 0.05, 20, "1/e^2, square to the beam")};
   return table;

@@ -37,4 +37,16 @@ CellConfig load_cell(const fs::path& file) {
   return read_file(file, cell_keys(), std::move(cell));
 }
 
+std::vector<ProjectorConfig> load_cell_projectors(const fs::path& file) {
+  const auto source = load_yaml(file);
+  MapReader top(source, source->root, "");
+  MapReader devices = top.map("devices");
+  CellConfig cell;
+  cell.file = fs::absolute(file).lexically_normal();
+  for (const Key<CellConfig>& k : cell_keys()) {
+    if (k.key == "devices.projectors") k.read(devices, "projectors", cell);
+  }
+  return cell.projectors;
+}
+
 }  // namespace thermocell::config

@@ -18,6 +18,9 @@ namespace thermocell::config {
 CellConfig load_cell(const std::filesystem::path& file);
 // `relative_to`: the folder the plan's relative paths (mesh, overlays) are named
 // from when not its own: a job's verbatim copy of a plan, whose original's they are.
+// Only a cell's `devices.projectors`, as load_cell() reads them, for thermocell-plan
+// (the cell's other keys and its plans, the one being written among them, are not read).
+std::vector<ProjectorConfig> load_cell_projectors(const std::filesystem::path& file);
 PlanConfig load_plan(const std::filesystem::path& file, const std::filesystem::path& relative_to = {});
 SceneConfig load_scene(const std::filesystem::path& file);
 // Our camera file (format: thermocell-camera-v1), or OpenCV's FileStorage layout

@@ -60,6 +60,9 @@ struct FieldPlan {
   // turns it into a flange target with the calibrated flange_from_cam.
   Rigid3d base_from_cam;
   std::vector<Eigen::Vector3d> reference_points_in_part;  // projected by the laser for PnP
+  // The cell projector that draws each point (thermocell-plan --cell assigns them);
+  // empty: the cell's only projector.
+  std::vector<std::string> reference_projectors;
 };
 
 using thermocell::PoseMethod;  // reconstruction/pose_selection.hpp

@@ -98,6 +98,11 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
       }
       out << YAML::EndSeq;
     }
+    if (!f.reference_projectors.empty()) {
+      out << YAML::Key << "reference_projectors" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (const std::string& name : f.reference_projectors) out << name;
+      out << YAML::EndSeq;
+    }
     out << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;

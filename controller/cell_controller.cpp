@@ -12,6 +12,7 @@
 #include "config/load.hpp"
 #include "core/logging.hpp"
 #include "config/part_mesh.hpp"
+#include "config/reach_check.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;
@@ -258,7 +259,7 @@ CellController::Answer CellController::project(const json& request) {
   if (now != PackMlState::Idle && now != PackMlState::Complete) {
     return refused("project is allowed in Idle or Complete (now " + std::string(to_string(now)) + ")");
   }
-  drivers::Projector& projector = runtime_.devices().projector;
+  drivers::ProjectorBank& projector = runtime_.projectors();
   if (request.value("off", false)) {
     projection_ = {{"state", "blanking"}};
     projector.blank(clock_.now() + std::chrono::seconds(10), [this](drivers::Result<> r) {
@@ -277,26 +278,43 @@ CellController::Answer CellController::project(const json& request) {
   if (report.is_discarded() || !report.contains("defects") || !report["defects"].is_array()) {
     return refused((job.dir() / "report.json").string() + " is not a report with a defect list");
   }
-  std::vector<std::vector<Eigen::Vector3d>> outlines;
+  std::vector<drivers::ProjectorBank::Figure> outlines;
   json ids = json::array();
+  const bool several = projector.members().size() > 1;
   for (const json& d : report["defects"]) {
-    if (one && d.value("id", -1) != request["defect"].get<int>()) continue;
+    const int defect = d.value("id", -1);
+    if (one && defect != request["defect"].get<int>()) continue;
     if (!d.contains("outline_mm") || !d["outline_mm"].is_array() || d["outline_mm"].size() < 3) {
-      if (one) return refused("defect " + std::to_string(d.value("id", -1)) + " of job " + id + " has no outline in its report");
+      if (one) return refused("defect " + std::to_string(defect) + " of job " + id + " has no outline in its report");
       continue;
     }
-    std::vector<Eigen::Vector3d> points;
-    for (const json& p : d["outline_mm"]) points.emplace_back(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
-    points.push_back(points.front());  // the dialect's polyline is open: closed by its first point
-    outlines.push_back(std::move(points));
-    ids.push_back(d.value("id", -1));
+    drivers::ProjectorBank::Figure figure;
+    // Which projector reaches the whole outline the reconstruction found on the
+    // part's mesh (report.json outline_projector); a cell of one draws with it.
+    if (several) {
+      const json reach = d.value("outline_projector", json());
+      if (!reach.is_object() || !reach.contains("projector")) {
+        return refused("defect " + std::to_string(defect) + " of job " + id +
+                       ": its report does not say which projector reaches its outline");
+      }
+      if (!reach["projector"].is_string()) {
+        return refused("defect " + std::to_string(defect) + " of job " + id + ": " + reach.value("problem", std::string()));
+      }
+      figure.projector = reach["projector"].get<std::string>();
+    }
+    for (const json& p : d["outline_mm"]) {
+      figure.points_in_part.emplace_back(p.at(0).get<double>(), p.at(1).get<double>(), p.at(2).get<double>());
+    }
+    figure.points_in_part.push_back(figure.points_in_part.front());  // the dialect's polyline is open: closed by its first point
+    outlines.push_back(std::move(figure));
+    ids.push_back(defect);
   }
   if (outlines.empty()) {
     return refused(one ? "job " + id + " has no defect " + std::to_string(request["defect"].get<int>())
                        : "job " + id + " has no defect with an outline");
   }
   projection_ = {{"job", id}, {"defects", ids}, {"state", "drawing"}};
-  projector.project_polylines(outlines, clock_.now() + std::chrono::seconds(30), [this, id](drivers::Result<> r) {
+  projector.draw(std::move(outlines), clock_.now() + std::chrono::seconds(30), [this, id](drivers::Result<> r) {
     if (r.ok()) {
       projection_["state"] = "lit";
       return;
@@ -323,7 +341,7 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
   recorder_.reset();
   if (!projection_.is_null()) {
     // Queued before the field's first mark: the projector answers one command at a time.
-    runtime_.devices().projector.blank(clock_.now() + std::chrono::seconds(10), [](drivers::Result<> r) {
+    runtime_.projectors().blank(clock_.now() + std::chrono::seconds(10), [](drivers::Result<> r) {
       if (!r.ok()) logging::get("controller")->warn("the outlines were not blanked before the job: {}", r.error().to_string());
     });
     projection_ = nullptr;
@@ -339,6 +357,7 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
           if (job_ && job_->id() == id) sequencer_.fault(Fault{FaultSource::Reconstruction, FaultStatus::Refused, reason});
         });
       });
+  reconstruction_->set_projectors(config::projector_sites(cell_.projectors));
   RecorderOptions options;
   options.intrinsics = cell_.calibration.intrinsics;
   options.reconstruction = reconstruction_.get();
@@ -382,14 +401,18 @@ json CellController::status() const {
     out["simulation"]["lamps"] = {{"setpoint_pct", device->commanded_pct()}, {"radiated_pct", device->radiated_pct()},
                                   {"watchdog_trips", device->watchdog_trips()}};
   }
-  if (const sim::ProjectorSimulator* device = runtime_.projector_simulator()) {
+  if (runtime_.projector_simulator(0) != nullptr) {
+    std::size_t marks = 0;
+    for (std::size_t p = 0; p < cell_.projectors.size(); ++p) {
+      if (const sim::ProjectorSimulator* device = runtime_.projector_simulator(p)) marks += device->lit_marks().size();
+    }
     json lines = json::array();
-    for (const sim::LitPolyline& line : device->lit_polylines()) {
+    for (const sim::LitPolyline& line : runtime_.lit_polylines()) {
       json points = json::array();
       for (const Eigen::Vector3d& p : line.points_in_part) points.push_back({p.x(), p.y(), p.z()});
-      lines.push_back(std::move(points));
+      lines.push_back({{"projector", cell_.projectors[line.projector].name}, {"points", std::move(points)}});
     }
-    out["simulation"]["projector"] = {{"lit_marks", device->lit_marks().size()}, {"lit_polylines", std::move(lines)}};
+    out["simulation"]["projector"] = {{"lit_marks", marks}, {"lit_polylines", std::move(lines)}};
   }
   if (job_) {
     out["job"] = job_->id();

@@ -66,13 +66,17 @@ CellRuntime::~CellRuntime() {
   plc_sim_.reset();
   // Drivers before their simulators: a simulator stopping first would look like a fault.
   camera_.reset();
-  projector_.reset();
+  // The projectors before their bank: their fault handlers call into it.
+  projectors_.clear();
+  projector_bank_.reset();
   lamps_.reset();
   modbus_lamps_.reset();
   robot_.reset();
   plc_.reset();
   if (camera_sim_) camera_sim_->stop();
-  if (projector_sim_) projector_sim_->stop();
+  for (const auto& sim : projector_sims_) {
+    if (sim) sim->stop();
+  }
   if (lamp_sim_) lamp_sim_->stop();
   if (robot_sim_) robot_sim_->stop();
 }
@@ -114,26 +118,44 @@ void CellRuntime::start() {
   }
   modbus_lamps_ = std::make_unique<drivers::ModbusLamps>(io_, lamps, clock_);
 
-  config::ProjectorConfig projector = cell_.projector;
-  if (simulated(projector.mode)) {
-    projector_sim_ = std::make_unique<sim::ProjectorSimulator>(projector.endpoint.host, projector.endpoint.port,
-                                                               scene->projector.alignment_residual_mm, &clock_);
-    projector_sim_->start();
-    projector.endpoint.port = projector_sim_->port();
-    log->info("projector: simulated on {}", projector.endpoint.to_string());
+  std::vector<drivers::ProjectorBank::Member> members;
+  std::vector<Eigen::Vector3d> projector_origins;
+  for (config::ProjectorConfig projector : cell_.projectors) {
+    auto& sim = projector_sims_.emplace_back();
+    if (simulated(projector.mode)) {
+      sim = std::make_unique<sim::ProjectorSimulator>(projector.endpoint.host, projector.endpoint.port,
+                                                      scene->projector.alignment_residual_mm, &clock_);
+      sim->start();
+      projector.endpoint.port = sim->port();
+      log->info("projector '{}': simulated on {}", projector.name, projector.endpoint.to_string());
+    }
+    projector_origins.push_back(projector.position_mm);
+    const auto& driver = projectors_.emplace_back(std::make_unique<drivers::LapProjector>(io_, projector, clock_));
+    members.push_back({projector.name, driver.get()});
   }
-  projector_ = std::make_unique<drivers::LapProjector>(io_, projector, clock_);
+  projector_bank_ = std::make_unique<drivers::ProjectorBank>(std::move(members));
 
   const CameraIntrinsics& k = cell_.calibration.intrinsics;
   if (simulated(cell_.camera.mode)) {
     sim::SceneSources sources;
     if (robot_sim_) sources.base_from_flange = [this](Clock::time_point t) { return robot_sim_->true_pose_at(t); };
     if (lamp_sim_) sources.lamp_power_pct = [this](Clock::time_point t) { return lamp_sim_->radiated_pct_at(t); };
-    if (projector_sim_) {
-      sources.lit_marks = [this] { return projector_sim_->lit_marks(); };
-      sources.lit_polylines = [this] { return projector_sim_->lit_polylines(); };
-    }
-    scene_ = std::make_unique<sim::ThermalScene>(*scene, cell_.calibration.flange_from_cam, std::move(sources), clock_);
+    // Each simulator's marks and lines, told which projector (its beam's origin and
+    // pose error) lit them.
+    sources.lit_marks = [this] {
+      std::vector<sim::LitMark> marks;
+      for (std::size_t i = 0; i < projector_sims_.size(); ++i) {
+        if (!projector_sims_[i]) continue;
+        for (sim::LitMark m : projector_sims_[i]->lit_marks()) {
+          m.projector = i;
+          marks.push_back(m);
+        }
+      }
+      return marks;
+    };
+    sources.lit_polylines = [this] { return lit_polylines(); };
+    scene_ = std::make_unique<sim::ThermalScene>(*scene, cell_.calibration.flange_from_cam, std::move(sources), clock_,
+                                                 projector_origins);
     camera_sim_ = std::make_unique<sim::SimulatedGigECamera>(*scene_, clock_, cell_.camera.device);
     camera_sim_->start();
     log->info("camera: thermal scene '{}' served as a GigE Vision camera on {}", scene->name, cell_.camera.device);
@@ -194,7 +216,7 @@ void CellRuntime::start_plc() {
 }
 
 sequencer::Sequencer::Devices CellRuntime::devices() {
-  return {*robot_, lamps_ ? *lamps_ : static_cast<drivers::Lamps&>(*modbus_lamps_), *projector_, *camera_};
+  return {*robot_, lamps_ ? *lamps_ : static_cast<drivers::Lamps&>(*modbus_lamps_), *projector_bank_, *camera_};
 }
 
 const config::SceneConfig* CellRuntime::truth_scene() const { return scene_ ? &scene_->scene() : nullptr; }
@@ -205,6 +227,18 @@ std::optional<Rigid3d> CellRuntime::true_cam_from_part(const sequencer::FieldRes
   // halfway through the first lock-in run stands for the field.
   const Clock::time_point t = field.lockin.empty() ? field.move.in_position_at : field.lockin.front().phase_reference;
   return scene_->true_cam_from_part(t);
+}
+
+std::vector<sim::LitPolyline> CellRuntime::lit_polylines() const {
+  std::vector<sim::LitPolyline> lines;
+  for (std::size_t i = 0; i < projector_sims_.size(); ++i) {
+    if (!projector_sims_[i]) continue;
+    for (sim::LitPolyline l : projector_sims_[i]->lit_polylines()) {
+      l.projector = i;
+      lines.push_back(std::move(l));
+    }
+  }
+  return lines;
 }
 
 std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault, bool on) {
@@ -222,9 +256,10 @@ std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault,
       {"camera_vanish", when(camera_sim_.get(), [&] { on ? camera_sim_->stop() : camera_sim_->start(); })},
       // Every GVSP packet lost: the camera answers its registers and sends no frame.
       {"camera_freeze", when(camera_sim_.get(), [&] { camera_sim_->set_packet_loss(on ? 1.0 : 0.0); })},
-      {"projector_drop", when(projector_sim_.get(), [&] { if (on) projector_sim_->drop_client(); })},
-      {"projector_silent", when(projector_sim_.get(), [&] { projector_sim_->set_link_fault(silent); })},
-      {"projector_garbage", when(projector_sim_.get(), [&] { projector_sim_->set_link_fault(garbage); })},
+      // The cell's first projector: in a cell of several, what one failing does is the same for each.
+      {"projector_drop", when(projector_simulator(0), [&] { if (on) projector_simulator(0)->drop_client(); })},
+      {"projector_silent", when(projector_simulator(0), [&] { projector_simulator(0)->set_link_fault(silent); })},
+      {"projector_garbage", when(projector_simulator(0), [&] { projector_simulator(0)->set_link_fault(garbage); })},
       {"robot_estop", when(robot_sim_.get(), [&] { robot_sim_->set_estop(on); })},
       {"robot_silent", when(robot_sim_.get(), [&] { robot_sim_->set_link_fault(silent); })},
       {"robot_garbage", when(robot_sim_.get(), [&] { robot_sim_->set_link_fault(garbage); })},
@@ -266,10 +301,25 @@ json CellRuntime::statistics() const {
                      {"missing_packets", s.missing_packets}, {"reconnects", s.reconnects},
                      {"packet_size", s.packet_size},       {"clock_rate", s.clock_rate}};
   }
-  if (projector_) {
-    const auto s = projector_->statistics();
-    out["projector"] = {{"commands", s.commands}, {"errors", s.errors}, {"reconnects", s.reconnects}};
-    if (s.alignment_residual_mm) out["projector"]["alignment_residual_mm"] = *s.alignment_residual_mm;
+  if (!projectors_.empty()) {
+    // The bank as one device (sums, and the largest residual: the reference error
+    // the report's pose figures assume), and each projector by name.
+    json bank = {{"commands", 0}, {"errors", 0}, {"reconnects", 0}}, members = json::array();
+    std::optional<double> largest;
+    for (const auto& projector : projectors_) {
+      const auto s = projector->statistics();
+      json m = {{"name", std::string(projector->name())}, {"commands", s.commands}, {"errors", s.errors},
+                {"reconnects", s.reconnects}, {"state", std::string(drivers::to_string(projector->state()))}};
+      if (s.alignment_residual_mm) {
+        m["alignment_residual_mm"] = *s.alignment_residual_mm;
+        largest = std::max(largest.value_or(0.0), *s.alignment_residual_mm);
+      }
+      for (const char* key : {"commands", "errors", "reconnects"}) bank[key] = bank[key].get<std::uint64_t>() + m[key].get<std::uint64_t>();
+      members.push_back(std::move(m));
+    }
+    if (largest) bank["alignment_residual_mm"] = *largest;
+    bank["members"] = std::move(members);
+    out["projector"] = std::move(bank);
   }
   if (modbus_lamps_) {
     const auto r = modbus_lamps_->last_readback();

@@ -15,6 +15,7 @@
 #include "drivers/lamps/modbus_lamps.hpp"
 #include "drivers/plc/modbus_plc_server.hpp"
 #include "drivers/projector/lap_projector.hpp"
+#include "drivers/projector/projector_bank.hpp"
 #include "sequencer/sequencer.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"
@@ -65,7 +66,13 @@ class CellRuntime {
   sim::ThermalScene* scene() { return scene_.get(); }
   sim::RobotSimulator* robot_simulator() { return robot_sim_.get(); }
   sim::LampSimulator* lamp_simulator() { return lamp_sim_.get(); }
-  sim::ProjectorSimulator* projector_simulator() { return projector_sim_.get(); }
+  // The simulator of the cell's i-th projector; nullptr when it is hardware (or there is none).
+  sim::ProjectorSimulator* projector_simulator(std::size_t i = 0) const {
+    return i < projector_sims_.size() ? projector_sims_[i].get() : nullptr;
+  }
+  // What every simulated projector draws as lines, each with its projector's index.
+  std::vector<sim::LitPolyline> lit_polylines() const;
+  drivers::ProjectorBank& projectors() { return *projector_bank_; }
   sim::SimulatedGigECamera* camera_simulator() { return camera_sim_.get(); }
 
  private:
@@ -82,7 +89,7 @@ class CellRuntime {
 
   std::unique_ptr<sim::RobotSimulator> robot_sim_;
   std::unique_ptr<sim::LampSimulator> lamp_sim_;
-  std::unique_ptr<sim::ProjectorSimulator> projector_sim_;
+  std::vector<std::unique_ptr<sim::ProjectorSimulator>> projector_sims_;  // per projector; null: hardware
   std::unique_ptr<sim::ThermalScene> scene_;
   std::unique_ptr<sim::SimulatedGigECamera> camera_sim_;
   std::unique_ptr<sim::PlcSimulator> plc_sim_;
@@ -91,7 +98,8 @@ class CellRuntime {
   std::unique_ptr<drivers::kuka::KukaRobot> robot_;
   std::unique_ptr<drivers::ModbusLamps> modbus_lamps_;
   std::unique_ptr<drivers::Lamps> lamps_;  // modbus_lamps_, told to the scene in dry runs
-  std::unique_ptr<drivers::LapProjector> projector_;
+  std::vector<std::unique_ptr<drivers::LapProjector>> projectors_;  // in the cell's order
+  std::unique_ptr<drivers::ProjectorBank> projector_bank_;
   std::unique_ptr<drivers::AravisCamera> camera_;
   std::unique_ptr<drivers::ModbusPlcServer> plc_;
 };

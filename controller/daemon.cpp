@@ -16,6 +16,7 @@
 #include "core/clock.hpp"
 #include "core/error.hpp"
 #include "config/load.hpp"
+#include "config/reach_check.hpp"
 #include "core/logging.hpp"
 #include "controller/cell_controller.hpp"
 #include "controller/cell_runtime.hpp"
@@ -169,8 +170,12 @@ int run_daemon(int argc, char** argv) {
   const Options& options = std::get<Options>(parsed);
 
   config::CellConfig cell;
+  std::string reached;
   try {
     cell = config::load_cell(options.config_file);
+    for (const auto& [projector, points] : config::check_projector_reach(cell)) {
+      reached += (reached.empty() ? "" : ", ") + projector + " " + std::to_string(points);
+    }
   } catch (const ConfigError& e) {
     std::cerr << "thermocelld: invalid configuration: " << e.what() << "\n";
     return exit_code::kConfig;
@@ -181,6 +186,7 @@ int run_daemon(int argc, char** argv) {
   }
   if (options.check_only) {
     std::cout << config::describe(cell);
+    std::cerr << "thermocelld: every reference point reached by its projector (points per projector: " << reached << ")\n";
     std::cerr << "thermocelld: configuration " << options.config_file << " is valid\n";
     return exit_code::kOk;
   }

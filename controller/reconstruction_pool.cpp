@@ -221,6 +221,13 @@ void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done)
       summary.defects = detect_defects(part.mesh, vertex_adjacency(part.mesh), areas, part.model, summary.layers, {},
                                        &summary.layer_threshold_rad);
       summary.coverage = part.model.coverage(areas);
+      if (!projectors_.empty()) {
+        const ReachModel reach(part.mesh);
+        for (const Defect& d : summary.defects) {
+          const FigureReach r = figure_reach(reach, projectors_, d.outline_in_part);
+          summary.outline_reach.push_back({r.site ? projectors_[*r.site].name : "", r.problem});
+        }
+      }
       try {
         const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays);
         summary.files = files.layers;

@@ -24,6 +24,7 @@
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/pose_selection.hpp"
 #include "reconstruction/projection.hpp"
+#include "reconstruction/projector_reach.hpp"
 #include "reconstruction/texture.hpp"
 
 // The reconstruction core of a job, on worker threads (ARCHITECTURE.md "One field,
@@ -69,6 +70,13 @@ struct ReconstructionSummary {
   std::vector<TomographyLayer> layers;
   std::vector<double> layer_threshold_rad;  // per layer: the defect threshold its noise set
   std::vector<Defect> defects;
+  // Per defect, the cell projector that reaches its whole outline (thermocellctl
+  // project), or why none does; empty when the pool was given no projectors.
+  struct OutlineReach {
+    std::string projector;
+    std::string problem;
+  };
+  std::vector<OutlineReach> outline_reach;
   Coverage coverage;
   std::vector<std::filesystem::path> files;
   double finish_seconds = 0;  // layers, defects and model files after the last field
@@ -87,6 +95,8 @@ class ReconstructionPool {
   ReconstructionPool(const ReconstructionPool&) = delete;
   ReconstructionPool& operator=(const ReconstructionPool&) = delete;
 
+  // The cell's projectors, to say which draws each defect's outline; before finish().
+  void set_projectors(std::vector<ProjectorSite> sites) { projectors_ = std::move(sites); }
   // Queues the field folder; returns at once.
   void add_field(const std::filesystem::path& field_dir);
   // The summary, or why there is none: a Storage fault when the model's files could
@@ -129,6 +139,7 @@ class ReconstructionPool {
   // Changed under mutex_, atomic so that idle() needs no lock: the model build holds
   // mutex_ for seconds, and the loop asks idle() at the next Start.
   std::atomic<std::size_t> pending_{0};
+  std::vector<ProjectorSite> projectors_;
   std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0
   std::atomic<bool> building_{false};  // from finish() until its `done` returned
   std::atomic<std::size_t> reconstructed_{0};

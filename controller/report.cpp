@@ -186,9 +186,16 @@ json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSum
 
 json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r) {
   json defects = json::array();
-  for (const Defect& d : r.defects) {
+  for (std::size_t i = 0; i < r.defects.size(); ++i) {
+    const Defect& d = r.defects[i];
     json outline = json::array();
     for (const Eigen::Vector3d& p : d.outline_in_part) outline.push_back(point_json(p));
+    json drawn_by = nullptr;
+    if (i < r.outline_reach.size()) {
+      const ReconstructionSummary::OutlineReach& reach = r.outline_reach[i];
+      drawn_by = reach.projector.empty() ? json{{"projector", nullptr}, {"problem", reach.problem}}
+                                         : json{{"projector", reach.projector}};
+    }
     defects.push_back({{"id", d.id},
                        {"centroid_mm", point_json(d.centroid_in_part)},
                        {"area_mm2", d.area_mm2},
@@ -199,7 +206,8 @@ json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r
                        {"layers", d.layers},
                        {"fields", d.fields},
                        {"depth_estimate", depth_estimate_json(plan, r, d)},
-                       {"outline_mm", outline}});
+                       {"outline_mm", outline},
+                       {"outline_projector", drawn_by}});
   }
   return defects;
 }

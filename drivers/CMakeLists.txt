@@ -5,6 +5,7 @@ add_library(thermocell_drivers STATIC
   link/tcp_link.cpp
   camera/aravis_camera.cpp
   projector/lap_projector.cpp
+  projector/projector_bank.cpp
   kuka/kuka_robot.cpp
   kuka/rsi_server.cpp
   lamps/modbus_lamps.cpp

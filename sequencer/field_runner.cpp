@@ -323,6 +323,20 @@ drivers::Completion<T> FieldRunner::reply() {
   };
 }
 
+drivers::Projector* FieldRunner::point_projector() {
+  const std::vector<std::string>& names = run_->field.reference_projectors;
+  const std::string name = run_->point < names.size() ? names[run_->point] : std::string();
+  drivers::Projector* projector = devices_.projector.member(name);
+  if (!projector) {
+    // The daemon checked the plan against the cell before it started; a plan that
+    // still names a projector the cell lacks fails its field, not the process.
+    reply<drivers::Done>()(Fault{FaultSource::Projector, FaultStatus::Refused,
+                                 "field " + std::to_string(run_->field.id) + ": reference point " +
+                                     std::to_string(run_->point) + ": the cell has no projector named '" + name + "'"});
+  }
+  return projector;
+}
+
 void FieldRunner::enter(FieldState next) {
   state_ = next;
   if (next == S::Idle) {
@@ -337,9 +351,13 @@ void FieldRunner::enter(FieldState next) {
     case S::Move: move(); return;
     case S::BackgroundBlank: devices_.projector.blank(soon(), reply<drivers::Done>()); return;
     case S::BackgroundGrab: devices_.camera.grab_average(frames, soon(), reply<drivers::AveragedFrame>()); return;
-    case S::PointProject: devices_.projector.project_point(*point, soon(), reply<drivers::Done>()); return;
+    case S::PointProject:
+      if (drivers::Projector* projector = point_projector()) projector->project_point(*point, soon(), reply<drivers::Done>());
+      return;
     case S::PointGrab: devices_.camera.grab_average(frames, soon(), reply<drivers::AveragedFrame>()); return;
-    case S::PointBlank: devices_.projector.blank(soon(), reply<drivers::Done>()); return;
+    case S::PointBlank:
+      if (drivers::Projector* projector = point_projector()) projector->blank(soon(), reply<drivers::Done>());
+      return;
     case S::StreamOn:
       devices_.robot.mark_standstill_reference();
       sink_->reset();

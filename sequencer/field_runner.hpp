@@ -203,6 +203,9 @@ class FieldRunner {
   void enter(FieldState next);
   template <class T>
   drivers::Completion<T> reply();
+  // The member of the cell's projectors that draws the current reference point; on
+  // none, the step has failed and nullptr is returned.
+  drivers::Projector* point_projector();
   void start_ticking();
 
   // Entry actions.

@@ -121,8 +121,9 @@ void Sequencer::reset() {
       if (!r.ok()) {
         fault(r.error());
       } else if (!r.value().within_limit) {
+        const std::string who = r.value().projector.empty() ? "" : "projector '" + r.value().projector + "': ";
         fault(Fault{FaultSource::Projector, FaultStatus::Refused,
-                    "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
+                    who + "alignment residual " + std::to_string(r.value().residual_mm) + " mm above the limit"});
       } else {
         complete_state();
       }

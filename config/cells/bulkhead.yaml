@@ -22,12 +22,16 @@ devices:
     # 125 ms of real time, what a loaded loopback needs (a real cell keeps the defaults).
     response_timeout_ms: 2500
     watchdog_ms: 5000
-  projector:
-    mode: simulated
-    host: 127.0.0.1
-    port: 15022
-    timeout_ms: 5000
-    dialect: ../projectors/lap-default.yaml
+  projectors:
+    - name: projector
+      mode: simulated
+      host: 127.0.0.1
+      port: 15022
+      timeout_ms: 5000
+      dialect: ../projectors/lap-default.yaml
+      # Above the jig, looking down on the part (the scene renders its beams from here).
+      position_mm: [0, 0, 3000]
+      aim_mm: [0, 0, 0]
   camera:
     mode: simulated
     device: 127.0.0.1

@@ -20,14 +20,22 @@ devices:
     watchdog_ms: 1000
     max_on_time_s: 1800
     setpoint_rate_hz: 50
-  projector:
-    mode: hardware
-    host: 192.0.2.30
-    port: 50000
-    dialect: ../projectors/lap-default.yaml
-    max_alignment_residual_mm: 0.4
-    mark: circle
-    mark_size_mm: 2
+  projectors:
+    - name: projector
+      mode: hardware
+      host: 192.0.2.30
+      port: 50000
+      dialect: ../projectors/lap-default.yaml
+      max_alignment_residual_mm: 0.4
+      mark: circle
+      mark_size_mm: 2
+      # Its pose in part coordinates, from its alignment to the jig, and what it reaches.
+      position_mm: [0, -1500, 3200]
+      aim_mm: [0, 0, 0]
+      field_of_view_deg: 60
+      min_range_mm: 1000
+      max_range_mm: 8000
+      min_incidence_deg: 15
   camera:
     mode: hardware
     device: 192.0.2.40

@@ -47,7 +47,6 @@ projector:
   alignment_residual_mm: 0.2
   pose_error: true
   pointing_jitter_mm: 0.05
-  position_mm: [0, 0, 3000]
   laser_power_mw: 3
   beam_diameter_mm: 1.0
 camera:

@@ -221,7 +221,10 @@ void LapProjector::check_alignment(Deadline, Completion<AlignmentReport> done) {
     alignment_ = report;
     stats_.alignment_residual_mm = report.residual_mm;
     if (!report.within_limit) {
-      logging::get("projector")->warn("alignment residual {:.3f} mm above the limit {:.3f} mm: projecting refused until realigned",
+      logging::get("projector")->warn("{}: alignment residual {:.3f} mm above the limit {:.3f} mm: projecting refused until realigned",
+                                      config_.name, report.residual_mm, config_.max_alignment_residual_mm);
+    } else {
+      logging::get("projector")->info("{}: aligned to the jig, residual {:.3f} mm (limit {:.3f} mm)", config_.name,
                                       report.residual_mm, config_.max_alignment_residual_mm);
     }
     done(report);

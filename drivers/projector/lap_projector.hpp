@@ -39,7 +39,7 @@ class LapProjector final : public Projector {
   LapProjector(boost::asio::io_context& io, config::ProjectorConfig config, const Clock& clock);
   ~LapProjector() override;
 
-  std::string_view name() const override { return "projector"; }
+  std::string_view name() const override { return config_.name; }
 
   void check_alignment(Deadline deadline, Completion<AlignmentReport> done) override;
   void project_point(const Eigen::Vector3d& point_in_part, Deadline deadline, Completion<> done) override;

@@ -89,8 +89,9 @@ std::vector<PlacedDefect> place_defects(const config::SceneConfig& scene, const 
   return placed;
 }
 
-ProjectorModel::ProjectorModel(const config::SceneConfig& scene, const Mesh& nominal)
-    : projector_(scene.projector), seed_(scene.seed ^ 0x6c61736572ull) {
+ProjectorModel::ProjectorModel(const config::SceneConfig& scene, const Mesh& nominal, const Eigen::Vector3d& origin,
+                               std::size_t index)
+    : projector_(scene.projector), origin_(origin), seed_(scene.seed ^ 0x6c61736572ull ^ (index * 0x9e3779b97f4a7c15ull)) {
   if (!projector_.pose_error || projector_.alignment_residual_mm <= 0 || nominal.vertices.empty()) return;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   for (const auto& v : nominal.vertices) centre += v.cast<double>();
@@ -119,7 +120,7 @@ ProjectorModel::ProjectorModel(const config::SceneConfig& scene, const Mesh& nom
 }
 
 ProjectorModel::Beam ProjectorModel::beam_to(const Eigen::Vector3d& commanded) const {
-  const Eigen::Vector3d origin = true_from_calibrated_ * projector_.position_in_part;
+  const Eigen::Vector3d origin = true_from_calibrated_ * origin_;
   Eigen::Vector3d target = true_from_calibrated_ * commanded;
   Eigen::Vector3d direction = (target - origin).normalized();
   if (projector_.pointing_jitter_mm > 0) {

@@ -59,7 +59,12 @@ std::vector<PlacedDefect> place_defects(const config::SceneConfig& scene, const 
 // seeded by the commanded point so that the same point is always lit the same way.
 class ProjectorModel {
  public:
-  ProjectorModel(const config::SceneConfig& scene, const Mesh& nominal);
+  // `origin`: where the cell calibrated the projector (the scene's
+  // projector.position_mm when it stands alone); `index`: its place in the cell,
+  // which seeds its own pose error and jitter (0 keeps a one-projector scene's).
+  ProjectorModel(const config::SceneConfig& scene, const Mesh& nominal, const Eigen::Vector3d& origin, std::size_t index = 0);
+  ProjectorModel(const config::SceneConfig& scene, const Mesh& nominal)
+      : ProjectorModel(scene, nominal, scene.projector.position_in_part) {}
 
   struct Beam {
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
@@ -71,6 +76,7 @@ class ProjectorModel {
 
  private:
   config::SceneProjector projector_;
+  Eigen::Vector3d origin_;
   std::uint64_t seed_ = 0;
   Rigid3d true_from_calibrated_;
 };

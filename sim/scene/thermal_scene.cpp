@@ -42,7 +42,7 @@ double seconds_between(Clock::time_point a, Clock::time_point b) { return std::c
 }  // namespace
 
 ThermalScene::ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_flange_from_cam, SceneSources sources,
-                           const Clock& clock)
+                           const Clock& clock, const std::vector<Eigen::Vector3d>& projector_origins)
     : scene_(std::move(scene)),
       true_flange_from_cam_(calibrated_flange_from_cam * scene_.camera.calibration_error),
       sources_(std::move(sources)),
@@ -51,8 +51,9 @@ ThermalScene::ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_
       deviation_(scene_.part_deviation, scene_.seed),
       mesh_(real_surface(nominal_, deviation_)),
       index_(mesh_),
-      projector_model_(scene_, nominal_),
       projector_(mesh_, index_) {
+  if (projector_origins.empty()) projector_models_.emplace_back(scene_, nominal_);
+  for (std::size_t i = 0; i < projector_origins.size(); ++i) projector_models_.emplace_back(scene_, nominal_, projector_origins[i], i);
   const config::ThermalMaterial& m = scene_.material;
   effusivity_ = effusivity(m.conductivity_w_mk, m.diffusivity_mm2_s);
 
@@ -484,10 +485,14 @@ bool ThermalScene::marks_leave_command() const {
   return pr.pose_error || pr.pointing_jitter_mm > 0 || !deviation_.none();
 }
 
-Eigen::Vector3d ThermalScene::true_mark_point(const Eigen::Vector3d& commanded) const {
+const ProjectorModel& ThermalScene::projector_model(std::size_t projector) const {
+  return projector_models_[std::min(projector, projector_models_.size() - 1)];
+}
+
+Eigen::Vector3d ThermalScene::true_mark_point(const Eigen::Vector3d& commanded, std::size_t projector) const {
   if (!marks_leave_command()) return commanded;
   const SurfacePoint surface = nominal_surface_near(commanded);
-  return hit_real_surface(projector_model_.beam_to(commanded), surface.point, surface.normal, deviation_).point;
+  return hit_real_surface(projector_model(projector).beam_to(commanded), surface.point, surface.normal, deviation_).point;
 }
 
 ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell) const {
@@ -495,7 +500,7 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
   const config::ThermalMaterial& m = scene_.material;
   MarkSpot spot;
   const SurfacePoint surface = nominal_surface_near(mark.point_in_part);
-  const ProjectorModel::Beam beam = projector_model_.beam_to(mark.point_in_part);
+  const ProjectorModel::Beam beam = projector_model(mark.projector).beam_to(mark.point_in_part);
   spot.point = marks_leave_command() ? hit_real_surface(beam, surface.point, surface.normal, deviation_).point
                                      : mark.point_in_part;
   // The tangent basis: t1 along the fibres, t2 across them.
@@ -546,24 +551,28 @@ ThermalScene::MarkSpot ThermalScene::mark_spot(const LitMark& mark, double dwell
 
 std::vector<LitMark> ThermalScene::line_marks(const std::vector<LitPolyline>& lines) const {
   const double beam = scene_.projector.beam_diameter_mm;
-  double total = 0;
+  // Each projector scans its own figures with its own laser.
+  std::vector<double> total(projector_models_.size(), 0.0);
   for (const LitPolyline& line : lines) {
-    for (std::size_t i = 1; i < line.points_in_part.size(); ++i) total += (line.points_in_part[i] - line.points_in_part[i - 1]).norm();
+    for (std::size_t i = 1; i < line.points_in_part.size(); ++i) {
+      total[std::min(line.projector, total.size() - 1)] += (line.points_in_part[i] - line.points_in_part[i - 1]).norm();
+    }
   }
-  if (total <= 0) return {};
-  // A beam's radius apart, and no more than 1000 stretches a frame: the outlines of
-  // a dozen defects, each a few hundred mm round.
-  const double spacing = std::max(beam / 2, total / 1000);
   // The fixed heating's mark is the beam's size; heated by power, the beam alone.
   const double size = scene_.projector.laser_power_mw > 0 ? 0 : beam;
   std::vector<LitMark> out;
   for (const LitPolyline& line : lines) {
+    const double of_laser = total[std::min(line.projector, total.size() - 1)];
+    if (of_laser <= 0) continue;
+    // A beam's radius apart, and no more than 1000 stretches a frame per laser:
+    // the outlines of a dozen defects, each a few hundred mm round.
+    const double spacing = std::max(beam / 2, of_laser / 1000);
     for (std::size_t i = 1; i < line.points_in_part.size(); ++i) {
       const Eigen::Vector3d a = line.points_in_part[i - 1], b = line.points_in_part[i];
       const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / spacing)));
       const double step = (b - a).norm() / n;
       for (int k = 0; k < n; ++k) {
-        out.push_back({a + (b - a) * (static_cast<double>(k) / n), size, line.lit_at, step / total, step});
+        out.push_back({a + (b - a) * (static_cast<double>(k) / n), size, line.lit_at, step / of_laser, step, line.projector});
       }
     }
   }

@@ -46,6 +46,7 @@ struct LitMark {
   // the spacing of the stretches (mm); 0 for a mark.
   double power_share = 1;
   double line_spacing_mm = 0;
+  std::size_t projector = 0;  // which of the cell's projectors lights it
 };
 
 // A figure the projector draws as a line (a defect's outline, thermocellctl project):
@@ -54,6 +55,7 @@ struct LitMark {
 struct LitPolyline {
   std::vector<Eigen::Vector3d> points_in_part;  // as commanded, in order; closed by repeating the first
   Clock::time_point lit_at{};
+  std::size_t projector = 0;
 };
 
 // The world around the camera, in-process; an empty function means "absent".
@@ -76,8 +78,10 @@ class ThermalScene {
  public:
   // Part coordinates are the robot's base frame (as in plans); the true
   // flange_from_cam is the calibrated one times the scene's calibration error.
+  // `projector_origins`: where the cell's projectors stand, in its order (a
+  // LitMark's `projector`); empty: one, at the scene's projector.position_mm.
   ThermalScene(config::SceneConfig scene, const Rigid3d& calibrated_flange_from_cam, SceneSources sources,
-               const Clock& clock);
+               const Clock& clock, const std::vector<Eigen::Vector3d>& projector_origins = {});
 
   // The one input the simulated world takes from the plan rather than from the
   // wire: in the setpoint profile the lamp controller sees only setpoints, and the
@@ -101,7 +105,7 @@ class ThermalScene {
   std::complex<double> pixel_response(int u, int v) const;
   // Where the projector truly lights a commanded point: off by its pose error and
   // jitter, on the real surface.
-  Eigen::Vector3d true_mark_point(const Eigen::Vector3d& commanded) const;
+  Eigen::Vector3d true_mark_point(const Eigen::Vector3d& commanded, std::size_t projector = 0) const;
   // Apparent heating of a lit mark's centre after `dwell_s` (K).
   double spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const;
   double counts_per_kelvin() const { return scene_.camera.counts_per_kelvin; }
@@ -149,6 +153,7 @@ class ThermalScene {
   // not land where they are commanded.
   bool marks_leave_command() const;
   MarkSpot mark_spot(const LitMark& mark, double dwell_s) const;
+  const ProjectorModel& projector_model(std::size_t projector) const;  // the last for an index beyond
   // A drawn line as marks a beam's radius apart, each with its share of the power.
   std::vector<LitMark> line_marks(const std::vector<LitPolyline>& lines) const;
   double hours_since_start(Clock::time_point t) const;
@@ -162,7 +167,7 @@ class ThermalScene {
   SurfaceDeviation deviation_;
   Mesh mesh_;  // the real surface
   MeshIndex index_;
-  ProjectorModel projector_model_;
+  std::vector<ProjectorModel> projector_models_;  // one per projector of the cell
   double effusivity_ = 0;
   std::vector<PlacedDefect> placed_;
   std::vector<Defect> defects_;

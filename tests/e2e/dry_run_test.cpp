@@ -18,6 +18,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <cerrno>
 #include <csignal>
 #include <cstdlib>
@@ -63,6 +65,28 @@ const std::string kScaledClock = "clock:\n  kind: scaled\n  scale: " + std::to_s
 // first frame's delay of a freshly started camera stream. A 0.1 Hz run after it
 // gives a second layer, and a lock-in phase long enough for a PLC heartbeat to
 // go stale in.
+// Two projectors 2 m above the plate, one over each half: with an 11.5 degree
+// field each reaches 200 mm round the point below it, so the left one reaches
+// defect A (x = -60) and not B (x = 70), the right one B and not A.
+struct TestProjector {
+  const char* name;
+  int port;
+  Eigen::Vector3d position_mm;
+};
+const std::array<TestProjector, 2> kProjectors{{{"left", 15122, {-150, 0, 2000}}, {"right", 15123, {150, 0, 2000}}}};
+
+std::string projectors_yaml() {
+  std::ostringstream s;
+  s << "  projectors:\n";
+  for (const TestProjector& p : kProjectors) {
+    s << "    - {name: " << p.name << ", mode: simulated, host: 127.0.0.1, port: " << p.port
+      << ", timeout_ms: 5000, dialect: " << config("projectors/lap-default.yaml") << ",\n"
+      << "       position_mm: [" << p.position_mm.x() << ", 0, " << p.position_mm.z() << "], aim_mm: ["
+      << p.position_mm.x() << ", 0, 0], field_of_view_deg: 11.5}\n";
+  }
+  return s.str();
+}
+
 std::string plan_yaml(const std::string& pose_method) {
   std::ostringstream s;
   s << "format: thermocell-plan-v1\nname: e2e-plate-" << pose_method << "\n"
@@ -76,9 +100,15 @@ std::string plan_yaml(const std::string& pose_method) {
   int id = 1;
   for (const double x : {-50.0, 50.0}) {
     s << "  - id: " << id++ << "\n    base_from_cam: [" << x << ", 0, 550, 0, 0, 180]\n    reference_points_mm:\n";
+    std::string projectors;
     for (const double dy : {-45.0, 0.0, 45.0}) {
-      for (const double dx : {-60.0, 0.0, 60.0}) s << "      - [" << x + dx << ", " << dy << ", 0]\n";
+      for (const double dx : {-60.0, 0.0, 60.0}) {
+        s << "      - [" << x + dx << ", " << dy << ", 0]\n";
+        // Each field's points shared between the two projectors (kProjectors), by side.
+        projectors += std::string(projectors.empty() ? "" : ", ") + (x + dx < 0 ? "left" : "right");
+      }
     }
+    s << "    reference_projectors: [" << projectors << "]\n";
   }
   return s.str();
 }
@@ -106,9 +136,8 @@ std::string cell_yaml(const fs::path& dir) {
          "  lamps:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15120\n    profile: generator\n"
          "    register_map: " + config("lamps/sine-generator.yaml") +
          "\n    response_timeout_ms: 2500\n    watchdog_ms: 5000\n"
-         "  projector:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15122\n    timeout_ms: 5000\n"
-         "    dialect: " + config("projectors/lap-default.yaml") +
-         "\n  camera:\n    mode: simulated\n    device: 127.0.0.1\n    packet_size_bytes: 8000\n"
+         + projectors_yaml() +
+         "  camera:\n    mode: simulated\n    device: 127.0.0.1\n    packet_size_bytes: 8000\n"
          "  plc:\n    mode: simulated\n    host: 127.0.0.1\n    port: 15121\n    allowed_clients: [127.0.0.1]\n"
          "    heartbeat_timeout_ms: 300\n"
          "calibration:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
@@ -430,16 +459,25 @@ void check_projected_outlines(Daemon& daemon) {
   const config::SceneConfig scene = config::load_scene(daemon.scene_file());
   REQUIRE(lit.size() == scene.defects.size());
   std::vector<sim::LitPolyline> lines;
+  std::vector<Eigen::Vector3d> origins;
+  for (const TestProjector& p : kProjectors) origins.push_back(p.position_mm);
   for (const json& line : lit) {
     sim::LitPolyline l;
-    for (const json& p : line) l.points_in_part.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+    for (const json& p : line["points"]) l.points_in_part.emplace_back(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+    const auto by = std::find_if(kProjectors.begin(), kProjectors.end(), [&](const auto& p) { return line["projector"] == p.name; });
+    REQUIRE(by != kProjectors.end());
+    l.projector = static_cast<std::size_t>(by - kProjectors.begin());
+    // Each outline drawn by the one projector that reaches it: A's on the left, B's on the right.
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    for (const auto& p : l.points_in_part) centre += p / static_cast<double>(l.points_in_part.size());
+    CHECK(line["projector"] == (centre.x() < 0 ? "left" : "right"));
     lines.push_back(std::move(l));
   }
   const SteadyClock clock;
   bool drawn = true;
   sim::SceneSources sources;
   sources.lit_polylines = [&] { return drawn ? lines : std::vector<sim::LitPolyline>{}; };
-  sim::ThermalScene world(scene, Rigid3d(), sources, clock);
+  sim::ThermalScene world(scene, Rigid3d(), sources, clock, origins);
   const CameraIntrinsics& k = scene.camera.true_intrinsics;
   const int w = k.width_px, h = k.height_px;
   for (const config::PlantedDefect& d : scene.defects) {

@@ -7,10 +7,12 @@
 #include <atomic>
 #include <chrono>
 #include <optional>
+#include <string>
 #include <thread>
 
 #include "config/load.hpp"
 #include "drivers/projector/lap_projector.hpp"
+#include "drivers/projector/projector_bank.hpp"
 #include "reconstruction/spots.hpp"
 #include "sim/projector/projector_simulator.hpp"
 #include "sim/scene/thermal_scene.hpp"
@@ -28,17 +30,22 @@ using test::eventually;
 
 namespace {
 
+config::ProjectorConfig projector_config(const std::string& name, std::uint16_t port) {
+  config::ProjectorConfig c;
+  c.name = name;
+  c.endpoint = {"127.0.0.1", port};
+  c.timeout_ms = 500;
+  c.max_alignment_residual_mm = 0.4;
+  c.mark_size_mm = 2;
+  c.dialect_file = test::source_dir() / "config/projectors/lap-default.yaml";
+  c.dialect = config::load_projector_dialect(c.dialect_file);
+  return c;
+}
+
 struct ProjectorCell {
   explicit ProjectorCell(double residual_mm = 0.2) : simulator("127.0.0.1", 0, residual_mm) {
     simulator.start();
-    config::ProjectorConfig c;
-    c.endpoint = {"127.0.0.1", simulator.port()};
-    c.timeout_ms = 500;
-    c.max_alignment_residual_mm = 0.4;
-    c.mark_size_mm = 2;
-    c.dialect_file = test::source_dir() / "config/projectors/lap-default.yaml";
-    c.dialect = config::load_projector_dialect(c.dialect_file);
-    projector.emplace(loop.io(), c, clock);
+    projector.emplace(loop.io(), projector_config("projector", simulator.port()), clock);
     projector->set_fault_handler([this](const Fault&) { faults.fetch_add(1); });
   }
   ~ProjectorCell() { loop.stop(); }
@@ -62,7 +69,97 @@ struct ProjectorCell {
   std::atomic<int> faults{0};
 };
 
+// Two projectors on one loop as the cell runtime has them: a bank over two drivers,
+// each with its own simulator.
+struct ProjectorPair {
+  explicit ProjectorPair(double right_residual_mm = 0.2) : left_sim("127.0.0.1", 0, 0.15), right_sim("127.0.0.1", 0, right_residual_mm) {
+    left_sim.start();
+    right_sim.start();
+    left.emplace(loop.io(), projector_config("left", left_sim.port()), clock);
+    right.emplace(loop.io(), projector_config("right", right_sim.port()), clock);
+    bank.emplace(std::vector<drivers::ProjectorBank::Member>{{"left", &*left}, {"right", &*right}});
+    bank->set_fault_handler([this](const Fault& f) { faults.push_back(f.to_string()); });
+  }
+  ~ProjectorPair() { loop.stop(); }
+  drivers::Result<Done> call(const std::function<void(drivers::Completion<>)>& f) { return loop.call<Done>(f); }
+  drivers::Deadline soon() const { return clock.now() + 2s; }
+  drivers::Result<drivers::AlignmentReport> reset() {
+    if (!call([&](auto done) { bank->configure(soon(), done); }).ok()) return Fault{FaultSource::Projector, FaultStatus::Refused, "configure"};
+    if (!call([&](auto done) { bank->activate(soon(), done); }).ok()) return Fault{FaultSource::Projector, FaultStatus::Refused, "activate"};
+    return loop.call<drivers::AlignmentReport>([&](auto done) { bank->check_alignment(soon(), done); });
+  }
+
+  SteadyClock clock;
+  sim::ProjectorSimulator left_sim, right_sim;
+  test::EventLoop loop;
+  std::optional<drivers::LapProjector> left, right;
+  std::optional<drivers::ProjectorBank> bank;
+  std::vector<std::string> faults;  // on the loop's thread; read after it stopped or between calls
+};
+
 }  // namespace
+
+TEST_CASE("Projector bank: every projector aligned, points drawn by the one named, all blanked", "[projector]") {
+  ProjectorPair cell;
+  const auto report = cell.reset();
+  REQUIRE(report.ok());
+  CHECK(report.value().within_limit);
+  // The larger residual of the two, named.
+  CHECK(report.value().residual_mm == Approx(0.2));
+  CHECK(report.value().projector == "right");
+  // Each simulator was asked for its alignment: each driver now projects.
+  drivers::Projector* right = cell.loop.get([&] { return cell.bank->member("right"); });
+  REQUIRE(right == &*cell.right);
+  CHECK(cell.loop.get([&] { return cell.bank->member("middle"); }) == nullptr);
+  REQUIRE(cell.call([&](auto done) { right->project_point({40, 5, 0}, cell.soon(), done); }).ok());
+  CHECK(cell.left_sim.lit_marks().empty());
+  REQUIRE(cell.right_sim.lit_marks().size() == 1);
+  CHECK(cell.right_sim.lit_marks()[0].point_in_part.x() == Approx(40));
+  // Which point is the plan's to say: the bank itself does not pick.
+  const auto unnamed = cell.call([&](auto done) { cell.bank->project_point({0, 0, 0}, cell.soon(), done); });
+  REQUIRE_FALSE(unnamed.ok());
+  CHECK_THAT(unnamed.error().detail, Catch::Contains("the one its plan names"));
+
+  // Figures, each to its projector, after both are blanked.
+  std::vector<drivers::ProjectorBank::Figure> figures{{"left", {{-50, 0, 0}, {-40, 0, 0}, {-40, 10, 0}, {-50, 0, 0}}},
+                                                      {"right", {{50, 0, 0}, {60, 0, 0}, {50, 0, 0}}}};
+  REQUIRE(cell.call([&](auto done) { cell.bank->draw(figures, cell.soon(), done); }).ok());
+  CHECK(cell.right_sim.lit_marks().empty());
+  REQUIRE(cell.left_sim.lit_polylines().size() == 1);
+  CHECK(cell.left_sim.lit_polylines()[0].points_in_part.size() == 4);
+  REQUIRE(cell.right_sim.lit_polylines().size() == 1);
+  CHECK(cell.right_sim.lit_polylines()[0].points_in_part.front().x() == Approx(50));
+  const auto unknown = cell.call([&](auto done) { cell.bank->draw({{"middle", {{0, 0, 0}, {1, 0, 0}}}}, cell.soon(), done); });
+  REQUIRE_FALSE(unknown.ok());
+  CHECK_THAT(unknown.error().detail, Catch::Contains("no projector named 'middle'"));
+  CHECK(cell.left_sim.lit_polylines().size() == 1);  // refused before anything was blanked
+
+  // Safe: both dark, as each simulator sees it.
+  REQUIRE(cell.call([&](auto done) { cell.bank->make_safe(cell.soon(), done); }).ok());
+  CHECK(cell.left_sim.lit_polylines().empty());
+  CHECK(cell.right_sim.lit_polylines().empty());
+  CHECK(cell.left_sim.lit_marks().empty());
+}
+
+TEST_CASE("Projector bank: one projector beyond its limit fails the alignment, named, and a dropped one is the bank fault", "[projector]") {
+  ProjectorPair cell(0.55);
+  const auto report = cell.reset();
+  REQUIRE(report.ok());
+  CHECK_FALSE(report.value().within_limit);
+  CHECK(report.value().projector == "right");
+  CHECK(report.value().residual_mm == Approx(0.55));
+  // The left one is aligned and draws; the right one refuses.
+  REQUIRE(cell.call([&](auto done) { cell.left->project_point({-40, 0, 0}, cell.soon(), done); }).ok());
+  CHECK_FALSE(cell.call([&](auto done) { cell.right->project_point({40, 0, 0}, cell.soon(), done); }).ok());
+
+  cell.left_sim.drop_client();
+  REQUIRE(eventually([&] { return cell.left_sim.lit_marks().empty(); }));
+  CHECK_FALSE(cell.call([&](auto done) { cell.left->project_point({-41, 0, 0}, cell.soon(), done); }).ok());
+  REQUIRE(eventually([&] { return cell.loop.get([&] { return cell.faults.size(); }) >= 1u; }));
+  const std::string first = cell.loop.get([&] { return cell.faults.front(); });
+  CHECK_THAT(first, Catch::Contains("projector 'left': "));
+  CHECK(cell.loop.get([&] { return cell.bank->state(); }) == drivers::LifecycleState::Error);
+}
 
 TEST_CASE("Projector: aligned, a point and an outline lit, blanked", "[projector]") {
   ProjectorCell cell;

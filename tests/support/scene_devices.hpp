@@ -133,7 +133,7 @@ class SceneDevices {
     void on_deactivate(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
     void on_make_safe(drivers::Deadline, drivers::Completion<> d) override { blank({}, std::move(d)); }
     void check_alignment(drivers::Deadline, drivers::Completion<drivers::AlignmentReport> d) override {
-      later<drivers::AlignmentReport>(std::move(d), drivers::AlignmentReport{0.2, true});
+      later<drivers::AlignmentReport>(std::move(d), drivers::AlignmentReport{0.2, true, {}});
     }
     void project_point(const Eigen::Vector3d& p, drivers::Deadline, drivers::Completion<> d) override {
       {

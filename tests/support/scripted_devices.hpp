@@ -97,7 +97,7 @@ class ScriptedDevices {
   struct Projector final : Device<drivers::Projector> {
     explicit Projector(ScriptedDevices& d) : Device(d, "projector") {}
     void check_alignment(drivers::Deadline, drivers::Completion<drivers::AlignmentReport> d) override {
-      d(drivers::AlignmentReport{0.1, true});
+      d(drivers::AlignmentReport{0.1, true, {}});
     }
     void project_point(const Eigen::Vector3d&, drivers::Deadline, drivers::Completion<> d) override {
       hold("project_point", answered, std::move(d));

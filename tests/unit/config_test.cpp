@@ -8,6 +8,8 @@
 
 #include "core/error.hpp"
 #include "config/load.hpp"
+#include "config/part_mesh.hpp"
+#include "config/reach_check.hpp"
 #include "reconstruction/frames.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -29,7 +31,7 @@ class ConfigTree {
  public:
   ConfigTree() {
     fs::create_directories(root());
-    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps", "projectors"}) {
+    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps", "projectors", "parts"}) {
       fs::copy(thermocell::test::source_dir() / "config" / sub, root() / sub, fs::copy_options::recursive);
     }
   }
@@ -80,7 +82,8 @@ TEST_CASE("The shipped demo cell loads with every plan, the scene and the calibr
   CHECK(cell.robot.rsi_cycle_ms == 4);
   CHECK(cell.lamps.profile == LampsConfig::Profile::Generator);
   CHECK(cell.lamps.response_timeout_ms == 2500);  // the 40x clock's 62 ms of real time
-  CHECK(cell.projector.max_alignment_residual_mm == 0.4);  // default
+  REQUIRE(cell.projectors.size() == 1);
+  CHECK(cell.projectors[0].max_alignment_residual_mm == 0.4);  // default
   CHECK(cell.clock.kind == ClockConfig::Kind::Scaled);
   CHECK(cell.clock.scale == 40);
   CHECK(cell.calibration.intrinsics.fx == 1972.26);
@@ -240,10 +243,10 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
     CHECK(e.problem() == "expected a number in [1, 10000], got 'fast'");
   }
   SECTION("a simulated device off loopback") {
-    const int line = tree.replace("cells/demo.yaml", "host: 127.0.0.1\n    port: 15022", "host: 192.0.2.7\n    port: 15022");
+    const int line = tree.replace("cells/demo.yaml", "host: 127.0.0.1\n      port: 15022", "host: 192.0.2.7\n      port: 15022");
     const ConfigError e = error_of([&] { load_cell(cell); });
     CHECK(e.line() == line);
-    CHECK(e.key() == "devices.projector.host");
+    CHECK(e.key() == "devices.projectors[0].host");
     CHECK(e.problem() == "a simulated device must be on loopback (127.0.0.0/8 or ::1), got '192.0.2.7'");
   }
   SECTION("a missing required key") {
@@ -325,6 +328,14 @@ TEST_CASE("Bad configuration files name file, line, key and what was expected", 
     CHECK(e.line() == line);
     CHECK(e.key() == "defects[6].depth_mm");
     CHECK(e.problem() == "must be less than the material thickness (4 mm)");
+  }
+}
+
+TEST_CASE("Every shipped cell's projectors reach every reference point of its plans", "[config][reach]") {
+  for (const char* name : {"demo", "bulkhead", "fuselage-window"}) {
+    INFO(name);
+    const CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells" / (std::string(name) + ".yaml"));
+    CHECK_NOTHROW(check_projector_reach(cell));
   }
 }
 

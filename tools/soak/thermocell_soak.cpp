@@ -227,9 +227,12 @@ fs::path write_cell(const fs::path& cell, const fs::path& work, double vertex_sp
   YAML::Node devices = root["devices"];
   devices["robot"]["eki"]["port"] = devices["robot"]["eki"]["port"].as<int>() + 1000;
   devices["robot"]["rsi"]["port"] = devices["robot"]["rsi"]["port"].as<int>() + 1000;
-  for (const char* d : {"lamps", "projector", "plc"}) devices[d]["port"] = devices[d]["port"].as<int>() + 1000;
+  for (const char* d : {"lamps", "plc"}) devices[d]["port"] = devices[d]["port"].as<int>() + 1000;
   absolute(devices["lamps"]["register_map"]);
-  absolute(devices["projector"]["dialect"]);
+  for (YAML::Node projector : devices["projectors"]) {
+    projector["port"] = projector["port"].as<int>() + 1000;
+    absolute(projector["dialect"]);
+  }
   absolute(root["calibration"]["intrinsics"]);
   absolute(root["calibration"]["hand_eye"]);
   absolute(root["simulation"]["scene"]);

@@ -23,15 +23,28 @@ devices:
     # 125 ms of real time, what a loaded loopback needs (a real cell keeps the defaults).
     response_timeout_ms: 2500
     watchdog_ms: 5000
+  # Two projectors 2.5 m above the jig, each over one half of the panel: with a
+  # 30 degree field neither reaches the whole of it (thermocell-plan --cell assigns
+  # each reference point to one that reaches it, as the thesis did by hand).
   projectors:
-    - name: projector
+    - name: left
       mode: simulated
       host: 127.0.0.1
       port: 15022
       timeout_ms: 5000
       dialect: ../projectors/lap-default.yaml
-      position_mm: [0, 0, 3000]
-      aim_mm: [0, 0, 0]
+      position_mm: [-450, 0, 2500]
+      aim_mm: [-450, 0, 0]
+      field_of_view_deg: 30
+    - name: right
+      mode: simulated
+      host: 127.0.0.1
+      port: 15023
+      timeout_ms: 5000
+      dialect: ../projectors/lap-default.yaml
+      position_mm: [450, 0, 2500]
+      aim_mm: [450, 0, 0]
+      field_of_view_deg: 30
   camera:
     mode: simulated
     device: 127.0.0.1

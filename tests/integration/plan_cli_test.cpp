@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include <map>
+
 #include <nlohmann/json.hpp>
 #include <numbers>
 
@@ -96,6 +98,7 @@ static void check_regenerated(const std::string& plan_name, const std::string& p
   for (std::size_t i = 0; i < shipped.fields.size(); ++i) {
     INFO("field " << shipped.fields[i].id);
     CHECK(again.fields[i].id == shipped.fields[i].id);
+    CHECK(again.fields[i].reference_projectors == shipped.fields[i].reference_projectors);
     // The file holds the poses to 3 decimals (mm) and 6 (rotation).
     CHECK((again.fields[i].base_from_cam.translation() - shipped.fields[i].base_from_cam.translation()).norm() < 0.01);
     CHECK(again.fields[i].base_from_cam.rotation().angularDistance(shipped.fields[i].base_from_cam.rotation()) < 1e-4);
@@ -117,7 +120,7 @@ TEST_CASE("The shipped STEP plan is what thermocell-plan writes for its STEP par
   const fs::path step = test::source_dir() / "config/parts/fuselage-window.step";
   check_regenerated("fuselage-window",
                     "--template " + (test::source_dir() / "config/plans/demo.yaml").string() + " --mesh " + step.string() +
-                        " --name fuselage-window",
+                        " --name fuselage-window --cell " + (test::source_dir() / "config/cells/fuselage-window.yaml").string(),
                     config::PartConfig::Kind::MeshFile);
   const config::PlanConfig shipped = config::load_plan(test::source_dir() / "config/plans/fuselage-window.yaml");
   CHECK(fs::equivalent(shipped.part.mesh_file, step));
@@ -128,6 +131,50 @@ TEST_CASE("The shipped STEP plan is what thermocell-plan writes for its STEP par
   for (const auto& f : shipped.fields) {
     for (const auto& p : f.reference_points_in_part) CHECK(std::hypot(p.x() + 220, p.y() - 120) > 60 - 0.1);
   }
+}
+
+TEST_CASE("The shipped fuselage plan shares its points between the cell's two projectors", "[cli][plan][cad]") {
+  const config::PlanConfig shipped = config::load_plan(test::source_dir() / "config/plans/fuselage-window.yaml");
+  std::map<std::string, int> points;
+  for (const auto& f : shipped.fields) {
+    REQUIRE(f.reference_projectors.size() == f.reference_points_in_part.size());
+    for (const auto& name : f.reference_projectors) ++points[name];
+  }
+  // Neither projector reaches the whole panel: each draws a share.
+  REQUIRE(points.size() == 2);
+  CHECK(points["left"] > 50);
+  CHECK(points["right"] > 50);
+}
+
+// A cell whose projectors reach only part of the plate: the plan is refused, naming
+// the field and the point none reaches, and each projector's reason.
+TEST_CASE("thermocell-plan --cell refuses a part its projectors do not reach, naming the field and point", "[cli][plan]") {
+  test::TempDir dir;
+  const std::string dialect = (test::source_dir() / "config/projectors/lap-default.yaml").string();
+  const auto cell = dir.write("cell.yaml", "format: thermocell-cell-v1\nname: narrow\ndevices:\n  projectors:\n"
+                                           "    - {name: only, mode: hardware, host: 192.0.2.30, port: 50000, dialect: " +
+                                               dialect + ",\n       position_mm: [-200, 0, 2000], aim_mm: [-200, 0, 0], "
+                                                         "field_of_view_deg: 10}\n");
+  const auto plate = dir.write("plate.yaml", "format: thermocell-plan-v1\nname: plate\n"
+                                             "part:\n  surface: {kind: flat_plate, length_mm: 600, width_mm: 300, vertex_spacing_mm: 5}\n"
+                                             "material: {name: CFRP, diffusivity_mm2_s: 0.4}\npose_method: pnp\n"
+                                             "robot: {base: 1, tool: 0, motion: ptp, speed_pct: 30}\n"
+                                             "excitation: {offset_pct: 50, amplitude_pct: 40}\n"
+                                             "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 5, frame_rate_hz: 4}\n"
+                                             "fields:\n  - id: 1\n    base_from_cam: [0, 0, 550, 0, 0, 180]\n    reference_points_mm:\n"
+                                             "      - [0, 0, 0]\n      - [10, 0, 0]\n      - [0, 10, 0]\n      - [10, 10, 0]\n");
+  const auto out = dir.path() / "plan.yaml";
+  const auto r = test::run_command(plan_tool() + " --template " + plate.string() + " --camera " + camera_file() +
+                                   " --cell " + cell.string() + " -o " + out.string());
+  INFO(r.out);
+  CHECK(r.exit_code == 3);
+  CHECK_THAT(r.out, Catch::Matches("(.|\n)*field [0-9]+: reference point [0-9]+ \\(-?[0-9.]+, -?[0-9.]+, -?[0-9.]+\\): "
+                                   "the projector does not reach it: only: outside the field of view(.|\n)*"));
+  CHECK_FALSE(fs::exists(out));
+
+  // Without the cell the same part is planned.
+  CHECK(test::run_command(plan_tool() + " --template " + plate.string() + " --camera " + camera_file() + " -o " + out.string())
+            .exit_code == 0);
 }
 
 TEST_CASE("thermocell-plan refuses a broken STEP part naming the entity, and tessellation options without one", "[cli][plan][cad]") {

@@ -339,6 +339,64 @@ TEST_CASE("Every shipped cell's projectors reach every reference point of its pl
   }
 }
 
+TEST_CASE("A plan's points that their projector does not reach are refused naming plan, field, point and why", "[config][reach]") {
+  ConfigTree tree;
+  const fs::path cell = tree.file("cells/fuselage-window.yaml");
+  const std::string field_1 = "reference_projectors: [left, left, left, left, left, left, left, left, left]\n  - id: 2\n";
+  // The STEP part meshed once (2 s here, longer under a sanitizer); each case then
+  // checks its plan on it as check_projector_reach does.
+  static const thermocell::Mesh mesh = build_part_mesh(load_plan(tree.file("plans/fuselage-window.yaml")).part);
+  const auto problems_with = [&](const std::string& projectors) {
+    tree.replace("plans/fuselage-window.yaml", field_1, projectors + "\n  - id: 2\n");
+    return reach_problems(load_plan(tree.file("plans/fuselage-window.yaml")), load_cell_projectors(cell), mesh);
+  };
+  SECTION("the far projector, refused with the plan file") {
+    tree.replace("plans/fuselage-window.yaml", field_1,
+                 "reference_projectors: [left, right, left, left, left, left, left, left, left]\n  - id: 2\n");
+    const ConfigError e = error_of([&] { check_projector_reach(load_cell(cell)); });
+    CHECK(e.file() == tree.file("plans/fuselage-window.yaml"));
+    CHECK(e.problem() == "field 1: reference_points_mm[1] (-423.030, -156.250, -45.251): projector 'right' does not "
+                         "reach it: outside the field of view (19.2 deg off axis, half angle 15.0)");
+  }
+  SECTION("a projector the cell does not have") {
+    const auto problems = problems_with("reference_projectors: [left, left, middle, left, left, left, left, left, left]");
+    REQUIRE(problems.size() == 1);
+    CHECK_THAT(problems[0], Catch::StartsWith("field 1: reference_points_mm[2]") &&
+                                Catch::EndsWith("names projector 'middle', which the cell does not have (it has 'left', 'right')"));
+  }
+  SECTION("no names in a cell of two") {
+    tree.replace("plans/fuselage-window.yaml", "    " + field_1, "  - id: 2\n");
+    const auto problems =
+        reach_problems(load_plan(tree.file("plans/fuselage-window.yaml")), load_cell_projectors(cell), mesh);
+    REQUIRE(problems.size() == 1);
+    CHECK_THAT(problems[0], Catch::StartsWith("field 1: the cell has 2 projectors ('left', 'right'): reference_projectors "
+                                              "must name one per point"));
+  }
+  SECTION("every point of a field to the other side") {
+    const auto problems = problems_with("reference_projectors: [right, right, right, right, right, right, right, right, right]");
+    CHECK(problems.size() == 9);
+  }
+  SECTION("as many names as points, read with the plan") {
+    const int line = tree.replace("plans/fuselage-window.yaml", field_1, "reference_projectors: [left]\n  - id: 2\n");
+    const ConfigError e = error_of([&] { load_plan(tree.file("plans/fuselage-window.yaml")); });
+    CHECK(e.line() == line);
+    CHECK(e.problem() == "names 1 projectors for 9 reference points");
+  }
+  SECTION("a projector name twice in the cell") {
+    const int line = tree.replace("cells/fuselage-window.yaml", "- name: right", "- name: left");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.problem() == "projector name 'left' appears twice");
+  }
+  SECTION("a single projector that cannot see the part") {
+    tree.replace("cells/demo.yaml", "aim_mm: [0, 0, 0]", "aim_mm: [3000, 0, 3000]");
+    const ConfigError e = error_of([&] { check_projector_reach(load_cell(tree.file("cells/demo.yaml"))); });
+    CHECK(e.file() == tree.file("plans/demo.yaml"));
+    CHECK_THAT(e.problem(), Catch::Contains("projector 'projector' does not reach it: outside the field of view") &&
+                                Catch::Contains("more)"));
+  }
+}
+
 TEST_CASE("Plan rules: excitation, points per field, unique ids, file kind", "[config]") {
   ConfigTree tree;
   const fs::path plan = tree.file("plans/demo.yaml");

@@ -37,7 +37,7 @@ void ProjectorBank::each(std::size_t index, Step step, Deadline deadline, bool k
     return;
   }
   const Member& m = members_[index];
-  step(*m.device, deadline,
+  (m.device->*step)(deadline,
        [this, index, step, deadline, keep_going, failures = std::move(failures), done = std::move(done)](Result<> r) mutable {
          if (!r.ok()) {
            const Fault f = named(members_[index], r.error());
@@ -52,25 +52,21 @@ void ProjectorBank::each(std::size_t index, Step step, Deadline deadline, bool k
 }
 
 void ProjectorBank::on_configure(Deadline deadline, Completion<> done) {
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.configure(t, std::move(c)); }, deadline, false, {},
-       std::move(done));
+  each(0, &Projector::configure, deadline, false, {}, std::move(done));
 }
 
 void ProjectorBank::on_activate(Deadline deadline, Completion<> done) {
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.activate(t, std::move(c)); }, deadline, false, {},
-       std::move(done));
+  each(0, &Projector::activate, deadline, false, {}, std::move(done));
 }
 
 void ProjectorBank::on_deactivate(Deadline deadline, Completion<> done) {
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.deactivate(t, std::move(c)); }, deadline, true, {},
-       std::move(done));
+  each(0, &Projector::deactivate, deadline, true, {}, std::move(done));
 }
 
 // Every member, whatever one of them answered: a dark projector beside one that
 // failed to blank is still worth having.
 void ProjectorBank::on_make_safe(Deadline deadline, Completion<> done) {
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.make_safe(t, std::move(c)); }, deadline, true, {},
-       std::move(done));
+  each(0, &Projector::make_safe, deadline, true, {}, std::move(done));
 }
 
 void ProjectorBank::blank(Deadline deadline, Completion<> done) {
@@ -78,8 +74,7 @@ void ProjectorBank::blank(Deadline deadline, Completion<> done) {
     members_.front().device->blank(deadline, std::move(done));
     return;
   }
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.blank(t, std::move(c)); }, deadline, true, {},
-       std::move(done));
+  each(0, &Projector::blank, deadline, true, {}, std::move(done));
 }
 
 // Each member in turn: the projectors share nothing, but aligned one after the
@@ -137,7 +132,7 @@ void ProjectorBank::draw(std::vector<Figure> figures, Deadline deadline, Complet
     }
   }
   auto shared = std::make_shared<const std::vector<Figure>>(std::move(figures));
-  each(0, [](Projector& d, Deadline t, Completion<> c) { d.blank(t, std::move(c)); }, deadline, false, {},
+  each(0, &Projector::blank, deadline, false, {},
        [this, shared, deadline, done = std::move(done)](Result<> r) mutable {
          if (!r.ok()) {
            done(r.error());

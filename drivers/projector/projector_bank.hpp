@@ -56,7 +56,7 @@ class ProjectorBank final : public Projector {
   void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
-  using Step = void (*)(Projector& device, Deadline deadline, Completion<> done);
+  using Step = void (Projector::*)(Deadline deadline, Completion<> done);  // configure, blank, ...
   // Runs `step` on every member from `index` on. Stops at the first failure, or
   // with `keep_going` runs on and reports every failure joined.
   void each(std::size_t index, Step step, Deadline deadline, bool keep_going, std::string failures, Completion<> done);

@@ -318,8 +318,20 @@ void RsiServer::mark_standstill() { standstill_epoch_.fetch_add(1, std::memory_o
 
 void RsiServer::watch_standstill(const rsi::Cartesian& actual) {
   const std::uint64_t epoch = standstill_epoch_.load(std::memory_order_acquire);
-  if (epoch != standstill_seen_epoch_ || !standstill_has_reference_) {
+  if (epoch != standstill_seen_epoch_) {
     standstill_seen_epoch_ = epoch;
+    standstill_has_reference_ = false;
+    standstill_settle_ = kStandstillSettleSamples;
+  }
+  if (!standstill_has_reference_) {
+    // The mark follows the in-position message, which comes over EKI; a packet the
+    // robot sent over RSI while still arriving may be read after it (two sockets,
+    // no order between them; seen in a loaded dry run as 1.96 mm of "movement").
+    // The reference is a few cycles later, when no such packet can be left.
+    if (standstill_settle_ > 0) {
+      --standstill_settle_;
+      return;
+    }
     standstill_reference_ = actual;
     standstill_reference_pose_ = to_rigid(actual);  // once per mark, not every cycle
     standstill_has_reference_ = true;

@@ -136,6 +136,9 @@ class RsiServer {
   rsi::Cartesian standstill_reference_;      // loop only
   Rigid3d standstill_reference_pose_;        // loop only, the same as a rigid transform
   bool standstill_has_reference_ = false;    // loop only
+  // Samples passed over after a mark before the reference is taken (8 ms at IPO_FAST).
+  static constexpr int kStandstillSettleSamples = 2;
+  int standstill_settle_ = 0;  // loop only
   std::atomic<std::uint64_t> standstill_stats_epoch_{0};  // the epoch the figures below belong to
   std::atomic<std::uint64_t> standstill_samples_{0};
   std::atomic<double> standstill_translation_{0}, standstill_rotation_{0};

@@ -54,6 +54,8 @@ endif()
 thermocell_find_pkgconfig(ARAVIS aravis-0.8 libaravis-dev)
 thermocell_find_pkgconfig(MODBUS libmodbus libmodbus-dev)
 thermocell_find_pkgconfig(SYSTEMD libsystemd libsystemd-dev)
+# The plant link (controller/mqtt_publisher.hpp); its tests start Debian's broker (package mosquitto).
+thermocell_find_pkgconfig(MOSQUITTO libmosquitto libmosquitto-dev)
 if(THERMOCELL_BUILD_TESTS)
   thermocell_find_config(Catch2 catch2 2)
 endif()

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "config/plan.hpp"
+#include "config/plant.hpp"
 #include "config/scene.hpp"
 #include "core/logging.hpp"
 #include "protocols/lamp_registers.hpp"
@@ -172,6 +173,7 @@ struct CellConfig {
   LoggingConfig logging;
   RealtimeConfig realtime;
   ClockConfig clock;
+  PlantConfig plant;
   std::vector<PlanEntry> plans;
   std::optional<SceneConfig> scene;  // present when any device is simulated
 

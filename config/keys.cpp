@@ -395,6 +395,33 @@ const KeyTable<ClockConfig>& clock_keys() {
   return table;
 }
 
+const KeyTable<MqttConfig>& mqtt_keys() {
+  using M = MqttConfig;
+  static const KeyTable<M> table{
+      custom<M>(
+          "host", {{}, "required", "IP address", "the plant's MQTT broker"},
+          [](MapReader& map, std::string_view leaf, M& m) { m.host = device_address(map, leaf, DeviceMode::Hardware); },
+          [](const M& m) { return YAML::Node(m.host); }, Need::Required),
+      custom<M>(
+          "port", {{}, "1883", "[1, 65535]", ""},
+          [](MapReader& map, std::string_view leaf, M& m) {
+            if (map.has(leaf)) m.port = static_cast<std::uint16_t>(map.integer(leaf, 1, 65535));
+          },
+          [](const M& m) { return YAML::Node(m.port); }),
+      text("client_id", &M::client_id, "MQTT client id; empty: thermocell-CELL", Need::Optional),
+      text("topic_prefix", &M::topic_prefix, "the topics are PREFIX/state and PREFIX/result; empty: thermocell/CELL",
+           Need::Optional)
+          .must([](const M& m) {
+            if (m.topic_prefix.find_first_of("+#") != std::string::npos) return std::string("must not hold the wildcards + or #");
+            if (!m.topic_prefix.empty() && (m.topic_prefix.front() == '/' || m.topic_prefix.back() == '/')) {
+              return std::string("must not begin or end with /");
+            }
+            return ok();
+          }),
+      integer("keepalive_s", &M::keepalive_s, 5, 3600, "MQTT keep-alive: the broker sends the last will after 1.5 times it")};
+  return table;
+}
+
 const KeyTable<PlanEntry>& plan_entry_keys() {
   static const KeyTable<PlanEntry> table{
       integer("number", &PlanEntry::number, 1, 65535, "what the PLC writes to select the plan (one register)",
@@ -438,6 +465,20 @@ const KeyTable<CellConfig>& cell_keys() {
                                      : ok();
                         },
                         "kind"));
+    Key<C> mqtt = custom<C>(
+        "plant.mqtt", {{}, "none", "", "the plant's MQTT broker: state and results published (README \"Results to the plant\")"},
+        [](MapReader& map, std::string_view leaf, C& c) {
+          if (!map.has(leaf)) return;
+          MapReader sub = map.map(leaf);
+          MqttConfig m;
+          read_keys(sub, mqtt_keys(), m);
+          c.plant.mqtt = m;
+        },
+        [](const C& c) { return c.plant.mqtt ? to_yaml(mqtt_keys(), *c.plant.mqtt) : YAML::Node(); });
+    mqtt.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
+      for (KeyDoc& doc : documentation(mqtt_keys(), prefix + ".")) out.push_back(std::move(doc));
+    };
+    t.push_back(std::move(mqtt));
     t.push_back(list<C, PlanEntry>(
         "plans", &C::plans, &plan_entry_keys, 1, "the PLC selects a plan by number",
         {{"number", [](const C&, std::span<const PlanEntry> before, const PlanEntry& entry) {

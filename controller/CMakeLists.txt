@@ -3,12 +3,12 @@ configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/controller/v
 
 add_library(thermocell_controller STATIC
   daemon.cpp job_store.cpp job_recorder.cpp systemd_notify.cpp reconstruction_pool.cpp report.cpp cell_runtime.cpp
-  cell_controller.cpp operator_socket.cpp instance_lock.cpp)
+  cell_controller.cpp operator_socket.cpp instance_lock.cpp mqtt_publisher.cpp)
 thermocell_target_defaults(thermocell_controller)
 target_include_directories(thermocell_controller PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(thermocell_controller
   PUBLIC thermocell_sequencer thermocell_sim thermocell_drivers thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json
-  PRIVATE PkgConfig::SYSTEMD)
+  PRIVATE PkgConfig::SYSTEMD PkgConfig::MOSQUITTO)
 
 add_executable(thermocelld thermocelld.cpp)
 thermocell_target_defaults(thermocelld)

@@ -1,5 +1,7 @@
 #include "controller/cell_controller.hpp"
 
+#include <fmt/chrono.h>
+
 #include <boost/asio/post.hpp>
 
 #include <algorithm>
@@ -67,15 +69,18 @@ CellController::CellController(boost::asio::io_context& io, const config::CellCo
       store_(cell.storage.jobs_root),
       sequencer_(io, runtime.devices(), runner_settings(cell), clock),
       publish_timer_(io) {
+  if (cell.plant.mqtt) mqtt_ = std::make_unique<MqttPublisher>(*cell.plant.mqtt, cell.name);
   sequencer_.on_change([this](const sequencer::SequencerStatus& s) {
     logging::get("controller")
         ->info("{}{}{}", to_string(s.state), s.current_field != 0 ? fmt::format(", field {}", s.current_field) : "",
                s.stop ? ", stop reason: " + s.stop->to_string() : "");
     publish();
+    publish_to_plant(s);
   });
   runtime_.plc().set_command_handler([this](const drivers::PlcRequest& r) { return plc_command(r); });
   runtime_.plc().set_fault_handler([this](const Fault& e) { plc_heartbeat_lost(e); });
   publish();
+  publish_to_plant(sequencer_.status());
 }
 
 CellController::~CellController() { publish_timer_.cancel(); }
@@ -426,6 +431,7 @@ json CellController::status() const {
     out["projection"] = projection_;
   }
   if (reconstruction_) out["fields_reconstructed"] = reconstruction_->fields_reconstructed();
+  if (mqtt_) out["plant"]["mqtt"] = mqtt_->status();
   return out;
 }
 
@@ -466,6 +472,50 @@ plc::CommandResult CellController::plc_command(const drivers::PlcRequest& reques
     logging::get("plc")->warn("PLC {} refused: {}", to_string(request.command), answer.body.value("error", ""));
   }
   return answer.result;
+}
+
+namespace {
+std::string utc_now() { return fmt::format("{:%FT%TZ}", fmt::gmtime(std::chrono::system_clock::to_time_t(std::chrono::system_clock::now()))); }
+}  // namespace
+
+// README "Results to the plant" names these payloads.
+void CellController::publish_to_plant(const sequencer::SequencerStatus& s) {
+  if (!mqtt_) return;
+  json state = {{"cell", cell_.name},
+                {"state", std::string(to_string(s.state))},
+                {"field", s.current_field},
+                {"fields_done", s.fields_done},
+                {"fields_total", s.fields_total},
+                {"job", job_ ? json(job_->id()) : json(nullptr)},
+                {"plan", plan_ ? json(plan_->name) : json(nullptr)},
+                {"stop_reason", s.stop ? json(s.stop->to_string()) : json(nullptr)},
+                {"time", utc_now()}};
+  mqtt_->publish_state(state);
+  if (s.state != PackMlState::Complete || !job_) return;
+  const json report = read_report(*job_);
+  if (!report.is_object() || !report.contains("defects") || !report["defects"].is_array()) {
+    logging::get("plant")->error("job {}: no readable report.json; no result is published", job_->id());
+    return;
+  }
+  json defects = json::array();
+  for (const json& d : report["defects"]) {
+    const json estimate = d.value("depth_estimate", json::object());
+    defects.push_back({{"id", d.value("id", -1)},
+                       {"centroid_mm", d.value("centroid_mm", json())},
+                       {"equivalent_diameter_mm", d.value("equivalent_diameter_mm", json())},
+                       {"depth_mm", estimate.value("depth_mm", json())},
+                       {"depth_uncertainty_mm", estimate.value("uncertainty_mm", json())},
+                       {"kind", estimate.value("kind", json())}});
+  }
+  json result = {{"cell", cell_.name},
+                 {"job", job_->id()},
+                 {"plan", plan_ ? plan_->name : std::string()},
+                 {"result", defects.empty() ? "pass" : "defects_found"},
+                 {"defect_count", defects.size()},
+                 {"defects", std::move(defects)},
+                 {"report", fs::absolute(job_->dir() / "report.json").string()},
+                 {"time", utc_now()}};
+  mqtt_->publish_result(result);
 }
 
 void CellController::publish() {

@@ -14,6 +14,7 @@
 #include "controller/cell_runtime.hpp"
 #include "controller/job_recorder.hpp"
 #include "controller/job_store.hpp"
+#include "controller/mqtt_publisher.hpp"
 #include "controller/reconstruction_pool.hpp"
 #include "sequencer/sequencer.hpp"
 
@@ -63,6 +64,8 @@ class CellController {
   std::optional<std::string> job_start_problem() const;
   plc::CommandResult plc_command(const drivers::PlcRequest& request);
   void publish();
+  // The state (and, at Complete, the job's result) to the plant's MQTT broker.
+  void publish_to_plant(const sequencer::SequencerStatus& s);
   void plc_heartbeat_lost(const Fault& e);
 
   boost::asio::io_context& io_;
@@ -72,6 +75,7 @@ class CellController {
   JobStore store_;
   sequencer::Sequencer sequencer_;
   boost::asio::steady_timer publish_timer_;
+  std::unique_ptr<MqttPublisher> mqtt_;  // when the cell names plant.mqtt
   bool heartbeat_warned_ = false;  // once per stale period of an idle cell
   // The outlines last sent to the projector: job, defects, and "drawing", "lit",
   // "blank" or "failed" with the error. Null when nothing was projected.

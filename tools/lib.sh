@@ -14,8 +14,9 @@ THERMOCELL_PACKAGES=(
   libspdlog-dev libyaml-cpp-dev libpugixml-dev nlohmann-json3-dev libcli11-dev
   libaravis-dev libusb-1.0-0-dev libmodbus-dev libsystemd-dev
   libocct-data-exchange-dev libocct-modeling-algorithms-dev
+  libmosquitto-dev
   catch2
-  assimp-utils mbpoll
+  assimp-utils mbpoll mosquitto
 )
 
 say() { printf '%s\n' "$*" >&2; }

@@ -52,6 +52,12 @@ devices:
 calibration:
   intrinsics: ../calibration/thesis-camera.yaml
   hand_eye: ../calibration/thesis-hand-eye.yaml
+# The plant's MQTT broker: the cell's state (retained) and each job's result
+# (README "Results to the plant").
+plant:
+  mqtt:
+    host: 192.0.2.50
+    port: 1883
 storage:
   jobs_root: /var/lib/thermocell/jobs
   min_free_gb: 20

@@ -37,6 +37,7 @@
 #include "tests/support/field_render.hpp"
 #include "tests/support/hostile_peer.hpp"
 #include "tests/support/small_filesystem.hpp"
+#include "tests/support/mqtt_broker.hpp"
 #include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -127,6 +128,10 @@ std::string scene_yaml() {
          "lamps:\n  irradiance_w_m2: 1500\n  time_constant_s: 0.3\n";
 }
 
+// The plant's MQTT broker: started by the tests that read what the daemon publishes;
+// the others run with it down, which the daemon must not notice.
+constexpr int kPlantBrokerPort = 15124;
+
 // The demo cell's devices on other ports (a demo may run beside the tests), the
 // jobs in the test's folder.
 std::string cell_yaml(const fs::path& dir) {
@@ -144,6 +149,7 @@ std::string cell_yaml(const fs::path& dir) {
          "\n  hand_eye: " + config("calibration/thesis-hand-eye.yaml") +
          "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
          "\nlogging:\n  level: info\nrealtime:\n  policy: off\n" + kScaledClock +
+         "plant:\n  mqtt: {host: 127.0.0.1, port: " + std::to_string(kPlantBrokerPort) + ", keepalive_s: 5}\n"
          "plans:\n  - {number: 1, file: " + (dir / "plan-pnp.yaml").string() + "}\n"
          "  - {number: 2, file: " + (dir / "plan-robot.yaml").string() + "}\n"
          "  - {number: 3, file: " + (dir / "plan-hybrid.yaml").string() + "}\n"
@@ -521,10 +527,43 @@ void check_projected_outlines(Daemon& daemon) {
   }
 }
 
+// What the plant's broker received (README "Results to the plant"): the state
+// changes, and one result naming the job, its defects where the report has them
+// and the report's path.
+void check_plant_messages(const thermocell::test::MqttRecorder& plant, const std::string& id, const fs::path& job_dir) {
+  REQUIRE(thermocell::test::eventually([&] { return !plant.on("thermocell/e2e-cell/result").empty(); }, 5000ms));
+  const auto results = plant.on("thermocell/e2e-cell/result");
+  CHECK(results.size() == 1);
+  const json& result = results.front().payload;
+  std::ifstream in(job_dir / "report.json");
+  const json report = json::parse(in);
+  CHECK(result["job"] == id);
+  CHECK(result["cell"] == "e2e-cell");
+  CHECK(result["result"] == "defects_found");
+  CHECK(fs::equivalent(result["report"].get<std::string>(), job_dir / "report.json"));
+  REQUIRE(result["defect_count"] == report["defects"].size());
+  REQUIRE(result["defects"].size() == report["defects"].size());
+  for (std::size_t i = 0; i < report["defects"].size(); ++i) {
+    CHECK(result["defects"][i]["id"] == report["defects"][i]["id"]);
+    CHECK(result["defects"][i]["centroid_mm"] == report["defects"][i]["centroid_mm"]);
+    CHECK(result["defects"][i]["depth_mm"] == report["defects"][i]["depth_estimate"]["depth_mm"]);
+  }
+  std::vector<std::string> states;
+  for (const auto& m : plant.on("thermocell/e2e-cell/state")) states.push_back(m.payload.value("state", "?"));
+  INFO(json(states).dump());
+  CHECK(std::find(states.begin(), states.end(), "Resetting") != states.end());
+  CHECK(std::find(states.begin(), states.end(), "Execute") != states.end());
+  REQUIRE_FALSE(states.empty());
+  CHECK(states.back() == "Complete");
+  CHECK(plant.on("thermocell/e2e-cell/state").back().payload["job"] == id);
+}
+
 }  // namespace
 
 TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
   thermocell::test::TempDir dir;
+  thermocell::test::MqttBroker broker(kPlantBrokerPort);
+  const thermocell::test::MqttRecorder plant(kPlantBrokerPort, "thermocell/e2e-cell/#");
   Daemon daemon(dir);
   daemon.start();
   const std::string id = start_job(daemon);
@@ -532,6 +571,7 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   const json job = daemon.job(id);
   REQUIRE(job["ok"] == true);
   check_report(daemon, job);
+  check_plant_messages(plant, id, job["dir"].get<std::string>());
   const fs::path job_dir = job["dir"].get<std::string>();
   for (const char* f : {"plan.yaml", "journal.jsonl", "report.json", "model/model.glb", "model/model.wrl", "model/coverage.ply",
                         "fields/1/amplitude_0.4.tiff", "fields/1/phase_0.4.tiff", "fields/2/spots.json", "fields/2/pose.json"}) {
@@ -563,6 +603,10 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   CHECK(blanked.exit_code == 0);
   CHECK(daemon.status()["simulation"]["projector"]["lit_polylines"].empty());
   CHECK(daemon.stop(SIGTERM) == 0);
+  // Stopped: the plant's retained state says so.
+  const thermocell::test::MqttRecorder after(kPlantBrokerPort, "thermocell/e2e-cell/state");
+  REQUIRE(thermocell::test::eventually([&] { return !after.messages().empty(); }, 5000ms));
+  CHECK(after.messages().back().payload["state"] == "offline");
 }
 
 namespace {

@@ -397,6 +397,29 @@ TEST_CASE("A plan's points that their projector does not reach are refused namin
   }
 }
 
+TEST_CASE("The plant's MQTT broker: read with its defaults, a name or a wildcard prefix refused", "[config][mqtt]") {
+  ConfigTree tree;
+  const fs::path cell = tree.file("cells/kuka-cell.example.yaml");
+  const CellConfig loaded = load_cell(cell);
+  REQUIRE(loaded.plant.mqtt);
+  CHECK(loaded.plant.mqtt->host == "192.0.2.50");
+  CHECK(loaded.plant.mqtt->keepalive_s == 30);
+  CHECK_FALSE(load_cell(tree.file("cells/demo.yaml")).plant.mqtt);
+  SECTION("a host name") {
+    const int line = tree.replace("cells/kuka-cell.example.yaml", "host: 192.0.2.50", "host: broker.plant.local");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.line() == line);
+    CHECK(e.key() == "plant.mqtt.host");
+    CHECK(e.problem() == "expected an IP address, got 'broker.plant.local'");
+  }
+  SECTION("a wildcard in the topic prefix") {
+    tree.replace("cells/kuka-cell.example.yaml", "    port: 1883\n", "    port: 1883\n    topic_prefix: plant/#\n");
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.key() == "plant.mqtt.topic_prefix");
+    CHECK(e.problem() == "must not hold the wildcards + or #");
+  }
+}
+
 TEST_CASE("Plan rules: excitation, points per field, unique ids, file kind", "[config]") {
   ConfigTree tree;
   const fs::path plan = tree.file("plans/demo.yaml");

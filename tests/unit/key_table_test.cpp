@@ -207,6 +207,7 @@ TEST_CASE("The resolved print of check-config holds every key of the cell tables
     for (const std::string& key : documented) {
       if (unprinted.count(key) != 0) continue;
       if (key == "simulation.scene" && !cell.scene) continue;
+      if (key.rfind("plant.mqtt", 0) == 0 && !cell.plant.mqtt) continue;  // the demo cell publishes nothing
       INFO(file << ": documented key " << key);
       CHECK(printed.count(key) == 1);
     }

@@ -1,0 +1,83 @@
+// The plant's MQTT link (controller/mqtt_publisher.hpp) against Debian's mosquitto
+// broker on loopback: what a subscriber of the plant receives, with the broker
+// down at the start, killed and started again.
+#include <catch2/catch.hpp>
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/ip/tcp.hpp>
+
+#include <memory>
+
+#include "controller/mqtt_publisher.hpp"
+#include "tests/support/eventually.hpp"
+#include "tests/support/mqtt_broker.hpp"
+
+using namespace thermocell;
+using namespace std::chrono_literals;
+using test::eventually;
+
+namespace {
+
+int free_port() {
+  boost::asio::io_context io;
+  boost::asio::ip::tcp::acceptor a(io, {boost::asio::ip::make_address("127.0.0.1"), 0});
+  return a.local_endpoint().port();
+}
+
+}  // namespace
+
+TEST_CASE("MQTT: the last state retained, each result delivered, through a broker that is down, killed and back", "[mqtt]") {
+  const int port = free_port();
+  config::MqttConfig c;
+  c.host = "127.0.0.1";
+  c.port = static_cast<std::uint16_t>(port);
+  c.keepalive_s = 5;
+  auto publisher = std::make_unique<controller::MqttPublisher>(c, "test-cell");
+  CHECK(publisher->state_topic() == "thermocell/test-cell/state");
+  CHECK(publisher->result_topic() == "thermocell/test-cell/result");
+
+  // No broker yet: nothing waits for one, nothing is lost.
+  publisher->publish_state({{"state", "Idle"}});
+  publisher->publish_result({{"job", "J1"}, {"defect_count", 2}});
+  CHECK_FALSE(publisher->statistics().connected);
+
+  test::MqttBroker broker(port);
+  test::MqttRecorder early(port, "thermocell/test-cell/#");
+  const bool connected = eventually([&] { return publisher->statistics().connected; }, 10s);
+  INFO(publisher->status().dump());
+  REQUIRE(connected);
+  REQUIRE(eventually([&] { return !early.on(publisher->result_topic()).empty(); }, 5s));
+  CHECK(early.on(publisher->result_topic()).front().payload["job"] == "J1");
+  REQUIRE(eventually([&] { return publisher->status()["results_pending"] == 0; }, 5s));
+  {
+    // A subscriber that comes later finds the state retained.
+    test::MqttRecorder late(port, "thermocell/test-cell/state");
+    REQUIRE(eventually([&] { return !late.messages().empty(); }, 5s));
+    CHECK(late.messages().back().payload["state"] == "Idle");
+    CHECK(late.messages().back().retained);
+  }
+
+  // The broker dies; the cell goes on publishing; the broker comes back empty.
+  broker.stop();
+  REQUIRE(eventually([&] { return !publisher->statistics().connected; }, 15s));
+  publisher->publish_state({{"state", "Execute"}});
+  publisher->publish_result({{"job", "J2"}, {"defect_count", 0}});
+  CHECK(publisher->status()["results_pending"] == 1);
+  broker.start();
+  test::MqttRecorder again(port, "thermocell/test-cell/#");
+  REQUIRE(eventually([&] { return publisher->statistics().connects == 2; }, 40s));
+  REQUIRE(eventually([&] { return !again.on(publisher->result_topic()).empty(); }, 5s));
+  CHECK(again.on(publisher->result_topic()).front().payload["job"] == "J2");
+  {
+    test::MqttRecorder late(port, "thermocell/test-cell/state");
+    REQUIRE(eventually([&] { return !late.messages().empty(); }, 5s));
+    CHECK(late.messages().back().payload["state"] == "Execute");
+  }
+  CHECK(publisher->statistics().dropped == 0);
+
+  // Stopping says so, retained.
+  publisher.reset();
+  test::MqttRecorder after(port, "thermocell/test-cell/state");
+  REQUIRE(eventually([&] { return !after.messages().empty(); }, 5s));
+  CHECK(after.messages().back().payload["state"] == "offline");
+}

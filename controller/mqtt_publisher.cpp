@@ -23,6 +23,10 @@ void init_library_once() {
 
 std::string error_text(int rc) { return mosquitto_strerror(rc); }
 
+// A stop reason may quote a device's reply, and a garbled reply need not be UTF-8:
+// replaced, as the operator socket does, never thrown on the loop.
+std::string payload_of(const nlohmann::json& j) { return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace); }
+
 }  // namespace
 
 MqttPublisher::MqttPublisher(config::MqttConfig config, const std::string& cell_name) : config_(std::move(config)) {
@@ -34,7 +38,7 @@ MqttPublisher::MqttPublisher(config::MqttConfig config, const std::string& cell_
   client_ = mosquitto_new(config_.client_id.c_str(), true, this);
   if (client_ == nullptr) throw Error("MQTT: cannot create the libmosquitto client");
   mosquitto_int_option(client_, MOSQ_OPT_PROTOCOL_VERSION, MQTT_PROTOCOL_V311);
-  const std::string will = nlohmann::json{{"cell", cell_name}, {"state", "offline"}, {"why", "connection lost"}}.dump();
+  const std::string will = payload_of({{"cell", cell_name}, {"state", "offline"}, {"why", "connection lost"}});
   mosquitto_will_set(client_, state_topic_.c_str(), static_cast<int>(will.size()), will.data(), kQos, true);
   mosquitto_connect_callback_set(client_, &MqttPublisher::on_connect);
   mosquitto_disconnect_callback_set(client_, &MqttPublisher::on_disconnect);
@@ -77,7 +81,7 @@ void MqttPublisher::run() {
 MqttPublisher::~MqttPublisher() {
   {
     std::unique_lock lock(mutex_);
-    Message offline{state_topic_, nlohmann::json{{"state", "offline"}, {"why", "the daemon stopped"}}.dump(), true};
+    Message offline{state_topic_, payload_of({{"state", "offline"}, {"why", "the daemon stopped"}}), true};
     state_ = offline;
     send_locked(*state_);
     if (stats_.connected) {
@@ -109,7 +113,7 @@ void MqttPublisher::send_locked(Message& m) {
 
 void MqttPublisher::publish_state(const nlohmann::json& state) {
   const std::lock_guard lock(mutex_);
-  state_ = Message{state_topic_, state.dump(), true};
+  state_ = Message{state_topic_, payload_of(state), true};
   send_locked(*state_);
 }
 
@@ -121,7 +125,7 @@ void MqttPublisher::publish_result(const nlohmann::json& result) {
                                  nlohmann::json::parse(results_.front().payload, nullptr, false).value("job", "?"));
     results_.pop_front();
   }
-  results_.push_back(Message{result_topic_, result.dump(), false});
+  results_.push_back(Message{result_topic_, payload_of(result), false});
   send_locked(results_.back());
 }
 

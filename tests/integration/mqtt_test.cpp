@@ -57,6 +57,14 @@ TEST_CASE("MQTT: the last state retained, each result delivered, through a broke
     CHECK(late.messages().back().retained);
   }
 
+  // A stop reason quoting a garbled device reply, not UTF-8: sent, the bytes replaced.
+  REQUIRE_NOTHROW(publisher->publish_state({{"state", "Aborted"}, {"stop_reason", std::string("projector: '\xff\xfe'")}}));
+  {
+    test::MqttRecorder late(port, "thermocell/test-cell/state");
+    REQUIRE(eventually([&] { return !late.messages().empty() && late.messages().back().payload.value("state", "") == "Aborted"; }, 5s));
+    CHECK_THAT(late.messages().back().payload["stop_reason"].get<std::string>(), Catch::Contains("\xEF\xBF\xBD"));
+  }
+
   // The broker dies; the cell goes on publishing; the broker comes back empty.
   broker.stop();
   REQUIRE(eventually([&] { return !publisher->statistics().connected; }, 15s));

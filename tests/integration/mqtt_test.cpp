@@ -5,6 +5,8 @@
 
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <memory>
 
@@ -88,4 +90,31 @@ TEST_CASE("MQTT: the last state retained, each result delivered, through a broke
   test::MqttRecorder after(port, "thermocell/test-cell/state");
   REQUIRE(eventually([&] { return !after.messages().empty(); }, 5s));
   CHECK(after.messages().back().payload["state"] == "offline");
+}
+
+// The broker's last will: a daemon that dies without a goodbye (its socket closed
+// by the kernel, as kill -9 leaves it) is reported offline, retained.
+TEST_CASE("MQTT: a publisher that dies without a goodbye is reported offline by its last will", "[mqtt]") {
+  const int port = free_port();
+  test::MqttBroker broker(port);
+  config::MqttConfig c;
+  c.host = "127.0.0.1";
+  c.port = static_cast<std::uint16_t>(port);
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    // Connected and then gone: no destructor runs, nothing says goodbye.
+    controller::MqttPublisher dying(c, "will-cell");
+    const bool connected = eventually([&] { return dying.statistics().connected; }, 5s);
+    _exit(connected ? 0 : 1);
+  }
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  test::MqttRecorder plant(port, "thermocell/will-cell/state");
+  REQUIRE(eventually([&] { return !plant.messages().empty(); }, 5s));
+  CHECK(plant.messages().back().retained);
+  CHECK(plant.messages().back().payload["state"] == "offline");
+  CHECK(plant.messages().back().payload["why"] == "connection lost");
 }

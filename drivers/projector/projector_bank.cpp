@@ -26,13 +26,17 @@ Projector* ProjectorBank::member(std::string_view name) {
   return nullptr;
 }
 
-void ProjectorBank::each(std::size_t index, Step step, Deadline deadline, bool keep_going, std::string failures,
+void ProjectorBank::each(std::size_t index, Step step, Deadline deadline, bool keep_going, std::vector<Fault> failures,
                          Completion<> done) {
   if (index == members_.size()) {
     if (failures.empty()) {
       done(Done{});
+    } else if (failures.size() == 1) {
+      done(failures.front());
     } else {
-      done(Fault{FaultSource::Projector, FaultStatus::Refused, failures});
+      std::string all;
+      for (const Fault& f : failures) all += (all.empty() ? "" : "; ") + f.to_string();
+      done(Fault{FaultSource::Projector, FaultStatus::DeviceFault, all});
     }
     return;
   }
@@ -45,7 +49,7 @@ void ProjectorBank::each(std::size_t index, Step step, Deadline deadline, bool k
              done(f);
              return;
            }
-           failures += (failures.empty() ? "" : "; ") + f.to_string();
+           failures.push_back(f);
          }
          each(index + 1, step, deadline, keep_going, std::move(failures), std::move(done));
        });

@@ -58,8 +58,10 @@ class ProjectorBank final : public Projector {
  private:
   using Step = void (Projector::*)(Deadline deadline, Completion<> done);  // configure, blank, ...
   // Runs `step` on every member from `index` on. Stops at the first failure, or
-  // with `keep_going` runs on and reports every failure joined.
-  void each(std::size_t index, Step step, Deadline deadline, bool keep_going, std::string failures, Completion<> done);
+  // with `keep_going` runs on and reports the failure (one, as it was; several,
+  // joined).
+  void each(std::size_t index, Step step, Deadline deadline, bool keep_going, std::vector<Fault> failures,
+            Completion<> done);
   void draw_from(std::size_t index, std::shared_ptr<const std::vector<Figure>> figures, Deadline deadline,
                  Completion<> done);
   void align_from(std::size_t index, Deadline deadline, std::optional<AlignmentReport> reported,

@@ -16,7 +16,7 @@ std::vector<ProjectorSite> projector_sites(const std::vector<ProjectorConfig>& p
 }
 
 std::vector<std::string> reach_problems(const PlanConfig& plan, const std::vector<ProjectorConfig>& projectors,
-                                        const Mesh& mesh) {
+                                        const Mesh& mesh, std::vector<std::size_t>* drawn) {
   std::vector<std::string> problems;
   std::string names;
   for (const ProjectorConfig& p : projectors) names += (names.empty() ? "'" : ", '") + p.name + "'";
@@ -47,6 +47,8 @@ std::vector<std::string> reach_problems(const PlanConfig& plan, const std::vecto
       const Reach reach = model.reach(site, point);
       if (!reach.reaches()) {
         problems.push_back(point_at + ": projector '" + projector->name + "' does not reach it: " + reach.describe(site));
+      } else if (drawn != nullptr) {
+        ++(*drawn)[static_cast<std::size_t>(projector - projectors.data())];
       }
     }
   }
@@ -54,25 +56,18 @@ std::vector<std::string> reach_problems(const PlanConfig& plan, const std::vecto
 }
 
 std::vector<std::pair<std::string, std::size_t>> check_projector_reach(const CellConfig& cell) {
-  std::vector<std::pair<std::string, std::size_t>> drawn;
-  for (const ProjectorConfig& p : cell.projectors) drawn.emplace_back(p.name, 0);
+  std::vector<std::size_t> drawn(cell.projectors.size(), 0);
   for (const PlanEntry& entry : cell.plans) {
-    const std::vector<std::string> problems = reach_problems(entry.plan, cell.projectors, build_part_mesh(entry.plan.part));
+    const std::vector<std::string> problems =
+        reach_problems(entry.plan, cell.projectors, build_part_mesh(entry.plan.part), &drawn);
     if (problems.empty()) continue;
     std::string problem = problems.front();
     if (problems.size() > 1) problem += fmt::format(" (and {} more)", problems.size() - 1);
     throw ConfigError(entry.plan.file, 0, 0, "reference_points_mm", problem);
   }
-  for (const PlanEntry& entry : cell.plans) {
-    for (const FieldPlan& field : entry.plan.fields) {
-      for (std::size_t j = 0; j < field.reference_points_in_part.size(); ++j) {
-        // Checked above: every name is the cell's, and no names means the only projector.
-        const std::string& name = field.reference_projectors.empty() ? drawn.front().first : field.reference_projectors[j];
-        for (auto& [projector, points] : drawn) points += projector == name ? 1 : 0;
-      }
-    }
-  }
-  return drawn;
+  std::vector<std::pair<std::string, std::size_t>> out;
+  for (std::size_t i = 0; i < cell.projectors.size(); ++i) out.emplace_back(cell.projectors[i].name, drawn[i]);
+  return out;
 }
 
 }  // namespace thermocell::config

@@ -16,8 +16,9 @@ namespace thermocell::config {
 
 // The problems of one plan, each naming its field and point:
 // "field 3: reference_points_mm[2] (120.5, -40, -3.1): projector 'left' does not reach it: occluded by the part".
+// `drawn`, when given (one count per projector), gets the points each projector reaches.
 std::vector<std::string> reach_problems(const PlanConfig& plan, const std::vector<ProjectorConfig>& projectors,
-                                        const Mesh& mesh);
+                                        const Mesh& mesh, std::vector<std::size_t>* drawn = nullptr);
 
 // Every plan of the cell, each on its part's mesh. Throws ConfigError naming the
 // plan file and its first problem (and how many more there are); returns how many

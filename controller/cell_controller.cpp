@@ -407,17 +407,13 @@ json CellController::status() const {
                                   {"watchdog_trips", device->watchdog_trips()}};
   }
   if (runtime_.projector_simulator(0) != nullptr) {
-    std::size_t marks = 0;
-    for (std::size_t p = 0; p < cell_.projectors.size(); ++p) {
-      if (const sim::ProjectorSimulator* device = runtime_.projector_simulator(p)) marks += device->lit_marks().size();
-    }
     json lines = json::array();
     for (const sim::LitPolyline& line : runtime_.lit_polylines()) {
       json points = json::array();
       for (const Eigen::Vector3d& p : line.points_in_part) points.push_back({p.x(), p.y(), p.z()});
       lines.push_back({{"projector", cell_.projectors[line.projector].name}, {"points", std::move(points)}});
     }
-    out["simulation"]["projector"] = {{"lit_marks", marks}, {"lit_polylines", std::move(lines)}};
+    out["simulation"]["projector"] = {{"lit_marks", runtime_.lit_marks().size()}, {"lit_polylines", std::move(lines)}};
   }
   if (job_) {
     out["job"] = job_->id();

@@ -142,17 +142,7 @@ void CellRuntime::start() {
     if (lamp_sim_) sources.lamp_power_pct = [this](Clock::time_point t) { return lamp_sim_->radiated_pct_at(t); };
     // Each simulator's marks and lines, told which projector (its beam's origin and
     // pose error) lit them.
-    sources.lit_marks = [this] {
-      std::vector<sim::LitMark> marks;
-      for (std::size_t i = 0; i < projector_sims_.size(); ++i) {
-        if (!projector_sims_[i]) continue;
-        for (sim::LitMark m : projector_sims_[i]->lit_marks()) {
-          m.projector = i;
-          marks.push_back(m);
-        }
-      }
-      return marks;
-    };
+    sources.lit_marks = [this] { return lit_marks(); };
     sources.lit_polylines = [this] { return lit_polylines(); };
     scene_ = std::make_unique<sim::ThermalScene>(*scene, cell_.calibration.flange_from_cam, std::move(sources), clock_,
                                                  projector_origins);
@@ -229,16 +219,30 @@ std::optional<Rigid3d> CellRuntime::true_cam_from_part(const sequencer::FieldRes
   return scene_->true_cam_from_part(t);
 }
 
-std::vector<sim::LitPolyline> CellRuntime::lit_polylines() const {
-  std::vector<sim::LitPolyline> lines;
-  for (std::size_t i = 0; i < projector_sims_.size(); ++i) {
-    if (!projector_sims_[i]) continue;
-    for (sim::LitPolyline l : projector_sims_[i]->lit_polylines()) {
-      l.projector = i;
-      lines.push_back(std::move(l));
+namespace {
+
+// What every simulated projector shows, each item told its projector's index in the
+// cell (its beam's origin and pose error in the scene).
+template <class Item>
+std::vector<Item> gather(const std::vector<std::unique_ptr<sim::ProjectorSimulator>>& sims,
+                         std::vector<Item> (sim::ProjectorSimulator::*shown)() const) {
+  std::vector<Item> out;
+  for (std::size_t i = 0; i < sims.size(); ++i) {
+    if (!sims[i]) continue;
+    for (Item item : (*sims[i].*shown)()) {
+      item.projector = i;
+      out.push_back(std::move(item));
     }
   }
-  return lines;
+  return out;
+}
+
+}  // namespace
+
+std::vector<sim::LitMark> CellRuntime::lit_marks() const { return gather(projector_sims_, &sim::ProjectorSimulator::lit_marks); }
+
+std::vector<sim::LitPolyline> CellRuntime::lit_polylines() const {
+  return gather(projector_sims_, &sim::ProjectorSimulator::lit_polylines);
 }
 
 std::optional<std::string> CellRuntime::simulate_fault(const std::string& fault, bool on) {

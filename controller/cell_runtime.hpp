@@ -70,7 +70,8 @@ class CellRuntime {
   sim::ProjectorSimulator* projector_simulator(std::size_t i = 0) const {
     return i < projector_sims_.size() ? projector_sims_[i].get() : nullptr;
   }
-  // What every simulated projector draws as lines, each with its projector's index.
+  // What every simulated projector lights as marks and draws as lines, each with its projector's index.
+  std::vector<sim::LitMark> lit_marks() const;
   std::vector<sim::LitPolyline> lit_polylines() const;
   drivers::ProjectorBank& projectors() { return *projector_bank_; }
   sim::SimulatedGigECamera* camera_simulator() { return camera_sim_.get(); }

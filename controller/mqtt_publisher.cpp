@@ -172,12 +172,8 @@ MqttStatistics MqttPublisher::statistics() const {
 }
 
 nlohmann::json MqttPublisher::status() const {
-  const MqttStatistics s = statistics();
-  std::size_t pending = 0;
-  {
-    const std::lock_guard lock(mutex_);
-    pending = results_.size();
-  }
+  const std::lock_guard lock(mutex_);
+  const MqttStatistics& s = stats_;
   nlohmann::json out = {{"broker", config_.host + ":" + std::to_string(config_.port)},
                         {"client_id", config_.client_id},
                         {"state_topic", state_topic_},
@@ -186,7 +182,7 @@ nlohmann::json MqttPublisher::status() const {
                         {"connects", s.connects},
                         {"sent", s.sent},
                         {"acknowledged", s.acknowledged},
-                        {"results_pending", pending},
+                        {"results_pending", results_.size()},
                         {"results_dropped", s.dropped}};
   if (!s.last_error.empty()) out["last_error"] = s.last_error;
   return out;

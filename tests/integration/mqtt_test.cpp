@@ -3,8 +3,6 @@
 // down at the start, killed and started again.
 #include <catch2/catch.hpp>
 
-#include <boost/asio/io_context.hpp>
-#include <boost/asio/ip/tcp.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,24 +10,15 @@
 
 #include "controller/mqtt_publisher.hpp"
 #include "tests/support/eventually.hpp"
+#include "tests/support/free_port.hpp"
 #include "tests/support/mqtt_broker.hpp"
 
 using namespace thermocell;
 using namespace std::chrono_literals;
 using test::eventually;
 
-namespace {
-
-int free_port() {
-  boost::asio::io_context io;
-  boost::asio::ip::tcp::acceptor a(io, {boost::asio::ip::make_address("127.0.0.1"), 0});
-  return a.local_endpoint().port();
-}
-
-}  // namespace
-
 TEST_CASE("MQTT: the last state retained, each result delivered, through a broker that is down, killed and back", "[mqtt]") {
-  const int port = free_port();
+  const int port = test::free_tcp_port();
   config::MqttConfig c;
   c.host = "127.0.0.1";
   c.port = static_cast<std::uint16_t>(port);
@@ -95,7 +84,7 @@ TEST_CASE("MQTT: the last state retained, each result delivered, through a broke
 // The broker's last will: a daemon that dies without a goodbye (its socket closed
 // by the kernel, as kill -9 leaves it) is reported offline, retained.
 TEST_CASE("MQTT: a publisher that dies without a goodbye is reported offline by its last will", "[mqtt]") {
-  const int port = free_port();
+  const int port = test::free_tcp_port();
   test::MqttBroker broker(port);
   config::MqttConfig c;
   c.host = "127.0.0.1";

@@ -22,6 +22,7 @@
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
 #include "tests/support/eventually.hpp"
+#include "tests/support/free_port.hpp"
 
 using namespace std::chrono_literals;
 using namespace thermocell;
@@ -55,14 +56,6 @@ Rigid3d pose(double x, double y, double z, double a = 180, double b = 0, double 
   return from_kuka({x, y, z, a, b, c});
 }
 
-// A TCP port free on loopback now (the system's pick), for the EKI endpoint that
-// both sides must know before either starts.
-std::uint16_t free_tcp_port() {
-  boost::asio::io_context io;
-  boost::asio::ip::tcp::acceptor a(io, {boost::asio::ip::make_address("127.0.0.1"), 0});
-  return a.local_endpoint().port();
-}
-
 // The driver on its event loop and the simulated KRC, connected on loopback.
 struct RobotCell {
   // `robot_address`: the only peer the driver accepts (the simulator is 127.0.0.1).
@@ -70,7 +63,7 @@ struct RobotCell {
                      config::RobotLinkConfig::EkiRole role = config::RobotLinkConfig::EkiRole::Client,
                      std::string robot_address = {})
       : clock(kScale), binding(clock), link(link_config(role)) {
-    link.eki.port = free_tcp_port();
+    link.eki.port = test::free_tcp_port();
     link.address = std::move(robot_address);
     robot.emplace(loop.io(), link, no_realtime(), clock);
     robot->set_fault_handler([this](const Fault& e) {

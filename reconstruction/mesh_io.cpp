@@ -358,6 +358,17 @@ LoadedMesh load_mesh_data(const std::string& data, std::string_view extension, c
 Rgb ColorMap::operator()(float value) const {
   if (!std::isfinite(value)) return {128, 128, 128};
   const float t = std::clamp((value - min) / (max > min ? max - min : 1.0f), 0.0f, 1.0f);
+  if (kind == Kind::Diverging) {
+    // ColorBrewer's RdBu ends and its white middle (Brewer, "Color use guidelines
+    // for mapping and visualization", 1994): equal steps of lightness each side.
+    static constexpr float kBlue[3] = {33, 102, 172}, kWhite[3] = {247, 247, 247}, kRed[3] = {178, 24, 43};
+    const float* from = t < 0.5f ? kBlue : kWhite;
+    const float* to = t < 0.5f ? kWhite : kRed;
+    const float f = t < 0.5f ? t * 2 : t * 2 - 1;
+    Rgb c{};
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint8_t>(std::lround(from[k] + f * (to[k] - from[k])));
+    return c;
+  }
   // Five stops of a perceptually ordered dark-blue -> teal -> green -> yellow ramp.
   static constexpr float kStops[5][3] = {{68, 1, 84}, {59, 82, 139}, {33, 145, 140}, {94, 201, 98}, {253, 231, 37}};
   const float x = t * 4;
@@ -416,7 +427,7 @@ void write_vrml(const fs::path& file, const Mesh& mesh, const std::vector<Export
     out.precision(4);
     for (const auto& layer : layers) {
       out << "# layer " << layer.name << ": " << layer.scalar_name << " colour range [" << layer.colors.min << ", "
-          << layer.colors.max << "] (" << layer.colors.name << "; grey: no data)\n";
+          << layer.colors.max << "] " << layer.colors.unit << " (" << layer.colors.name << "; grey: no data)\n";
       out << "WorldInfo { title \"" << layer.name << "\" info [ \"" << layer.scalar_name << " " << layer.colors.min << " "
           << layer.colors.max << "\" ] }\n";
       out << "DEF " << layer.name << " Shape {\n  appearance Appearance { material Material { } }\n";
@@ -484,7 +495,9 @@ void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportL
                                                {"indices", 0}, {"mode", 4}}}}});
     gltf["nodes"].push_back({{"name", layer.name}, {"mesh", l},
                              {"extras", {{"scalar", layer.scalar_name}, {"legend_min", layer.colors.min},
-                                         {"legend_max", layer.colors.max}, {"colormap", layer.colors.name}}}});
+                                         {"legend_max", layer.colors.max}, {"legend_unit", layer.colors.unit},
+                                         {"colormap", layer.colors.name},
+                                         {"depth_mm", std::isfinite(layer.depth_mm) ? nlohmann::json(layer.depth_mm) : nlohmann::json()}}}});
     gltf["scenes"][0]["nodes"].push_back(l);
   }
   // Overlays: positions as floats with their bounds (glTF requires them for

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -30,9 +31,15 @@ using Rgb = std::array<std::uint8_t, 3>;
 
 // A colour map from a scalar range; values outside clamp, NaN (no data) is grey.
 struct ColorMap {
+  enum class Kind {
+    Sequential,  // dark blue -> teal -> green -> yellow: a quantity from low to high
+    Diverging,   // blue -> white -> red about the middle: a signed contrast, white where sound
+  };
   float min = 0;
   float max = 1;
+  Kind kind = Kind::Sequential;
   std::string name = "viridis-like";
+  std::string unit;  // of min and max, for the legend
   Rgb operator()(float value) const;
 };
 
@@ -44,6 +51,7 @@ struct ExportLayer {
   std::string scalar_name;   // e.g. "phase_rad"
   std::vector<float> scalar;  // NaN where no field saw the vertex
   ColorMap colors;
+  double depth_mm = NAN;  // the layer's depth, for the legend
 };
 
 // Binary PLY with x y z nx ny nz, the named float scalars, red green blue.

@@ -11,24 +11,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-ColorMap phase_colors(const std::vector<float>& phase) {
-  std::vector<float> finite;
-  for (float p : phase) {
-    if (std::isfinite(p)) finite.push_back(p);
-  }
-  ColorMap map;
-  if (finite.empty()) return map;
-  const auto at = [&](double q) {
-    auto it = finite.begin() + static_cast<std::ptrdiff_t>(q * static_cast<double>(finite.size() - 1));
-    std::nth_element(finite.begin(), it, finite.end());
-    return *it;
-  };
-  map.min = at(0.02);
-  map.max = at(0.98);
-  if (map.max <= map.min) map.max = map.min + 1e-3f;
-  return map;
-}
-
 std::string layer_name(const TomographyLayer& layer) {
   std::ostringstream s;
   s.precision(2);
@@ -40,29 +22,55 @@ std::string layer_name(const TomographyLayer& layer) {
 
 }  // namespace
 
+ColorMap contrast_colors(double sigma_deg) {
+  ColorMap map;
+  map.kind = ColorMap::Kind::Diverging;
+  map.name = "diverging blue-white-red";
+  map.unit = "deg";
+  const auto range = static_cast<float>(std::max(kContrastRangeSigma * sigma_deg, 0.05));
+  map.min = -range;
+  map.max = range;
+  return map;
+}
+
 ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedModel& model,
                        const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays) {
   fs::create_directories(dir);
   ModelFiles files;
   std::vector<ExportLayer> exports;
   for (const TomographyLayer& layer : layers) {
+    std::vector<float> contrast_deg = phase_contrast(mesh, layer.values->phase, DefectOptions{}.background_radius_mm);
+    for (float& c : contrast_deg) c = static_cast<float>(c * 180 / M_PI);
+    const SeamStep seam = seam_step(mesh, model.source_field(), contrast_deg);
+    LayerLegend legend;
+    legend.frequency_hz = layer.frequency_hz;
+    legend.depth_mm = layer.depth_mm;
+    legend.noise_deg = robust_sigma(contrast_deg).value_or(0);
+    legend.seam_step_deg = seam.across_rad;  // the contrast is in degrees already
+    legend.neighbour_step_deg = seam.within_rad;
+    legend.border_edges = seam.border_edges;
     ExportLayer e;
     e.name = layer_name(layer);
     e.positions = layer.positions;
-    e.scalar_name = "phase_rad";
-    e.scalar = layer.values->phase;
-    e.colors = phase_colors(e.scalar);
-    std::vector<Rgb> colors(e.scalar.size());
-    for (std::size_t v = 0; v < colors.size(); ++v) colors[v] = e.colors(e.scalar[v]);
+    e.scalar_name = "phase_contrast_deg";
+    e.colors = contrast_colors(legend.noise_deg);
+    e.depth_mm = layer.depth_mm;
+    legend.range_deg = e.colors.max;
+    std::vector<Rgb> colors(contrast_deg.size());
+    for (std::size_t v = 0; v < colors.size(); ++v) colors[v] = e.colors(contrast_deg[v]);
     std::ostringstream depth;
     depth.precision(2);
     depth << std::fixed << layer.depth_mm;
     const fs::path file = dir / ("layers_" + depth.str() + "mm.ply");
-    std::ostringstream legend;
-    legend << "legend phase_rad " << e.colors.min << " " << e.colors.max << " " << e.colors.name;
-    write_ply(file, mesh, layer.positions, {{"amplitude", layer.values->amplitude}, {"phase_rad", layer.values->phase}},
-              colors, {"thermocell thermo-tomography layer " + e.name, legend.str(), "grey: no field saw the vertex"});
+    std::ostringstream legend_line;
+    legend_line << "legend phase_contrast_deg " << e.colors.min << " " << e.colors.max << " " << e.colors.name << " depth_mm "
+                << depth.str();
+    write_ply(file, mesh, layer.positions,
+              {{"amplitude", layer.values->amplitude}, {"phase_rad", layer.values->phase}, {"phase_contrast_deg", contrast_deg}},
+              colors, {"thermocell thermo-tomography layer " + e.name, legend_line.str(), "grey: no field saw the vertex"});
+    e.scalar = std::move(contrast_deg);
     files.layers.push_back(file);
+    files.legends.push_back(legend);
     exports.push_back(std::move(e));
   }
   files.vrml = dir / "model.wrl";

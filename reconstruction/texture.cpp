@@ -272,6 +272,44 @@ std::vector<float> local_background(const Mesh& mesh, const std::vector<float>& 
 
 }  // namespace
 
+std::vector<float> phase_contrast(const Mesh& mesh, const std::vector<float>& phase, double background_radius_mm) {
+  const std::vector<float> background = local_background(mesh, phase, background_radius_mm);
+  std::vector<float> contrast(phase.size(), kNaN);
+  for (std::size_t v = 0; v < phase.size(); ++v) {
+    if (std::isfinite(phase[v]) && std::isfinite(background[v])) {
+      contrast[v] = std::remainder(phase[v] - background[v], static_cast<float>(2 * M_PI));
+    }
+  }
+  return contrast;
+}
+
+std::optional<double> robust_sigma(const std::vector<float>& contrast) {
+  std::vector<float> magnitudes;
+  for (float c : contrast) {
+    if (std::isfinite(c)) magnitudes.push_back(std::abs(c));
+  }
+  if (magnitudes.empty()) return std::nullopt;
+  return 1.4826 * median(magnitudes);
+}
+
+SeamStep seam_step(const Mesh& mesh, const std::vector<int>& source_field, const std::vector<float>& contrast) {
+  std::vector<float> across, within;
+  for (const auto& t : mesh.triangles) {
+    for (int k = 0; k < 3; ++k) {
+      const std::uint32_t a = t[static_cast<std::size_t>(k)], b = t[static_cast<std::size_t>((k + 1) % 3)];
+      // Each interior edge is in two triangles: counted once, from its lower end.
+      if (a > b || source_field[a] < 0 || source_field[b] < 0) continue;
+      if (!std::isfinite(contrast[a]) || !std::isfinite(contrast[b])) continue;
+      (source_field[a] == source_field[b] ? within : across).push_back(std::abs(contrast[a] - contrast[b]));
+    }
+  }
+  SeamStep s;
+  s.border_edges = across.size();
+  if (!across.empty()) s.across_rad = median(across);
+  if (!within.empty()) s.within_rad = median(within);
+  return s;
+}
+
 std::vector<float> boundary_distance(const Mesh& mesh, const VertexAdjacency& adjacency, double limit_mm) {
   // A boundary edge belongs to one triangle only.
   std::map<std::pair<std::uint32_t, std::uint32_t>, int> edge_count;
@@ -321,17 +359,10 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
   const std::vector<float> to_edge = boundary_distance(mesh, adjacency, options.edge_margin_mm);
   for (std::size_t l = 0; l < layers.size(); ++l) {
     const std::vector<float>& phase = layers[l].values->phase;
-    const std::vector<float> background = local_background(mesh, phase, options.background_radius_mm);
-    std::vector<float> contrast(phase.size(), kNaN);
-    std::vector<float> magnitudes;
-    for (std::size_t v = 0; v < phase.size(); ++v) {
-      if (!std::isfinite(phase[v]) || !std::isfinite(background[v])) continue;
-      contrast[v] = std::remainder(phase[v] - background[v], static_cast<float>(2 * M_PI));
-      magnitudes.push_back(std::abs(contrast[v]));
-    }
-    if (magnitudes.empty()) continue;
-    // Robust sigma of the contrast: 1.4826 * median absolute value.
-    const double sigma = 1.4826 * median(magnitudes);
+    std::vector<float> contrast = phase_contrast(mesh, phase, options.background_radius_mm);
+    const auto noise = robust_sigma(contrast);
+    if (!noise) continue;
+    const double sigma = *noise;
     const double threshold = std::max(options.threshold_sigma * sigma, options.min_contrast_rad);
     const double grow_threshold = std::min(threshold, std::max(options.grow_sigma * sigma, 0.5 * options.min_contrast_rad));
     if (thresholds_rad != nullptr) (*thresholds_rad)[l] = threshold;

@@ -2,7 +2,9 @@
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
+#include <cmath>
 #include <cstdint>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -122,6 +124,27 @@ struct DefectOptions {
   // background is one-sided and the part's edge conducts heat differently.
   double edge_margin_mm = 10;
 };
+
+// Per vertex, the phase against the sound-area background around it (a robust
+// median over cells of background_radius_mm / 2, so that a defect smaller than the
+// radius does not move it), wrapped to [-pi, pi]; NaN where no field saw the vertex.
+// What the defect detector thresholds and the layer colour maps show: a field's own
+// phase offset and the lamps' slow non-uniformity are gone from it.
+std::vector<float> phase_contrast(const Mesh& mesh, const std::vector<float>& phase, double background_radius_mm);
+// 1.4826 * the median |value|: the standard deviation of Gaussian noise, unmoved by
+// the few vertices of defects. Nothing when no value is finite.
+std::optional<double> robust_sigma(const std::vector<float>& contrast);
+
+// How much a stitched layer steps where the source field changes: the median
+// |difference| of the contrast across mesh edges whose two ends came from different
+// fields, against the same over edges within one field (the noise between
+// neighbours). On a sound part, a seam shows when the first exceeds the second.
+struct SeamStep {
+  std::size_t border_edges = 0;
+  double across_rad = NAN;
+  double within_rad = NAN;
+};
+SeamStep seam_step(const Mesh& mesh, const std::vector<int>& source_field, const std::vector<float>& contrast);
 
 // Per vertex, the distance along the mesh to its nearest boundary vertex, up to
 // `limit_mm` (farther vertices get +infinity).

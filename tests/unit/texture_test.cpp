@@ -511,3 +511,87 @@ TEST_CASE("Fields textured on several threads give the one-thread model exactly"
     CHECK(differ == 0);
   }
 }
+
+TEST_CASE("Phase contrast removes a smooth background and keeps a defect, signed", "[texture][colour]") {
+  const Mesh plate = make_flat_plate(400, 300, 2);
+  // The lamps' slow non-uniformity (0.2 rad across the plate) and a 20 mm defect
+  // lagging by 0.05 rad.
+  std::vector<float> phase(plate.vertices.size());
+  for (std::size_t v = 0; v < phase.size(); ++v) {
+    const Eigen::Vector3f& p = plate.vertices[v];
+    phase[v] = static_cast<float>(0.2 * p.x() / 400 + 0.1 * std::sin(p.y() / 100) - (p.head<2>().norm() < 10 ? 0.05 : 0));
+  }
+  phase[7] = NAN;  // unseen
+  const std::vector<float> contrast = phase_contrast(plate, phase, 40);
+  CHECK(std::isnan(contrast[7]));
+  float at_defect = 0, worst_sound = 0;
+  for (std::size_t v = 0; v < phase.size(); ++v) {
+    const Eigen::Vector3f& p = plate.vertices[v];
+    if (p.head<2>().norm() < 4) at_defect = std::min(at_defect, contrast[v]);
+    // Away from the defect and the edges (where the background is one-sided).
+    if (p.head<2>().norm() > 40 && std::abs(p.x()) < 170 && std::abs(p.y()) < 120 && std::isfinite(contrast[v])) {
+      worst_sound = std::max(worst_sound, std::abs(contrast[v]));
+    }
+  }
+  // The background is constant over cells of 20 mm: what the ramp climbs within
+  // half a cell, and the sine's curvature over the 60 mm it spans, remain.
+  CHECK(at_defect == Approx(-0.05).margin(0.015));
+  CHECK(worst_sound < 0.02);  // of the 0.3 rad the background spans
+}
+
+TEST_CASE("The layer colour map is symmetric, set by the noise, and its legend is in degrees with the depth", "[texture][colour]") {
+  const ColorMap map = contrast_colors(0.3);
+  CHECK(map.min == Approx(-3.0));
+  CHECK(map.max == Approx(3.0));
+  CHECK(map.unit == "deg");
+  // White at zero, blue below, red above, grey where unseen.
+  CHECK(map(0.0f) == Rgb{247, 247, 247});
+  CHECK(map(-3.0f) == Rgb{33, 102, 172});
+  CHECK(map(3.0f) == Rgb{178, 24, 43});
+  CHECK(map(NAN) == Rgb{128, 128, 128});
+  CHECK(contrast_colors(0).max == Approx(0.05));  // a noiseless layer still has a range
+
+  const Mesh plate = make_flat_plate(120, 80, 4);
+  const MeshIndex index(plate);
+  FieldProjector projector(plate, index);
+  TexturedModel model(plate, {0.4}, StitchPolicy::BestView);
+  std::mt19937 random(5);
+  std::normal_distribution<float> noise(0, 0.01f);
+  const auto noisy = [&](const Eigen::Vector3d&) { return noise(random); };
+  const FieldData field = field_of(1, test::camera_above({0, 0, 0}, 550), test::hit_plate, noisy, noisy, 0.4);
+  model.add_field(field, projector.visible_vertices(field.camera));
+  test::TempDir dir;
+  const ModelFiles files = write_model(dir.path(), plate, model, build_tomography(plate, model, 0.4));
+  REQUIRE(files.legends.size() == 1);
+  const LayerLegend& legend = files.legends[0];
+  // 0.01 rad of noise per pixel is 0.57 deg, less once sampled between pixels; the range is 10 of it.
+  CHECK(legend.noise_deg > 0.1);
+  CHECK(legend.noise_deg < 0.7);
+  CHECK(legend.range_deg == Approx(10 * legend.noise_deg));
+  CHECK(legend.depth_mm == Approx(thermal_diffusion_length_mm(0.4, 0.4)));
+  const LoadedMesh back = load_mesh(files.layers[0]);
+  CHECK(back.vertex_properties.count("phase_contrast_deg") == 1);
+  std::ifstream in(files.glb, std::ios::binary);
+  const std::string glb((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK_THAT(glb, Catch::Contains("\"legend_unit\":\"deg\"") && Catch::Contains("\"depth_mm\":0.56") &&
+                      Catch::Contains("\"colormap\":\"diverging blue-white-red\""));
+}
+
+TEST_CASE("The seam step finds an offset between two fields and none where there is none", "[texture][colour]") {
+  const Mesh plate = make_flat_plate(200, 100, 2);
+  std::vector<int> source(plate.vertices.size());
+  for (std::size_t v = 0; v < source.size(); ++v) source[v] = plate.vertices[v].x() < 0 ? 1 : 2;
+  std::mt19937 random(3);
+  std::normal_distribution<float> noise(0, 1);
+  std::vector<float> sound(plate.vertices.size()), offset(plate.vertices.size());
+  for (std::size_t v = 0; v < sound.size(); ++v) {
+    sound[v] = noise(random);
+    offset[v] = sound[v] + (source[v] == 2 ? 3.0f : 0.0f);  // field 2 stitched 3 sigma high
+  }
+  const SeamStep even = seam_step(plate, source, sound);
+  CHECK(even.border_edges > 50);
+  CHECK(even.across_rad == Approx(even.within_rad).epsilon(0.25));
+  const SeamStep seam = seam_step(plate, source, offset);
+  CHECK(seam.within_rad == Approx(even.within_rad));
+  CHECK(seam.across_rad > 2 * seam.within_rad);
+}

@@ -11,6 +11,7 @@
 
 #include "config/plan.hpp"
 #include "config/plant.hpp"
+#include "config/web.hpp"
 #include "config/scene.hpp"
 #include "core/logging.hpp"
 #include "protocols/lamp_registers.hpp"
@@ -174,6 +175,7 @@ struct CellConfig {
   RealtimeConfig realtime;
   ClockConfig clock;
   PlantConfig plant;
+  std::optional<WebConfig> web;  // absent: no web server
   std::vector<PlanEntry> plans;
   std::optional<SceneConfig> scene;  // present when any device is simulated
 

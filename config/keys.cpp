@@ -3,6 +3,7 @@
 #include <boost/asio/ip/address.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <limits>
 #include <numbers>
@@ -422,6 +423,44 @@ const KeyTable<MqttConfig>& mqtt_keys() {
   return table;
 }
 
+const KeyTable<WebConfig>& web_keys() {
+  using W = WebConfig;
+  static const KeyTable<W> table{
+      custom<W>(
+          "listen", {{}, "required", "IP:PORT", "where the page is served; 127.0.0.1 keeps it to this machine"},
+          [](MapReader& map, std::string_view leaf, W& w) {
+            const std::string listen = map.text(leaf);
+            const auto colon = listen.rfind(':');
+            if (colon == std::string::npos) map.fail(leaf, "expected IP:PORT, got '" + listen + "'");
+            std::string host = listen.substr(0, colon);
+            if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+            boost::system::error_code ec;
+            boost::asio::ip::make_address(host, ec);
+            if (ec) map.fail(leaf, "expected an IP address before the port, got '" + host + "'");
+            const std::string port = listen.substr(colon + 1);
+            int number = 0;
+            const auto [end, error] = std::from_chars(port.data(), port.data() + port.size(), number);
+            if (error != std::errc() || end != port.data() + port.size() || number < 1 || number > 65535) {
+              map.fail(leaf, "expected a port in [1, 65535] after the colon, got '" + port + "'");
+            }
+            w.address = host;
+            w.port = static_cast<std::uint16_t>(number);
+          },
+          [](const W& w) {
+            const bool v6 = w.address.find(':') != std::string::npos;
+            return YAML::Node((v6 ? "[" + w.address + "]" : w.address) + ":" + std::to_string(w.port));
+          },
+          Need::Required),
+      integer("max_clients", &W::max_clients, 1, 1024, "connections at once; the next is answered 503"),
+      integer("request_timeout_ms", &W::request_timeout_ms, 100, 600000,
+              "a request must arrive whole within it; an idle client is closed after it"),
+      path("assets", &W::assets, PathKind::Directory, "the page's files; none: those installed with the daemon",
+           Need::Optional),
+      path("three_js", &W::three_js, PathKind::Any, "three.js r111 (Debian's libjs-three), served under /three/",
+           Need::Optional)};
+  return table;
+}
+
 const KeyTable<PlanEntry>& plan_entry_keys() {
   static const KeyTable<PlanEntry> table{
       integer("number", &PlanEntry::number, 1, 65535, "what the PLC writes to select the plan (one register)",
@@ -479,6 +518,20 @@ const KeyTable<CellConfig>& cell_keys() {
       for (KeyDoc& doc : documentation(mqtt_keys(), prefix + ".")) out.push_back(std::move(doc));
     };
     t.push_back(std::move(mqtt));
+    Key<C> web = custom<C>(
+        "web", {{}, "none", "", "the read-only live page (README \"The live page\"); none: no web server"},
+        [](MapReader& map, std::string_view leaf, C& c) {
+          if (!map.has(leaf)) return;
+          MapReader sub = map.map(leaf);
+          WebConfig w;
+          read_keys(sub, web_keys(), w);
+          c.web = w;
+        },
+        [](const C& c) { return c.web ? to_yaml(web_keys(), *c.web) : YAML::Node(); });
+    web.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
+      for (KeyDoc& doc : documentation(web_keys(), prefix + ".")) out.push_back(std::move(doc));
+    };
+    t.push_back(std::move(web));
     t.push_back(list<C, PlanEntry>(
         "plans", &C::plans, &plan_entry_keys, 1, "the PLC selects a plan by number",
         {{"number", [](const C&, std::span<const PlanEntry> before, const PlanEntry& entry) {

@@ -363,6 +363,9 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
         });
       });
   reconstruction_->set_projectors(config::projector_sites(cell_.projectors));
+  if (board_ != nullptr) {
+    reconstruction_->set_preview_sink(job_->id(), [board = board_](std::shared_ptr<const ModelPreview> p) { board->preview.set(std::move(p)); });
+  }
   RecorderOptions options;
   options.intrinsics = cell_.calibration.intrinsics;
   options.reconstruction = reconstruction_.get();

@@ -16,6 +16,7 @@
 #include "controller/job_store.hpp"
 #include "controller/mqtt_publisher.hpp"
 #include "controller/reconstruction_pool.hpp"
+#include "controller/web_board.hpp"
 #include "sequencer/sequencer.hpp"
 
 // What the operator (thermocellctl over the operator socket) and the PLC command:
@@ -44,6 +45,9 @@ class CellController {
     plc::CommandResult result = plc::CommandResult::Accepted;
     nlohmann::json body;
   };
+
+  // The live page's board: each job's model goes to it as it grows. Before the first job.
+  void show_on(WebBoard& board) { board_ = &board; }
 
   nlohmann::json handle(const nlohmann::json& request);
   nlohmann::json status() const;
@@ -76,6 +80,7 @@ class CellController {
   sequencer::Sequencer sequencer_;
   boost::asio::steady_timer publish_timer_;
   std::unique_ptr<MqttPublisher> mqtt_;  // when the cell names plant.mqtt
+  WebBoard* board_ = nullptr;
   bool heartbeat_warned_ = false;  // once per stale period of an idle cell
   // The outlines last sent to the projector: job, defects, and "drawing", "lit",
   // "blank" or "failed" with the error. Null when nothing was projected.

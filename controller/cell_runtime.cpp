@@ -295,7 +295,8 @@ json CellRuntime::statistics() const {
                     {"rsi_max_robot_delay", s.rsi.max_robot_delay}, {"rsi_silences", s.rsi.silences},
                     {"rsi_realtime", s.rsi.realtime},      {"eki_connections", s.eki_connections},
                     {"eki_link_drops", s.eki_link_drops},  {"moves", s.moves_done},
-                    {"rsi_foreign_packets", s.rsi.foreign_packets}, {"eki_refused_peers", s.eki_refused_peers}};
+                    {"rsi_foreign_packets", s.rsi.foreign_packets}, {"eki_refused_peers", s.eki_refused_peers},
+                    {"state", std::string(drivers::to_string(robot_->state()))}};
   }
   if (camera_) {
     const auto s = camera_->statistics();
@@ -303,7 +304,8 @@ json CellRuntime::statistics() const {
                      {"aravis_completed", s.completed},    {"aravis_failures", s.failures},
                      {"underruns", s.underruns},           {"resent_packets", s.resent_packets},
                      {"missing_packets", s.missing_packets}, {"reconnects", s.reconnects},
-                     {"packet_size", s.packet_size},       {"clock_rate", s.clock_rate}};
+                     {"packet_size", s.packet_size},       {"clock_rate", s.clock_rate},
+                     {"state", std::string(drivers::to_string(camera_->state()))}};
   }
   if (!projectors_.empty()) {
     // The bank as one device (sums, and the largest residual: the reference error
@@ -328,8 +330,10 @@ json CellRuntime::statistics() const {
   if (modbus_lamps_) {
     const auto r = modbus_lamps_->last_readback();
     out["lamps"] = {{"last_commanded_pct", r.commanded_pct}, {"last_measured_pct", r.measured_pct},
-                    {"over_temperature", r.over_temperature}, {"device_fault", r.device_fault}};
+                    {"over_temperature", r.over_temperature}, {"device_fault", r.device_fault},
+                    {"state", std::string(drivers::to_string(modbus_lamps_->state()))}};
   }
+  if (plc_) out["plc"] = {{"state", std::string(drivers::to_string(plc_->state()))}, {"heartbeat_stale", plc_->heartbeat_stale()}};
   if (lamp_sim_) out["lamps"]["simulator_telegrams"] = lamp_sim_->telegrams();
   if (robot_sim_) {
     const auto s = robot_sim_->status();

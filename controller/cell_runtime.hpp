@@ -75,6 +75,8 @@ class CellRuntime {
   std::vector<sim::LitPolyline> lit_polylines() const;
   drivers::ProjectorBank& projectors() { return *projector_bank_; }
   sim::SimulatedGigECamera* camera_simulator() { return camera_sim_.get(); }
+  // The camera's newest frame for the live page, from any thread; null before the first.
+  std::shared_ptr<const drivers::LiveFrame> live_frame() const { return camera_ ? camera_->live_frame() : nullptr; }
 
  private:
   class SceneLamps;

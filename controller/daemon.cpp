@@ -24,6 +24,7 @@
 #include "controller/instance_lock.hpp"
 #include "controller/operator_socket.hpp"
 #include "controller/systemd_notify.hpp"
+#include "controller/web_server.hpp"
 #include "controller/version.hpp"
 
 namespace thermocell::controller {
@@ -94,6 +95,30 @@ void on_signal(boost::asio::signal_set& signals, boost::asio::steady_timer& time
   });
 }
 
+// The status for the live page, 4 times a second, and the job list when the job's
+// progress changed (state, fields done, report written) and once more a second
+// later, when the journal has caught up: composed here on the loop, read by the web
+// server's thread.
+void post_to_board(boost::asio::steady_timer& timer, CellController& controller, const CellRuntime& runtime, const WebServer& web,
+                   WebBoard& board, std::string listed = {}, int relist_in = 0) {
+  nlohmann::json status = controller.status();
+  const std::string progress = status.value("state", "") + "/" + std::to_string(status.value("fields_done", 0)) + "/" +
+                               status.value("job", "") + "/" + (status.contains("report") ? "report" : "");
+  status["devices"] = runtime.statistics();
+  status["web"] = web.statistics();
+  // Bytes that are not UTF-8 (a device's message, a file name) become U+FFFD.
+  board.status.set(std::make_shared<const std::string>(status.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));
+  if (progress != listed) relist_in = 4;
+  if (progress != listed || relist_in == 0) {
+    board.jobs.set(std::make_shared<const std::string>(
+        controller.handle({{"command", "jobs"}}).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)));
+  }
+  timer.expires_after(WebServer::kPushInterval);
+  timer.async_wait([&timer, &controller, &runtime, &web, &board, progress, relist_in](const boost::system::error_code& ec) {
+    if (!ec) post_to_board(timer, controller, runtime, web, board, progress, relist_in - 1);
+  });
+}
+
 // The cell composed and served until a signal ends it; the exit code.
 int serve(const config::CellConfig& cell, const Clock& clock, const std::filesystem::path& socket_file) {
   const auto log = logging::get("controller");
@@ -102,20 +127,33 @@ int serve(const config::CellConfig& cell, const Clock& clock, const std::filesys
   CellRuntime runtime(io, cell, clock);
   std::optional<CellController> controller;
   std::optional<OperatorSocket> operator_socket;
+  WebBoard board;
+  board.live_frame = [&runtime] { return runtime.live_frame(); };
+  std::optional<WebServer> web;
   try {
     runtime.start();
     controller.emplace(io, cell, runtime, clock);
     operator_socket.emplace(io, socket_file, [&](const nlohmann::json& request) { return controller->handle(request); });
+    if (cell.web) {
+      controller->show_on(board);
+      web.emplace(*cell.web, cell.storage.jobs_root, board);
+    }
   } catch (const std::exception& e) {
     log->critical("cannot set up the cell: {}; exiting with every device untouched or off", e.what());
     return exit_code::kUnavailable;
   }
   log->info("operator socket {}; waiting for the PLC or thermocellctl (state {})", socket_file.string(),
             to_string(controller->state()));
+  boost::asio::steady_timer board_timer(io);
+  if (web) {
+    log->info("live page on http://{}:{}/", cell.web->address, web->port());
+    post_to_board(board_timer, *controller, runtime, *web, board);
+  }
   boost::asio::signal_set signals(io, SIGINT, SIGTERM);
   boost::asio::steady_timer shutdown_timer(io);
   on_signal(signals, shutdown_timer, *controller, systemd, [&] {
     operator_socket.reset();
+    board_timer.cancel();
     io.stop();
   });
   systemd.ready("ready: cell " + cell.name + ", state " + std::string(to_string(controller->state())));

@@ -14,7 +14,9 @@
 #include "core/logging.hpp"
 #include "controller/job_store.hpp"
 #include "reconstruction/field_io.hpp"
+#include "reconstruction/image_png.hpp"
 #include "reconstruction/model_export.hpp"
+#include "reconstruction/thermal.hpp"
 
 namespace thermocell::controller {
 namespace fs = std::filesystem;
@@ -183,11 +185,66 @@ void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, 
   for (LayerImages& layer : data.layers) {
     if (const auto offset = reference_phase(layer.phase, visible)) r.phase_offset_rad.emplace_back(layer.frequency_hz, *offset);
   }
+  std::vector<std::vector<float>> phases;
   {
     const std::lock_guard lock(mutex_);
     part.model.add_field(data, visible);
+    if (preview_sink_) {
+      for (const TextureLayer& layer : part.model.layers()) phases.push_back(layer.phase);
+    }
   }
   r.ok = true;
+  if (preview_sink_) {
+    try {
+      publish_preview(data, std::move(phases));
+    } catch (const std::exception& e) {
+      // The live page misses one update; the field and the job's model are unaffected.
+      logging::get("reconstruction")->warn("field {}: no live preview: {}", data.field_id, e.what());
+    }
+  }
+}
+
+void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std::vector<float>> phases) {
+  const Mesh& mesh = surface().mesh;
+  auto preview = std::make_shared<ModelPreview>();
+  preview->job = preview_job_;
+  preview->vertices = mesh.vertices.size();
+  preview->triangles = mesh.triangles.size();
+  preview->last_field = field.field_id;
+  for (std::size_t l = 0; l < phases.size(); ++l) {
+    std::vector<float> contrast_deg = phase_contrast(mesh, phases[l], DefectOptions{}.background_radius_mm);
+    for (float& c : contrast_deg) c = static_cast<float>(c * 180 / M_PI);
+    const ColorMap colors = contrast_colors(robust_sigma(contrast_deg).value_or(0));
+    ModelPreview::Layer layer;
+    layer.frequency_hz = frequencies_[l];
+    layer.depth_mm = thermal_diffusion_length_mm(plan_.diffusivity_mm2_s, frequencies_[l]);
+    layer.range_deg = colors.max;
+    layer.rgb.resize(contrast_deg.size() * 3);
+    for (std::size_t v = 0; v < contrast_deg.size(); ++v) {
+      const Rgb c = colors(contrast_deg[v]);
+      std::copy(c.begin(), c.end(), layer.rgb.begin() + static_cast<std::ptrdiff_t>(v * 3));
+    }
+    preview->layers.push_back(std::move(layer));
+  }
+  std::sort(preview->layers.begin(), preview->layers.end(), [](const auto& a, const auto& b) { return a.depth_mm < b.depth_mm; });
+  for (const LayerImages& images : field.layers) {
+    const std::string f = frequency_name(images.frequency_hz) + " Hz";
+    preview->field_images.emplace_back("amplitude " + f, color_png(images.amplitude, percentile_colors(images.amplitude)));
+    cv::Mat phase = images.phase.clone();
+    const ColorMap phase_colors = centred_phase_colors(phase);
+    preview->field_images.emplace_back("phase " + f, color_png(phase, phase_colors));
+  }
+  const std::lock_guard lock(preview_mutex_);
+  preview->fields = ++previewed_fields_;
+  if (!preview_mesh_) {
+    std::string bytes;
+    bytes.reserve(mesh.vertices.size() * 12 + mesh.triangles.size() * 12);
+    for (const auto& v : mesh.vertices) bytes.append(reinterpret_cast<const char*>(v.data()), 12);
+    for (const auto& t : mesh.triangles) bytes.append(reinterpret_cast<const char*>(t.data()), 12);
+    preview_mesh_ = std::make_shared<const std::string>(std::move(bytes));
+  }
+  preview->mesh = preview_mesh_;
+  preview_sink_(std::move(preview));
 }
 
 void ReconstructionPool::finish(const fs::path& model_dir,
@@ -231,6 +288,7 @@ void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done)
       try {
         const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays);
         summary.files = files.layers;
+        summary.legends = files.legends;
         summary.files.push_back(files.vrml);
         summary.files.push_back(files.glb);
         summary.files.push_back(files.coverage);  // each file and its folder entry synced by write_atomically

@@ -18,9 +18,11 @@
 #include <nlohmann/json.hpp>
 
 #include "config/plan.hpp"
+#include "controller/web_board.hpp"
 #include "core/fault.hpp"
 #include "reconstruction/camera.hpp"
 #include "reconstruction/mesh.hpp"
+#include "reconstruction/model_export.hpp"
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/pose_selection.hpp"
 #include "reconstruction/projection.hpp"
@@ -78,6 +80,7 @@ struct ReconstructionSummary {
   };
   std::vector<OutlineReach> outline_reach;
   Coverage coverage;
+  std::vector<LayerLegend> legends;  // per layer: its colour map and seam step
   std::vector<std::filesystem::path> files;
   double finish_seconds = 0;  // layers, defects and model files after the last field
 };
@@ -97,6 +100,13 @@ class ReconstructionPool {
 
   // The cell's projectors, to say which draws each defect's outline; before finish().
   void set_projectors(std::vector<ProjectorSite> sites) { projectors_ = std::move(sites); }
+  // The live page's model (web_board.hpp): after each field, the stitched layers so
+  // far, colour-mapped, and the field's images, handed to `sink` on the worker.
+  // Before the first add_field.
+  void set_preview_sink(std::string job, std::function<void(std::shared_ptr<const ModelPreview>)> sink) {
+    preview_job_ = std::move(job);
+    preview_sink_ = std::move(sink);
+  }
   // Queues the field folder; returns at once.
   void add_field(const std::filesystem::path& field_dir);
   // The summary, or why there is none: a Storage fault when the model's files could
@@ -117,6 +127,8 @@ class ReconstructionPool {
   static nlohmann::json pose_document(const FieldReconstruction& r, const ViewCamera& camera);
   void texture(const std::filesystem::path& field_dir, const ViewCamera& camera, FieldReconstruction& r);
   void build(const std::filesystem::path& model_dir, const BuildDone& done);
+  // Outside mutex_: the layers' phases copied under it after the field went in.
+  void publish_preview(const FieldData& field, std::vector<std::vector<float>> phases);
 
   struct Surface {
     Surface(Mesh m, const std::vector<double>& frequencies)
@@ -143,6 +155,11 @@ class ReconstructionPool {
   std::function<void()> after_last_;  // finish() waiting for pending_ to reach 0
   std::atomic<bool> building_{false};  // from finish() until its `done` returned
   std::atomic<std::size_t> reconstructed_{0};
+  std::string preview_job_;
+  std::function<void(std::shared_ptr<const ModelPreview>)> preview_sink_;
+  std::mutex preview_mutex_;  // one preview at a time, so the newest is the last handed over
+  std::size_t previewed_fields_ = 0;
+  std::shared_ptr<const std::string> preview_mesh_;
   boost::asio::thread_pool pool_;
 };
 

@@ -238,7 +238,19 @@ json build_report(const ReportInputs& in) {
                      {"robot_vs_pnp_mm", summary_statistics(figures.disagreement)}};
   report["defects"] = defects_json(plan, r);
   json layers = json::array();
-  for (const auto& l : r.layers) layers.push_back({{"frequency_hz", l.frequency_hz}, {"depth_mm", l.depth_mm}});
+  for (std::size_t i = 0; i < r.layers.size(); ++i) {
+    json layer = {{"frequency_hz", r.layers[i].frequency_hz}, {"depth_mm", r.layers[i].depth_mm}};
+    if (i < r.legends.size()) {
+      const LayerLegend& g = r.legends[i];
+      // The colour map's range and the stitching's evenness (issue 19): a seam step
+      // near the neighbour step is no seam at all.
+      layer["colour_map"] = {{"quantity", "phase contrast against the local background"}, {"unit", "deg"},
+                             {"min", -g.range_deg}, {"max", g.range_deg}, {"noise_deg", g.noise_deg},
+                             {"seam_step_deg", g.seam_step_deg}, {"neighbour_step_deg", g.neighbour_step_deg},
+                             {"border_edges", g.border_edges}};
+    }
+    layers.push_back(std::move(layer));
+  }
   report["layers"] = std::move(layers);
   report["coverage"] = {{"vertices", r.coverage.vertices}, {"unseen_vertices", r.coverage.unseen_vertices},
                         {"area_mm2", r.coverage.area_mm2}, {"seen_fraction", r.coverage.seen_fraction()}};

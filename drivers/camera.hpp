@@ -29,6 +29,14 @@ class FrameSink {
   virtual void on_frame_lost(std::uint64_t expected_id, std::uint64_t got_id) = 0;
 };
 
+// A copy of a recent frame, for people to look at (the live page).
+struct LiveFrame {
+  int width = 0;
+  int height = 0;
+  std::vector<std::uint16_t> pixels;  // row-major Mono16
+  std::uint64_t frame_id = 0;
+};
+
 struct StreamRequest {
   double frame_rate_hz = 0;
 };

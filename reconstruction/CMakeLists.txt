@@ -23,6 +23,7 @@ add_library(thermocell_reconstruction STATIC
   outline.cpp
   overlay.cpp
   model_export.cpp
+  image_png.cpp
   field_io.cpp
   tiff_header.cpp
   plan_generator.cpp

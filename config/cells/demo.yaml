@@ -56,6 +56,9 @@ clock:
   # 40x: the plan's 0.4 Hz run at 4 frames/s asks the simulated camera for 160
   # frames/s of real time, which it serves beside the renderer on 2 cores.
   scale: 40
+# The live page (README "The live page"): on this machine only.
+web:
+  listen: 127.0.0.1:8080
 plans:
   - {number: 1, file: ../plans/demo.yaml}
 simulation:

@@ -58,6 +58,9 @@ plant:
   mqtt:
     host: 192.0.2.50
     port: 1883
+# The read-only live page is off unless set; to serve it on the cell network:
+# web:
+#   listen: 192.0.2.10:8080
 storage:
   jobs_root: /var/lib/thermocell/jobs
   min_free_gb: 20

@@ -446,6 +446,17 @@ void AravisCamera::on_buffer(void* raw) {
     stats_.clock_residual_rms_s = std::sqrt(std::max(0.0, (fit_syy_ - 2 * rate * fit_sxy_ + rate * rate * fit_sxx_) / fit_n_ -
                                                                mean_lag * mean_lag));
   }
+  // A copy for the live page, at most 5 times a second (steady time: what people see).
+  if (const auto now = std::chrono::steady_clock::now(); now - live_copied_ >= std::chrono::milliseconds(200)) {
+    live_copied_ = now;
+    auto live = std::make_shared<LiveFrame>();
+    live->width = width;
+    live->height = height;
+    live->frame_id = unwrapped_id_;
+    live->pixels.assign(pixels, pixels + static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+    const std::lock_guard lock(stats_mutex_);
+    live_frame_ = std::move(live);
+  }
   if (streaming_ && sink_ != nullptr) {
     FrameView view;
     view.pixels = pixels;
@@ -618,6 +629,11 @@ void AravisCamera::grab_average(int frames, Deadline deadline, Completion<Averag
 std::map<std::string, std::string> AravisCamera::recorded_features() const {
   const std::lock_guard lock(stats_mutex_);
   return recorded_;
+}
+
+std::shared_ptr<const LiveFrame> AravisCamera::live_frame() const {
+  const std::lock_guard lock(stats_mutex_);
+  return live_frame_;
 }
 
 CameraStatistics AravisCamera::statistics() const {

@@ -7,6 +7,7 @@
 #include <deque>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -61,6 +62,8 @@ class AravisCamera final : public Camera {
   // The features as read back after configure, for every dataset.
   std::map<std::string, std::string> recorded_features() const;
   CameraStatistics statistics() const;
+  // The newest frame copied for the live page, from any thread; null before the first.
+  std::shared_ptr<const LiveFrame> live_frame() const;
 
  protected:
   // Opens the camera (by IP address, or by serial / Aravis id with discovery),
@@ -128,6 +131,8 @@ class AravisCamera final : public Camera {
   mutable std::mutex stats_mutex_;
   logging::Throttle malformed_log_;  // on_buffer only
   CameraStatistics stats_;
+  std::shared_ptr<const LiveFrame> live_frame_;  // under stats_mutex_
+  std::chrono::steady_clock::time_point live_copied_;  // camera thread
   std::map<std::string, std::string> recorded_;
 };
 

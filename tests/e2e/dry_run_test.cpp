@@ -33,6 +33,7 @@
 #include "config/load.hpp"
 #include "reconstruction/camera.hpp"
 #include "sim/scene/thermal_scene.hpp"
+#include "tests/support/chromium.hpp"
 #include "tests/support/eventually.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/hostile_peer.hpp"
@@ -131,6 +132,8 @@ std::string scene_yaml() {
 // The plant's MQTT broker: started by the tests that read what the daemon publishes;
 // the others run with it down, which the daemon must not notice.
 constexpr int kPlantBrokerPort = 15124;
+// The live page of every e2e daemon: the fault matrices run with it serving.
+constexpr int kWebPort = 15125;
 
 // The demo cell's devices on other ports (a demo may run beside the tests), the
 // jobs in the test's folder.
@@ -150,6 +153,7 @@ std::string cell_yaml(const fs::path& dir) {
          "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
          "\nlogging:\n  level: info\nrealtime:\n  policy: off\n" + kScaledClock +
          "plant:\n  mqtt: {host: 127.0.0.1, port: " + std::to_string(kPlantBrokerPort) + ", keepalive_s: 5}\n"
+         "web:\n  listen: 127.0.0.1:" + std::to_string(kWebPort) + "\n"
          "plans:\n  - {number: 1, file: " + (dir / "plan-pnp.yaml").string() + "}\n"
          "  - {number: 2, file: " + (dir / "plan-robot.yaml").string() + "}\n"
          "  - {number: 3, file: " + (dir / "plan-hybrid.yaml").string() + "}\n"
@@ -607,6 +611,74 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   const thermocell::test::MqttRecorder after(kPlantBrokerPort, "thermocell/e2e-cell/state");
   REQUIRE(thermocell::test::eventually([&] { return !after.messages().empty(); }, 5000ms));
   CHECK(after.messages().back().payload["state"] == "offline");
+}
+
+// The screenshots are the test's output (build/PRESET/test-output/browser), kept for
+// people to look at: 1-live.png mid-job, 2-complete.png with the defects, 3-focused.png.
+void keep_screenshot(thermocell::test::Chromium& browser, const std::string& name) {
+  const fs::path dir = fs::path(THERMOCELL_TEST_OUTPUT_DIR) / "browser";
+  fs::create_directories(dir);
+  std::ofstream(dir / name, std::ios::binary) << browser.screenshot_png();
+}
+
+TEST_CASE("Dry run: the live page in a real browser follows the job, shows the defects and focuses a clicked one", "[e2e][browser]") {
+  using thermocell::test::Chromium;
+  REQUIRE(Chromium::available());  // tools/lib.sh installs Debian's chromium
+  thermocell::test::TempDir dir;
+  Daemon daemon(dir);
+  daemon.start();
+  Chromium browser(dir.path() / "chromium", 1400, 1800);
+  const auto page = [&](const std::string& expression) { return browser.evaluate(expression); };
+  const auto body = [&](const std::string& key) {
+    const json v = page("(document.body && document.body.dataset." + key + ") || ''");  // null while it loads
+    return v.is_string() ? v.get<std::string>() : std::string();
+  };
+  browser.navigate("http://127.0.0.1:" + std::to_string(kWebPort) + "/");
+  REQUIRE(thermocell::test::eventually([&] { return body("state") == "Stopped"; }, 20000ms));
+  CHECK(page("typeof THREE") == "object");  // three.js came from the daemon, not a CDN
+
+  const std::string id = start_job(daemon);
+  // The state advances as the daemon's does, and the model grows field by field.
+  REQUIRE(thermocell::test::eventually([&] { return body("state") == "Execute"; }, 30000ms));
+  REQUIRE(thermocell::test::eventually([&] { return body("fieldsShown") == "1"; }, 60000ms));
+  CHECK(body("modelSource") == "live");
+  CHECK(page("document.getElementById('progress').textContent").get<std::string>().find("of 2 done") != std::string::npos);
+  CHECK(thermocell::test::eventually([&] { return page("document.getElementById('live').naturalWidth").get<int>() > 0; }, 10000ms));
+  // The last field's amplitude and phase at each of the plan's frequencies.
+  CHECK(page("document.querySelectorAll('#field-images img').length") == 2 * page("thermocell.model.layers.length").get<int>());
+  CHECK(page("thermocell.model.layers.length") == 2);
+  CHECK(page("document.querySelectorAll('#devices tr.up').length").get<int>() >= 5);
+  keep_screenshot(browser, "1-live.png");
+
+  REQUIRE(daemon.reach("Complete", 90000ms));
+  const json report = daemon.job(id)["report"];
+  const std::size_t defects = report["defects"].size();
+  REQUIRE(defects == 2);
+  // The finished job's model, its defects listed as the report has them.
+  REQUIRE(thermocell::test::eventually([&] { return body("modelSource") == "job" && body("defectsShown") == "2"; }, 30000ms));
+  CHECK(body("state") == "Complete");
+  CHECK(body("job") == id);
+  CHECK(page("document.getElementById('jobs').textContent").get<std::string>().find(id) != std::string::npos);
+  CHECK(page("thermocell.model.layers.length") == report["layers"].size());
+  CHECK(page("thermocell.errors.length") == 0);
+  keep_screenshot(browser, "2-complete.png");
+
+  // A real click (the mouse, at the list item's place) focuses the view on defect 2.
+  const json at = page("(() => { const li = document.querySelector('#defects li[data-defect=\"2\"]'); li.scrollIntoView();"
+                       " const r = li.getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2]; })()");
+  browser.click(at[0].get<double>(), at[1].get<double>());
+  REQUIRE(thermocell::test::eventually([&] { return page("thermocell.focused") == 2; }, 5000ms));
+  json centroid;
+  for (const json& d : report["defects"]) {
+    if (d["id"] == 2) centroid = d["centroid_mm"];
+  }
+  const json target = page("thermocell.view_target()");
+  for (int k = 0; k < 3; ++k) CHECK(target[k].get<double>() == Approx(centroid[k].get<double>()).margin(1e-3));
+  page("document.getElementById('view').scrollIntoView()");
+  keep_screenshot(browser, "3-focused.png");
+
+  // The daemon served the browser throughout and still answers.
+  CHECK(daemon.state() == "Complete");
 }
 
 namespace {

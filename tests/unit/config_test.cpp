@@ -420,6 +420,32 @@ TEST_CASE("The plant's MQTT broker: read with its defaults, a name or a wildcard
   }
 }
 
+TEST_CASE("The live page: on in the demo cell, off unless set, its address checked", "[config][web]") {
+  ConfigTree tree;
+  const fs::path cell = tree.file("cells/demo.yaml");
+  const CellConfig loaded = load_cell(cell);
+  REQUIRE(loaded.web);
+  CHECK(loaded.web->address == "127.0.0.1");
+  CHECK(loaded.web->port == 8080);
+  CHECK(loaded.web->max_clients == 32);
+  CHECK_FALSE(load_cell(tree.file("cells/kuka-cell.example.yaml")).web);
+  const auto refused = [&](const std::string& listen) {
+    tree.replace("cells/demo.yaml", "listen: 127.0.0.1:8080", "listen: " + listen);
+    const ConfigError e = error_of([&] { load_cell(cell); });
+    CHECK(e.key() == "web.listen");
+    return e.problem();
+  };
+  SECTION("a host name") { CHECK(refused("localhost:8080") == "expected an IP address before the port, got 'localhost'"); }
+  SECTION("no port") { CHECK(refused("127.0.0.1") == "expected IP:PORT, got '127.0.0.1'"); }
+  SECTION("a port out of range") { CHECK(refused("127.0.0.1:70000") == "expected a port in [1, 65535] after the colon, got '70000'"); }
+  SECTION("IPv6 in brackets") {
+    tree.replace("cells/demo.yaml", "listen: 127.0.0.1:8080", "listen: \"[::1]:8081\"");
+    const CellConfig v6 = load_cell(cell);
+    CHECK(v6.web->address == "::1");
+    CHECK(v6.web->port == 8081);
+  }
+}
+
 TEST_CASE("Plan rules: excitation, points per field, unique ids, file kind", "[config]") {
   ConfigTree tree;
   const fs::path plan = tree.file("plans/demo.yaml");

@@ -208,6 +208,7 @@ TEST_CASE("The resolved print of check-config holds every key of the cell tables
       if (unprinted.count(key) != 0) continue;
       if (key == "simulation.scene" && !cell.scene) continue;
       if (key.rfind("plant.mqtt", 0) == 0 && !cell.plant.mqtt) continue;  // the demo cell publishes nothing
+      if (key.rfind("web.", 0) == 0 && !cell.web) continue;               // the hardware example serves no page
       INFO(file << ": documented key " << key);
       CHECK(printed.count(key) == 1);
     }

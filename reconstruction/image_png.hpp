@@ -1,0 +1,23 @@
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <string>
+
+#include "reconstruction/mesh_io.hpp"
+
+// Images for people (the live page, the report): a float image through a colour
+// map to an 8-bit RGB PNG, NaN grey as on the model.
+namespace thermocell {
+
+// The PNG file's bytes. Throws std::runtime_error when OpenCV cannot encode it.
+std::string color_png(const cv::Mat& image, const ColorMap& map);
+
+// A sequential map over the image's 1st to 99th percentile of finite values, so
+// that a few hot or dead pixels do not take the whole range.
+ColorMap percentile_colors(const cv::Mat& image);
+// A phase image against its own median, symmetric: the map for one field's phase.
+// `image` is changed to the difference, in degrees.
+ColorMap centred_phase_colors(cv::Mat& phase_rad);
+
+}  // namespace thermocell

@@ -138,6 +138,7 @@ struct CalibrationConfig {
 struct StorageConfig {
   std::filesystem::path jobs_root;
   double min_free_gb = 2;
+  bool report_pdf = true;
 };
 
 using LoggingConfig = logging::Settings;

@@ -347,7 +347,9 @@ const KeyTable<StorageConfig>& storage_keys() {
       path("jobs_root", &S::jobs_root, PathKind::Any, "folder of the job directories"),
       real("min_free_gb", &S::min_free_gb, 0, 1e6,
            "below this free space under `jobs_root`, Start and resume are refused and a running job holds before "
-           "its next field (stop reason: storage)")};
+           "its next field (stop reason: storage)"),
+      boolean("report_pdf", &S::report_pdf,
+              "print each job's report.html to report.pdf with Debian's headless Chromium, after the job completes")};
   return table;
 }
 

@@ -376,6 +376,9 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
     options.true_cam_from_part = [this](const sequencer::FieldResult& f) { return runtime_.true_cam_from_part(f); };
   }
   options.device_statistics = [this] { return runtime_.statistics(); };
+  options.setup = [this] { return runtime_.setup(); };
+  options.three_js = cell_.web ? cell_.web->three_js : config::WebConfig{}.three_js;
+  options.report_pdf = cell_.storage.report_pdf;
   options.min_free_gb = cell_.storage.min_free_gb;
   recorder_ = std::make_unique<StoreRecorder>(*job_, clock_, options);
   const sequencer::Transition selected = sequencer_.select(*plan_, *recorder_);

@@ -7,6 +7,7 @@
 #include <map>
 #include <stdexcept>
 
+#include "controller/version.hpp"
 #include "core/logging.hpp"
 #include "reconstruction/frames.hpp"
 
@@ -345,6 +346,33 @@ json CellRuntime::statistics() const {
     out["scene"] = {{"frames_rendered", s.frames}, {"field_builds", s.field_builds}, {"last_frame_ms", s.last_frame_ms}};
   }
   return out;
+}
+
+json CellRuntime::setup() const {
+  const auto endpoint = [](const config::Endpoint& e) { return e.host + ":" + std::to_string(e.port); };
+  const auto mode = [](config::DeviceMode m) { return std::string(config::to_string(m)); };
+  json devices;
+  devices["robot"] = {{"mode", mode(cell_.robot.mode)}, {"eki", endpoint(cell_.robot.eki)}, {"rsi", endpoint(cell_.robot.rsi)},
+                      {"rsi_cycle_ms", cell_.robot.rsi_cycle_ms}, {"rsi_sensor_type", cell_.robot.rsi_sensor_type}};
+  devices["lamps"] = {{"mode", mode(cell_.lamps.mode)}, {"endpoint", endpoint(cell_.lamps.endpoint)},
+                      {"profile", std::string(config::to_string(cell_.lamps.profile))},
+                      {"register_map_file", cell_.lamps.register_map_file.string()}};
+  devices["projectors"] = json::array();
+  for (const auto& p : cell_.projectors) {
+    devices["projectors"].push_back({{"name", p.name}, {"mode", mode(p.mode)}, {"endpoint", endpoint(p.endpoint)},
+                                     {"dialect_file", p.dialect_file.string()},
+                                     {"max_alignment_residual_mm", p.max_alignment_residual_mm}});
+  }
+  json camera = {{"mode", mode(cell_.camera.mode)}, {"device", cell_.camera.device}};
+  if (camera_) camera["features"] = camera_->recorded_features();
+  devices["camera"] = std::move(camera);
+  devices["plc"] = {{"mode", mode(cell_.plc.mode)}, {"listen", endpoint(cell_.plc.listen)}};
+  return {{"daemon", std::string("thermocelld ") + kVersion},
+          {"cell", cell_.name},
+          {"cell_file", cell_.file.string()},
+          {"calibration", {{"intrinsics_file", cell_.calibration.intrinsics_file.string()},
+                           {"hand_eye_file", cell_.calibration.hand_eye_file.string()}}},
+          {"devices", std::move(devices)}};
 }
 
 }  // namespace thermocell::controller

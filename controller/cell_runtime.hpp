@@ -50,6 +50,10 @@ class CellRuntime {
 
   // Every device's counters (RSI late cycles, frames lost, lamp read-back, ...), on the loop.
   nlohmann::json statistics() const;
+  // What the job's record names (report "setup"): the daemon's version, the cell,
+  // each device's mode, address and identity (the camera's model and serial as it
+  // reported them), and the calibration and device files, on the loop.
+  nlohmann::json setup() const;
   drivers::LampReadback lamp_readback() const { return modbus_lamps_->last_readback(); }
   std::optional<Fault> lamps_unconfirmed_off() const { return modbus_lamps_->unconfirmed_off(); }
 

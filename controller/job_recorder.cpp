@@ -10,6 +10,7 @@
 
 #include "core/logging.hpp"
 #include "controller/report.hpp"
+#include "controller/report_html.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/frames.hpp"
 
@@ -170,11 +171,13 @@ void StoreRecorder::finish(drivers::Completion<> done) {
   owned->inputs.plan = owned->plan ? &*owned->plan : nullptr;
   owned->inputs.journal = job_.records();
   if (options_.device_statistics) owned->inputs.devices = options_.device_statistics();
+  if (options_.setup) owned->inputs.setup = options_.setup();
   owned->inputs.truth = options_.truth;
   boost::asio::io_context& io = *options_.io;
   logging::get("controller")->info("job {}: measurement complete, waiting for the reconstruction of the last fields", job_.id());
   options_.reconstruction->finish(
-      job_.dir() / "model", [this, owned, &io, report_file = job_.dir() / "report.json", started = started_,
+      job_.dir() / "model", [this, owned, &io, job_dir = job_.dir(), report_file = job_.dir() / "report.json", started = started_,
+                             three_js = options_.three_js, report_pdf = options_.report_pdf, job_id = job_.id(),
                              alive = std::weak_ptr<char>(alive_), done = std::move(done)](std::optional<ReconstructionSummary> summary,
                                                                                          std::optional<Fault> failure) {
         // On a reconstruction worker: nothing of the recorder's is touched here.
@@ -194,7 +197,13 @@ void StoreRecorder::finish(drivers::Completion<> done) {
           } catch (const std::exception& e) {
             failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("report.json not written: ") + e.what()};
           }
+          try {
+            if (!failure) write_report_html(report, job_dir, three_js);
+          } catch (const std::exception& e) {
+            failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("report.html not written: ") + e.what()};
+          }
         }
+        const bool print = summary && !failure && report_pdf;
         boost::asio::post(io, [this, alive, failure, defects, done] {
           // A recorder given up for a new job: its job stays resumable, the new one goes on.
           if (!alive.lock()) return;
@@ -206,6 +215,17 @@ void StoreRecorder::finish(drivers::Completion<> done) {
           job_.record("report", clock_.now(), {{"defects", defects}, {"file", "report.json"}});
           done(drivers::Done{});
         });
+        // After the job is Complete: printing takes seconds, and the PDF is a copy of
+        // report.html, which is already there. Still on the worker, so that the loop
+        // never waits for the browser.
+        if (print) {
+          const auto log = logging::get("controller");
+          if (const auto problem = print_report_pdf(job_dir / "report.html", job_dir / "report.pdf")) {
+            log->error("job {}: report.pdf not made: {}; report.html and report.json are complete", job_id, *problem);
+          } else {
+            log->info("job {}: report.pdf written", job_id);
+          }
+        }
       });
 }
 

@@ -37,6 +37,12 @@ struct RecorderOptions {
   const config::SceneConfig* truth = nullptr;
   // Called on the loop at Completing, for report.json.
   std::function<nlohmann::json()> device_statistics;
+  // Called on the loop at Completing: the cell, its devices and calibration files.
+  std::function<nlohmann::json()> setup;
+  // report.html's 3D view inlines three.js from here (libjs-three); report.pdf is
+  // printed after the job completes when `report_pdf`.
+  std::filesystem::path three_js = "/usr/share/javascript/three";
+  bool report_pdf = false;
   // storage.min_free_gb: below it in the job's folder, no field is measured.
   double min_free_gb = 0;
 };

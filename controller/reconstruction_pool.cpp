@@ -286,8 +286,9 @@ void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done)
         }
       }
       try {
-        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays);
+        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays, summary.defects);
         summary.files = files.layers;
+        summary.files.insert(summary.files.end(), files.overviews.begin(), files.overviews.end());
         summary.legends = files.legends;
         summary.files.push_back(files.vrml);
         summary.files.push_back(files.glb);

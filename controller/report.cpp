@@ -74,6 +74,7 @@ namespace {
 // Timings and lock-in figures from the journal (daemon clock, seconds).
 struct JournalFigures {
   std::map<int, FieldTimes> fields;
+  json remeasured = json::array();  // {field, reason}: a measurement that did not count
   std::string order;
   double first = std::numeric_limits<double>::quiet_NaN();
   double last = std::numeric_limits<double>::quiet_NaN();
@@ -81,17 +82,33 @@ struct JournalFigures {
 
 JournalFigures read_journal(const std::vector<json>& journal) {
   JournalFigures j;
+  int measuring = 0;  // the field started and not yet complete or void
   for (const json& record : journal) {
     const std::string event = record.value("event", "");
+    const std::string detail = record.value("detail", "");
     const double t = record.value("t", 0.0);
     if (event == "started" || event == "resumed") j.first = std::isnan(j.first) ? t : j.first;
-    if (event == "order") j.order = record.value("detail", "");
-    if (event == "field_started") j.fields[std::stoi(record.value("detail", "0"))].started = t;
+    if (event == "order") j.order = detail;
+    if (event == "field_started") {
+      measuring = std::stoi(detail.empty() ? "0" : detail);
+      j.fields[measuring].started = t;
+    }
+    if (event == "field_void" && measuring != 0) {
+      // "ID: why"
+      const auto colon = detail.find(": ");
+      j.remeasured.push_back({{"field", measuring}, {"reason", colon == std::string::npos ? detail : detail.substr(colon + 2)}});
+      measuring = 0;
+    }
+    if ((event == "aborting" || event == "storage") && measuring != 0) {
+      j.remeasured.push_back({{"field", measuring}, {"reason", "the job stopped during it: " + detail}});
+      measuring = 0;
+    }
     if (event == "field_complete") {
       const int id = record.value("field", 0);
       j.fields[id].complete = t;
       j.fields[id].summary = record;
       j.last = t;
+      measuring = 0;
     }
   }
   return j;
@@ -221,8 +238,24 @@ json build_report(const ReportInputs& in) {
   report["format"] = "thermocell-report-v1";
   report["plan"] = {{"name", plan.name}, {"pose_method", std::string(to_string(plan.pose_method))},
                     {"fields", plan.fields.size()}, {"field_order", std::string(config::to_string(plan.field_order))}};
+  // The settings the job ran with, for the inspection report.
+  json lockin = json::array();
+  for (const auto& step : plan.lockin) {
+    lockin.push_back({{"frequency_hz", step.frequency_hz}, {"transient_periods", step.transient_periods},
+                      {"measurement_periods", step.measurement_periods}, {"frame_rate_hz", step.frame_rate_hz}});
+  }
+  report["plan"]["lockin"] = std::move(lockin);
+  report["plan"]["excitation"] = {{"amplitude_pct", plan.excitation.amplitude_pct}, {"offset_pct", plan.excitation.offset_pct}};
+  report["plan"]["part"] = {{"kind", std::string(config::to_string(plan.part.kind))}, {"file", plan.part.mesh_file.string()}};
+  report["plan"]["material"] = plan.material;
+  report["plan"]["diffusivity_mm2_s"] = plan.diffusivity_mm2_s;
+  report["plan"]["thickness_mm"] = plan.thickness_mm;
   const JournalFigures journal = read_journal(in.journal);
   report["order"] = journal.order;
+  // Fields whose measurement did not count and were measured again (or are to be,
+  // at a resume), with why: what the examiner must know of the job's history.
+  report["remeasured"] = journal.remeasured;
+  if (!in.setup.is_null()) report["setup"] = in.setup;
 
   FieldFigures figures;
   json fields = json::array();

@@ -21,6 +21,7 @@ struct ReportInputs {
   const ReconstructionSummary* reconstruction = nullptr;
   std::vector<nlohmann::json> journal;         // the job's records
   nlohmann::json devices = nlohmann::json::object();  // statistics of each device
+  nlohmann::json setup;                        // CellRuntime::setup(): what ran the job, for the record
   const config::SceneConfig* truth = nullptr;  // dry runs: the simulated scene
   double wall_seconds = 0;                     // from start (or resume) to the report
 };

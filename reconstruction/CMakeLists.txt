@@ -24,6 +24,7 @@ add_library(thermocell_reconstruction STATIC
   overlay.cpp
   model_export.cpp
   image_png.cpp
+  overview.cpp
   field_io.cpp
   tiff_header.cpp
   plan_generator.cpp

@@ -1,10 +1,15 @@
 #include "reconstruction/model_export.hpp"
 
+#include <opencv2/imgcodecs.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <stdexcept>
 
+#include "core/durable_file.hpp"
 #include "reconstruction/mesh_io.hpp"
+#include "reconstruction/overview.hpp"
 
 namespace thermocell {
 namespace fs = std::filesystem;
@@ -34,7 +39,8 @@ ColorMap contrast_colors(double sigma_deg) {
 }
 
 ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedModel& model,
-                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays) {
+                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays,
+                       const std::vector<Defect>& defects) {
   fs::create_directories(dir);
   ModelFiles files;
   std::vector<ExportLayer> exports;
@@ -68,6 +74,13 @@ ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedMode
     write_ply(file, mesh, layer.positions,
               {{"amplitude", layer.values->amplitude}, {"phase_rad", layer.values->phase}, {"phase_contrast_deg", contrast_deg}},
               colors, {"thermocell thermo-tomography layer " + e.name, legend_line.str(), "grey: no field saw the vertex"});
+    const fs::path overview = dir / ("overview_" + depth.str() + "mm.png");
+    std::vector<unsigned char> png;
+    if (!cv::imencode(".png", render_overview(mesh, colors, defects, 1600), png)) {
+      throw std::runtime_error(overview.string() + ": PNG encoding failed");
+    }
+    thermocell::write_atomically(overview, std::string(png.begin(), png.end()));
+    files.overviews.push_back(overview);
     e.scalar = std::move(contrast_deg);
     files.layers.push_back(file);
     files.legends.push_back(legend);

@@ -29,6 +29,7 @@ struct ModelFiles {
   std::filesystem::path vrml;                  // model.wrl
   std::filesystem::path glb;                   // model.glb
   std::filesystem::path coverage;              // coverage.ply
+  std::vector<std::filesystem::path> overviews;  // overview_<depth>mm.png, per layer (overview.hpp)
   std::vector<LayerLegend> legends;            // per layer, in the layers' order
 };
 
@@ -46,7 +47,9 @@ ColorMap contrast_colors(double sigma_deg);
 // defect detector's local background (phase_contrast), in degrees on a symmetric
 // range set by its noise, written into each file as its legend with the depth.
 // The plan's CAD overlays go into model.glb (write_glb).
+// Each layer's overview picture, for print, circles and numbers `defects`.
 ModelFiles write_model(const std::filesystem::path& dir, const Mesh& mesh, const TexturedModel& model,
-                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays = {});
+                       const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays = {},
+                       const std::vector<Defect>& defects = {});
 
 }  // namespace thermocell

@@ -8,15 +8,18 @@ THERMOCELL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # an independent reader that the export tests open our PLY, VRML and glTF files with.
 # mbpoll: an independent Modbus client that the PLC server tests talk to.
 # libocct-*: OpenCASCADE, for STEP and IGES parts (and the tests' CAD files).
+# libjs-three: three.js r111, which the live page loads from the daemon (no CDN).
+# chromium: the browser tests (headless, driven over the DevTools protocol) and the
+# daemon's report.pdf; poppler-utils: the tests read that PDF back as pictures.
 THERMOCELL_PACKAGES=(
   cmake ninja-build g++ pkg-config
   libboost-dev libboost-system-dev libeigen3-dev libopencv-dev
   libspdlog-dev libyaml-cpp-dev libpugixml-dev nlohmann-json3-dev libcli11-dev
   libaravis-dev libusb-1.0-0-dev libmodbus-dev libsystemd-dev
   libocct-data-exchange-dev libocct-modeling-algorithms-dev
-  libmosquitto-dev
+  libmosquitto-dev libjs-three
   catch2
-  assimp-utils mbpoll mosquitto
+  assimp-utils mbpoll mosquitto chromium poppler-utils
 )
 
 say() { printf '%s\n' "$*" >&2; }

@@ -22,6 +22,7 @@
 #include <array>
 #include <cerrno>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -151,6 +152,8 @@ std::string cell_yaml(const fs::path& dir) {
          "calibration:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
          "\n  hand_eye: " + config("calibration/thesis-hand-eye.yaml") +
          "\nstorage:\n  jobs_root: " + (dir / "jobs").string() +
+         // Printing a PDF per job would slow the fault matrices' many jobs: on only where checked.
+         "\n  report_pdf: false" +
          "\nlogging:\n  level: info\nrealtime:\n  policy: off\n" + kScaledClock +
          "plant:\n  mqtt: {host: 127.0.0.1, port: " + std::to_string(kPlantBrokerPort) + ", keepalive_s: 5}\n"
          "web:\n  listen: 127.0.0.1:" + std::to_string(kWebPort) + "\n"
@@ -564,11 +567,52 @@ void check_plant_messages(const thermocell::test::MqttRecorder& plant, const std
 
 }  // namespace
 
+// report.html: one file with nothing fetched from outside, the defect table as the
+// report has it, signature lines; report.pdf printed from it, read back by poppler
+// (pdftotext for its words, pdftoppm for its first page as a picture).
+void check_report_document(const fs::path& job_dir, const json& report) {
+  std::ifstream in(job_dir / "report.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  REQUIRE(!html.empty());
+  for (const char* outside : {"src=\"http", "href=\"http", "src=\"/", "url(http"}) {
+    INFO(outside);
+    CHECK(html.find(outside) == std::string::npos);
+  }
+  CHECK_THAT(html, Catch::Contains("<table id=\"defect-table\">") && Catch::Contains("data:image/png;base64,") &&
+                       Catch::Contains("Examiner") && Catch::Contains("Approver") && Catch::Contains("THREE.GLTFLoader"));
+  for (const json& d : report["defects"]) CHECK_THAT(html, Catch::Contains("<tr><td>D" + std::to_string(d["id"].get<int>()) + "</td>"));
+
+  const fs::path pdf = job_dir / "report.pdf";
+  REQUIRE(thermocell::test::eventually([&] { return fs::exists(pdf); }, 60000ms));
+  const auto text = thermocell::test::run_command("pdftotext -layout '" + pdf.string() + "' -");
+  INFO(text.out);
+  REQUIRE(text.exit_code == 0);
+  CHECK_THAT(text.out, Catch::Contains("Thermographic inspection report") && Catch::Contains(job_dir.filename().string()) &&
+                           Catch::Contains("Defects") && Catch::Contains("Examiner") && Catch::Contains("Approver") &&
+                           Catch::Contains("page 1 of"));
+  for (const json& d : report["defects"]) {
+    // The table's row: the id and the x coordinate to one decimal, as the report has it.
+    char x[32];
+    std::snprintf(x, sizeof x, "%.1f", d["centroid_mm"][0].get<double>());
+    CHECK_THAT(text.out, Catch::Contains("D" + std::to_string(d["id"].get<int>())) && Catch::Contains(x));
+  }
+  const fs::path png = fs::path(THERMOCELL_TEST_OUTPUT_DIR) / "report" / "page";
+  fs::create_directories(png.parent_path());
+  const auto rendered = thermocell::test::run_command("pdftoppm -png -r 60 -f 1 -l 2 '" + pdf.string() + "' '" + png.string() + "'");
+  REQUIRE(rendered.exit_code == 0);
+  // pdftoppm names the pages page-1.png, page-2.png (zero-padded to the page count's digits).
+  std::size_t pages = 0;
+  for (const auto& entry : fs::directory_iterator(png.parent_path())) {
+    if (entry.path().extension() == ".png" && fs::file_size(entry.path()) > 10'000) ++pages;
+  }
+  CHECK(pages == 2);
+}
+
 TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
   thermocell::test::TempDir dir;
   thermocell::test::MqttBroker broker(kPlantBrokerPort);
   const thermocell::test::MqttRecorder plant(kPlantBrokerPort, "thermocell/e2e-cell/#");
-  Daemon daemon(dir);
+  Daemon daemon(dir, DaemonOptions{"", false, {{"report_pdf: false", "report_pdf: true"}}});
   daemon.start();
   const std::string id = start_job(daemon);
   REQUIRE(daemon.reach("Complete", 90000ms));
@@ -586,6 +630,7 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   std::ifstream glb(job_dir / "model/model.glb", std::ios::binary);
   const std::string model((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
   CHECK_THAT(model, Catch::Contains("\"overlay: welds\"") && Catch::Contains("\"stringer\""));
+  check_report_document(job_dir, job["report"]);
   // The PLC sees the result, and has nothing to resume.
   CHECK(daemon.status()["defects"] == 2);
   const auto resume = plc("resume", 1);
@@ -614,7 +659,8 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
 }
 
 // The screenshots are the test's output (build/PRESET/test-output/browser), kept for
-// people to look at: 1-live.png mid-job, 2-complete.png with the defects, 3-focused.png.
+// people to look at: 1-live.png mid-job, 2-complete.png with the defects, 3-focused.png
+// after the click, 4-report.png the job's report.html.
 void keep_screenshot(thermocell::test::Chromium& browser, const std::string& name) {
   const fs::path dir = fs::path(THERMOCELL_TEST_OUTPUT_DIR) / "browser";
   fs::create_directories(dir);
@@ -676,6 +722,15 @@ TEST_CASE("Dry run: the live page in a real browser follows the job, shows the d
   for (int k = 0; k < 3; ++k) CHECK(target[k].get<double>() == Approx(centroid[k].get<double>()).margin(1e-3));
   page("document.getElementById('view').scrollIntoView()");
   keep_screenshot(browser, "3-focused.png");
+
+  // The job's report.html opens from its folder, offline, with its defect table and 3D view.
+  const fs::path html = fs::path(daemon.job(id)["dir"].get<std::string>()) / "report.html";
+  browser.navigate("file://" + html.string());
+  REQUIRE(thermocell::test::eventually([&] { return page("document.querySelectorAll('#layer3d option').length") == report["layers"].size(); },
+                                       20000ms));
+  CHECK(page("document.querySelectorAll('#defect-table tr').length") == defects + 1);
+  CHECK(page("document.querySelector('#view3d canvas') !== null") == true);
+  keep_screenshot(browser, "4-report.png");
 
   // The daemon served the browser throughout and still answers.
   CHECK(daemon.state() == "Complete");

@@ -476,6 +476,30 @@ const KeyTable<PlanEntry>& plan_entry_keys() {
   return table;
 }
 
+// A section whose absence switches its feature off, read into the std::optional
+// that `access` reaches in the cell (const or not); its keys are documented under
+// its name.
+template <class S, class T, class Access>
+Key<S> optional_section(std::string key, Access access, const KeyTable<T>& (*table)(), std::string meaning) {
+  Key<S> k = custom<S>(
+      std::move(key), {{}, "none", "", std::move(meaning)},
+      [access, table](MapReader& map, std::string_view leaf, S& s) {
+        if (!map.has(leaf)) return;
+        MapReader sub = map.map(leaf);
+        T value;
+        read_keys(sub, table(), value);
+        access(s) = value;
+      },
+      [access, table](const S& s) {
+        const std::optional<T>& value = access(s);
+        return value ? to_yaml(table(), *value) : YAML::Node();
+      });
+  k.expand = [table](const std::string& prefix, std::vector<KeyDoc>& out) {
+    for (KeyDoc& doc : documentation(table(), prefix + ".")) out.push_back(std::move(doc));
+  };
+  return k;
+}
+
 const KeyTable<CellConfig>& cell_keys() {
   using C = CellConfig;
   static const KeyTable<C> table = [] {
@@ -506,34 +530,12 @@ const KeyTable<CellConfig>& cell_keys() {
                                      : ok();
                         },
                         "kind"));
-    Key<C> mqtt = custom<C>(
-        "plant.mqtt", {{}, "none", "", "the plant's MQTT broker: state and results published (README \"Results to the plant\")"},
-        [](MapReader& map, std::string_view leaf, C& c) {
-          if (!map.has(leaf)) return;
-          MapReader sub = map.map(leaf);
-          MqttConfig m;
-          read_keys(sub, mqtt_keys(), m);
-          c.plant.mqtt = m;
-        },
-        [](const C& c) { return c.plant.mqtt ? to_yaml(mqtt_keys(), *c.plant.mqtt) : YAML::Node(); });
-    mqtt.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
-      for (KeyDoc& doc : documentation(mqtt_keys(), prefix + ".")) out.push_back(std::move(doc));
-    };
-    t.push_back(std::move(mqtt));
-    Key<C> web = custom<C>(
-        "web", {{}, "none", "", "the read-only live page (README \"The live page\"); none: no web server"},
-        [](MapReader& map, std::string_view leaf, C& c) {
-          if (!map.has(leaf)) return;
-          MapReader sub = map.map(leaf);
-          WebConfig w;
-          read_keys(sub, web_keys(), w);
-          c.web = w;
-        },
-        [](const C& c) { return c.web ? to_yaml(web_keys(), *c.web) : YAML::Node(); });
-    web.expand = [](const std::string& prefix, std::vector<KeyDoc>& out) {
-      for (KeyDoc& doc : documentation(web_keys(), prefix + ".")) out.push_back(std::move(doc));
-    };
-    t.push_back(std::move(web));
+    t.push_back(optional_section<C, MqttConfig>(
+        "plant.mqtt", [](auto& c) -> auto& { return c.plant.mqtt; }, &mqtt_keys,
+        "the plant's MQTT broker: state and results published (README \"Results to the plant\")"));
+    t.push_back(optional_section<C, WebConfig>(
+        "web", [](auto& c) -> auto& { return c.web; }, &web_keys,
+        "the read-only live page (README \"The live page\"); none: no web server"));
     t.push_back(list<C, PlanEntry>(
         "plans", &C::plans, &plan_entry_keys, 1, "the PLC selects a plan by number",
         {{"number", [](const C&, std::span<const PlanEntry> before, const PlanEntry& entry) {

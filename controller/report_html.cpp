@@ -190,8 +190,8 @@ void section_facts(std::ostringstream& h, const json& report, const std::string&
   const json& part = at(plan, "part");
   h << "<table class=\"facts\">\n";
   const auto row = [&](const char* name, const std::string& value) { h << "<tr><td>" << name << "</td><td>" << value << "</td></tr>\n"; };
-  row("Part", text_of(at(part, "file")).empty() || text_of(at(part, "file")) == "" ? text_of(at(part, "kind"))
-                                                                                     : text_of(at(part, "file")) + " (" + text_of(at(part, "kind")) + ")");
+  const std::string part_file = at(part, "file").is_string() ? part["file"].get<std::string>() : "";
+  row("Part", part_file.empty() ? text_of(at(part, "kind")) : escape(part_file) + " (" + text_of(at(part, "kind")) + ")");
   row("Plan", text_of(at(plan, "name")) + ", " + text_of(at(plan, "fields")) + " fields");
   row("Job", escape(job_id));
   row("Date", job_date(job_id));

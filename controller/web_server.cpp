@@ -1,6 +1,5 @@
 #include "controller/web_server.hpp"
 
-#include <boost/asio/post.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
@@ -280,7 +279,11 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
       if (p == "/api/live/frame.png") {
         const auto frame = board.live_frame ? board.live_frame() : nullptr;
         if (!frame) return send_text(http::status::not_found, "no camera frame yet", version, !keep_alive);
-        return send_bytes(frame_png(*frame), "image/png", version, keep_alive, head);
+        if (frame != site_.encoded_frame) {
+          site_.frame_png = frame_png(*frame);
+          site_.encoded_frame = frame;
+        }
+        return send_bytes(site_.frame_png, "image/png", version, keep_alive, head);
       }
       const auto preview = board.preview.get();
       if (!preview) return send_text(http::status::not_found, "no field has been reconstructed yet", version, !keep_alive);
@@ -396,7 +399,7 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 }  // namespace
 
 WebServer::WebServer(const config::WebConfig& config, fs::path jobs_root, WebBoard& board)
-    : site_{config, std::move(jobs_root), find_web_assets(config.assets), board, {}},
+    : site_{config, std::move(jobs_root), find_web_assets(config.assets), board, {}, nullptr, {}},
       acceptor_(io_),
       accept_retry_timer_(io_) {
   const std::string where = "web server " + config.address + ":" + std::to_string(config.port);
@@ -429,12 +432,8 @@ WebServer::WebServer(const config::WebConfig& config, fs::path jobs_root, WebBoa
   }
 }
 
+// The sessions left are destroyed with io_, after the thread: their sockets close then.
 WebServer::~WebServer() {
-  asio::post(io_, [this] {
-    beast::error_code ignored;
-    acceptor_.close(ignored);
-    accept_retry_timer_.cancel();
-  });
   io_.stop();
   thread_.join();
 }

@@ -69,6 +69,10 @@ class WebServer {
     std::filesystem::path assets;
     WebBoard& board;
     Counters counters;
+    // The server's thread only: the newest frame's PNG, encoded once for every
+    // client (the camera copies a frame 5 times a second; clients may ask more often).
+    std::shared_ptr<const drivers::LiveFrame> encoded_frame;
+    std::string frame_png;
   };
 
  private:

@@ -686,7 +686,13 @@ TEST_CASE("Dry run: the live page in a real browser follows the job, shows the d
   const std::string id = start_job(daemon);
   // The state advances as the daemon's does, and the model grows field by field.
   REQUIRE(thermocell::test::eventually([&] { return body("state") == "Execute"; }, 30000ms));
-  REQUIRE(thermocell::test::eventually([&] { return body("fieldsShown") == "1"; }, 60000ms));
+  // At least one field in (a slow build may see the second arrive before it looks).
+  const bool grew = thermocell::test::eventually([&] { return !body("fieldsShown").empty() && body("fieldsShown") != "0"; }, 60000ms);
+  if (!grew) {
+    UNSCOPED_INFO("the page's errors: " << page("JSON.stringify(thermocell.errors)").dump() << "\nthe daemon's log ends:\n"
+                                        << daemon.log_tail());
+  }
+  REQUIRE(grew);
   CHECK(body("modelSource") == "live");
   CHECK(page("document.getElementById('progress').textContent").get<std::string>().find("of 2 done") != std::string::npos);
   CHECK(thermocell::test::eventually([&] { return page("document.getElementById('live').naturalWidth").get<int>() > 0; }, 10000ms));

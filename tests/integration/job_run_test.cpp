@@ -6,13 +6,17 @@
 #include <boost/asio/io_context.hpp>
 
 #include <fstream>
+#include <mutex>
+#include <sstream>
 #include <future>
 #include <thread>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include "config/part_mesh.hpp"
 #include "controller/job_recorder.hpp"
 #include "reconstruction/field_io.hpp"
+#include "reconstruction/thermal.hpp"
 #include "reconstruction/frames.hpp"
 #include "sequencer/sequencer.hpp"
 #include "sim/scene/thermal_scene.hpp"
@@ -155,6 +159,69 @@ TEST_CASE("Job run: a sequencer job stored field by field, readable by the textu
   const auto jobs = store.list();
   REQUIRE(jobs.size() == 1);
   CHECK_FALSE(jobs[0].resumable);
+}
+
+TEST_CASE("Job run: the live page's model grows with each field, and the job's end writes report.html", "[jobs][web]") {
+  PlateJob t;
+  t.run(PackMlState::Complete);
+  t.stop();
+  const CameraIntrinsics intrinsics = t.scene.scene().camera.true_intrinsics;
+  config::PlanConfig plan = t.plan;
+  plan.part = small_plate_plan().part;  // the plate the scene renders, meshed at 2 mm
+  const Mesh mesh = config::build_part_mesh(plan.part);
+  std::mutex mutex;
+  std::vector<std::shared_ptr<const controller::ModelPreview>> previews;
+  {
+    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 2);
+    pool.set_preview_sink(t.job.id(), [&](std::shared_ptr<const controller::ModelPreview> p) {
+      const std::lock_guard lock(mutex);
+      previews.push_back(std::move(p));
+    });
+    for (int id : {10, 11}) pool.add_field(t.job.dir() / "fields" / std::to_string(id));
+    REQUIRE(test::eventually([&] { return pool.fields_reconstructed() == 2 && pool.idle(); }, 20000ms));
+  }
+  REQUIRE(previews.size() == 2);
+  std::size_t grey_before = 0;
+  for (std::size_t i = 0; i < previews.size(); ++i) {
+    const controller::ModelPreview& p = *previews[i];
+    CHECK(p.job == t.job.id());
+    CHECK(p.fields == i + 1);
+    CHECK((p.last_field == 10 || p.last_field == 11));
+    CHECK(p.vertices == mesh.vertices.size());
+    CHECK(p.mesh->size() == 12 * mesh.vertices.size() + 12 * mesh.triangles.size());
+    REQUIRE(p.layers.size() == 1);
+    CHECK(p.layers[0].depth_mm == Approx(thermal_diffusion_length_mm(plan.diffusivity_mm2_s, 0.4)));
+    REQUIRE(p.layers[0].rgb.size() == 3 * mesh.vertices.size());
+    std::size_t grey = 0;
+    for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+      const auto* c = reinterpret_cast<const unsigned char*>(p.layers[0].rgb.data()) + 3 * v;
+      if (c[0] == 128 && c[1] == 128 && c[2] == 128) ++grey;
+    }
+    // Two fields cover more of the plate than one, and neither all of it.
+    CHECK(grey > 0);
+    CHECK(grey < mesh.vertices.size());
+    if (i == 1) CHECK(grey < grey_before);
+    grey_before = grey;
+    REQUIRE(p.field_images.size() == 2);
+    CHECK(p.field_images[0].first == "amplitude 0.4 Hz");
+    CHECK(p.field_images[1].first == "phase 0.4 Hz");
+    const std::string& png = p.field_images[1].second;
+    const cv::Mat decoded = cv::imdecode(std::vector<unsigned char>(png.begin(), png.end()), cv::IMREAD_COLOR);
+    CHECK(decoded.cols == 640);
+  }
+
+  boost::asio::io_context io;
+  REQUIRE(finish_job(t.job, plan, intrinsics, t.clock, io));
+  std::ifstream in(t.job.dir() / "report.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK_THAT(html, Catch::Contains("Thermographic inspection report") && Catch::Contains(t.job.id()) &&
+                       Catch::Contains("<h2>Defects</h2>") && Catch::Contains("Examiner") && Catch::Contains("Approver"));
+  std::ostringstream overview;
+  overview.precision(2);
+  overview << std::fixed << "overview_" << thermal_diffusion_length_mm(plan.diffusivity_mm2_s, 0.4) << "mm.png";
+  CHECK(fs::exists(t.job.dir() / "model" / overview.str()));
+  CHECK_THAT(html, Catch::Contains("data:image/png;base64,"));  // that overview, inside the page
+  CHECK_FALSE(fs::exists(t.job.dir() / "report.pdf"));  // the recorder's default: not printed
 }
 
 // A disk that fails while a field is stored (tests/support/failing_writes.hpp), at

@@ -10,7 +10,8 @@ THERMOCELL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # libocct-*: OpenCASCADE, for STEP and IGES parts (and the tests' CAD files).
 # libjs-three: three.js r111, which the live page loads from the daemon (no CDN).
 # chromium: the browser tests (headless, driven over the DevTools protocol) and the
-# daemon's report.pdf; poppler-utils: the tests read that PDF back as pictures.
+# daemon's report.pdf, with fonts-dejavu-core (the page's font: without recommends,
+# Chromium brings none); poppler-utils: the tests read that PDF back.
 THERMOCELL_PACKAGES=(
   cmake ninja-build g++ pkg-config
   libboost-dev libboost-system-dev libeigen3-dev libopencv-dev
@@ -19,7 +20,7 @@ THERMOCELL_PACKAGES=(
   libocct-data-exchange-dev libocct-modeling-algorithms-dev
   libmosquitto-dev libjs-three
   catch2
-  assimp-utils mbpoll mosquitto chromium poppler-utils
+  assimp-utils mbpoll mosquitto chromium fonts-dejavu-core poppler-utils
 )
 
 say() { printf '%s\n' "$*" >&2; }

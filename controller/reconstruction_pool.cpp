@@ -186,17 +186,19 @@ void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, 
     if (const auto offset = reference_phase(layer.phase, visible)) r.phase_offset_rad.emplace_back(layer.frequency_hz, *offset);
   }
   std::vector<std::vector<float>> phases;
+  std::size_t fields_in = 0;
   {
     const std::lock_guard lock(mutex_);
     part.model.add_field(data, visible);
     if (preview_sink_) {
       for (const TextureLayer& layer : part.model.layers()) phases.push_back(layer.phase);
+      fields_in = ++preview_fields_;
     }
   }
   r.ok = true;
   if (preview_sink_) {
     try {
-      publish_preview(data, std::move(phases));
+      publish_preview(data, std::move(phases), fields_in);
     } catch (const std::exception& e) {
       // The live page misses one update; the field and the job's model are unaffected.
       logging::get("reconstruction")->warn("field {}: no live preview: {}", data.field_id, e.what());
@@ -204,7 +206,7 @@ void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, 
   }
 }
 
-void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std::vector<float>> phases) {
+void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std::vector<float>> phases, std::size_t fields_in) {
   const Mesh& mesh = surface().mesh;
   auto preview = std::make_shared<ModelPreview>();
   preview->job = preview_job_;
@@ -235,7 +237,11 @@ void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std
     preview->field_images.emplace_back("phase " + f, color_png(phase, phase_colors));
   }
   const std::lock_guard lock(preview_mutex_);
-  preview->fields = ++previewed_fields_;
+  // Two workers colour their copies at once: the one taken later may finish first,
+  // and the earlier one must not replace it.
+  if (fields_in < published_fields_) return;
+  published_fields_ = fields_in;
+  preview->fields = fields_in;
   if (!preview_mesh_) {
     std::string bytes;
     bytes.reserve(mesh.vertices.size() * 12 + mesh.triangles.size() * 12);

@@ -128,7 +128,8 @@ class ReconstructionPool {
   void texture(const std::filesystem::path& field_dir, const ViewCamera& camera, FieldReconstruction& r);
   void build(const std::filesystem::path& model_dir, const BuildDone& done);
   // Outside mutex_: the layers' phases copied under it after the field went in.
-  void publish_preview(const FieldData& field, std::vector<std::vector<float>> phases);
+  // `fields_in`: how many fields the model held when the phases were copied.
+  void publish_preview(const FieldData& field, std::vector<std::vector<float>> phases, std::size_t fields_in);
 
   struct Surface {
     Surface(Mesh m, const std::vector<double>& frequencies)
@@ -157,8 +158,9 @@ class ReconstructionPool {
   std::atomic<std::size_t> reconstructed_{0};
   std::string preview_job_;
   std::function<void(std::shared_ptr<const ModelPreview>)> preview_sink_;
-  std::mutex preview_mutex_;  // one preview at a time, so the newest is the last handed over
-  std::size_t previewed_fields_ = 0;
+  std::size_t preview_fields_ = 0;  // under mutex_: fields in the model when its phases were last copied
+  std::mutex preview_mutex_;  // one preview handed over at a time, never an older after a newer
+  std::size_t published_fields_ = 0;
   std::shared_ptr<const std::string> preview_mesh_;
   boost::asio::thread_pool pool_;
 };

@@ -180,12 +180,16 @@ TEST_CASE("Job run: the live page's model grows with each field, and the job's e
     for (int id : {10, 11}) pool.add_field(t.job.dir() / "fields" / std::to_string(id));
     REQUIRE(test::eventually([&] { return pool.fields_reconstructed() == 2 && pool.idle(); }, 20000ms));
   }
-  REQUIRE(previews.size() == 2);
-  std::size_t grey_before = 0;
+  // Two workers: the first field's preview may be dropped when the second's, taken
+  // later, is handed over first; never is an older one handed over after a newer.
+  REQUIRE(!previews.empty());
+  REQUIRE(previews.size() <= 2);
+  CHECK(previews.back()->fields == 2);
+  std::size_t grey_before = mesh.vertices.size();
   for (std::size_t i = 0; i < previews.size(); ++i) {
     const controller::ModelPreview& p = *previews[i];
     CHECK(p.job == t.job.id());
-    CHECK(p.fields == i + 1);
+    CHECK(p.fields == i + 3 - previews.size());
     CHECK((p.last_field == 10 || p.last_field == 11));
     CHECK(p.vertices == mesh.vertices.size());
     CHECK(p.mesh->size() == 12 * mesh.vertices.size() + 12 * mesh.triangles.size());
@@ -200,7 +204,7 @@ TEST_CASE("Job run: the live page's model grows with each field, and the job's e
     // Two fields cover more of the plate than one, and neither all of it.
     CHECK(grey > 0);
     CHECK(grey < mesh.vertices.size());
-    if (i == 1) CHECK(grey < grey_before);
+    CHECK(grey < grey_before);
     grey_before = grey;
     REQUIRE(p.field_images.size() == 2);
     CHECK(p.field_images[0].first == "amplitude 0.4 Hz");

@@ -173,6 +173,7 @@ figure img { display: block; border: 1px solid #999; }
 figcaption { font-size: 8.5pt; }
 .overview img { width: 100%; max-width: 900px; }
 .defect { break-inside: avoid; margin-bottom: 0.5em; }
+.defect img { width: 170px; }  /* two or three defects to a printed page */
 .bar { display: inline-block; width: 180px; height: 10px; vertical-align: middle; border: 1px solid #999;
   background: linear-gradient(to right, rgb(33,102,172), rgb(247,247,247), rgb(178,24,43)); }
 .note { color: #555; font-size: 8.5pt; }

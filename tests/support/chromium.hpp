@@ -52,9 +52,10 @@ class Chromium {
                                        profile_arg.c_str(), size_arg.c_str(),
                                        // WebGL on the CPU: no GPU on a CI runner.
                                        "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--no-first-run",
-                                       "--no-default-browser-check", "--disable-background-networking", "--disable-extensions"};
-      // As root (a container, a CI runner) Chromium refuses to start without it.
-      if (::geteuid() == 0) argv.push_back("--no-sandbox");
+                                       "--no-default-browser-check", "--disable-background-networking", "--disable-extensions",
+                                       // It loads only the daemon's page on loopback; as root, or in a container
+                                       // without user namespaces, Chromium does not start with its sandbox.
+                                       "--no-sandbox"};
       argv.push_back("about:blank");
       argv.push_back(nullptr);
       ::execv(kBinary, const_cast<char* const*>(argv.data()));

@@ -214,18 +214,13 @@ void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std
   preview->triangles = mesh.triangles.size();
   preview->last_field = field.field_id;
   for (std::size_t l = 0; l < phases.size(); ++l) {
-    std::vector<float> contrast_deg = phase_contrast(mesh, phases[l], DefectOptions{}.background_radius_mm);
-    for (float& c : contrast_deg) c = static_cast<float>(c * 180 / M_PI);
-    const ColorMap colors = contrast_colors(robust_sigma(contrast_deg).value_or(0));
+    const ContrastColoring coloring = color_by_contrast(mesh, phases[l]);
     ModelPreview::Layer layer;
     layer.frequency_hz = frequencies_[l];
     layer.depth_mm = thermal_diffusion_length_mm(plan_.diffusivity_mm2_s, frequencies_[l]);
-    layer.range_deg = colors.max;
-    layer.rgb.resize(contrast_deg.size() * 3);
-    for (std::size_t v = 0; v < contrast_deg.size(); ++v) {
-      const Rgb c = colors(contrast_deg[v]);
-      std::copy(c.begin(), c.end(), layer.rgb.begin() + static_cast<std::ptrdiff_t>(v * 3));
-    }
+    layer.range_deg = coloring.map.max;
+    layer.rgb.reserve(coloring.colors.size() * 3);
+    for (const Rgb& c : coloring.colors) layer.rgb.append(reinterpret_cast<const char*>(c.data()), 3);
     preview->layers.push_back(std::move(layer));
   }
   std::sort(preview->layers.begin(), preview->layers.end(), [](const auto& a, const auto& b) { return a.depth_mm < b.depth_mm; });

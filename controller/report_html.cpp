@@ -1,6 +1,5 @@
 #include "controller/report_html.hpp"
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <fcntl.h>
@@ -136,17 +135,14 @@ Crops defect_crops(const json& defect, const json& layers, const fs::path& job_d
                           2 * half);
     const cv::Rect box = wanted & cv::Rect(0, 0, images->amplitude.cols, images->amplitude.rows);
     if (box.area() == 0) return {{}, {}, crops.field, "the defect lies outside the field's image"};
-    const auto picture = [&](cv::Mat crop, const ColorMap& map) {
-      const std::string png = color_png(crop, map);
-      cv::Mat bgr = cv::imdecode(std::vector<unsigned char>(png.begin(), png.end()), cv::IMREAD_COLOR);
+    const auto picture = [&](const cv::Mat& crop, const ColorMap& map) {
+      cv::Mat bgr = color_image(crop, map);
       const double zoom = 240.0 / std::max(bgr.cols, bgr.rows);
       cv::resize(bgr, bgr, {}, zoom, zoom, cv::INTER_NEAREST);
       // The defect's equivalent circle, where the centroid falls in the crop.
       const cv::Point centre(static_cast<int>((pixel.x() - box.x) * zoom), static_cast<int>((pixel.y() - box.y) * zoom));
       cv::circle(bgr, centre, static_cast<int>(diameter_px / 2 * zoom), cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-      std::vector<unsigned char> out;
-      cv::imencode(".png", bgr, out);
-      return std::string(out.begin(), out.end());
+      return png_bytes(bgr);
     };
     const cv::Mat amplitude = images->amplitude(box).clone();
     crops.amplitude = picture(amplitude, percentile_colors(amplitude));

@@ -32,7 +32,7 @@ float quantile(std::vector<float>& values, double q) {
 
 }  // namespace
 
-std::string color_png(const cv::Mat& image, const ColorMap& map) {
+cv::Mat color_image(const cv::Mat& image, const ColorMap& map) {
   CV_Assert(image.type() == CV_32FC1);
   cv::Mat bgr(image.rows, image.cols, CV_8UC3);
   for (int y = 0; y < image.rows; ++y) {
@@ -43,13 +43,19 @@ std::string color_png(const cv::Mat& image, const ColorMap& map) {
       out[x] = {c[2], c[1], c[0]};
     }
   }
+  return bgr;
+}
+
+std::string png_bytes(const cv::Mat& bgr) {
   std::vector<unsigned char> bytes;
   // Level 1: a live image is sent a few times a second, its size matters less than its latency.
   if (!cv::imencode(".png", bgr, bytes, {cv::IMWRITE_PNG_COMPRESSION, 1})) {
-    throw std::runtime_error("PNG encoding failed for a " + std::to_string(image.cols) + "x" + std::to_string(image.rows) + " image");
+    throw std::runtime_error("PNG encoding failed for a " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) + " image");
   }
   return {bytes.begin(), bytes.end()};
 }
+
+std::string color_png(const cv::Mat& image, const ColorMap& map) { return png_bytes(color_image(image, map)); }
 
 ColorMap percentile_colors(const cv::Mat& image) {
   ColorMap map;
@@ -76,8 +82,12 @@ ColorMap centred_phase_colors(cv::Mat& phase_rad) {
   }
   // A field's phase varies with the lamps' pattern far more than with noise: its
   // own spread (the 99th percentile of |deviation|) sets the range, not its noise.
-  const double spread = deviations.empty() ? 0 : quantile(deviations, 0.99);
-  ColorMap map = contrast_colors(spread / 10);
+  ColorMap map = contrast_colors(0);
+  const float spread = deviations.empty() ? 0 : quantile(deviations, 0.99);
+  if (spread > map.max) {
+    map.min = -spread;
+    map.max = spread;
+  }
   return map;
 }
 

@@ -10,7 +10,11 @@
 // map to an 8-bit RGB PNG, NaN grey as on the model.
 namespace thermocell {
 
-// The PNG file's bytes. Throws std::runtime_error when OpenCV cannot encode it.
+// The 8-bit BGR picture of a CV_32FC1 image through `map`.
+cv::Mat color_image(const cv::Mat& image, const ColorMap& map);
+// A picture's PNG file bytes. Throws std::runtime_error when OpenCV cannot encode it.
+std::string png_bytes(const cv::Mat& bgr);
+// color_image as a PNG.
 std::string color_png(const cv::Mat& image, const ColorMap& map);
 
 // A sequential map over the image's 1st to 99th percentile of finite values, so

@@ -1,13 +1,11 @@
 #include "reconstruction/model_export.hpp"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <sstream>
-#include <stdexcept>
 
 #include "core/durable_file.hpp"
+#include "reconstruction/image_png.hpp"
 #include "reconstruction/mesh_io.hpp"
 #include "reconstruction/overview.hpp"
 
@@ -38,32 +36,43 @@ ColorMap contrast_colors(double sigma_deg) {
   return map;
 }
 
+ContrastColoring color_by_contrast(const Mesh& mesh, const std::vector<float>& phase_rad) {
+  ContrastColoring c;
+  c.contrast_deg = phase_contrast(mesh, phase_rad, DefectOptions{}.background_radius_mm);
+  for (float& v : c.contrast_deg) v = static_cast<float>(v * 180 / M_PI);
+  c.noise_deg = robust_sigma(c.contrast_deg).value_or(0);
+  c.map = contrast_colors(c.noise_deg);
+  c.colors.resize(c.contrast_deg.size());
+  for (std::size_t v = 0; v < c.colors.size(); ++v) c.colors[v] = c.map(c.contrast_deg[v]);
+  return c;
+}
+
 ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedModel& model,
                        const std::vector<TomographyLayer>& layers, const std::vector<Overlay>& overlays,
                        const std::vector<Defect>& defects) {
   fs::create_directories(dir);
   ModelFiles files;
   std::vector<ExportLayer> exports;
+  const Overview overview_view(mesh, 1600);
   for (const TomographyLayer& layer : layers) {
-    std::vector<float> contrast_deg = phase_contrast(mesh, layer.values->phase, DefectOptions{}.background_radius_mm);
-    for (float& c : contrast_deg) c = static_cast<float>(c * 180 / M_PI);
-    const SeamStep seam = seam_step(mesh, model.source_field(), contrast_deg);
+    ContrastColoring coloring = color_by_contrast(mesh, layer.values->phase);
+    const SeamStep seam = seam_step(mesh, model.source_field(), coloring.contrast_deg);
     LayerLegend legend;
     legend.frequency_hz = layer.frequency_hz;
     legend.depth_mm = layer.depth_mm;
-    legend.noise_deg = robust_sigma(contrast_deg).value_or(0);
+    legend.noise_deg = coloring.noise_deg;
     legend.seam_step_deg = seam.across_rad;  // the contrast is in degrees already
     legend.neighbour_step_deg = seam.within_rad;
     legend.border_edges = seam.border_edges;
+    legend.range_deg = coloring.map.max;
     ExportLayer e;
     e.name = layer_name(layer);
     e.positions = layer.positions;
     e.scalar_name = "phase_contrast_deg";
-    e.colors = contrast_colors(legend.noise_deg);
+    e.colors = coloring.map;
     e.depth_mm = layer.depth_mm;
-    legend.range_deg = e.colors.max;
-    std::vector<Rgb> colors(contrast_deg.size());
-    for (std::size_t v = 0; v < colors.size(); ++v) colors[v] = e.colors(contrast_deg[v]);
+    const std::vector<Rgb>& colors = coloring.colors;
+    std::vector<float>& contrast_deg = coloring.contrast_deg;
     std::ostringstream depth;
     depth.precision(2);
     depth << std::fixed << layer.depth_mm;
@@ -75,11 +84,7 @@ ModelFiles write_model(const fs::path& dir, const Mesh& mesh, const TexturedMode
               {{"amplitude", layer.values->amplitude}, {"phase_rad", layer.values->phase}, {"phase_contrast_deg", contrast_deg}},
               colors, {"thermocell thermo-tomography layer " + e.name, legend_line.str(), "grey: no field saw the vertex"});
     const fs::path overview = dir / ("overview_" + depth.str() + "mm.png");
-    std::vector<unsigned char> png;
-    if (!cv::imencode(".png", render_overview(mesh, colors, defects, 1600), png)) {
-      throw std::runtime_error(overview.string() + ": PNG encoding failed");
-    }
-    thermocell::write_atomically(overview, std::string(png.begin(), png.end()));
+    thermocell::write_atomically(overview, png_bytes(overview_view.render(colors, defects)));
     files.overviews.push_back(overview);
     e.scalar = std::move(contrast_deg);
     files.layers.push_back(file);

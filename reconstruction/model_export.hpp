@@ -40,6 +40,17 @@ struct ModelFiles {
 constexpr double kContrastRangeSigma = 10;
 ColorMap contrast_colors(double sigma_deg);
 
+// A layer's phase as the model files and the live page show it: its contrast in
+// degrees (phase_contrast with the detector's background radius), the noise, the
+// map that noise sets, and each vertex's colour.
+struct ContrastColoring {
+  std::vector<float> contrast_deg;
+  double noise_deg = 0;
+  ColorMap map;
+  std::vector<Rgb> colors;
+};
+ContrastColoring color_by_contrast(const Mesh& mesh, const std::vector<float>& phase_rad);
+
 // Writes the thermo-tomography model into `dir` (ARCHITECTURE.md "Job directory",
 // model/): one PLY per layer with amplitude and phase scalars and phase colours,
 // all layers in model.wrl and model.glb, and coverage.ply (fields_seen per vertex,

@@ -14,8 +14,27 @@
 // shallow shell shows whole; a deep part (a tube) shows only its outer side.
 namespace thermocell {
 
-// `colors`: one per vertex (grey where unseen). BGR, `width_px` wide, as tall as the
-// part's proportions ask (at most width_px).
-cv::Mat render_overview(const Mesh& mesh, const std::vector<Rgb>& colors, const std::vector<Defect>& defects, int width_px);
+// The view is worked out once per mesh (its principal axes, the triangles' depth
+// order); render() then draws each layer's colours through it.
+class Overview {
+ public:
+  // `width_px` wide, as tall as the part's proportions ask (at most width_px).
+  Overview(const Mesh& mesh, int width_px);
+  // `colors`: one per vertex (grey where unseen). BGR.
+  cv::Mat render(const std::vector<Rgb>& colors, const std::vector<Defect>& defects) const;
+
+ private:
+  cv::Point pixel(const Eigen::Vector3d& in_view) const;
+
+  const Mesh& mesh_;
+  int width_px_;
+  int height_px_ = 0;
+  double scale_ = 1;  // px per mm
+  Eigen::Vector3d mean_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d across_, up_, view_;
+  Eigen::Vector2d lo_, hi_;
+  std::vector<cv::Point> corners_;    // per vertex, in the picture
+  std::vector<std::size_t> order_;    // triangles, far to near
+};
 
 }  // namespace thermocell

@@ -142,13 +142,9 @@ int serve(const config::CellConfig& cell, const Clock& clock, const std::filesys
     log->critical("cannot set up the cell: {}; exiting with every device untouched or off", e.what());
     return exit_code::kUnavailable;
   }
-  log->info("operator socket {}; waiting for the PLC or thermocellctl (state {})", socket_file.string(),
-            to_string(controller->state()));
+  // The signals are ours before the daemon says it waits: a SIGTERM sent on that
+  // line must end it cleanly, not by the default action.
   boost::asio::steady_timer board_timer(io);
-  if (web) {
-    log->info("live page on http://{}:{}/", cell.web->address, web->port());
-    post_to_board(board_timer, *controller, runtime, *web, board);
-  }
   boost::asio::signal_set signals(io, SIGINT, SIGTERM);
   boost::asio::steady_timer shutdown_timer(io);
   on_signal(signals, shutdown_timer, *controller, systemd, [&] {
@@ -156,6 +152,12 @@ int serve(const config::CellConfig& cell, const Clock& clock, const std::filesys
     board_timer.cancel();
     io.stop();
   });
+  if (web) {
+    log->info("live page on http://{}:{}/", cell.web->address, web->port());
+    post_to_board(board_timer, *controller, runtime, *web, board);
+  }
+  log->info("operator socket {}; waiting for the PLC or thermocellctl (state {})", socket_file.string(),
+            to_string(controller->state()));
   systemd.ready("ready: cell " + cell.name + ", state " + std::string(to_string(controller->state())));
   systemd.start_watchdog();
   if (systemd.watchdog_interval().count() > 0) {

@@ -780,6 +780,9 @@ const KeyTable<PlanConfig>& plan_keys() {
     t.push_back(real("material.conductivity_w_mk", &P::conductivity_w_mk, 1e-3, 1e3,
                      "through the thickness; with the thickness, the detectable depth per insert kind"));
     t.push_back(real("material.thickness_mm", &P::thickness_mm, 0, 1000, "to the back wall; 0: unknown (thick)"));
+    t.push_back(real("material.in_plane_anisotropy", &P::in_plane_anisotropy, 0.01, 100,
+                     "diffusivity along the fibres / through the thickness (across the fibres: the same); the heat "
+                     "flow round a narrow defect, for its depth"));
     t.push_back(section("robot", &P::robot, &motion_keys));
     t.push_back(
         choice<P, PoseMethod>("pose_method", &P::pose_method,

@@ -77,6 +77,9 @@ struct PlanConfig {
   double diffusivity_mm2_s = 0;
   double conductivity_w_mk = 0.6;  // CFRP through the thickness
   double thickness_mm = 0;         // 0: unknown, taken as thick
+  // Diffusivity along the fibres over that through the thickness (across the
+  // fibres: the same): how far heat flows round a narrow defect.
+  double in_plane_anisotropy = 1;
   RobotMotion robot;
   PoseMethod pose_method = PoseMethod::Pnp;
   FieldOrder field_order = FieldOrder::AsPlanned;

@@ -57,7 +57,7 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
   out << YAML::Key << "material" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "name" << YAML::Value
       << plan.material << YAML::Key << "diffusivity_mm2_s" << YAML::Value << plan.diffusivity_mm2_s << YAML::Key
       << "conductivity_w_mk" << YAML::Value << plan.conductivity_w_mk << YAML::Key << "thickness_mm" << YAML::Value
-      << plan.thickness_mm << YAML::EndMap;
+      << plan.thickness_mm << YAML::Key << "in_plane_anisotropy" << YAML::Value << plan.in_plane_anisotropy << YAML::EndMap;
 
   out << YAML::Key << "robot" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "base" << YAML::Value << plan.robot.base_number;

@@ -49,7 +49,9 @@ json detectability_claims(const config::PlanConfig& plan, const ReconstructionSu
     }
   }
   const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
-  json claims = {{"model", "layered 1D thermal waves (thermal quadrupoles), wide inserts"},
+  json claims = {{"model", "layered 1D thermal waves (thermal quadrupoles), wide inserts; depths with the lateral heat flow "
+                           "at a finite defect's centre, to first order"},
+                 {"detectable_min_diameter_to_depth", kWideInsertDiameterToDepth},
                  {"depth_min_diameter_to_depth", kMinDiameterToDepth}};
   json per_layer = json::array();
   for (std::size_t i = 0; i < frequencies.size(); ++i) {
@@ -173,9 +175,11 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
 }
 
 // Each defect's depth in millimetres, inverted from its core contrast on every
-// layer through the layered 1D model (reconstruction/thermal.hpp invert_depth);
-// a layer's noise sigma is a fifth of its detection threshold. A defect narrower
-// than the 1D model's domain keeps its estimate, marked not wide enough.
+// layer through the layered 1D model with the lateral heat flow at its centre
+// (reconstruction/thermal.hpp invert_depth), its diameter fitted within its
+// outline's; a layer's noise sigma is a fifth of its detection threshold. A defect
+// narrower than the lateral model's domain keeps its estimate, marked not wide
+// enough.
 json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSummary& r, const Defect& d) {
   std::vector<double> frequencies, sigmas;
   for (std::size_t i = 0; i < r.layers.size(); ++i) {
@@ -187,13 +191,14 @@ json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSum
   const double thickness =
       plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
   const DepthEstimate e = invert_depth({thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s}, frequencies,
-                                       d.core_contrast_rad, sigmas, d.equivalent_diameter_mm);
+                                       d.core_contrast_rad, sigmas, {d.outline_diameter_mm, plan.in_plane_anisotropy});
   if (!e.valid) return nullptr;
   json contrasts = json::array();
   for (double c : d.core_contrast_rad) contrasts.push_back(std::isfinite(c) ? json(c) : json(nullptr));
   return {{"depth_mm", e.depth_mm},
           {"uncertainty_mm", e.uncertainty_mm},
           {"kind", std::string(e.kind)},
+          {"diameter_mm", e.diameter_mm > 0 ? json(e.diameter_mm) : json(nullptr)},
           {"frequencies_above_5_sigma", e.frequencies_above_5_sigma},
           {"wide_enough", e.wide_enough},
           {"constrained", e.constrained},
@@ -217,6 +222,7 @@ json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r
                        {"centroid_mm", point_json(d.centroid_in_part)},
                        {"area_mm2", d.area_mm2},
                        {"equivalent_diameter_mm", d.equivalent_diameter_mm},
+                       {"outline_diameter_mm", d.outline_diameter_mm},
                        {"depth_mm", d.depth_mm},
                        {"depth_class", depth_class(d.depth_layer, r.layers.size())},
                        {"phase_contrast_rad", d.contrast_rad},

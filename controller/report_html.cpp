@@ -216,6 +216,12 @@ void section_defects(std::ostringstream& h, const json& report, const fs::path& 
     std::string kind = "&ndash;";
     if (estimate.is_object() && estimate.contains("depth_mm")) {
       depth = num(estimate["depth_mm"], 2) + " &plusmn; " + num(at(estimate, "uncertainty_mm"), 2);
+      if (!estimate.value("wide_enough", true)) {
+        depth += " <span class=\"note\">a guess: narrower than " + num(at(at(report, "claims"), "depth_min_diameter_to_depth"), 0) +
+                 " depths</span>";
+      } else if (!estimate.value("constrained", false)) {
+        depth += " <span class=\"note\">a guess: under 5 sigma at two frequencies</span>";
+      }
       kind = text_of(at(estimate, "kind"));
     }
     std::string fields;
@@ -227,8 +233,9 @@ void section_defects(std::ostringstream& h, const json& report, const fs::path& 
       << "</td><td>" << fields << "</td></tr>\n";
   }
   h << "</table>\n<p class=\"note\">Location: the contrast-weighted centroid on the part's surface, in part coordinates. "
-       "Depth: inverted from the phase contrast at the plan's frequencies by the layered 1D thermal-wave model, with its "
-       "uncertainty; where it could not be, the depth of the shallowest layer showing the defect.</p>\n";
+       "Depth: inverted from the phase contrast at the plan's frequencies by the layered thermal-wave model with the heat "
+       "flow round the defect's edge, with its uncertainty; where it could not be, the depth of the shallowest layer "
+       "showing the defect.</p>\n";
   for (const json& d : defects) {
     const Crops crops = defect_crops(d, at(report, "layers"), job_dir);
     h << "<div class=\"defect\"><b>D" << d.value("id", 0) << "</b> ";
@@ -324,7 +331,7 @@ void section_model(std::ostringstream& h, const json& report, const fs::path& jo
 void section_detectability(std::ostringstream& h, const json& report) {
   const json& claims = at(report, "claims");
   h << "<h2>Detectability</h2>\n<p>" << text_of(at(claims, "model")) << ". Deepest detectable depth per reference insert kind "
-    << "(a wide insert, at least " << num(at(claims, "depth_min_diameter_to_depth"), 0) << " times as wide as deep):</p>\n<table><tr><th>kind</th><th>mm</th></tr>\n";
+    << "(a wide insert, at least " << num(at(claims, "detectable_min_diameter_to_depth"), 0) << " times as wide as deep):</p>\n<table><tr><th>kind</th><th>mm</th></tr>\n";
   for (const auto& [kind, depth] : at(claims, "detectable_depth_mm").items()) {
     h << "<tr><td>" << escape(kind) << "</td><td class=\"n\">" << num(depth, 2) << "</td></tr>\n";
   }

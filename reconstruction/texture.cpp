@@ -478,6 +478,13 @@ std::vector<Defect> detect_defects(const Mesh& mesh, const VertexAdjacency& adja
       for (std::size_t v = 0; v < oriented.size(); ++v) oriented[v] = sign * contrasts[strongest->layer][v];
       d.outline_in_part = simplify_closed_polyline(level_contour(mesh, strongest->vertices, oriented, std::abs(core) / 2),
                                                    kOutlineToleranceMm);
+      // The area a closed polyline on a gently curved surface encloses: half the norm
+      // of the sum of its edges' cross products (Newell's normal).
+      Eigen::Vector3d twice_area = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < d.outline_in_part.size(); ++k) {
+        twice_area += d.outline_in_part[k].cross(d.outline_in_part[(k + 1) % d.outline_in_part.size()]);
+      }
+      d.outline_diameter_mm = 2 * std::sqrt(twice_area.norm() / 2 / M_PI);
     }
     defects.push_back(std::move(d));
   }

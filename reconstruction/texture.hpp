@@ -171,6 +171,9 @@ struct Defect {
   // simplified to within kOutlineToleranceMm. A closed polyline, the first point not
   // repeated; empty when no closed contour was found.
   std::vector<Eigen::Vector3d> outline_in_part;
+  // The diameter of the circle of the outline's area (0: no outline): on a wide
+  // defect its size; around a narrow one the half level lies outside the edge.
+  double outline_diameter_mm = 0;
 };
 // The (#20) bound: a worker marks along the projected line.
 constexpr double kOutlineToleranceMm = 0.2;

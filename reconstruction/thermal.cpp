@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 
 namespace thermocell {
 
@@ -108,8 +109,65 @@ double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::spa
   return deepest;
 }
 
+namespace {
+
+// sinh(s (L - d)) / sinh(s L) = exp(-s d) (1 - exp(-2 s (L - d))) / (1 - exp(-2 s L)),
+// finite where s L is large; Re s > 0 for every s^2 = kappa^2 + i w / alpha.
+std::complex<double> jump_to_front(std::complex<double> s, double thickness_mm, double depth_mm) {
+  return std::exp(-s * depth_mm) * (1.0 - std::exp(-2.0 * s * (thickness_mm - depth_mm))) /
+         (1.0 - std::exp(-2.0 * s * thickness_mm));
+}
+
+}  // namespace
+
+LateralCentreFactor::LateralCentreFactor(double diameter_mm, double in_plane_anisotropy) : diameter_mm_(diameter_mm) {
+  const double radius = diameter_mm / 2;
+  const double blur = radius / 50;
+  // 32 steps per period of J1(kappa a) for Simpson's rule.
+  int steps = static_cast<int>(std::ceil(6 / blur / (2 * std::numbers::pi / radius / 32)));
+  steps += steps % 2;
+  step_per_mm_ = 6 / blur / steps;
+  // The ellipse is symmetric about both axes: a quarter of the directions suffices.
+  constexpr int kDirections = 8;
+  std::array<double, kDirections> rho{};
+  const double sqrt_a = std::sqrt(std::max(in_plane_anisotropy, 1e-3));
+  for (int t = 0; t < kDirections; ++t) {
+    const double theta = (t + 0.5) * std::numbers::pi / 2 / kDirections;
+    rho[static_cast<std::size_t>(t)] = radius / std::hypot(std::cos(theta) * sqrt_a, std::sin(theta));
+  }
+  weights_.reserve(static_cast<std::size_t>(steps) + 1);
+  for (int i = 0; i <= steps; ++i) {
+    const double kappa = i * step_per_mm_;
+    double w = 0;
+    for (const double r : rho) w += r * std::cyl_bessel_j(1.0, kappa * r);
+    const double simpson = i == 0 || i == steps ? 1 : i % 2 ? 4 : 2;
+    weights_.push_back(w / kDirections * std::exp(-0.5 * std::pow(kappa * blur, 2)) * simpson * step_per_mm_ / 3);
+  }
+}
+
+std::complex<double> LateralCentreFactor::at(const Laminate& l, double depth_mm, double frequency_hz) const {
+  const std::complex<double> q2(0, 2 * std::numbers::pi * frequency_hz / l.diffusivity_mm2_s);
+  const std::complex<double> one_d = jump_to_front(std::sqrt(q2), l.thickness_mm, depth_mm);
+  // Beyond kappa d = 30 the jump's short waves are gone (exp(-30)).
+  const double reach = 30 / std::max(depth_mm, 1e-6);
+  std::complex<double> sum(0, 0);
+  for (std::size_t i = 0; i < weights_.size(); ++i) {
+    const double kappa = static_cast<double>(i) * step_per_mm_;
+    if (kappa > reach) break;
+    sum += weights_[i] * jump_to_front(std::sqrt(kappa * kappa + q2), l.thickness_mm, depth_mm);
+  }
+  return sum / one_d;
+}
+
+double finite_insert_phase_contrast_rad(const Laminate& l, const InsertKind& insert, double depth_mm, double frequency_hz,
+                                        std::complex<double> centre_factor) {
+  const std::complex<double> sound = layered_surface_response(sound_stack(l), frequency_hz);
+  const std::complex<double> flawed = layered_surface_response(insert_stack(l, insert, depth_mm), frequency_hz);
+  return std::arg(1.0 + centre_factor * (flawed / sound - 1.0));
+}
+
 DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencies_hz, std::span<const double> contrasts_rad,
-                           std::span<const double> sigmas_rad, double equivalent_diameter_mm) {
+                           std::span<const double> sigmas_rad, const DefectFootprint& footprint) {
   DepthEstimate e;
   std::vector<std::size_t> used;
   for (std::size_t i = 0; i < frequencies_hz.size() && i < contrasts_rad.size() && i < sigmas_rad.size(); ++i) {
@@ -120,31 +178,76 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
   e.constrained = e.frequencies_above_5_sigma >= 2;
   if (used.empty()) return e;
   constexpr double kStep = 0.02;
-  std::vector<double> depths, best_chi2;
-  double overall = std::numeric_limits<double>::infinity();
-  for (int step = 1; step * kStep < l.thickness_mm - 0.05; ++step) {
-    const double d = step * kStep;
-    double best = std::numeric_limits<double>::infinity();
-    for (const InsertKind& kind : reference_inserts()) {
-      if (d + kind.thickness_mm >= l.thickness_mm) continue;
-      double chi2 = 0;
-      for (const std::size_t i : used) {
-        const double model = -insert_phase_contrast_rad(l, kind, d, frequencies_hz[i]);
-        chi2 += std::pow((contrasts_rad[i] - model) / sigmas_rad[i], 2);
-      }
-      best = std::min(best, chi2);
-      if (chi2 < overall) {
-        overall = chi2;
-        e.depth_mm = d;
-        e.kind = kind.name;
+  std::vector<double> depths;
+  for (int step = 1; step * kStep < l.thickness_mm - 0.05; ++step) depths.push_back(step * kStep);
+  if (depths.empty()) return e;
+
+  // The diameters tried: none (the 1D limit) without an outline, else from half
+  // the outline's to all of it in ratios of 2^(1/8).
+  std::vector<std::optional<LateralCentreFactor>> footprints;
+  if (footprint.outline_diameter_mm > 0) {
+    for (int k = 8; k >= 0; --k) {
+      footprints.emplace_back(std::in_place, footprint.outline_diameter_mm * std::pow(2.0, -k / 8.0), footprint.in_plane_anisotropy);
+    }
+  } else {
+    footprints.emplace_back(std::nullopt);
+  }
+  // Each kind's 1D response relative to the sound laminate, less one, per depth and
+  // frequency: the lateral factor scales it.
+  const std::span<const InsertKind> kinds = reference_inserts();
+  const std::size_t n = depths.size(), m = used.size();
+  std::vector<std::complex<double>> echo(n * kinds.size() * m);
+  for (std::size_t u = 0; u < m; ++u) {
+    const std::complex<double> sound = layered_surface_response(sound_stack(l), frequencies_hz[used[u]]);
+    for (std::size_t k = 0; k < n; ++k) {
+      for (std::size_t j = 0; j < kinds.size(); ++j) {
+        echo[(k * kinds.size() + j) * m + u] =
+            layered_surface_response(insert_stack(l, kinds[j], depths[k]), frequencies_hz[used[u]]) / sound - 1.0;
       }
     }
-    depths.push_back(d);
-    best_chi2.push_back(best);
+  }
+  // The centre factor is smooth in depth: worked out every fifth depth and the last,
+  // and between them interpolated, which keeps a defect's fit to a few tenths of a
+  // second.
+  std::vector<std::size_t> anchors;
+  for (std::size_t k = 0; k < n; k += 5) anchors.push_back(k);
+  if (anchors.back() != n - 1) anchors.push_back(n - 1);
+  std::vector<std::complex<double>> factor(n * m, 1.0);
+  std::vector<double> best_chi2(n, std::numeric_limits<double>::infinity());
+  double overall = std::numeric_limits<double>::infinity();
+  for (const auto& lateral : footprints) {
+    if (lateral) {
+      for (std::size_t u = 0; u < m; ++u) {
+        for (const std::size_t k : anchors) factor[k * m + u] = lateral->at(l, depths[k], frequencies_hz[used[u]]);
+        for (std::size_t a = 0; a + 1 < anchors.size(); ++a) {
+          for (std::size_t k = anchors[a] + 1; k < anchors[a + 1]; ++k) {
+            const double t = static_cast<double>(k - anchors[a]) / static_cast<double>(anchors[a + 1] - anchors[a]);
+            factor[k * m + u] = (1 - t) * factor[anchors[a] * m + u] + t * factor[anchors[a + 1] * m + u];
+          }
+        }
+      }
+    }
+    for (std::size_t k = 0; k < n; ++k) {
+      for (std::size_t j = 0; j < kinds.size(); ++j) {
+        if (depths[k] + kinds[j].thickness_mm >= l.thickness_mm) continue;
+        double chi2 = 0;
+        for (std::size_t u = 0; u < m; ++u) {
+          const double model = -std::arg(1.0 + factor[k * m + u] * echo[(k * kinds.size() + j) * m + u]);
+          chi2 += std::pow((contrasts_rad[used[u]] - model) / sigmas_rad[used[u]], 2);
+        }
+        best_chi2[k] = std::min(best_chi2[k], chi2);
+        if (chi2 < overall) {
+          overall = chi2;
+          e.depth_mm = depths[k];
+          e.kind = kinds[j].name;
+          e.diameter_mm = lateral ? lateral->diameter_mm() : 0;
+        }
+      }
+    }
   }
   if (!std::isfinite(overall)) return e;
   double low = e.depth_mm, high = e.depth_mm;
-  for (std::size_t k = 0; k < depths.size(); ++k) {
+  for (std::size_t k = 0; k < n; ++k) {
     if (best_chi2[k] <= overall + 1) {
       low = std::min(low, depths[k]);
       high = std::max(high, depths[k]);
@@ -152,7 +255,7 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
   }
   e.valid = true;
   e.chi2 = overall;
-  e.wide_enough = !(equivalent_diameter_mm > 0) || equivalent_diameter_mm >= kMinDiameterToDepth * e.depth_mm;
+  e.wide_enough = !(footprint.outline_diameter_mm > 0) || footprint.outline_diameter_mm >= kMinDiameterToDepth * e.depth_mm;
   e.constrained = e.constrained && e.wide_enough;
   e.uncertainty_mm = std::max(kStep, (high - low) / 2);
   return e;

@@ -88,30 +88,91 @@ double insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& ins
 // 0.05 mm steps to the back wall (0: not even at the surface).
 double detectable_depth_mm(const Laminate& laminate, const InsertKind& insert, std::span<const double> frequencies_hz,
                            std::span<const double> thresholds_rad);
+// The claim holds for an insert whose diameter is at least this many depths (or
+// diffusion lengths, whichever is longer): its centre's contrast is then within 2 %
+// of the 1D limit (tests/unit/lateral_heat_flow_test.cpp). A narrower one shows less.
+inline constexpr double kWideInsertDiameterToDepth = 8;
+
+// Lateral heat flow at the centre of a finite defect. The 1D model is the limit of
+// a defect much wider than its depth: around a narrower one heat flows past the
+// edge, and its contrast falls and shifts, more at low frequencies. To first order
+// in the defect (a thin layer at depth d adds a temperature jump over its footprint
+// S), each in-plane Fourier component kappa of the jump reaches the front face of
+// the slab (front heated, back adiabatic) through
+//   g(kappa) = [sinh(s (L - d)) / sinh(s L)] / [sinh(q (L - d)) / sinh(q L)],
+//   s^2 = kappa^2 + q^2, q^2 = i 2 pi f / alpha,
+// the Fourier-transformed quadrupoles of the slab above and below the jump
+// (Maillet, Andre, Batsale, Degiovanni, Moyne: Thermal Quadrupoles, Wiley 2000,
+// ch. 3). The contrast at the footprint's centre is then F times the 1D one, F the
+// inverse transform of g S^ at the centre. For a disc of diameter D in a laminate
+// whose diffusivity along the fibres is A times the through-thickness one (across
+// the fibres: the same), the coordinate along the fibres scaled by 1 / sqrt(A)
+// makes the disc an ellipse of semi-axes D / (2 sqrt(A)) and D / 2 in an isotropic
+// slab, and
+//   F = integral over kappa of W(kappa) g(kappa),
+//   W(kappa) = 1 / (2 pi) integral over theta of rho(theta) J1(kappa rho(theta)),
+// rho the ellipse's radius in direction theta (each direction's Hankel transform of
+// a disc). F is 1 at a wide defect's centre. The integral runs to 6 / b, b a
+// fiftieth of the radius: the disc's edge blurred by b, which leaves its centre
+// alone and keeps the count of terms the same at every size.
+class LateralCentreFactor {
+ public:
+  LateralCentreFactor(double diameter_mm, double in_plane_anisotropy);
+  std::complex<double> at(const Laminate& laminate, double depth_mm, double frequency_hz) const;
+  double diameter_mm() const { return diameter_mm_; }
+
+ private:
+  double diameter_mm_ = 0;
+  double step_per_mm_ = 0;
+  std::vector<double> weights_;  // W(kappa_i) with the Simpson weight and the step
+};
+
+// The lateral model's centre factor F applied to the 1D phase contrast of an
+// insert (insert_phase_contrast_rad's sign): arg(1 + F (flawed / sound - 1)).
+double finite_insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& insert, double depth_mm,
+                                        double frequency_hz, std::complex<double> centre_factor);
+
+// What the inversion knows of a defect's footprint: the diameter of the contour at
+// half its core contrast (0: not known, the wide 1D limit), and the laminate's
+// in-plane anisotropy (along the fibres over through the thickness).
+struct DefectFootprint {
+  double outline_diameter_mm = 0;
+  double in_plane_anisotropy = 1;
+};
 
 // A defect's depth from its phase contrast at several frequencies (phase-image
 // sign, lag: minus insert_phase_contrast_rad) and each one's noise sigma: the
-// depth and reference insert kind whose wide-insert contrasts fit best in least
-// squares, searched in 0.02 mm steps. The uncertainty is the half-width of the
-// depths whose best fit over the kinds lies within chi^2_min + 1 (one sigma of one
-// parameter), never below the step. `constrained`: the contrast reaches 5 sigma at
-// two frequencies or more, what a depth needs to be more than a guess, and the
-// defect is wide enough for the 1D model (below).
+// depth, reference insert kind and diameter whose contrasts at the defect's centre
+// fit best in least squares, depths searched in 0.02 mm steps. The diameter is a
+// nuisance parameter between half the outline's diameter and the outline's: around
+// a narrow defect the contour at half the core contrast lies outside its edge (the
+// centre's contrast falls, and the camera's and the mesh's sampling blur it
+// further), on a wide one at its edge. The uncertainty is the half-width of the
+// depths whose best fit over kinds and diameters lies within chi^2_min + 1 (one
+// sigma of one parameter), never below the step. `constrained`: the contrast
+// reaches 5 sigma at two frequencies or more, what a depth needs to be more than a
+// guess, and the defect is wide enough for the lateral model (below).
 //
-// The 1D model is the limit of a defect much wider than its depth: around a
-// narrower one heat flows past the edge, its contrast falls and shifts, and the
-// fit reads a wrong depth or kind. Against the simulator's lateral heat flow (a 3D
-// thermal-wave solution, sim/scene/lateral_heat_flow.hpp) in the demo's laminate
-// (fibres 4 times faster along), inverted depths of air gaps and PTFE films were
-// 0-8 % off at a diameter of 8 depths and up to 38 % off at 4 depths. A defect is
-// wide enough when its measured equivalent diameter (which the edge's blur widens)
-// is at least kMinDiameterToDepth times the depth found; 0: not known, not checked.
-inline constexpr double kMinDiameterToDepth = 8;
+// The lateral model is first order in the defect. Against a finite-volume solution
+// of the full axisymmetric heat equation with a contact resistance on a disc
+// (tests/unit/lateral_heat_flow_test.cpp), discs of PTFE's and air's resistance 4
+// to 6 depths across: its centre contrast is within 11 % at 0.4 and 0.1 Hz, and at
+// 0.05 Hz (a diffusion length longer than the depth) 12-25 % high where the 1D
+// model's is 35-94 % high; the depths inverted from those solutions were 0.02-0.18
+// mm off. Below 4 depths the heat that goes round the defect is more than first
+// order. In an isotropic laminate the 1D model's depths of those discs were as
+// close; the edge matters most where the heat runs along the fibres (the demo's
+// narrow air gap, 5 mm at 1.2 mm, fibres 4 times faster: 1.72 mm by the 1D model).
+// A defect is wide enough when its outline's diameter (which the blur widens) is
+// at least kMinDiameterToDepth times the depth found; no outline: the 1D limit,
+// not checked.
+inline constexpr double kMinDiameterToDepth = 4;
 struct DepthEstimate {
   bool valid = false;
   double depth_mm = 0;
   double uncertainty_mm = 0;
   std::string_view kind;
+  double diameter_mm = 0;  // fitted; 0 without an outline
   int frequencies_above_5_sigma = 0;
   bool wide_enough = true;
   bool constrained = false;
@@ -119,7 +180,7 @@ struct DepthEstimate {
 };
 DepthEstimate invert_depth(const Laminate& laminate, std::span<const double> frequencies_hz,
                            std::span<const double> contrasts_rad, std::span<const double> sigmas_rad,
-                           double equivalent_diameter_mm = 0);
+                           const DefectFootprint& footprint = {});
 
 // Temperature rise of a semi-infinite body's surface under a constant flux q for
 // t seconds: 2 q / e * sqrt(t / pi). The slow warm-up under the lamps' mean power.

@@ -8,7 +8,7 @@ comment: >
   optic: 194 x 155 mm, so neighbouring fields overlap by 27 mm (arc) and 67 mm (axis).
 part:
   surface: {kind: cylinder_sector, radius_mm: 2000, length_mm: 1000, width_mm: 500, vertex_spacing_mm: 2}
-material: {name: CFRP, diffusivity_mm2_s: 0.4, conductivity_w_mk: 0.6, thickness_mm: 4}
+material: {name: CFRP, diffusivity_mm2_s: 0.4, conductivity_w_mk: 0.6, thickness_mm: 4, in_plane_anisotropy: 4}
 robot:
   base: 1
   tool: 0

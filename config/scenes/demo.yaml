@@ -7,8 +7,8 @@ comment: >
   (0.30 mm: a foil's contact resistances show little); D7 at 3.6 mm lies beyond 2 mu of the lowest
   frequency (3.19 mm at 0.05 Hz) and must not be found. D8, 5 mm across at
   1.2 mm, is narrow: the heat flowing past its edge takes a third of its 1D
-  contrast; it must be found, and its depth lies outside the 1D model's domain
-  (a diameter of 8 depths). The error sources of a
+  contrast; it must be found, and its depth needs that heat flow (the 1D model
+  alone reads it 0.5 mm too deep). The error sources of a
   real cell are on at the seed thesis' sizes: the part off its CAD mesh, the
   projector's pose error and jitter, laser spots heated by their power, the
   camera's fixed pattern and drift, the lamps' pattern and drift, the robot's

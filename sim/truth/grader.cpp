@@ -92,7 +92,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["scene"] = scene.name;
   json matches = json::array(), depths = json::array();
   std::vector<double> depth_errors;
-  std::vector<double> wide_errors;  // of defects the report calls wide enough for the 1D model
+  std::vector<double> wide_errors;  // of defects the report calls wide enough for its depth model
   int depth_graded = 0, depth_within = 0, wide_graded = 0, wide_within = 0;
   for (const DefectMatch& m : g.matches) {
     const config::PlantedDefect& p = scene.defects[m.planted];
@@ -101,8 +101,8 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     const json& d = *found_json[static_cast<std::size_t>(it - found.begin())];
     // A depth is graded where its contrast reaches 5 sigma at two frequencies or
     // more, the condition for the bound, as the report counts them (older
-    // reports: where it says constrained). A depth the report calls outside the 1D
-    // model (a defect narrower than its domain) is graded too, and counted apart.
+    // reports: where it says constrained). A depth the report calls outside its
+    // depth model's domain (a defect too narrow) is graded too, and counted apart.
     const json& e = d.contains("depth_estimate") ? d["depth_estimate"] : json();
     const bool strong = e.is_object() && (e.contains("frequencies_above_5_sigma")
                                               ? e["frequencies_above_5_sigma"].is_number() && e["frequencies_above_5_sigma"].get<int>() >= 2
@@ -116,7 +116,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
       match["depth_mm"] = estimate;
       match["depth_error_mm"] = error;
       match["depth_within_bound"] = within;
-      match["depth_in_1d_domain"] = wide;
+      match["depth_in_model_domain"] = wide;
       depth_errors.push_back(std::abs(error));
       ++depth_graded;
       depth_within += within ? 1 : 0;
@@ -162,7 +162,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["depth_error_mm"] = summary_statistics(depth_errors);
   grade["depth_graded"] = depth_graded;
   grade["depth_within_bound"] = depth_within;
-  grade["depth_in_1d_domain"] = {{"graded", wide_graded}, {"within_bound", wide_within},
+  grade["depth_in_model_domain"] = {{"graded", wide_graded}, {"within_bound", wide_within},
                                  {"error_mm", summary_statistics(wide_errors)}};
   const json& fields = report.contains("fields") ? report["fields"] : json();
   // The accuracy budget: fields whose true mapping error (its largest over the
@@ -225,10 +225,10 @@ std::string grade_json_lines(const json& grade) {
   line("depth_within_bound", grade["depth_within_bound"], "defects");
   line("depth_graded", grade["depth_graded"], "defects");
   line("depth_error_mm_max", stat(grade["depth_error_mm"], "max"), "mm");
-  const json& wide = grade["depth_in_1d_domain"];
-  line("depth_in_1d_domain_within_bound", wide["within_bound"], "defects");
-  line("depth_in_1d_domain_graded", wide["graded"], "defects");
-  line("depth_in_1d_domain_error_mm_max", stat(wide["error_mm"], "max"), "mm");
+  const json& wide = grade["depth_in_model_domain"];
+  line("depth_in_model_domain_within_bound", wide["within_bound"], "defects");
+  line("depth_in_model_domain_graded", wide["graded"], "defects");
+  line("depth_in_model_domain_error_mm_max", stat(wide["error_mm"], "max"), "mm");
   line("fields_within_95_prediction", grade["accuracy_budget"]["fraction"], "fraction");
   line("pose_error_mm_mean", stat(grade["pose_error_mm"], "mean"), "mm");
   line("pose_error_mm_max", stat(grade["pose_error_mm"], "max"), "mm");

@@ -24,7 +24,7 @@ class GradeError : public std::runtime_error {
 //   localisation_error_mm {mean, median, max, n}, pose_error_mm and
 //   robot_pose_error_mm over the fields, depth (per match whose contrast reaches
 //   5 sigma at two frequencies: error and whether it is within 25 % or 0.3 mm),
-//   depth_in_1d_domain (the same over the defects the report calls wide enough).
+//   depth_in_model_domain (the same over the defects the report calls wide enough).
 //   robot_error {bound_mm, robot_method_fields, robot_method_within_bound,
 //   robot_pose_fields, robot_pose_within_bound}: the robot's pose against its model.
 nlohmann::json grade_report(const config::SceneConfig& scene, const nlohmann::json& report);

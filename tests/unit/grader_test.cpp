@@ -117,10 +117,10 @@ TEST_CASE("Grader: each planted defect is expected to the depth the report claim
   const json narrow_grade = sim::grade_report(scene, report_with(json::array({narrow})));
   CHECK(narrow_grade["depth_graded"] == 1);
   CHECK(narrow_grade["depth_within_bound"] == 0);
-  CHECK(narrow_grade["matches"][0]["depth_in_1d_domain"] == false);
-  CHECK(narrow_grade["depth_in_1d_domain"]["graded"] == 0);
-  CHECK(good["depth_in_1d_domain"]["graded"] == 1);
-  CHECK(good["depth_in_1d_domain"]["within_bound"] == 1);
+  CHECK(narrow_grade["matches"][0]["depth_in_model_domain"] == false);
+  CHECK(narrow_grade["depth_in_model_domain"]["graded"] == 0);
+  CHECK(good["depth_in_model_domain"]["graded"] == 1);
+  CHECK(good["depth_in_model_domain"]["within_bound"] == 1);
   // Weak at all but one: not graded, whatever it claims.
   json weak = found(4, {0, 0, 0}, 2.0);
   weak["depth_estimate"]["frequencies_above_5_sigma"] = 1;

@@ -198,3 +198,100 @@ TEST_CASE("Lateral heat flow: the transfer is 1 at kappa 0 and falls as exp(-s d
     CHECK(std::abs(sim::buried_jump_transfer(thickness, alpha, depth, kappa * kappa, f) / expected - 1.0) < 1e-6);
   }
 }
+
+// The depth inversion's lateral model (reconstruction/thermal.hpp
+// LateralCentreFactor) is the product's own: a Hankel transform of the footprint
+// in each direction, where the renderer transforms a grid in two dimensions. Both
+// are first order in the defect; the finite-volume solution below is not.
+TEST_CASE("Lateral heat flow: the inversion's centre factor is the renderer's, computed its own way", "[scene][lateral][thermal]") {
+  for (const double anisotropy : {1.0, 4.0}) {
+    for (const auto& [diameter, depth] : {std::pair{5.0, 1.2}, std::pair{12.0, 1.0}, std::pair{3.0, 1.5}, std::pair{40.0, 0.5}}) {
+      for (const double f : {0.4, 0.1, 0.05}) {
+        INFO(diameter << " mm across at " << depth << " mm, " << f << " Hz, anisotropy " << anisotropy);
+        const std::complex<double> product = LateralCentreFactor(diameter, anisotropy).at(kLaminate, depth, f);
+        const std::complex<double> rendered =
+            sim::LateralContrastMap(kLaminate, anisotropy, {diameter / 2, false, depth}, f).at(0, 0);
+        INFO("inversion " << product << ", renderer " << rendered);
+        CHECK(std::abs(product - rendered) < 5e-3);  // the renderer's grid of 0.25 mm: measured within 3e-3
+      }
+    }
+  }
+  // A disc 40 mm across at 0.5 mm is the 1D limit.
+  CHECK(std::abs(LateralCentreFactor(40, 4).at(kLaminate, 0.5, 0.1) - 1.0) < 0.01);
+}
+
+TEST_CASE("Lateral heat flow: narrow discs of the finite-volume solution invert to their depth", "[scene][lateral][thermal]") {
+  // Physics the inversion does not share: the finite-volume solution with a PTFE
+  // film's resistance (6e-4 m^2 K/W, the reference ptfe_film's) and an air gap's
+  // (1.9e-3, air_gap's) on discs 4 to 6 depths across, at the demo plan's
+  // frequencies, with a noise sigma of 2 mrad. The outline is taken 20 % wider than
+  // the disc, as the half level of a narrow defect's blurred contrast lies outside
+  // its edge.
+  constexpr double kHr = 0.08, kHz = 0.025, kOuter = 24;
+  const std::vector<double> frequencies{0.4, 0.1, 0.05};
+  const std::vector<double> sigmas(3, 0.002);
+  std::vector<std::complex<double>> sound_fv;
+  for (const double f : frequencies) sound_fv.push_back(finite_volume_centre(kLaminate, {0, 1, 0}, f, kHr, kHz, kOuter));
+  for (const Disc& disc : {Disc{2.5, 1.2, 6e-4}, Disc{2.0, 1.0, 6e-4}, Disc{2.5, 1.2, 1.9e-3}, Disc{3.0, 1.0, 1.9e-3}}) {
+    INFO("disc " << 2 * disc.radius_mm << " mm across at " << disc.depth_mm << " mm, " << disc.resistance_m2k_w << " m^2 K/W");
+    std::vector<double> contrasts;  // phase-image sign, the inversion's input
+    for (std::size_t i = 0; i < frequencies.size(); ++i) {
+      const double f = frequencies[i];
+      const double fv = -std::arg(finite_volume_centre(kLaminate, disc, f, kHr, kHz, kOuter) / sound_fv[i]);
+      const std::complex<double> sound = layered_surface_response(sound_stack(kLaminate), f);
+      const std::complex<double> flawed =
+          layered_surface_response(resistance_stack(kLaminate, disc.depth_mm, disc.resistance_m2k_w), f);
+      const double lateral = -std::arg(1.0 + LateralCentreFactor(2 * disc.radius_mm, 1).at(kLaminate, disc.depth_mm, f) *
+                                                 (flawed / sound - 1.0));
+      const double one_d = -one_d_contrast(kLaminate, disc, f);
+      INFO(f << " Hz: finite volume " << fv << ", lateral model " << lateral << ", 1D " << one_d << " rad");
+      // Where the edge matters, the lateral model is nearer the solution than the 1D
+      // one (measured: within 11 % at 0.4 and 0.1 Hz; at 0.05 Hz, a diffusion length
+      // of 1.6 mm, 12-25 % high where the 1D model is 35-94 % high).
+      if (std::abs(one_d - fv) > 0.1 * std::abs(fv)) CHECK(std::abs(lateral - fv) < std::abs(one_d - fv));
+      contrasts.push_back(fv);
+    }
+    const DepthEstimate lateral = invert_depth(kLaminate, frequencies, contrasts, sigmas, {2.4 * disc.radius_mm, 1});
+    const DepthEstimate one_d = invert_depth(kLaminate, frequencies, contrasts, sigmas);
+    INFO("lateral: " << lateral.depth_mm << " +- " << lateral.uncertainty_mm << " mm as " << lateral.kind << ", "
+                     << lateral.diameter_mm << " mm across, chi^2 " << lateral.chi2 << "; 1D: " << one_d.depth_mm << " mm as "
+                     << one_d.kind << ", chi^2 " << one_d.chi2);
+    REQUIRE(lateral.valid);
+    CHECK(lateral.constrained);
+    CHECK(std::abs(lateral.depth_mm - disc.depth_mm) <= std::max(0.25 * disc.depth_mm, 0.3));
+    if (disc.resistance_m2k_w > 1e-3) {
+      // The 1D model cannot explain an air gap this narrow (chi^2 380-530 for 3
+      // contrasts); the lateral one can, within its first order (2-11).
+      CHECK(lateral.kind == "air_gap");
+      CHECK(lateral.chi2 < one_d.chi2 / 10);
+    }
+  }
+}
+
+TEST_CASE("Lateral heat flow: the demo's narrow air gap as rendered inverts to its depth", "[scene][lateral][thermal]") {
+  // D8 of config/scenes/demo.yaml: an air gap 5 mm across at 1.2 mm, fibres four
+  // times faster along, contrasts as the renderer gives them at the centre, less a
+  // fifth for the camera's and the mesh's sampling (the demo's core contrasts were
+  // 79-83 % of the centre's at 0.1 and 0.05 Hz), sigmas of the demo's layers. Its
+  // outline in the demo was 6.0 mm across.
+  const Laminate demo{4, 0.6, 0.4};
+  const std::vector<double> frequencies{0.4, 0.1, 0.05}, sigmas{0.0116, 0.0043, 0.0031};
+  const InsertKind& air = *find_insert("air_gap");
+  std::vector<double> contrasts;
+  for (const double f : frequencies) {
+    const std::complex<double> sound = layered_surface_response(sound_stack(demo), f);
+    const std::complex<double> flawed = layered_surface_response(insert_stack(demo, air, 1.2), f);
+    const std::complex<double> factor = sim::LateralContrastMap(demo, 4, {2.5, false, 1.2}, f).at(0, 0);
+    contrasts.push_back(-0.8 * std::arg(1.0 + factor * (flawed / sound - 1.0)));
+  }
+  const DepthEstimate e = invert_depth(demo, frequencies, contrasts, sigmas, {6.0, 4});
+  const DepthEstimate one_d = invert_depth(demo, frequencies, contrasts, sigmas);
+  INFO("lateral: " << e.depth_mm << " +- " << e.uncertainty_mm << " mm as " << e.kind << ", " << e.diameter_mm
+                   << " mm across; 1D: " << one_d.depth_mm << " mm as " << one_d.kind);
+  REQUIRE(e.valid);
+  CHECK(e.wide_enough);
+  CHECK(e.constrained);
+  CHECK(e.kind == "air_gap");
+  CHECK(std::abs(e.depth_mm - 1.2) <= 0.3);
+  CHECK(std::abs(one_d.depth_mm - 1.2) > 0.3);  // what the 1D model alone made of it
+}

@@ -144,18 +144,23 @@ TEST_CASE("Depth inversion: contrasts of the model with noise give back the dept
     CHECK(std::abs(e.depth_mm - depth) <= 3 * e.uncertainty_mm);
     CHECK(e.uncertainty_mm >= 0.02);
   }
-  // The same contrasts from a defect narrower than 8 depths: outside the 1D
-  // model's domain, not constrained however strong; as wide, constrained.
+  // The same contrasts from a defect whose outline is narrower than 4 depths:
+  // outside the lateral model's domain, not constrained however strong; from a wide
+  // one, constrained, and the fitted diameter lies within the outline's half and
+  // whole.
   std::vector<double> strong;
   for (std::size_t i = 0; i < 3; ++i) strong.push_back(-insert_phase_contrast_rad(laminate, *find_insert("air_gap"), 1.0, frequencies[i]));
-  const DepthEstimate narrow = invert_depth(laminate, frequencies, strong, sigmas, 6);
+  const DepthEstimate narrow = invert_depth(laminate, frequencies, strong, sigmas, {1.5, 1});
   CHECK(narrow.valid);
   CHECK_FALSE(narrow.wide_enough);
   CHECK_FALSE(narrow.constrained);
   CHECK(narrow.frequencies_above_5_sigma >= 2);
-  const DepthEstimate wide = invert_depth(laminate, frequencies, strong, sigmas, 8.5);
+  const DepthEstimate wide = invert_depth(laminate, frequencies, strong, sigmas, {40, 4});
   CHECK(wide.wide_enough);
   CHECK(wide.constrained);
+  CHECK(wide.depth_mm == Approx(1.0).margin(0.03));
+  CHECK(wide.diameter_mm >= 20 - 1e-9);
+  CHECK(wide.diameter_mm <= 40 + 1e-9);
   // Nothing above 5 sigma: a guess, said so.
   const DepthEstimate faint = invert_depth(laminate, frequencies, std::vector<double>{0.004, -0.003, 0.002}, sigmas);
   CHECK_FALSE(faint.constrained);

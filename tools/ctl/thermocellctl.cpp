@@ -157,7 +157,7 @@ int summary(const json& job, bool json_lines) {
     const json& e = or_null(d, "depth_estimate");
     if (e.is_object()) {
       std::cout << ", depth " << mm(e["depth_mm"]) << " +- " << mm(e["uncertainty_mm"]) << " (as " << e.value("kind", "")
-                << (!e.value("wide_enough", true) ? "; narrower than " + narrowest + " depths, outside the 1D model: a guess"
+                << (!e.value("wide_enough", true) ? "; narrower than " + narrowest + " depths, outside the lateral model: a guess"
                     : e.value("constrained", false) ? ""
                                                     : "; under 5 sigma at two frequencies: a guess")
                 << ")";
@@ -174,7 +174,7 @@ int summary(const json& job, bool json_lines) {
                 << mm(m["localisation_error_mm"]) << (m.value("fragment", false) ? " (fragment)" : "");
       if (m.contains("depth_mm")) {
         std::cout << ", depth " << mm(m["depth_mm"]) << " (off by " << mm(m["depth_error_mm"])
-                  << (m.value("depth_in_1d_domain", true) ? ")" : "; outside the 1D model's domain)");
+                  << (m.value("depth_in_model_domain", true) ? ")" : "; outside the depth model's domain)");
       }
       std::cout << "\n";
     }

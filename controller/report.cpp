@@ -58,16 +58,23 @@ json detectability_claims(const config::PlanConfig& plan, const ReconstructionSu
     per_layer.push_back({{"frequency_hz", frequencies[i]}, {"threshold_rad", thresholds[i]}});
   }
   claims["thresholds"] = std::move(per_layer);
-  json depths = json::object();
+  json depths = json::object(), ranges = json::object();
   if (lowest > 0 && plan.diffusivity_mm2_s > 0) {
     const double thickness =
         plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
     const Laminate laminate{thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s};
     for (const InsertKind& k : reference_inserts()) {
-      depths[std::string(k.name)] = detectable_depth_mm(laminate, k, frequencies, thresholds);
+      json shown = json::array();
+      for (const DepthRange& range : detectable_depth_ranges_mm(laminate, k, frequencies, thresholds)) {
+        shown.push_back({range.from_mm, range.to_mm});
+      }
+      depths[std::string(k.name)] = shown.empty() ? 0.0 : shown.back()[1].get<double>();
+      ranges[std::string(k.name)] = std::move(shown);
     }
   }
+  // The deepest, and where a plan's frequencies leave a blind band, the ranges.
   claims["detectable_depth_mm"] = std::move(depths);
+  claims["detectable_depth_ranges_mm"] = std::move(ranges);
   return claims;
 }
 

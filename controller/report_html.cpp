@@ -331,9 +331,15 @@ void section_model(std::ostringstream& h, const json& report, const fs::path& jo
 void section_detectability(std::ostringstream& h, const json& report) {
   const json& claims = at(report, "claims");
   h << "<h2>Detectability</h2>\n<p>" << text_of(at(claims, "model")) << ". Deepest detectable depth per reference insert kind "
-    << "(a wide insert, at least " << num(at(claims, "detectable_min_diameter_to_depth"), 0) << " times as wide as deep):</p>\n<table><tr><th>kind</th><th>mm</th></tr>\n";
+    << "(a wide insert, at least " << num(at(claims, "detectable_min_diameter_to_depth"), 0) << " times as wide as deep), and the depths where it shows:</p>\n"
+       "<table><tr><th>kind</th><th>mm</th><th>shows at mm</th></tr>\n";
+  const json& ranges = at(claims, "detectable_depth_ranges_mm");
   for (const auto& [kind, depth] : at(claims, "detectable_depth_mm").items()) {
-    h << "<tr><td>" << escape(kind) << "</td><td class=\"n\">" << num(depth, 2) << "</td></tr>\n";
+    std::string shown;
+    for (const json& r : at(ranges, kind.c_str())) {
+      if (r.is_array() && r.size() == 2) shown += (shown.empty() ? "" : ", ") + num(r[0], 2) + "&ndash;" + num(r[1], 2);
+    }
+    h << "<tr><td>" << escape(kind) << "</td><td class=\"n\">" << num(depth, 2) << "</td><td>" << shown << "</td></tr>\n";
   }
   h << "</table>\n<table><tr><th>frequency Hz</th><th>defect threshold deg (5 sigma of the layer's noise)</th></tr>\n";
   for (const json& t : at(claims, "thresholds")) {

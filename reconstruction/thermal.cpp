@@ -93,20 +93,30 @@ double insert_phase_contrast_rad(const Laminate& l, const InsertKind& insert, do
   return std::arg(flawed / sound);
 }
 
+std::vector<DepthRange> detectable_depth_ranges_mm(const Laminate& l, const InsertKind& insert,
+                                                   std::span<const double> frequencies_hz,
+                                                   std::span<const double> thresholds_rad) {
+  constexpr double kStep = 0.05;
+  std::vector<DepthRange> ranges;
+  bool showing = false;
+  const std::size_t n = std::min(frequencies_hz.size(), thresholds_rad.size());
+  for (int step = 1; step * kStep < l.thickness_mm - insert.thickness_mm; ++step) {
+    const double d = step * kStep;
+    bool shows = false;
+    for (std::size_t i = 0; i < n && !shows; ++i) {
+      shows = std::abs(insert_phase_contrast_rad(l, insert, d, frequencies_hz[i])) >= thresholds_rad[i];
+    }
+    if (shows && !showing) ranges.push_back({step == 1 ? 0.0 : d, d});
+    if (shows) ranges.back().to_mm = d;
+    showing = shows;
+  }
+  return ranges;
+}
+
 double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::span<const double> frequencies_hz,
                            std::span<const double> thresholds_rad) {
-  double deepest = 0;
-  const std::size_t n = std::min(frequencies_hz.size(), thresholds_rad.size());
-  for (int step = 1; step * 0.05 < l.thickness_mm - insert.thickness_mm; ++step) {
-    const double d = step * 0.05;
-    for (std::size_t i = 0; i < n; ++i) {
-      if (std::abs(insert_phase_contrast_rad(l, insert, d, frequencies_hz[i])) >= thresholds_rad[i]) {
-        deepest = d;
-        break;
-      }
-    }
-  }
-  return deepest;
+  const std::vector<DepthRange> ranges = detectable_depth_ranges_mm(l, insert, frequencies_hz, thresholds_rad);
+  return ranges.empty() ? 0 : ranges.back().to_mm;
 }
 
 namespace {

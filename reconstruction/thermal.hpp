@@ -88,6 +88,20 @@ double insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& ins
 // 0.05 mm steps to the back wall (0: not even at the surface).
 double detectable_depth_mm(const Laminate& laminate, const InsertKind& insert, std::span<const double> frequencies_hz,
                            std::span<const double> thresholds_rad);
+
+// The depths at which such an insert shows, as ranges of the same 0.05 mm steps,
+// shallowest first; a range that starts at the first step starts at 0 (the
+// surface). The contrast of a film whose effusivity differs little from the
+// laminate's changes sign with depth at each frequency, so a plan's frequencies can
+// leave a band of depths where it shows at none (at the demo's: a release film at
+// 0.5 mm). The last range ends at detectable_depth_mm.
+struct DepthRange {
+  double from_mm = 0;
+  double to_mm = 0;
+};
+std::vector<DepthRange> detectable_depth_ranges_mm(const Laminate& laminate, const InsertKind& insert,
+                                                   std::span<const double> frequencies_hz,
+                                                   std::span<const double> thresholds_rad);
 // The claim holds for an insert whose diameter is at least this many depths (or
 // diffusion lengths, whichever is longer): its centre's contrast is then within 2 %
 // of the 1D limit (tests/unit/lateral_heat_flow_test.cpp). A narrower one shows less.

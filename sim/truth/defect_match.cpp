@@ -8,9 +8,9 @@
 namespace thermocell::sim {
 
 DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vector<config::PlantedDefect>& planted,
-                          const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& detectable_depth_mm) {
-  if (centres.size() != planted.size() || detectable_depth_mm.size() != planted.size()) {
-    throw std::invalid_argument("match_defects: one centre and one detectable depth per planted defect");
+                          const std::vector<Eigen::Vector3d>& centres, const std::vector<bool>& claimed) {
+  if (centres.size() != planted.size() || claimed.size() != planted.size()) {
+    throw std::invalid_argument("match_defects: one centre and one claim per planted defect");
   }
   DefectGrade g;
   g.planted_found.assign(planted.size(), false);
@@ -38,7 +38,7 @@ DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vect
     if (e < std::numeric_limits<double>::infinity()) g.localisation_mm.push_back(e);
   }
   for (std::size_t i = 0; i < planted.size(); ++i) {
-    if (planted[i].depth_mm > detectable_depth_mm[i]) {
+    if (!claimed[i]) {
       g.beyond.push_back(i);
       continue;
     }

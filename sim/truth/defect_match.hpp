@@ -31,10 +31,10 @@ struct DefectMatch {
 struct DefectGrade {
   std::vector<DefectMatch> matches;
   std::vector<FoundDefect> false_positives;
-  std::vector<std::size_t> missed;  // planted within their detectable depth and not found
-  std::vector<std::size_t> beyond;  // planted deeper than their detectable depth
+  std::vector<std::size_t> missed;  // planted where the claim says they show, and not found
+  std::vector<std::size_t> beyond;  // planted where the claim does not say they show
   std::vector<bool> planted_found;  // per planted defect
-  int expected = 0;                 // planted within the detectable depth
+  int expected = 0;                 // planted where the claim says they show
   int found = 0;                    // of those, found
   std::vector<double> localisation_mm;  // per planted defect found: its nearest match's error
 };
@@ -43,8 +43,9 @@ struct DefectGrade {
 // kDefectMatchMarginMm) or is a false positive; the nearest match of each planted
 // defect counts for localisation, the others are fragments. `centres` are where
 // the planted defects truly are (sim/scene/scene_geometry.hpp place_defects), and
-// `detectable_depth_mm` the depth claimed for each one's kind.
+// `claimed` whether the report's detectability claim says each one shows (its
+// kind at its depth).
 DefectGrade match_defects(const std::vector<FoundDefect>& found, const std::vector<config::PlantedDefect>& planted,
-                          const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& detectable_depth_mm);
+                          const std::vector<Eigen::Vector3d>& centres, const std::vector<bool>& claimed);
 
 }  // namespace thermocell::sim

@@ -64,10 +64,30 @@ double robot_error_bound_mm(const config::RobotErrorModel& m) {
 json grade_report(const config::SceneConfig& scene, const json& report) {
   const json& claims = member(report, "claims", "the report");
   const json& depth_claims = member(claims, "detectable_depth_mm", "claims");
+  // A planted defect is expected where the claim says its kind shows: within one
+  // of the kind's depth ranges, or, in a report without ranges, down to the
+  // deepest detectable depth.
+  const json* range_claims = claims.contains("detectable_depth_ranges_mm") ? &claims["detectable_depth_ranges_mm"] : nullptr;
   std::vector<double> detectable;
+  std::vector<bool> claimed;
   for (const config::PlantedDefect& d : scene.defects) {
     const std::string kind(config::to_string(d.kind));
     detectable.push_back(number(depth_claims, kind.c_str(), "claims.detectable_depth_mm"));
+    if (range_claims == nullptr) {
+      claimed.push_back(d.depth_mm <= detectable.back());
+      continue;
+    }
+    const std::string where = "claims.detectable_depth_ranges_mm." + kind;
+    const json& ranges = member(*range_claims, kind.c_str(), "claims.detectable_depth_ranges_mm");
+    if (!ranges.is_array()) throw GradeError("report: " + where + " is not a list");
+    bool inside = false;
+    for (const json& r : ranges) {
+      if (!r.is_array() || r.size() != 2 || !r[0].is_number() || !r[1].is_number()) {
+        throw GradeError("report: " + where + " holds a range that is not [from, to] in mm");
+      }
+      inside = inside || (d.depth_mm >= r[0].get<double>() && d.depth_mm <= r[1].get<double>());
+    }
+    claimed.push_back(inside);
   }
 
   std::vector<FoundDefect> found;
@@ -86,7 +106,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   const std::vector<PlacedDefect> placed = place_defects(scene, config::build_part_mesh(scene.part));
   std::vector<Eigen::Vector3d> centres;
   for (const PlacedDefect& p : placed) centres.push_back(p.nominal);
-  const DefectGrade g = match_defects(found, scene.defects, centres, detectable);
+  const DefectGrade g = match_defects(found, scene.defects, centres, claimed);
 
   json grade;
   grade["scene"] = scene.name;
@@ -142,8 +162,10 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   json beyond = json::array();
   for (const std::size_t i : g.beyond) {
     const auto& p = scene.defects[i];
-    beyond.push_back({{"planted", p.id}, {"kind", config::to_string(p.kind)}, {"depth_mm", p.depth_mm},
-                      {"detectable_depth_mm", detectable[i]}, {"found", static_cast<bool>(g.planted_found[i])}});
+    json entry = {{"planted", p.id}, {"kind", config::to_string(p.kind)}, {"depth_mm", p.depth_mm},
+                  {"detectable_depth_mm", detectable[i]}, {"found", static_cast<bool>(g.planted_found[i])}};
+    if (range_claims != nullptr) entry["shows_at_mm"] = (*range_claims)[std::string(config::to_string(p.kind))];
+    beyond.push_back(std::move(entry));
   }
   // The planted centres the grade used, for whoever checks the grader.
   json truth_points = json::object();

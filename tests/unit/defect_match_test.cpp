@@ -29,7 +29,7 @@ TEST_CASE("Defect match: nearest within reach, fragments, false positives, misse
   const std::vector<config::PlantedDefect> scene = {
       planted("A", {0, 0, 0}, 10, 0.5),     // found twice
       planted("B", {100, 0, 0}, 10, 0.5),   // missed
-      planted("C", {200, 0, 0}, 10, 3.0),   // deeper than the plan can see, found anyway
+      planted("C", {200, 0, 0}, 10, 3.0),   // where the claim says nothing shows, found anyway
   };
   const std::vector<sim::FoundDefect> found = {
       {1, {3, 0, 0}},       // A, 3 mm off: a fragment
@@ -37,7 +37,7 @@ TEST_CASE("Defect match: nearest within reach, fragments, false positives, misse
       {3, {50, 0, 0}},      // nothing within 5 + 5 mm
       {4, {200, 9.9, 0}},   // C at 9.9 mm: within radius 5 + margin 5
   };
-  const sim::DefectGrade g = sim::match_defects(found, scene, centres(scene), {2.0, 2.0, 2.0});
+  const sim::DefectGrade g = sim::match_defects(found, scene, centres(scene), {true, true, false});
   REQUIRE(g.matches.size() == 3);
   CHECK(g.matches[0].found == 1);
   CHECK(g.matches[0].planted == 0);
@@ -59,20 +59,20 @@ TEST_CASE("Defect match: nearest within reach, fragments, false positives, misse
 
 TEST_CASE("Defect match: a found defect between two planted ones goes to the nearer", "[truth]") {
   const std::vector<config::PlantedDefect> scene = {planted("A", {0, 0, 0}, 20, 0.5), planted("B", {12, 0, 0}, 20, 0.5)};
-  const sim::DefectGrade g = sim::match_defects({{7, {8, 0, 0}}}, scene, centres(scene), {2.0, 2.0});
+  const sim::DefectGrade g = sim::match_defects({{7, {8, 0, 0}}}, scene, centres(scene), {true, true});
   REQUIRE(g.matches.size() == 1);
   CHECK(g.matches[0].planted == 1);
   CHECK(g.found == 1);
   CHECK(g.missed == std::vector<std::size_t>{0});
 }
 
-TEST_CASE("Defect match: truth at the given centres, depth limits per planted defect", "[truth]") {
+TEST_CASE("Defect match: truth at the given centres, a claim per planted defect", "[truth]") {
   const std::vector<config::PlantedDefect> scene = {planted("A", {0, 0, 50}, 10, 1.0), planted("B", {100, 0, 0}, 10, 1.0)};
-  // A's truth lies 50 mm below its scene centre; B's limit is shallower than B.
-  const sim::DefectGrade g = sim::match_defects({{1, {0.5, 0, 0}}}, scene, {{0, 0, 0}, {100, 0, 0}}, {2.0, 0.5});
+  // A's truth lies 50 mm below its scene centre; the claim leaves B out.
+  const sim::DefectGrade g = sim::match_defects({{1, {0.5, 0, 0}}}, scene, {{0, 0, 0}, {100, 0, 0}}, {true, false});
   REQUIRE(g.matches.size() == 1);
   CHECK(g.matches[0].error_mm == Approx(0.5));
   CHECK(g.expected == 1);
   CHECK(g.beyond == std::vector<std::size_t>{1});
-  CHECK_THROWS(sim::match_defects({}, scene, {{0, 0, 0}}, {2.0, 2.0}));
+  CHECK_THROWS(sim::match_defects({}, scene, {{0, 0, 0}}, {true, true}));
 }

@@ -108,7 +108,7 @@ TEST_CASE("Grader: each planted defect is expected to the depth the report claim
   json loose = found(4, {0, 0, 0}, 2.0);
   loose["depth_estimate"]["constrained"] = false;
   CHECK(sim::grade_report(scene, report_with(json::array({loose})))["depth_graded"] == 0);
-  // Strong at three frequencies but narrower than the 1D model's domain: graded,
+  // Strong at three frequencies but narrower than the depth model's domain: graded,
   // and counted apart from the depths inside the domain.
   json narrow = found(4, {0, 0, 0}, 2.0);
   narrow["depth_estimate"]["constrained"] = false;
@@ -125,6 +125,35 @@ TEST_CASE("Grader: each planted defect is expected to the depth the report claim
   json weak = found(4, {0, 0, 0}, 2.0);
   weak["depth_estimate"]["frequencies_above_5_sigma"] = 1;
   CHECK(sim::grade_report(scene, report_with(json::array({weak})))["depth_graded"] == 0);
+}
+
+TEST_CASE("Grader: a planted defect in a band of depths the claim leaves blind is not expected", "[truth]") {
+  config::SceneConfig scene = dome_scene();
+  using K = config::PlantedDefect::Kind;
+  // A release film shows from the surface to 0.45 mm and from 0.55 to 1.9 mm, as at
+  // the demo plan's frequencies: at 0.5 mm it is beyond the claim, at 0.7 mm expected.
+  scene.defects = {planted("BLIND", {0, 0, 0}, 0.5, K::ReleaseFilm), planted("SHOWN", {100, 0, dome_z(100, 0)}, 0.7, K::ReleaseFilm)};
+  json report = report_with(json::array());
+  report["claims"]["detectable_depth_mm"]["release_film"] = 1.9;
+  report["claims"]["detectable_depth_ranges_mm"] = {{"air_gap", {{0, 2.0}}},
+                                                   {"ptfe_film", {{0, 1.0}}},
+                                                   {"release_film", {{0, 0.45}, {0.55, 1.9}}},
+                                                   {"aluminium_foil", json::array()}};
+  const json grade = sim::grade_report(scene, report);
+  INFO(grade.dump(1));
+  CHECK(grade["planted_expected"] == 1);
+  REQUIRE(grade["missed"].size() == 1);
+  CHECK(grade["missed"][0]["planted"] == "SHOWN");
+  REQUIRE(grade["beyond_detectable_depth"].size() == 1);
+  CHECK(grade["beyond_detectable_depth"][0]["planted"] == "BLIND");
+  CHECK(grade["beyond_detectable_depth"][0]["shows_at_mm"][1][0] == 0.55);
+  // Without the ranges, the deepest depth alone expects both.
+  report["claims"].erase("detectable_depth_ranges_mm");
+  CHECK(sim::grade_report(scene, report)["planted_expected"] == 2);
+  // A malformed range is refused by name.
+  report["claims"]["detectable_depth_ranges_mm"] = {{"air_gap", json::array()}, {"ptfe_film", json::array()},
+                                                   {"release_film", {{0.55}}}, {"aluminium_foil", json::array()}};
+  CHECK_THROWS_WITH(sim::grade_report(scene, report), Catch::Contains("detectable_depth_ranges_mm.release_film"));
 }
 
 TEST_CASE("Grader: a report without its claims or with a malformed defect is refused by name", "[truth]") {

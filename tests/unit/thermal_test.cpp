@@ -121,6 +121,33 @@ TEST_CASE("Layered thermal waves: inserts fainter with depth and thinner films, 
   // Beyond about 2 mu of the lowest frequency (3.19 mm) nothing shows.
   CHECK(air_demo < 3.2);
   CHECK(air_demo > 2.0);
+
+  // At the demo's thresholds a release film, whose contrast changes sign with depth
+  // at each frequency, shows at none around 0.5 mm: two ranges, the blind band
+  // between them, and at each range's ends the contrast reaches a threshold.
+  const std::vector<double> measured{0.058, 0.0216, 0.0153};
+  const auto shows = [&](const InsertKind& kind, double depth) {
+    for (std::size_t i = 0; i < demo.size(); ++i) {
+      if (std::abs(insert_phase_contrast_rad(laminate, kind, depth, demo[i])) >= measured[i]) return true;
+    }
+    return false;
+  };
+  const InsertKind& release = *find_insert("release_film");
+  const std::vector<DepthRange> film = detectable_depth_ranges_mm(laminate, release, demo, measured);
+  REQUIRE(film.size() == 2);
+  CHECK(film[0].from_mm == 0);
+  CHECK(film[0].to_mm < 0.5);
+  CHECK(film[1].from_mm > 0.5);
+  CHECK(film[1].to_mm == Approx(detectable_depth_mm(laminate, release, demo, measured)));
+  CHECK_FALSE(shows(release, 0.5));
+  for (const DepthRange& r : film) {
+    CHECK(shows(release, std::max(r.from_mm, 0.05)));
+    CHECK(shows(release, r.to_mm));
+  }
+  CHECK(shows(release, film[0].to_mm + 0.05) == false);
+  const std::vector<DepthRange> gap = detectable_depth_ranges_mm(laminate, air, demo, measured);
+  REQUIRE(gap.size() == 1);
+  CHECK(gap[0].from_mm == 0);
 }
 
 TEST_CASE("Depth inversion: contrasts of the model with noise give back the depth, kind and an honest uncertainty", "[thermal]") {

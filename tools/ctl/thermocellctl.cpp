@@ -69,14 +69,16 @@ int wait_for(Connection& c, const std::string& states_text, double timeout_s) {
   return kWaitFailed;
 }
 
-std::string mm(const json& v) {
+std::string decimals(const json& v) {
   if (!v.is_number()) return "-";
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(2);
-  s << v.get<double>() << " mm";
+  s << v.get<double>();
   return s.str();
 }
+
+std::string mm(const json& v) { return v.is_number() ? decimals(v) + " mm" : "-"; }
 
 const json& or_null(const json& object, const char* key) {
   static const json kNull;
@@ -180,9 +182,14 @@ int summary(const json& job, bool json_lines) {
     }
     for (const json& m : truth["missed"]) std::cout << "    " << m["planted"].get<std::string>() << ": missed\n";
     for (const json& b : truth["beyond_detectable_depth"]) {
-      std::cout << "    " << b["planted"].get<std::string>() << " at " << mm(b["depth_mm"]) << ": beyond the detectable depth of "
-                << b.value("kind", "") << " (" << mm(b["detectable_depth_mm"]) << "), "
-                << (b.value("found", false) ? "found anyway" : "not found") << "\n";
+      std::string where;
+      for (const json& r : b.contains("shows_at_mm") ? b["shows_at_mm"] : json::array()) {
+        if (r.is_array() && r.size() == 2) where += (where.empty() ? "" : ", ") + decimals(r[0]) + "-" + mm(r[1]);
+      }
+      std::cout << "    " << b["planted"].get<std::string>() << " at " << mm(b["depth_mm"]) << ": "
+                << (where.empty() ? "beyond the detectable depth of " + b.value("kind", "") + " (" + mm(b["detectable_depth_mm"]) + ")"
+                                  : "outside the depths where " + b.value("kind", "") + " shows (" + where + ")")
+                << ", " << (b.value("found", false) ? "found anyway" : "not found") << "\n";
     }
     std::cout << "    pose error on the part per field: mean " << mm(or_null(truth["pose_error_mm"], "mean")) << ", max "
               << mm(or_null(truth["pose_error_mm"], "max")) << " (robot pose alone: mean "

@@ -23,7 +23,8 @@ target_link_libraries(thermocell-plan PRIVATE thermocell_reconstruction thermoce
 # tools/bench only; the sanitizer builds leave them out (tools/test).
 if(THERMOCELL_BENCHMARKS)
   add_executable(thermocell-bench benchmarks/thermocell_bench.cpp benchmarks/pnp_bench.cpp benchmarks/lockin_bench.cpp benchmarks/spots_bench.cpp benchmarks/texture_bench.cpp
-    benchmarks/modbus_bench.cpp benchmarks/rsi_bench.cpp benchmarks/camera_bench.cpp benchmarks/plan_bench.cpp benchmarks/web_bench.cpp)
+    benchmarks/modbus_bench.cpp benchmarks/rsi_bench.cpp benchmarks/camera_bench.cpp benchmarks/plan_bench.cpp benchmarks/web_bench.cpp
+    benchmarks/depth_bench.cpp)
   thermocell_target_defaults(thermocell-bench)
   target_compile_definitions(thermocell-bench PRIVATE THERMOCELL_SOURCE_DIR="${THERMOCELL_ROOT}")
   target_link_libraries(thermocell-bench PRIVATE thermocell_controller thermocell_sequencer thermocell_reconstruction thermocell_drivers thermocell_sim thermocell_config opencv_imgproc CLI11::CLI11 nlohmann_json::nlohmann_json)

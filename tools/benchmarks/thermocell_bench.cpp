@@ -18,6 +18,7 @@ int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms);
 int run_camera_bench(int trials, const std::string& source_dir);
 int run_plan_bench(int trials);
 int run_web_bench(int trials);
+int run_depth_bench(int trials);
 }
 
 int main(int argc, char** argv) {
@@ -29,6 +30,7 @@ int main(int argc, char** argv) {
       {"texture", thermocell::bench::run_texture_bench},
       {"plan", thermocell::bench::run_plan_bench},
       {"web", thermocell::bench::run_web_bench},
+      {"depth", thermocell::bench::run_depth_bench},
       {"modbus", [&map](int trials) { return thermocell::bench::run_modbus_bench(std::min(trials, 200), map); }},
       {"camera", [](int trials) { return thermocell::bench::run_camera_bench(trials, THERMOCELL_SOURCE_DIR); }},
   };
@@ -38,7 +40,7 @@ int main(int argc, char** argv) {
   long cycles = 100'000;
   int cycle_ms = 4;
   std::uint16_t listen = 0;
-  app.add_option("name", name, "benchmark: pnp, lockin, spots, texture, plan, modbus, rsi, camera, web, or all")->required();
+  app.add_option("name", name, "benchmark: pnp, lockin, spots, texture, plan, depth, modbus, rsi, camera, web, or all")->required();
   app.add_option("--trials", trials, "trials per configuration")->check(CLI::PositiveNumber);
   app.add_option("--cycles", cycles, "rsi: RSI cycles to measure")->check(CLI::PositiveNumber);
   app.add_option("--cycle-ms", cycle_ms, "rsi: 4 (IPO_FAST) or 12 (IPO)")->check(CLI::IsMember({4, 12}));

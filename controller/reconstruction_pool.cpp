@@ -177,6 +177,7 @@ json ReconstructionPool::pose_document(const FieldReconstruction& r, const ViewC
 
 void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, FieldReconstruction& r) {
   FieldData data = read_field(dir);
+  r.unmodulated_pixels = repair_unmodulated_pixels(data);
   Surface& part = surface();
   FieldProjector projector(part.mesh, part.index);
   const auto visible = projector.visible_vertices(camera);

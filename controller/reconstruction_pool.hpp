@@ -61,6 +61,7 @@ struct FieldReconstruction {
   std::optional<MappingError> error_vs_truth;  // dry runs: the used pose against the simulator's truth
   std::optional<MappingError> robot_vs_truth;
   std::size_t visible_vertices = 0;
+  int unmodulated_pixels = 0;  // stuck or dead detector pixels replaced by their neighbours
   // Per lock-in frequency, the median phase of the part the field sees (removed
   // before stitching); its spread over the fields is the lamps' phase reference error.
   std::vector<std::pair<double, float>> phase_offset_rad;

@@ -140,7 +140,7 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
                 double reference_error_mm) {
   json o = {{"field", f.field_id}, {"reconstructed", f.ok}, {"pose_method", std::string(to_string(f.method))},
             {"spots_found", f.spots_found}, {"spots", f.spots_total}, {"visible_vertices", f.visible_vertices},
-            {"reconstruction_s", f.seconds}};
+            {"unmodulated_pixels", f.unmodulated_pixels}, {"reconstruction_s", f.seconds}};
   if (!f.problem.empty()) o["problem"] = f.problem;
   for (const auto& [frequency, offset] : f.phase_offset_rad) {
     o["phase_offset_rad"][frequency_name(frequency)] = offset;

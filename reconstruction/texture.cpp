@@ -70,6 +70,69 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 }  // namespace
 
+int repair_unmodulated_pixels(FieldData& field) {
+  if (field.layers.empty()) return 0;
+  const int rows = field.layers[0].amplitude.rows, cols = field.layers[0].amplitude.cols;
+  for (const LayerImages& l : field.layers) {
+    if (l.amplitude.rows != rows || l.amplitude.cols != cols || l.phase.size() != l.amplitude.size() ||
+        l.amplitude.type() != CV_32FC1 || l.phase.type() != CV_32FC1) {
+      return 0;  // images of other sizes: nothing to compare pixel by pixel
+    }
+  }
+  const auto neighbours = [](const cv::Mat& image, int y, int x) {
+    std::array<float, 8> v{};
+    std::size_t k = 0;
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (dx != 0 || dy != 0) v[k++] = image.at<float>(y + dy, x + dx);
+      }
+    }
+    return v;
+  };
+  const auto median = [](std::array<float, 8> v) {
+    std::nth_element(v.begin(), v.begin() + 4, v.end());
+    return v[4];
+  };
+  std::vector<cv::Point> bad;
+  for (int y = 1; y + 1 < rows; ++y) {
+    for (int x = 1; x + 1 < cols; ++x) {
+      bool unmodulated = true;
+      for (const LayerImages& l : field.layers) {
+        const float around = median(neighbours(l.amplitude, y, x));
+        if (!(around > 0 && l.amplitude.at<float>(y, x) < kUnmodulatedFraction * around)) {
+          unmodulated = false;
+          break;
+        }
+      }
+      if (unmodulated) bad.emplace_back(x, y);
+    }
+  }
+  // Replaced from their good neighbours only: two bad pixels side by side must not
+  // lend each other their noise.
+  cv::Mat is_bad(rows, cols, CV_8UC1, cv::Scalar(0));
+  for (const cv::Point& p : bad) is_bad.at<std::uint8_t>(p) = 1;
+  for (LayerImages& l : field.layers) {
+    for (const cv::Point& p : bad) {
+      std::vector<float> amplitudes;
+      double c = 0, s = 0;
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const cv::Point q(p.x + dx, p.y + dy);
+          if (is_bad.at<std::uint8_t>(q) != 0) continue;  // itself included
+          amplitudes.push_back(l.amplitude.at<float>(q));
+          c += std::cos(l.phase.at<float>(q));
+          s += std::sin(l.phase.at<float>(q));
+        }
+      }
+      if (amplitudes.empty()) continue;  // a 3 x 3 block of bad pixels: nothing to take from
+      std::nth_element(amplitudes.begin(), amplitudes.begin() + amplitudes.size() / 2, amplitudes.end());
+      l.amplitude.at<float>(p) = amplitudes[amplitudes.size() / 2];
+      l.phase.at<float>(p) = static_cast<float>(std::atan2(s, c));
+    }
+  }
+  return static_cast<int>(bad.size());
+}
+
 TexturedModel::TexturedModel(const Mesh& mesh, std::vector<double> frequencies_hz, StitchPolicy policy)
     : vertex_count_(mesh.vertices.size()),
       policy_(policy),

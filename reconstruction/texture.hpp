@@ -28,6 +28,19 @@ struct FieldData {
   std::vector<LayerImages> layers;
 };
 
+// A detector pixel that does not follow the lamps' modulation (stuck or dead: its
+// lock-in amplitude under kUnmodulatedFraction of its eight neighbours' median at
+// every frequency) has a phase of pure noise, which a vertex sampling it would
+// carry into the model as a defect's contrast. Such pixels are replaced by their
+// neighbours: the amplitude's median and the phase's circular mean. Thermal
+// images are smooth over a pixel (the heat diffuses over millimetres; a defect
+// changes the amplitude by tens of percent), so no measured pixel is under a
+// quarter of its neighbours. Returns how many pixels were repaired (the outermost
+// rows and columns, with fewer neighbours, are left as measured); the field's files
+// keep the raw images.
+inline constexpr float kUnmodulatedFraction = 0.25f;
+int repair_unmodulated_pixels(FieldData& field);
+
 enum class StitchPolicy {
   BestView,   // the value from the field with the highest view_score
   FirstWins,  // the seed thesis: the first field that saw the vertex

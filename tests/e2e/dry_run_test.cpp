@@ -126,7 +126,7 @@ std::string scene_yaml() {
          "  - {id: B, shape: square, size_mm: 18, center_mm: [70, -25, 0], depth_mm: 0.4, kind: air_gap}\n"
          "camera:\n  intrinsics: " + config("calibration/thesis-camera.yaml") +
          "\n  calibration_error: [0.3, -0.2, 0.4, 0.02, -0.01, 0.015]\n  netd_mk: 22\n  bits: 14\n"
-         "  counts_per_kelvin: 100\n  ambient_k: 295.15\n"
+         "  counts_per_kelvin: 100\n  ambient_k: 295.15\n  bad_pixels: 12\n"
          "lamps:\n  irradiance_w_m2: 1500\n  time_constant_s: 0.3\n";
 }
 
@@ -414,6 +414,10 @@ void check_report(const Daemon& daemon, const json& job, const std::string& meth
     CHECK(f["pose_method"] == method);
     if (method != "robot") CHECK(f["spots_found"] == 9);
     CHECK(f["pose_error_mm"]["mean_mm"].get<double>() < pose_error_mm);
+    // The scene's 12 stuck pixels, less any on the image's border, found and
+    // replaced in every field.
+    CHECK(f["unmodulated_pixels"].get<int>() >= 10);
+    CHECK(f["unmodulated_pixels"].get<int>() <= 12);
   }
   CHECK(report["devices"]["frames_lost"] == 0);
 }

@@ -595,3 +595,65 @@ TEST_CASE("The seam step finds an offset between two fields and none where there
   CHECK(seam.within_rad == Approx(even.within_rad));
   CHECK(seam.across_rad > 2 * seam.within_rad);
 }
+
+TEST_CASE("Stuck and dead pixels are replaced by their neighbours, and nothing else is touched", "[texture][bad-pixels]") {
+  // Two frequencies of a smooth field, its phase crossing +-pi on the right, a
+  // narrow defect that halves the amplitude of one pixel and takes a fifth off its
+  // neighbours, and 2 % noise. Three pixels are stuck (amplitude 0, a phase of noise
+  // at every frequency), two of them side by side; one pixel is 0 at one frequency
+  // only, which no stuck pixel is.
+  FieldData field;
+  std::mt19937 random(7);
+  std::normal_distribution<float> noise(0, 0.02f);
+  std::uniform_real_distribution<float> any_phase(-3.14159f, 3.14159f);
+  for (const double f : {0.4, 0.1}) {
+    LayerImages l{f, cv::Mat(48, 64, CV_32FC1), cv::Mat(48, 64, CV_32FC1)};
+    for (int y = 0; y < 48; ++y) {
+      for (int x = 0; x < 64; ++x) {
+        const float dip = x == 20 && y == 20 ? 0.5f : std::abs(x - 20) <= 1 && std::abs(y - 20) <= 1 ? 0.8f : 1.0f;
+        l.amplitude.at<float>(y, x) = (20.0f + 0.1f * static_cast<float>(x)) * dip * (1 + noise(random));
+        float p = 2.4f + 0.02f * static_cast<float>(x) + noise(random);
+        if (p > 3.14159f) p -= 6.28318f;
+        l.phase.at<float>(y, x) = p;
+      }
+    }
+    field.layers.push_back(l);
+  }
+  const std::vector<cv::Point> stuck{{10, 10}, {40, 30}, {41, 30}};
+  for (LayerImages& l : field.layers) {
+    for (const cv::Point& p : stuck) {
+      l.amplitude.at<float>(p) = 0;
+      l.phase.at<float>(p) = any_phase(random);
+    }
+  }
+  field.layers[1].amplitude.at<float>(5, 50) = 0;
+  std::vector<LayerImages> before;
+  for (const LayerImages& l : field.layers) before.push_back({l.frequency_hz, l.amplitude.clone(), l.phase.clone()});
+
+  CHECK(repair_unmodulated_pixels(field) == 3);
+  for (std::size_t k = 0; k < field.layers.size(); ++k) {
+    const LayerImages& l = field.layers[k];
+    for (const cv::Point& p : stuck) {
+      INFO("layer " << k << ", pixel (" << p.x << ", " << p.y << ")");
+      const float expected_amplitude = 20.0f + 0.1f * static_cast<float>(p.x);
+      CHECK(std::abs(l.amplitude.at<float>(p) / expected_amplitude - 1) < 0.06);
+      // Circular: near x = 40 the phase is 3.2 rad, wrapped to about -3.08.
+      const double expected_phase = 2.4 + 0.02 * p.x;
+      CHECK(std::abs(std::remainder(l.phase.at<float>(p) - expected_phase, 2 * M_PI)) < 0.06);
+    }
+    int changed = 0;
+    for (int y = 0; y < 48; ++y) {
+      for (int x = 0; x < 64; ++x) {
+        if (l.amplitude.at<float>(y, x) != before[k].amplitude.at<float>(y, x) ||
+            l.phase.at<float>(y, x) != before[k].phase.at<float>(y, x)) {
+          ++changed;
+        }
+      }
+    }
+    CHECK(changed == 3);  // the defect's pixels and the pixel 0 at one frequency stay as measured
+  }
+  // Images of different sizes cannot be compared pixel by pixel: left alone.
+  field.layers[1].amplitude = cv::Mat(10, 10, CV_32FC1, cv::Scalar(0));
+  field.layers[1].phase = cv::Mat(10, 10, CV_32FC1, cv::Scalar(0));
+  CHECK(repair_unmodulated_pixels(field) == 0);
+}

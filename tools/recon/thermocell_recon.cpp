@@ -287,6 +287,8 @@ int texture_command(const std::string& mesh_file, const std::string& fields_dir,
     std::cerr << "thermocell-recon texture: " << e.what() << "\n";
     return kBadInput;
   }
+  // As the daemon's reconstruction does: stuck and dead pixels replaced before texturing.
+  for (thermocell::FieldData& field : fields) thermocell::repair_unmodulated_pixels(field);
   const thermocell::Mesh& mesh = loaded.mesh;
   const thermocell::StitchPolicy policy = policy_name == "first_wins" ? thermocell::StitchPolicy::FirstWins
                                           : policy_name == "feathered" ? thermocell::StitchPolicy::Feathered

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <optional>
 
 namespace thermocell {
 
@@ -121,6 +120,9 @@ double detectable_depth_mm(const Laminate& l, const InsertKind& insert, std::spa
 
 namespace {
 
+// The renderer works out the same transfer in its own code
+// (sim/scene/lateral_heat_flow.cpp): the product reads nothing of the simulator,
+// and sim_tests "[lateral]" compares the two.
 // sinh(s (L - d)) / sinh(s L) = exp(-s d) (1 - exp(-2 s (L - d))) / (1 - exp(-2 s L)),
 // finite where s L is large; Re s > 0 for every s^2 = kappa^2 + i w / alpha.
 std::complex<double> jump_to_front(std::complex<double> s, double thickness_mm, double depth_mm) {
@@ -130,7 +132,7 @@ std::complex<double> jump_to_front(std::complex<double> s, double thickness_mm, 
 
 }  // namespace
 
-LateralCentreFactor::LateralCentreFactor(double diameter_mm, double in_plane_anisotropy) : diameter_mm_(diameter_mm) {
+LateralCentreFactor::LateralCentreFactor(double diameter_mm, double in_plane_anisotropy) {
   const double radius = diameter_mm / 2;
   const double blur = radius / 50;
   // 32 steps per period of J1(kappa a) for Simpson's rule.
@@ -169,13 +171,6 @@ std::complex<double> LateralCentreFactor::at(const Laminate& l, double depth_mm,
   return sum / one_d;
 }
 
-double finite_insert_phase_contrast_rad(const Laminate& l, const InsertKind& insert, double depth_mm, double frequency_hz,
-                                        std::complex<double> centre_factor) {
-  const std::complex<double> sound = layered_surface_response(sound_stack(l), frequency_hz);
-  const std::complex<double> flawed = layered_surface_response(insert_stack(l, insert, depth_mm), frequency_hz);
-  return std::arg(1.0 + centre_factor * (flawed / sound - 1.0));
-}
-
 DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencies_hz, std::span<const double> contrasts_rad,
                            std::span<const double> sigmas_rad, const DefectFootprint& footprint) {
   DepthEstimate e;
@@ -192,15 +187,12 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
   for (int step = 1; step * kStep < l.thickness_mm - 0.05; ++step) depths.push_back(step * kStep);
   if (depths.empty()) return e;
 
-  // The diameters tried: none (the 1D limit) without an outline, else from half
-  // the outline's to all of it in ratios of 2^(1/8).
-  std::vector<std::optional<LateralCentreFactor>> footprints;
+  // The diameters tried: from half the outline's to all of it in ratios of
+  // 2^(1/8); without an outline, 0: the 1D limit.
+  std::vector<double> diameters{0};
   if (footprint.outline_diameter_mm > 0) {
-    for (int k = 8; k >= 0; --k) {
-      footprints.emplace_back(std::in_place, footprint.outline_diameter_mm * std::pow(2.0, -k / 8.0), footprint.in_plane_anisotropy);
-    }
-  } else {
-    footprints.emplace_back(std::nullopt);
+    diameters.clear();
+    for (int k = 8; k >= 0; --k) diameters.push_back(footprint.outline_diameter_mm * std::pow(2.0, -k / 8.0));
   }
   // Each kind's 1D response relative to the sound laminate, less one, per depth and
   // frequency: the lateral factor scales it.
@@ -225,10 +217,11 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
   std::vector<std::complex<double>> factor(n * m, 1.0);
   std::vector<double> best_chi2(n, std::numeric_limits<double>::infinity());
   double overall = std::numeric_limits<double>::infinity();
-  for (const auto& lateral : footprints) {
-    if (lateral) {
+  for (const double diameter : diameters) {
+    if (diameter > 0) {
+      const LateralCentreFactor lateral(diameter, footprint.in_plane_anisotropy);
       for (std::size_t u = 0; u < m; ++u) {
-        for (const std::size_t k : anchors) factor[k * m + u] = lateral->at(l, depths[k], frequencies_hz[used[u]]);
+        for (const std::size_t k : anchors) factor[k * m + u] = lateral.at(l, depths[k], frequencies_hz[used[u]]);
         for (std::size_t a = 0; a + 1 < anchors.size(); ++a) {
           for (std::size_t k = anchors[a] + 1; k < anchors[a + 1]; ++k) {
             const double t = static_cast<double>(k - anchors[a]) / static_cast<double>(anchors[a + 1] - anchors[a]);
@@ -250,7 +243,7 @@ DepthEstimate invert_depth(const Laminate& l, std::span<const double> frequencie
           overall = chi2;
           e.depth_mm = depths[k];
           e.kind = kinds[j].name;
-          e.diameter_mm = lateral ? lateral->diameter_mm() : 0;
+          e.diameter_mm = diameter;
         }
       }
     }

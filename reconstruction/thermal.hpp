@@ -133,18 +133,11 @@ class LateralCentreFactor {
  public:
   LateralCentreFactor(double diameter_mm, double in_plane_anisotropy);
   std::complex<double> at(const Laminate& laminate, double depth_mm, double frequency_hz) const;
-  double diameter_mm() const { return diameter_mm_; }
 
  private:
-  double diameter_mm_ = 0;
   double step_per_mm_ = 0;
   std::vector<double> weights_;  // W(kappa_i) with the Simpson weight and the step
 };
-
-// The lateral model's centre factor F applied to the 1D phase contrast of an
-// insert (insert_phase_contrast_rad's sign): arg(1 + F (flawed / sound - 1)).
-double finite_insert_phase_contrast_rad(const Laminate& laminate, const InsertKind& insert, double depth_mm,
-                                        double frequency_hz, std::complex<double> centre_factor);
 
 // What the inversion knows of a defect's footprint: the diameter of the contour at
 // half its core contrast (0: not known, the wide 1D limit), and the laminate's

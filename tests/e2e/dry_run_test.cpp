@@ -63,11 +63,13 @@ constexpr int kClockScale = 40;
 const std::string kScaledClock = "clock:\n  kind: scaled\n  scale: " + std::to_string(kClockScale) + "\n";
 
 // Two fields 100 mm apart over a 320 x 200 mm plate, the camera 550 mm above
-// each centre, nine laser points on a 3 x 3 grid around it. The demo plan's
-// 0.4 Hz run: its four transient periods (250 ms of real time at 40x) cover the
-// first frame's delay of a freshly started camera stream. A 0.1 Hz run after it
-// gives a second layer, and a lock-in phase long enough for a PLC heartbeat to
-// go stale in.
+// each centre, nine laser points on a 3 x 3 grid around it. A 0.4 Hz run and a
+// 0.1 Hz run: two layers, and a lock-in phase long enough for a PLC heartbeat to
+// go stale in. Each transient lasts 500 ms of real time at 40x. The demodulator
+// is attached once the lamps' start is confirmed, and frames of the window that
+// arrive before that are not used: with 250 ms, a loop held up for longer (CI's
+// two cores, 2026-12-22) voided records, and a field measured again moved the
+// robot a fault-matrix case had silenced for the move after it.
 // Two projectors 2 m above the plate, one over each half: with an 11.5 degree
 // field each reaches 200 mm round the point below it, so the left one reaches
 // defect A (x = -60) and not B (x = 70), the right one B and not A.
@@ -97,8 +99,8 @@ std::string plan_yaml(const std::string& pose_method) {
     << "material: {name: CFRP, diffusivity_mm2_s: 0.4}\n"
     << "robot: {base: 1, tool: 0, motion: ptp, speed_pct: 30}\n"
     << "pose_method: " << pose_method << "\nfield_order: as_planned\nexcitation: {offset_pct: 50, amplitude_pct: 40}\n"
-    << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 4, measurement_periods: 3, frame_rate_hz: 4}\n"
-    << "  - {frequency_hz: 0.1, transient_periods: 1, measurement_periods: 2, frame_rate_hz: 1}\n"
+    << "lockin:\n  - {frequency_hz: 0.4, transient_periods: 8, measurement_periods: 3, frame_rate_hz: 4}\n"
+    << "  - {frequency_hz: 0.1, transient_periods: 2, measurement_periods: 2, frame_rate_hz: 1}\n"
     << "frames_per_reference_point: 4\noverlays: [welds.csv]\nfields:\n";
   int id = 1;
   for (const double x : {-50.0, 50.0}) {
@@ -776,6 +778,18 @@ void resume_to_the_end(Daemon& daemon, const std::string& id) {
   check_report(daemon, daemon.job(id));
 }
 
+// How often the job's journal says `field` was measured void and measured again.
+int voids_of(const json& job, int field) {
+  std::ifstream in(fs::path(job["dir"].get<std::string>()) / "journal.jsonl");
+  const std::string prefix = std::to_string(field) + ":";
+  int voids = 0;
+  for (std::string line; std::getline(in, line);) {
+    const json record = json::parse(line, nullptr, false);
+    if (record.is_object() && record.value("event", "") == "field_void" && record.value("detail", "").rfind(prefix, 0) == 0) ++voids;
+  }
+  return voids;
+}
+
 void run_fault_matrix(const std::vector<FaultCase>& cases) {
   thermocell::test::TempDir dir;
   Daemon daemon(dir);
@@ -789,6 +803,7 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
             return s["current_field"] == c.field && s["phase"] == c.phase;
           },
           30000ms));
+      const int voids_before = voids_of(daemon.job(id), c.field);
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", true}})["ok"] == true);
       REQUIRE(daemon.reach("Aborted", 30000ms));
       const json s = daemon.status();
@@ -798,7 +813,16 @@ void run_fault_matrix(const std::vector<FaultCase>& cases) {
       // off, or by the device's watchdog where the link is gone), then its
       // radiation, after the filament's lag.
       CHECK(lamps_dark(daemon));
-      CHECK(daemon.job(id)["fields_complete"] == json::array({1}));
+      // A fault in field 1's lock-in that only the next move finds leaves field 1
+      // complete. Unless the daemon voided that record itself (its camera fell
+      // behind on a loaded host) and measured field 1 again: then that move found
+      // the fault, and field 1 is rightly not complete.
+      json complete = json::array({1});
+      if (c.field == 1 && voids_of(daemon.job(id), 1) > voids_before) {
+        WARN("field 1's record was void (its journal says why) and field 1 was measured again; that move found the fault");
+        complete = json::array();
+      }
+      CHECK(daemon.job(id)["fields_complete"] == complete);
 
       REQUIRE(daemon.ask({{"command", "simulate"}, {"fault", c.fault}, {"on", false}})["ok"] == true);
       resume_to_the_end(daemon, id);

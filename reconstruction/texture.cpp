@@ -93,13 +93,20 @@ int repair_unmodulated_pixels(FieldData& field) {
     std::nth_element(v.begin(), v.begin() + 4, v.end());
     return v[4];
   };
+  std::vector<float> lit_floor;
+  for (const LayerImages& l : field.layers) {
+    std::vector<float> all(l.amplitude.begin<float>(), l.amplitude.end<float>());
+    const auto p90 = all.begin() + static_cast<std::ptrdiff_t>(all.size() * 9 / 10);
+    std::nth_element(all.begin(), p90, all.end());
+    lit_floor.push_back(kLitFraction * *p90);
+  }
   std::vector<cv::Point> bad;
   for (int y = 1; y + 1 < rows; ++y) {
     for (int x = 1; x + 1 < cols; ++x) {
       bool unmodulated = true;
-      for (const LayerImages& l : field.layers) {
-        const float around = median(neighbours(l.amplitude, y, x));
-        if (!(around > 0 && l.amplitude.at<float>(y, x) < kUnmodulatedFraction * around)) {
+      for (std::size_t k = 0; k < field.layers.size(); ++k) {
+        const float around = median(neighbours(field.layers[k].amplitude, y, x));
+        if (!(around > lit_floor[k] && field.layers[k].amplitude.at<float>(y, x) < kUnmodulatedFraction * around)) {
           unmodulated = false;
           break;
         }

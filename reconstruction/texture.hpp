@@ -35,10 +35,14 @@ struct FieldData {
 // neighbours: the amplitude's median and the phase's circular mean. Thermal
 // images are smooth over a pixel (the heat diffuses over millimetres; a defect
 // changes the amplitude by tens of percent), so no measured pixel is under a
-// quarter of its neighbours. Returns how many pixels were repaired (the outermost
-// rows and columns, with fewer neighbours, are left as measured); the field's files
-// keep the raw images.
+// quarter of its neighbours. Only pixels among lit ones count: off the part the
+// amplitude is noise, under a twentieth of the lit part's (its 90th percentile),
+// and a pixel there that is a quarter of its neighbours by chance is neither stuck
+// nor seen by a vertex. Returns how many pixels were repaired (the outermost rows
+// and columns, with fewer neighbours, are left as measured); the field's files keep
+// the raw images.
 inline constexpr float kUnmodulatedFraction = 0.25f;
+inline constexpr float kLitFraction = 0.05f;
 int repair_unmodulated_pixels(FieldData& field);
 
 enum class StitchPolicy {

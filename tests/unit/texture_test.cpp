@@ -601,7 +601,8 @@ TEST_CASE("Stuck and dead pixels are replaced by their neighbours, and nothing e
   // narrow defect that halves the amplitude of one pixel and takes a fifth off its
   // neighbours, and 2 % noise. Three pixels are stuck (amplitude 0, a phase of noise
   // at every frequency), two of them side by side; one pixel is 0 at one frequency
-  // only, which no stuck pixel is.
+  // only, which no stuck pixel is. Right of x = 52 the camera sees past the part:
+  // amplitude of noise, with two pixels at 0 there that no vertex sees.
   FieldData field;
   std::mt19937 random(7);
   std::normal_distribution<float> noise(0, 0.02f);
@@ -611,7 +612,8 @@ TEST_CASE("Stuck and dead pixels are replaced by their neighbours, and nothing e
     for (int y = 0; y < 48; ++y) {
       for (int x = 0; x < 64; ++x) {
         const float dip = x == 20 && y == 20 ? 0.5f : std::abs(x - 20) <= 1 && std::abs(y - 20) <= 1 ? 0.8f : 1.0f;
-        l.amplitude.at<float>(y, x) = (20.0f + 0.1f * static_cast<float>(x)) * dip * (1 + noise(random));
+        l.amplitude.at<float>(y, x) = x >= 52 ? 0.2f * (1 + 10 * std::abs(noise(random)))
+                                              : (20.0f + 0.1f * static_cast<float>(x)) * dip * (1 + noise(random));
         float p = 2.4f + 0.02f * static_cast<float>(x) + noise(random);
         if (p > 3.14159f) p -= 6.28318f;
         l.phase.at<float>(y, x) = p;
@@ -627,6 +629,9 @@ TEST_CASE("Stuck and dead pixels are replaced by their neighbours, and nothing e
     }
   }
   field.layers[1].amplitude.at<float>(5, 50) = 0;
+  for (LayerImages& l : field.layers) {
+    for (const cv::Point& p : {cv::Point(58, 10), cv::Point(60, 40)}) l.amplitude.at<float>(p) = 0;
+  }
   std::vector<LayerImages> before;
   for (const LayerImages& l : field.layers) before.push_back({l.frequency_hz, l.amplitude.clone(), l.phase.clone()});
 
@@ -650,7 +655,7 @@ TEST_CASE("Stuck and dead pixels are replaced by their neighbours, and nothing e
         }
       }
     }
-    CHECK(changed == 3);  // the defect's pixels and the pixel 0 at one frequency stay as measured
+    CHECK(changed == 3);  // the defect's pixels, the pixel 0 at one frequency and the background stay as measured
   }
   // Images of different sizes cannot be compared pixel by pixel: left alone.
   field.layers[1].amplitude = cv::Mat(10, 10, CV_32FC1, cv::Scalar(0));

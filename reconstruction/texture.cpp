@@ -68,6 +68,14 @@ namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
+// The upper median; reorders `values` (a vector, or the eight neighbours of a pixel).
+template <class Values>
+float median(Values& values) {
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
 }  // namespace
 
 int repair_unmodulated_pixels(FieldData& field) {
@@ -89,10 +97,6 @@ int repair_unmodulated_pixels(FieldData& field) {
     }
     return v;
   };
-  const auto median = [](std::array<float, 8> v) {
-    std::nth_element(v.begin(), v.begin() + 4, v.end());
-    return v[4];
-  };
   std::vector<float> lit_floor;
   for (const LayerImages& l : field.layers) {
     std::vector<float> all(l.amplitude.begin<float>(), l.amplitude.end<float>());
@@ -105,7 +109,8 @@ int repair_unmodulated_pixels(FieldData& field) {
     for (int x = 1; x + 1 < cols; ++x) {
       bool unmodulated = true;
       for (std::size_t k = 0; k < field.layers.size(); ++k) {
-        const float around = median(neighbours(field.layers[k].amplitude, y, x));
+        std::array<float, 8> around_values = neighbours(field.layers[k].amplitude, y, x);
+        const float around = median(around_values);
         if (!(around > lit_floor[k] && field.layers[k].amplitude.at<float>(y, x) < kUnmodulatedFraction * around)) {
           unmodulated = false;
           break;
@@ -132,8 +137,7 @@ int repair_unmodulated_pixels(FieldData& field) {
         }
       }
       if (amplitudes.empty()) continue;  // a 3 x 3 block of bad pixels: nothing to take from
-      std::nth_element(amplitudes.begin(), amplitudes.begin() + amplitudes.size() / 2, amplitudes.end());
-      l.amplitude.at<float>(p) = amplitudes[amplitudes.size() / 2];
+      l.amplitude.at<float>(p) = median(amplitudes);
       l.phase.at<float>(p) = static_cast<float>(std::atan2(s, c));
     }
   }
@@ -291,12 +295,6 @@ std::vector<TomographyLayer> build_tomography(const Mesh& mesh, const TexturedMo
 }
 
 namespace {
-
-float median(std::vector<float>& values) {
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
-}
 
 // The sound-area background of a value on the mesh: medians over cells of
 // radius / 2, then at each vertex the median of the 27 cells around its own. A

@@ -42,4 +42,16 @@ PlanConfig default_plan_settings() {
   return plan;
 }
 
+PipelineSettings pipeline_settings(const PlanConfig& plan, std::vector<ProjectorSite> projectors) {
+  PipelineSettings s;
+  s.pose_method = plan.pose_method;
+  for (const auto& step : plan.lockin) s.frequencies_hz.push_back(step.frequency_hz);
+  s.laminate = {plan.thickness_mm, plan.conductivity_w_mk, plan.diffusivity_mm2_s};
+  s.in_plane_anisotropy = plan.in_plane_anisotropy;
+  for (const FieldPlan& f : plan.fields) s.plan_reference_points[f.id] = f.reference_points_in_part;
+  s.overlays = plan.overlays;
+  s.projectors = std::move(projectors);
+  return s;
+}
+
 }  // namespace thermocell::config

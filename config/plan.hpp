@@ -7,6 +7,7 @@
 
 #include "reconstruction/cad_import.hpp"
 #include "reconstruction/overlay.hpp"
+#include "reconstruction/pipeline/pipeline.hpp"
 #include "reconstruction/pose_selection.hpp"
 #include "reconstruction/rigid.hpp"
 
@@ -99,5 +100,10 @@ std::string_view to_string(RobotMotion::Kind kind);
 // the seed thesis' lock-in plan (ARCHITECTURE.md "Reference values") at 20 frames
 // per period, CFRP, PnP poses and the spread field order.
 PlanConfig default_plan_settings();
+
+// What the plan sets of the one reconstruction (reconstruction/pipeline): its pose
+// method, frequencies, laminate, reference points and overlays; `projectors`, the
+// cell's, say which draws each defect's outline.
+PipelineSettings pipeline_settings(const PlanConfig& plan, std::vector<ProjectorSite> projectors = {});
 
 }  // namespace thermocell::config

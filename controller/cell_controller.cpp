@@ -356,13 +356,12 @@ CellController::Answer CellController::run_job(std::unique_ptr<Job> job, const c
   // The part is meshed on a worker: the loop goes on, and a part that cannot be
   // meshed (a corrupt mesh file) aborts the job as soon as it is known.
   reconstruction_ = std::make_unique<ReconstructionPool>(
-      *plan_, [part = plan_->part] { return config::build_part_mesh(part); }, cell_.calibration.intrinsics, worker_threads(),
+      config::pipeline_settings(*plan_, config::projector_sites(cell_.projectors)), [part = plan_->part] { return config::build_part_mesh(part); }, cell_.calibration.intrinsics, worker_threads(),
       [this, id = job_->id()](const std::string& reason) {
         boost::asio::post(io_, [this, id, reason] {
           if (job_ && job_->id() == id) sequencer_.fault(Fault{FaultSource::Reconstruction, FaultStatus::Refused, reason});
         });
       });
-  reconstruction_->set_projectors(config::projector_sites(cell_.projectors));
   if (board_ != nullptr) {
     reconstruction_->set_preview_sink(job_->id(), [board = board_](std::shared_ptr<const ModelPreview> p) { board->preview.set(std::move(p)); });
   }

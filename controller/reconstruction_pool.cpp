@@ -12,7 +12,6 @@
 #include <cstring>
 
 #include "core/logging.hpp"
-#include "controller/job_store.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/image_png.hpp"
 #include "reconstruction/model_export.hpp"
@@ -36,33 +35,27 @@ void lower_worker_priority() {
   }
 }
 
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 }  // namespace
 
-json to_json(const MappingError& e) { return {{"mean_mm", e.mean_mm}, {"max_mm", e.max_mm}}; }
-
-ReconstructionPool::ReconstructionPool(const config::PlanConfig& plan, std::function<Mesh()> make_mesh, CameraIntrinsics intrinsics,
+ReconstructionPool::ReconstructionPool(PipelineSettings settings, std::function<Mesh()> make_mesh, CameraIntrinsics intrinsics,
                                        int threads, std::function<void(const std::string&)> on_mesh_failure)
-    : plan_(plan),
-      intrinsics_(std::move(intrinsics)),
-      frequencies_([&] {
-        std::vector<double> f;
-        for (const auto& step : plan.lockin) f.push_back(step.frequency_hz);
-        return f;
-      }()),
+    : diffusivity_mm2_s_(settings.laminate.diffusivity_mm2_s),
+      frequencies_(settings.frequencies_hz),
       pool_(static_cast<std::size_t>(std::max(1, threads))) {
+  settings.write_poses = true;
   auto built = std::make_shared<std::promise<void>>();
-  surface_ready_ = built->get_future().share();
-  boost::asio::post(pool_, [this, built, make_mesh = std::move(make_mesh), on_mesh_failure = std::move(on_mesh_failure)] {
+  pipeline_ready_ = built->get_future().share();
+  boost::asio::post(pool_, [this, built, settings = std::move(settings), intrinsics = std::move(intrinsics),
+                            make_mesh = std::move(make_mesh), on_mesh_failure = std::move(on_mesh_failure)]() mutable {
     lower_worker_priority();
+    std::string stage = "the part could not be meshed: ";
     try {
-      surface_ = std::make_unique<Surface>(make_mesh(), frequencies_);
+      Mesh mesh = make_mesh();
+      stage = "the reconstruction could not be set up: ";
+      pipeline_ = std::make_unique<ReconstructionPipeline>(std::move(mesh), std::move(intrinsics), std::move(settings));
       built->set_value();
     } catch (const std::exception& e) {
-      const std::string reason = std::string("the part could not be meshed: ") + e.what();
+      const std::string reason = stage + e.what();
       logging::get("reconstruction")->error("{}; the fields are measured and kept, no model can be built", reason);
       built->set_exception(std::make_exception_ptr(std::runtime_error(reason)));
       if (on_mesh_failure) on_mesh_failure(reason);
@@ -70,9 +63,9 @@ ReconstructionPool::ReconstructionPool(const config::PlanConfig& plan, std::func
   });
 }
 
-ReconstructionPool::Surface& ReconstructionPool::surface() {
-  surface_ready_.get();
-  return *surface_;
+ReconstructionPipeline& ReconstructionPool::pipeline() {
+  pipeline_ready_.get();
+  return *pipeline_;
 }
 
 ReconstructionPool::~ReconstructionPool() { pool_.join(); }
@@ -95,120 +88,44 @@ void ReconstructionPool::add_field(const fs::path& field_dir) {
 }
 
 bool ReconstructionPool::idle() const {
-  if (surface_ready_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;  // still meshing
+  if (pipeline_ready_.wait_for(std::chrono::seconds(0)) != std::future_status::ready) return false;  // still meshing
   return pending_ == 0 && !building_;
 }
 
-// One field, read back from its folder: the pose the plan asks for (or the robot's,
-// saying why), pose.json, and the field's images on the part.
 void ReconstructionPool::reconstruct(const fs::path& dir) {
-  const auto start = std::chrono::steady_clock::now();
-  const auto log = logging::get("reconstruction");
-  FieldReconstruction r;
+  ReconstructionPipeline* part = nullptr;
   try {
-    const RobotPoseRecord robot = read_robot_pose(dir);
-    r.field_id = robot.field_id;
-    r.cam_from_part_robot = robot.cam_from_part;
-    std::vector<PnpCorrespondence> correspondences;
-    std::vector<Eigen::Vector3d> reference_points;
-    for (const SpotRecord& s : read_spots(dir)) {
-      reference_points.push_back(s.point_in_part);
-      ++r.spots_total;
-      if (!s.found) continue;
-      ++r.spots_found;
-      correspondences.push_back({s.index, s.point_in_part, s.pixel});
-    }
-    PoseSelection chosen = select_pose(plan_.pose_method, intrinsics_, r.cam_from_part_robot, correspondences, reference_points);
-    r.method = chosen.method;
-    r.cam_from_part = chosen.cam_from_part;
-    r.pnp = std::move(chosen.pnp);
-    r.robot_vs_pnp = chosen.robot_vs_pnp;
-    r.problem = std::move(chosen.problem);
-    // With the robot method no point is projected: the plan's points stand in.
-    if (reference_points.empty()) {
-      for (const auto& f : plan_.fields) {
-        if (f.id == r.field_id) reference_points = f.reference_points_in_part;
-      }
-    }
-    reference_points = evaluation_points(reference_points, surface().mesh, r.cam_from_part_robot);
-    if (const auto truth = read_truth(dir)) {
-      r.error_vs_truth = mapping_error(*truth, r.cam_from_part, reference_points);
-      r.robot_vs_truth = mapping_error(*truth, r.cam_from_part_robot, reference_points);
-    }
-    const ViewCamera camera{intrinsics_, r.cam_from_part};
-    // A resumed job leaves the fields it reconstructed before untouched: the same
-    // inputs give the same pose.
-    if (!pose_reconstructed(dir)) write_pose(dir, pose_document(r, camera));
-    texture(dir, camera, r);
-    log->info("field {}: {} pose{}, {} vertices textured", r.field_id, to_string(r.method),
-              r.pnp && r.pnp->ok ? fmt::format(" (PnP {:.2f} px, est. {:.2f} mm)", r.pnp->rms_px, r.pnp->est_error_mm) : "",
-              r.visible_vertices);
-    if (!r.problem.empty()) log->warn("field {}: {}", r.field_id, r.problem);
+    part = &pipeline();
   } catch (const std::exception& e) {
-    r.ok = false;
-    r.problem = e.what();
-    log->error("{}: not reconstructed: {}; its measured data stays in the folder", dir.string(), e.what());
-    if (r.field_id == 0) {
-      try {
-        r.field_id = std::stoi(dir.filename().string());
-      } catch (const std::exception&) {
-        r.field_id = -1;
-      }
-    }
+    // The mesh failed: on_mesh_failure has said so, and the field stays measured in its folder.
+    logging::get("reconstruction")->error("{}: not reconstructed: {}", dir.string(), e.what());
+    return;
   }
-  r.seconds = seconds_since(start);
-  const std::lock_guard lock(mutex_);
-  fields_[r.field_id] = std::move(r);
-  reconstructed_.store(fields_.size(), std::memory_order_relaxed);
-}
-
-json ReconstructionPool::pose_document(const FieldReconstruction& r, const ViewCamera& camera) {
-  json pose = pose_json(r.field_id, camera);
-  pose["method"] = std::string(to_string(r.method));
-  pose["cam_from_part_robot"] = matrix_json(r.cam_from_part_robot);
-  if (r.pnp && r.pnp->ok) {
-    pose["pnp"] = {{"cam_from_part", matrix_json(r.pnp->cam_from_part)}, {"solver", std::string(to_string(r.pnp->method))},
-                   {"rms_px", r.pnp->rms_px}, {"est_error_mm", r.pnp->est_error_mm}, {"outliers", r.pnp->outliers.size()}};
-  }
-  if (r.robot_vs_pnp) pose["robot_vs_pnp"] = to_json(*r.robot_vs_pnp);
-  if (!r.problem.empty()) pose["problem"] = r.problem;
-  return pose;
-}
-
-void ReconstructionPool::texture(const fs::path& dir, const ViewCamera& camera, FieldReconstruction& r) {
-  FieldData data = read_field(dir);
-  r.unmodulated_pixels = repair_unmodulated_pixels(data);
-  Surface& part = surface();
-  FieldProjector projector(part.mesh, part.index);
-  const auto visible = projector.visible_vertices(camera);
-  r.visible_vertices = visible.size();
-  // Stitched with each field's phase referred to its own sound area; the files keep the raw phase.
-  for (LayerImages& layer : data.layers) {
-    if (const auto offset = reference_phase(layer.phase, visible)) r.phase_offset_rad.emplace_back(layer.frequency_hz, *offset);
-  }
+  // The live page's copy of the model, taken under the pipeline's lock.
+  FieldData field;
   std::vector<std::vector<float>> phases;
   std::size_t fields_in = 0;
-  {
-    const std::lock_guard lock(mutex_);
-    part.model.add_field(data, visible);
-    if (preview_sink_) {
-      for (const TextureLayer& layer : part.model.layers()) phases.push_back(layer.phase);
-      fields_in = ++preview_fields_;
-    }
-  }
-  r.ok = true;
+  ReconstructionPipeline::Stitched copy;
   if (preview_sink_) {
-    try {
-      publish_preview(data, std::move(phases), fields_in);
-    } catch (const std::exception& e) {
-      // The live page misses one update; the field and the job's model are unaffected.
-      logging::get("reconstruction")->warn("field {}: no live preview: {}", data.field_id, e.what());
-    }
+    copy = [&](const TexturedModel& model, const FieldData& data) {
+      field = data;
+      for (const TextureLayer& layer : model.layers()) phases.push_back(layer.phase);
+      fields_in = ++preview_fields_;
+    };
+  }
+  const FieldReconstruction r = part->add_field(dir, copy);
+  reconstructed_.store(part->fields_reconstructed(), std::memory_order_relaxed);
+  if (!r.ok || !preview_sink_ || fields_in == 0) return;
+  try {
+    publish_preview(field, std::move(phases), fields_in);
+  } catch (const std::exception& e) {
+    // The live page misses one update; the field and the job's model are unaffected.
+    logging::get("reconstruction")->warn("field {}: no live preview: {}", field.field_id, e.what());
   }
 }
 
 void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std::vector<float>> phases, std::size_t fields_in) {
-  const Mesh& mesh = surface().mesh;
+  const Mesh& mesh = pipeline().mesh();
   auto preview = std::make_shared<ModelPreview>();
   preview->job = preview_job_;
   preview->vertices = mesh.vertices.size();
@@ -218,7 +135,7 @@ void ReconstructionPool::publish_preview(const FieldData& field, std::vector<std
     const ContrastColoring coloring = color_by_contrast(mesh, phases[l]);
     ModelPreview::Layer layer;
     layer.frequency_hz = frequencies_[l];
-    layer.depth_mm = thermal_diffusion_length_mm(plan_.diffusivity_mm2_s, frequencies_[l]);
+    layer.depth_mm = thermal_diffusion_length_mm(diffusivity_mm2_s_, frequencies_[l]);
     layer.range_deg = coloring.map.max;
     layer.rgb.reserve(coloring.colors.size() * 3);
     for (const Rgb& c : coloring.colors) layer.rgb.append(reinterpret_cast<const char*>(c.data()), 3);
@@ -266,48 +183,23 @@ void ReconstructionPool::finish(const fs::path& model_dir,
 }
 
 void ReconstructionPool::build(const fs::path& model_dir, const BuildDone& done) {
-  const auto start = std::chrono::steady_clock::now();
   ReconstructionSummary summary;
   std::optional<Fault> failure;
-  {
-    const std::lock_guard lock(mutex_);
+  try {
+    ReconstructionPipeline& part = pipeline();
+    summary = part.finish();
     try {
-      Surface& part = surface();
-      for (const auto& [id, f] : fields_) summary.fields.push_back(f);
-      part.model.finish();
-      summary.layers = build_tomography(part.mesh, part.model, plan_.diffusivity_mm2_s);
-      const auto areas = vertex_areas(part.mesh);
-      summary.defects = detect_defects(part.mesh, vertex_adjacency(part.mesh), areas, part.model, summary.layers, {},
-                                       &summary.layer_threshold_rad);
-      summary.coverage = part.model.coverage(areas);
-      if (!projectors_.empty()) {
-        const ReachModel reach(part.mesh);
-        for (const Defect& d : summary.defects) {
-          const FigureReach r = figure_reach(reach, projectors_, d.outline_in_part);
-          summary.outline_reach.push_back({r.site ? projectors_[*r.site].name : "", r.problem});
-        }
-      }
-      try {
-        const ModelFiles files = write_model(model_dir, part.mesh, part.model, summary.layers, plan_.overlays, summary.defects);
-        summary.files = files.layers;
-        summary.files.insert(summary.files.end(), files.overviews.begin(), files.overviews.end());
-        summary.legends = files.legends;
-        summary.files.push_back(files.vrml);
-        summary.files.push_back(files.glb);
-        summary.files.push_back(files.coverage);  // each file and its folder entry synced by write_atomically
-      } catch (const std::exception& e) {
-        failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("the model was not written: ") + e.what()};
-      }
+      part.write_model(model_dir, summary);
     } catch (const std::exception& e) {
-      failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the model could not be built: ") + e.what()};
+      failure = Fault{FaultSource::Storage, FaultStatus::DeviceFault, std::string("the model was not written: ") + e.what()};
     }
+  } catch (const std::exception& e) {
+    failure = Fault{FaultSource::Reconstruction, FaultStatus::DeviceFault, std::string("the model could not be built: ") + e.what()};
   }
-  // Outside the lock: `done` builds and writes the report.
   if (failure) {
     done(std::nullopt, failure);
     return;
   }
-  summary.finish_seconds = seconds_since(start);
   done(std::move(summary), std::nullopt);
 }
 

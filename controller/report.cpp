@@ -181,39 +181,24 @@ json field_json(const FieldReconstruction& f, const JournalFigures& journal, Fie
   return o;
 }
 
-// Each defect's depth in millimetres, inverted from its core contrast on every
-// layer through the layered 1D model with the lateral heat flow at its centre
-// (reconstruction/thermal.hpp invert_depth), its diameter fitted within its
-// outline's; a layer's noise sigma is a fifth of its detection threshold. A defect
-// narrower than the lateral model's domain keeps its estimate, marked not wide
-// enough.
-json depth_estimate_json(const config::PlanConfig& plan, const ReconstructionSummary& r, const Defect& d) {
-  std::vector<double> frequencies, sigmas;
-  for (std::size_t i = 0; i < r.layers.size(); ++i) {
-    frequencies.push_back(r.layers[i].frequency_hz);
-    sigmas.push_back((i < r.layer_threshold_rad.size() ? r.layer_threshold_rad[i] : DefectOptions{}.min_contrast_rad) / 5);
-  }
-  const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
-  if (lowest <= 0 || plan.diffusivity_mm2_s <= 0 || d.core_contrast_rad.size() != frequencies.size()) return nullptr;
-  const double thickness =
-      plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
-  const DepthEstimate e = invert_depth({thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s}, frequencies,
-                                       d.core_contrast_rad, sigmas, {d.outline_diameter_mm, plan.in_plane_anisotropy});
-  if (!e.valid) return nullptr;
+// A defect narrower than the lateral model's domain keeps its estimate, marked not
+// wide enough.
+json depth_estimate_json(const std::optional<DepthEstimate>& e, const Defect& d) {
+  if (!e) return nullptr;
   json contrasts = json::array();
   for (double c : d.core_contrast_rad) contrasts.push_back(std::isfinite(c) ? json(c) : json(nullptr));
-  return {{"depth_mm", e.depth_mm},
-          {"uncertainty_mm", e.uncertainty_mm},
-          {"kind", std::string(e.kind)},
-          {"diameter_mm", e.diameter_mm > 0 ? json(e.diameter_mm) : json(nullptr)},
-          {"frequencies_above_5_sigma", e.frequencies_above_5_sigma},
-          {"wide_enough", e.wide_enough},
-          {"constrained", e.constrained},
-          {"chi2", e.chi2},
+  return {{"depth_mm", e->depth_mm},
+          {"uncertainty_mm", e->uncertainty_mm},
+          {"kind", std::string(e->kind)},
+          {"diameter_mm", e->diameter_mm > 0 ? json(e->diameter_mm) : json(nullptr)},
+          {"frequencies_above_5_sigma", e->frequencies_above_5_sigma},
+          {"wide_enough", e->wide_enough},
+          {"constrained", e->constrained},
+          {"chi2", e->chi2},
           {"core_contrast_rad", std::move(contrasts)}};
 }
 
-json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r) {
+json defects_json(const ReconstructionSummary& r) {
   json defects = json::array();
   for (std::size_t i = 0; i < r.defects.size(); ++i) {
     const Defect& d = r.defects[i];
@@ -235,7 +220,7 @@ json defects_json(const config::PlanConfig& plan, const ReconstructionSummary& r
                        {"phase_contrast_rad", d.contrast_rad},
                        {"layers", d.layers},
                        {"fields", d.fields},
-                       {"depth_estimate", depth_estimate_json(plan, r, d)},
+                       {"depth_estimate", depth_estimate_json(i < r.depths.size() ? r.depths[i] : std::nullopt, d)},
                        {"outline_mm", outline},
                        {"outline_projector", drawn_by}});
   }
@@ -282,7 +267,7 @@ json build_report(const ReportInputs& in) {
   report["poses"] = {{"pnp_rms_px", summary_statistics(figures.pnp_rms)},
                      {"pnp_est_error_mm", summary_statistics(figures.est_error)},
                      {"robot_vs_pnp_mm", summary_statistics(figures.disagreement)}};
-  report["defects"] = defects_json(plan, r);
+  report["defects"] = defects_json(r);
   json layers = json::array();
   for (std::size_t i = 0; i < r.layers.size(); ++i) {
     json layer = {{"frequency_hz", r.layers[i].frequency_hz}, {"depth_mm", r.layers[i].depth_mm}};

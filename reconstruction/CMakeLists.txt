@@ -29,7 +29,8 @@ add_library(thermocell_reconstruction STATIC
   tiff_header.cpp
   plan_generator.cpp
   pose_selection.cpp
-  projector_reach.cpp)
+  projector_reach.cpp
+  pipeline/pipeline.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC thermocell_core Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PUBLIC nlohmann_json::nlohmann_json)

@@ -35,7 +35,7 @@ thermocell_test(reconstruction_tests
     unit/pnp_test.cpp unit/handeye_test.cpp unit/intrinsic_calibration_test.cpp
     unit/lockin_test.cpp unit/spots_test.cpp unit/mesh_test.cpp unit/texture_test.cpp unit/plan_generator_test.cpp
     unit/pose_selection_test.cpp unit/frame_files_test.cpp unit/overlay_test.cpp
-    unit/projector_reach_test.cpp
+    unit/projector_reach_test.cpp unit/pipeline_test.cpp
   LIBS thermocell_reconstruction)
 thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/key_table_test.cpp unit/clock_test.cpp unit/logging_test.cpp
@@ -110,8 +110,9 @@ thermocell_test(e2e_tests SERIAL TIMEOUT 300
   LIBS thermocell_sim Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS PkgConfig::MOSQUITTO)
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"
   THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>" THERMOCELL_CTL_BINARY="$<TARGET_FILE:thermocellctl>"
+  THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>"
   THERMOCELL_TEST_OUTPUT_DIR="${CMAKE_BINARY_DIR}/test-output")
-add_dependencies(e2e_tests thermocelld thermocell-sim thermocellctl)
+add_dependencies(e2e_tests thermocelld thermocell-sim thermocellctl thermocell-recon)
 add_subdirectory(fuzz)
 
 # STEP and IGES parts through OpenCASCADE; the tests write their CAD files with it.

@@ -2,7 +2,7 @@
 # drive the build.
 add_executable(thermocell-recon recon/thermocell_recon.cpp)
 thermocell_target_defaults(thermocell-recon)
-target_link_libraries(thermocell-recon PRIVATE thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(thermocell-recon PRIVATE thermocell_controller thermocell_config thermocell_reconstruction opencv_imgcodecs CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 add_executable(thermocell-calib recon/thermocell_calib.cpp)
 thermocell_target_defaults(thermocell-calib)

@@ -33,6 +33,7 @@
 
 #include "config/load.hpp"
 #include "reconstruction/camera.hpp"
+#include "reconstruction/mesh_io.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/chromium.hpp"
 #include "tests/support/eventually.hpp"
@@ -614,6 +615,53 @@ void check_report_document(const fs::path& job_dir, const json& report) {
   CHECK(pages == 2);
 }
 
+// The one pipeline (reconstruction/pipeline): the stored job re-processed offline
+// by thermocell-recon finds what the cell found, defect for defect, and its layers
+// hold the cell's values vertex for vertex.
+void check_reprocessed_job(const fs::path& job_dir, const json& report, const fs::path& out) {
+  const auto run = thermocell::test::run_command(std::string(THERMOCELL_RECON_BINARY) + " job '" + job_dir.string() + "' --out '" +
+                                                 out.string() + "'");
+  INFO(run.out);
+  REQUIRE(run.exit_code == 0);
+  const json offline = json::parse(std::ifstream(out / "report.json"));
+  const json& cell = report["defects"];
+  REQUIRE(offline["defects"].size() == cell.size());
+  for (std::size_t i = 0; i < cell.size(); ++i) {
+    INFO("defect " << i << ": cell " << cell[i].dump() << "\noffline " << offline["defects"][i].dump());
+    const json& a = cell[i];
+    const json& b = offline["defects"][i];
+    for (int k = 0; k < 3; ++k) CHECK(std::abs(a["centroid_mm"][k].get<double>() - b["centroid_mm"][k].get<double>()) <= 0.01);
+    CHECK(a["depth_class"] == b["depth_class"]);
+    REQUIRE(a["depth_estimate"].is_null() == b["depth_estimate"].is_null());
+    if (a["depth_estimate"].is_null()) continue;
+    CHECK(a["depth_estimate"]["kind"] == b["depth_estimate"]["kind"]);
+    CHECK(std::abs(a["depth_estimate"]["depth_mm"].get<double>() - b["depth_estimate"]["depth_mm"].get<double>()) <= 0.01);
+  }
+  std::size_t layers = 0;
+  for (const auto& entry : fs::directory_iterator(job_dir / "model")) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind("layers_", 0) != 0 || entry.path().extension() != ".ply") continue;
+    ++layers;
+    INFO(name);
+    const thermocell::LoadedMesh daemon_layer = thermocell::load_mesh(entry.path());
+    const thermocell::LoadedMesh offline_layer = thermocell::load_mesh(out / "model" / name);
+    REQUIRE(offline_layer.mesh.vertices.size() == daemon_layer.mesh.vertices.size());
+    for (const char* property : {"amplitude", "phase_rad", "phase_contrast_deg"}) {
+      INFO(property);
+      const std::vector<float>& a = daemon_layer.vertex_properties.at(property);
+      const std::vector<float>& b = offline_layer.vertex_properties.at(property);
+      REQUIRE(a.size() == b.size());
+      std::size_t differ = 0;
+      for (std::size_t v = 0; v < a.size(); ++v) {
+        const bool same = (std::isnan(a[v]) && std::isnan(b[v])) || std::abs(a[v] - b[v]) <= 1e-6f;
+        differ += same ? 0 : 1;
+      }
+      CHECK(differ == 0);
+    }
+  }
+  CHECK(layers == report["layers"].size());
+}
+
 TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
   thermocell::test::TempDir dir;
   thermocell::test::MqttBroker broker(kPlantBrokerPort);
@@ -637,6 +685,7 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   const std::string model((std::istreambuf_iterator<char>(glb)), std::istreambuf_iterator<char>());
   CHECK_THAT(model, Catch::Contains("\"overlay: welds\"") && Catch::Contains("\"stringer\""));
   check_report_document(job_dir, job["report"]);
+  check_reprocessed_job(job_dir, job["report"], dir.path() / "reprocessed");
   // The PLC sees the result, and has nothing to resume.
   CHECK(daemon.status()["defects"] == 2);
   const auto resume = plc("resume", 1);

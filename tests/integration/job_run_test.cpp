@@ -46,7 +46,7 @@ config::PlanConfig small_plate_plan() {
 // of one worker, its completions run by polling `io`: what the job's finish returned.
 drivers::Result<> finish_job(controller::Job& job, const config::PlanConfig& plan, const CameraIntrinsics& intrinsics,
                              const Clock& clock, boost::asio::io_context& io) {
-  controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
+  controller::ReconstructionPool pool(config::pipeline_settings(plan), [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
   controller::RecorderOptions options;
   options.intrinsics = intrinsics;
   options.reconstruction = &pool;
@@ -172,7 +172,7 @@ TEST_CASE("Job run: the live page's model grows with each field, and the job's e
   std::mutex mutex;
   std::vector<std::shared_ptr<const controller::ModelPreview>> previews;
   {
-    controller::ReconstructionPool pool(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 2);
+    controller::ReconstructionPool pool(config::pipeline_settings(plan), [&] { return config::build_part_mesh(plan.part); }, intrinsics, 2);
     pool.set_preview_sink(t.job.id(), [&](std::shared_ptr<const controller::ModelPreview> p) {
       const std::lock_guard lock(mutex);
       previews.push_back(std::move(p));
@@ -278,7 +278,7 @@ TEST_CASE("Job run: a recorder given up while its model builds is not reached by
   boost::asio::io_context io;  // run only after the recorder is gone
   for (const bool kept : {false, true}) {
     INFO((kept ? "recorder kept" : "recorder given up"));
-    auto pool = std::make_unique<controller::ReconstructionPool>(plan, [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
+    auto pool = std::make_unique<controller::ReconstructionPool>(config::pipeline_settings(plan), [&] { return config::build_part_mesh(plan.part); }, intrinsics, 1);
     auto job = std::make_unique<controller::Job>(
         store.create(test::source_dir() / "config/plans/demo.yaml", plan.name, {1}, clock.now(), kept ? 1797163201 : 1797163200));
     const fs::path job_dir = job->dir();
@@ -310,7 +310,7 @@ TEST_CASE("Job run: a part that cannot be meshed is reported by the pool, and no
   const std::thread::id caller = std::this_thread::get_id();
   std::promise<std::pair<std::string, std::thread::id>> reported;
   controller::ReconstructionPool pool(
-      plan, []() -> Mesh { throw std::runtime_error("part.stl: triangle 7 of 12 truncated"); },
+      config::pipeline_settings(plan), []() -> Mesh { throw std::runtime_error("part.stl: triangle 7 of 12 truncated"); },
       test::plate_scene().camera.true_intrinsics, 2,
       [&](const std::string& reason) { reported.set_value({reason, std::this_thread::get_id()}); });
   auto report = reported.get_future();
@@ -321,7 +321,7 @@ TEST_CASE("Job run: a part that cannot be meshed is reported by the pool, and no
 
   test::TempDir dir;
   std::promise<std::string> built;
-  pool.finish(dir.path() / "model", [&](std::optional<controller::ReconstructionSummary> summary, std::optional<Fault> error) {
+  pool.finish(dir.path() / "model", [&](std::optional<ReconstructionSummary> summary, std::optional<Fault> error) {
     built.set_value(summary ? std::string("built") : error ? error->to_string() : std::string("no summary, no fault"));
   });
   auto outcome = built.get_future();

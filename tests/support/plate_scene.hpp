@@ -52,6 +52,8 @@ inline config::PlanConfig plate_plan(const std::vector<Eigen::Vector3d>& centres
                                      const config::LockInStep& step, int first_id = 1, int frames_per_point = 1) {
   config::PlanConfig plan;
   plan.name = "plate";
+  plan.material = "CFRP";
+  plan.diffusivity_mm2_s = 0.4;  // required, as a plan file requires it
   plan.pose_method = config::PoseMethod::Pnp;
   plan.excitation = {40, 50};
   plan.lockin = {step};

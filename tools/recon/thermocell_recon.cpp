@@ -5,17 +5,26 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <chrono>
 #include <fstream>
 #include <iostream>
 #include <set>
 
+#include "core/durable_file.hpp"
 #include "core/error.hpp"
 #include "config/load.hpp"
+#include "config/part_mesh.hpp"
+#include "config/reach_check.hpp"
+#include "config/web.hpp"
+#include "controller/job_store.hpp"
+#include "controller/report.hpp"
+#include "controller/report_html.hpp"
 #include "reconstruction/frames.hpp"
 #include "reconstruction/field_io.hpp"
 #include "reconstruction/lockin.hpp"
 #include "reconstruction/mesh_io.hpp"
 #include "reconstruction/model_export.hpp"
+#include "reconstruction/pipeline/pipeline.hpp"
 #include "reconstruction/pnp.hpp"
 #include "reconstruction/record.hpp"
 #include "reconstruction/spots.hpp"
@@ -275,6 +284,18 @@ int spot_command(const std::string& frame_file, const std::string& background_fi
   return 0;
 }
 
+json defect_json(const thermocell::Defect& d) {
+  return {{"id", d.id},
+          {"centroid_mm", {d.centroid_in_part.x(), d.centroid_in_part.y(), d.centroid_in_part.z()}},
+          {"area_mm2", d.area_mm2},
+          {"equivalent_diameter_mm", d.equivalent_diameter_mm},
+          {"depth_mm", d.depth_mm},
+          {"contrast_rad", d.contrast_rad},
+          {"fields", d.fields}};
+}
+
+// Stored fields with their poses as pose.json holds them (no spots, no plan): the
+// one pipeline with the robot method, which keeps each field's stored pose.
 int texture_command(const std::string& mesh_file, const std::string& fields_dir, const std::string& out_dir,
                     double diffusivity, const std::string& policy_name) {
   thermocell::LoadedMesh loaded;
@@ -287,63 +308,122 @@ int texture_command(const std::string& mesh_file, const std::string& fields_dir,
     std::cerr << "thermocell-recon texture: " << e.what() << "\n";
     return kBadInput;
   }
-  // As the daemon's reconstruction does: stuck and dead pixels replaced before texturing.
-  for (thermocell::FieldData& field : fields) thermocell::repair_unmodulated_pixels(field);
-  const thermocell::Mesh& mesh = loaded.mesh;
-  const thermocell::StitchPolicy policy = policy_name == "first_wins" ? thermocell::StitchPolicy::FirstWins
-                                          : policy_name == "feathered" ? thermocell::StitchPolicy::Feathered
-                                                                       : thermocell::StitchPolicy::BestView;
-  std::vector<double> frequencies;
+  thermocell::PipelineSettings settings;
+  settings.pose_method = thermocell::PoseMethod::Robot;
+  settings.stitch = policy_name == "first_wins"  ? thermocell::StitchPolicy::FirstWins
+                    : policy_name == "feathered" ? thermocell::StitchPolicy::Feathered
+                                                 : thermocell::StitchPolicy::BestView;
+  settings.laminate.diffusivity_mm2_s = diffusivity;
   for (const auto& field : fields) {
     for (const auto& layer : field.layers) {
-      if (std::find(frequencies.begin(), frequencies.end(), layer.frequency_hz) == frequencies.end()) {
-        frequencies.push_back(layer.frequency_hz);
+      if (std::find(settings.frequencies_hz.begin(), settings.frequencies_hz.end(), layer.frequency_hz) == settings.frequencies_hz.end()) {
+        settings.frequencies_hz.push_back(layer.frequency_hz);
       }
     }
   }
-  const thermocell::MeshIndex index(mesh);
-  thermocell::FieldProjector projector(mesh, index);
-  thermocell::TexturedModel model(mesh, frequencies, policy);
+  thermocell::ReconstructionPipeline pipeline(std::move(loaded.mesh), fields.front().camera.intrinsics, settings);
   json summary;
-  for (const auto& field : fields) {
-    const auto visible = projector.visible_vertices(field.camera);
-    model.add_field(field, visible);
-    summary["fields"].push_back({{"field_id", field.field_id}, {"visible_vertices", visible.size()}});
+  for (auto& field : fields) {
+    thermocell::FieldInput input;
+    input.robot.field_id = field.field_id;
+    input.robot.cam_from_part = field.camera.cam_from_part;
+    input.images = std::move(field);
+    const thermocell::FieldReconstruction r = pipeline.add_field(std::move(input));
+    summary["fields"].push_back({{"field_id", r.field_id}, {"visible_vertices", r.visible_vertices}});
   }
-  model.finish();
-  const auto layers = thermocell::build_tomography(mesh, model, diffusivity);
-  const auto areas = thermocell::vertex_areas(mesh);
-  const auto defects = thermocell::detect_defects(mesh, thermocell::vertex_adjacency(mesh), areas, model, layers, {});
-  const auto files = thermocell::write_model(out_dir, mesh, model, layers);
-  const thermocell::Coverage coverage = model.coverage(areas);
-  summary["policy"] = std::string(thermocell::to_string(policy));
+  thermocell::ReconstructionSummary result = pipeline.finish();
+  try {
+    pipeline.write_model(out_dir, result);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon texture: " << e.what() << "\n";
+    return kBadInput;
+  }
+  const thermocell::Coverage& coverage = result.coverage;
+  summary["policy"] = std::string(thermocell::to_string(settings.stitch));
   summary["coverage"] = {{"vertices", coverage.vertices}, {"unseen_vertices", coverage.unseen_vertices},
                          {"area_mm2", coverage.area_mm2}, {"unseen_area_mm2", coverage.unseen_area_mm2},
                          {"seen_fraction", coverage.seen_fraction()}};
-  for (const auto& layer : layers) summary["layers"].push_back({{"frequency_hz", layer.frequency_hz}, {"depth_mm", layer.depth_mm}});
+  for (const auto& layer : result.layers) summary["layers"].push_back({{"frequency_hz", layer.frequency_hz}, {"depth_mm", layer.depth_mm}});
   summary["defects"] = json::array();
-  for (const auto& d : defects) {
-    summary["defects"].push_back({{"id", d.id},
-                                  {"centroid_mm", {d.centroid_in_part.x(), d.centroid_in_part.y(), d.centroid_in_part.z()}},
-                                  {"area_mm2", d.area_mm2},
-                                  {"equivalent_diameter_mm", d.equivalent_diameter_mm},
-                                  {"depth_mm", d.depth_mm},
-                                  {"contrast_rad", d.contrast_rad},
-                                  {"fields", d.fields}});
-  }
-  for (const auto& f : files.layers) summary["files"].push_back(f.string());
-  summary["files"].push_back(files.vrml.string());
-  summary["files"].push_back(files.glb.string());
-  summary["files"].push_back(files.coverage.string());
+  for (const auto& d : result.defects) summary["defects"].push_back(defect_json(d));
+  for (const auto& f : result.files) summary["files"].push_back(f.string());
   std::ofstream(std::filesystem::path(out_dir) / "model.json") << summary.dump(2) << "\n";
   std::cout << summary.dump(2) << "\n";
+  return 0;
+}
+
+// A stored job re-processed as the cell processed it: its plan as run (plan.yaml),
+// its journaled fields, the cell's camera as each field's pose.json names it; the
+// device statistics the daemon's report.json recorded are carried over, since they
+// are the measurement's and not the reconstruction's.
+int job_command(const std::filesystem::path& job_dir, const std::filesystem::path& out_dir, const std::string& cell_file,
+                const std::string& scene_file) {
+  namespace fs = std::filesystem;
+  namespace controller = thermocell::controller;
+  std::optional<thermocell::ReconstructionPipeline> pipeline;
+  std::optional<controller::Job> job;
+  thermocell::config::PlanConfig plan;
+  std::optional<thermocell::config::SceneConfig> scene;
+  controller::ReportInputs inputs;
+  std::set<int> fields;
+  try {
+    if (!fs::exists(job_dir / "journal.jsonl")) throw InputError(job_dir.string() + ": not a job folder (no journal.jsonl)");
+    job.emplace(job_dir, job_dir.filename().string(), true);
+    fields = job->completed_fields();
+    if (fields.empty()) {
+      std::cerr << "thermocell-recon job: " << job_dir.string() << ": no field is journaled complete\n";
+      return kNoResult;
+    }
+    const fs::path source = job->plan_source();
+    plan = thermocell::config::load_plan(job_dir / "plan.yaml", source.empty() ? fs::path() : source.parent_path());
+    std::vector<thermocell::ProjectorSite> projectors;
+    if (!cell_file.empty()) projectors = thermocell::config::projector_sites(thermocell::config::load_cell_projectors(cell_file));
+    if (!scene_file.empty()) scene = thermocell::config::load_scene(scene_file);
+    const fs::path first = job_dir / "fields" / std::to_string(*fields.begin());
+    pipeline.emplace(thermocell::config::build_part_mesh(plan.part), thermocell::read_field(first).camera.intrinsics,
+                     thermocell::config::pipeline_settings(plan, std::move(projectors)));
+    const fs::path daemon_report = job_dir / "report.json";
+    if (fs::exists(daemon_report)) {
+      std::ifstream in(daemon_report);
+      const json recorded = json::parse(in, nullptr, false);
+      if (recorded.is_object() && recorded.contains("devices")) inputs.devices = recorded["devices"];
+      if (recorded.is_object() && recorded.contains("setup")) inputs.setup = recorded["setup"];
+    }
+    fs::create_directories(out_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon job: " << e.what() << "\n";
+    return kBadInput;
+  }
+  const auto started = std::chrono::steady_clock::now();
+  for (const int id : fields) pipeline->add_field(job_dir / "fields" / std::to_string(id));
+  thermocell::ReconstructionSummary summary;
+  json report;
+  try {
+    summary = pipeline->finish();
+    pipeline->write_model(out_dir / "model", summary);
+    inputs.plan = &plan;
+    inputs.reconstruction = &summary;
+    inputs.journal = job->records();
+    inputs.truth = scene ? &*scene : nullptr;
+    inputs.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    report = controller::build_report(inputs);
+    thermocell::write_atomically(out_dir / "report.json", report.dump(2) + "\n");
+    controller::write_report_html(report, out_dir, thermocell::config::WebConfig{}.three_js);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-recon job: " << e.what() << "\n";
+    return kNoResult;
+  }
+  std::cout << json{{"job", job->id()}, {"fields", summary.fields.size()}, {"defects", report["defects"].size()},
+                    {"report", (out_dir / "report.json").string()}}
+                   .dump()
+            << "\n";
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"thermocell-recon: camera pose, lock-in and texturing from saved field data"};
+  CLI::App app{"thermocell-recon: camera pose, lock-in, texturing and whole jobs from saved field data"};
   app.require_subcommand(1);
 
   CLI::App* pose = app.add_subcommand("pose", "camera pose from 2D-3D correspondences (PnP)");
@@ -398,6 +478,13 @@ int main(int argc, char** argv) {
   texture->add_option("--policy", policy, "stitching: best_view, first_wins, feathered")
       ->check(CLI::IsMember({"best_view", "first_wins", "feathered"}));
 
+  CLI::App* job = app.add_subcommand("job", "re-process a stored job as the cell did: report.json, report.html and the model files");
+  std::string job_dir, job_out, job_cell, job_scene;
+  job->add_option("JOB_DIR", job_dir, "the job's folder (journal.jsonl, plan.yaml, fields/)")->required();
+  job->add_option("--out", job_out, "folder for report.json, report.html and model/")->required();
+  job->add_option("--cell", job_cell, "the cell file: its projectors say which draws each defect's outline");
+  job->add_option("--scene", job_scene, "dry runs: the simulated scene, to grade the report against");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -405,6 +492,7 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : kBadInput;
   }
   if (pose->parsed()) return pose_command(intrinsics, correspondences, method, refine || method == "auto", keep_outliers, sigma_px);
+  if (job->parsed()) return job_command(job_dir, job_out, job_cell, job_scene);
   if (texture->parsed()) return texture_command(mesh_file, fields_dir, model_dir, diffusivity, policy);
   if (spot->parsed()) return spot_command(frame_file, background_file, predict, spot_radius, expected_file, spot_options);
   if (lockin->parsed()) return lockin_command(record, frequency_hz, phase_ref_s, transient_periods, periods, out_dir);

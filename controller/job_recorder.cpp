@@ -46,8 +46,8 @@ std::optional<Fault> free_space_problem(const std::filesystem::path& dir, double
                            free_gb, dir.string(), min_free_gb)};
 }
 
-void StoreRecorder::event(const std::string& name, const std::string& detail) {
-  job_.record(name, clock_.now(), {{"detail", detail}});
+void StoreRecorder::event(const sequencer::JobEvent& event) {
+  job_.record(to_string(event.kind), clock_.now(), event_record(event));
 }
 
 namespace {

@@ -57,7 +57,7 @@ class StoreRecorder final : public sequencer::JobRecorder {
   StoreRecorder(Job& job, const Clock& clock, CameraIntrinsics intrinsics);
 
   std::set<int> completed_fields() override { return job_.completed_fields(); }
-  void event(const std::string& name, const std::string& detail) override;
+  void event(const sequencer::JobEvent& event) override;
   // The field's files are written and synced on the recorder's storage thread when
   // it has a loop (options.io), the journal record and `done` follow on the loop.
   void persist(const sequencer::FieldResult& field, drivers::Completion<> done) override;

@@ -165,6 +165,26 @@ std::string Job::last_event() const {
   return journal_.records().empty() ? "" : journal_.records().back().value("event", "");
 }
 
+json fault_json(const Fault& fault) {
+  return {{"source", std::string(to_string(fault.source))}, {"status", std::string(to_string(fault.status))}, {"detail", fault.detail}};
+}
+
+std::optional<Fault> fault_from_json(const json& value) {
+  if (!value.is_object()) return std::nullopt;
+  const auto source = fault_source_from_string(value.value("source", ""));
+  const auto status = fault_status_from_string(value.value("status", ""));
+  if (!source || !status) return std::nullopt;
+  return Fault{*source, *status, value.value("detail", "")};
+}
+
+json event_record(const sequencer::JobEvent& event) {
+  json record = json::object();
+  if (event.field) record["field"] = *event.field;
+  if (event.fault) record["fault"] = fault_json(*event.fault);
+  record["detail"] = event.detail;
+  return record;
+}
+
 // ---- store ----
 
 JobStore::JobStore(fs::path root) : root_(std::move(root)) { fs::create_directories(root_); }

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <optional>
 #include <filesystem>
 #include <set>
 #include <string>
@@ -11,6 +12,8 @@
 
 #include "core/clock.hpp"
 #include "core/durable_file.hpp"
+#include "core/fault.hpp"
+#include "sequencer/job_event.hpp"
 
 // Job storage as ARCHITECTURE.md "Job directory" lays it out:
 //   jobs/<job-id>/plan.yaml       the plan as run (copied)
@@ -53,6 +56,15 @@ class Journal {
   std::vector<nlohmann::json> records_;
   bool dropped_torn_line_ = false;
 };
+
+// A fault in a journal record: {"source": "camera", "status": "measurement void",
+// "detail": ...}, the names core/fault.hpp gives; back, nothing when the record's
+// fault is missing or not of that form.
+nlohmann::json fault_json(const Fault& fault);
+std::optional<Fault> fault_from_json(const nlohmann::json& value);
+// A journal record of a sequencer event: {"event": kind, "field": id, "fault":
+// fault_json, "detail": ...}, the field and the fault only where the event has them.
+nlohmann::json event_record(const sequencer::JobEvent& event);
 
 // One inspection job's folder and journal.
 class Job {

@@ -6,7 +6,9 @@
 #include <map>
 #include <numbers>
 
+#include "controller/job_store.hpp"
 #include "reconstruction/field_io.hpp"
+#include "sequencer/job_event.hpp"
 #include "reconstruction/figure_summary.hpp"
 #include "reconstruction/thermal.hpp"
 #include "sim/truth/grader.hpp"
@@ -90,34 +92,43 @@ struct JournalFigures {
 };
 
 JournalFigures read_journal(const std::vector<json>& journal) {
+  using sequencer::JobEventKind;
   JournalFigures j;
   int measuring = 0;  // the field started and not yet complete or void
   for (const json& record : journal) {
     const std::string event = record.value("event", "");
-    const std::string detail = record.value("detail", "");
     const double t = record.value("t", 0.0);
-    if (event == "started" || event == "resumed") j.first = std::isnan(j.first) ? t : j.first;
-    if (event == "order") j.order = detail;
-    if (event == "field_started") {
-      measuring = std::stoi(detail.empty() ? "0" : detail);
-      j.fields[measuring].started = t;
-    }
-    if (event == "field_void" && measuring != 0) {
-      // "ID: why"
-      const auto colon = detail.find(": ");
-      j.remeasured.push_back({{"field", measuring}, {"reason", colon == std::string::npos ? detail : detail.substr(colon + 2)}});
-      measuring = 0;
-    }
-    if ((event == "aborting" || event == "storage") && measuring != 0) {
-      j.remeasured.push_back({{"field", measuring}, {"reason", "the job stopped during it: " + detail}});
-      measuring = 0;
-    }
+    const int field = record.contains("field") && record["field"].is_number_integer() ? record["field"].get<int>() : 0;
+    const std::optional<Fault> fault = record.contains("fault") ? fault_from_json(record["fault"]) : std::nullopt;
+    const std::string why = fault ? fault->to_string() : record.value("detail", "");
     if (event == "field_complete") {
-      const int id = record.value("field", 0);
-      j.fields[id].complete = t;
-      j.fields[id].summary = record;
+      j.fields[field].complete = t;
+      j.fields[field].summary = record;
       j.last = t;
       measuring = 0;
+      continue;
+    }
+    const auto kind = sequencer::job_event_kind_from_string(event);
+    if (!kind) continue;
+    switch (*kind) {
+      case JobEventKind::Started:
+      case JobEventKind::Resumed: j.first = std::isnan(j.first) ? t : j.first; break;
+      case JobEventKind::Order: j.order = record.value("detail", ""); break;
+      case JobEventKind::FieldStarted:
+        measuring = field;
+        j.fields[measuring].started = t;
+        break;
+      case JobEventKind::FieldVoid:
+        if (measuring != 0) j.remeasured.push_back({{"field", measuring}, {"reason", why}});
+        measuring = 0;
+        break;
+      case JobEventKind::Aborting:
+      case JobEventKind::Storage:
+        if (measuring != 0) j.remeasured.push_back({{"field", measuring}, {"reason", "the job stopped during it: " + why}});
+        measuring = 0;
+        break;
+      case JobEventKind::Aborted:
+      case JobEventKind::Complete: break;
     }
   }
   return j;

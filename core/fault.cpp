@@ -1,5 +1,7 @@
 #include "core/fault.hpp"
 
+#include "core/enum_names.hpp"
+
 namespace thermocell {
 
 std::string_view to_string(FaultSource source) {
@@ -32,6 +34,14 @@ std::string_view to_string(FaultStatus status) {
     case FaultStatus::MeasurementVoid: return "measurement void";
   }
   return "unknown";
+}
+
+std::optional<FaultSource> fault_source_from_string(std::string_view name) {
+  return enum_from_string(name, FaultSource::Operator);
+}
+
+std::optional<FaultStatus> fault_status_from_string(std::string_view name) {
+  return enum_from_string(name, FaultStatus::MeasurementVoid);
 }
 
 std::string Fault::to_string() const {

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -42,6 +43,10 @@ enum class FaultStatus {
   MeasurementVoid,
 };
 std::string_view to_string(FaultStatus status);
+// The names to_string gives, back to the enums (the journal's fault records); nothing
+// for a name that is none of them.
+std::optional<FaultSource> fault_source_from_string(std::string_view name);
+std::optional<FaultStatus> fault_status_from_string(std::string_view name);
 
 struct Fault {
   FaultSource source = FaultSource::Sequencer;

@@ -448,7 +448,10 @@ void FieldRunner::conclude_lockin(LockInResult result, drivers::Completion<drive
   outcome.result = std::move(result);
   outcome.standstill = devices_.robot.standstill_report();
   if (!outcome.standstill.still) {
-    done(Fault{FaultSource::Robot, FaultStatus::DeviceFault,
+    // The robot answers and stands where it was sent: the measurement, not the
+    // device, failed (core/fault.hpp MeasurementVoid). The sequencer measures the
+    // field again, and aborts when it keeps creeping.
+    done(Fault{FaultSource::Robot, FaultStatus::MeasurementVoid,
                fmt::format("the robot moved during the lock-in run ({:.3f} mm): the field is void",
                            outcome.standstill.max_translation_mm)});
     return;

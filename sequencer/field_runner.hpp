@@ -18,6 +18,7 @@
 
 #include "config/plan.hpp"
 #include "core/asio_clock.hpp"
+#include "sequencer/job_event.hpp"
 #include "drivers/camera.hpp"
 #include "drivers/lamps.hpp"
 #include "drivers/projector.hpp"
@@ -109,7 +110,7 @@ class JobRecorder {
   virtual ~JobRecorder() = default;
   // Fields the job's journal already holds as complete (resume).
   virtual std::set<int> completed_fields() = 0;
-  virtual void event(const std::string& name, const std::string& detail) = 0;
+  virtual void event(const JobEvent& event) = 0;
   // Writes the field's results; the field counts as done once `done` is called with success.
   virtual void persist(const FieldResult& field, drivers::Completion<> done) = 0;
   // After the last field: model and report.

@@ -96,12 +96,12 @@ std::string hint(PackMlState s, PackMlCommand c) {
 }  // namespace
 
 Transition PackMlMachine::go(PackMlState to, std::string reason) {
-  Transition t{true, state_, to, std::move(reason)};
+  Transition t{true, state_, to, std::move(reason), std::nullopt};
   state_ = to;
   return t;
 }
 
-Transition PackMlMachine::refuse(std::string reason) const { return {false, state_, state_, std::move(reason)}; }
+Transition PackMlMachine::refuse(std::string reason) const { return {false, state_, state_, std::move(reason), std::nullopt}; }
 
 Transition PackMlMachine::command(PackMlCommand c) {
   if (const auto to = next_state(state_, c)) return go(*to, "");
@@ -113,9 +113,12 @@ Transition PackMlMachine::state_complete() {
   return refuse(std::string(to_string(state_)) + " is not an acting state; it ends only by a command");
 }
 
-Transition PackMlMachine::fault(const std::string& reason) {
-  if (state_ == S::Aborting || state_ == S::Aborted) return refuse("already " + std::string(to_string(state_)) + ": " + reason);
-  return go(S::Aborting, reason);
+Transition PackMlMachine::fault(const Fault& fault) {
+  Transition t = state_ == S::Aborting || state_ == S::Aborted
+                     ? refuse("already " + std::string(to_string(state_)) + ": " + fault.to_string())
+                     : go(S::Aborting, fault.to_string());
+  t.fault = fault;
+  return t;
 }
 
 }  // namespace thermocell::sequencer

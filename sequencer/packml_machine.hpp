@@ -3,6 +3,7 @@
 #include <optional>
 #include <string>
 
+#include "core/fault.hpp"
 #include "protocols/packml.hpp"
 
 // The top level of thermocell's state machine: PackML (ISA-TR88.00.02) without
@@ -22,7 +23,8 @@ struct Transition {
   bool accepted = false;
   PackMlState from = PackMlState::Undefined;
   PackMlState to = PackMlState::Undefined;  // == from when refused
-  std::string reason;                       // why refused, or the fault that aborted
+  std::string reason;                       // why refused, or the fault that aborted, for people
+  std::optional<Fault> fault;               // the fault that aborted, or would have
 };
 
 // Acting states end by their own work (SC); waiting states only by a command.
@@ -42,7 +44,7 @@ class PackMlMachine {
   Transition state_complete();
   // A device or deadline fault: Aborting from any state but Aborting and Aborted
   // (there it is recorded, the abort already runs).
-  Transition fault(const std::string& reason);
+  Transition fault(const Fault& fault);
 
  private:
   Transition go(PackMlState to, std::string reason);

@@ -43,16 +43,16 @@ SequencerStatus Sequencer::status() const {
 Transition Sequencer::select(const config::PlanConfig& plan, JobRecorder& recorder) {
   const S s = machine_.state();
   if (s != S::Idle && s != S::Stopped && s != S::Complete && s != S::Aborted) {
-    return {false, s, s, "a plan is selected only before Start (state " + std::string(to_string(s)) + ")"};
+    return {false, s, s, "a plan is selected only before Start (state " + std::string(to_string(s)) + ")", std::nullopt};
   }
   plan_ = plan;
   recorder_ = &recorder;
-  return {true, s, s, ""};
+  return {true, s, s, "", std::nullopt};
 }
 
 Transition Sequencer::command(PackMlCommand command) {
   if (command == PackMlCommand::Start && !plan_) {
-    return {false, machine_.state(), machine_.state(), "Start refused: no plan selected"};
+    return {false, machine_.state(), machine_.state(), "Start refused: no plan selected", std::nullopt};
   }
   if (command == PackMlCommand::Abort) stop_ = Fault{FaultSource::Operator, FaultStatus::Cancelled, "aborted by command"};
   const Transition t = machine_.command(command);
@@ -77,7 +77,7 @@ void Sequencer::complete_state() {
 }
 
 void Sequencer::fault(const Fault& e) {
-  const Transition t = machine_.fault(e.to_string());
+  const Transition t = machine_.fault(e);
   if (!t.accepted) {
     logging::get("sequencer")->warn("while {}: {}", to_string(machine_.state()), e.to_string());
     return;
@@ -141,17 +141,18 @@ void Sequencer::start_job() {
   next_ = 0;
   fields_done_ = plan_->fields.size() - fields_left_.size();
   voided_.clear();
-  journal(done.empty() ? "started" : "resumed", std::to_string(fields_left_.size()) + " fields to measure");
+  journal({done.empty() ? JobEventKind::Started : JobEventKind::Resumed, {}, {}, std::to_string(fields_left_.size()) + " fields to measure"});
   std::string order;
   for (const int id : fields_left_) order += (order.empty() ? "" : " ") + std::to_string(id);
-  journal("order", std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
-                                std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)");
+  journal({JobEventKind::Order, {}, {},
+           std::string(to_string(plan_->field_order)) + ": " + order + " (travel " +
+               std::to_string(static_cast<int>(travel_mm(*plan_, fields_left_))) + " mm)"});
   complete_state();
 }
 
 void Sequencer::stop_safely() {
   const std::uint64_t epoch = epoch_;
-  make_all_safe([this, epoch](const std::string&) {
+  make_all_safe([this, epoch](const std::vector<Fault>&) {
     if (epoch == epoch_) complete_state();
   });
 }
@@ -161,13 +162,18 @@ void Sequencer::abort_safely() {
   if (!stop_) stop_ = Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"};
   runner_.abort(*stop_);
   make_all_safe(
-      [this, epoch](const std::string& problems) {
+      [this, epoch](const std::vector<Fault>& problems) {
         if (epoch != epoch_) return;
-        if (!problems.empty()) stop_->detail += "; while making safe: " + problems;
-        journal("aborted", stop_->to_string());
+        for (std::size_t i = 0; i < problems.size(); ++i) {
+          stop_->detail += (i == 0 ? "; while making safe: " : "; ") + problems[i].to_string();
+        }
+        journal({JobEventKind::Aborted, {}, stop_, stop_->to_string()});
         complete_state();
       },
-      [this] { journal("aborting", stop_->to_string()); });
+      [this] {
+        journal({JobEventKind::Aborting, field_running_ ? std::optional<int>(current_field_) : std::nullopt, stop_,
+                 stop_->to_string()});
+      });
 }
 
 void Sequencer::complete_job() {
@@ -189,7 +195,7 @@ void Sequencer::complete_job() {
       fault(r.error());
       return;
     }
-    journal("complete", std::to_string(fields_done_) + " fields");
+    journal({JobEventKind::Complete, {}, {}, std::to_string(fields_done_) + " fields"});
     complete_state();
   });
 }
@@ -203,7 +209,7 @@ void Sequencer::run_next_field() {
     // Nothing is measured that could not be stored: the job holds until space is back.
     logging::get("sequencer")->error("{}; holding before the next field", problem->to_string());
     stop_ = problem;
-    journal("storage", problem->to_string());
+    journal({JobEventKind::Storage, {}, problem, problem->to_string()});
     const Transition t = machine_.command(PackMlCommand::Hold);
     if (t.accepted) enter(t);
     return;
@@ -215,7 +221,7 @@ void Sequencer::run_next_field() {
   }
   field_running_ = true;
   current_field_ = id;
-  journal("field_started", std::to_string(id));
+  journal({JobEventKind::FieldStarted, id, {}, "field " + std::to_string(id)});
   if (listener_) listener_(status());
   runner_.run(*plan_, *field, *recorder_, [this, id](Result<FieldResult> r) {
     field_running_ = false;
@@ -224,7 +230,7 @@ void Sequencer::run_next_field() {
           ++voided_[id] <= kVoidedFieldRetries) {
         logging::get("sequencer")->warn("field {}: {}; measuring it again ({} of {})", id, r.error().to_string(), voided_[id],
                                         kVoidedFieldRetries);
-        journal("field_void", std::to_string(id) + ": " + r.error().to_string());
+        journal({JobEventKind::FieldVoid, id, r.error(), r.error().to_string()});
         run_next_field();
         return;
       }
@@ -248,32 +254,34 @@ void Sequencer::field_finished() {
   }
 }
 
-void Sequencer::make_all_safe(std::function<void(std::string)> done, std::function<void()> commanded) {
+void Sequencer::make_all_safe(std::function<void(std::vector<Fault>)> done, std::function<void()> commanded) {
   // Every device at once, each with its own deadline, lamps first: a device that
   // does not answer never delays another's safe state. Once all have answered, the
   // lamps' read-back must show them off.
   struct Round {
-    std::string problems;
+    std::vector<Fault> problems;
     std::size_t pending = 0;
-    std::function<void(std::string)> done;
+    std::function<void(std::vector<Fault>)> done;
   };
   auto round = std::make_shared<Round>();
   round->done = std::move(done);
   const std::vector<drivers::Device*> list = devices();
   round->pending = list.size() + 1;  // and one until every device has been commanded
-  const auto note = [round](const std::string& problem) {
-    round->problems += (round->problems.empty() ? "" : "; ") + problem;
-  };
+  const auto note = [round](Fault problem) { round->problems.push_back(std::move(problem)); };
   const auto answered = [this, round, note] {
     if (--round->pending > 0) return;
     devices_.lamps.off(safe_soon(), [round, note](Result<drivers::LampReadback> r) {
-      if (!r.ok()) note("lamps not confirmed off: " + r.error().to_string());
+      if (!r.ok()) {
+        Fault off = r.error();
+        off.detail = "not confirmed off: " + off.detail;
+        note(std::move(off));
+      }
       std::exchange(round->done, nullptr)(round->problems);
     });
   };
   for (drivers::Device* d : list) {
     d->make_safe(safe_soon(), [note, answered](Result<> r) {
-      if (!r.ok()) note(r.error().to_string());
+      if (!r.ok()) note(r.error());
       answered();
     });
   }
@@ -281,14 +289,14 @@ void Sequencer::make_all_safe(std::function<void(std::string)> done, std::functi
   answered();
 }
 
-void Sequencer::journal(const std::string& name, const std::string& detail) {
+void Sequencer::journal(const JobEvent& event) {
   if (recorder_ == nullptr) return;
   // The journal is the record, not the safety: a full or failing disk is logged and
   // the sequencer goes on (the field that cannot be persisted fails by itself).
   try {
-    recorder_->event(name, detail);
+    recorder_->event(event);
   } catch (const std::exception& e) {
-    logging::get("sequencer")->error("journal record '{}' not written: {}", name, e.what());
+    logging::get("sequencer")->error("journal record '{}' not written: {}", to_string(event.kind), e.what());
   }
 }
 

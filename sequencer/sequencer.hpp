@@ -88,8 +88,8 @@ class Sequencer {
   void run_next_field();
   void field_finished();
   // `commanded` runs once every device has been told to go safe, before any answer is awaited.
-  void make_all_safe(std::function<void(std::string)> done, std::function<void()> commanded = nullptr);
-  void journal(const std::string& name, const std::string& detail);
+  void make_all_safe(std::function<void(std::vector<Fault>)> done, std::function<void()> commanded = nullptr);
+  void journal(const JobEvent& event);
   void bring_up(std::size_t index, std::function<void(std::optional<Fault>)> done);
   std::vector<drivers::Device*> devices() const;
   Clock::time_point soon() const { return clock_.now() + settings_.margin; }

@@ -830,11 +830,10 @@ void resume_to_the_end(Daemon& daemon, const std::string& id) {
 // How often the job's journal says `field` was measured void and measured again.
 int voids_of(const json& job, int field) {
   std::ifstream in(fs::path(job["dir"].get<std::string>()) / "journal.jsonl");
-  const std::string prefix = std::to_string(field) + ":";
   int voids = 0;
   for (std::string line; std::getline(in, line);) {
     const json record = json::parse(line, nullptr, false);
-    if (record.is_object() && record.value("event", "") == "field_void" && record.value("detail", "").rfind(prefix, 0) == 0) ++voids;
+    if (record.is_object() && record.value("event", "") == "field_void" && record.value("field", 0) == field) ++voids;
   }
   return voids;
 }

@@ -133,7 +133,8 @@ class ScriptedDevices {
   struct Recorder final : sequencer::JobRecorder {
     explicit Recorder(ScriptedDevices& d) : owner(d) {}
     std::set<int> completed_fields() override { return done_fields; }
-    void event(const std::string& name, const std::string&) override {
+    void event(const sequencer::JobEvent& e) override {
+      const std::string name(to_string(e.kind));
       events.push_back(name);
       owner.log.push_back("recorder." + name);
     }

@@ -66,7 +66,7 @@ struct Bench {
   std::optional<sequencer::FieldRunner> runner;
   struct : sequencer::JobRecorder {
     std::set<int> completed_fields() override { return {}; }
-    void event(const std::string&, const std::string&) override {}
+    void event(const sequencer::JobEvent&) override {}
     void persist(const sequencer::FieldResult&, drivers::Completion<> d) override { d(drivers::Done{}); }
     void finish(drivers::Completion<> d) override { d(drivers::Done{}); }
   } recorder;

@@ -335,6 +335,7 @@ TEST_CASE("Field table: the robot creeping during the lock-in fails the stillnes
   while (t.runner->running()) t.advance();
   REQUIRE(t.fault);
   CHECK(t.fault->source == FaultSource::Robot);
+  CHECK(t.fault->status == FaultStatus::MeasurementVoid);  // measured again, not a device fault
 }
 
 TEST_CASE("Field table: a state that outlives its deadline ends in the cleanup on the next Tick", "[field][table]") {

@@ -7,7 +7,9 @@
 #include <fstream>
 #include <sstream>
 
+#include "config/plan.hpp"
 #include "controller/job_store.hpp"
+#include "controller/report.hpp"
 #include "core/durable_file.hpp"
 #include "tests/support/failing_writes.hpp"
 #include "tests/support/small_filesystem.hpp"
@@ -60,6 +62,49 @@ TEST_CASE("Job store: a job's folder, plan copy and journal, completed fields su
   const Job second = store.create(kPlan, "demo panel", {1}, clock.now(), 1797163200);
   CHECK(second.id() == "20261213T120000Z-demo_panel-2");
   CHECK_THROWS_AS(store.open("no-such-job"), StorageError);
+}
+
+// The sequencer's events are data in the journal (sequencer/job_event.hpp): the
+// report reads which field was measured again, and why, from the record's field and
+// typed fault, never out of its text.
+TEST_CASE("Job store: sequencer events are journaled with their field and typed fault, and the report reads them", "[jobs]") {
+  using sequencer::JobEvent;
+  using sequencer::JobEventKind;
+  test::TempDir dir;
+  JobStore store(dir.path() / "jobs");
+  const ManualClock clock;
+  Job job = store.create(kPlan, "demo panel", {1, 2}, clock.now(), 1797163200);
+  const Fault lost{FaultSource::Camera, FaultStatus::MeasurementVoid, "4 frames lost: 1 field: 2"};
+  for (const JobEvent& e : {JobEvent{JobEventKind::Started, {}, {}, "2 fields to measure"},
+                            JobEvent{JobEventKind::FieldStarted, 2, {}, "field 2"},
+                            JobEvent{JobEventKind::FieldVoid, 2, lost, "the detail is for people only"},
+                            JobEvent{JobEventKind::FieldStarted, 1, {}, "field 1"}}) {
+    job.record(to_string(e.kind), clock.now(), event_record(e));
+  }
+  const Job again = store.open(job.id());
+  const nlohmann::json& voided = again.records()[3];
+  CHECK(voided["event"] == "field_void");
+  CHECK(voided["field"] == 2);
+  const std::optional<Fault> fault = fault_from_json(voided["fault"]);
+  REQUIRE(fault);
+  CHECK(fault->source == FaultSource::Camera);
+  CHECK(fault->status == FaultStatus::MeasurementVoid);
+  CHECK(fault->detail == lost.detail);
+  CHECK(again.records()[4]["field"] == 1);
+  CHECK_FALSE(again.records()[1].contains("field"));
+  CHECK_FALSE(fault_from_json({{"source", "toaster"}, {"status", "ok"}}));
+  CHECK_FALSE(fault_from_json({{"source", "camera"}, {"status", "burnt"}}));
+
+  const config::PlanConfig plan = config::default_plan_settings();
+  const ReconstructionSummary nothing;
+  ReportInputs inputs;
+  inputs.plan = &plan;
+  inputs.reconstruction = &nothing;
+  inputs.journal = again.records();
+  const nlohmann::json report = build_report(inputs);
+  REQUIRE(report["remeasured"].size() == 1);
+  CHECK(report["remeasured"][0]["field"] == 2);
+  CHECK(report["remeasured"][0]["reason"] == lost.to_string());
 }
 
 TEST_CASE("Job store: a journal line cut by a crash is dropped, damage elsewhere is an error naming the line", "[jobs]") {

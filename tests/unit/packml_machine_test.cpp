@@ -46,16 +46,20 @@ TEST_CASE("PackML: Abort and faults reach Aborting from every state but the abor
     INFO(to_string(s));
     PackMlMachine by_command(s), by_fault(s);
     const Transition a = by_command.command(C::Abort);
-    const Transition f = by_fault.fault("lamps: over-temperature");
+    const Transition f = by_fault.fault(Fault{FaultSource::Lamps, FaultStatus::DeviceFault, "over-temperature"});
     if (s == S::Aborting || s == S::Aborted) {
       CHECK_FALSE(a.accepted);
       CHECK_FALSE(f.accepted);
       CHECK(by_fault.state() == s);
+      REQUIRE(f.fault);
+      CHECK(f.fault->source == FaultSource::Lamps);
     } else {
       CHECK(a.accepted);
       CHECK(by_command.state() == S::Aborting);
       CHECK(by_fault.state() == S::Aborting);
-      CHECK(f.reason == "lamps: over-temperature");
+      REQUIRE(f.fault);
+      CHECK(f.fault->status == FaultStatus::DeviceFault);
+      CHECK(f.reason == "lamps: device fault: over-temperature");
     }
   }
   // Aborted is left only by Clear, and Clearing ends in Stopped.

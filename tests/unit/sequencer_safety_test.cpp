@@ -68,7 +68,7 @@ TEST_CASE("Making safe commands every device at once, a silent one holds back no
 TEST_CASE("A journal that cannot be written does not stop the cell going safe", "[sequencer][safety]") {
   struct FullDisk final : sequencer::JobRecorder {
     std::set<int> completed_fields() override { return {}; }
-    void event(const std::string&, const std::string&) override { throw std::runtime_error("No space left on device"); }
+    void event(const sequencer::JobEvent&) override { throw std::runtime_error("No space left on device"); }
     void persist(const sequencer::FieldResult&, drivers::Completion<> d) override { d(drivers::Done{}); }
     void finish(drivers::Completion<> d) override { d(drivers::Done{}); }
   } full;

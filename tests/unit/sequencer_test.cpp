@@ -37,9 +37,9 @@ struct MemoryRecorder final : sequencer::JobRecorder {
     const std::lock_guard lock(mutex);
     return done;
   }
-  void event(const std::string& name, const std::string& detail) override {
+  void event(const sequencer::JobEvent& e) override {
     const std::lock_guard lock(mutex);
-    events.push_back(name + ": " + detail);
+    events.push_back(std::string(to_string(e.kind)) + ": " + e.detail);
   }
   void persist(const sequencer::FieldResult& field, drivers::Completion<> d) override {
     {

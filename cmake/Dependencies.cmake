@@ -36,7 +36,7 @@ thermocell_find_config(yaml-cpp libyaml-cpp-dev)
 thermocell_find_config(pugixml libpugixml-dev)
 thermocell_find_config(nlohmann_json nlohmann-json3-dev)
 thermocell_find_config(CLI11 libcli11-dev)
-# OpenCASCADE 7.6: STEP and IGES parts (reconstruction/cad_import.hpp). The
+# OpenCASCADE 7.6: STEP and IGES parts (reconstruction/mesh/cad_import.hpp). The
 # -dev packages of data exchange and modelling algorithms bring the rest.
 # Its version file refuses "find_package(OpenCASCADE 7.6)" with 7.6.3 installed:
 # the version is checked after.

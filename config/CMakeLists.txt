@@ -12,8 +12,7 @@ add_library(thermocell_config STATIC
   plan_file.cpp
   yaml_writer.cpp
   part_mesh.cpp
-  reach_check.cpp
-  asio_listen.cpp)
+  reach_check.cpp)
 thermocell_target_defaults(thermocell_config)
 target_link_libraries(thermocell_config
   PUBLIC thermocell_core thermocell_reconstruction thermocell_protocols yaml-cpp opencv_core)

@@ -7,7 +7,7 @@
 #include "core/error.hpp"
 #include "config/load.hpp"
 #include "config/yaml_writer.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::config {
 namespace fs = std::filesystem;

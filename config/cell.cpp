@@ -4,12 +4,6 @@
 
 namespace thermocell::config {
 
-std::string Endpoint::to_string() const {
-  // IPv6 literals need brackets before the port.
-  const bool v6 = host.find(':') != std::string::npos;
-  return (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
-}
-
 namespace {
 
 std::vector<DeviceMode> device_modes(const CellConfig& cell) {

@@ -13,20 +13,17 @@
 #include "config/plant.hpp"
 #include "config/web.hpp"
 #include "config/scene.hpp"
+#include "core/endpoint.hpp"
 #include "core/logging.hpp"
 #include "protocols/lamp_registers.hpp"
 #include "protocols/projector_dialect.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/projector_reach.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/plan/projector_reach.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::config {
 
-struct Endpoint {
-  std::string host;  // an IP address literal: a cell does not depend on DNS
-  std::uint16_t port = 0;
-  std::string to_string() const;
-};
+using thermocell::Endpoint;  // core/endpoint.hpp
 
 // Simulated: the daemon starts the device's simulator on loopback and talks to it
 // with the same driver and wire protocol as to the hardware.
@@ -92,7 +89,7 @@ struct ProjectorConfig {
   std::filesystem::path dialect_file;
   projector::Dialect dialect;  // command templates and reply patterns (config/projectors/)
   // Where it stands and what it reaches, in part coordinates (the pose its alignment
-  // to the jig gives, reconstruction/projector_reach.hpp).
+  // to the jig gives, reconstruction/plan/projector_reach.hpp).
   Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
   Eigen::Vector3d aim_mm = Eigen::Vector3d::Zero();  // a point on its optical axis
   double field_of_view_deg = 60;

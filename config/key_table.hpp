@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "config/yaml_reader.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 // Key tables: one per configuration struct, each row naming a key, the member it
 // fills, its default, its range and its meaning (issue 15). The loader reads a file

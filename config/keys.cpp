@@ -9,7 +9,7 @@
 #include <numbers>
 
 #include "config/load.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 namespace thermocell::config {
 namespace fs = std::filesystem;
@@ -223,7 +223,7 @@ const KeyTable<ProjectorConfig>& projector_keys() {
           p.dialect = load_projector_dialect(p.dialect_file);
         },
         [](const P& p) { return YAML::Node(p.dialect_file.string()); }, Need::Required));
-    // Its reach (reconstruction/projector_reach.hpp): checked for every reference
+    // Its reach (reconstruction/plan/projector_reach.hpp): checked for every reference
     // point of every plan when the daemon starts and by --check-config.
     t.push_back(point_key<P>("position_mm", &P::position_mm, "the beams' origin (its galvo mirrors) in part coordinates"));
     t.push_back(point_key<P>("aim_mm", &P::aim_mm, "a point of its optical axis, in part coordinates")
@@ -805,7 +805,7 @@ const KeyTable<PlanConfig>& plan_keys() {
         "overlays",
         {{}, "none", "a list of `.json` or `.csv` files",
          "CAD lines and points in part coordinates (edges, weld points), laid over the 3D model in model.glb "
-         "(reconstruction/overlay.hpp gives the formats)"},
+         "(reconstruction/mesh/overlay.hpp gives the formats)"},
         [](MapReader& map, std::string_view leaf, P& p) {
           if (!map.has(leaf)) return;
           const SequenceReader files = map.sequence(leaf);

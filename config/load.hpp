@@ -6,8 +6,8 @@
 #include "config/cell.hpp"
 #include "config/plan.hpp"
 #include "config/scene.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // The one place where YAML becomes configuration. Every loader checks every value
 // and throws ConfigError ("FILE:LINE:COLUMN: KEY: PROBLEM") on the first bad one;

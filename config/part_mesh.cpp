@@ -1,7 +1,7 @@
 #include "config/part_mesh.hpp"
 
-#include "reconstruction/cad_import.hpp"
-#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/mesh/cad_import.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
 
 namespace thermocell::config {
 

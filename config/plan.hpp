@@ -5,11 +5,11 @@
 #include <string>
 #include <vector>
 
-#include "reconstruction/cad_import.hpp"
-#include "reconstruction/overlay.hpp"
+#include "reconstruction/mesh/cad_import.hpp"
+#include "reconstruction/mesh/overlay.hpp"
 #include "reconstruction/pipeline/pipeline.hpp"
-#include "reconstruction/pose_selection.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/pose_selection.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::config {
 
@@ -66,7 +66,7 @@ struct FieldPlan {
   std::vector<std::string> reference_projectors;
 };
 
-using thermocell::PoseMethod;  // reconstruction/pose_selection.hpp
+using thermocell::PoseMethod;  // reconstruction/camera/pose_selection.hpp
 using thermocell::to_string;
 enum class FieldOrder { AsPlanned, Spread };
 
@@ -88,7 +88,7 @@ struct PlanConfig {
   std::vector<LockInStep> lockin;
   int frames_per_reference_point = 4;  // averaged for spot detection
   std::vector<FieldPlan> fields;
-  // CAD data laid over the model (reconstruction/overlay.hpp), read when the plan is.
+  // CAD data laid over the model (reconstruction/mesh/overlay.hpp), read when the plan is.
   std::vector<Overlay> overlays;
 };
 

@@ -2,7 +2,7 @@
 
 #include "config/load.hpp"
 #include "config/yaml_writer.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::config {
 namespace fs = std::filesystem;

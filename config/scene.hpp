@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "config/plan.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::config {
 

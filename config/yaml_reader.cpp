@@ -6,7 +6,7 @@
 #include <map>
 #include <sstream>
 
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::config {
 namespace fs = std::filesystem;

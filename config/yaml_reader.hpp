@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "core/error.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::config {
 

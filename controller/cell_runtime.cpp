@@ -9,7 +9,7 @@
 
 #include "controller/version.hpp"
 #include "core/logging.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;

@@ -11,8 +11,8 @@
 #include "core/logging.hpp"
 #include "controller/report.hpp"
 #include "controller/report_html.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::controller {
 using nlohmann::json;

@@ -14,7 +14,7 @@
 #include "config/scene.hpp"
 #include "controller/job_store.hpp"
 #include "controller/reconstruction_pool.hpp"
-#include "reconstruction/camera.hpp"
+#include "reconstruction/camera/camera.hpp"
 #include "sequencer/sequencer.hpp"
 
 // The sequencer's JobRecorder over a job folder: a measured field becomes

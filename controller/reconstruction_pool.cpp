@@ -12,10 +12,10 @@
 #include <cstring>
 
 #include "core/logging.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/image_png.hpp"
-#include "reconstruction/model_export.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/model/image_png.hpp"
+#include "reconstruction/model/model_export.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 namespace thermocell::controller {
 namespace fs = std::filesystem;

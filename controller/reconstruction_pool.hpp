@@ -19,8 +19,8 @@
 
 #include "controller/web_board.hpp"
 #include "core/fault.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/mesh.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/mesh/mesh.hpp"
 #include "reconstruction/pipeline/pipeline.hpp"
 
 // The reconstruction core of a job on worker threads: it schedules the one pipeline

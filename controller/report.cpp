@@ -7,10 +7,10 @@
 #include <numbers>
 
 #include "controller/job_store.hpp"
-#include "reconstruction/field_io.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
 #include "sequencer/job_event.hpp"
-#include "reconstruction/figure_summary.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/figure_summary.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "sim/truth/grader.hpp"
 
 namespace thermocell::controller {

@@ -29,7 +29,7 @@ struct ReportInputs {
 nlohmann::json build_report(const ReportInputs& in);
 
 // The report's claim of what the job could show: per reference insert kind
-// (reconstruction/thermal.hpp), the deepest depth at which a wide insert's phase
+// (reconstruction/model/thermal.hpp), the deepest depth at which a wide insert's phase
 // contrast reaches the defect threshold of one of the layers (5 sigma of that
 // layer's measured noise, or the detector's floor), by the layered 1D model of the
 // plan's laminate. A part of unknown thickness is taken as thick (ten diffusion

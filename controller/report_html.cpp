@@ -18,9 +18,9 @@
 
 #include "core/durable_file.hpp"
 #include "core/logging.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/image_png.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/model/image_png.hpp"
 
 extern char** environ;
 

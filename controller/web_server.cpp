@@ -14,7 +14,7 @@
 
 #include "core/error.hpp"
 #include "core/logging.hpp"
-#include "reconstruction/image_png.hpp"
+#include "reconstruction/model/image_png.hpp"
 
 namespace thermocell::controller {
 namespace fs = std::filesystem;

@@ -6,7 +6,7 @@
 
 #include "config/plan.hpp"
 #include "drivers/device.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::drivers {
 

@@ -23,9 +23,9 @@
 #include "drivers/lamps.hpp"
 #include "drivers/projector.hpp"
 #include "drivers/robot.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/lockin.hpp"
-#include "reconstruction/spots.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/lockin/lockin.hpp"
+#include "reconstruction/spots/spots.hpp"
 
 // One field, end to end (ARCHITECTURE.md "One field, end to end", steps 1-4), as a
 // transition table on the event loop, through the device interfaces only:

@@ -8,9 +8,9 @@
 #include <cmath>
 #include <numbers>
 
-#include "config/asio_listen.hpp"
+#include "core/endpoint.hpp"
 #include "core/logging.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::drivers::kuka {
 namespace asio = boost::asio;

@@ -18,7 +18,7 @@
 
 #include "core/logging.hpp"
 #include "drivers/device.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::drivers::kuka {
 namespace {

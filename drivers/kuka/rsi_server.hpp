@@ -9,7 +9,7 @@
 #include "config/cell.hpp"
 #include "core/clock.hpp"
 #include "protocols/kuka_rsi.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // thermocell's side of KUKA RSI: a UDP server on its own thread that answers every
 // <Rob> packet of the robot with a <Sen> carrying the same IPOC, well inside the

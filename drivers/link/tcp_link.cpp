@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "config/asio_listen.hpp"
+#include "core/endpoint.hpp"
 #include "core/logging.hpp"
 
 namespace thermocell::drivers {

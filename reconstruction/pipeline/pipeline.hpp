@@ -12,17 +12,17 @@
 #include <utility>
 #include <vector>
 
-#include "reconstruction/camera.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/model_export.hpp"
-#include "reconstruction/overlay.hpp"
-#include "reconstruction/pnp.hpp"
-#include "reconstruction/pose_selection.hpp"
-#include "reconstruction/projection.hpp"
-#include "reconstruction/projector_reach.hpp"
-#include "reconstruction/texture.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/model/model_export.hpp"
+#include "reconstruction/mesh/overlay.hpp"
+#include "reconstruction/camera/pnp.hpp"
+#include "reconstruction/camera/pose_selection.hpp"
+#include "reconstruction/camera/projection.hpp"
+#include "reconstruction/plan/projector_reach.hpp"
+#include "reconstruction/model/texture.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 // The one reconstruction of a job (ARCHITECTURE.md "One field, end to end", steps 5
 // and 6): from a job's stored fields, or fields held in memory, to everything the

@@ -14,7 +14,7 @@
 #include <deque>
 #include <sstream>
 
-#include "config/asio_listen.hpp"
+#include "core/endpoint.hpp"
 #include "core/error.hpp"
 #include "core/logging.hpp"
 

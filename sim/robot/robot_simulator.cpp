@@ -23,11 +23,11 @@
 #include <random>
 #include <string>
 
-#include "config/asio_listen.hpp"
+#include "core/endpoint.hpp"
 #include "core/error.hpp"
 #include "core/logging.hpp"
 #include "protocols/kuka_rsi.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 namespace thermocell::sim {
 

@@ -14,7 +14,7 @@
 #include "sim/link_fault.hpp"
 #include "config/scene.hpp"
 #include "protocols/kuka_eki.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // A KR C4 running the KRL program of drivers/kuka/krc, on loopback: an EKI peer
 // (server when thermocell is the EKI client, client otherwise) that executes moves

@@ -3,11 +3,11 @@
 #include <complex>
 #include <vector>
 
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 // Lateral heat flow around a buried defect of finite size, for the scene renderer.
 //
-// The one-dimensional quadrupole model (reconstruction/thermal.hpp) is the limit of
+// The one-dimensional quadrupole model (reconstruction/model/thermal.hpp) is the limit of
 // a defect much wider than its depth and the diffusion length. Around a finite one
 // the heat flows past its edge, and its surface contrast falls as its size-to-depth
 // ratio falls, more at low frequencies (the diffusion length grows). The renderer

@@ -5,8 +5,8 @@
 #include <vector>
 
 #include "config/scene.hpp"
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // Where the scene file's words put things in the simulated world, in one place:
 // the renderer, the projector model and the grader (sim/truth/grader.hpp) all ask

@@ -10,8 +10,8 @@
 #include <random>
 
 #include "config/part_mesh.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 namespace thermocell::sim {
 namespace {

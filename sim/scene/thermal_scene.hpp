@@ -12,10 +12,10 @@
 
 #include "core/clock.hpp"
 #include "config/scene.hpp"
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/projection.hpp"
-#include "reconstruction/rigid.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/camera/projection.hpp"
+#include "reconstruction/geometry/rigid.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "sim/scene/lateral_heat_flow.hpp"
 #include "sim/scene/scene_geometry.hpp"
 
@@ -28,7 +28,7 @@
 // off its CAD mesh, the projector's pose error and jitter, laser spots heated by
 // their power and dwell, the camera's fixed pattern, bad pixels and NUC drift, and
 // the lamps' pattern and drift. Defects are thin layers in the laminate (thermal
-// quadrupoles, reconstruction/thermal.hpp).
+// quadrupoles, reconstruction/model/thermal.hpp).
 //
 // Geometry, visibility and each pixel's complex response at the excitation
 // frequency are computed once per field and frequency; a frame is one pass over

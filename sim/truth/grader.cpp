@@ -7,7 +7,7 @@
 #include <sstream>
 
 #include "config/part_mesh.hpp"
-#include "reconstruction/figure_summary.hpp"
+#include "reconstruction/model/figure_summary.hpp"
 #include "sim/scene/scene_geometry.hpp"
 #include "sim/truth/defect_match.hpp"
 

@@ -32,8 +32,8 @@
 #include <thread>
 
 #include "config/load.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/chromium.hpp"
 #include "tests/support/eventually.hpp"

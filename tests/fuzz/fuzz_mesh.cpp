@@ -2,7 +2,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
 
 // The first byte picks the format: odd PLY, even STL.
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {

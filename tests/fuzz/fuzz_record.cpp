@@ -6,7 +6,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "reconstruction/record.hpp"
+#include "reconstruction/lockin/record.hpp"
 
 // A frame record's CSV (header, column line, rows) with a raw data file of 4 KiB
 // beside it. Only std::runtime_error may come out; frames are read while they last.

@@ -3,7 +3,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "reconstruction/tiff_header.hpp"
+#include "reconstruction/lockin/tiff_header.hpp"
 
 // A TIFF's header and directory chain, as read before any page is decoded. Only
 // std::runtime_error may come out, and no read past the input.

@@ -15,9 +15,9 @@
 
 #include "config/part_mesh.hpp"
 #include "controller/job_recorder.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/thermal.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/model/thermal.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sequencer/sequencer.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"

@@ -6,7 +6,7 @@
 #include <numbers>
 
 #include "config/load.hpp"
-#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
 #include "tests/support/run_command.hpp"
 #include "tests/support/temp_dir.hpp"
 

@@ -13,7 +13,7 @@
 #include "config/load.hpp"
 #include "drivers/projector/lap_projector.hpp"
 #include "drivers/projector/projector_bank.hpp"
-#include "reconstruction/spots.hpp"
+#include "reconstruction/spots/spots.hpp"
 #include "sim/projector/projector_simulator.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"

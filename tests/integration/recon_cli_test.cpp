@@ -11,12 +11,12 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "config/load.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "tests/support/dot_grid.hpp"
 #include "tests/support/field_render.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/mesh_io.hpp"
-#include "reconstruction/record.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
+#include "reconstruction/lockin/record.hpp"
 #include "tests/support/hand_eye_stations.hpp"
 #include "tests/support/lockin_record.hpp"
 #include "tests/support/spot_render.hpp"

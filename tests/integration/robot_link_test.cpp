@@ -18,7 +18,7 @@
 #include "core/asio_clock.hpp"
 #include "drivers/kuka/kuka_robot.hpp"
 #include "protocols/kuka_rsi.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
 #include "tests/support/eventually.hpp"

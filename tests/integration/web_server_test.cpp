@@ -18,7 +18,7 @@
 #include <thread>
 
 #include "core/error.hpp"
-#include "reconstruction/image_png.hpp"
+#include "reconstruction/model/image_png.hpp"
 #include "tests/support/eventually.hpp"
 #include "tests/support/temp_dir.hpp"
 

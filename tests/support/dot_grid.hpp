@@ -5,9 +5,9 @@
 #include <random>
 #include <vector>
 
-#include "reconstruction/camera.hpp"
-#include "reconstruction/intrinsic_calibration.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/camera/intrinsic_calibration.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::test {
 

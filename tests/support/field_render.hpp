@@ -5,8 +5,8 @@
 #include <opencv2/core.hpp>
 #include <optional>
 
-#include "reconstruction/camera.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // Synthetic field images: each pixel's ray through the true lens meets an analytic
 // surface, and the image holds a known function of the point hit. Ground truth

@@ -4,8 +4,8 @@
 #include <random>
 #include <vector>
 
-#include "reconstruction/geometry.hpp"
-#include "reconstruction/handeye.hpp"
+#include "reconstruction/geometry/geometry.hpp"
+#include "reconstruction/camera/handeye.hpp"
 
 namespace thermocell::test {
 

@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "reconstruction/lockin.hpp"
+#include "reconstruction/lockin/lockin.hpp"
 
 // Synthetic lock-in records with known amplitude and phase, for the lock-in tests
 // and tools/bench lockin.

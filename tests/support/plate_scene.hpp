@@ -4,9 +4,9 @@
 
 #include "config/load.hpp"
 #include "config/plan.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "tests/support/field_render.hpp"
-#include "reconstruction/spots.hpp"
+#include "reconstruction/spots/spots.hpp"
 #include "config/scene.hpp"
 #include "tests/support/temp_dir.hpp"
 

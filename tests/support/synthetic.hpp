@@ -4,9 +4,9 @@
 #include <random>
 #include <vector>
 
-#include "reconstruction/camera.hpp"
-#include "reconstruction/frames.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 // Ground-truth scenes shared by the geometry tests and the benchmarks.
 namespace thermocell::test {

@@ -26,8 +26,8 @@
 #include <fstream>
 #include <numbers>
 
-#include "reconstruction/cad_import.hpp"
-#include "reconstruction/mesh.hpp"
+#include "reconstruction/mesh/cad_import.hpp"
+#include "reconstruction/mesh/mesh.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;

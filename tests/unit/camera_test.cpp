@@ -3,7 +3,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
-#include "reconstruction/camera.hpp"
+#include "reconstruction/camera/camera.hpp"
 #include "tests/support/synthetic.hpp"
 
 using namespace thermocell;

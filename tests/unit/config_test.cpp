@@ -10,7 +10,7 @@
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
 #include "config/reach_check.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "tests/support/temp_dir.hpp"
 
 namespace fs = std::filesystem;

@@ -9,7 +9,7 @@
 #include <set>
 
 #include "config/load.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sequencer/field_runner.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"

@@ -8,8 +8,8 @@
 #include <fstream>
 #include <sstream>
 
-#include "reconstruction/record.hpp"
-#include "reconstruction/tiff_header.hpp"
+#include "reconstruction/lockin/record.hpp"
+#include "reconstruction/lockin/tiff_header.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;

@@ -4,7 +4,7 @@
 #include <numbers>
 #include <random>
 
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 
 using thermocell::from_kuka;
 using thermocell::KukaPose;

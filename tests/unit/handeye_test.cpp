@@ -2,9 +2,9 @@
 
 #include <random>
 
-#include "reconstruction/frames.hpp"
-#include "reconstruction/geometry.hpp"
-#include "reconstruction/handeye.hpp"
+#include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/geometry/geometry.hpp"
+#include "reconstruction/camera/handeye.hpp"
 #include "tests/support/hand_eye_stations.hpp"
 
 using namespace thermocell;

@@ -2,8 +2,8 @@
 
 #include <random>
 
-#include "reconstruction/intrinsic_calibration.hpp"
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/camera/intrinsic_calibration.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 #include "tests/support/dot_grid.hpp"
 #include "tests/support/synthetic.hpp"
 

@@ -15,7 +15,7 @@
 #include <numbers>
 #include <vector>
 
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "sim/scene/lateral_heat_flow.hpp"
 
 using namespace thermocell;
@@ -199,7 +199,7 @@ TEST_CASE("Lateral heat flow: the transfer is 1 at kappa 0 and falls as exp(-s d
   }
 }
 
-// The depth inversion's lateral model (reconstruction/thermal.hpp
+// The depth inversion's lateral model (reconstruction/model/thermal.hpp
 // LateralCentreFactor) is the product's own: a Hankel transform of the footprint
 // in each direction, where the renderer transforms a grid in two dimensions. Both
 // are first order in the defect; the finite-volume solution below is not.

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "reconstruction/lockin.hpp"
+#include "reconstruction/lockin/lockin.hpp"
 #include "tests/support/lockin_record.hpp"
 
 using namespace thermocell;

@@ -3,8 +3,8 @@
 #include <cmath>
 #include <fstream>
 
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/mesh_io.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;

@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "reconstruction/overlay.hpp"
+#include "reconstruction/mesh/overlay.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "reconstruction/mesh.hpp"
+#include "reconstruction/mesh/mesh.hpp"
 #include "reconstruction/pipeline/pipeline.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/synthetic.hpp"

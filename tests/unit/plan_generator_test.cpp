@@ -4,9 +4,9 @@
 #include <numbers>
 #include <set>
 
-#include "reconstruction/pnp.hpp"
-#include "reconstruction/projection.hpp"
-#include "reconstruction/plan_generator.hpp"
+#include "reconstruction/camera/pnp.hpp"
+#include "reconstruction/camera/projection.hpp"
+#include "reconstruction/plan/plan_generator.hpp"
 #include "tests/support/synthetic.hpp"
 
 using namespace thermocell;

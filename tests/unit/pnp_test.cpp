@@ -2,7 +2,7 @@
 
 #include <random>
 
-#include "reconstruction/pnp.hpp"
+#include "reconstruction/camera/pnp.hpp"
 #include "tests/support/synthetic.hpp"
 
 using namespace thermocell;

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <random>
 
-#include "reconstruction/pose_selection.hpp"
+#include "reconstruction/camera/pose_selection.hpp"
 #include "tests/support/synthetic.hpp"
 
 using namespace thermocell;

@@ -1,12 +1,12 @@
-// Which projector reaches a point of the part (reconstruction/projector_reach.hpp),
+// Which projector reaches a point of the part (reconstruction/plan/projector_reach.hpp),
 // on parametric parts whose geometry gives the answer by hand.
 #include <catch2/catch.hpp>
 
 #include <cmath>
 #include <numbers>
 
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/projector_reach.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/plan/projector_reach.hpp"
 
 using namespace thermocell;
 

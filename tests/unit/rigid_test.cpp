@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "reconstruction/rigid.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 
 using thermocell::Rigid3d;
 

@@ -3,7 +3,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 
 using namespace thermocell;

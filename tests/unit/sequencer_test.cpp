@@ -5,7 +5,7 @@
 #include <mutex>
 #include <set>
 
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sequencer/sequencer.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/event_loop.hpp"

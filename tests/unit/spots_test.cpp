@@ -3,8 +3,8 @@
 #include <numbers>
 #include <random>
 
-#include "reconstruction/pnp.hpp"
-#include "reconstruction/spots.hpp"
+#include "reconstruction/camera/pnp.hpp"
+#include "reconstruction/spots/spots.hpp"
 #include "tests/support/spot_render.hpp"
 
 using namespace thermocell;

@@ -7,13 +7,13 @@
 #include <fstream>
 #include <random>
 
-#include "reconstruction/mesh.hpp"
-#include "reconstruction/mesh_io.hpp"
-#include "reconstruction/outline.hpp"
-#include "reconstruction/model_export.hpp"
-#include "reconstruction/projection.hpp"
-#include "reconstruction/texture.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
+#include "reconstruction/model/outline.hpp"
+#include "reconstruction/model/model_export.hpp"
+#include "reconstruction/camera/projection.hpp"
+#include "reconstruction/model/texture.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tests/support/run_command.hpp"

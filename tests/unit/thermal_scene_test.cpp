@@ -13,11 +13,11 @@
 #include <vector>
 
 #include "config/load.hpp"
-#include "reconstruction/camera.hpp"
-#include "reconstruction/frames.hpp"
-#include "reconstruction/lockin.hpp"
-#include "reconstruction/spots.hpp"
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/camera/camera.hpp"
+#include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/lockin/lockin.hpp"
+#include "reconstruction/spots/spots.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/field_render.hpp"

@@ -6,7 +6,7 @@
 #include <vector>
 #include <algorithm>
 
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/thermal.hpp"
 
 TEST_CASE("Thermal diffusion length reproduces the seed thesis' depths", "[thermal]") {
   // ARCHITECTURE.md: CFRP, alpha = 0.4 mm^2/s: 0.4 Hz -> 0.56 mm, 0.1 Hz -> 1.12 mm, 0.05 Hz -> 1.59 mm.

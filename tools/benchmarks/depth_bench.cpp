@@ -1,4 +1,4 @@
-// tools/bench depth: the depth inversion (reconstruction/thermal.hpp invert_depth)
+// tools/bench depth: the depth inversion (reconstruction/model/thermal.hpp invert_depth)
 // of one defect at the demo plan's three frequencies, without an outline (the 1D
 // limit) and with outlines from narrow to wide, where the lateral heat flow's
 // centre factor is worked out for each diameter tried. The report inverts each
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "reconstruction/thermal.hpp"
+#include "reconstruction/model/thermal.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 
 namespace thermocell::bench {

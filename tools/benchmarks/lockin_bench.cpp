@@ -6,7 +6,7 @@
 #include <numbers>
 #include <random>
 
-#include "reconstruction/lockin.hpp"
+#include "reconstruction/lockin/lockin.hpp"
 #include "tests/support/lockin_record.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 

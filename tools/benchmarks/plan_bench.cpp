@@ -8,8 +8,8 @@
 
 #include <Eigen/Geometry>
 
-#include "reconstruction/cad_import.hpp"
-#include "reconstruction/plan_generator.hpp"
+#include "reconstruction/mesh/cad_import.hpp"
+#include "reconstruction/plan/plan_generator.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 

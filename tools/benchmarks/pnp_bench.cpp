@@ -10,7 +10,7 @@
 #include <opencv2/core/eigen.hpp>
 #include <random>
 
-#include "reconstruction/pnp.hpp"
+#include "reconstruction/camera/pnp.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 

@@ -12,7 +12,7 @@
 #include <thread>
 
 #include "drivers/kuka/kuka_robot.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
 #include "tools/benchmarks/bench_output.hpp"

@@ -7,7 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <random>
 
-#include "reconstruction/spots.hpp"
+#include "reconstruction/spots/spots.hpp"
 #include "tests/support/spot_render.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 

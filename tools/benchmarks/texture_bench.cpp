@@ -10,11 +10,11 @@
 #include <random>
 #include <thread>
 
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/mesh_io.hpp"
-#include "reconstruction/model_export.hpp"
-#include "reconstruction/projection.hpp"
-#include "reconstruction/texture.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
+#include "reconstruction/model/model_export.hpp"
+#include "reconstruction/camera/projection.hpp"
+#include "reconstruction/model/texture.hpp"
 #include "tests/support/synthetic.hpp"
 #include "tools/benchmarks/bench_output.hpp"
 

@@ -1,5 +1,5 @@
 // thermocell-plan: covers a part's mesh with camera fields at a stand-off and
-// places each field's laser reference points (reconstruction/plan_generator.hpp), then
+// places each field's laser reference points (reconstruction/plan/plan_generator.hpp), then
 // writes a plan YAML the daemon runs. The lock-in, robot and material settings come
 // from a template plan, or are the seed thesis' defaults. Prints a JSON summary.
 // With --cell, each reference point goes to a projector of that cell that reaches it.
@@ -17,10 +17,10 @@
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
 #include "config/reach_check.hpp"
-#include "reconstruction/cad_import.hpp"
-#include "reconstruction/pnp.hpp"
-#include "reconstruction/plan_generator.hpp"
-#include "reconstruction/projector_reach.hpp"
+#include "reconstruction/mesh/cad_import.hpp"
+#include "reconstruction/camera/pnp.hpp"
+#include "reconstruction/plan/plan_generator.hpp"
+#include "reconstruction/plan/projector_reach.hpp"
 #include "tools/grid_option.hpp"
 
 namespace {

@@ -10,9 +10,9 @@
 #include <tuple>
 
 #include "config/load.hpp"
-#include "reconstruction/frames.hpp"
-#include "reconstruction/handeye.hpp"
-#include "reconstruction/intrinsic_calibration.hpp"
+#include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/camera/handeye.hpp"
+#include "reconstruction/camera/intrinsic_calibration.hpp"
 #include "tools/grid_option.hpp"
 
 namespace {

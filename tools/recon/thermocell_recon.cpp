@@ -19,15 +19,15 @@
 #include "controller/job_store.hpp"
 #include "controller/report.hpp"
 #include "controller/report_html.hpp"
-#include "reconstruction/frames.hpp"
-#include "reconstruction/field_io.hpp"
-#include "reconstruction/lockin.hpp"
-#include "reconstruction/mesh_io.hpp"
-#include "reconstruction/model_export.hpp"
+#include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
+#include "reconstruction/lockin/lockin.hpp"
+#include "reconstruction/mesh/mesh_io.hpp"
+#include "reconstruction/model/model_export.hpp"
 #include "reconstruction/pipeline/pipeline.hpp"
-#include "reconstruction/pnp.hpp"
-#include "reconstruction/record.hpp"
-#include "reconstruction/spots.hpp"
+#include "reconstruction/camera/pnp.hpp"
+#include "reconstruction/lockin/record.hpp"
+#include "reconstruction/spots/spots.hpp"
 
 namespace {
 

@@ -22,7 +22,7 @@
 
 #include "core/clock.hpp"
 #include "config/load.hpp"
-#include "reconstruction/frames.hpp"
+#include "reconstruction/geometry/frames.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"

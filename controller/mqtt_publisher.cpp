@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "core/error.hpp"
+#include "core/backoff.hpp"
 #include "core/logging.hpp"
 
 namespace thermocell::controller {
@@ -54,7 +55,7 @@ MqttPublisher::MqttPublisher(config::MqttConfig config, const std::string& cell_
 // this one keeps trying, 1 s to 30 s apart, and runs the loop while connected
 // (which reconnects by itself when an established link drops).
 void MqttPublisher::run() {
-  int delay_s = 1;
+  Backoff delay(std::chrono::seconds(1), std::chrono::seconds(30));
   for (;;) {
     {
       const std::lock_guard lock(mutex_);
@@ -62,7 +63,7 @@ void MqttPublisher::run() {
     }
     const int rc = mosquitto_connect(client_, config_.host.c_str(), config_.port, config_.keepalive_s);
     if (rc == MOSQ_ERR_SUCCESS) {
-      delay_s = 1;
+      delay.reset();
       {
         const std::lock_guard lock(mutex_);
         if (stopping_) break;  // connected while the destructor disconnected
@@ -72,8 +73,7 @@ void MqttPublisher::run() {
     }
     std::unique_lock lock(mutex_);
     stats_.last_error = "connect to " + config_.host + ":" + std::to_string(config_.port) + ": " + error_text(rc);
-    wake_.wait_for(lock, std::chrono::seconds(delay_s), [&] { return stopping_; });
-    delay_s = std::min(30, 2 * delay_s);
+    wake_.wait_for(lock, delay.next(), [&] { return stopping_; });
   }
   mosquitto_disconnect(client_);
 }

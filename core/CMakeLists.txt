@@ -7,6 +7,7 @@ add_library(thermocell_core STATIC
   clock.cpp
   asio_clock.cpp
   endpoint.cpp
+  backoff.cpp
   logging.cpp)
 thermocell_target_defaults(thermocell_core)
 target_link_libraries(thermocell_core PUBLIC spdlog::spdlog Boost::headers Threads::Threads)

@@ -38,7 +38,7 @@ thermocell_test(reconstruction_tests
     unit/projector_reach_test.cpp unit/pipeline_test.cpp
   LIBS thermocell_reconstruction)
 thermocell_test(config_tests
-  SOURCES unit/config_test.cpp unit/key_table_test.cpp unit/clock_test.cpp unit/logging_test.cpp
+  SOURCES unit/config_test.cpp unit/key_table_test.cpp unit/clock_test.cpp unit/logging_test.cpp unit/backoff_test.cpp
   LIBS thermocell_config)
 thermocell_test(protocols_tests
   SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp unit/krc_package_test.cpp

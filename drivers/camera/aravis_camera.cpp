@@ -141,7 +141,7 @@ void AravisCamera::camera_thread() {
       std::string why;
       if (open(why)) {
         reconnecting_ = false;
-        reconnect_backoff_ = std::chrono::milliseconds(200);
+        reconnect_backoff_.reset();
         {
           const std::lock_guard lock(stats_mutex_);
           ++stats_.reconnects;
@@ -149,8 +149,7 @@ void AravisCamera::camera_thread() {
         boost::asio::post(io_, [this] { recovered(); });
         logging::get("camera")->info("camera {} back, configuration restored; waiting to be activated", config_.device);
       } else {
-        reconnect_backoff_ = std::min(reconnect_backoff_ * 2, std::chrono::milliseconds(5000));
-        next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
+        next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_.next();
       }
     }
     if (reconnecting_ && !streaming_) std::this_thread::sleep_for(std::chrono::milliseconds(20));
@@ -309,7 +308,7 @@ void AravisCamera::lost_camera(const std::string& why) {
   logging::get("camera")->debug("camera torn down in {:.0f} ms",
                                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count());
   reconnecting_ = true;
-  next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_;
+  next_reconnect_ = std::chrono::steady_clock::now() + reconnect_backoff_.next();
 }
 
 void AravisCamera::fail_average(const Fault& e) {

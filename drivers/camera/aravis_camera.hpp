@@ -14,6 +14,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/backoff.hpp"
 #include "core/logging.hpp"
 #include "config/cell.hpp"
 #include "drivers/camera.hpp"
@@ -118,7 +119,7 @@ class AravisCamera final : public Camera {
   AveragedFrame average_;
   std::function<void(Result<AveragedFrame>)> average_done_;
   std::chrono::steady_clock::time_point average_deadline_;
-  std::chrono::milliseconds reconnect_backoff_{200};
+  Backoff reconnect_backoff_{std::chrono::milliseconds(200), std::chrono::milliseconds(5000)};
   std::chrono::steady_clock::time_point next_reconnect_;
   bool reconnecting_ = false;
   // Clock fit: sums over the stream of (device, host) in seconds, relative to the first.

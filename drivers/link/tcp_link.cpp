@@ -41,15 +41,13 @@ TcpLinkSettings TcpLinkSettings::to(std::string name, FaultSource source, config
 
 TcpLink::TcpLink(asio::io_context& io, TcpLinkSettings settings)
     : io_(io),
-      settings_(std::move(settings)),
+      settings_((settings.check(), std::move(settings))),
       read_buffer_(settings_.max_read_chunk),
       connect_timer_(io),
       reconnect_timer_(io),
       reply_timer_(io),
       accept_retry_timer_(io),
-      backoff_(settings_.backoff_initial) {
-  settings_.check();
-}
+      backoff_(settings_.backoff_initial, settings_.backoff_max) {}
 
 TcpLink::~TcpLink() {
   handlers_ = {};
@@ -119,7 +117,7 @@ void TcpLink::connect() {
       const std::string why = e == asio::error::operation_aborted
                                   ? "no connection to " + peer() + " within " + std::to_string(settings_.connect_timeout.count()) + " ms"
                                   : "cannot connect to " + peer() + ": " + e.message();
-      logging::get(settings_.name)->debug("{}; retrying in {} ms", why, backoff_.count());
+      logging::get(settings_.name)->debug("{}; retrying in {} ms", why, backoff_.peek().count());
       first_attempt(fault(e == asio::error::operation_aborted ? FaultStatus::Timeout : FaultStatus::Disconnected, why));
       schedule_reconnect();
       return;
@@ -131,8 +129,7 @@ void TcpLink::connect() {
 void TcpLink::schedule_reconnect() {
   if (!wanted_ || settings_.server) return;
   const std::uint64_t generation = generation_;
-  reconnect_timer_.expires_after(backoff_);
-  backoff_ = std::min(backoff_ * 2, settings_.backoff_max);
+  reconnect_timer_.expires_after(backoff_.next());
   reconnect_timer_.async_wait([this, generation](const boost::system::error_code& e) {
     if (!e && generation == generation_ && wanted_ && !socket_) connect();
   });
@@ -210,7 +207,7 @@ void TcpLink::connected(tcp::socket socket) {
   ++generation_;
   ++stats_.connections;
   write_queue_.clear();
-  backoff_ = settings_.backoff_initial;
+  backoff_.reset();
   read();
   if (first_) {
     first_attempt(Done{});

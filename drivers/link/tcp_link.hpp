@@ -14,6 +14,7 @@
 #include <string_view>
 
 #include "config/cell.hpp"
+#include "core/backoff.hpp"
 #include "core/logging.hpp"
 #include "drivers/device.hpp"
 
@@ -137,7 +138,7 @@ class TcpLink {
   logging::Throttle refused_log_;
   logging::Throttle accept_log_;
   std::uint64_t reply_request_ = 0;  // bumped by every await_reply, answer and loss
-  std::chrono::milliseconds backoff_;
+  Backoff backoff_;
   std::function<void(Result<>)> first_;
   TcpLinkStatistics stats_;
 };

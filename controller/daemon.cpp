@@ -119,6 +119,47 @@ void post_to_board(boost::asio::steady_timer& timer, CellController& controller,
   });
 }
 
+// Every expected failure is a typed Fault handled where it happens; an exception
+// out of a handler is a bug. It must not end the daemon with the lamps on: the job
+// aborts with it as the stop reason (the devices are commanded safe before the
+// journal records it) and the loop goes on. Ten within a minute: the cell is made
+// safe, and the daemon exits. Returns the exit code.
+int run_loop(boost::asio::io_context& io, CellController& controller) {
+  const auto log = logging::get("controller");
+  std::deque<std::chrono::steady_clock::time_point> failures;
+  for (;;) {
+    try {
+      io.run();
+      return exit_code::kOk;
+    } catch (const std::exception& e) {
+      log->critical("an event-loop handler failed: {}; aborting the job, the cell goes safe", e.what());
+      const auto now = std::chrono::steady_clock::now();
+      failures.push_back(now);
+      while (now - failures.front() > std::chrono::minutes(1)) failures.pop_front();
+      io.restart();
+      try {
+        controller.sequencer().fault({FaultSource::Sequencer, FaultStatus::InvalidState,
+                                      std::string("internal error, please report: ") + e.what()});
+      } catch (const std::exception& again) {
+        log->critical("aborting failed too: {}", again.what());
+      }
+      if (failures.size() >= 10) {
+        log->critical("{} handler failures within a minute: making the cell safe and exiting", failures.size());
+        controller.handle({{"command", "abort"}});
+        const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+        while (controller.state() != PackMlState::Aborted && std::chrono::steady_clock::now() < end) {
+          try {
+            io.run_for(std::chrono::milliseconds(50));
+          } catch (const std::exception& late) {
+            log->critical("while making safe: {}", late.what());
+          }
+        }
+        return exit_code::kSoftware;
+      }
+    }
+  }
+}
+
 // The cell composed and served until a signal ends it; the exit code.
 int serve(const config::CellConfig& cell, const Clock& clock, const std::filesystem::path& socket_file) {
   const auto log = logging::get("controller");
@@ -163,43 +204,7 @@ int serve(const config::CellConfig& cell, const Clock& clock, const std::filesys
   if (systemd.watchdog_interval().count() > 0) {
     log->info("feeding the systemd watchdog every {} ms", systemd.watchdog_interval().count() / 2000);
   }
-  // Every expected failure is a typed Fault handled where it happens; an exception
-  // out of a handler is a bug. It must not end the daemon with the lamps on: the
-  // job aborts with it as the stop reason (the devices are commanded safe before
-  // the journal records it) and the loop goes on. Ten within a minute: the cell is
-  // made safe, and the daemon exits.
-  std::deque<std::chrono::steady_clock::time_point> failures;
-  for (;;) {
-    try {
-      io.run();
-      return exit_code::kOk;
-    } catch (const std::exception& e) {
-      log->critical("an event-loop handler failed: {}; aborting the job, the cell goes safe", e.what());
-      const auto now = std::chrono::steady_clock::now();
-      failures.push_back(now);
-      while (now - failures.front() > std::chrono::minutes(1)) failures.pop_front();
-      io.restart();
-      try {
-        controller->sequencer().fault({FaultSource::Sequencer, FaultStatus::InvalidState,
-                                       std::string("internal error, please report: ") + e.what()});
-      } catch (const std::exception& again) {
-        log->critical("aborting failed too: {}", again.what());
-      }
-      if (failures.size() >= 10) {
-        log->critical("{} handler failures within a minute: making the cell safe and exiting", failures.size());
-        controller->handle({{"command", "abort"}});
-        const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
-        while (controller->state() != PackMlState::Aborted && std::chrono::steady_clock::now() < end) {
-          try {
-            io.run_for(std::chrono::milliseconds(50));
-          } catch (const std::exception& late) {
-            log->critical("while making safe: {}", late.what());
-          }
-        }
-        return exit_code::kSoftware;
-      }
-    }
-  }
+  return run_loop(io, *controller);
 }
 
 }  // namespace

@@ -157,16 +157,16 @@ void AravisCamera::camera_thread() {
   close();
 }
 
-bool AravisCamera::open(std::string& why) {
-  close();
+// The camera by IP address (on the route's interface, whose MTU bounds the packet
+// size), or by id with discovery; nothing, with why, when none answers.
+void* AravisCamera::connect(std::string& why, int& mtu) {
   GError* e = nullptr;
   ArvCamera* camera = nullptr;
-  int mtu = 1500;
   if (is_ipv4(config_.device)) {
     std::string local;
     if (!route_to(config_.device, local, mtu)) {
       why = "no route to " + config_.device;
-      return false;
+      return nullptr;
     }
     GInetAddress* interface_address = g_inet_address_new_from_string(local.c_str());
     GInetAddress* device_address = g_inet_address_new_from_string(config_.device.c_str());
@@ -175,7 +175,7 @@ bool AravisCamera::open(std::string& why) {
     g_object_unref(device_address);
     if (device == nullptr) {
       why = "no GigE Vision camera answers at " + config_.device + ": " + take(e);
-      return false;
+      return nullptr;
     }
     camera = arv_camera_new_with_device(device, &e);
     g_object_unref(device);
@@ -186,19 +186,84 @@ bool AravisCamera::open(std::string& why) {
     camera = arv_camera_new(config_.device.c_str(), &e);
   } else {
     why = "'" + config_.device + "' is not an IP address; opening by serial number or id needs camera.discovery: true";
-    return false;
+    return nullptr;
   }
-  if (camera == nullptr) {
-    why = "cannot open camera '" + config_.device + "': " + take(e);
-    return false;
+  if (camera == nullptr) why = "cannot open camera '" + config_.device + "': " + take(e);
+  return camera;
+}
+
+// Packet size: explicit and never above the path MTU (IP 20 + UDP 8 bytes), or
+// negotiated; 0 for a camera that is not GigE Vision. False, with why, when refused.
+bool AravisCamera::set_packet_size(int mtu, unsigned& packet, std::string& why) {
+  GError* e = nullptr;
+  ArvCamera* camera = cam(camera_);
+  packet = 0;
+  if (!ARV_IS_GV_DEVICE(arv_camera_get_device(camera))) return true;
+  const int path_limit = mtu - 28;
+  if (config_.packet_size_bytes > 0) {
+    const int wanted = std::min(config_.packet_size_bytes, path_limit);
+    if (wanted < config_.packet_size_bytes) {
+      logging::get("camera")->warn("packet size {} above the path MTU {}; using {}", config_.packet_size_bytes, mtu, wanted);
+    }
+    arv_camera_gv_set_packet_size(camera, wanted, &e);
+    if (e != nullptr) {
+      why = "packet size " + std::to_string(wanted) + ": " + take(e);
+      return false;
+    }
+    packet = static_cast<unsigned>(wanted);
+    return true;
   }
+  packet = arv_camera_gv_auto_packet_size(camera, &e);
+  if (e != nullptr || packet == 0 || static_cast<int>(packet) > path_limit) {
+    // Negotiation failed: the size every GigE path carries.
+    if (e != nullptr) g_clear_error(&e);
+    packet = 1400;
+    arv_camera_gv_set_packet_size(camera, static_cast<gint>(packet), &e);
+    if (e != nullptr) {
+      why = "fallback packet size 1400: " + take(e);
+      return false;
+    }
+  }
+  return true;
+}
+
+// The record of what the camera runs with, read back from it.
+void AravisCamera::record_setup(unsigned packet) {
+  GError* e = nullptr;
+  ArvCamera* camera = cam(camera_);
+  ArvDevice* device = arv_camera_get_device(camera);
+  std::map<std::string, std::string> recorded;
+  recorded["DeviceModelName"] = arv_camera_get_model_name(camera, nullptr) ? arv_camera_get_model_name(camera, nullptr) : "";
+  recorded["DeviceSerialNumber"] =
+      arv_camera_get_device_serial_number(camera, nullptr) ? arv_camera_get_device_serial_number(camera, nullptr) : "";
+  recorded["PixelFormat"] = "Mono16";
+  recorded["Width"] = std::to_string(width_);
+  recorded["Height"] = std::to_string(height_);
+  recorded["PacketSize"] = std::to_string(packet);
+  for (const auto& [name, value] : config_.features) {
+    const char* read_back = arv_device_get_string_feature_value(device, name.c_str(), &e);
+    recorded[name] = e == nullptr && read_back != nullptr ? read_back : value;
+    if (e != nullptr) g_clear_error(&e);
+  }
+  const std::lock_guard lock(stats_mutex_);
+  recorded_ = std::move(recorded);
+  stats_.packet_size = packet;
+  stats_.socket_buffer_bytes = config_.socket_buffer_bytes;
+}
+
+bool AravisCamera::open(std::string& why) {
+  close();
+  int mtu = 1500;
+  ArvCamera* camera = cam(connect(why, mtu));
+  if (camera == nullptr) return false;
   camera_ = camera;
   ArvDevice* device = arv_camera_get_device(camera);
   control_lost_ = false;
   control_lost_handler_ = g_signal_connect(device, "control-lost", G_CALLBACK(on_control_lost), &control_lost_);
 
+  GError* e = nullptr;
   const auto fail = [&](const std::string& what) {
-    why = what + ": " + take(e);
+    why = e != nullptr ? what + ": " + take(e) : what;
     close();
     return false;
   };
@@ -210,29 +275,8 @@ bool AravisCamera::open(std::string& why) {
     arv_device_set_features_from_string(device, (name + "=" + value).c_str(), &e);
     if (e != nullptr) return fail("feature " + name + "=" + value);
   }
-  // Packet size: explicit and never above the path MTU (IP 20 + UDP 8 bytes), or negotiated.
   unsigned packet = 0;
-  if (ARV_IS_GV_DEVICE(device)) {
-    const int path_limit = mtu - 28;
-    if (config_.packet_size_bytes > 0) {
-      const int wanted = std::min(config_.packet_size_bytes, path_limit);
-      if (wanted < config_.packet_size_bytes) {
-        logging::get("camera")->warn("packet size {} above the path MTU {}; using {}", config_.packet_size_bytes, mtu, wanted);
-      }
-      arv_camera_gv_set_packet_size(camera, wanted, &e);
-      if (e != nullptr) return fail("packet size " + std::to_string(wanted));
-      packet = static_cast<unsigned>(wanted);
-    } else {
-      packet = arv_camera_gv_auto_packet_size(camera, &e);
-      if (e != nullptr || packet == 0 || static_cast<int>(packet) > path_limit) {
-        // Negotiation failed: the size every GigE path carries.
-        if (e != nullptr) g_clear_error(&e);
-        packet = 1400;
-        arv_camera_gv_set_packet_size(camera, static_cast<gint>(packet), &e);
-        if (e != nullptr) return fail("fallback packet size 1400");
-      }
-    }
-  }
+  if (std::string refused; !set_packet_size(mtu, packet, refused)) return fail(refused);
   ArvStream* stream = arv_camera_create_stream(camera, kStreamCallback, nullptr, &e);
   if (stream == nullptr) return fail("cannot create the stream");
   stream_ = stream;
@@ -251,27 +295,7 @@ bool AravisCamera::open(std::string& why) {
   const gint payload = arv_camera_get_payload(camera, &e);
   if (e != nullptr) return fail("payload size");
   for (int i = 0; i < config_.buffer_count; ++i) arv_stream_push_buffer(stream, arv_buffer_new(static_cast<std::size_t>(payload), nullptr));
-
-  // The record of what the camera runs with.
-  std::map<std::string, std::string> recorded;
-  recorded["DeviceModelName"] = arv_camera_get_model_name(camera, nullptr) ? arv_camera_get_model_name(camera, nullptr) : "";
-  recorded["DeviceSerialNumber"] =
-      arv_camera_get_device_serial_number(camera, nullptr) ? arv_camera_get_device_serial_number(camera, nullptr) : "";
-  recorded["PixelFormat"] = "Mono16";
-  recorded["Width"] = std::to_string(width_);
-  recorded["Height"] = std::to_string(height_);
-  recorded["PacketSize"] = std::to_string(packet);
-  for (const auto& [name, value] : config_.features) {
-    const char* read_back = arv_device_get_string_feature_value(device, name.c_str(), &e);
-    recorded[name] = e == nullptr && read_back != nullptr ? read_back : value;
-    if (e != nullptr) g_clear_error(&e);
-  }
-  {
-    const std::lock_guard lock(stats_mutex_);
-    recorded_ = std::move(recorded);
-    stats_.packet_size = packet;
-    stats_.socket_buffer_bytes = config_.socket_buffer_bytes;
-  }
+  record_setup(packet);
   return true;
 }
 
@@ -418,33 +442,7 @@ void AravisCamera::on_buffer(void* raw) {
   }
   ++s.frames;
   const std::uint64_t device_ns = arv_buffer_get_timestamp(buffer);
-  // Camera clock to daemon clock: host = offset + rate * device. The offset is the
-  // lower envelope of (pop time - rate * device), the frames that waited least
-  // between camera and driver; the rate is the clock's nominal ratio (1, or the
-  // simulated clock's scale) until 10 s and 200 frames allow a least-squares fit
-  // of the camera's drift. Lock-in times then follow the camera's steady
-  // timestamps, not the jitter of the pop.
-  Clock::time_point host_time = clock_.now();
-  if (device_ns != 0) {
-    const double device_s = static_cast<double>(device_ns) * 1e-9;
-    fit_clock(device_s, host_s);
-    double rate = nominal_rate_;
-    const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
-    if (fit_n_ >= 200 && device_s - fit_device0_ >= 10 && det > 0) rate = (fit_n_ * fit_sxy_ - fit_sx_ * fit_sy_) / det;
-    const double lag = (host_s - fit_host0_) - rate * (device_s - fit_device0_);
-    envelope_ = fit_n_ == 1 ? lag : std::min(envelope_, lag);
-    double mapped = fit_host0_ + envelope_ + rate * (device_s - fit_device0_);
-    // The envelope only moves earlier, by the pop jitter: keep the times increasing.
-    if (last_host_s_ && mapped <= *last_host_s_) mapped = *last_host_s_ + 1e-9;
-    last_host_s_ = mapped;
-    host_time = Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(mapped)));
-    const double mean_lag = (fit_sy_ - rate * fit_sx_) / fit_n_;
-    const std::lock_guard lock(stats_mutex_);
-    stats_.clock_rate = rate;
-    stats_.clock_offset_s = fit_host0_ + envelope_ - rate * fit_device0_;
-    stats_.clock_residual_rms_s = std::sqrt(std::max(0.0, (fit_syy_ - 2 * rate * fit_sxy_ + rate * rate * fit_sxx_) / fit_n_ -
-                                                               mean_lag * mean_lag));
-  }
+  const Clock::time_point host_time = device_ns != 0 ? device_to_host_time(device_ns, host_s) : clock_.now();
   // A copy for the live page, at most 5 times a second (steady time: what people see).
   if (const auto now = std::chrono::steady_clock::now(); now - live_copied_ >= std::chrono::milliseconds(200)) {
     live_copied_ = now;
@@ -467,27 +465,57 @@ void AravisCamera::on_buffer(void* raw) {
     view.host_time = host_time;
     sink_->on_frame(view);
   }
-  if (averaging_) {
-    const std::size_t n = static_cast<std::size_t>(width) * height;
-    if (average_sum_.size() != n) average_sum_.assign(n, 0.0);
-    for (std::size_t i = 0; i < n; ++i) average_sum_[i] += pixels[i];
-    if (average_got_++ == 0) average_.first = host_time;
-    average_.last = host_time;
-    average_.width = width;
-    average_.height = height;
-    if (average_got_ == average_wanted_) {
-      averaging_ = false;
-      arv_camera_stop_acquisition(cam(camera_), nullptr);
-      average_.pixels.resize(n);
-      for (std::size_t i = 0; i < n; ++i) average_.pixels[i] = static_cast<float>(average_sum_[i] / average_got_);
-      average_.frames = average_got_;
-      auto done = std::move(average_done_);
-      boost::asio::post(io_, [done = std::move(done), frame = std::move(average_)]() mutable { done(std::move(frame)); });
-      average_ = {};
-    }
-  }
+  if (averaging_) add_to_average(pixels, width, height, host_time);
   const std::lock_guard lock(stats_mutex_);
   stats_.stream = s;
+}
+
+// Camera clock to daemon clock: host = offset + rate * device. The offset is the
+// lower envelope of (pop time - rate * device), the frames that waited least
+// between camera and driver; the rate is the clock's nominal ratio (1, or the
+// simulated clock's scale) until 10 s and 200 frames allow a least-squares fit of
+// the camera's drift. Lock-in times then follow the camera's steady timestamps,
+// not the jitter of the pop.
+Clock::time_point AravisCamera::device_to_host_time(std::uint64_t device_ns, double host_s) {
+  const double device_s = static_cast<double>(device_ns) * 1e-9;
+  fit_clock(device_s, host_s);
+  double rate = nominal_rate_;
+  const double det = fit_n_ * fit_sxx_ - fit_sx_ * fit_sx_;
+  if (fit_n_ >= 200 && device_s - fit_device0_ >= 10 && det > 0) rate = (fit_n_ * fit_sxy_ - fit_sx_ * fit_sy_) / det;
+  const double lag = (host_s - fit_host0_) - rate * (device_s - fit_device0_);
+  envelope_ = fit_n_ == 1 ? lag : std::min(envelope_, lag);
+  double mapped = fit_host0_ + envelope_ + rate * (device_s - fit_device0_);
+  // The envelope only moves earlier, by the pop jitter: keep the times increasing.
+  if (last_host_s_ && mapped <= *last_host_s_) mapped = *last_host_s_ + 1e-9;
+  last_host_s_ = mapped;
+  const double mean_lag = (fit_sy_ - rate * fit_sx_) / fit_n_;
+  const std::lock_guard lock(stats_mutex_);
+  stats_.clock_rate = rate;
+  stats_.clock_offset_s = fit_host0_ + envelope_ - rate * fit_device0_;
+  stats_.clock_residual_rms_s =
+      std::sqrt(std::max(0.0, (fit_syy_ - 2 * rate * fit_sxy_ + rate * rate * fit_sxx_) / fit_n_ - mean_lag * mean_lag));
+  return Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(mapped)));
+}
+
+// One more frame into the grab in progress; the last one stops the acquisition and
+// hands the mean to the loop.
+void AravisCamera::add_to_average(const std::uint16_t* pixels, int width, int height, Clock::time_point host_time) {
+  const std::size_t n = static_cast<std::size_t>(width) * height;
+  if (average_sum_.size() != n) average_sum_.assign(n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) average_sum_[i] += pixels[i];
+  if (average_got_++ == 0) average_.first = host_time;
+  average_.last = host_time;
+  average_.width = width;
+  average_.height = height;
+  if (average_got_ != average_wanted_) return;
+  averaging_ = false;
+  arv_camera_stop_acquisition(cam(camera_), nullptr);
+  average_.pixels.resize(n);
+  for (std::size_t i = 0; i < n; ++i) average_.pixels[i] = static_cast<float>(average_sum_[i] / average_got_);
+  average_.frames = average_got_;
+  auto done = std::move(average_done_);
+  boost::asio::post(io_, [done = std::move(done), frame = std::move(average_)]() mutable { done(std::move(frame)); });
+  average_ = {};
 }
 
 void AravisCamera::set_frame_rate(double real_hz, std::string& why) {

@@ -80,6 +80,9 @@ class AravisCamera final : public Camera {
   void reply(Completion<T> done, Result<T> result);
   void camera_thread();
   bool open(std::string& error);       // camera thread
+  void* connect(std::string& why, int& mtu);  // camera thread: an ArvCamera, or nullptr
+  bool set_packet_size(int mtu, unsigned& packet, std::string& why);  // camera thread
+  void record_setup(unsigned packet);  // camera thread
   void close();                        // camera thread
   void pump_stream();
   void flush_stream();                  // camera thread, while streaming
@@ -88,6 +91,8 @@ class AravisCamera final : public Camera {
   void lost_camera(const std::string& why);  // camera thread
   void set_frame_rate(double real_hz, std::string& error);
   void fit_clock(double device_s, double host_s);
+  Clock::time_point device_to_host_time(std::uint64_t device_ns, double host_s);  // camera thread
+  void add_to_average(const std::uint16_t* pixels, int width, int height, Clock::time_point host_time);  // camera thread
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Camera, status, std::move(detail)}; }
 
   boost::asio::io_context& io_;

@@ -170,8 +170,6 @@ void RsiServer::loop() {
   std::uint64_t last_ipoc = 0;
   std::int64_t last_packet_ns = monotonic_ns();
   const std::int64_t silence_ns = static_cast<std::int64_t>(link_.rsi_silence_ms) * 1'000'000;
-  const std::int64_t late_ns = static_cast<std::int64_t>(link_.rsi_late_reply_us) * 1000;
-  const std::uint64_t cycle = static_cast<std::uint64_t>(link_.rsi_cycle_ms);
   pollfd fd{socket_, POLLIN, 0};
 
   while (running_.load(std::memory_order_relaxed)) {
@@ -222,16 +220,7 @@ void RsiServer::loop() {
     reply.type = link_.rsi_sensor_type;
     reply.ipoc = packet.ipoc;
     reply.stop = stop_.load(std::memory_order_relaxed);
-    // The correction as last set; a torn read is retried (set_correction is rare).
-    for (;;) {
-      const std::uint64_t before = correction_sequence_.load(std::memory_order_acquire);
-      if (before & 1U) continue;
-      reply.cartesian = {correction_[0].load(std::memory_order_relaxed), correction_[1].load(std::memory_order_relaxed),
-                         correction_[2].load(std::memory_order_relaxed), correction_[3].load(std::memory_order_relaxed),
-                         correction_[4].load(std::memory_order_relaxed), correction_[5].load(std::memory_order_relaxed)};
-      std::atomic_thread_fence(std::memory_order_acquire);
-      if (correction_sequence_.load(std::memory_order_relaxed) == before) break;
-    }
+    reply.cartesian = correction();
     const rsi::Cartesian& k = reply.cartesian;
     if (k.x != 0 || k.y != 0 || k.z != 0 || k.a != 0 || k.b != 0 || k.c != 0) {
       reply.correction = rsi::SensorReply::Correction::CartesianRKorr;
@@ -243,26 +232,45 @@ void RsiServer::loop() {
       answered_.fetch_add(1, std::memory_order_relaxed);
     }
     const std::int64_t sent_ns = monotonic_ns();
-
-    // Book-keeping after the answer is on its way.
-    const auto latency_us = static_cast<std::uint64_t>(std::max<std::int64_t>(0, sent_ns - received_ns) / 1000);
-    latency_buckets_[std::min<std::uint64_t>(latency_us, RsiLatency::kBuckets - 1)].fetch_add(1, std::memory_order_relaxed);
-    raise_max(latency_max_us_, latency_us);
-    if (sent_ns - received_ns > late_ns) late_.fetch_add(1, std::memory_order_relaxed);
-    if (last_ipoc != 0 && packet.ipoc > last_ipoc + cycle) {
-      // IPOC counts milliseconds: a gap of k cycles means k - 1 packets never arrived.
-      missed_.fetch_add((packet.ipoc - last_ipoc) / cycle - 1, std::memory_order_relaxed);
-    }
+    count_cycle(packet, sent_ns - received_ns, last_ipoc);
     last_ipoc = packet.ipoc;
-    if (packet.has_delay) {
-      robot_delay_.store(packet.delay, std::memory_order_relaxed);
-      if (packet.delay > max_robot_delay_.load(std::memory_order_relaxed)) {
-        max_robot_delay_.store(packet.delay, std::memory_order_relaxed);
-      }
-    }
     publish(packet, received_at);
     if (packet.has_actual) watch_standstill(packet.actual);
     sending_.store(true, std::memory_order_release);
+  }
+}
+
+rsi::Cartesian RsiServer::correction() const {
+  // The correction as last set; a torn read is retried (set_correction is rare).
+  for (;;) {
+    const std::uint64_t before = correction_sequence_.load(std::memory_order_acquire);
+    if (before & 1U) continue;
+    const rsi::Cartesian k{correction_[0].load(std::memory_order_relaxed), correction_[1].load(std::memory_order_relaxed),
+                           correction_[2].load(std::memory_order_relaxed), correction_[3].load(std::memory_order_relaxed),
+                           correction_[4].load(std::memory_order_relaxed), correction_[5].load(std::memory_order_relaxed)};
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (correction_sequence_.load(std::memory_order_relaxed) == before) return k;
+  }
+}
+
+// Book-keeping after the answer is on its way: latency, late answers, the cycles the
+// IPOC says were missed, the robot's own delay count.
+void RsiServer::count_cycle(const rsi::RobotPacket& packet, std::int64_t answer_ns, std::uint64_t last_ipoc) {
+  const std::int64_t late_ns = static_cast<std::int64_t>(link_.rsi_late_reply_us) * 1000;
+  const std::uint64_t cycle = static_cast<std::uint64_t>(link_.rsi_cycle_ms);
+  const auto latency_us = static_cast<std::uint64_t>(std::max<std::int64_t>(0, answer_ns) / 1000);
+  latency_buckets_[std::min<std::uint64_t>(latency_us, RsiLatency::kBuckets - 1)].fetch_add(1, std::memory_order_relaxed);
+  raise_max(latency_max_us_, latency_us);
+  if (answer_ns > late_ns) late_.fetch_add(1, std::memory_order_relaxed);
+  if (last_ipoc != 0 && packet.ipoc > last_ipoc + cycle) {
+    // IPOC counts milliseconds: a gap of k cycles means k - 1 packets never arrived.
+    missed_.fetch_add((packet.ipoc - last_ipoc) / cycle - 1, std::memory_order_relaxed);
+  }
+  if (packet.has_delay) {
+    robot_delay_.store(packet.delay, std::memory_order_relaxed);
+    if (packet.delay > max_robot_delay_.load(std::memory_order_relaxed)) {
+      max_robot_delay_.store(packet.delay, std::memory_order_relaxed);
+    }
   }
 }
 

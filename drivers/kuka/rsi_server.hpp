@@ -97,6 +97,8 @@ class RsiServer {
  private:
   void loop();
   void publish(const rsi::RobotPacket& packet, Clock::time_point received_at);
+  rsi::Cartesian correction() const;
+  void count_cycle(const rsi::RobotPacket& packet, std::int64_t answer_ns, std::uint64_t last_ipoc);
   void watch_standstill(const rsi::Cartesian& actual);
   void apply_realtime_policy();
 

@@ -447,48 +447,47 @@ void write_vrml(const fs::path& file, const Mesh& mesh, const std::vector<Export
   });
 }
 
-void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers, const std::vector<Overlay>& overlays) {
-  // glTF 2.0 specification, "GLB File Format Specification": a 12-byte header, a
-  // JSON chunk padded with spaces and a BIN chunk padded with zeros, each to 4 bytes.
+namespace {
+
+// glTF 2.0 specification, "GLB File Format Specification": a 12-byte header, a JSON
+// chunk padded with spaces and a BIN chunk padded with zeros, each to 4 bytes.
+struct GlbBuilder {
   std::string bin;
-  const auto append = [&bin](const void* data, std::size_t bytes) {
+  nlohmann::json gltf;
+
+  std::size_t append(const void* data, std::size_t bytes) {
     const std::size_t offset = bin.size();
     bin.append(static_cast<const char*>(data), bytes);
     while (bin.size() % 4 != 0) bin.push_back('\0');
     return offset;
-  };
-  nlohmann::json gltf;
-  gltf["asset"] = {{"version", "2.0"}, {"generator", "thermocell"}};
-  gltf["scene"] = 0;
-  gltf["scenes"] = {{{"nodes", nlohmann::json::array()}}};
-  std::vector<std::uint32_t> indices;
-  indices.reserve(mesh.triangles.size() * 3);
-  for (const auto& t : mesh.triangles) indices.insert(indices.end(), t.begin(), t.end());
-  const std::size_t index_offset = append(indices.data(), indices.size() * 4);
-  gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", index_offset}, {"byteLength", indices.size() * 4}, {"target", 34963}});
-  gltf["accessors"].push_back({{"bufferView", 0}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}});
-  for (std::size_t l = 0; l < layers.size(); ++l) {
-    const ExportLayer& layer = layers[l];
+  }
+
+  // Positions as floats with their bounds (glTF requires them for POSITION); the accessor.
+  std::size_t positions(const std::vector<Eigen::Vector3f>& points) {
     Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
-    for (const auto& p : layer.positions) {
+    for (const auto& p : points) {
       lo = lo.cwiseMin(p);
       hi = hi.cwiseMax(p);
     }
+    const std::size_t offset = append(points.data(), points.size() * 12);
+    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", offset}, {"byteLength", points.size() * 12}, {"target", 34962}});
+    gltf["accessors"].push_back({{"bufferView", gltf["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", points.size()},
+                                 {"type", "VEC3"}, {"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}});
+    return gltf["accessors"].size() - 1;
+  }
+
+  // One layer: its positions and colours over the shared indices (accessor 0).
+  void add_layer(std::size_t l, const ExportLayer& layer) {
     std::vector<std::uint8_t> rgba;
     rgba.reserve(layer.scalar.size() * 4);
     for (float v : layer.scalar) {
       const Rgb c = layer.colors(v);
       rgba.insert(rgba.end(), {c[0], c[1], c[2], 255});
     }
-    const std::size_t position_offset = append(layer.positions.data(), layer.positions.size() * 12);
+    const std::size_t accessor = positions(layer.positions);
     const std::size_t color_offset = append(rgba.data(), rgba.size());
-    const std::size_t view = gltf["bufferViews"].size();
-    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", position_offset}, {"byteLength", layer.positions.size() * 12}, {"target", 34962}});
     gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", color_offset}, {"byteLength", rgba.size()}, {"target", 34962}});
-    const std::size_t accessor = gltf["accessors"].size();
-    gltf["accessors"].push_back({{"bufferView", view}, {"componentType", 5126}, {"count", layer.positions.size()},
-                                 {"type", "VEC3"}, {"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}});
-    gltf["accessors"].push_back({{"bufferView", view + 1}, {"componentType", 5121}, {"normalized", true},
+    gltf["accessors"].push_back({{"bufferView", gltf["bufferViews"].size() - 1}, {"componentType", 5121}, {"normalized", true},
                                  {"count", layer.scalar.size()}, {"type", "VEC4"}});
     gltf["meshes"].push_back({{"name", layer.name},
                               {"primitives", {{{"attributes", {{"POSITION", accessor}, {"COLOR_0", accessor + 1}}},
@@ -500,24 +499,10 @@ void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportL
                                          {"depth_mm", std::isfinite(layer.depth_mm) ? nlohmann::json(layer.depth_mm) : nlohmann::json()}}}});
     gltf["scenes"][0]["nodes"].push_back(l);
   }
-  // Overlays: positions as floats with their bounds (glTF requires them for
-  // POSITION), drawn in magenta, which no phase colour map uses.
-  const auto positions = [&](const std::vector<Eigen::Vector3f>& points) {
-    Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = Eigen::Vector3f::Constant(-INFINITY);
-    for (const auto& p : points) {
-      lo = lo.cwiseMin(p);
-      hi = hi.cwiseMax(p);
-    }
-    const std::size_t offset = append(points.data(), points.size() * 12);
-    gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", offset}, {"byteLength", points.size() * 12}, {"target", 34962}});
-    gltf["accessors"].push_back({{"bufferView", gltf["bufferViews"].size() - 1}, {"componentType", 5126}, {"count", points.size()},
-                                 {"type", "VEC3"}, {"min", {lo.x(), lo.y(), lo.z()}}, {"max", {hi.x(), hi.y(), hi.z()}}});
-    return gltf["accessors"].size() - 1;
-  };
-  if (!overlays.empty()) {
-    gltf["materials"].push_back({{"name", "cad overlay"}, {"pbrMetallicRoughness", {{"baseColorFactor", {1.0, 0.0, 1.0, 1.0}}}}});
-  }
-  for (const Overlay& o : overlays) {
+
+  // One overlay, its lines and points in the magenta material 0, which no phase
+  // colour map uses.
+  void add_overlay(const Overlay& o) {
     nlohmann::json primitives = nlohmann::json::array();
     nlohmann::json line_names = nlohmann::json::array(), point_names = nlohmann::json::array();
     std::vector<Eigen::Vector3f> segments;  // LINES: each segment's two ends
@@ -541,6 +526,28 @@ void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportL
                              {"extras", {{"overlay", o.file.filename().string()}, {"polylines", line_names}, {"points", point_names}}}});
     gltf["scenes"][0]["nodes"].push_back(node);
   }
+};
+
+}  // namespace
+
+void write_glb(const fs::path& file, const Mesh& mesh, const std::vector<ExportLayer>& layers, const std::vector<Overlay>& overlays) {
+  GlbBuilder glb;
+  nlohmann::json& gltf = glb.gltf;
+  gltf["asset"] = {{"version", "2.0"}, {"generator", "thermocell"}};
+  gltf["scene"] = 0;
+  gltf["scenes"] = {{{"nodes", nlohmann::json::array()}}};
+  std::vector<std::uint32_t> indices;
+  indices.reserve(mesh.triangles.size() * 3);
+  for (const auto& t : mesh.triangles) indices.insert(indices.end(), t.begin(), t.end());
+  const std::size_t index_offset = glb.append(indices.data(), indices.size() * 4);
+  gltf["bufferViews"].push_back({{"buffer", 0}, {"byteOffset", index_offset}, {"byteLength", indices.size() * 4}, {"target", 34963}});
+  gltf["accessors"].push_back({{"bufferView", 0}, {"componentType", 5125}, {"count", indices.size()}, {"type", "SCALAR"}});
+  for (std::size_t l = 0; l < layers.size(); ++l) glb.add_layer(l, layers[l]);
+  if (!overlays.empty()) {
+    gltf["materials"].push_back({{"name", "cad overlay"}, {"pbrMetallicRoughness", {{"baseColorFactor", {1.0, 0.0, 1.0, 1.0}}}}});
+  }
+  for (const Overlay& o : overlays) glb.add_overlay(o);
+  const std::string& bin = glb.bin;
   gltf["buffers"] = {{{"byteLength", bin.size()}}};
   std::string json = gltf.dump();
   while (json.size() % 4 != 0) json.push_back(' ');

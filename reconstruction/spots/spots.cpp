@@ -204,6 +204,72 @@ void SpotOptions::check() const {
   require(competing_peak_ratio > 0 && competing_peak_ratio <= 1, "competing_peak_ratio must be within (0, 1]");
 }
 
+namespace {
+
+struct Peak {
+  cv::Point at;  // in frame coordinates
+  double ncc;
+  double height;
+};
+
+// Normalised cross-correlation with a Gaussian template over `region`, and the
+// matched-filter height at the same places to rank the peaks: the local maxima at
+// or above min_ncc, highest first. `ncc` gets the correlation map, `best_ncc` its
+// maximum.
+std::vector<Peak> correlation_peaks(const cv::Mat& diff, const cv::Rect& region, int half, const SpotOptions& o, cv::Mat& ncc,
+                                    double& best_ncc) {
+  cv::Mat kernel_1d = cv::getGaussianKernel(2 * half + 1, o.template_sigma_px, CV_32F);
+  const cv::Mat spot_template = kernel_1d * kernel_1d.t();
+  cv::matchTemplate(diff(region), spot_template, ncc, cv::TM_CCOEFF_NORMED);
+  cv::Mat dilated;
+  cv::dilate(ncc, dilated, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * half + 1, 2 * half + 1)));
+  std::vector<Peak> peaks;
+  for (int y = 0; y < ncc.rows; ++y) {
+    for (int x = 0; x < ncc.cols; ++x) {
+      const float c = ncc.at<float>(y, x);
+      best_ncc = std::max(best_ncc, static_cast<double>(c));
+      if (c < o.min_ncc || c < dilated.at<float>(y, x)) continue;
+      const cv::Point at(region.x + x + half, region.y + y + half);
+      peaks.push_back({at, c, diff.at<float>(at)});
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.height > b.height; });
+  return peaks;
+}
+
+// NCC peak interpolation: a parabola through the peak (at `c` in the map, `at` in
+// the frame) and its neighbours per axis.
+Eigen::Vector2d interpolate_peak(const cv::Mat& ncc, const cv::Point& c, const cv::Point& at) {
+  const auto parabola = [](double left, double centre, double right) {
+    const double denominator = left - 2 * centre + right;
+    return std::abs(denominator) > 1e-12 ? std::clamp(0.5 * (left - right) / denominator, -0.5, 0.5) : 0.0;
+  };
+  Eigen::Vector2d interpolated(at.x, at.y);
+  if (c.x > 0 && c.x + 1 < ncc.cols) interpolated.x() += parabola(ncc.at<float>(c.y, c.x - 1), ncc.at<float>(c), ncc.at<float>(c.y, c.x + 1));
+  if (c.y > 0 && c.y + 1 < ncc.rows) interpolated.y() += parabola(ncc.at<float>(c.y - 1, c.x), ncc.at<float>(c), ncc.at<float>(c.y + 1, c.x));
+  return interpolated;
+}
+
+// The spot as the Gaussian fit describes it: position, covariance, height, axes.
+void take_fit(const FitResult& fit, Spot& spot) {
+  spot.gaussian_fit = true;
+  spot.pixel = fit.model.p.segment<2>(1);
+  spot.covariance = fit.position_covariance;
+  // The fitted height is that of the pixel-averaged spot; the spot's own peak is
+  // higher by the ratio of the two Gaussians' normalisations.
+  const Eigen::Matrix2d spot_cov = fit.model.spot_covariance();
+  spot.amplitude = fit.model.p(0) * std::sqrt((spot_cov + Eigen::Matrix2d::Identity() / 12.0).determinant() / spot_cov.determinant());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> axes(spot_cov);
+  spot.sigma_minor_px = std::sqrt(axes.eigenvalues()(0));
+  spot.sigma_major_px = std::sqrt(axes.eigenvalues()(1));
+  const Eigen::Vector2d major = axes.eigenvectors().col(1);
+  spot.angle_rad = std::atan2(major.y(), major.x());
+  if (spot.angle_rad <= -std::numbers::pi / 2) spot.angle_rad += std::numbers::pi;
+  if (spot.angle_rad > std::numbers::pi / 2) spot.angle_rad -= std::numbers::pi;
+}
+
+}  // namespace
+
 SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in, const SpotOptions& o) {
   o.check();
   SpotDetection out;
@@ -242,37 +308,15 @@ SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in,
   const cv::Mat diff_region = diff(region);
   const double sigma_noise = std::max(robust_sigma(diff_region), 1e-6);
 
-  // Normalised cross-correlation with a Gaussian template, and the matched-filter
-  // height at the same places to rank the peaks.
-  cv::Mat kernel_1d = cv::getGaussianKernel(2 * half + 1, o.template_sigma_px, CV_32F);
-  const cv::Mat spot_template = kernel_1d * kernel_1d.t();
   cv::Mat ncc;
-  cv::matchTemplate(diff_region, spot_template, ncc, cv::TM_CCOEFF_NORMED);
-  cv::Mat dilated;
-  cv::dilate(ncc, dilated, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * half + 1, 2 * half + 1)));
-  struct Peak {
-    cv::Point at;  // in frame coordinates
-    double ncc;
-    double height;
-  };
-  std::vector<Peak> peaks;
   double best_ncc = -1;
-  for (int y = 0; y < ncc.rows; ++y) {
-    for (int x = 0; x < ncc.cols; ++x) {
-      const float c = ncc.at<float>(y, x);
-      best_ncc = std::max(best_ncc, static_cast<double>(c));
-      if (c < o.min_ncc || c < dilated.at<float>(y, x)) continue;
-      const cv::Point at(region.x + x + half, region.y + y + half);
-      peaks.push_back({at, c, diff.at<float>(at)});
-    }
-  }
+  std::vector<Peak> peaks = correlation_peaks(diff, region, half, o, ncc, best_ncc);
   if (peaks.empty()) {
     std::ostringstream why;
     why.precision(2);
     why << "no peak with template correlation >= " << o.min_ncc << " (best " << best_ncc << ")";
     return reject(SpotRejection::NoSpot, why.str());
   }
-  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.height > b.height; });
   const Peak& best = peaks.front();
   for (std::size_t i = 1; i < peaks.size(); ++i) {
     const double distance = std::hypot(peaks[i].at.x - best.at.x, peaks[i].at.y - best.at.y);
@@ -304,15 +348,8 @@ SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in,
                                                 " reaches the saturation level " + std::to_string(static_cast<int>(o.saturation_level)));
   }
 
-  // NCC peak interpolation: a parabola through the peak and its neighbours per axis.
-  const cv::Point c(best.at.x - region.x - half, best.at.y - region.y - half);
-  const auto parabola = [](double left, double centre, double right) {
-    const double denominator = left - 2 * centre + right;
-    return std::abs(denominator) > 1e-12 ? std::clamp(0.5 * (left - right) / denominator, -0.5, 0.5) : 0.0;
-  };
-  Eigen::Vector2d interpolated(best.at.x, best.at.y);
-  if (c.x > 0 && c.x + 1 < ncc.cols) interpolated.x() += parabola(ncc.at<float>(c.y, c.x - 1), ncc.at<float>(c), ncc.at<float>(c.y, c.x + 1));
-  if (c.y > 0 && c.y + 1 < ncc.rows) interpolated.y() += parabola(ncc.at<float>(c.y - 1, c.x), ncc.at<float>(c), ncc.at<float>(c.y + 1, c.x));
+  const Eigen::Vector2d interpolated =
+      interpolate_peak(ncc, cv::Point(best.at.x - region.x - half, best.at.y - region.y - half), best.at);
 
   GaussianModel start;
   start.p << best.height, interpolated.x(), interpolated.y(), std::log(o.template_sigma_px), std::log(o.template_sigma_px), 0.0, 0.0;
@@ -320,21 +357,7 @@ SpotDetection detect_spot(const cv::Mat& frame_in, const cv::Mat& background_in,
   Spot& spot = out.spot;
   spot.ncc = best.ncc;
   if (fit.ok) {
-    spot.gaussian_fit = true;
-    spot.pixel = fit.model.p.segment<2>(1);
-    spot.covariance = fit.position_covariance;
-    // The fitted height is that of the pixel-averaged spot; the spot's own peak is
-    // higher by the ratio of the two Gaussians' normalisations.
-    const Eigen::Matrix2d spot_cov = fit.model.spot_covariance();
-    spot.amplitude = fit.model.p(0) *
-                     std::sqrt((spot_cov + Eigen::Matrix2d::Identity() / 12.0).determinant() / spot_cov.determinant());
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> axes(spot_cov);
-    spot.sigma_minor_px = std::sqrt(axes.eigenvalues()(0));
-    spot.sigma_major_px = std::sqrt(axes.eigenvalues()(1));
-    const Eigen::Vector2d major = axes.eigenvectors().col(1);
-    spot.angle_rad = std::atan2(major.y(), major.x());
-    if (spot.angle_rad <= -std::numbers::pi / 2) spot.angle_rad += std::numbers::pi;
-    if (spot.angle_rad > std::numbers::pi / 2) spot.angle_rad -= std::numbers::pi;
+    take_fit(fit, spot);
   } else {
     spot.pixel = interpolated;
     spot.amplitude = best.height;

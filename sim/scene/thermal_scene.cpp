@@ -377,35 +377,8 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   }
   const double dc = warm_up(t) * 2 / (effusivity_ * std::sqrt(std::numbers::pi));
 
-  // Marks: a Gaussian heat spot where the projector truly lights the point, its
-  // footprint mapped into the image through the local projection's Jacobian.
-  struct Spot {
-    double u, v;
-    Eigen::Matrix2d inverse_px2;  // of the spot's covariance in pixels
-    double rise_counts;
-  };
-  std::vector<Spot> spots;
+  const std::vector<ImageSpot> spots = image_spots(t, cam_from_part, marks);
   const CameraIntrinsics& k = scene_.camera.true_intrinsics;
-  for (const LitMark& mark : marks) {
-    // The dwell in real time: a scaled clock speeds up the lock-in periods, not the
-    // projector's and camera's handshakes, which keep their real pace; a spot lit
-    // and grabbed in 100 ms of real time is heated as a cell's would be, not for
-    // the seconds of scaled time those 100 ms stand for.
-    const double dwell = mark.lit_at == Clock::time_point{}
-                             ? 1e3
-                             : std::chrono::duration<double>(clock_.real_wait(std::max(Clock::duration{0}, t - mark.lit_at))).count();
-    const MarkSpot spot = mark_spot(mark, dwell);
-    const Eigen::Vector3d p = cam_from_part * spot.point;
-    if (p.z() <= 0) continue;
-    const Eigen::Vector2d uv = project(k, p);
-    Eigen::Matrix2d jacobian;  // px per mm along t1, t2
-    jacobian.col(0) = project(k, cam_from_part * (spot.point + spot.t1)) - uv;
-    jacobian.col(1) = project(k, cam_from_part * (spot.point + spot.t2)) - uv;
-    // A pixel's own extent (its integration) keeps a spot at least 0.7 px wide.
-    const Eigen::Matrix2d covariance = jacobian * spot.covariance_mm2 * jacobian.transpose() + 0.49 * Eigen::Matrix2d::Identity();
-    spots.push_back({uv.x(), uv.y(), covariance.inverse(), spot.rise_k * scene_.camera.counts_per_kelvin});
-  }
-
   const double netd_k = scene_.camera.netd_mk / 1000;
   const double cpk = scene_.camera.counts_per_kelvin;
   const double max_count = std::ldexp(1.0, scene_.camera.bits) - 1;
@@ -443,7 +416,47 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
       row[u] = static_cast<std::uint16_t>(counts);
     }
   }
-  for (const Spot& s : spots) {
+  add_spots(spots, pixels, width, height, stride_px);
+  ++stats_.frames;
+  stats_.last_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
+}
+
+// Marks: a Gaussian heat spot where the projector truly lights the point, its
+// footprint mapped into the image through the local projection's Jacobian.
+std::vector<ThermalScene::ImageSpot> ThermalScene::image_spots(Clock::time_point t, const Rigid3d& cam_from_part,
+                                                               const std::vector<LitMark>& marks) const {
+  std::vector<ImageSpot> spots;
+  const CameraIntrinsics& k = scene_.camera.true_intrinsics;
+  for (const LitMark& mark : marks) {
+    // The dwell in real time: a scaled clock speeds up the lock-in periods, not the
+    // projector's and camera's handshakes, which keep their real pace; a spot lit
+    // and grabbed in 100 ms of real time is heated as a cell's would be, not for
+    // the seconds of scaled time those 100 ms stand for.
+    const double dwell = mark.lit_at == Clock::time_point{}
+                             ? 1e3
+                             : std::chrono::duration<double>(clock_.real_wait(std::max(Clock::duration{0}, t - mark.lit_at))).count();
+    const MarkSpot spot = mark_spot(mark, dwell);
+    const Eigen::Vector3d p = cam_from_part * spot.point;
+    if (p.z() <= 0) continue;
+    const Eigen::Vector2d uv = project(k, p);
+    Eigen::Matrix2d jacobian;  // px per mm along t1, t2
+    jacobian.col(0) = project(k, cam_from_part * (spot.point + spot.t1)) - uv;
+    jacobian.col(1) = project(k, cam_from_part * (spot.point + spot.t2)) - uv;
+    // A pixel's own extent (its integration) keeps a spot at least 0.7 px wide.
+    const Eigen::Matrix2d covariance = jacobian * spot.covariance_mm2 * jacobian.transpose() + 0.49 * Eigen::Matrix2d::Identity();
+    spots.push_back({uv.x(), uv.y(), covariance.inverse(), spot.rise_k * scene_.camera.counts_per_kelvin});
+  }
+  return spots;
+}
+
+// The marks' heat on the rendered frame, saturating at the detector's range; a
+// stuck pixel stays stuck.
+void ThermalScene::add_spots(const std::vector<ImageSpot>& spots, std::uint16_t* pixels, int width, int height,
+                             std::size_t stride_px) const {
+  const CameraIntrinsics& k = scene_.camera.true_intrinsics;
+  const int kw = k.width_px;
+  const double max_count = std::ldexp(1.0, scene_.camera.bits) - 1;
+  for (const ImageSpot& s : spots) {
     // 3 sigma of the wider axis: the covariance's largest eigenvalue is 1 / the
     // inverse's smallest.
     const double widest = 1 / std::max(1e-9, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(s.inverse_px2).eigenvalues()(0));
@@ -460,8 +473,6 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
       }
     }
   }
-  ++stats_.frames;
-  stats_.last_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
 }
 
 double ThermalScene::hours_since_start(Clock::time_point t) const {
@@ -581,13 +592,6 @@ std::vector<LitMark> ThermalScene::line_marks(const std::vector<LitPolyline>& li
 
 double ThermalScene::spot_rise_k(const Eigen::Vector3d& commanded, double size_mm, double dwell_s) const {
   return mark_spot(LitMark{commanded, size_mm, {}}, dwell_s).rise_k;
-}
-
-std::complex<double> ThermalScene::pixel_response(int u, int v) const {
-  const std::lock_guard lock(mutex_);
-  if (re_.empty() || u < 0 || v < 0 || u >= width() || v >= height()) return {};
-  const std::size_t i = static_cast<std::size_t>(v) * width() + u;
-  return {re_[i], im_[i]};
 }
 
 SceneStatistics ThermalScene::statistics() const {

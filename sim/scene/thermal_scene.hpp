@@ -100,9 +100,6 @@ class ThermalScene {
   // Truth, for tests and the dry-run report.
   Rigid3d true_cam_from_part(Clock::time_point t) const;
   std::optional<Eigen::Vector2d> true_pixel_of(const Eigen::Vector3d& point_in_part, Clock::time_point t) const;
-  // Apparent temperature phasor of a pixel per % of lamp power swing, at the
-  // frequency and pose of the last frame (K); 0 off the part.
-  std::complex<double> pixel_response(int u, int v) const;
   // Where the projector truly lights a commanded point: off by its pose error and
   // jitter, on the real surface.
   Eigen::Vector3d true_mark_point(const Eigen::Vector3d& commanded, std::size_t projector = 0) const;
@@ -153,6 +150,13 @@ class ThermalScene {
   // not land where they are commanded.
   bool marks_leave_command() const;
   MarkSpot mark_spot(const LitMark& mark, double dwell_s) const;
+  struct ImageSpot {
+    double u, v;
+    Eigen::Matrix2d inverse_px2;  // of the spot's covariance in pixels
+    double rise_counts;
+  };
+  std::vector<ImageSpot> image_spots(Clock::time_point t, const Rigid3d& cam_from_part, const std::vector<LitMark>& marks) const;
+  void add_spots(const std::vector<ImageSpot>& spots, std::uint16_t* pixels, int width, int height, std::size_t stride_px) const;
   const ProjectorModel& projector_model(std::size_t projector) const;  // the last for an index beyond
   // A drawn line as marks a beam's radius apart, each with its share of the power.
   std::vector<LitMark> line_marks(const std::vector<LitPolyline>& lines) const;

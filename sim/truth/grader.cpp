@@ -61,15 +61,42 @@ double robot_error_bound_mm(const config::RobotErrorModel& m) {
          kRobotLeverMm * std::tan(m.orientation_error_deg * std::numbers::pi / 180);
 }
 
-json grade_report(const config::SceneConfig& scene, const json& report) {
+namespace {
+
+// The report's defects, each with its entry in `entries`.
+std::vector<FoundDefect> reported_defects(const json& report, std::vector<const json*>& entries) {
+  std::vector<FoundDefect> found;
+  const json& defects = member(report, "defects", "the report");
+  if (!defects.is_array()) throw GradeError("report: defects is not a list");
+  for (std::size_t i = 0; i < defects.size(); ++i) {
+    const std::string where = "defects[" + std::to_string(i) + "]";
+    const json& d = defects[i];
+    const json& id = member(d, "id", where);
+    if (!id.is_number_integer()) throw GradeError("report: " + where + ".id is not an integer");
+    found.push_back({id.get<int>(), point(member(d, "centroid_mm", where), where + ".centroid_mm")});
+    entries.push_back(&d);
+  }
+  return found;
+}
+
+// What the report claims of each planted defect: its kind's deepest detectable
+// depth, and whether the defect lies where the claim says its kind shows.
+struct Claims {
+  std::vector<double> detectable;
+  std::vector<bool> claimed;
+  const json* ranges = nullptr;  // claims.detectable_depth_ranges_mm, in reports that have it
+};
+
+Claims read_claims(const config::SceneConfig& scene, const json& report) {
   const json& claims = member(report, "claims", "the report");
   const json& depth_claims = member(claims, "detectable_depth_mm", "claims");
   // A planted defect is expected where the claim says its kind shows: within one
   // of the kind's depth ranges, or, in a report without ranges, down to the
   // deepest detectable depth.
-  const json* range_claims = claims.contains("detectable_depth_ranges_mm") ? &claims["detectable_depth_ranges_mm"] : nullptr;
-  std::vector<double> detectable;
-  std::vector<bool> claimed;
+  Claims c;
+  const json* range_claims = c.ranges = claims.contains("detectable_depth_ranges_mm") ? &claims["detectable_depth_ranges_mm"] : nullptr;
+  std::vector<double>& detectable = c.detectable;
+  std::vector<bool>& claimed = c.claimed;
   for (const config::PlantedDefect& d : scene.defects) {
     const std::string kind(config::to_string(d.kind));
     detectable.push_back(number(depth_claims, kind.c_str(), "claims.detectable_depth_mm"));
@@ -89,24 +116,68 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     }
     claimed.push_back(inside);
   }
+  return c;
+}
 
-  std::vector<FoundDefect> found;
-  std::vector<const json*> found_json;
-  const json& defects = member(report, "defects", "the report");
-  if (!defects.is_array()) throw GradeError("report: defects is not a list");
-  for (std::size_t i = 0; i < defects.size(); ++i) {
-    const std::string where = "defects[" + std::to_string(i) + "]";
-    const json& d = defects[i];
-    const json& id = member(d, "id", where);
-    if (!id.is_number_integer()) throw GradeError("report: " + where + ".id is not an integer");
-    found.push_back({id.get<int>(), point(member(d, "centroid_mm", where), where + ".centroid_mm")});
-    found_json.push_back(&d);
+// The fields' poses against the scene's truth: the accuracy budget and the robot
+// against its own error model.
+void grade_poses(const config::SceneConfig& scene, const json& report, json& grade) {
+  const json& fields = report.contains("fields") ? report["fields"] : json();
+  // The accuracy budget: fields whose true mapping error (its largest over the
+  // reference points) stayed within the report's 95 % prediction.
+  int budgeted = 0, within = 0;
+  if (fields.is_array()) {
+    for (const json& f : fields) {
+      if (!f.is_object() || !f.contains("predicted_error_95_mm") || !f["predicted_error_95_mm"].is_number()) continue;
+      const auto error = field_figure(f, "pose_error_mm", "max_mm");
+      if (!error) continue;
+      ++budgeted;
+      within += *error <= f["predicted_error_95_mm"].get<double>() ? 1 : 0;
+    }
   }
+  grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
+                              {"fraction", budgeted > 0 ? json(static_cast<double>(within) / budgeted) : json(nullptr)}};
+  // The robot against its own model: the fields whose pose came from the robot,
+  // and the robot's reported pose in every field, within the largest error the
+  // scene's robot model can make at the part.
+  const double robot_bound = robot_error_bound_mm(scene.robot_error);
+  int robot_method = 0, robot_method_within = 0, robot_pose = 0, robot_pose_within = 0;
+  if (fields.is_array()) {
+    for (const json& f : fields) {
+      if (f.is_object() && f.value("pose_method", "") == "robot") {
+        if (const auto e = field_figure(f, "pose_error_mm", "max_mm")) {
+          ++robot_method;
+          robot_method_within += *e <= robot_bound ? 1 : 0;
+        }
+      }
+      if (const auto e = field_figure(f, "robot_pose_error_mm", "max_mm")) {
+        ++robot_pose;
+        robot_pose_within += *e <= robot_bound ? 1 : 0;
+      }
+    }
+  }
+  grade["robot_error"] = {{"bound_mm", robot_bound},
+                          {"robot_method_fields", robot_method},
+                          {"robot_method_within_bound", robot_method_within},
+                          {"robot_pose_fields", robot_pose},
+                          {"robot_pose_within_bound", robot_pose_within}};
+  grade["pose_error_mm"] = summary_statistics(field_figures(fields, "pose_error_mm"));
+  grade["robot_pose_error_mm"] = summary_statistics(field_figures(fields, "robot_pose_error_mm"));
+}
+
+}  // namespace
+
+json grade_report(const config::SceneConfig& scene, const json& report) {
+  const Claims claims = read_claims(scene, report);
+  const std::vector<double>& detectable = claims.detectable;
+  const json* range_claims = claims.ranges;
+  std::vector<const json*> found_json;
+  const std::vector<FoundDefect> found = reported_defects(report, found_json);
 
   const std::vector<PlacedDefect> placed = place_defects(scene, config::build_part_mesh(scene.part));
   std::vector<Eigen::Vector3d> centres;
   for (const PlacedDefect& p : placed) centres.push_back(p.nominal);
-  const DefectGrade g = match_defects(found, scene.defects, centres, claimed);
+  const DefectGrade g = match_defects(found, scene.defects, centres, claims.claimed);
 
   json grade;
   grade["scene"] = scene.name;
@@ -120,7 +191,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     const auto it = std::find_if(found.begin(), found.end(), [&](const FoundDefect& f) { return f.id == m.found; });
     const json& d = *found_json[static_cast<std::size_t>(it - found.begin())];
     // A depth is graded where its contrast reaches 5 sigma at two frequencies or
-    // more, the condition for the bound, as the report counts them (older
+    // more, where the depth model claims its bound, as the report counts them (older
     // reports: where it says constrained). A depth the report calls outside its
     // depth model's domain (a defect too narrow) is graded too, and counted apart.
     const json& e = d.contains("depth_estimate") ? d["depth_estimate"] : json();
@@ -130,7 +201,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     if (!m.fragment && strong && e.contains("depth_mm") && e["depth_mm"].is_number()) {
       const double estimate = e["depth_mm"].get<double>();
       const double error = estimate - p.depth_mm;
-      // The bound: 25 % of the true depth or 0.3 mm, whichever is larger.
+      // The depth bound: 25 % of the true depth or 0.3 mm, whichever is larger.
       const bool within = std::abs(error) <= std::max(0.25 * p.depth_mm, 0.3);
       const bool wide = e.value("wide_enough", true);
       match["depth_mm"] = estimate;
@@ -186,47 +257,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
   grade["depth_within_bound"] = depth_within;
   grade["depth_in_model_domain"] = {{"graded", wide_graded}, {"within_bound", wide_within},
                                  {"error_mm", summary_statistics(wide_errors)}};
-  const json& fields = report.contains("fields") ? report["fields"] : json();
-  // The accuracy budget: fields whose true mapping error (its largest over the
-  // reference points) stayed within the report's 95 % prediction.
-  int budgeted = 0, within = 0;
-  if (fields.is_array()) {
-    for (const json& f : fields) {
-      if (!f.is_object() || !f.contains("predicted_error_95_mm") || !f["predicted_error_95_mm"].is_number()) continue;
-      const auto error = field_figure(f, "pose_error_mm", "max_mm");
-      if (!error) continue;
-      ++budgeted;
-      within += *error <= f["predicted_error_95_mm"].get<double>() ? 1 : 0;
-    }
-  }
-  grade["accuracy_budget"] = {{"fields", budgeted}, {"within_95_prediction", within},
-                              {"fraction", budgeted > 0 ? json(static_cast<double>(within) / budgeted) : json(nullptr)}};
-  // The robot against its own model: the fields whose pose came from the robot,
-  // and the robot's reported pose in every field, within the largest error the
-  // scene's robot model can make at the part.
-  const double robot_bound = robot_error_bound_mm(scene.robot_error);
-  int robot_method = 0, robot_method_within = 0, robot_pose = 0, robot_pose_within = 0;
-  if (fields.is_array()) {
-    for (const json& f : fields) {
-      if (f.is_object() && f.value("pose_method", "") == "robot") {
-        if (const auto e = field_figure(f, "pose_error_mm", "max_mm")) {
-          ++robot_method;
-          robot_method_within += *e <= robot_bound ? 1 : 0;
-        }
-      }
-      if (const auto e = field_figure(f, "robot_pose_error_mm", "max_mm")) {
-        ++robot_pose;
-        robot_pose_within += *e <= robot_bound ? 1 : 0;
-      }
-    }
-  }
-  grade["robot_error"] = {{"bound_mm", robot_bound},
-                          {"robot_method_fields", robot_method},
-                          {"robot_method_within_bound", robot_method_within},
-                          {"robot_pose_fields", robot_pose},
-                          {"robot_pose_within_bound", robot_pose_within}};
-  grade["pose_error_mm"] = summary_statistics(field_figures(fields, "pose_error_mm"));
-  grade["robot_pose_error_mm"] = summary_statistics(field_figures(fields, "robot_pose_error_mm"));
+  grade_poses(scene, report, grade);
   return grade;
 }
 

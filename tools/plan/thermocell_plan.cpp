@@ -56,6 +56,56 @@ json summary_of(const thermocell::GeneratedPlan& generated, const fs::path& out,
           {"seconds", seconds}};
 }
 
+
+// Gives each reference point a projector of the cell that reaches it, counting
+// each projector's points; false, having said which point none reaches.
+bool assign_point_projectors(const thermocell::Mesh& mesh, const std::vector<thermocell::ProjectorSite>& projectors,
+                             thermocell::config::PlanConfig& plan, json& projector_use) {
+  const thermocell::ReachModel reach(mesh);
+  for (thermocell::config::FieldPlan& field : plan.fields) {
+    const thermocell::ProjectorAssignment a = thermocell::assign_projectors(reach, projectors, field.reference_points_in_part);
+    if (a.unreached) {
+      const Eigen::Vector3d& p = field.reference_points_in_part[a.unreached->point];
+      std::cerr << fmt::format("thermocell-plan: no plan for this cell: field {}: reference point {} ({:.1f}, {:.1f}, {:.1f}): {}\n",
+                               field.id, a.unreached->point, p.x(), p.y(), p.z(),
+                               thermocell::describe_unreached(projectors, a.unreached->per_site));
+      return false;
+    }
+    for (const std::size_t site : a.site_of_point) {
+      // A cell of one projector needs no names: the plan stays runnable in any such cell.
+      if (projectors.size() > 1) field.reference_projectors.push_back(projectors[site].name);
+      projector_use[projectors[site].name] = projector_use.value(projectors[site].name, 0) + 1;
+    }
+  }
+  return true;
+}
+
+// The plan file's comment on its grid of fields.
+std::string grid_words(const thermocell::GeneratedPlan& generated, const thermocell::PlanRequest& request) {
+  return fmt::format("{} x {} grid of {} fields (serpentine), footprint {:.1f} x {:.1f} mm, {} reference points per field.",
+                     generated.columns, generated.rows, generated.fields.size(), generated.footprint_width_mm,
+                     generated.footprint_height_mm, request.point_columns * request.point_rows);
+}
+
+// The part to plan: the template's, or --mesh; a CAD part's tessellation as the
+// options set it. False, having said why, when they set it for a mesh file.
+bool set_part(thermocell::config::PartConfig& part, const std::string& mesh_file, std::optional<double> chordal_mm,
+              std::optional<double> spacing_mm) {
+  if (!mesh_file.empty()) {
+    part = {};
+    part.kind = thermocell::config::PartConfig::Kind::MeshFile;
+    part.mesh_file = fs::absolute(mesh_file);
+  }
+  if ((chordal_mm || spacing_mm) &&
+      !(part.kind == thermocell::config::PartConfig::Kind::MeshFile && thermocell::is_cad_file(part.mesh_file))) {
+    std::cerr << "thermocell-plan: --chordal-tolerance-mm and --vertex-spacing-mm apply to a STEP or IGES part only\n";
+    return false;
+  }
+  if (chordal_mm) part.tessellation.chordal_tolerance_mm = *chordal_mm;
+  if (spacing_mm) part.tessellation.vertex_spacing_mm = *spacing_mm;
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -112,18 +162,7 @@ int main(int argc, char** argv) {
     if (!cell_file.empty()) projectors = thermocell::config::projector_sites(thermocell::config::load_cell_projectors(cell_file));
     request.camera = thermocell::config::load_intrinsics(camera_file);
     if (!template_file.empty()) plan = thermocell::config::load_plan(template_file);
-    if (!mesh_file.empty()) {
-      plan.part = {};
-      plan.part.kind = thermocell::config::PartConfig::Kind::MeshFile;
-      plan.part.mesh_file = fs::absolute(mesh_file);
-    }
-    if ((chordal_mm || spacing_mm) && !(plan.part.kind == thermocell::config::PartConfig::Kind::MeshFile &&
-                                        thermocell::is_cad_file(plan.part.mesh_file))) {
-      std::cerr << "thermocell-plan: --chordal-tolerance-mm and --vertex-spacing-mm apply to a STEP or IGES part only\n";
-      return kBadInput;
-    }
-    if (chordal_mm) plan.part.tessellation.chordal_tolerance_mm = *chordal_mm;
-    if (spacing_mm) plan.part.tessellation.vertex_spacing_mm = *spacing_mm;
+    if (!set_part(plan.part, mesh_file, chordal_mm, spacing_mm)) return kBadInput;
     mesh = thermocell::config::build_part_mesh(plan.part);
   } catch (const std::exception& e) {
     std::cerr << "thermocell-plan: " << e.what() << "\n";
@@ -151,30 +190,11 @@ int main(int argc, char** argv) {
     plan.fields.push_back({f.plan.id, f.plan.base_from_cam, f.plan.reference_points_in_part, {}});
   }
   json projector_use = json::object();
-  if (!projectors.empty()) {
-    const thermocell::ReachModel reach(mesh);
-    for (thermocell::config::FieldPlan& field : plan.fields) {
-      const thermocell::ProjectorAssignment a = thermocell::assign_projectors(reach, projectors, field.reference_points_in_part);
-      if (a.unreached) {
-        const Eigen::Vector3d& p = field.reference_points_in_part[a.unreached->point];
-        std::cerr << fmt::format("thermocell-plan: no plan for this cell: field {}: reference point {} ({:.1f}, {:.1f}, {:.1f}): {}\n",
-                                 field.id, a.unreached->point, p.x(), p.y(), p.z(),
-                                 thermocell::describe_unreached(projectors, a.unreached->per_site));
-        return kNoPlan;
-      }
-      for (const std::size_t site : a.site_of_point) {
-        // A cell of one projector needs no names: the plan stays runnable in any such cell.
-        if (projectors.size() > 1) field.reference_projectors.push_back(projectors[site].name);
-        projector_use[projectors[site].name] = projector_use.value(projectors[site].name, 0) + 1;
-      }
-    }
-  }
-  const std::string comment = fmt::format(
-      "Generated by thermocell-plan from {}: camera {} at {} mm stand-off on the surface normal, overlap {}; "
-      "{} x {} grid of {} fields (serpentine), footprint {:.1f} x {:.1f} mm, {} reference points per field.",
-      mesh_file.empty() ? "the part of " + template_file : mesh_file, camera_file, standoff_mm, overlap,
-      generated.columns, generated.rows, generated.fields.size(), generated.footprint_width_mm,
-      generated.footprint_height_mm, request.point_columns * request.point_rows) +
+  if (!projectors.empty() && !assign_point_projectors(mesh, projectors, plan, projector_use)) return kNoPlan;
+  const std::string comment =
+      fmt::format("Generated by thermocell-plan from {}: camera {} at {} mm stand-off on the surface normal, overlap {}; ",
+                  mesh_file.empty() ? "the part of " + template_file : mesh_file, camera_file, standoff_mm, overlap) +
+      grid_words(generated, request) +
       (cell_file.empty() ? "" : fmt::format(" Each point drawn by a projector of {} that reaches it.", cell_file));
   try {
     thermocell::config::save_plan(out_file, plan, comment);

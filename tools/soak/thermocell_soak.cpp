@@ -416,6 +416,60 @@ double growth_pct(double warm, double last) { return warm > 0 ? 100 * (last - wa
 // A figure in ms to 0.1 ms, or null when nothing was measured.
 json figure(double ms) { return std::isfinite(ms) ? json(std::round(ms * 10) / 10) : json(nullptr); }
 
+// The daemon process's figures after one job.
+struct Sample {
+  ProcessFigures process;
+  pid_t pid;
+};
+
+// Growth after warm-up, within the daemon process that served the most jobs (a
+// restart starts a fresh process): from its third job to its last.
+void add_growth(const std::vector<Sample>& samples, json& summary) {
+  std::size_t best_begin = 0, best_length = 0;
+  for (std::size_t b = 0; b < samples.size();) {
+    std::size_t e = b;
+    while (e < samples.size() && samples[e].pid == samples[b].pid) ++e;
+    if (e - b > best_length) best_begin = b, best_length = e - b;
+    b = e;
+  }
+  summary["longest_process_jobs"] = best_length;
+  if (best_length < 4) return;
+  const ProcessFigures& warm = samples[best_begin + 2].process;
+  const ProcessFigures& last = samples[best_begin + best_length - 1].process;
+  summary["rss_growth_pct"] = std::round(growth_pct(warm.rss_mb, last.rss_mb) * 100) / 100;
+  summary["descriptor_growth_pct"] = std::round(growth_pct(warm.descriptors, last.descriptors) * 100) / 100;
+  summary["thread_growth_pct"] = std::round(growth_pct(warm.threads, last.threads) * 100) / 100;
+}
+
+// One job's line of figures.
+json job_line(int i, const JobResult& r, double scale, const DefectComparison& defects, bool same, const ProcessFigures& p,
+              const StatusPinger::Figures& round_trip) {
+  return json{{"bench", "soak"},
+              {"job", i + 1},
+              {"id", r.id},
+              {"scenario", r.scenario},
+              {"outcome", r.outcome},
+              {"wall_s", std::round(r.wall_s * 10) / 10},
+              {"clock_scale", scale},
+              {"simulated_s", std::round(r.wall_s * scale)},
+              {"defects", r.report.contains("defects") ? r.report["defects"].size() : 0},
+              {"planted_found", defects.grade.planted_found},
+              {"localisation_max_mm", std::round(defects.grade.localisation_max_mm * 100) / 100},
+              {"shift_from_job_1_mm", std::round(defects.shift_from_first_mm * 100) / 100},
+              {"same_defects_as_job_1", same},
+              {"defects_differ", defects.why.empty() ? json(nullptr) : json(defects.why)},
+              {"robot_method_fields", defects.grade.robot_fields},
+              {"robot_method_fields_within_bound", defects.grade.robot_fields_within_bound},
+              {"vertices", r.vertices},
+              {"model_build_s", r.model_build_s},
+              {"rss_mb", std::round(p.rss_mb * 10) / 10},
+              {"descriptors", p.descriptors},
+              {"threads", p.threads},
+              {"status_p99_ms", figure(round_trip.p99_ms)},
+              {"status_max_ms", figure(round_trip.max_ms)},
+              {"status_failed", round_trip.failed}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -457,10 +511,6 @@ int main(int argc, char** argv) {
     StatusPinger pinger(daemon.socket());
     json reference;
     Graded reference_grade;  // graded once, when job 1 ends
-    struct Sample {
-      ProcessFigures process;
-      pid_t pid;
-    };
     std::vector<Sample> samples;
     int failures = 0, mismatches = 0;
     double worst_p99 = 0, worst_max = 0, largest_shift = 0, largest_localisation = 0;
@@ -494,41 +544,7 @@ int main(int argc, char** argv) {
       mismatches += same ? 0 : 1;
       if (std::isfinite(round_trip.p99_ms)) worst_p99 = std::max(worst_p99, round_trip.p99_ms);
       if (std::isfinite(round_trip.max_ms)) worst_max = std::max(worst_max, round_trip.max_ms);
-      std::cout << json{{"bench", "soak"},
-                        {"job", i + 1},
-                        {"id", r.id},
-                        {"scenario", r.scenario},
-                        {"outcome", r.outcome},
-                        {"wall_s", std::round(r.wall_s * 10) / 10},
-                        {"clock_scale", scale},
-                        {"simulated_s", std::round(r.wall_s * scale)},
-                        {"defects", r.report.contains("defects") ? r.report["defects"].size() : 0},
-                        {"planted_found", defects.grade.planted_found},
-                        {"localisation_max_mm", std::round(defects.grade.localisation_max_mm * 100) / 100},
-                        {"shift_from_job_1_mm", std::round(defects.shift_from_first_mm * 100) / 100},
-                        {"same_defects_as_job_1", same},
-                        {"defects_differ", defects.why.empty() ? json(nullptr) : json(defects.why)},
-                        {"robot_method_fields", defects.grade.robot_fields},
-                        {"robot_method_fields_within_bound", defects.grade.robot_fields_within_bound},
-                        {"vertices", r.vertices},
-                        {"model_build_s", r.model_build_s},
-                        {"rss_mb", std::round(p.rss_mb * 10) / 10},
-                        {"descriptors", p.descriptors},
-                        {"threads", p.threads},
-                        {"status_p99_ms", figure(round_trip.p99_ms)},
-                        {"status_max_ms", figure(round_trip.max_ms)},
-                        {"status_failed", round_trip.failed}}
-                       .dump()
-                << std::endl;
-    }
-    // Growth after warm-up, within the daemon process that served the most jobs
-    // (a restart starts a fresh process): from its third job to its last.
-    std::size_t best_begin = 0, best_length = 0;
-    for (std::size_t b = 0; b < samples.size();) {
-      std::size_t e = b;
-      while (e < samples.size() && samples[e].pid == samples[b].pid) ++e;
-      if (e - b > best_length) best_begin = b, best_length = e - b;
-      b = e;
+      std::cout << job_line(i, r, scale, defects, same, p, round_trip).dump() << std::endl;
     }
     json summary = {{"bench", "soak"}, {"jobs", o.jobs}, {"seed", o.seed}, {"failed_jobs", failures},
                     {"jobs_with_other_defects", mismatches}, {"worst_status_p99_ms", std::round(worst_p99 * 10) / 10},
@@ -537,15 +553,8 @@ int main(int argc, char** argv) {
                     {"largest_localisation_mm", std::round(largest_localisation * 100) / 100},
                     {"clean", o.clean}, {"vertex_spacing_mm", o.vertex_spacing_mm},
                     {"pose_method", o.pose_method.empty() ? json("as planned") : json(o.pose_method)},
-                    {"localisation_bound_mm", bound_mm},
-                    {"longest_process_jobs", best_length}};
-    if (best_length >= 4) {
-      const ProcessFigures& warm = samples[best_begin + 2].process;
-      const ProcessFigures& last = samples[best_begin + best_length - 1].process;
-      summary["rss_growth_pct"] = std::round(growth_pct(warm.rss_mb, last.rss_mb) * 100) / 100;
-      summary["descriptor_growth_pct"] = std::round(growth_pct(warm.descriptors, last.descriptors) * 100) / 100;
-      summary["thread_growth_pct"] = std::round(growth_pct(warm.threads, last.threads) * 100) / 100;
-    }
+                    {"localisation_bound_mm", bound_mm}};
+    add_growth(samples, summary);
     std::cout << summary.dump() << std::endl;
     daemon.kill(SIGTERM);
     return failures == 0 && mismatches == 0 ? 0 : 1;

@@ -16,7 +16,7 @@
 #include "reconstruction/geometry/frames.hpp"
 
 // Key tables: one per configuration struct, each row naming a key, the member it
-// fills, its default, its range and its meaning (issue 15). The loader reads a file
+// fills, its default, its range and its meaning. The loader reads a file
 // through its table (read_keys), --check-config prints the resolved values through
 // it (to_yaml) and config/README.md's key tables are rendered from it
 // (markdown_rows); config_test fails when the README and the tables disagree.

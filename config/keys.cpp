@@ -20,7 +20,7 @@ constexpr std::int64_t kMaxTimeoutMs = 600'000;
 // ARCHITECTURE.md "The cell": lock-in at 0.01-1 Hz.
 constexpr double kMinLockInHz = 0.01;
 constexpr double kMaxLockInHz = 1.0;
-// Fewer frames per period make the lock-in sums too coarse (issue 4 rejects < 10).
+// Fewer frames per period make the lock-in sums too coarse.
 constexpr double kMinFramesPerPeriod = 10;
 
 template <class S>

@@ -4,7 +4,7 @@
 #include <optional>
 #include <string>
 
-// What the cell tells the plant (issue 19, "Results to the plant"): the daemon
+// What the cell tells the plant: the daemon
 // publishes its state and each job's result over MQTT to the plant's broker.
 namespace thermocell::config {
 

@@ -7,8 +7,7 @@
 #include "config/cell.hpp"
 #include "reconstruction/mesh/mesh.hpp"
 
-// Whether the cell's projectors can draw every plan's reference points (issue 20,
-// "Several projectors"): each point goes to the projector its plan names for it, or
+// Whether the cell's projectors can draw every plan's reference points: each point goes to the projector its plan names for it, or
 // to the cell's only projector, and that projector must reach it
 // (reconstruction/plan/projector_reach.hpp) on the part's nominal mesh. The daemon checks
 // this before it starts, and --check-config prints what it found.

@@ -4,7 +4,7 @@
 #include <filesystem>
 #include <string>
 
-// The daemon's read-only web page (issue 19, README "The live page"): the cell's
+// The daemon's read-only web page (README "The live page"): the cell's
 // state, its devices, the live image and the model growing, for whoever stands by
 // the cell. It commands nothing; the PLC and thermocellctl do.
 namespace thermocell::config {

@@ -117,11 +117,6 @@ YAML::Node MapReader::required_node(std::string_view key) {
   return node_[std::string(key)];
 }
 
-std::optional<YAML::Node> MapReader::optional_node(std::string_view key) {
-  if (!has(key)) return std::nullopt;
-  return node_[std::string(key)];
-}
-
 double MapReader::real(std::string_view key, double lo, double hi) {
   return read_real(*source_, required_node(key), child_path(key), lo, hi);
 }
@@ -154,8 +149,6 @@ bool MapReader::boolean(std::string_view key) {
   }
   return value;
 }
-
-bool MapReader::boolean_or(std::string_view key, bool fallback) { return has(key) ? boolean(key) : fallback; }
 
 std::string MapReader::text(std::string_view key) {
   const YAML::Node node = required_node(key);
@@ -194,10 +187,6 @@ fs::path MapReader::path(std::string_view key, PathKind must_exist) {
   return resolved;
 }
 
-fs::path MapReader::path_or(std::string_view key, const fs::path& fallback) {
-  return has(key) ? path(key, PathKind::Any) : fallback;
-}
-
 std::string MapReader::choice_failure(std::string_view key, const std::vector<std::string_view>& names) const {
   std::string problem = "expected one of ";
   for (std::size_t i = 0; i < names.size(); ++i) problem += (i ? ", " : "") + std::string(names[i]);
@@ -222,10 +211,6 @@ Rigid3d MapReader::kuka_pose(std::string_view key) {
   return from_kuka(pose);
 }
 
-Rigid3d MapReader::kuka_pose_or(std::string_view key, const Rigid3d& fallback) {
-  return has(key) ? kuka_pose(key) : fallback;
-}
-
 namespace {
 
 Eigen::Vector3d read_point3(const YamlSource& source, const YAML::Node& node, const std::string& path) {
@@ -245,11 +230,6 @@ Eigen::Vector3d MapReader::point3(std::string_view key) {
 }
 
 MapReader MapReader::map(std::string_view key) { return MapReader(source_, required_node(key), child_path(key)); }
-
-std::optional<MapReader> MapReader::map_if_present(std::string_view key) {
-  if (auto node = optional_node(key)) return MapReader(source_, *node, child_path(key));
-  return std::nullopt;
-}
 
 SequenceReader MapReader::sequence(std::string_view key) {
   return SequenceReader(source_, required_node(key), child_path(key));

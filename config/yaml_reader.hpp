@@ -50,13 +50,11 @@ class MapReader {
   std::int64_t integer(std::string_view key, std::int64_t lo, std::int64_t hi);
   std::int64_t integer_or(std::string_view key, std::int64_t fallback, std::int64_t lo, std::int64_t hi);
   bool boolean(std::string_view key);
-  bool boolean_or(std::string_view key, bool fallback);
   std::string text(std::string_view key);
   std::string text_or(std::string_view key, std::string fallback);
 
   // A relative path resolves against the folder of this file; the result is absolute.
   std::filesystem::path path(std::string_view key, PathKind must_exist);
-  std::filesystem::path path_or(std::string_view key, const std::filesystem::path& fallback);
 
   template <class E>
   E choice(std::string_view key, std::span<const std::pair<std::string_view, E>> options);
@@ -67,11 +65,9 @@ class MapReader {
 
   // A KUKA frame [X, Y, Z, A, B, C] in millimetres and degrees.
   Rigid3d kuka_pose(std::string_view key);
-  Rigid3d kuka_pose_or(std::string_view key, const Rigid3d& fallback);
   Eigen::Vector3d point3(std::string_view key);
 
   MapReader map(std::string_view key);
-  std::optional<MapReader> map_if_present(std::string_view key);
   SequenceReader sequence(std::string_view key);
 
   // Throws for the first key that no lookup asked for, listing the known ones.
@@ -84,7 +80,6 @@ class MapReader {
 
  private:
   YAML::Node required_node(std::string_view key);
-  std::optional<YAML::Node> optional_node(std::string_view key);
   std::string child_path(std::string_view key) const;
   std::string choice_failure(std::string_view key,
                              const std::vector<std::string_view>& names) const;

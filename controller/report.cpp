@@ -284,7 +284,7 @@ json build_report(const ReportInputs& in) {
     json layer = {{"frequency_hz", r.layers[i].frequency_hz}, {"depth_mm", r.layers[i].depth_mm}};
     if (i < r.legends.size()) {
       const LayerLegend& g = r.legends[i];
-      // The colour map's range and the stitching's evenness (issue 19): a seam step
+      // The colour map's range and the stitching's evenness: a seam step
       // near the neighbour step is no seam at all.
       layer["colour_map"] = {{"quantity", "phase contrast against the local background"}, {"unit", "deg"},
                              {"min", -g.range_deg}, {"max", g.range_deg}, {"noise_deg", g.noise_deg},

@@ -7,7 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-// The inspection report for people (issue 19): report.html in the job's folder,
+// The inspection report for people: report.html in the job's folder,
 // one self-contained file (every picture and the 3D view inside it, so it opens
 // offline from wherever the folder is copied), and report.pdf printed from it, to
 // be signed. It holds what an examiner and an auditor ask: part, plan, job, date,

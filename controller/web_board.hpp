@@ -16,8 +16,8 @@
 // cell's loop or hold a lock the cell needs for longer than a pointer copy.
 namespace thermocell::controller {
 
-// The model of the running job as far as it is reconstructed (issue 19, the 3D
-// model growing field by field), colour-mapped on the workers as the job's model
+// The model of the running job as far as it is reconstructed (the 3D model
+// growing field by field), colour-mapped on the workers as the job's model
 // files are.
 struct ModelPreview {
   std::string job;

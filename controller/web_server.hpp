@@ -15,7 +15,7 @@
 #include "config/web.hpp"
 #include "controller/web_board.hpp"
 
-// The read-only web page of the cell (issue 19, README "The live page"): HTTP and a
+// The read-only web page of the cell (README "The live page"): HTTP and a
 // WebSocket (Boost.Beast) on a thread and event loop of its own, serving
 //   /                      the live page (web/index.html, app.js, style.css)
 //   /three/...             three.js r111 from Debian's libjs-three

@@ -68,7 +68,7 @@ enum class PackMlCommand : std::uint16_t {
   Abort = 8,
   Clear = 9,
   // Start that continues the newest resumable job of the selected plan instead of
-  // a new job (issue 9, "Resume ... on operator or PLC command").
+  // a new job, on the operator's or the PLC's command.
   Resume = 64,
 };
 

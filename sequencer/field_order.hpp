@@ -4,7 +4,7 @@
 
 #include "config/plan.hpp"
 
-// The order fields are measured in (issue 9, "Field order"). Heat spreading
+// The order fields are measured in. Heat spreading
 // sideways from a field just measured raises the background of its neighbours for
 // minutes, so `Spread` never takes a direct neighbour of the last field when
 // another field is left, and among the fields far enough away takes the nearest

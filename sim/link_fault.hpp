@@ -1,7 +1,7 @@
 #pragma once
 
-// How a simulated device misbehaves on a link that stays connected (issue 9's
-// fault matrix: a device that times out, a device that answers garbage).
+// How a simulated device misbehaves on a link that stays connected (the
+// end-to-end fault matrix: a device that times out, a device that answers garbage).
 namespace thermocell::sim {
 
 enum class LinkFault {

@@ -7,8 +7,8 @@
 
 #include "drivers/projector.hpp"
 
-// The cell's laser projectors as one device (issue 20, "Several projectors"; the
-// thesis' fuselage needed two to reach the whole part). The sequencer brings the
+// The cell's laser projectors as one device (the thesis' fuselage needed two to
+// reach the whole part). The sequencer brings the
 // bank up, checks its alignment and makes it safe as it did one projector: each
 // step runs on every member in the cell's order, and Reset succeeds only when every
 // member is aligned within its limit. Reference points go to the member the plan

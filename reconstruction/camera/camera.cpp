@@ -5,12 +5,6 @@
 
 namespace thermocell {
 
-Eigen::Matrix3d CameraIntrinsics::k_matrix() const {
-  Eigen::Matrix3d k;
-  k << fx, skew, cx, 0, fy, cy, 0, 0, 1;
-  return k;
-}
-
 Eigen::Vector2d distort_normalized(const CameraIntrinsics& c, const Eigen::Vector2d& p) {
   const double x = p.x();
   const double y = p.y();

@@ -25,7 +25,6 @@ struct CameraIntrinsics {
   double p2 = 0;
   double k3 = 0;
 
-  Eigen::Matrix3d k_matrix() const;
   bool has_distortion() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0 || k3 != 0; }
 };
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-// CAD data laid over the 3D model (#20): edges, stringer lines, weld or fastener
+// CAD data laid over the 3D model: edges, stringer lines, weld or fastener
 // points, in part coordinates, from a file the plan names (`overlays`), exported
 // as lines and points into model.glb.
 //

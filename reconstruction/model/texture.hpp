@@ -192,7 +192,7 @@ struct Defect {
   // defect its size; around a narrow one the half level lies outside the edge.
   double outline_diameter_mm = 0;
 };
-// The (#20) bound: a worker marks along the projected line.
+// Within this, a worker marks along the projected line.
 constexpr double kOutlineToleranceMm = 0.2;
 
 // `thresholds_rad`, when given, gets each layer's contrast threshold (5 sigma of its

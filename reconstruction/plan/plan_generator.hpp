@@ -7,7 +7,7 @@
 #include "reconstruction/mesh/mesh.hpp"
 #include "reconstruction/geometry/rigid.hpp"
 
-// Plan generation (issue 9, "Plan generation"; thermocell-plan): covers a part's
+// Plan generation (thermocell-plan): covers a part's
 // mesh with camera fields and places each field's laser reference points. The seed
 // thesis placed both by hand in CATIA.
 //

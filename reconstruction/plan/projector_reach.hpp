@@ -9,8 +9,7 @@
 #include "reconstruction/mesh/mesh.hpp"
 #include "reconstruction/camera/projection.hpp"
 
-// Which of a cell's laser projectors can draw a point of the part (issue 20,
-// "Several projectors"). A projector reaches a point when the point lies in its
+// Which of a cell's laser projectors can draw a point of the part. A projector reaches a point when the point lies in its
 // field of view and range, its beam meets the part there first (nothing of the
 // part stands in the way) and meets it from the outside at no less than the
 // projector's minimum incidence: a grazing beam smears the mark into an ellipse

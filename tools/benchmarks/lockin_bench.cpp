@@ -70,7 +70,7 @@ void throughput(int width, int height, int frames, double bandwidth_gb_per_s) {
 }
 
 void accuracy() {
-  // The case: offset 1000 counts, drift 2 counts over the record, 10.25
+  // A cell's case: offset 1000 counts, drift 2 counts over the record, 10.25
   // periods, 1 % jitter, 0.1 % camera clock-rate error; 20 frames per period,
   // noise 2 counts (NETD 20 mK at 100 counts/K), amplitude 10 counts.
   test::RecordSpec spec;

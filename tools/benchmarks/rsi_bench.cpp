@@ -61,7 +61,7 @@ void emit_rsi(const std::string& case_name, const drivers::kuka::RsiServer& rsi)
   emit("rsi", case_name, "robot_delay_max", static_cast<double>(stats.max_robot_delay), "packets");
   emit("rsi", case_name, "sched_fifo", stats.realtime ? 1 : 0, "bool");
   emit("rsi", case_name, "memory_locked", stats.memory_locked ? 1 : 0, "bool");
-  // The target of issue 6: p99.9 under 1 ms on this machine.
+  // The target: p99.9 under 1 ms, well inside the 4 ms cycle.
   emit("rsi", case_name, "ratio_p999_to_1ms", latency.percentile_us(0.999) / 1000.0, "ratio");
 }
 

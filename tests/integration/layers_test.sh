@@ -16,8 +16,8 @@ expect_breach() {  # folder file include-line expected-fragment
   out=$("$check" "$fixture" 2>&1) && fail "no breach reported for $1/$2 ($3)"
   grep -qF "$4" <<<"$out" || fail "breach report for $1/$2 lacks '$4': $out"
 }
-expect_breach reconstruction pnp.cpp '#include "config/plan.hpp"' 'reconstruction/camera/pnp.cpp:1: includes "config/plan.hpp"'
-expect_breach core clock.cpp '#include "reconstruction/geometry/rigid.hpp"' 'core/clock.cpp:1: includes "reconstruction/geometry/rigid.hpp"'
+expect_breach reconstruction pnp.cpp '#include "config/plan.hpp"' 'reconstruction/pnp.cpp:1: includes "config/plan.hpp"'
+expect_breach core clock.cpp '#include "reconstruction/rigid.hpp"' 'core/clock.cpp:1: includes "reconstruction/rigid.hpp"'
 expect_breach drivers kuka.cpp '#include "sim/robot/sim.hpp"' 'drivers/kuka.cpp:1: includes "sim/robot/sim.hpp"'
 expect_breach sim lamps.cpp '#include "drivers/lamps.hpp"' 'sim/lamps.cpp:1: includes "drivers/lamps.hpp"'
 expect_breach sequencer flow.cpp '#include "drivers/kuka/eki_client.hpp"' 'the sequencer sees only drivers/*.hpp'
@@ -29,6 +29,6 @@ mkdir -p "$fixture/sequencer" "$fixture/controller"
 echo '#include "drivers/robot.hpp"' >"$fixture/sequencer/flow.cpp"
 echo '#include "sim/robot/sim.hpp"' >"$fixture/controller/compose.cpp"
 mkdir -p "$fixture/reconstruction"
-echo '#include "core/clock.hpp"' >"$fixture/reconstruction/camera/pnp.cpp"
+echo '#include "core/clock.hpp"' >"$fixture/reconstruction/pnp.cpp"
 "$check" "$fixture" >/dev/null || fail "an allowed include was reported"
 echo "layers test: passed"

@@ -81,6 +81,17 @@ target_compile_definitions(cli_tests PRIVATE
   THERMOCELL_PLAN_BINARY="$<TARGET_FILE:thermocell-plan>")
 add_dependencies(cli_tests thermocell-recon thermocell-calib thermocell-plan)
 
+# thermocell-bench is built with THERMOCELL_BENCHMARKS (not in the sanitizer builds).
+# Its RSI server against the test's robot-side peer: the README's way to measure a
+# real KRC must keep working. SERIAL: the peer sends on a 4 ms cycle.
+if(THERMOCELL_BENCHMARKS)
+  thermocell_test(bench_cli_tests SERIAL
+    SOURCES integration/rsi_bench_cli_test.cpp
+    LIBS thermocell_protocols nlohmann_json::nlohmann_json)
+  target_compile_definitions(bench_cli_tests PRIVATE THERMOCELL_BENCH_BINARY="$<TARGET_FILE:thermocell-bench>")
+  add_dependencies(bench_cli_tests thermocell-bench)
+endif()
+
 thermocell_test(sim_tests SERIAL
   SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp unit/lateral_heat_flow_test.cpp
     unit/defect_match_test.cpp unit/grader_test.cpp

@@ -2,16 +2,25 @@
 // --listen, any robot-side peer such as a real KRC): receive-to-send latency
 // percentiles, late answers, missed cycles, the robot's own Delay count, with the
 // other core kept busy; and the EKI command round trip (move sent to Accepted).
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
 #include <pthread.h>
 #include <sched.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <optional>
+#include <string>
 #include <thread>
 
+#include "core/error.hpp"
 #include "drivers/kuka/kuka_robot.hpp"
+#include "protocols/kuka_rsi.hpp"
 #include "reconstruction/geometry/frames.hpp"
 #include "sim/robot/robot_simulator.hpp"
 #include "tests/support/event_loop.hpp"
@@ -77,13 +86,61 @@ config::RealtimeConfig bench_realtime() {
 
 }  // namespace
 
-int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms) {
+namespace {
+
+// The IPv4 address of the first datagram that reaches `port` within `wait`, or
+// nothing. That datagram is not answered: the robot counts one late packet.
+std::optional<std::string> first_sender(std::uint16_t port, std::chrono::seconds wait) {
+  const int s = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (s < 0) return std::nullopt;
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(port);
+  address.sin_addr.s_addr = htonl(INADDR_ANY);
+  std::optional<std::string> sender;
+  if (::bind(s, reinterpret_cast<sockaddr*>(&address), sizeof(address)) == 0) {
+    pollfd fd{s, POLLIN, 0};
+    if (::poll(&fd, 1, static_cast<int>(std::chrono::milliseconds(wait).count())) == 1) {
+      char datagram[rsi::kMaxPacketBytes];
+      sockaddr_in peer{};
+      socklen_t length = sizeof(peer);
+      if (::recvfrom(s, datagram, sizeof(datagram), 0, reinterpret_cast<sockaddr*>(&peer), &length) >= 0) {
+        char text[INET_ADDRSTRLEN] = {};
+        if (inet_ntop(AF_INET, &peer.sin_addr, text, sizeof(text)) != nullptr) sender = text;
+      }
+    }
+  }
+  ::close(s);
+  return sender;
+}
+
+}  // namespace
+
+// `robot`: the one sender served; empty, the first that sends (a KRC's RSI, or any
+// robot-side peer such as ros-industrial's kuka_rsi_simulator).
+int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms, const std::string& robot) {
   const SteadyClock clock;
   config::RobotLinkConfig link;
   link.rsi = {"0.0.0.0", port};
   link.rsi_cycle_ms = cycle_ms;
+  link.address = robot;
+  if (link.address.empty()) {
+    std::cerr << "thermocell-bench rsi: waiting up to 60 s on UDP port " << port << " for the robot's first packet\n";
+    const std::optional<std::string> sender = first_sender(port, std::chrono::seconds(60));
+    if (!sender) {
+      std::cerr << "thermocell-bench rsi: no RSI packet reached UDP port " << port << " within 60 s\n";
+      return 1;
+    }
+    link.address = *sender;
+    std::cerr << "thermocell-bench rsi: serving " << link.address << ", the first sender, and no other\n";
+  }
   drivers::kuka::RsiServer rsi(link, bench_realtime(), clock);
-  rsi.start();
+  try {
+    rsi.start();
+  } catch (const Error& e) {
+    std::cerr << "thermocell-bench rsi: " << e.what() << "\n";
+    return 1;
+  }
   std::cerr << "thermocell-bench rsi: serving RSI on UDP port " << rsi.port() << ", waiting for " << cycles << " packets\n";
   auto last_progress = std::chrono::steady_clock::now();
   std::uint64_t last_packets = 0;

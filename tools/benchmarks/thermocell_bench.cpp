@@ -1,5 +1,6 @@
-// thermocell-bench NAME [--trials N] [--cycles N] [--listen PORT] [--cycle-ms 4|12]:
-// one benchmark, JSON lines on stdout.
+// thermocell-bench NAME [--trials N] [--cycles N] [--listen PORT [--robot ADDRESS]] [--cycle-ms 4|12]:
+// one benchmark, JSON lines on stdout. A benchmark that meets a fault prints it
+// and exits non-zero.
 #include <CLI/CLI.hpp>
 
 #include <functional>
@@ -14,16 +15,41 @@ int run_spots_bench(int trials);
 int run_texture_bench(int trials);
 int run_modbus_bench(int trials, const std::string& map_file);
 int run_rsi_bench(long cycles, int cycle_ms);
-int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms);
+int run_rsi_listen(std::uint16_t port, long cycles, int cycle_ms, const std::string& robot);
 int run_camera_bench(int trials, const std::string& source_dir);
 int run_plan_bench(int trials);
 int run_web_bench(int trials);
 int run_depth_bench(int trials);
 }
 
+namespace {
+
+using Benches = std::map<std::string, std::function<int(int)>>;
+
+int run_named(const std::string& name, Benches& benches, int trials, long cycles, int cycle_ms, std::uint16_t listen,
+        const std::string& robot) {
+  if (name == "rsi" && listen != 0) return thermocell::bench::run_rsi_listen(listen, cycles, cycle_ms, robot);
+  benches.emplace("rsi", [&](int) { return thermocell::bench::run_rsi_bench(cycles, cycle_ms); });
+  if (name == "all") {
+    int status = 0;
+    for (const auto& [bench, run] : benches) status |= run(trials);
+    return status;
+  }
+  const auto it = benches.find(name);
+  if (it == benches.end()) {
+    std::cerr << "thermocell-bench: unknown benchmark '" << name << "'; known:";
+    for (const auto& [bench, run] : benches) std::cerr << " " << bench;
+    std::cerr << " all\n";
+    return 2;
+  }
+  return it->second(trials);
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   const std::string map = std::string(THERMOCELL_SOURCE_DIR) + "/config/lamps/thyristor-setpoint.yaml";
-  std::map<std::string, std::function<int(int)>> benches = {
+  Benches benches = {
       {"pnp", thermocell::bench::run_pnp_bench},
       {"lockin", thermocell::bench::run_lockin_bench},
       {"spots", thermocell::bench::run_spots_bench},
@@ -45,20 +71,13 @@ int main(int argc, char** argv) {
   app.add_option("--cycles", cycles, "rsi: RSI cycles to measure")->check(CLI::PositiveNumber);
   app.add_option("--cycle-ms", cycle_ms, "rsi: 4 (IPO_FAST) or 12 (IPO)")->check(CLI::IsMember({4, 12}));
   app.add_option("--listen", listen, "rsi: serve RSI on this UDP port to an external robot-side peer instead of the simulator");
+  std::string robot;
+  app.add_option("--robot", robot, "rsi --listen: the robot's IPv4 address, the one sender served (default: the first sender)");
   CLI11_PARSE(app, argc, argv);
-  if (name == "rsi" && listen != 0) return thermocell::bench::run_rsi_listen(listen, cycles, cycle_ms);
-  benches.emplace("rsi", [&](int) { return thermocell::bench::run_rsi_bench(cycles, cycle_ms); });
-  if (name == "all") {
-    int status = 0;
-    for (const auto& [bench, run] : benches) status |= run(trials);
-    return status;
+  try {
+    return run_named(name, benches, trials, cycles, cycle_ms, listen, robot);
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-bench " << name << ": " << e.what() << "\n";
+    return 1;
   }
-  const auto it = benches.find(name);
-  if (it == benches.end()) {
-    std::cerr << "thermocell-bench: unknown benchmark '" << name << "'; known:";
-    for (const auto& [bench, run] : benches) std::cerr << " " << bench;
-    std::cerr << " all\n";
-    return 2;
-  }
-  return it->second(trials);
 }

@@ -186,31 +186,64 @@ struct FieldRunner::Run {
   drivers::StreamStats stream;
 };
 
-// The table, read like the list in the header: in state `from`, event `on` runs the
-// action, which returns the next state. A Failed or Abort event that no row names
-// leads from any measuring state to the cleanup (on_failure).
+// The table, read like the list in the header. A Failed or Abort event that no row
+// names, and a state that outlives its deadline, lead from any measuring state to
+// the cleanup (fail); the cleanup goes on whatever each of its steps answers.
 const FieldRunner::Row FieldRunner::kTable[] = {
-    {S::Move, Kind::Done, &FieldRunner::after_move},
-    {S::BackgroundBlank, Kind::Done, &FieldRunner::after_background_blank},
-    {S::BackgroundGrab, Kind::Done, &FieldRunner::after_background},
-    {S::PointProject, Kind::Done, &FieldRunner::after_project},
-    {S::PointGrab, Kind::Done, &FieldRunner::after_point_grab},
-    {S::PointBlank, Kind::Done, &FieldRunner::after_point_blank},
-    {S::StreamOn, Kind::Done, &FieldRunner::after_stream_on},
-    {S::LampsOn, Kind::Done, &FieldRunner::after_lamps_on},
-    {S::Record, Kind::Tick, &FieldRunner::on_record_tick},
-    {S::LampsOff, Kind::Done, &FieldRunner::after_lamps_off},
-    {S::StreamOff, Kind::Done, &FieldRunner::after_stream_off},
-    {S::StillnessCheck, Kind::Done, &FieldRunner::after_stillness_check},
-    {S::Persist, Kind::Done, &FieldRunner::after_persist},
-    // The cleanup goes on whatever each step answers.
-    {S::CleanupLamps, Kind::Done, &FieldRunner::after_cleanup_lamps},
-    {S::CleanupLamps, Kind::Failed, &FieldRunner::after_cleanup_lamps},
-    {S::CleanupStream, Kind::Done, &FieldRunner::after_cleanup_stream},
-    {S::CleanupStream, Kind::Failed, &FieldRunner::after_cleanup_stream},
-    {S::CleanupProjector, Kind::Done, &FieldRunner::after_cleanup_projector},
-    {S::CleanupProjector, Kind::Failed, &FieldRunner::after_cleanup_projector},
+    {S::Move, Kind::Done, &FieldRunner::has_points, "reference points", &FieldRunner::take_move, S::BackgroundBlank},
+    {S::Move, Kind::Done, &FieldRunner::no_points, "no reference points", &FieldRunner::take_move, S::StreamOn},
+    {S::BackgroundBlank, Kind::Done, nullptr, "", nullptr, S::BackgroundGrab},
+    {S::BackgroundGrab, Kind::Done, nullptr, "", &FieldRunner::take_background, S::PointProject},
+    {S::PointProject, Kind::Done, nullptr, "", nullptr, S::PointGrab},
+    {S::PointGrab, Kind::Done, nullptr, "", &FieldRunner::find_spot, S::PointBlank},
+    {S::PointBlank, Kind::Done, &FieldRunner::more_points, "more points", &FieldRunner::next_point, S::PointProject},
+    {S::PointBlank, Kind::Done, &FieldRunner::last_point_lockin, "last point, lock-in", nullptr, S::StreamOn},
+    {S::PointBlank, Kind::Done, nullptr, "last point, no lock-in", nullptr, S::Persist},
+    {S::StreamOn, Kind::Done, nullptr, "", nullptr, S::LampsOn},
+    {S::LampsOn, Kind::Done, &FieldRunner::phase_reference_uncertain, "phase reference uncertain",
+     &FieldRunner::void_phase_reference, S::CleanupLamps},
+    {S::LampsOn, Kind::Done, nullptr, "", &FieldRunner::start_demodulator, S::Record},
+    {S::Record, Kind::Tick, &FieldRunner::frame_lost, "frame lost", &FieldRunner::void_lost_frame, S::CleanupLamps},
+    {S::Record, Kind::Tick, &FieldRunner::window_full, "window full", nullptr, S::LampsOff},
+    {S::LampsOff, Kind::Done, nullptr, "", nullptr, S::StreamOff},
+    {S::StreamOff, Kind::Done, nullptr, "", &FieldRunner::take_stream, S::StillnessCheck},
+    {S::StillnessCheck, Kind::Done, &FieldRunner::more_frequencies, "more frequencies", &FieldRunner::next_frequency, S::StreamOn},
+    {S::StillnessCheck, Kind::Done, nullptr, "last frequency", nullptr, S::Persist},
+    {S::Persist, Kind::Done, nullptr, "", nullptr, S::Idle},
+    {S::CleanupLamps, Kind::Done, &FieldRunner::streaming, "streaming", nullptr, S::CleanupStream},
+    {S::CleanupLamps, Kind::Done, nullptr, "", nullptr, S::CleanupProjector},
+    {S::CleanupLamps, Kind::Failed, &FieldRunner::streaming, "streaming", nullptr, S::CleanupStream},
+    {S::CleanupLamps, Kind::Failed, nullptr, "", nullptr, S::CleanupProjector},
+    {S::CleanupStream, Kind::Done, nullptr, "", &FieldRunner::stop_sink, S::CleanupProjector},
+    {S::CleanupStream, Kind::Failed, nullptr, "", &FieldRunner::stop_sink, S::CleanupProjector},
+    {S::CleanupProjector, Kind::Done, nullptr, "", nullptr, S::Idle},
+    {S::CleanupProjector, Kind::Failed, nullptr, "", nullptr, S::Idle},
 };
+
+namespace {
+
+std::string_view to_string(FieldEvent::Kind kind) {
+  switch (kind) {
+    case FieldEvent::Kind::Done: return "Done";
+    case FieldEvent::Kind::Failed: return "Failed";
+    case FieldEvent::Kind::Tick: return "Tick";
+    case FieldEvent::Kind::Abort: return "Abort";
+  }
+  return "unknown";
+}
+
+}  // namespace
+
+std::string FieldRunner::table_diagram() {
+  std::string out = "stateDiagram-v2\n    [*] --> Move\n";
+  for (const Row& row : kTable) {
+    const std::string_view guard = row.guard_name;
+    out += fmt::format("    {} --> {} : {}{}\n", to_string(row.from), row.to == S::Idle ? "[*]" : to_string(row.to),
+                       to_string(row.on), guard.empty() ? "" : fmt::format(" [{}]", guard));
+  }
+  out += "    note right of CleanupLamps : on Failed, Abort or a deadline in a measuring state\n";
+  return out;
+}
 
 FieldRunner::FieldRunner(boost::asio::io_context& io, Devices devices, FieldRunnerSettings settings, const Clock& clock)
     : devices_(devices),
@@ -290,20 +323,23 @@ void FieldRunner::process(const FieldEvent& e) {
   // started in was left for the cleanup) changes nothing.
   if ((e.kind == Kind::Done || e.kind == Kind::Failed) && e.operation != operation_) return;
   for (const Row& row : kTable) {
-    if (row.from == state_ && row.on == e.kind) {
-      enter((this->*row.action)(e));
-      return;
-    }
-  }
-  const bool cleaning = phase_of(state_) == FieldPhase::Cleanup;
-  if (e.kind == Kind::Tick) {
-    if (!cleaning && clock_.now() > run_->deadline) {
-      enter(on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{source_of(state_), FaultStatus::Timeout,
-          fmt::format("field {}: state {} did not end before its deadline", run_->field.id, to_string(state_))}}));
-    }
+    if (row.from != state_ || row.on != e.kind) continue;
+    if (row.guard != nullptr && !(this->*row.guard)(e)) continue;
+    if (row.effect != nullptr) (this->*row.effect)(e);
+    enter(row.to);
     return;
   }
-  if (!cleaning && (e.kind == Kind::Failed || e.kind == Kind::Abort)) enter(on_failure(e));
+  if (phase_of(state_) == FieldPhase::Cleanup) return;
+  // The one place a deadline is checked: every state's, on the Tick.
+  if (e.kind == Kind::Tick && clock_.now() > run_->deadline) {
+    fail(Fault{source_of(state_), FaultStatus::Timeout, deadline_problem()});
+    enter(S::CleanupLamps);
+    return;
+  }
+  if (e.kind == Kind::Failed || e.kind == Kind::Abort) {
+    fail(e.fault.value_or(Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"}));
+    enter(S::CleanupLamps);
+  }
 }
 
 // Starts the state's device operation. The completion of the operation started
@@ -468,9 +504,9 @@ void FieldRunner::conclude_lockin(LockInResult result, drivers::Completion<drive
   // The lamps' sine must be in the record. Where the lamps did not follow the
   // excitation (their watchdog or a breaker switched them off, and the start was
   // acknowledged all the same), every pixel's phase is noise, and stitched into the
-  // model it is a field of false defects (soak at 2026-12-18, one field at 0.1 Hz:
-  // amplitude 0.56 counts against 53 around it, 82 false defects). Noise alone has a
-  // median SNR near 1.2; a lit field has hundreds.
+  // model it is a field of false defects (one such field at 0.1 Hz, amplitude 0.56
+  // counts against 53 around it, gave 82). Noise alone has a median SNR near 1.2; a
+  // lit field has hundreds.
   const double snr = median_snr(outcome.result.snr);
   if (!(snr >= kMinMedianSnr)) {
     done(Fault{FaultSource::Lamps, FaultStatus::MeasurementVoid,
@@ -496,27 +532,45 @@ void FieldRunner::finish() {
   run->done(std::move(run->result));
 }
 
-// ---- transition actions ----
+// ---- guards ----
 
-FieldState FieldRunner::after_move(const FieldEvent& e) {
+bool FieldRunner::has_points(const FieldEvent&) const {
+  return run_->plan.pose_method != config::PoseMethod::Robot && !run_->field.reference_points_in_part.empty();
+}
+
+bool FieldRunner::more_points(const FieldEvent&) const { return run_->point + 1 < run_->field.reference_points_in_part.size(); }
+
+bool FieldRunner::last_point_lockin(const FieldEvent&) const { return !run_->plan.lockin.empty(); }
+
+// A phase reference known only to a fraction of a period shifts the whole field's
+// phase; fields stitched with different shifts show seams that the detector takes
+// for defects. Such a run is void, never a finding.
+bool FieldRunner::phase_reference_uncertain(const FieldEvent& e) const {
+  const double f = run_->plan.lockin[run_->step].frequency_hz;
+  const auto& started = std::get<drivers::ExcitationStarted>(e.value);
+  return 2 * std::numbers::pi * f * to_seconds(started.uncertainty) > settings_.max_phase_reference_error_rad;
+}
+
+bool FieldRunner::frame_lost(const FieldEvent&) const { return sink_->lost(); }
+
+bool FieldRunner::window_full(const FieldEvent&) const { return sink_->complete(); }
+
+bool FieldRunner::more_frequencies(const FieldEvent&) const { return run_->step + 1 < run_->plan.lockin.size(); }
+
+// ---- effects ----
+
+void FieldRunner::take_move(const FieldEvent& e) {
   const auto& done = std::get<drivers::MoveDone>(e.value);
   run_->result.move = done;
   run_->result.base_from_cam_robot = done.base_from_tool_actual * settings_.flange_from_cam;
-  const bool points = run_->plan.pose_method != config::PoseMethod::Robot && !run_->field.reference_points_in_part.empty();
-  return points ? S::BackgroundBlank : S::StreamOn;
 }
 
-FieldState FieldRunner::after_background_blank(const FieldEvent&) { return S::BackgroundGrab; }
-
-FieldState FieldRunner::after_background(const FieldEvent& e) {
+void FieldRunner::take_background(const FieldEvent& e) {
   run_->background = view_of(std::get<drivers::AveragedFrame>(e.value)).clone();  // kept for every point of the field
   run_->point = 0;
-  return next_point_or_lockin();
 }
 
-FieldState FieldRunner::after_project(const FieldEvent&) { return S::PointGrab; }
-
-FieldState FieldRunner::after_point_grab(const FieldEvent& e) {
+void FieldRunner::find_spot(const FieldEvent& e) {
   SpotObservation o;
   o.index = static_cast<int>(run_->point);
   o.point_in_part = run_->field.reference_points_in_part[run_->point];
@@ -526,38 +580,26 @@ FieldState FieldRunner::after_point_grab(const FieldEvent& e) {
   options.search_radius_px = settings_.spot_search_radius_px;
   o.detection = detect_spot(view_of(std::get<drivers::AveragedFrame>(e.value)), run_->background, options);
   run_->result.spots.push_back(std::move(o));
-  return S::PointBlank;
 }
 
-FieldState FieldRunner::after_point_blank(const FieldEvent&) {
-  ++run_->point;
-  return next_point_or_lockin();
-}
+void FieldRunner::next_point(const FieldEvent&) { ++run_->point; }
 
-FieldState FieldRunner::next_point_or_lockin() {
-  if (run_->point < run_->field.reference_points_in_part.size()) return S::PointProject;
-  return run_->plan.lockin.empty() ? S::Persist : S::StreamOn;
-}
-
-FieldState FieldRunner::after_stream_on(const FieldEvent&) { return S::LampsOn; }
-
-FieldState FieldRunner::after_lamps_on(const FieldEvent& e) {
+void FieldRunner::void_phase_reference(const FieldEvent& e) {
   const config::LockInStep& step = run_->plan.lockin[run_->step];
   const auto& started = std::get<drivers::ExcitationStarted>(e.value);
-  // A phase reference known only to a fraction of a period shifts the whole
-  // field's phase; fields stitched with different shifts show seams that the
-  // detector takes for defects. Such a run is void, never a finding.
   const double phase_error_rad = 2 * std::numbers::pi * step.frequency_hz * to_seconds(started.uncertainty);
-  if (phase_error_rad > settings_.max_phase_reference_error_rad) {
-    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Lamps, FaultStatus::MeasurementVoid,
-        fmt::format("the lamps' start at {} Hz was acknowledged only {:.1f} ms after it was sent: the phase reference is "
-                    "uncertain by {:.0f} mrad (limit {:.0f}); the field is void",
-                    step.frequency_hz, 1000 * to_seconds(started.uncertainty), 1000 * phase_error_rad,
-                    1000 * settings_.max_phase_reference_error_rad)}});
-  }
+  fail(Fault{FaultSource::Lamps, FaultStatus::MeasurementVoid,
+             fmt::format("the lamps' start at {} Hz was acknowledged only {:.1f} ms after it was sent: the phase reference is "
+                         "uncertain by {:.0f} mrad (limit {:.0f}); the field is void",
+                         step.frequency_hz, 1000 * to_seconds(started.uncertainty), 1000 * phase_error_rad,
+                         1000 * settings_.max_phase_reference_error_rad)});
+}
+
+void FieldRunner::start_demodulator(const FieldEvent& e) {
+  const config::LockInStep& step = run_->plan.lockin[run_->step];
   LockInOutcome outcome;
   outcome.step = step;
-  outcome.phase_reference = started.phase_reference;
+  outcome.phase_reference = std::get<drivers::ExcitationStarted>(e.value).phase_reference;
   run_->result.lockin.push_back(outcome);
   LockInSettings settings;
   settings.width = settings_.intrinsics.width_px;
@@ -568,53 +610,37 @@ FieldState FieldRunner::after_lamps_on(const FieldEvent& e) {
   settings.measurement_periods = step.measurement_periods;
   run_->demodulator = std::make_unique<LockInDemodulator>(settings);
   sink_->attach(run_->demodulator.get());
-  return S::Record;
 }
 
-FieldState FieldRunner::on_record_tick(const FieldEvent&) {
-  const double f = run_->plan.lockin[run_->step].frequency_hz;
-  if (sink_->lost()) {
-    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Camera, FaultStatus::MeasurementVoid,
-        fmt::format("a frame was lost during the lock-in run at {} Hz: the field is void", f)}});
-  }
-  if (sink_->complete()) return S::LampsOff;
-  if (clock_.now() > run_->deadline) {
-    return on_failure(FieldEvent{Kind::Failed, 0, {}, Fault{FaultSource::Camera, FaultStatus::Timeout,
-        fmt::format("the lock-in window at {} Hz did not fill before its deadline", f)}});
-  }
-  return S::Record;
+void FieldRunner::void_lost_frame(const FieldEvent&) {
+  fail(Fault{FaultSource::Camera, FaultStatus::MeasurementVoid,
+             fmt::format("a frame was lost during the lock-in run at {} Hz: the field is void",
+                         run_->plan.lockin[run_->step].frequency_hz)});
 }
 
-FieldState FieldRunner::after_lamps_off(const FieldEvent&) { return S::StreamOff; }
-
-FieldState FieldRunner::after_stream_off(const FieldEvent& e) {
+void FieldRunner::take_stream(const FieldEvent& e) {
   streaming_ = false;
   sink_->attach(nullptr);
   run_->stream = std::get<drivers::StreamStats>(e.value);
-  return S::StillnessCheck;
 }
 
-FieldState FieldRunner::after_stillness_check(const FieldEvent&) {
-  ++run_->step;
-  return run_->step < run_->plan.lockin.size() ? S::StreamOn : S::Persist;
-}
+void FieldRunner::next_frequency(const FieldEvent&) { ++run_->step; }
 
-FieldState FieldRunner::after_persist(const FieldEvent&) { return S::Idle; }
-
-FieldState FieldRunner::on_failure(const FieldEvent& e) {
-  run_->failure = e.fault.value_or(Fault{FaultSource::Sequencer, FaultStatus::Cancelled, "aborted"});
-  run_->failed_in = state_;
-  return S::CleanupLamps;
-}
-
-FieldState FieldRunner::after_cleanup_lamps(const FieldEvent&) { return streaming_ ? S::CleanupStream : S::CleanupProjector; }
-
-FieldState FieldRunner::after_cleanup_stream(const FieldEvent&) {
+void FieldRunner::stop_sink(const FieldEvent&) {
   streaming_ = false;
   sink_->attach(nullptr);
-  return S::CleanupProjector;
 }
 
-FieldState FieldRunner::after_cleanup_projector(const FieldEvent&) { return S::Idle; }
+void FieldRunner::fail(Fault fault) {
+  run_->failure = std::move(fault);
+  run_->failed_in = state_;
+}
+
+std::string FieldRunner::deadline_problem() const {
+  if (state_ == S::Record) {
+    return fmt::format("the lock-in window at {} Hz did not fill before its deadline", run_->plan.lockin[run_->step].frequency_hz);
+  }
+  return fmt::format("field {}: state {} did not end before its deadline", run_->field.id, to_string(state_));
+}
 
 }  // namespace thermocell::sequencer

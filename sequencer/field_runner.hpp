@@ -189,15 +189,27 @@ class FieldRunner {
   struct Run;
   class DemodulatorSink;
   using Kind = FieldEvent::Kind;
-  // A transition's action: its effects on the run, and the state it leads to.
-  using Action = FieldState (FieldRunner::*)(const FieldEvent&);
+  // A row of the table, read like the diagram: in state `from`, event `on`, when
+  // `guard` holds (nullptr: always), run `effect` (nullptr: none) and enter `to`.
+  // Rows are tried in order; the first whose guard holds is taken.
+  using Guard = bool (FieldRunner::*)(const FieldEvent&) const;
+  using Effect = void (FieldRunner::*)(const FieldEvent&);
   struct Row {
     FieldState from;
     Kind on;
-    Action action;
+    Guard guard;
+    const char* guard_name;  // for the diagram
+    Effect effect;
+    FieldState to;
   };
   static const Row kTable[];
 
+ public:
+  // The table as a Mermaid state diagram: one line a row, then the failure rule
+  // that no row names; docs/ARCHITECTURE.md shows the same.
+  static std::string table_diagram();
+
+ private:
   void dispatch(FieldEvent event);
   void drain();
   void process(const FieldEvent& event);
@@ -216,26 +228,32 @@ class FieldRunner {
   void conclude_lockin(LockInResult result, drivers::Completion<drivers::Done> done);
   void finish();
 
-  // Transition actions.
-  FieldState after_move(const FieldEvent& e);
-  FieldState after_background_blank(const FieldEvent& e);
-  FieldState after_background(const FieldEvent& e);
-  FieldState after_project(const FieldEvent& e);
-  FieldState after_point_grab(const FieldEvent& e);
-  FieldState after_point_blank(const FieldEvent& e);
-  FieldState after_stream_on(const FieldEvent& e);
-  FieldState after_lamps_on(const FieldEvent& e);
-  FieldState on_record_tick(const FieldEvent& e);
-  FieldState after_lamps_off(const FieldEvent& e);
-  FieldState after_stream_off(const FieldEvent& e);
-  FieldState after_stillness_check(const FieldEvent& e);
-  FieldState after_persist(const FieldEvent& e);
-  FieldState on_failure(const FieldEvent& e);
-  FieldState after_cleanup_lamps(const FieldEvent& e);
-  FieldState after_cleanup_stream(const FieldEvent& e);
-  FieldState after_cleanup_projector(const FieldEvent& e);
+  // Guards.
+  bool has_points(const FieldEvent& e) const;
+  bool no_points(const FieldEvent& e) const { return !has_points(e); }
+  bool more_points(const FieldEvent& e) const;
+  bool last_point_lockin(const FieldEvent& e) const;
+  bool phase_reference_uncertain(const FieldEvent& e) const;
+  bool frame_lost(const FieldEvent& e) const;
+  bool window_full(const FieldEvent& e) const;
+  bool more_frequencies(const FieldEvent& e) const;
+  bool streaming(const FieldEvent&) const { return streaming_; }
 
-  FieldState next_point_or_lockin();
+  // Effects.
+  void take_move(const FieldEvent& e);
+  void take_background(const FieldEvent& e);
+  void find_spot(const FieldEvent& e);
+  void next_point(const FieldEvent& e);
+  void void_phase_reference(const FieldEvent& e);
+  void start_demodulator(const FieldEvent& e);
+  void void_lost_frame(const FieldEvent& e);
+  void take_stream(const FieldEvent& e);
+  void next_frequency(const FieldEvent& e);
+  void stop_sink(const FieldEvent& e);
+  // A failure, an abort or a deadline: the fault kept, the cleanup next.
+  void fail(Fault fault);
+  std::string deadline_problem() const;
+
   Clock::time_point soon() const { return clock_.now() + settings_.margin; }
   Clock::time_point safe_soon() const { return clock_.now() + settings_.safe_margin; }
 

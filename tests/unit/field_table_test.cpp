@@ -5,10 +5,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <numbers>
 
 #include "sequencer/field_runner.hpp"
 #include "tests/support/scripted_devices.hpp"
+#include "tests/support/temp_dir.hpp"
 
 using namespace thermocell;
 using namespace std::chrono_literals;
@@ -387,4 +390,24 @@ TEST_CASE("Field table: a second field is refused while one runs, the next may s
   for (int guard = 0; guard < 100 && !second_started; ++guard) u.advance();
   REQUIRE(second_started);
   CHECK(u.runner->state() == S::Move);
+}
+
+// The table is its own diagram: docs/ARCHITECTURE.md shows FieldRunner::table_diagram()
+// as it is, so a row added or changed without the picture fails here.
+TEST_CASE("Field table: the diagram in docs/ARCHITECTURE.md is the table's own", "[field][table]") {
+  std::ifstream in(test::source_dir() / "docs/ARCHITECTURE.md");
+  const std::string doc((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string marker = "<!-- the field table: FieldRunner::table_diagram() -->\n```mermaid\n";
+  const auto begin = doc.find(marker);
+  REQUIRE(begin != std::string::npos);
+  const auto from = begin + marker.size();
+  const auto end = doc.find("```", from);
+  REQUIRE(end != std::string::npos);
+  const std::string diagram = sequencer::FieldRunner::table_diagram();
+  INFO("the table's diagram:\n" << diagram);
+  CHECK(doc.substr(from, end - from) == diagram);
+  // Every state but Idle appears in it.
+  for (int s = 1; s <= static_cast<int>(sequencer::FieldState::CleanupProjector); ++s) {
+    CHECK_THAT(diagram, Catch::Contains(std::string(to_string(static_cast<sequencer::FieldState>(s))) + " "));
+  }
 }

@@ -110,7 +110,6 @@ class ThermalScene {
   SceneStatistics statistics() const;
   const config::SceneConfig& scene() const { return scene_; }
   const Mesh& mesh() const { return mesh_; }  // the real surface
-  const std::vector<PlacedDefect>& placed_defects() const { return placed_; }
 
   static constexpr double kAmbientCounts = 2000;
   // Camera motion below these keeps the built field (thermal_scene.cpp says why).

@@ -264,3 +264,16 @@ TEST_CASE("thermocell-recon texture rebuilds the model from saved fields", "[cli
   CHECK(bad.exit_code == 2);
   CHECK_THAT(bad.out, Catch::Contains("no such mesh file"));
 }
+
+TEST_CASE("thermocell-recon job names a folder that is no job, and a job with no field measured", "[cli][job]") {
+  test::TempDir dir;
+  const Run none = run(recon() + " job " + dir.path().string() + " --out " + (dir.path() / "out").string());
+  CHECK(none.exit_code == 2);
+  CHECK_THAT(none.out, Catch::Contains(dir.path().string() + ": not a job folder (no journal.jsonl)"));
+
+  std::ofstream(dir.path() / "journal.jsonl") << R"({"event":"created","t":0,"plan":"demo","fields":[1,2]})" << "\n";
+  const Run empty = run(recon() + " job " + dir.path().string() + " --out " + (dir.path() / "out").string());
+  CHECK(empty.exit_code == 3);
+  CHECK_THAT(empty.out, Catch::Contains("no field is journaled complete"));
+  CHECK_FALSE(std::filesystem::exists(dir.path() / "out" / "report.json"));
+}

@@ -7,6 +7,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell {
 namespace {
 
@@ -234,12 +236,7 @@ std::string_view to_string(PnpMethod method) {
   return "unknown";
 }
 
-std::optional<PnpMethod> pnp_method_from_string(std::string_view name) {
-  for (PnpMethod m : {PnpMethod::Auto, PnpMethod::Dlt, PnpMethod::Epnp, PnpMethod::Lhm, PnpMethod::Ppnp}) {
-    if (to_string(m) == name) return m;
-  }
-  return std::nullopt;
-}
+std::optional<PnpMethod> pnp_method_from_string(std::string_view name) { return enum_from_string(name, PnpMethod::Ppnp); }
 
 void PnpOptions::check() const {
   if (!(pixel_sigma_px > 0)) throw std::invalid_argument("PnpOptions: pixel_sigma_px must be above 0");

@@ -231,8 +231,7 @@ CellController::Answer CellController::resume(const std::string& id) {
   auto job = std::make_unique<Job>(store_.open(id));
   if (job->finished()) return refused(CommandResult::NothingToResume, "job " + id + " is complete: nothing to resume");
   // The copy's relative paths (a mesh, overlays) are the original plan's.
-  const fs::path source = job->plan_source();
-  const config::PlanConfig plan = config::load_plan(job->dir() / "plan.yaml", source.empty() ? fs::path() : source.parent_path());
+  const config::PlanConfig plan = config::load_plan(job->dir() / "plan.yaml", job->plan_folder());
   logging::get("controller")->info("job {}: resuming, {} of {} fields already complete", id, job->completed_fields().size(),
                                    plan.fields.size());
   return run_job(std::move(job), plan, true);

@@ -161,6 +161,11 @@ fs::path Job::plan_source() const {
   return {};
 }
 
+fs::path Job::plan_folder() const {
+  const fs::path source = plan_source();
+  return source.empty() ? fs::path() : source.parent_path();
+}
+
 std::string Job::last_event() const {
   return journal_.records().empty() ? "" : journal_.records().back().value("event", "");
 }

@@ -90,6 +90,9 @@ class Job {
   // The plan file the job was created from (its "created" record); plan.yaml is
   // its verbatim copy, whose relative paths are named from this file's folder.
   std::filesystem::path plan_source() const;
+  // The folder plan.yaml's relative paths are named from (load_plan's relative_to);
+  // empty when the journal names no source.
+  std::filesystem::path plan_folder() const;
   bool finished() const { return last_event() == "complete"; }
 
  private:

@@ -62,8 +62,7 @@ json detectability_claims(const config::PlanConfig& plan, const ReconstructionSu
   claims["thresholds"] = std::move(per_layer);
   json depths = json::object(), ranges = json::object();
   if (lowest > 0 && plan.diffusivity_mm2_s > 0) {
-    const double thickness =
-        plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
+    const double thickness = thickness_or_thick_mm(plan.thickness_mm, plan.diffusivity_mm2_s, lowest);
     const Laminate laminate{thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s};
     for (const InsertKind& k : reference_inserts()) {
       json shown = json::array();

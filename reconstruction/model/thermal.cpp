@@ -12,6 +12,10 @@ double thermal_diffusion_length_mm(double diffusivity_mm2_s, double frequency_hz
   return std::sqrt(diffusivity_mm2_s / (std::numbers::pi * frequency_hz));
 }
 
+double thickness_or_thick_mm(double thickness_mm, double diffusivity_mm2_s, double lowest_frequency_hz) {
+  return thickness_mm > 0 ? thickness_mm : 10 * thermal_diffusion_length_mm(diffusivity_mm2_s, lowest_frequency_hz);
+}
+
 double phase_depth_mm(double diffusivity_mm2_s, double frequency_hz) {
   return 2.0 * thermal_diffusion_length_mm(diffusivity_mm2_s, frequency_hz);
 }

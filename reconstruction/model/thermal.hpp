@@ -11,6 +11,9 @@ namespace thermocell {
 // (Busse 1979; ARCHITECTURE.md "Thermal penetration depth"). Amplitude images see
 // to about mu, phase images to about 2 mu.
 double thermal_diffusion_length_mm(double diffusivity_mm2_s, double frequency_hz);
+// A part of unknown thickness (0) is taken as thick: ten diffusion lengths of the
+// lowest frequency, where no wave reaches its back face.
+double thickness_or_thick_mm(double thickness_mm, double diffusivity_mm2_s, double lowest_frequency_hz);
 
 // Depth to which the lock-in phase still shows a defect: about 2 mu.
 double phase_depth_mm(double diffusivity_mm2_s, double frequency_hz);

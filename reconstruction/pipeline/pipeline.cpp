@@ -58,8 +58,7 @@ std::optional<DepthEstimate> estimate_depth(const PipelineSettings& settings, co
   const double lowest = frequencies.empty() ? 0 : *std::min_element(frequencies.begin(), frequencies.end());
   const Laminate& plan = settings.laminate;
   if (lowest <= 0 || plan.diffusivity_mm2_s <= 0 || d.core_contrast_rad.size() != frequencies.size()) return std::nullopt;
-  // A part of unknown thickness is taken as thick: ten diffusion lengths of the lowest frequency.
-  const double thickness = plan.thickness_mm > 0 ? plan.thickness_mm : 10 * thermal_diffusion_length_mm(plan.diffusivity_mm2_s, lowest);
+  const double thickness = thickness_or_thick_mm(plan.thickness_mm, plan.diffusivity_mm2_s, lowest);
   const DepthEstimate e = invert_depth({thickness, plan.conductivity_w_mk, plan.diffusivity_mm2_s}, frequencies, d.core_contrast_rad,
                                        sigmas, {d.outline_diameter_mm, settings.in_plane_anisotropy});
   if (!e.valid) return std::nullopt;

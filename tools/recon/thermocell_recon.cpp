@@ -374,8 +374,7 @@ int job_command(const std::filesystem::path& job_dir, const std::filesystem::pat
       std::cerr << "thermocell-recon job: " << job_dir.string() << ": no field is journaled complete\n";
       return kNoResult;
     }
-    const fs::path source = job->plan_source();
-    plan = thermocell::config::load_plan(job_dir / "plan.yaml", source.empty() ? fs::path() : source.parent_path());
+    plan = thermocell::config::load_plan(job_dir / "plan.yaml", job->plan_folder());
     std::vector<thermocell::ProjectorSite> projectors;
     if (!cell_file.empty()) projectors = thermocell::config::projector_sites(thermocell::config::load_cell_projectors(cell_file));
     if (!scene_file.empty()) scene = thermocell::config::load_scene(scene_file);

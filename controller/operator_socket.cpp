@@ -17,29 +17,30 @@ using boost::asio::local::stream_protocol;
 using nlohmann::json;
 
 OperatorSocket::OperatorSocket(boost::asio::io_context& io, std::filesystem::path path, Handler handler)
-    : io_(io), path_(std::move(path)), handler_(std::move(handler)), acceptor_(io), accept_retry_timer_(io), sweep_timer_(io) {
+    : io_(io), path_(std::move(path)), handler_(std::move(handler)),
+      acceptor_(io, {"controller", "operator socket " + path_.string(), {}, kMaxSessions}) {
   std::error_code fs_error;
   if (!path_.parent_path().empty()) std::filesystem::create_directories(path_.parent_path(), fs_error);
   std::filesystem::remove(path_, fs_error);
   try {
-    acceptor_.open();
-    acceptor_.bind(stream_protocol::endpoint(path_.string()));
-    acceptor_.listen();
+    acceptor_.listener().open();
+    acceptor_.listener().bind(stream_protocol::endpoint(path_.string()));
+    acceptor_.listener().listen();
   } catch (const boost::system::system_error& e) {
     throw Error("operator socket " + path_.string() + ": " + e.what());
   }
   if (::chmod(path_.c_str(), 0660) != 0) {
     throw Error("operator socket " + path_.string() + ": chmod 0660 failed: " + std::strerror(errno));
   }
-  accept();
-  sweep_sessions();
+  acceptor_.start({.peer = [this](stream_protocol::socket socket) { open_session(std::move(socket), false); },
+                   .sessions = [this] { return sessions_.size(); },
+                   .busy = [this](stream_protocol::socket socket) { open_session(std::move(socket), true); }});
+  acceptor_.sweep_every(std::chrono::milliseconds(500), [this] { sweep_sessions(); });
 }
 
 OperatorSocket::~OperatorSocket() {
   boost::system::error_code ec;
-  acceptor_.close(ec);
-  accept_retry_timer_.cancel();
-  sweep_timer_.cancel();
+  acceptor_.close();
   // The loop has stopped (see the header): the completions still queued for these
   // sockets are destroyed with it, never run.
   for (Session& session : sessions_) session.socket.close(ec);
@@ -47,34 +48,14 @@ OperatorSocket::~OperatorSocket() {
   std::filesystem::remove(path_, fs_error);
 }
 
-void OperatorSocket::accept() {
-  acceptor_.async_accept([this](const boost::system::error_code& ec, stream_protocol::socket socket) {
-    if (ec == boost::asio::error::operation_aborted || !acceptor_.is_open()) return;
-    if (ec) {
-      // Out of descriptors, most likely: accepting again at once would spin the loop.
-      if (std::uint64_t held = 0; accept_log_.allow(held)) {
-        logging::get("controller")->warn("operator socket {}: {}; accepting again in 100 ms ({} more since the last message)", path_.string(), ec.message(), held);
-      }
-      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
-      accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
-        if (!e) accept();
-      });
-      return;
-    }
-    sessions_.emplace_back(std::move(socket));
-    const SessionRef session = std::prev(sessions_.end());
-    if (sessions_.size() > kMaxSessions) {
-      ++refused_;
-      if (std::uint64_t held = 0; refused_log_.allow(held)) {
-        logging::get("controller")->warn("operator socket: refused a client, {} are connected already ({} more since the last message)",
-                                         kMaxSessions, held);
-      }
-      reply(session, {{"ok", false}, {"error", "busy: " + std::to_string(kMaxSessions) + " operator clients are connected already"}}, false);
-    } else {
-      read(session);
-    }
-    accept();
-  });
+// Over the cap, the client is told why in a line before it is closed.
+void OperatorSocket::open_session(stream_protocol::socket socket, bool busy) {
+  sessions_.emplace_back(std::move(socket));
+  const SessionRef session = std::prev(sessions_.end());
+  if (busy) {
+    return reply(session, {{"ok", false}, {"error", "busy: " + std::to_string(kMaxSessions) + " operator clients are connected already"}}, false);
+  }
+  read(session);
 }
 
 void OperatorSocket::read(SessionRef session) {
@@ -123,25 +104,16 @@ void OperatorSocket::close_session(SessionRef session) {
 }
 
 void OperatorSocket::sweep_sessions() {
-  sweep_timer_.expires_after(std::chrono::milliseconds(500));
-  sweep_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || !acceptor_.is_open()) return;
-    const auto now = std::chrono::steady_clock::now();
-    for (auto it = sessions_.begin(); it != sessions_.end();) {
-      const SessionRef session = it++;
-      const bool partial = session->input.size() > 0 && now - session->last_bytes > kPartialLineTimeout;
-      if (partial || now - session->last_bytes > kIdleTimeout) {
-        if (std::uint64_t held = 0; refused_log_.allow(held)) {
-          logging::get("controller")->info("operator socket: dropped a client, {} ({} more since the last message)",
-                                           partial ? "a request line left unfinished for 5 s" : "silent for 10 min", held);
-        }
-        // Closing cancels the pending read or write; its completion erases the session.
-        boost::system::error_code ignored;
-        session->socket.close(ignored);
-      }
+  const auto now = std::chrono::steady_clock::now();
+  for (Session& session : sessions_) {
+    const bool partial = session.input.size() > 0 && now - session.last_bytes > kPartialLineTimeout;
+    if (partial || now - session.last_bytes > kIdleTimeout) {
+      acceptor_.session_ended("a client", partial ? "a request line left unfinished for 5 s" : "silent for 10 min");
+      // Closing cancels the pending read or write; its completion erases the session.
+      boost::system::error_code ignored;
+      session.socket.close(ignored);
     }
-    sweep_sessions();
-  });
+  }
 }
 
 }  // namespace thermocell::controller

@@ -14,7 +14,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "core/logging.hpp"
+#include "core/acceptor.hpp"
 
 // The operator's Unix socket: one JSON object a line in, one a line out, for each
 // client connected (thermocellctl). The socket file is mode 0660, so the cell's
@@ -43,7 +43,7 @@ class OperatorSocket {
   const std::filesystem::path& path() const { return path_; }
 
   std::size_t clients() const { return sessions_.size(); }
-  std::uint64_t refused_connections() const { return refused_; }
+  std::uint64_t refused_connections() const { return acceptor_.refused(); }
 
  private:
   struct Session {
@@ -55,7 +55,7 @@ class OperatorSocket {
   };
   using SessionRef = std::list<Session>::iterator;
 
-  void accept();
+  void open_session(boost::asio::local::stream_protocol::socket socket, bool busy);
   void read(SessionRef session);
   void reply(SessionRef session, const nlohmann::json& answer, bool then_read);
   void close_session(SessionRef session);
@@ -64,13 +64,8 @@ class OperatorSocket {
   boost::asio::io_context& io_;
   std::filesystem::path path_;
   Handler handler_;
-  boost::asio::local::stream_protocol::acceptor acceptor_;
+  Acceptor<boost::asio::local::stream_protocol> acceptor_;
   std::list<Session> sessions_;
-  std::uint64_t refused_ = 0;
-  boost::asio::steady_timer accept_retry_timer_;
-  boost::asio::steady_timer sweep_timer_;
-  logging::Throttle accept_log_;
-  logging::Throttle refused_log_;
 };
 
 }  // namespace thermocell::controller

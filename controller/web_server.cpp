@@ -400,20 +400,17 @@ class HttpSession : public std::enable_shared_from_this<HttpSession> {
 
 WebServer::WebServer(const config::WebConfig& config, fs::path jobs_root, WebBoard& board)
     : site_{config, std::move(jobs_root), find_web_assets(config.assets), board, {}, nullptr, {}},
-      acceptor_(io_),
-      accept_retry_timer_(io_) {
-  const std::string where = "web server " + config.address + ":" + std::to_string(config.port);
-  try {
-    const tcp::endpoint endpoint(asio::ip::make_address(config.address), config.port);
-    acceptor_.open(endpoint.protocol());
-    acceptor_.set_option(asio::socket_base::reuse_address(true));
-    acceptor_.bind(endpoint);
-    acceptor_.listen();
-    port_ = acceptor_.local_endpoint().port();
-  } catch (const boost::system::system_error& e) {
-    throw Error(where + ": " + e.what());
+      acceptor_(io_, {"web", "web server " + config.address + ":" + std::to_string(config.port), {},
+                      static_cast<std::size_t>(config.max_clients)}) {
+  const Endpoint endpoint{config.address, static_cast<std::uint16_t>(config.port)};
+  if (const boost::system::error_code ec = listen_on(acceptor_.listener(), endpoint, asio::socket_base::max_listen_connections)) {
+    throw Error("web server " + endpoint.to_string() + ": " + ec.message());
   }
-  accept();
+  port_ = acceptor_.listener().local_endpoint().port();
+  // Over max_clients a client is answered 503 and closed, by its session.
+  acceptor_.start({.peer = [this](tcp::socket socket) { std::make_shared<HttpSession>(std::move(socket), site_)->start(false); },
+                   .sessions = [this] { return site_.counters.clients.load(); },
+                   .busy = [this](tcp::socket socket) { std::make_shared<HttpSession>(std::move(socket), site_)->start(true); }});
   thread_ = std::thread([this] {
     for (;;) {
       try {
@@ -436,23 +433,6 @@ WebServer::WebServer(const config::WebConfig& config, fs::path jobs_root, WebBoa
 WebServer::~WebServer() {
   io_.stop();
   thread_.join();
-}
-
-void WebServer::accept() {
-  acceptor_.async_accept([this](const beast::error_code& ec, tcp::socket socket) {
-    if (ec == asio::error::operation_aborted || !acceptor_.is_open()) return;
-    if (ec) {
-      // Out of descriptors, most likely: accepting again at once would spin.
-      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
-      accept_retry_timer_.async_wait([this](const beast::error_code& e) {
-        if (!e) accept();
-      });
-      return;
-    }
-    const bool refuse = site_.counters.clients.load() >= static_cast<std::size_t>(site_.config.max_clients);
-    std::make_shared<HttpSession>(std::move(socket), site_)->start(refuse);
-    accept();
-  });
 }
 
 json WebServer::statistics() const {

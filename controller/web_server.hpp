@@ -13,6 +13,8 @@
 #include <nlohmann/json.hpp>
 
 #include "config/web.hpp"
+#include "core/acceptor.hpp"
+#include "core/endpoint.hpp"
 #include "controller/web_board.hpp"
 
 // The read-only web page of the cell (README "The live page"): HTTP and a
@@ -76,12 +78,9 @@ class WebServer {
   };
 
  private:
-  void accept();
-
   Site site_;
   boost::asio::io_context io_;
-  boost::asio::ip::tcp::acceptor acceptor_;
-  boost::asio::steady_timer accept_retry_timer_;
+  Acceptor<boost::asio::ip::tcp> acceptor_;
   std::uint16_t port_ = 0;
   std::thread thread_;
 };

@@ -1,5 +1,6 @@
 # The runtime basics every layer shares: the error root and typed faults, the
-# injected clock and its Asio binding, the named loggers, endpoints and listening. Depends on nothing of ours.
+# injected clock and its Asio binding, the named loggers, endpoints, listening and
+# the one accept loop. Depends on nothing of ours.
 add_library(thermocell_core STATIC
   error.cpp
   durable_file.cpp
@@ -7,6 +8,7 @@ add_library(thermocell_core STATIC
   clock.cpp
   asio_clock.cpp
   endpoint.cpp
+  acceptor.cpp
   backoff.cpp
   logging.cpp)
 thermocell_target_defaults(thermocell_core)

@@ -10,7 +10,7 @@ std::string Endpoint::to_string() const {
   return (v6 ? "[" + host + "]" : host) + ":" + std::to_string(port);
 }
 
-boost::system::error_code listen_on(boost::asio::ip::tcp::acceptor& acceptor, const Endpoint& endpoint) {
+boost::system::error_code listen_on(boost::asio::ip::tcp::acceptor& acceptor, const Endpoint& endpoint, int backlog) {
   boost::system::error_code ec;
   const auto address = boost::asio::ip::make_address(endpoint.host, ec);
   if (ec) return ec;
@@ -18,7 +18,7 @@ boost::system::error_code listen_on(boost::asio::ip::tcp::acceptor& acceptor, co
   acceptor.open(where.protocol(), ec);
   if (!ec) acceptor.set_option(boost::asio::ip::tcp::acceptor::reuse_address(true), ec);
   if (!ec) acceptor.bind(where, ec);
-  if (!ec) acceptor.listen(1, ec);
+  if (!ec) acceptor.listen(backlog, ec);
   return ec;
 }
 

@@ -17,8 +17,10 @@ struct Endpoint {
 
 // Opens `acceptor` on the endpoint (an IP literal; port 0 lets the system pick),
 // with SO_REUSEADDR so a restarted daemon or simulator gets its port back at once,
-// and listens for one connection at a time. Returns the error; the caller names
-// the endpoint in its message.
-boost::system::error_code listen_on(boost::asio::ip::tcp::acceptor& acceptor, const Endpoint& endpoint);
+// and listens with `backlog` connections waiting (one peer at a time for a device
+// link; a deep backlog where a storm of connections must not crowd out the one
+// client that matters). Returns the error; the caller names the endpoint in its
+// message.
+boost::system::error_code listen_on(boost::asio::ip::tcp::acceptor& acceptor, const Endpoint& endpoint, int backlog = 1);
 
 }  // namespace thermocell

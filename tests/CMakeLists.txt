@@ -39,6 +39,7 @@ thermocell_test(reconstruction_tests
   LIBS thermocell_reconstruction)
 thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/key_table_test.cpp unit/clock_test.cpp unit/logging_test.cpp unit/backoff_test.cpp
+    unit/acceptor_test.cpp
   LIBS thermocell_config)
 thermocell_test(protocols_tests
   SOURCES unit/modbus_test.cpp unit/kuka_rsi_test.cpp unit/kuka_eki_test.cpp unit/krc_package_test.cpp

@@ -42,11 +42,12 @@ TcpLinkSettings TcpLinkSettings::to(std::string name, FaultSource source, config
 TcpLink::TcpLink(asio::io_context& io, TcpLinkSettings settings)
     : io_(io),
       settings_((settings.check(), std::move(settings))),
+      acceptor_(io, {settings_.name, settings_.name + " server " + settings_.endpoint.to_string(),
+                     settings_.allowed_peer.empty() ? std::vector<std::string>{} : std::vector<std::string>{settings_.allowed_peer}, 0}),
       read_buffer_(settings_.max_read_chunk),
       connect_timer_(io),
       reconnect_timer_(io),
       reply_timer_(io),
-      accept_retry_timer_(io),
       backoff_(settings_.backoff_initial, settings_.backoff_max) {}
 
 TcpLink::~TcpLink() {
@@ -56,7 +57,7 @@ TcpLink::~TcpLink() {
 
 std::uint16_t TcpLink::listen_port() const {
   boost::system::error_code ec;
-  return acceptor_ ? acceptor_->local_endpoint(ec).port() : 0;
+  return acceptor_.is_open() ? acceptor_.listener().local_endpoint(ec).port() : 0;
 }
 
 void TcpLink::open(std::function<void(Result<>)> first) {
@@ -78,14 +79,8 @@ void TcpLink::close() {
   wanted_ = false;
   first_ = nullptr;
   connect_timer_.cancel();
-  accept_retry_timer_.cancel();
   reconnect_timer_.cancel();
-  boost::system::error_code ignored;
-  if (acceptor_) {
-    acceptor_->close(ignored);
-    acceptor_.reset();
-  }
-  accepting_ = false;
+  acceptor_.close();
   end_connection();
 }
 
@@ -138,63 +133,23 @@ void TcpLink::schedule_reconnect() {
 // ---- server role ----
 
 void TcpLink::listen() {
-  if (!acceptor_) {
-    acceptor_.emplace(io_);
-    const boost::system::error_code ec = listen_on(*acceptor_, settings_.endpoint);
-    if (ec) {
-      acceptor_.reset();
+  if (!acceptor_.is_open()) {
+    if (const boost::system::error_code ec = listen_on(acceptor_.listener(), settings_.endpoint)) {
+      acceptor_.close();
       first_attempt(fault(FaultStatus::ConfigurationError, "cannot listen on " + peer() + ": " + ec.message()));
       return;
     }
     logging::get(settings_.name)->info("waiting for the peer on {}", peer());
   }
   first_attempt(Done{});
-  accept();
-}
-
-bool TcpLink::allowed(const tcp::endpoint& peer) const {
-  if (settings_.allowed_peer.empty()) return true;
-  asio::ip::address a = peer.address();
-  if (a.is_v6() && a.to_v6().is_v4_mapped()) a = asio::ip::make_address_v4(asio::ip::v4_mapped, a.to_v6());
-  return a == asio::ip::make_address(settings_.allowed_peer);
-}
-
-void TcpLink::accept() {
-  // One accept is always outstanding while the link is wanted.
-  if (accepting_ || !acceptor_) return;
-  accepting_ = true;
-  acceptor_->async_accept([this](const boost::system::error_code& ec, tcp::socket peer) {
-    accepting_ = false;
-    if (!wanted_ || !acceptor_) return;
-    if (ec) {
-      // Out of descriptors or a connection reset before we took it: the listener
-      // stays, and accepts again shortly (at once, out of descriptors, it would spin).
-      if (std::uint64_t held = 0; accept_log_.allow(held)) {
-        logging::get(settings_.name)->warn("accept on {}: {}; accepting again in 100 ms ({} more since the last message)", this->peer(), ec.message(), held);
-      }
-      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
-      accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
-        if (!e) accept();
-      });
-      return;
-    }
-    boost::system::error_code e;
-    const tcp::endpoint from = peer.remote_endpoint(e);
-    if (e || !allowed(from)) {
-      ++stats_.refused_peers;
-      if (std::uint64_t held = 0; refused_log_.allow(held)) {
-        logging::get(settings_.name)->warn("connection from {} refused: only {} may connect ({} more refused since the last message)",
-                                           e ? std::string("a peer already gone") : from.address().to_string(),
-                                           settings_.allowed_peer, held);
-      }
-      accept();
-      return;
-    }
-    // One peer: a new connection (the KRL program restarted) replaces the old one.
-    if (socket_) lost("the peer opened a new connection");
-    connected(std::move(peer));
-    accept();
-  });
+  // One peer: a new connection (the KRL program restarted) replaces the old one.
+  acceptor_.start({.peer =
+                       [this](tcp::socket peer) {
+                         if (socket_) lost("the peer opened a new connection");
+                         connected(std::move(peer));
+                       },
+                   .sessions = nullptr,
+                   .busy = nullptr});
 }
 
 // ---- the connection ----
@@ -292,13 +247,7 @@ void TcpLink::lost(const std::string& why) {
   ++stats_.drops;
   end_connection();
   if (handlers_.down) handlers_.down(why);
-  if (wanted_) {
-    if (settings_.server) {
-      accept();
-    } else {
-      schedule_reconnect();
-    }
-  }
+  if (wanted_) schedule_reconnect();  // the server role's listener accepts the next peer on its own
 }
 
 }  // namespace thermocell::drivers

@@ -14,6 +14,7 @@
 #include <string_view>
 
 #include "config/cell.hpp"
+#include "core/acceptor.hpp"
 #include "core/backoff.hpp"
 #include "core/logging.hpp"
 #include "drivers/device.hpp"
@@ -57,7 +58,7 @@ struct TcpLinkSettings {
 struct TcpLinkStatistics {
   std::uint64_t connections = 0;
   std::uint64_t drops = 0;
-  std::uint64_t refused_peers = 0;     // server role: connections from an address not allowed
+  std::uint64_t refused_peers = 0;     // server role: connections from an address not allowed (the acceptor's count)
   std::uint64_t write_queue_full = 0;
   std::uint64_t reply_timeouts = 0;
 };
@@ -105,13 +106,16 @@ class TcpLink {
   std::uint64_t generation() const { return generation_; }
   std::uint16_t listen_port() const;
   std::string peer() const { return settings_.endpoint.to_string(); }
-  const TcpLinkStatistics& statistics() const { return stats_; }
+  TcpLinkStatistics statistics() const {
+    TcpLinkStatistics s = stats_;
+    s.refused_peers = acceptor_.statistics().refused_peers;
+    return s;
+  }
   Fault fault(FaultStatus status, std::string detail) const { return {settings_.source, status, std::move(detail)}; }
 
  private:
   void connect();
   void listen();
-  void accept();
   void connected(boost::asio::ip::tcp::socket socket);
   void read();
   void write_next();
@@ -119,14 +123,12 @@ class TcpLink {
   void end_connection();
   void schedule_reconnect();
   void first_attempt(Result<> r);
-  bool allowed(const boost::asio::ip::tcp::endpoint& peer) const;
 
   boost::asio::io_context& io_;
   TcpLinkSettings settings_;
   Handlers handlers_;
   bool wanted_ = false;
-  std::optional<boost::asio::ip::tcp::acceptor> acceptor_;
-  bool accepting_ = false;
+  Acceptor<boost::asio::ip::tcp> acceptor_;  // the server role's
   std::optional<boost::asio::ip::tcp::socket> socket_;
   std::uint64_t generation_ = 0;
   std::vector<char> read_buffer_;
@@ -134,9 +136,6 @@ class TcpLink {
   boost::asio::steady_timer connect_timer_;
   boost::asio::steady_timer reconnect_timer_;
   boost::asio::steady_timer reply_timer_;
-  boost::asio::steady_timer accept_retry_timer_;
-  logging::Throttle refused_log_;
-  logging::Throttle accept_log_;
   std::uint64_t reply_request_ = 0;  // bumped by every await_reply, answer and loss
   Backoff backoff_;
   std::function<void(Result<>)> first_;

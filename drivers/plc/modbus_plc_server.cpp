@@ -24,11 +24,9 @@ ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig 
     : io_(io),
       config_(std::move(config)),
       clock_(clock),
-      acceptor_(io),
+      acceptor_(io, {"plc", "Modbus server " + config_.listen.to_string(), config_.allowed_clients, kMaxSessions}),
       heartbeat_(std::chrono::milliseconds(config_.heartbeat_timeout_ms)),
-      heartbeat_timer_(io),
-      accept_retry_timer_(io),
-      sweep_timer_(io) {
+      heartbeat_timer_(io) {
   modbus_ = modbus_new_tcp(config_.listen.host.c_str(), config_.listen.port);
   mapping_ = modbus_mapping_new_start_address(0, 0, 0, 0, 0, plc::kStatusBlockStart + plc::kStatusBlockSize, 0, 0);
   if (modbus_ == nullptr || mapping_ == nullptr) {
@@ -47,79 +45,25 @@ ModbusPlcServer::~ModbusPlcServer() {
 }
 
 void ModbusPlcServer::on_configure(Deadline, Completion<> done) {
-  boost::system::error_code ec;
-  const auto address = boost::asio::ip::make_address(config_.listen.host, ec);
-  const boost::asio::ip::tcp::endpoint endpoint(address, config_.listen.port);
-  acceptor_.open(endpoint.protocol(), ec);
-  if (!ec) acceptor_.set_option(boost::asio::socket_base::reuse_address(true), ec);
-  if (!ec) acceptor_.bind(endpoint, ec);
   // A deep backlog: a storm of connections reset at once must not crowd out the PLC.
-  if (!ec) acceptor_.listen(boost::asio::socket_base::max_listen_connections, ec);
+  const boost::system::error_code ec = listen_on(acceptor_.listener(), config_.listen, boost::asio::socket_base::max_listen_connections);
   if (ec) {
     return done(Fault{FaultSource::Plc, FaultStatus::ConfigurationError,
-                            "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
+                      "cannot listen on " + config_.listen.to_string() + ": " + ec.message()});
   }
-  bound_port_ = acceptor_.local_endpoint().port();
+  bound_port_ = acceptor_.listener().local_endpoint().port();
   logging::get("plc")->info("Modbus TCP server for the PLC on {}:{}", config_.listen.host, bound_port_);
-  accept();
-  sweep_sessions();
+  acceptor_.start({.peer =
+                       [this](boost::asio::ip::tcp::socket socket) {
+                         boost::system::error_code ignored;
+                         socket.non_blocking(true, ignored);  // a reply to a peer that does not read fails, never waits
+                         sessions_.emplace_back(std::move(socket));
+                         wait(std::prev(sessions_.end()));
+                       },
+                   .sessions = [this] { return sessions_.size(); },
+                   .busy = nullptr});
+  acceptor_.sweep_every(std::chrono::milliseconds(500), [this] { sweep_sessions(); });
   done(Done{});
-}
-
-bool ModbusPlcServer::allowed(const boost::asio::ip::address& peer) const {
-  // Compared as addresses, an IPv4-mapped IPv6 peer as its IPv4 address.
-  boost::asio::ip::address a = peer;
-  if (a.is_v6() && a.to_v6().is_v4_mapped()) a = boost::asio::ip::make_address_v4(boost::asio::ip::v4_mapped, a.to_v6());
-  for (const std::string& client : config_.allowed_clients) {
-    boost::system::error_code ec;
-    if (boost::asio::ip::make_address(client, ec) == a && !ec) return true;
-  }
-  return false;
-}
-
-void ModbusPlcServer::accept() {
-  acceptor_.async_accept([this](const boost::system::error_code& ec, boost::asio::ip::tcp::socket socket) {
-    if (ec == boost::asio::error::operation_aborted || !acceptor_.is_open()) return;  // closed
-    if (ec) {
-      // A connection reset before we took it, or no descriptor left: the listener
-      // stays, and tries again shortly (not at once: out of descriptors, it would spin).
-      if (std::uint64_t held = 0; accept_log_.allow(held)) {
-        logging::get("plc")->warn("accept on {}: {}; accepting again ({} more since the last message)", config_.listen.to_string(), ec.message(), held);
-      }
-      accept_retry_timer_.expires_after(std::chrono::milliseconds(100));
-      accept_retry_timer_.async_wait([this](const boost::system::error_code& e) {
-        if (!e) accept();
-      });
-      return;
-    }
-    // Checked before anything that can throw: the peer may be gone already (a reset).
-    boost::system::error_code peer_ec;
-    const boost::asio::ip::tcp::endpoint from = socket.remote_endpoint(peer_ec);
-    std::uint64_t held = 0;
-    if (peer_ec || !allowed(from.address())) {
-      ++refused_;
-      if (refused_log_.allow(held)) {
-        logging::get("plc")->warn("refused a Modbus connection from {}: not in allowed_clients ({} more refused since the last message)",
-                                  peer_ec ? std::string("a peer already gone") : from.address().to_string(), held);
-      }
-      boost::system::error_code ignored;
-      socket.close(ignored);
-    } else if (sessions_.size() >= kMaxSessions) {
-      ++refused_;
-      if (refused_log_.allow(held)) {
-        logging::get("plc")->warn("refused a Modbus connection from {}: {} sessions are open already ({} more refused since the last message)",
-                                  from.address().to_string(), kMaxSessions, held);
-      }
-      boost::system::error_code ignored;
-      socket.close(ignored);
-    } else {
-      boost::system::error_code ignored;
-      socket.non_blocking(true, ignored);  // a reply to a peer that does not read fails, never waits
-      sessions_.emplace_back(std::move(socket));
-      wait(std::prev(sessions_.end()));
-    }
-    accept();
-  });
 }
 
 void ModbusPlcServer::wait(std::list<Session>::iterator session) {
@@ -152,29 +96,21 @@ void ModbusPlcServer::handle(std::list<Session>::iterator session) {
 void ModbusPlcServer::close_session(std::list<Session>::iterator session, const std::string& why) {
   boost::system::error_code ec;
   const auto peer = session->socket.remote_endpoint(ec);
-  if (std::uint64_t held = 0; session_log_.allow(held)) {
-    logging::get("plc")->info("Modbus session with {} ended: {} ({} more ended since the last message)",
-                              ec ? std::string("a peer") : peer.address().to_string(), why, held);
-  }
+  acceptor_.session_ended(ec ? std::string("a peer") : peer.address().to_string(), why);
   session->socket.close(ec);
   sessions_.erase(session);
 }
 
 void ModbusPlcServer::sweep_sessions() {
-  sweep_timer_.expires_after(std::chrono::milliseconds(500));
-  sweep_timer_.async_wait([this](const boost::system::error_code& ec) {
-    if (ec || !acceptor_.is_open()) return;
-    const auto now = std::chrono::steady_clock::now();
-    for (auto it = sessions_.begin(); it != sessions_.end();) {
-      const auto session = it++;
-      if (session->partial_since && now - *session->partial_since > kPartialRequestTimeout) {
-        close_session(session, "a request left incomplete for more than 2 s");
-      } else if (now - session->last_bytes > kIdleTimeout) {
-        close_session(session, "nothing received for 60 s");
-      }
+  const auto now = std::chrono::steady_clock::now();
+  for (auto it = sessions_.begin(); it != sessions_.end();) {
+    const auto session = it++;
+    if (session->partial_since && now - *session->partial_since > kPartialRequestTimeout) {
+      close_session(session, "a request left incomplete for more than 2 s");
+    } else if (now - session->last_bytes > kIdleTimeout) {
+      close_session(session, "nothing received for 60 s");
     }
-    sweep_sessions();
-  });
+  }
 }
 
 // What a request must hold: plc::check_request.

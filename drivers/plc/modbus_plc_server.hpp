@@ -8,6 +8,7 @@
 #include <memory>
 #include <optional>
 
+#include "core/acceptor.hpp"
 #include "core/asio_clock.hpp"
 #include "core/logging.hpp"
 #include "config/cell.hpp"
@@ -59,7 +60,7 @@ class ModbusPlcServer final : public PlcLink {
 
   std::uint16_t port() const { return bound_port_; }
   std::size_t clients() const { return sessions_.size(); }
-  std::uint64_t refused_connections() const { return refused_; }
+  std::uint64_t refused_connections() const { return acceptor_.refused(); }
 
   // A request is one TCP segment from a PLC; one left incomplete this long is a
   // stalled or hostile peer. A session silent this long is a peer gone half-open
@@ -88,8 +89,6 @@ class ModbusPlcServer final : public PlcLink {
     std::chrono::steady_clock::time_point last_bytes = std::chrono::steady_clock::now();
     std::optional<std::chrono::steady_clock::time_point> partial_since;  // an incomplete request waits
   };
-  void accept();
-  bool allowed(const boost::asio::ip::address& peer) const;
   void wait(std::list<Session>::iterator session);
   void handle(std::list<Session>::iterator session);
   // Answers one whole request; false when the session must end.
@@ -108,13 +107,9 @@ class ModbusPlcServer final : public PlcLink {
 
   void* modbus_ = nullptr;   // modbus_t, parsing and replies only
   void* mapping_ = nullptr;  // modbus_mapping_t: registers 0-109
-  boost::asio::ip::tcp::acceptor acceptor_;
+  Acceptor<boost::asio::ip::tcp> acceptor_;
   std::list<Session> sessions_;
   std::uint16_t bound_port_ = 0;
-  std::uint64_t refused_ = 0;
-  logging::Throttle refused_log_;
-  logging::Throttle accept_log_;
-  logging::Throttle session_log_{std::chrono::seconds(1)};
 
   CellStatus status_;
   bool have_sequence_ = false;
@@ -123,8 +118,6 @@ class ModbusPlcServer final : public PlcLink {
   HeartbeatWatch heartbeat_;
   bool heartbeat_stale_ = false;
   AsioTimer heartbeat_timer_;
-  boost::asio::steady_timer accept_retry_timer_;
-  boost::asio::steady_timer sweep_timer_;
 };
 
 }  // namespace thermocell::drivers

@@ -14,6 +14,7 @@
 #include <deque>
 #include <sstream>
 
+#include "core/acceptor.hpp"
 #include "core/endpoint.hpp"
 #include "core/error.hpp"
 #include "core/logging.hpp"
@@ -46,9 +47,8 @@ struct ProjectorSimulator::Impl {
         clock(c),
         alignment_residual(residual),
         work(asio::make_work_guard(io)),
-        acceptor(io),
-        input(kMaxLine),
-        accept_retry(io) {}
+        acceptor(io, {"sim.projector", "projector simulator's listener", {}, 0}),
+        input(kMaxLine) {}
 
   // The dialect's longest command (a polyline point) is some 60 bytes.
   static constexpr std::size_t kMaxLine = 4096;
@@ -60,10 +60,9 @@ struct ProjectorSimulator::Impl {
   std::atomic<LinkFault> link_fault{LinkFault::None};
   asio::io_context io;
   asio::executor_work_guard<asio::io_context::executor_type> work;
-  tcp::acceptor acceptor;
+  Acceptor<tcp> acceptor;
   std::unique_ptr<tcp::socket> client;
   asio::streambuf input;  // bounded: a longer line drops the client
-  asio::steady_timer accept_retry;
   std::deque<std::string> output;
   std::uint64_t generation = 0;
   std::thread thread;
@@ -76,27 +75,20 @@ struct ProjectorSimulator::Impl {
   ProjectorSimulatorStatus status;
 
   void accept() {
-    acceptor.async_accept([this](boost::system::error_code ec, tcp::socket peer) {
-      if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
-      if (ec) {
-        // A reset before the accept, or no descriptor left: keep listening, a little later.
-        accept_retry.expires_after(std::chrono::milliseconds(100));
-        accept_retry.async_wait([this](boost::system::error_code e) {
-          if (!e) accept();
-        });
-        return;
-      }
-      drop();  // one client at a time
-      client = std::make_unique<tcp::socket>(std::move(peer));
-      input.consume(input.size());
-      {
-        const std::lock_guard lock(mutex);
-        ++status.connections;
-        status.client_connected = true;
-      }
-      read();
-      accept();
-    });
+    acceptor.start({.peer =
+                        [this](tcp::socket peer) {
+                          drop();  // one client at a time
+                          client = std::make_unique<tcp::socket>(std::move(peer));
+                          input.consume(input.size());
+                          {
+                            const std::lock_guard lock(mutex);
+                            ++status.connections;
+                            status.client_connected = true;
+                          }
+                          read();
+                        },
+                    .sessions = nullptr,
+                    .busy = nullptr});
   }
 
   void drop() {
@@ -233,9 +225,9 @@ ProjectorSimulator::~ProjectorSimulator() { stop(); }
 
 void ProjectorSimulator::start() {
   Impl& s = *impl_;
-  const boost::system::error_code ec = listen_on(s.acceptor, {s.host, s.port});
+  const boost::system::error_code ec = listen_on(s.acceptor.listener(), {s.host, s.port});
   if (ec) throw Error("projector simulator: cannot listen on " + s.host + ":" + std::to_string(s.port) + ": " + ec.message());
-  port_ = s.acceptor.local_endpoint().port();
+  port_ = s.acceptor.listener().local_endpoint().port();
   s.accept();
   s.thread = std::thread([&s] { s.io.run(); });
   logging::get("sim.projector")->info("projector simulator on {}:{}", s.host, port_);
@@ -245,8 +237,7 @@ void ProjectorSimulator::stop() {
   Impl& s = *impl_;
   if (!s.thread.joinable()) return;
   asio::post(s.io, [&s] {
-    boost::system::error_code ignored;
-    s.acceptor.close(ignored);
+    s.acceptor.close();
     s.drop();
   });
   s.work.reset();

@@ -23,6 +23,7 @@
 #include <random>
 #include <string>
 
+#include "core/acceptor.hpp"
 #include "core/endpoint.hpp"
 #include "core/error.hpp"
 #include "core/logging.hpp"
@@ -146,7 +147,7 @@ struct RobotSimulator::Impl {
         clock(c),
         errors(options.error, options.seed),
         work(asio::make_work_guard(io)),
-        acceptor(io),
+        acceptor(io, {"sim.robot", "robot simulator's EKI listener", {}, 0}),
         socket(io),
         move_timer(io),
         fault_timer(io),
@@ -187,7 +188,7 @@ struct RobotSimulator::Impl {
   asio::io_context io;
   asio::executor_work_guard<asio::io_context::executor_type> work;
   std::thread eki_thread;
-  tcp::acceptor acceptor;
+  Acceptor<tcp> acceptor;
   tcp::socket socket;
   asio::steady_timer move_timer;
   asio::steady_timer fault_timer;
@@ -233,22 +234,15 @@ struct RobotSimulator::Impl {
   }
 
   void accept() {
-    acceptor.async_accept([this](boost::system::error_code ec, tcp::socket peer) {
-      if (ec == asio::error::operation_aborted || !acceptor.is_open()) return;
-      if (ec) {
-        // A reset before the accept, or no descriptor left: keep listening, a little later.
-        connect_timer.expires_after(std::chrono::milliseconds(100));
-        connect_timer.async_wait([this](boost::system::error_code e) {
-          if (!e) accept();
-        });
-        return;
-      }
-      // One client at a time, like an EKI channel: a new connection replaces the old.
-      drop_connection();
-      socket = std::move(peer);
-      connected();
-      accept();
-    });
+    // One client at a time, like an EKI channel: a new connection replaces the old.
+    acceptor.start({.peer =
+                        [this](tcp::socket peer) {
+                          drop_connection();
+                          socket = std::move(peer);
+                          connected();
+                        },
+                    .sessions = nullptr,
+                    .busy = nullptr});
   }
   void connect() {
     const tcp::endpoint ours(asio::ip::make_address(options.link.eki.host), options.link.eki.port);
@@ -594,9 +588,9 @@ void RobotSimulator::start() {
   if (s.running) return;
   if (s.options.link.eki_role == config::RobotLinkConfig::EkiRole::Client) {
     // thermocell is the client: the simulated KRC listens.
-    const boost::system::error_code ec = listen_on(s.acceptor, s.options.link.eki);
+    const boost::system::error_code ec = listen_on(s.acceptor.listener(), s.options.link.eki);
     if (ec) throw Error("robot simulator: cannot listen for EKI on " + s.options.link.eki.to_string() + ": " + ec.message());
-    eki_port_ = s.acceptor.local_endpoint().port();
+    eki_port_ = s.acceptor.listener().local_endpoint().port();
     s.accept();
   } else {
     eki_port_ = s.options.link.eki.port;
@@ -615,8 +609,7 @@ void RobotSimulator::stop() {
   if (!s.running.exchange(false)) return;
   if (s.rsi_thread.joinable()) s.rsi_thread.join();
   asio::post(s.io, [&s] {
-    boost::system::error_code ignored;
-    s.acceptor.close(ignored);
+    s.acceptor.close();
     s.drop_connection();
     s.move_timer.cancel();
     s.fault_timer.cancel();

@@ -3,9 +3,11 @@
 #include <boost/asio/ip/address.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/write.hpp>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "core/endpoint.hpp"
@@ -55,7 +57,13 @@ KukaRobot::KukaRobot(asio::io_context& io, config::RobotLinkConfig link, config:
       rsi_(link, realtime, clock),
       link_(io, link_settings(link)),
       heartbeat_timer_(io),
-      rsi_watch_timer_(io) {
+      rsi_watch_timer_(io),
+      // The driver refuses moves beyond eki.max_in_flight itself, and a stop is never
+      // held back: nothing waits in this queue. Each waits for its own deadline on the
+      // injected clock, like the motion it bounds.
+      pending_(io, clock, link_, {std::numeric_limits<std::size_t>::max(), std::chrono::milliseconds(0)},
+               {.send = [this](std::uint32_t sequence, Pending& p) { return send_pending(sequence, p); },
+                .expired = [this](std::uint32_t, Pending p, const Fault&) { expired(std::move(p)); }}) {
   link_.set_handlers({[this] { on_connected(); }, [this](std::string_view bytes) { on_data(bytes); },
                       [this](const std::string& why) { link_lost(why); }});
 }
@@ -94,7 +102,7 @@ void KukaRobot::on_configure(Deadline deadline, Completion<> done) {
                                                                    " before the deadline; is the KRL program running?"));
   });
   if (link_.up()) {
-    send(eki::encode(eki::StateQuery{next_sequence_++}));  // the answer completes configure
+    send(eki::encode(eki::StateQuery{pending_.new_id()}));  // the answer completes configure
     return;
   }
   // Not connected: open the link, unless a reconnection is already under way.
@@ -156,8 +164,7 @@ void KukaRobot::on_make_safe(Deadline deadline, Completion<> done) {
 // ---- commands ----
 
 std::size_t KukaRobot::moves_in_flight() const {
-  return static_cast<std::size_t>(
-      std::count_if(pending_.begin(), pending_.end(), [](const auto& p) { return p.second.kind == Pending::Kind::Move; }));
+  return pending_.count_in_flight([](const Pending& p) { return p.is_move(); });
 }
 
 Clock::time_point KukaRobot::move_deadline(const MoveCommand& command) const {
@@ -188,7 +195,6 @@ void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<M
     return;
   }
   eki::MoveCommand m;
-  m.sequence = next_sequence_++;
   m.motion = command.motion == config::RobotMotion::Kind::Lin ? eki::MoveCommand::Motion::Lin : eki::MoveCommand::Motion::Ptp;
   m.base = command.base_number;
   m.tool = command.tool_number;
@@ -196,21 +202,26 @@ void KukaRobot::move(const MoveCommand& command, Deadline deadline, Completion<M
   m.target = to_frame(command.base_from_tool_target);
 
   Pending p;
-  p.kind = Pending::Kind::Move;
+  p.log_line = fmt::format("field {}: {} to X {:.2f} Y {:.2f} Z {:.2f} A {:.3f} B {:.3f} C {:.3f} ({} %)", command.field_id,
+                           m.motion == eki::MoveCommand::Motion::Lin ? "LIN" : "PTP", m.target.x, m.target.y, m.target.z,
+                           m.target.a, m.target.b, m.target.c, m.speed_pct);
+  p.command = m;
   p.move_done = std::move(done);
-  p.sent_real = std::chrono::steady_clock::now();
-  p.deadline = std::make_unique<AsioTimer>(io_);
-  p.deadline->expires_at(std::min(deadline, move_deadline(command)));
-  const std::uint32_t sequence = m.sequence;
-  p.deadline->async_wait([this, sequence](const boost::system::error_code& ec) {
-    if (!ec) expire(sequence);
-  });
-  pending_.emplace(sequence, std::move(p));
   ++stats_.moves_sent;
-  logging::get("robot")->info("field {}: {} to X {:.2f} Y {:.2f} Z {:.2f} A {:.3f} B {:.3f} C {:.3f} (seq {}, {} %)",
-                              command.field_id, m.motion == eki::MoveCommand::Motion::Lin ? "LIN" : "PTP", m.target.x,
-                              m.target.y, m.target.z, m.target.a, m.target.b, m.target.c, sequence, m.speed_pct);
-  send(eki::encode(m));
+  pending_.push(std::move(p), std::min(deadline, move_deadline(command)));
+}
+
+Result<> KukaRobot::send_pending(std::uint32_t sequence, Pending& p) {
+  p.sequence = sequence;
+  p.sent_real = std::chrono::steady_clock::now();
+  if (p.is_move()) logging::get("robot")->info("{}, seq {}", p.log_line, sequence);
+  std::string message = std::visit(
+      [sequence](auto command) {
+        command.sequence = sequence;
+        return eki::encode(command);
+      },
+      p.command);
+  return link_.send(std::move(message));
 }
 
 void KukaRobot::stop(Deadline deadline, Completion<> done) {
@@ -220,28 +231,16 @@ void KukaRobot::stop(Deadline deadline, Completion<> done) {
     done(error(FaultStatus::Disconnected, "no EKI link: cannot command a stop; the KRL program brakes on link loss"));
     return;
   }
-  const eki::StopCommand s{next_sequence_++};
   Pending p;
-  p.kind = Pending::Kind::Stop;
+  p.command = eki::StopCommand{};
   p.stop_done = std::move(done);
-  p.sent_real = std::chrono::steady_clock::now();
-  p.deadline = std::make_unique<AsioTimer>(io_);
-  p.deadline->expires_at(deadline);
-  p.deadline->async_wait([this, sequence = s.sequence](const boost::system::error_code& ec) {
-    if (!ec) expire(sequence);
-  });
-  pending_.emplace(s.sequence, std::move(p));
-  send(eki::encode(s));
+  pending_.push(std::move(p), deadline);
 }
 
-void KukaRobot::expire(std::uint32_t sequence) {
-  const auto it = pending_.find(sequence);
-  if (it == pending_.end()) return;
-  const bool was_move = it->second.kind == Pending::Kind::Move;
-  const Fault e = error(FaultStatus::Timeout, was_move ? "move (seq " + std::to_string(sequence) +
-                                                                    ") not in position before its deadline; stopping the robot"
-                                                              : "stop (seq " + std::to_string(sequence) + ") not confirmed before its deadline");
-  complete(sequence, &e, nullptr);
+void KukaRobot::expired(Pending p) {
+  const bool was_move = p.is_move();
+  p.end(error(FaultStatus::Timeout, was_move ? p.what() + " not in position before its deadline; stopping the robot"
+                                             : p.what() + " not confirmed before its deadline"));
   // Never leave the robot moving on a command we gave up on.
   if (was_move && link_.up()) {
     stop(clock_.now() + std::chrono::seconds(5), [](Result<> r) {
@@ -251,62 +250,37 @@ void KukaRobot::expire(std::uint32_t sequence) {
 }
 
 void KukaRobot::complete(std::uint32_t sequence, const Fault* e, const eki::InPosition* in_position) {
-  const auto it = pending_.find(sequence);
-  if (it == pending_.end()) {
-    ++stats_.stale_answers;
-    return;
-  }
-  Pending p = std::move(it->second);
-  pending_.erase(it);
-  p.deadline->cancel();
-  if (p.kind == Pending::Kind::Stop) {
-    if (e != nullptr) {
-      p.stop_done(*e);
-    } else {
-      p.stop_done(Done{});
-    }
-    return;
-  }
-  if (e != nullptr) {
-    p.move_done(*e);
-    return;
-  }
-  MoveDone d;
-  d.base_from_tool_actual = from_frame(in_position->actual);
-  d.axes_deg = in_position->axes;
-  d.in_position_at = clock_.now();
-  ++stats_.moves_done;
-  p.move_done(d);
+  const bool known = pending_.answer(sequence, [&](Pending& p) {
+    if (e != nullptr) return p.end(*e);
+    if (!p.is_move()) return p.stop_done(Done{});
+    MoveDone d;
+    d.base_from_tool_actual = from_frame(in_position->actual);
+    d.axes_deg = in_position->axes;
+    d.in_position_at = clock_.now();
+    ++stats_.moves_done;
+    p.move_done(d);
+  });
+  if (!known) ++stats_.stale_answers;
 }
 
 void KukaRobot::fail_pending(FaultStatus status, const std::string& why, bool moves_only) {
-  std::vector<std::uint32_t> sequences;
-  for (const auto& [sequence, p] : pending_) {
-    if (!moves_only || p.kind == Pending::Kind::Move) sequences.push_back(sequence);
-  }
-  for (const std::uint32_t sequence : sequences) {
-    const auto& p = pending_.at(sequence);
-    const Fault e = error(status, std::string(p.kind == Pending::Kind::Move ? "move" : "stop") + " (seq " +
-                                            std::to_string(sequence) + "): " + why);
-    complete(sequence, &e, nullptr);
-  }
+  pending_.fail_all(error(status, why), [moves_only](const Pending& p) { return !moves_only || p.is_move(); });
 }
 
 // ---- answers ----
 
 void KukaRobot::on_message(const eki::RobotMessage& message) {
   if (const auto* a = std::get_if<eki::Accepted>(&message)) {
-    const auto it = pending_.find(a->sequence);
-    if (it == pending_.end()) {
+    Pending* pending = pending_.in_flight(a->sequence);
+    if (pending == nullptr) {
       ++stats_.stale_answers;
       return;
     }
-    stats_.last_move_round_trip_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - it->second.sent_real).count();
-    if (it->second.kind == Pending::Kind::Stop) {
-      complete(a->sequence, nullptr, nullptr);
+    stats_.last_move_round_trip_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - pending->sent_real).count();
+    if (pending->is_move()) {
+      pending->accepted = true;
     } else {
-      it->second.accepted = true;
+      complete(a->sequence, nullptr, nullptr);
     }
   } else if (const auto* p = std::get_if<eki::InPosition>(&message)) {
     last_in_position_ = *p;
@@ -407,7 +381,7 @@ void KukaRobot::heartbeat() {
     return;
   }
   ++unanswered_heartbeats_;
-  send(eki::encode(eki::StateQuery{next_sequence_++}));
+  send(eki::encode(eki::StateQuery{pending_.new_id()}));
   heartbeat_timer_.expires_after(period);
   heartbeat_timer_.async_wait([this, generation](const boost::system::error_code& ec) {
     if (!ec && generation == link_.generation() && link_.up()) heartbeat();

@@ -11,10 +11,12 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <variant>
 
 #include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/kuka/rsi_server.hpp"
+#include "drivers/link/request_queue.hpp"
 #include "drivers/link/tcp_link.hpp"
 #include "core/logging.hpp"
 #include "drivers/robot.hpp"
@@ -72,13 +74,21 @@ class KukaRobot final : public Robot {
   void on_make_safe(Deadline deadline, Completion<> done) override;
 
  private:
+  // A move or a stop waiting for the robot's answer. Its sequence number is the
+  // queue's id, set when it is sent.
   struct Pending {
-    enum class Kind { Move, Stop } kind = Kind::Move;
+    std::variant<eki::MoveCommand, eki::StopCommand> command;
     Completion<MoveDone> move_done;
     Completion<> stop_done;
-    std::unique_ptr<AsioTimer> deadline;
+    std::string log_line;  // a move's, with the sequence number added when sent
+    std::uint32_t sequence = 0;
     std::chrono::steady_clock::time_point sent_real;
     bool accepted = false;
+
+    bool is_move() const { return std::holds_alternative<eki::MoveCommand>(command); }
+    std::string what() const { return std::string(is_move() ? "move" : "stop") + " (seq " + std::to_string(sequence) + ")"; }
+    void end(const Fault& e) { is_move() ? move_done(e) : stop_done(e); }
+    void fail(const Fault& e) { end({e.source, e.status, what() + ": " + e.detail}); }
   };
 
   void open_link();
@@ -90,9 +100,10 @@ class KukaRobot final : public Robot {
   void log_foreign_rsi();  // rate-limited: a stranger can send as fast as it likes
   void watch_rsi();
   void on_message(const eki::RobotMessage& message);
+  Result<> send_pending(std::uint32_t sequence, Pending& p);
   void complete(std::uint32_t sequence, const Fault* error, const eki::InPosition* in_position);
   void fail_pending(FaultStatus status, const std::string& why, bool moves_only);
-  void expire(std::uint32_t sequence);
+  void expired(Pending p);
   std::size_t moves_in_flight() const;
   Clock::time_point move_deadline(const MoveCommand& command) const;
   void fault(const Fault& error);
@@ -115,8 +126,7 @@ class KukaRobot final : public Robot {
   int unanswered_heartbeats_ = 0;  // state queries sent since the last readable message
   std::function<void()> on_first_state_;  // configure's completion, waiting for the first <State>
 
-  std::uint32_t next_sequence_ = 1;
-  std::map<std::uint32_t, Pending> pending_;
+  RequestQueue<Pending> pending_;
   std::optional<eki::RobotState> robot_state_;
   std::optional<eki::InPosition> last_in_position_;
   bool rsi_was_sending_ = false;

@@ -10,7 +10,6 @@ namespace {
 
 constexpr std::uint8_t kReadHoldingRegisters = 0x03;
 constexpr std::uint8_t kWriteMultipleRegisters = 0x10;
-constexpr const char* kDeadlinePassedUnsent = "the request's deadline passed before it could be sent";
 
 // Modbus exceptions in the vocabulary of the sequencer (drivers/device.hpp).
 FaultStatus status_of(modbus::ExceptionCode code) {
@@ -40,6 +39,9 @@ ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config
     : config_(std::move(config)),
       clock_(clock),
       link_(io, link_settings(config_)),
+      queue_(io, clock, link_, {1, std::chrono::milliseconds(config_.response_timeout_ms)},
+             {.send = [this](RequestQueue<Transaction>::Id id, Transaction& t) { return send(static_cast<std::uint16_t>(id), t); },
+              .expired = nullptr}),
       keepalive_timer_(io),
       setpoint_timer_(io),
       max_on_timer_(io),
@@ -68,15 +70,8 @@ void ModbusLamps::link_failed(FaultStatus status, const std::string& detail) {
   max_on_timer_.cancel();
   framer_.reset();
   const Fault e = error(status, detail);
-  fail_pending(e);
+  queue_.fail_all(e);
   fault(e);
-}
-
-void ModbusLamps::fail_pending(const Fault& e) {
-  in_flight_ = false;
-  auto pending = std::move(queue_);
-  queue_.clear();
-  for (auto& t : pending) t.done(e);
 }
 
 void ModbusLamps::reconnected() {
@@ -92,111 +87,57 @@ void ModbusLamps::reconnected() {
   });
 }
 
-void ModbusLamps::enqueue(Transaction t) {
-  queue_.push_back(std::move(t));
-  pump();
-}
-
-void ModbusLamps::pump() {
-  while (!in_flight_ && !queue_.empty()) {
-    if (!link_.up()) {
-      Transaction t = std::move(queue_.front());
-      queue_.pop_front();
-      t.done(error(FaultStatus::Disconnected, "no link to " + config_.endpoint.to_string()));
-      continue;
-    }
-    if (clock_.now() >= queue_.front().deadline) {
-      Transaction t = std::move(queue_.front());
-      queue_.pop_front();
-      t.done(error(FaultStatus::Timeout, kDeadlinePassedUnsent));
-      continue;
-    }
-    break;
-  }
-  if (in_flight_ || queue_.empty()) return;
-  const Transaction& t = queue_.front();
-  // Each request its own transaction id: a late answer to an earlier, timed-out
-  // request cannot pass for this one.
-  in_transaction_ = next_transaction_++;
+Result<> ModbusLamps::send(std::uint16_t transaction, const Transaction& t) {
   const Clock::time_point now = clock_.now();
   // The device's watchdog counts from its last telegram: a longer silence during a
   // run (a stalled loop or link) has switched the lamps off there, and the record
   // is dark from then on. The keep-alive reports it (schedule_keepalive).
   if (exciting_ && sent_at_ != Clock::time_point{}) longest_silence_ = std::max(longest_silence_, now - sent_at_);
   sent_at_ = now;
-  const Result<> sent =
-      link_.send(modbus::encode_adu({in_transaction_, static_cast<std::uint8_t>(config_.unit_id), t.pdu}));
-  if (!sent.ok()) {
-    link_failed(sent.error().status, "sending to " + config_.endpoint.to_string() + " failed: " + sent.error().detail);
-    return;
-  }
-  in_flight_ = true;
-  // The network's bound in real time, or what is left of the request's own deadline.
-  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(clock_.real_wait(t.deadline - clock_.now()));
-  const auto timeout = std::max(std::chrono::milliseconds(1), std::min(left, std::chrono::milliseconds(config_.response_timeout_ms)));
-  link_.await_reply(timeout, [this, transaction = in_transaction_] {
-    if (!in_flight_ || transaction != in_transaction_) return;
-    finish(error(FaultStatus::Timeout, "no answer from " + config_.endpoint.to_string() + " within " +
-                                           std::to_string(config_.response_timeout_ms) + " ms"));
-  });
+  return link_.send(modbus::encode_adu({transaction, static_cast<std::uint8_t>(config_.unit_id), t.pdu}));
 }
 
 void ModbusLamps::on_data(std::string_view bytes) {
   modbus::AduFramer::Out out = framer_.feed(bytes);
   for (modbus::Adu& adu : out.adus) {
-    if (!in_flight_ || adu.transaction != in_transaction_) {
+    const auto id = queue_.oldest();
+    if (!id || static_cast<std::uint16_t>(*id) != adu.transaction) {
       ++stale_answers_;
       logging::get("lamps")->debug("answer with transaction {} from {} matches no request in flight; ignored",
                                    adu.transaction, config_.endpoint.to_string());
       continue;
     }
-    link_.answered();
-    answer(adu.pdu);
+    queue_.answer(*id, [&](Transaction& t) {
+      Result<std::vector<std::uint16_t>> result = decode_answer(t, adu.pdu);
+      if (result.ok()) min_round_trip_ = std::min(min_round_trip_, clock_.now() - sent_at_);
+      t.done(std::move(result));
+    });
   }
   if (!out.error.empty()) link_.drop(out.error);
 }
 
-void ModbusLamps::answer(const std::vector<std::uint8_t>& rsp) {
-  if (rsp.empty()) {
-    finish(error(FaultStatus::ProtocolError, "an answer without a function code"));
-    return;
-  }
+Result<std::vector<std::uint16_t>> ModbusLamps::decode_answer(const Transaction& t, const std::vector<std::uint8_t>& rsp) const {
+  if (rsp.empty()) return error(FaultStatus::ProtocolError, "an answer without a function code");
   const std::uint8_t function = rsp[0];
   if ((function & 0x80) != 0) {
     const auto code = static_cast<modbus::ExceptionCode>(rsp.size() > 1 ? rsp[1] : 0);
-    finish(error(status_of(code), "the device answered function " + std::to_string(function & 0x7F) +
+    return error(status_of(code), "the device answered function " + std::to_string(function & 0x7F) +
                                       " with Modbus exception " + std::to_string(static_cast<int>(code)) + " (" +
-                                      std::string(modbus::to_string(code)) + ")"));
-    return;
+                                      std::string(modbus::to_string(code)) + ")");
   }
-  if (function != queue_.front().pdu[0]) {
-    finish(error(FaultStatus::ProtocolError, "answer for function " + std::to_string(function) + " to a request for " +
-                                                  std::to_string(queue_.front().pdu[0])));
-    return;
+  if (function != t.pdu[0]) {
+    return error(FaultStatus::ProtocolError,
+                 "answer for function " + std::to_string(function) + " to a request for " + std::to_string(t.pdu[0]));
   }
   std::vector<std::uint16_t> registers;
   if (function == kReadHoldingRegisters) {
     const std::size_t bytes = rsp.size() > 1 ? rsp[1] : 0;
-    if (rsp.size() < 2 + bytes || bytes % 2 != 0) {
-      finish(error(FaultStatus::ProtocolError, "a truncated register answer"));
-      return;
-    }
+    if (rsp.size() < 2 + bytes || bytes % 2 != 0) return error(FaultStatus::ProtocolError, "a truncated register answer");
     for (std::size_t i = 0; i < bytes / 2; ++i) {
       registers.push_back(static_cast<std::uint16_t>(rsp[2 + 2 * i] << 8 | rsp[3 + 2 * i]));
     }
   }
-  finish(std::move(registers));
-}
-
-void ModbusLamps::finish(Result<std::vector<std::uint16_t>> result) {
-  if (!in_flight_ || queue_.empty()) return;
-  in_flight_ = false;
-  link_.answered();
-  if (result.ok()) min_round_trip_ = std::min(min_round_trip_, clock_.now() - sent_at_);
-  Transaction t = std::move(queue_.front());
-  queue_.pop_front();
-  t.done(std::move(result));
-  pump();
+  return registers;
 }
 
 void ModbusLamps::write(const modbus::Register& reg, double value, Deadline deadline, std::function<void(Result<>)> done) {
@@ -212,13 +153,15 @@ void ModbusLamps::write(const modbus::Register& reg, double value, Deadline dead
     pdu.push_back(static_cast<std::uint8_t>(e.words[w] >> 8));
     pdu.push_back(static_cast<std::uint8_t>(e.words[w] & 0xFF));
   }
-  enqueue({std::move(pdu), deadline, [done = std::move(done)](Result<std::vector<std::uint16_t>> r) {
-             if (r.ok()) {
-               done(Done{});
-             } else {
-               done(r.error());
-             }
-           }});
+  queue_.push({std::move(pdu),
+               [done = std::move(done)](Result<std::vector<std::uint16_t>> r) {
+                 if (r.ok()) {
+                   done(Done{});
+                 } else {
+                   done(r.error());
+                 }
+               }},
+              deadline);
 }
 
 void ModbusLamps::read_registers(std::uint16_t address, std::uint16_t count, Deadline deadline,
@@ -226,13 +169,15 @@ void ModbusLamps::read_registers(std::uint16_t address, std::uint16_t count, Dea
   std::vector<std::uint8_t> pdu = {kReadHoldingRegisters, static_cast<std::uint8_t>(address >> 8),
                                    static_cast<std::uint8_t>(address & 0xFF), static_cast<std::uint8_t>(count >> 8),
                                    static_cast<std::uint8_t>(count & 0xFF)};
-  enqueue({std::move(pdu), deadline, [count, done = std::move(done)](Result<std::vector<std::uint16_t>> r) {
-             if (r.ok() && r.value().size() != count) {
-               done(Fault{FaultSource::Lamps, FaultStatus::ProtocolError, "the device sent the wrong number of registers"});
-               return;
-             }
-             done(std::move(r));
-           }});
+  queue_.push({std::move(pdu),
+               [count, done = std::move(done)](Result<std::vector<std::uint16_t>> r) {
+                 if (r.ok() && r.value().size() != count) {
+                   done(Fault{FaultSource::Lamps, FaultStatus::ProtocolError, "the device sent the wrong number of registers"});
+                   return;
+                 }
+                 done(std::move(r));
+               }},
+              deadline);
 }
 
 void ModbusLamps::poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done) {
@@ -269,7 +214,7 @@ void ModbusLamps::on_configure(Deadline deadline, Completion<> done) {
   exciting_ = false;
   link_.close();
   framer_.reset();
-  fail_pending(error(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
+  queue_.fail_all(error(FaultStatus::Disconnected, "the link to " + config_.endpoint.to_string() + " was reopened"));
   link_.open([this, switch_off, done](Result<> connected) {
     if (!connected.ok()) return done(connected.error());
     switch_off();

@@ -11,6 +11,7 @@
 #include "core/asio_clock.hpp"
 #include "config/cell.hpp"
 #include "drivers/lamps.hpp"
+#include "drivers/link/request_queue.hpp"
 #include "drivers/link/tcp_link.hpp"
 #include "protocols/modbus.hpp"
 
@@ -60,21 +61,18 @@ class ModbusLamps final : public Lamps {
  private:
   struct Transaction {
     std::vector<std::uint8_t> pdu;  // function code and data, without unit id
-    Deadline deadline;
     std::function<void(Result<std::vector<std::uint16_t>>)> done;  // registers read (FC 3), empty for writes
+    void fail(const Fault& e) { done(e); }
   };
 
   void write(const modbus::Register& reg, double value, Deadline deadline, std::function<void(Result<>)> done);
   void read_registers(std::uint16_t address, std::uint16_t count, Deadline deadline,
                       std::function<void(Result<std::vector<std::uint16_t>>)> done);
-  void enqueue(Transaction t);
-  void pump();
+  Result<> send(std::uint16_t transaction, const Transaction& t);
   void on_data(std::string_view bytes);
-  void answer(const std::vector<std::uint8_t>& pdu);
-  void finish(Result<std::vector<std::uint16_t>> result);
+  Result<std::vector<std::uint16_t>> decode_answer(const Transaction& t, const std::vector<std::uint8_t>& rsp) const;
   void reconnected();
   void link_failed(FaultStatus status, const std::string& detail);
-  void fail_pending(const Fault& e);  // every queued and in-flight request, with e
   void poll_status(Deadline deadline, std::function<void(Result<LampReadback>)> done);
   void schedule_keepalive();
   void check_excitation_running(Deadline deadline, std::function<void()> then);
@@ -90,10 +88,9 @@ class ModbusLamps final : public Lamps {
   const Clock& clock_;
   TcpLink link_;
   modbus::AduFramer framer_;
-  std::deque<Transaction> queue_;
-  bool in_flight_ = false;
-  std::uint16_t next_transaction_ = 1;
-  std::uint16_t in_transaction_ = 0;
+  // Each request its own Modbus transaction id (the queue's id, 16 bits of it): a
+  // late answer to an earlier, timed-out request cannot pass for this one.
+  RequestQueue<Transaction> queue_;
   std::uint64_t stale_answers_ = 0;
   bool keepalive_active_ = false;
   AsioTimer keepalive_timer_;

@@ -19,8 +19,25 @@ TcpLinkSettings link_settings(const config::ProjectorConfig& c) {
 }  // namespace
 
 // The link's timers run in real time (tcp_link.hpp), and nothing else here waits.
-LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock&)
-    : config_(std::move(config)), parser_(config_.dialect), link_(io, link_settings(config_)) {
+// The projector's commands carry no deadline of their own: each reply is bounded
+// by timeout_ms, and a projector that does not answer in time is dropped.
+LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock& clock)
+    : config_(std::move(config)),
+      parser_(config_.dialect),
+      link_(io, link_settings(config_)),
+      queue_(io, clock, link_, {1, std::chrono::milliseconds(config_.timeout_ms)},
+             {.send =
+                  [this](RequestQueue<Request>::Id, Request& r) {
+                    const Result<> sent = link_.send(r.line + config_.dialect.line_end);
+                    if (sent.ok()) ++stats_.commands;
+                    return sent;
+                  },
+               .expired =
+                   [this](RequestQueue<Request>::Id, Request r, const Fault&) {
+                     const std::string why = "no reply to '" + r.line + "' within " + std::to_string(config_.timeout_ms) + " ms";
+                     r.fail(link_lost(why));
+                     link_.drop(why);
+                   }}) {
   link_.set_handlers({[this] {
                         // Reconnected: greeted and blanked before anything else is sent.
                         hello([this](Result<> r) {
@@ -41,42 +58,25 @@ ProjectorStatistics LapProjector::statistics() const { return stats_; }
 
 // ---- link ----
 
+Fault LapProjector::link_lost(const std::string& why) const {
+  return error(FaultStatus::Disconnected, "link to " + config_.endpoint.to_string() + " lost (" + why + ")");
+}
+
 void LapProjector::link_down(const std::string& why) {
-  in_flight_ = false;
   input_.clear();
   alignment_.reset();  // whatever was checked, a reconnected projector is checked again
-  const Fault e = error(FaultStatus::Disconnected, "link to " + config_.endpoint.to_string() + " lost (" + why + ")");
-  auto pending = std::move(queue_);
-  queue_.clear();
+  const Fault e = link_lost(why);
   if (state() == LifecycleState::Active) {
     logging::get("projector")->error("{}; reconnecting, the projector blanks itself on link loss", e.to_string());
   }
   raise_fault(e, Notify::IfActive);
-  for (auto& r : pending) r.done(e);
+  queue_.fail_all(e);
 }
 
 // ---- requests ----
 
 void LapProjector::send(std::string line, std::function<void(Result<projector::Reply>)> done) {
-  queue_.push_back({std::move(line), std::move(done)});
-  pump();
-}
-
-void LapProjector::pump() {
-  while (!in_flight_ && !queue_.empty()) {
-    const Result<> sent = link_.send(queue_.front().line + config_.dialect.line_end);
-    if (sent.ok()) break;
-    Request r = std::move(queue_.front());
-    queue_.pop_front();
-    r.done(sent.error());
-  }
-  if (in_flight_ || queue_.empty()) return;
-  in_flight_ = true;
-  ++stats_.commands;
-  const std::string sent = queue_.front().line;
-  link_.await_reply(std::chrono::milliseconds(config_.timeout_ms), [this, sent] {
-    link_.drop("no reply to '" + sent + "' within " + std::to_string(config_.timeout_ms) + " ms");
-  });
+  queue_.push({std::move(line), std::move(done)}, Clock::time_point::max());
 }
 
 void LapProjector::on_data(std::string_view bytes) {
@@ -102,28 +102,26 @@ void LapProjector::on_data(std::string_view bytes) {
 }
 
 void LapProjector::on_line(std::string text) {
-  if (!in_flight_) {
+  const auto id = queue_.oldest();
+  if (!id) {
     ++stats_.errors;
     logging::get("projector")->warn("projector at {} sent '{}' with no command waiting; ignored", config_.endpoint.to_string(),
                                     text.substr(0, 120));
     return;
   }
-  link_.answered();
-  in_flight_ = false;
-  Request r = std::move(queue_.front());
-  queue_.pop_front();
-  const projector::Reply reply = parser_.parse(text);
-  if (reply.kind == projector::Reply::Kind::Error) {
-    ++stats_.errors;
-    r.done(error(FaultStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
-  } else if (reply.kind == projector::Reply::Kind::Unknown) {
-    ++stats_.errors;
-    r.done(error(FaultStatus::ProtocolError, "'" + r.line + "' answered '" + text.substr(0, 120) +
-                                                  "', which the dialect '" + config_.dialect.name + "' does not describe"));
-  } else {
-    r.done(reply);
-  }
-  pump();
+  queue_.answer(*id, [&](Request& r) {
+    const projector::Reply reply = parser_.parse(text);
+    if (reply.kind == projector::Reply::Kind::Error) {
+      ++stats_.errors;
+      r.done(error(FaultStatus::Refused, "'" + r.line + "' refused: error " + std::to_string(reply.code) + " " + reply.text));
+    } else if (reply.kind == projector::Reply::Kind::Unknown) {
+      ++stats_.errors;
+      r.done(error(FaultStatus::ProtocolError, "'" + r.line + "' answered '" + text.substr(0, 120) +
+                                                    "', which the dialect '" + config_.dialect.name + "' does not describe"));
+    } else {
+      r.done(reply);
+    }
+  });
 }
 
 void LapProjector::send_all(std::vector<std::string> lines, Completion<> done) {

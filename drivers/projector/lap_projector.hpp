@@ -10,6 +10,7 @@
 #include <string>
 
 #include "config/cell.hpp"
+#include "drivers/link/request_queue.hpp"
 #include "drivers/link/tcp_link.hpp"
 #include "drivers/projector.hpp"
 #include "protocols/projector_dialect.hpp"
@@ -60,14 +61,15 @@ class LapProjector final : public Projector {
   struct Request {
     std::string line;
     std::function<void(Result<projector::Reply>)> done;
+    void fail(const Fault& e) { done(e); }
   };
   void hello(Completion<> done);
   void send(std::string line, std::function<void(Result<projector::Reply>)> done);
   void send_all(std::vector<std::string> lines, Completion<> done);
-  void pump();
   void on_data(std::string_view bytes);
   void on_line(std::string text);
   void link_down(const std::string& why);
+  Fault link_lost(const std::string& why) const;
   Fault error(FaultStatus status, std::string detail) const { return {FaultSource::Projector, status, std::move(detail)}; }
   bool may_project(Completion<>& done);
 
@@ -75,8 +77,7 @@ class LapProjector final : public Projector {
   projector::ReplyParser parser_;
   TcpLink link_;
   std::string input_;  // bytes of the reply line not yet complete
-  std::deque<Request> queue_;
-  bool in_flight_ = false;
+  RequestQueue<Request> queue_;
   std::optional<AlignmentReport> alignment_;
   std::string version_;
   ProjectorStatistics stats_;

@@ -1,6 +1,7 @@
 // The TCP link under every TCP driver, against plain loopback peers made here:
 // bytes both ways, a lost peer reported and reconnected with backoff, the bounded
-// write queue, the reply deadline, and the server role's peer-address check.
+// write queue, the reply deadline, the server role's peer-address check, and the
+// request queue on top (order, one or several in flight, deadlines, fail-all).
 #include <catch2/catch.hpp>
 
 #include <boost/asio/ip/tcp.hpp>
@@ -11,6 +12,8 @@
 #include <optional>
 #include <string>
 
+#include "core/asio_clock.hpp"
+#include "drivers/link/request_queue.hpp"
 #include "drivers/link/tcp_link.hpp"
 
 using namespace thermocell;
@@ -228,4 +231,114 @@ TEST_CASE("TCP link settings refuse what cannot work, naming the member", "[link
   s = client_of(1);
   s.backoff_max = 1ms;
   CHECK_THROWS_WITH(s.check(), Catch::Contains("backoff"));
+}
+
+// ---- the request queue on top of the link ----
+
+namespace {
+
+struct Ask {
+  std::string text;
+  std::vector<std::string>* log;
+  void fail(const Fault& e) { log->push_back(text + " failed: " + e.detail); }
+};
+
+// A link connected to a peer, with a queue whose requests are "text\n" on the wire.
+struct Queued {
+  explicit Queued(drivers::RequestQueueSettings settings, const Clock& clock = steady)
+      : peer(io), link(io, client_of(peer.port())),
+        queue(io, clock, link, settings,
+              {.send = [this](std::uint32_t id, Ask& a) { sent.push_back(id); return link.send(a.text + "\n"); },
+               .expired = nullptr}) {
+    peer.accept();
+    link.set_handlers({nullptr, nullptr, [this](const std::string& why) {
+                         queue.fail_all(link.fault(FaultStatus::Disconnected, "lost (" + why + ")"));
+                       }});
+    std::optional<drivers::Result<>> first;
+    link.open([&](drivers::Result<> r) { first = r; });
+    REQUIRE(run_until(io, [&] { return first.has_value() && peer.socket.has_value(); }));
+    REQUIRE(first->ok());
+  }
+  std::string peer_read(std::size_t n) {
+    REQUIRE(run_until(io, [&] { return peer.socket->available() >= n; }));  // the link writes from the loop
+    std::string got(n, '\0');
+    asio::read(*peer.socket, asio::buffer(got));
+    return got;
+  }
+  Clock::time_point in(std::chrono::milliseconds d) const { return steady.now() + d; }
+
+  inline static SteadyClock steady;
+  asio::io_context io;
+  Peer peer;
+  drivers::TcpLink link;
+  drivers::RequestQueue<Ask> queue;
+  std::vector<std::uint32_t> sent;
+  std::vector<std::string> log;
+};
+
+}  // namespace
+
+TEST_CASE("Request queue: one in flight, in order; the next goes out when the first is answered", "[link][queue]") {
+  Queued q({1, 1000ms});
+  const auto a = q.queue.push({"a", &q.log}, q.in(5s));
+  const auto b = q.queue.push({"b", &q.log}, q.in(5s));
+  CHECK(q.sent == std::vector<std::uint32_t>{a});
+  CHECK(q.peer_read(2) == "a\n");
+  CHECK(q.queue.oldest() == a);
+  CHECK(q.queue.in_flight(b) == nullptr);  // waiting, not in flight
+  CHECK_FALSE(q.queue.answer(b, [](Ask&) {}));
+  REQUIRE(q.queue.answer(a, [&](Ask& r) { q.log.push_back(r.text + " answered"); }));
+  CHECK(q.sent == std::vector<std::uint32_t>{a, b});
+  CHECK(q.peer_read(2) == "b\n");
+  CHECK(q.log == std::vector<std::string>{"a answered"});
+}
+
+TEST_CASE("Request queue: a deadline passed before sending fails unsent; no answer in time fails it and sends the next", "[link][queue]") {
+  Queued q({1, 50ms});
+  q.queue.push({"late", &q.log}, q.in(-1ms));
+  CHECK(q.sent.empty());
+  REQUIRE(q.log.size() == 1);
+  CHECK(q.log[0] == std::string("late failed: ") + drivers::kDeadlinePassedUnsent);
+
+  q.queue.push({"silent", &q.log}, q.in(5s));
+  q.queue.push({"next", &q.log}, q.in(5s));
+  REQUIRE(run_until(q.io, [&] { return q.log.size() == 2; }));
+  CHECK_THAT(q.log[1], Catch::StartsWith("silent failed: no answer from") && Catch::Contains("within 50 ms"));
+  CHECK(q.sent.size() == 2);  // "next" went out after the time-out
+  CHECK(q.link.statistics().reply_timeouts == 1);
+}
+
+TEST_CASE("Request queue: a lost link fails every request, queued and in flight", "[link][queue]") {
+  Queued q({1, 1000ms});
+  q.queue.push({"a", &q.log}, q.in(5s));
+  q.queue.push({"b", &q.log}, q.in(5s));
+  q.peer.socket->close();
+  REQUIRE(run_until(q.io, [&] { return q.log.size() == 2; }));
+  CHECK_THAT(q.log[0], Catch::StartsWith("a failed: lost"));
+  CHECK_THAT(q.log[1], Catch::StartsWith("b failed: lost"));
+  CHECK(q.queue.idle());
+  q.queue.push({"c", &q.log}, q.in(5s));  // no link: fails at once, unsent
+  REQUIRE(q.log.size() == 3);
+  CHECK_THAT(q.log[2], Catch::StartsWith("c failed: no link to"));
+}
+
+TEST_CASE("Request queue: several in flight, each ended by its own deadline on the injected clock", "[link][queue]") {
+  ManualClock manual;
+  const ClockBinding binding(manual);
+  Queued q({2, 0ms}, manual);
+  const auto a = q.queue.push({"a", &q.log}, manual.now() + 1s);
+  const auto b = q.queue.push({"b", &q.log}, manual.now() + 3s);
+  q.queue.push({"c", &q.log}, manual.now() + 10s);
+  CHECK(q.sent == std::vector<std::uint32_t>{a, b});  // two at most
+  CHECK(q.queue.count_in_flight([](const Ask&) { return true; }) == 2);
+  manual.advance(2s);
+  REQUIRE(run_until(q.io, [&] { return q.log.size() == 1; }));
+  CHECK_THAT(q.log[0], Catch::StartsWith("a failed: no answer before the request's deadline"));
+  CHECK(q.sent.size() == 3);  // "c" took a's place
+  CHECK(q.queue.in_flight(b) != nullptr);
+  // fail_all with a selection ends only those selected.
+  q.queue.fail_all(q.link.fault(FaultStatus::Cancelled, "cancelled"), [](const Ask& r) { return r.text == "b"; });
+  REQUIRE(q.log.size() == 2);
+  CHECK(q.log[1] == "b failed: cancelled");
+  CHECK(q.queue.count_in_flight([](const Ask&) { return true; }) == 1);
 }

@@ -58,6 +58,7 @@ struct RobotLinkConfig {
   int rsi_silence_ms = 100;      // no packet for this long: the robot stopped RSI
   double standstill_tolerance_mm = 0.05;
   double standstill_tolerance_deg = 0.01;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 // The one address RSI answers and the EKI server accepts.
@@ -75,6 +76,7 @@ struct LampsConfig {
   int watchdog_ms = 1000;        // device sets 0 % power when no telegram arrives in this time
   double max_on_time_s = 1800;   // per lock-in run
   double setpoint_rate_hz = 50;  // setpoint profile: telegrams per second, >= 50 per period
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 struct ProjectorConfig {
@@ -97,6 +99,7 @@ struct ProjectorConfig {
   double max_range_mm = 10000;
   double min_incidence_deg = 15;
   ProjectorSite site() const;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 struct CameraConfig {
@@ -115,6 +118,7 @@ struct CameraConfig {
   // Camera-specific GenICam features set after connecting, in this order, and
   // recorded with every dataset (for example FLIR IRFormat: TemperatureLinear10mK).
   std::vector<std::pair<std::string, std::string>> features;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 struct PlcConfig {
@@ -123,6 +127,7 @@ struct PlcConfig {
   std::vector<std::string> allowed_clients;
   int unit_id = 1;
   int heartbeat_timeout_ms = 1500;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 struct CalibrationConfig {
@@ -179,6 +184,7 @@ struct CellConfig {
 
   bool any_simulated() const;
   bool all_simulated() const;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 std::string_view to_string(DeviceMode mode);

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/error.hpp"
+
 namespace thermocell::config {
 
 std::string format_kuka(const Rigid3d& pose) {
@@ -25,6 +27,12 @@ YAML::Node yaml_point(const Eigen::Vector3d& p) {
   for (int i = 0; i < 3; ++i) node.push_back(format_value(p[i]));
   node.SetStyle(YAML::EmitterStyle::Flow);
   return node;
+}
+
+void throw_problems(const std::string& what, const std::vector<std::string>& problems) {
+  std::string text = what + ": ";
+  for (std::size_t i = 0; i < problems.size(); ++i) text += (i > 0 ? "; " : "") + problems[i];
+  throw Error(text);
 }
 
 std::string markdown_rows(const std::vector<KeyDoc>& rows) {

@@ -17,9 +17,11 @@
 
 // Key tables: one per configuration struct, each row naming a key, the member it
 // fills, its default, its range and its meaning. The loader reads a file
-// through its table (read_keys), --check-config prints the resolved values through
-// it (to_yaml) and config/README.md's key tables are rendered from it
-// (markdown_rows); config_test fails when the README and the tables disagree.
+// through its table (read_keys), a struct's check() holds a configuration built in
+// code to the same ranges and rules (check_keys), --check-config prints the
+// resolved values through it (to_yaml) and config/README.md's key tables are
+// rendered from it (markdown_rows); config_test fails when the README and the
+// tables disagree.
 //
 // A row's default is the member's value in a default-constructed struct, so the
 // header, the loader and the documentation cannot name different defaults. Rules
@@ -50,6 +52,10 @@ struct Key {
   // or at `rule_at` below it.
   std::function<std::string(const S& s)> rule;
   std::string rule_at;
+  // The value's own range, checked on a struct that did not come through the
+  // reader (check_keys): "" when it is in range. The reader checks the same as it
+  // reads, with the file's line. Nested tables check their rows below `at`.
+  std::function<void(const S& s, const std::string& at, std::vector<std::string>& problems)> in_range;
 
   Key must(std::function<std::string(const S& s)> check, std::string at = {}) && {
     rule = std::move(check);
@@ -107,6 +113,31 @@ MapReader* sub_map(MapReader& top, std::map<std::string, MapReader>& opened, con
 void set_path(YAML::Node& node, std::string_view dotted, const YAML::Node& value);
 
 }  // namespace detail
+
+// What is wrong with `s` by its table, one "key: problem" each: every value in its
+// range, every rule between keys, nested sections and list elements too. For a
+// configuration built in code (tests, tools, the probability-of-detection study),
+// which never passes through a reader; the loader runs it too, after reading.
+template <class S>
+void check_keys(const KeyTable<S>& table, const S& s, const std::string& prefix, std::vector<std::string>& problems) {
+  for (const Key<S>& k : table) {
+    if (k.in_range) k.in_range(s, prefix + k.key, problems);
+    if (k.rule) {
+      const std::string problem = k.rule(s);
+      if (!problem.empty()) problems.push_back(prefix + k.key + (k.rule_at.empty() ? "" : "." + k.rule_at) + ": " + problem);
+    }
+  }
+}
+
+// Throws Error naming `what` and every problem check_keys finds.
+void throw_problems(const std::string& what, const std::vector<std::string>& problems);
+
+template <class S>
+void check_config(const KeyTable<S>& table, const S& s, const std::string& what) {
+  std::vector<std::string> problems;
+  check_keys(table, s, "", problems);
+  if (!problems.empty()) throw_problems(what, problems);
+}
 
 // Reads every row of `table` from `map` into `s`, then rejects keys no row asked for.
 template <class S>
@@ -175,6 +206,9 @@ Key<S> integer(std::string key, int S::*member, std::int64_t lo, std::int64_t hi
     if (need == Need::Required || map.has(leaf)) s.*member = static_cast<int>(map.integer(leaf, lo, hi));
   };
   k.print = [member](const S& s) { return YAML::Node(s.*member); };
+  k.in_range = [member, lo, hi](const S& s, const std::string& at, std::vector<std::string>& problems) {
+    if (s.*member < lo || s.*member > hi) problems.push_back(fmt::format("{}: {} is outside [{}, {}]", at, s.*member, lo, hi));
+  };
   return k;
 }
 
@@ -188,6 +222,10 @@ Key<S> real(std::string key, double S::*member, double lo, double hi, std::strin
     if (need == Need::Required || map.has(leaf)) s.*member = map.real(leaf, lo, hi);
   };
   k.print = [member](const S& s) { return YAML::Node(format_value(s.*member)); };
+  k.in_range = [member, lo, hi](const S& s, const std::string& at, std::vector<std::string>& problems) {
+    const double v = s.*member;
+    if (!(v >= lo && v <= hi)) problems.push_back(fmt::format("{}: {} is outside [{}, {}]", at, v, lo, hi));  // NaN too
+  };
   return k;
 }
 
@@ -214,6 +252,11 @@ Key<S> text(std::string key, std::string S::*member, std::string meaning, Need n
     if (need == Need::Required || map.has(leaf)) s.*member = map.text(leaf);
   };
   k.print = [member](const S& s) { return YAML::Node(s.*member); };
+  if (need == Need::Required) {
+    k.in_range = [member](const S& s, const std::string& at, std::vector<std::string>& problems) {
+      if ((s.*member).empty()) problems.push_back(at + ": required, and empty");
+    };
+  }
   return k;
 }
 
@@ -324,6 +367,9 @@ Key<S> section(std::string key, T S::*member, const KeyTable<T>& (*table)(), Nee
   k.expand = [table](const std::string& prefix, std::vector<KeyDoc>& out) {
     for (KeyDoc& doc : documentation(table(), prefix + ".")) out.push_back(std::move(doc));
   };
+  k.in_range = [member, table](const S& s, const std::string& at, std::vector<std::string>& problems) {
+    check_keys(table(), s.*member, at + ".", problems);
+  };
   return k;
 }
 
@@ -371,6 +417,18 @@ Key<S> list(std::string key, std::vector<T> S::*member, const KeyTable<T>& (*tab
     YAML::Node node(YAML::NodeType::Sequence);
     for (const T& value : s.*member) node.push_back(to_yaml(table(), value));
     return node;
+  };
+  k.in_range = [member, table, min_size, rules](const S& s, const std::string& at, std::vector<std::string>& problems) {
+    const std::vector<T>& elements = s.*member;
+    if (elements.size() < min_size) problems.push_back(fmt::format("{}: {} element(s), at least {} needed", at, elements.size(), min_size));
+    for (std::size_t i = 0; i < elements.size(); ++i) {
+      const std::string element_at = fmt::format("{}[{}]", at, i);
+      check_keys(table(), elements[i], element_at + ".", problems);
+      for (const auto& rule : rules) {
+        const std::string problem = rule.check(s, std::span<const T>(elements.data(), i), elements[i]);
+        if (!problem.empty()) problems.push_back(element_at + "." + rule.at + ": " + problem);
+      }
+    }
   };
   k.expand = [table, doc = k.doc](const std::string& prefix, std::vector<KeyDoc>& out) {
     KeyDoc head_doc = doc;

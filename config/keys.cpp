@@ -57,6 +57,16 @@ std::string device_address(MapReader& map, std::string_view leaf, DeviceMode mod
   return host;
 }
 
+std::string ok() {
+  return {};
+}
+
+bool is_ip_address(const std::string& text) {
+  boost::system::error_code ec;
+  boost::asio::ip::make_address(text, ec);
+  return !ec;
+}
+
 // An endpoint as `host` and `port` keys; a simulated device must be on loopback.
 template <class S>
 void add_endpoint(KeyTable<S>& table, const std::string& prefix, Endpoint S::*member, std::string meaning) {
@@ -65,17 +75,14 @@ void add_endpoint(KeyTable<S>& table, const std::string& prefix, Endpoint S::*me
       [member](MapReader& map, std::string_view leaf, S& s) {
         (s.*member).host = device_address(map, leaf, s.mode);
       },
-      [member](const S& s) { return YAML::Node((s.*member).host); }, Need::Required));
+      [member](const S& s) { return YAML::Node((s.*member).host); }, Need::Required)
+      .must([member](const S& s) { return is_ip_address((s.*member).host) ? ok() : "'" + (s.*member).host + "' is not an IP address"; }));
   table.push_back(custom<S>(
       prefix + "port", {{}, "required", "[1, 65535]", ""},
       [member](MapReader& map, std::string_view leaf, S& s) {
         (s.*member).port = static_cast<std::uint16_t>(map.integer(leaf, 1, 65535));
       },
       [member](const S& s) { return YAML::Node((s.*member).port); }, Need::Required));
-}
-
-std::string ok() {
-  return {};
 }
 
 }  // namespace
@@ -312,7 +319,14 @@ const KeyTable<PlcConfig>& plc_keys() {
           node.SetStyle(YAML::EmitterStyle::Flow);
           return node;
         },
-        Need::Required));
+        Need::Required)
+        .must([](const P& p) {
+          if (p.allowed_clients.empty()) return std::string("expected at least one client address (the PLC)");
+          for (const std::string& client : p.allowed_clients) {
+            if (!is_ip_address(client)) return "'" + client + "' is not an IP address";
+          }
+          return ok();
+        }));
     return t;
   }();
   return table;
@@ -496,6 +510,9 @@ Key<S> optional_section(std::string key, Access access, const KeyTable<T>& (*tab
       });
   k.expand = [table](const std::string& prefix, std::vector<KeyDoc>& out) {
     for (KeyDoc& doc : documentation(table(), prefix + ".")) out.push_back(std::move(doc));
+  };
+  k.in_range = [access, table](const S& s, const std::string& at, std::vector<std::string>& problems) {
+    if (const std::optional<T>& value = access(s)) check_keys(table(), *value, at + ".", problems);
   };
   return k;
 }
@@ -1277,6 +1294,23 @@ std::string readme_key_table(std::string_view format) {
   if (format == "thermocell-hand-eye-v1") return markdown_rows(documentation(hand_eye_keys()));
   if (format == "thermocell-projector-dialect-v1") return markdown_rows(documentation(dialect_keys()));
   throw std::invalid_argument("no key table for '" + std::string(format) + "'");
+}
+
+// ---- check(): the tables' ranges and rules on a struct built anywhere ----------
+
+void RobotLinkConfig::check() const { check_config(robot_keys(), *this, "devices.robot"); }
+void LampsConfig::check() const { check_config(lamps_keys(), *this, "devices.lamps"); }
+void ProjectorConfig::check() const { check_config(projector_keys(), *this, "projector " + name); }
+void CameraConfig::check() const { check_config(camera_keys(), *this, "devices.camera"); }
+void PlcConfig::check() const { check_config(plc_keys(), *this, "devices.plc"); }
+void PlanConfig::check() const { check_config(plan_keys(), *this, "plan " + name); }
+void SceneConfig::check() const { check_config(scene_keys(), *this, "scene " + name); }
+
+void CellConfig::check() const {
+  check_config(cell_keys(), *this, "cell " + name);
+  // The plans and the scene are read by hand (their own files): their tables run here.
+  for (const PlanEntry& entry : plans) entry.plan.check();
+  if (scene) scene->check();
 }
 
 }  // namespace thermocell::config

@@ -22,19 +22,25 @@ Rigid3d load_hand_eye(const fs::path& file) { return read_file(file, hand_eye_ke
 PlanConfig load_plan(const fs::path& file, const fs::path& relative_to) {
   PlanConfig plan;
   plan.file = fs::absolute(file).lexically_normal();
-  return read_file(file, plan_keys(), std::move(plan), relative_to);
+  plan = read_file(file, plan_keys(), std::move(plan), relative_to);
+  plan.check();  // what a plan built in code must pass too; the reader has checked it already
+  return plan;
 }
 
 SceneConfig load_scene(const fs::path& file) {
   SceneConfig scene;
   scene.file = fs::absolute(file).lexically_normal();
-  return read_file(file, scene_keys(), std::move(scene));
+  scene = read_file(file, scene_keys(), std::move(scene));
+  scene.check();
+  return scene;
 }
 
 CellConfig load_cell(const fs::path& file) {
   CellConfig cell;
   cell.file = fs::absolute(file).lexically_normal();
-  return read_file(file, cell_keys(), std::move(cell));
+  cell = read_file(file, cell_keys(), std::move(cell));
+  cell.check();
+  return cell;
 }
 
 std::vector<ProjectorConfig> load_cell_projectors(const fs::path& file) {

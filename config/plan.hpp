@@ -90,6 +90,7 @@ struct PlanConfig {
   std::vector<FieldPlan> fields;
   // CAD data laid over the model (reconstruction/mesh/overlay.hpp), read when the plan is.
   std::vector<Overlay> overlays;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 std::string_view to_string(FieldOrder order);

@@ -142,6 +142,7 @@ struct SceneConfig {
   SceneLamps lamps;
   SceneProjector projector;
   std::uint64_t seed = 1;
+  void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 
 std::string_view to_string(PlantedDefect::Shape shape);

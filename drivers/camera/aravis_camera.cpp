@@ -95,7 +95,7 @@ std::uint64_t next_frame_id(std::uint64_t last) { return last == 65535 ? 1 : las
 
 AravisCamera::AravisCamera(boost::asio::io_context& io, config::CameraConfig config, int width, int height,
                            const Clock& clock)
-    : io_(io), config_(std::move(config)), width_(width), height_(height), clock_(clock) {
+    : io_(io), config_((config.check(), std::move(config))), width_(width), height_(height), clock_(clock) {
   thread_ = std::thread([this] { camera_thread(); });
 }
 

@@ -52,7 +52,7 @@ TcpLinkSettings link_settings(const config::RobotLinkConfig& c) {
 
 KukaRobot::KukaRobot(asio::io_context& io, config::RobotLinkConfig link, config::RealtimeConfig realtime, const Clock& clock)
     : io_(io),
-      link_config_(link),
+      link_config_((link.check(), link)),
       clock_(clock),
       rsi_(link, realtime, clock),
       link_(io, link_settings(link)),

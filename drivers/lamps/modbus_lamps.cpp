@@ -36,7 +36,7 @@ TcpLinkSettings link_settings(const config::LampsConfig& c) {
 }  // namespace
 
 ModbusLamps::ModbusLamps(boost::asio::io_context& io, config::LampsConfig config, const Clock& clock)
-    : config_(std::move(config)),
+    : config_((config.check(), std::move(config))),
       clock_(clock),
       link_(io, link_settings(config_)),
       queue_(io, clock, link_, {1, std::chrono::milliseconds(config_.response_timeout_ms)},

@@ -22,7 +22,7 @@ bool known_command(PackMlCommand c) {
 
 ModbusPlcServer::ModbusPlcServer(boost::asio::io_context& io, config::PlcConfig config, const Clock& clock)
     : io_(io),
-      config_(std::move(config)),
+      config_((config.check(), std::move(config))),
       clock_(clock),
       acceptor_(io, {"plc", "Modbus server " + config_.listen.to_string(), config_.allowed_clients, kMaxSessions}),
       heartbeat_(std::chrono::milliseconds(config_.heartbeat_timeout_ms)),

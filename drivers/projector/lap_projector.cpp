@@ -22,7 +22,7 @@ TcpLinkSettings link_settings(const config::ProjectorConfig& c) {
 // The projector's commands carry no deadline of their own: each reply is bounded
 // by timeout_ms, and a projector that does not answer in time is dropped.
 LapProjector::LapProjector(asio::io_context& io, config::ProjectorConfig config, const Clock& clock)
-    : config_(std::move(config)),
+    : config_((config.check(), std::move(config))),
       parser_(config_.dialect),
       link_(io, link_settings(config_)),
       queue_(io, clock, link_, {1, std::chrono::milliseconds(config_.timeout_ms)},

@@ -409,12 +409,12 @@ TEST_CASE("Lamp driver, generator profile: a stalled loop that let the device's 
 
 TEST_CASE("Lamp driver: lamps.max_on_time_s caps a run that asks for longer", "[drivers][lamps]") {
   const SteadyClock clock;
-  ActiveLamps cell(clock, "thyristor-setpoint.yaml", 50, 0.3);
+  ActiveLamps cell(clock, "thyristor-setpoint.yaml", 50, 1);  // the shortest cap the key allows
   std::promise<Fault> fault;
   cell.lamps->set_fault_handler([&](const Fault& e) { fault.set_value(e); });
   REQUIRE(cell.start({0.5, 20, 50, 60s}, clock).ok());
   auto reported = fault.get_future();
-  REQUIRE(reported.wait_for(2s) == std::future_status::ready);
+  REQUIRE(reported.wait_for(4s) == std::future_status::ready);
   REQUIRE(test::eventually([&] { return cell.device.commanded_pct() == 0; }));
 }
 

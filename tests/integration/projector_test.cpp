@@ -37,6 +37,8 @@ config::ProjectorConfig projector_config(const std::string& name, std::uint16_t 
   c.timeout_ms = 500;
   c.max_alignment_residual_mm = 0.4;
   c.mark_size_mm = 2;
+  c.position_mm = {0, 0, 3000};  // above the part, aimed at its origin
+  c.aim_mm = {0, 0, 0};
   c.dialect_file = test::source_dir() / "config/projectors/lap-default.yaml";
   c.dialect = config::load_projector_dialect(c.dialect_file);
   return c;

@@ -152,7 +152,7 @@ TEST_CASE("Robot link: a move sequence against the simulated KRC, pose live over
 }
 
 TEST_CASE("Robot link: the robot connects to us in the server role", "[robot]") {
-  RobotCell cell({}, config::RobotLinkConfig::EkiRole::Server);
+  RobotCell cell({}, config::RobotLinkConfig::EkiRole::Server, "127.0.0.1");
   cell.bring_up();
   CHECK(cell.move(pose(1100, 50, 1150)).ok());
   CHECK(cell.simulator->status().eki_connections == 1);

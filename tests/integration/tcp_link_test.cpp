@@ -278,7 +278,7 @@ struct Queued {
 
 }  // namespace
 
-TEST_CASE("Request queue: one in flight, in order; the next goes out when the first is answered", "[link][queue]") {
+TEST_CASE("Request queue: one in flight, in order, and the next goes out when the first is answered", "[link][queue]") {
   Queued q({1, 1000ms});
   const auto a = q.queue.push({"a", &q.log}, q.in(5s));
   const auto b = q.queue.push({"b", &q.log}, q.in(5s));
@@ -293,7 +293,7 @@ TEST_CASE("Request queue: one in flight, in order; the next goes out when the fi
   CHECK(q.log == std::vector<std::string>{"a answered"});
 }
 
-TEST_CASE("Request queue: a deadline passed before sending fails unsent; no answer in time fails it and sends the next", "[link][queue]") {
+TEST_CASE("Request queue: a deadline passed before sending fails unsent, and no answer in time fails it and sends the next", "[link][queue]") {
   Queued q({1, 50ms});
   q.queue.push({"late", &q.log}, q.in(-1ms));
   CHECK(q.sent.empty());

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <cmath>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -549,4 +550,55 @@ TEST_CASE("Lamp register maps: both shipped profiles load, overlaps and mismatch
     CHECK(e.key() == "devices.lamps.register_map");
     CHECK(e.problem() == "'thyristor-setpoint' is a setpoint register map, but profile is generator");
   }
+}
+
+// ---- check(): the key tables' ranges and rules on structs built in code ----
+
+TEST_CASE("Config check: a struct built in code is held to its key table, every problem named", "[config][check]") {
+  LampsConfig lamps;
+  lamps.endpoint = {"127.0.0.1", 1502};
+  CHECK_NOTHROW(lamps.check());  // the defaults are in range
+
+  lamps.response_timeout_ms = 5;
+  lamps.setpoint_rate_hz = std::nan("");
+  lamps.endpoint.host = "lamps.local";
+  try {
+    lamps.check();
+    FAIL("an out-of-range lamps configuration passed");
+  } catch (const thermocell::Error& e) {
+    const std::string what = e.what();
+    CHECK_THAT(what, Catch::StartsWith("devices.lamps: "));
+    CHECK_THAT(what, Catch::Contains("response_timeout_ms: 5 is outside [10, 10000]"));
+    CHECK_THAT(what, Catch::Contains("setpoint_rate_hz: nan is outside"));
+    CHECK_THAT(what, Catch::Contains("host: 'lamps.local' is not an IP address"));
+  }
+
+  // A rule between keys, as the reader reports it.
+  LampsConfig slow;
+  slow.endpoint = {"127.0.0.1", 1502};
+  slow.response_timeout_ms = 2000;
+  slow.watchdog_ms = 1000;
+  CHECK_THROWS_WITH(slow.check(), Catch::Contains("must be longer than response_timeout_ms"));
+
+  PlcConfig plc;
+  plc.listen = {"127.0.0.1", 1502};
+  CHECK_THROWS_WITH(plc.check(), Catch::Contains("allowed_clients: expected at least one client address"));
+  plc.allowed_clients = {"127.0.0.1", "plc"};
+  CHECK_THROWS_WITH(plc.check(), Catch::Contains("'plc' is not an IP address"));
+  plc.allowed_clients = {"127.0.0.1"};
+  CHECK_NOTHROW(plc.check());
+}
+
+TEST_CASE("Config check: a loaded cell passes, and a change made in code afterwards is named at its dotted key", "[config][check]") {
+  CellConfig cell = load_cell(thermocell::test::source_dir() / "config/cells/demo.yaml");
+  CHECK_NOTHROW(cell.check());
+
+  cell.projectors.at(0).timeout_ms = 1;
+  CHECK_THROWS_WITH(cell.check(), Catch::Contains("devices.projectors[0].timeout_ms: 1 is outside"));
+  cell.projectors.at(0).timeout_ms = 2000;
+
+  // The plans and the scene, read from files of their own, are checked with the cell.
+  REQUIRE_FALSE(cell.plans.empty());
+  cell.plans.at(0).plan.lockin.at(0).measurement_periods = 0;
+  CHECK_THROWS_WITH(cell.check(), Catch::Contains("lockin[0].measurement_periods: 0 is outside [1, 100]"));
 }

@@ -2,6 +2,8 @@
 
 #include <vector>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::config {
 
 namespace {
@@ -40,53 +42,40 @@ bool CellConfig::all_simulated() const {
   return true;
 }
 
+constexpr std::string_view kDeviceModeNames[] = {"simulated", "hardware"};
+
 std::string_view to_string(DeviceMode mode) {
-  switch (mode) {
-    case DeviceMode::Simulated: return "simulated";
-    case DeviceMode::Hardware: return "hardware";
-  }
-  return "unknown";
+  return name_at(kDeviceModeNames, mode);
 }
+
+constexpr std::string_view kRealtimeConfigPolicyNames[] = {"off", "best_effort", "enforce"};
 
 std::string_view to_string(RealtimeConfig::Policy policy) {
-  switch (policy) {
-    case RealtimeConfig::Policy::Off: return "off";
-    case RealtimeConfig::Policy::BestEffort: return "best_effort";
-    case RealtimeConfig::Policy::Enforce: return "enforce";
-  }
-  return "unknown";
+  return name_at(kRealtimeConfigPolicyNames, policy);
 }
+
+constexpr std::string_view kClockConfigKindNames[] = {"steady", "scaled"};
 
 std::string_view to_string(ClockConfig::Kind kind) {
-  switch (kind) {
-    case ClockConfig::Kind::Steady: return "steady";
-    case ClockConfig::Kind::Scaled: return "scaled";
-  }
-  return "unknown";
+  return name_at(kClockConfigKindNames, kind);
 }
+
+constexpr std::string_view kLampsConfigProfileNames[] = {"setpoint", "generator"};
 
 std::string_view to_string(LampsConfig::Profile profile) {
-  switch (profile) {
-    case LampsConfig::Profile::Setpoint: return "setpoint";
-    case LampsConfig::Profile::Generator: return "generator";
-  }
-  return "unknown";
+  return name_at(kLampsConfigProfileNames, profile);
 }
+
+constexpr std::string_view kProjectorConfigMarkNames[] = {"circle", "cross"};
 
 std::string_view to_string(ProjectorConfig::Mark mark) {
-  switch (mark) {
-    case ProjectorConfig::Mark::Circle: return "circle";
-    case ProjectorConfig::Mark::Cross: return "cross";
-  }
-  return "unknown";
+  return name_at(kProjectorConfigMarkNames, mark);
 }
 
+constexpr std::string_view kRobotLinkConfigEkiRoleNames[] = {"client", "server"};
+
 std::string_view to_string(RobotLinkConfig::EkiRole role) {
-  switch (role) {
-    case RobotLinkConfig::EkiRole::Client: return "client";
-    case RobotLinkConfig::EkiRole::Server: return "server";
-  }
-  return "unknown";
+  return name_at(kRobotLinkConfigEkiRoleNames, role);
 }
 
 }  // namespace thermocell::config

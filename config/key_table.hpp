@@ -302,6 +302,16 @@ Key<S> choice(std::string key, E S::*member, std::vector<std::pair<std::string_v
   return k;
 }
 
+// A choice among the values of an enum that run 0 ... last, each by the name its
+// to_string gives: a file, --check-config and a log spell a value alike.
+template <class S, class E>
+Key<S> choice(std::string key, E S::*member, E last, std::string meaning, Need need = Need::Optional) {
+  std::vector<std::pair<std::string_view, E>> options;
+  for (int i = 0; i <= static_cast<int>(last); ++i)
+    options.emplace_back(to_string(static_cast<E>(i)), static_cast<E>(i));
+  return choice<S, E>(std::move(key), member, std::move(options), std::move(meaning), need);
+}
+
 // A KUKA frame [X, Y, Z, A, B, C].
 template <class S>
 Key<S> kuka_frame(std::string key, Rigid3d S::*member, std::string meaning, Need need = Need::Required) {

@@ -38,8 +38,7 @@ Key<S> format_key(std::string expected) {
 
 template <class S>
 Key<S> mode_key() {
-  return choice<S, DeviceMode>("mode", &S::mode,
-                               {{"simulated", DeviceMode::Simulated}, {"hardware", DeviceMode::Hardware}},
+  return choice<S, DeviceMode>("mode", &S::mode, DeviceMode::Hardware,
                                "`simulated`: the daemon starts the device's simulator on loopback and talks to it with "
                                "the real driver and protocol; simulated devices must use loopback addresses",
                                Need::Required);
@@ -94,8 +93,7 @@ const KeyTable<RobotLinkConfig>& robot_keys() {
   static const KeyTable<R> table = [] {
     KeyTable<R> t;
     t.push_back(mode_key<R>());
-    t.push_back(choice<R, R::EkiRole>("eki.role", &R::eki_role,
-                                      {{"client", R::EkiRole::Client}, {"server", R::EkiRole::Server}},
+    t.push_back(choice<R, R::EkiRole>("eki.role", &R::eki_role, R::EkiRole::Server,
                                       "`client`: thermocell connects to the KRC's EKI server socket; `server`: the KRC "
                                       "connects to us"));
     add_endpoint(t, "eki.", &R::eki, "EKI endpoint (robot side 54600-54615)");
@@ -171,9 +169,9 @@ const KeyTable<LampsConfig>& lamps_keys() {
     t.push_back(mode_key<L>());
     add_endpoint(t, "", &L::endpoint, "Modbus TCP of the power controller");
     t.push_back(integer("unit_id", &L::unit_id, 0, 247, "Modbus unit"));
-    t.push_back(choice<L, L::Profile>(
-        "profile", &L::profile, {{"setpoint", L::Profile::Setpoint}, {"generator", L::Profile::Generator}},
-        "`setpoint`: thermocell streams the sine; `generator`: the device's own sine", Need::Required));
+    t.push_back(choice<L, L::Profile>("profile", &L::profile, L::Profile::Generator,
+                                      "`setpoint`: thermocell streams the sine; `generator`: the device's own sine",
+                                      Need::Required));
     t.push_back(custom<L>(
                     "register_map",
                     {{}, "required", "a file", "register map file (below); its profile must match `profile`"},
@@ -219,8 +217,7 @@ const KeyTable<ProjectorConfig>& projector_keys() {
     t.push_back(integer("timeout_ms", &P::timeout_ms, 10, kMaxTimeoutMs, "per command"));
     t.push_back(real("max_alignment_residual_mm", &P::max_alignment_residual_mm, 0.001, 10,
                      "refuse to project above this alignment residual"));
-    t.push_back(choice<P, P::Mark>("mark", &P::mark, {{"circle", P::Mark::Circle}, {"cross", P::Mark::Cross}},
-                                   "the mark projected at a reference point"));
+    t.push_back(choice<P, P::Mark>("mark", &P::mark, P::Mark::Cross, "the mark projected at a reference point"));
     t.push_back(real("mark_size_mm", &P::mark_size_mm, 0.1, 100, "its size"));
     t.push_back(custom<P>(
         "dialect",
@@ -388,10 +385,8 @@ const KeyTable<LoggingConfig>& logging_keys() {
 const KeyTable<RealtimeConfig>& realtime_keys() {
   using R = RealtimeConfig;
   static const KeyTable<R> table{
-      choice<R, R::Policy>(
-          "policy", &R::policy,
-          {{"off", R::Policy::Off}, {"best_effort", R::Policy::BestEffort}, {"enforce", R::Policy::Enforce}},
-          "for the RSI thread: `best_effort` warns when refused, `enforce` fails"),
+      choice<R, R::Policy>("policy", &R::policy, R::Policy::Enforce,
+                           "for the RSI thread: `best_effort` warns when refused, `enforce` fails"),
       integer("rsi_priority", &R::rsi_priority, 1, 99, "SCHED_FIFO priority"),
       integer("rsi_cpu", &R::rsi_cpu, -1, 1023, "CPU for the RSI thread, -1 for none"),
       boolean("lock_memory", &R::lock_memory, "mlockall before the RSI loop")};
@@ -401,8 +396,7 @@ const KeyTable<RealtimeConfig>& realtime_keys() {
 const KeyTable<ClockConfig>& clock_keys() {
   using C = ClockConfig;
   static const KeyTable<C> table{
-      choice<C, C::Kind>("kind", &C::kind, {{"steady", C::Kind::Steady}, {"scaled", C::Kind::Scaled}},
-                         "`scaled` only with every device simulated"),
+      choice<C, C::Kind>("kind", &C::kind, C::Kind::Scaled, "`scaled` only with every device simulated"),
       custom<C>(
           "scale", {{}, "1", "[1, 10000]", "with `scaled`: clock seconds per real second"},
           [](MapReader& map, std::string_view leaf, C& c) {
@@ -694,7 +688,7 @@ const KeyTable<RobotMotion>& motion_keys() {
   static const KeyTable<M> table{
       integer("base", &M::base_number, 0, 32, "KRC $BASE index the field poses are given in", Need::Required),
       integer("tool", &M::tool_number, 0, 16, "KRC $TOOL index commanded (0: flange)", Need::Required),
-      choice<M, M::Kind>("motion", &M::motion, {{"ptp", M::Kind::Ptp}, {"lin", M::Kind::Lin}}, "motion between fields"),
+      choice<M, M::Kind>("motion", &M::motion, M::Kind::Lin, "motion between fields"),
       real("speed_pct", &M::speed_pct, 1, 100, "of the robot's maximum; T1 limits it further")};
   return table;
 }
@@ -801,12 +795,9 @@ const KeyTable<PlanConfig>& plan_keys() {
                      "diffusivity along the fibres / through the thickness (across the fibres: the same); the heat "
                      "flow round a narrow defect, for its depth"));
     t.push_back(section("robot", &P::robot, &motion_keys));
-    t.push_back(
-        choice<P, PoseMethod>("pose_method", &P::pose_method,
-                              {{"pnp", PoseMethod::Pnp}, {"robot", PoseMethod::Robot}, {"hybrid", PoseMethod::Hybrid}},
-                              "`pnp` (laser points), `robot` (kinematic chain) or `hybrid`", Need::Required));
-    t.push_back(choice<P, FieldOrder>("field_order", &P::field_order,
-                                      {{"as_planned", FieldOrder::AsPlanned}, {"spread", FieldOrder::Spread}},
+    t.push_back(choice<P, PoseMethod>("pose_method", &P::pose_method, PoseMethod::Hybrid,
+                                      "`pnp` (laser points), `robot` (kinematic chain) or `hybrid`", Need::Required));
+    t.push_back(choice<P, FieldOrder>("field_order", &P::field_order, FieldOrder::Spread,
                                       "`spread` keeps consecutive fields apart"));
     t.push_back(section("excitation", &P::excitation, &excitation_keys));
     t.push_back(list<P, LockInStep>(
@@ -898,21 +889,14 @@ const KeyTable<PlantedDefect>& defect_keys() {
   using D = PlantedDefect;
   static const KeyTable<D> table{
       text("id", &D::id, "unique in the scene"),
-      choice<D, D::Shape>("shape", &D::shape, {{"circle", D::Shape::Circle}, {"square", D::Shape::Square}}, "",
-                          Need::Required),
+      choice<D, D::Shape>("shape", &D::shape, D::Shape::Square, "", Need::Required),
       real("size_mm", &D::size_mm, 0.1, 1000, "diameter or side", Need::Required),
       custom<D>(
           "center_mm", {{}, "required", "a point", "taken to the nearest surface point"},
           [](MapReader& map, std::string_view leaf, D& d) { d.center_in_part = map.point3(leaf); },
           [](const D& d) { return yaml_point(d.center_in_part); }, Need::Required),
       real("depth_mm", &D::depth_mm, 0.01, 1000, "below the surface, less than the thickness", Need::Required),
-      choice<D, D::Kind>(
-          "kind", &D::kind,
-          {{"air_gap", D::Kind::AirGap},
-           {"ptfe_film", D::Kind::PtfeFilm},
-           {"release_film", D::Kind::ReleaseFilm},
-           {"aluminium_foil", D::Kind::AluminiumFoil}},
-          "", Need::Required),
+      choice<D, D::Kind>("kind", &D::kind, D::Kind::AluminiumFoil, "", Need::Required),
       real("thickness_mm", &D::thickness_mm, 0, 100,
            "of the layer; 0: the kind's typical insert (air 0.05, PTFE 0.1, release film 0.05, foil 0.02)")};
   return table;
@@ -1096,8 +1080,7 @@ const KeyTable<modbus::Register>& register_keys() {
             r.address = static_cast<std::uint16_t>(map.integer(leaf, 0, 65535));
           },
           [](const R& r) { return YAML::Node(r.address); }, Need::Required),
-      choice<R, T>("type", &R::type, {{"u16", T::U16}, {"s16", T::S16}, {"u32", T::U32}, {"s32", T::S32}, {"f32", T::F32}},
-                   "32-bit types take two registers"),
+      choice<R, T>("type", &R::type, T::F32, "32-bit types take two registers"),
       real("scale", &R::scale, -1e9, 1e9, "engineering value = raw * scale + offset").must([](const R& r) {
         return r.scale != 0 ? ok() : std::string("must not be 0");
       }),
@@ -1184,13 +1167,10 @@ const KeyTable<LampRegisterMap>& lamp_register_keys() {
     KeyTable<Map> t;
     t.push_back(format_key<Map>("thermocell-lamp-registers-v1"));
     t.push_back(text("name", &Map::name, "the map's name, in messages"));
-    t.push_back(choice<Map, Map::Profile>("profile", &Map::profile,
-                                          {{"setpoint", Map::Profile::Setpoint}, {"generator", Map::Profile::Generator}},
-                                          "`setpoint`: thermocell streams the sine; `generator`: the device's own",
-                                          Need::Required));
-    t.push_back(choice<Map, modbus::WordOrder>("word_order", &Map::word_order,
-                                               {{"high_first", modbus::WordOrder::HighFirst},
-                                                {"low_first", modbus::WordOrder::LowFirst}},
+    t.push_back(choice<Map, Map::Profile>(
+        "profile", &Map::profile, {{"setpoint", Map::Profile::Setpoint}, {"generator", Map::Profile::Generator}},
+        "`setpoint`: thermocell streams the sine; `generator`: the device's own", Need::Required));
+    t.push_back(choice<Map, modbus::WordOrder>("word_order", &Map::word_order, modbus::WordOrder::LowFirst,
                                                "order of the two registers of a 32-bit value"));
     Key<Map> registers = custom<Map>(
         "registers", {},

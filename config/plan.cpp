@@ -1,31 +1,25 @@
 #include "config/plan.hpp"
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::config {
 
+constexpr std::string_view kFieldOrderNames[] = {"as_planned", "spread"};
+
 std::string_view to_string(FieldOrder order) {
-  switch (order) {
-    case FieldOrder::AsPlanned: return "as_planned";
-    case FieldOrder::Spread: return "spread";
-  }
-  return "unknown";
+  return name_at(kFieldOrderNames, order);
 }
+
+constexpr std::string_view kPartConfigKindNames[] = {"mesh", "flat_plate", "cylinder_sector", "dome_sector"};
 
 std::string_view to_string(PartConfig::Kind kind) {
-  switch (kind) {
-    case PartConfig::Kind::MeshFile: return "mesh";
-    case PartConfig::Kind::FlatPlate: return "flat_plate";
-    case PartConfig::Kind::CylinderSector: return "cylinder_sector";
-    case PartConfig::Kind::DomeSector: return "dome_sector";
-  }
-  return "unknown";
+  return name_at(kPartConfigKindNames, kind);
 }
 
+constexpr std::string_view kRobotMotionKindNames[] = {"ptp", "lin"};
+
 std::string_view to_string(RobotMotion::Kind kind) {
-  switch (kind) {
-    case RobotMotion::Kind::Ptp: return "ptp";
-    case RobotMotion::Kind::Lin: return "lin";
-  }
-  return "unknown";
+  return name_at(kRobotMotionKindNames, kind);
 }
 
 PlanConfig default_plan_settings() {

@@ -1,23 +1,19 @@
 #include "config/scene.hpp"
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::config {
 
+constexpr std::string_view kPlantedDefectShapeNames[] = {"circle", "square"};
+
 std::string_view to_string(PlantedDefect::Shape shape) {
-  switch (shape) {
-    case PlantedDefect::Shape::Circle: return "circle";
-    case PlantedDefect::Shape::Square: return "square";
-  }
-  return "unknown";
+  return name_at(kPlantedDefectShapeNames, shape);
 }
 
+constexpr std::string_view kPlantedDefectKindNames[] = {"air_gap", "ptfe_film", "release_film", "aluminium_foil"};
+
 std::string_view to_string(PlantedDefect::Kind kind) {
-  switch (kind) {
-    case PlantedDefect::Kind::AirGap: return "air_gap";
-    case PlantedDefect::Kind::PtfeFilm: return "ptfe_film";
-    case PlantedDefect::Kind::ReleaseFilm: return "release_film";
-    case PlantedDefect::Kind::AluminiumFoil: return "aluminium_foil";
-  }
-  return "unknown";
+  return name_at(kPlantedDefectKindNames, kind);
 }
 
 double default_thickness_mm(PlantedDefect::Kind kind) {

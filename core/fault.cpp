@@ -4,36 +4,19 @@
 
 namespace thermocell {
 
+constexpr std::string_view kFaultSourceNames[] = {"robot",   "lamps",          "projector", "camera",  "plc",
+                                                  "storage", "reconstruction", "sequencer", "operator"};
+
 std::string_view to_string(FaultSource source) {
-  switch (source) {
-    case FaultSource::Robot: return "robot";
-    case FaultSource::Lamps: return "lamps";
-    case FaultSource::Projector: return "projector";
-    case FaultSource::Camera: return "camera";
-    case FaultSource::Plc: return "plc";
-    case FaultSource::Storage: return "storage";
-    case FaultSource::Reconstruction: return "reconstruction";
-    case FaultSource::Sequencer: return "sequencer";
-    case FaultSource::Operator: return "operator";
-  }
-  return "unknown";
+  return name_at(kFaultSourceNames, source);
 }
 
+constexpr std::string_view kFaultStatusNames[] = {
+    "ok",        "timeout",     "disconnected",        "protocol error",  "device fault", "refused", "invalid state",
+    "cancelled", "safety stop", "configuration error", "measurement void"};
+
 std::string_view to_string(FaultStatus status) {
-  switch (status) {
-    case FaultStatus::Ok: return "ok";
-    case FaultStatus::Timeout: return "timeout";
-    case FaultStatus::Disconnected: return "disconnected";
-    case FaultStatus::ProtocolError: return "protocol error";
-    case FaultStatus::DeviceFault: return "device fault";
-    case FaultStatus::Refused: return "refused";
-    case FaultStatus::InvalidState: return "invalid state";
-    case FaultStatus::Cancelled: return "cancelled";
-    case FaultStatus::SafetyStop: return "safety stop";
-    case FaultStatus::ConfigurationError: return "configuration error";
-    case FaultStatus::MeasurementVoid: return "measurement void";
-  }
-  return "unknown";
+  return name_at(kFaultStatusNames, status);
 }
 
 std::optional<FaultSource> fault_source_from_string(std::string_view name) {

@@ -1,15 +1,13 @@
 #include "drivers/device.hpp"
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::drivers {
 
+constexpr std::string_view kLifecycleStateNames[] = {"unconfigured", "inactive", "active", "error"};
+
 std::string_view to_string(LifecycleState state) {
-  switch (state) {
-    case LifecycleState::Unconfigured: return "unconfigured";
-    case LifecycleState::Inactive: return "inactive";
-    case LifecycleState::Active: return "active";
-    case LifecycleState::Error: return "error";
-  }
-  return "unknown";
+  return name_at(kLifecycleStateNames, state);
 }
 
 void Device::configure(Deadline deadline, Completion<> done) {

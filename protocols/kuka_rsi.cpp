@@ -4,20 +4,21 @@
 #include <cmath>
 #include <cstring>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::rsi {
 
+constexpr std::string_view kParseErrorNames[] = {"none",
+                                                 "datagram larger than 4096 bytes",
+                                                 "not the expected root element (<Rob> or <Sen>)",
+                                                 "truncated or malformed XML",
+                                                 "no IPOC",
+                                                 "a value is not a number",
+                                                 "a value is not finite",
+                                                 "an element appears twice"};
+
 std::string_view to_string(ParseError error) {
-  switch (error) {
-    case ParseError::None: return "none";
-    case ParseError::TooLarge: return "datagram larger than 4096 bytes";
-    case ParseError::NotRob: return "not the expected root element (<Rob> or <Sen>)";
-    case ParseError::Truncated: return "truncated or malformed XML";
-    case ParseError::MissingIpoc: return "no IPOC";
-    case ParseError::BadNumber: return "a value is not a number";
-    case ParseError::NotFinite: return "a value is not finite";
-    case ParseError::Duplicate: return "an element appears twice";
-  }
-  return "unknown";
+  return name_at(kParseErrorNames, error);
 }
 
 namespace {

@@ -5,19 +5,16 @@
 #include <limits>
 #include <sstream>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::modbus {
 
 std::string_view to_string(WordOrder order) { return order == WordOrder::HighFirst ? "high_first" : "low_first"; }
 
+constexpr std::string_view kValueTypeNames[] = {"u16", "s16", "u32", "s32", "f32"};
+
 std::string_view to_string(ValueType type) {
-  switch (type) {
-    case ValueType::U16: return "u16";
-    case ValueType::S16: return "s16";
-    case ValueType::U32: return "u32";
-    case ValueType::S32: return "s32";
-    case ValueType::F32: return "f32";
-  }
-  return "unknown";
+  return name_at(kValueTypeNames, type);
 }
 
 std::size_t word_count(ValueType type) {

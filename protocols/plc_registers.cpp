@@ -1,15 +1,13 @@
 #include "protocols/plc_registers.hpp"
 
+#include "core/enum_names.hpp"
+
 namespace thermocell::plc {
 
+constexpr std::string_view kUnitModeNames[] = {"none", "production", "maintenance", "manual"};
+
 std::string_view to_string(UnitMode mode) {
-  switch (mode) {
-    case UnitMode::None: return "none";
-    case UnitMode::Production: return "production";
-    case UnitMode::Maintenance: return "maintenance";
-    case UnitMode::Manual: return "manual";
-  }
-  return "unknown";
+  return name_at(kUnitModeNames, mode);
 }
 
 std::uint16_t stop_reason_code(FaultSource source) {
@@ -27,26 +25,17 @@ std::uint16_t stop_reason_code(FaultSource source) {
   return 9;
 }
 
+constexpr std::string_view kCommandResultNames[] = {
+    "none", "accepted", "invalid in this state", "blocked by interlock", "unknown command", "nothing to resume"};
+
 std::string_view to_string(CommandResult result) {
-  switch (result) {
-    case CommandResult::None: return "none";
-    case CommandResult::Accepted: return "accepted";
-    case CommandResult::InvalidInState: return "invalid in this state";
-    case CommandResult::BlockedByInterlock: return "blocked by interlock";
-    case CommandResult::Unknown: return "unknown command";
-    case CommandResult::NothingToResume: return "nothing to resume";
-  }
-  return "unknown";
+  return name_at(kCommandResultNames, result);
 }
 
+constexpr std::string_view kJobResultNames[] = {"none", "pass", "defects found", "aborted"};
+
 std::string_view to_string(JobResult result) {
-  switch (result) {
-    case JobResult::None: return "none";
-    case JobResult::Pass: return "pass";
-    case JobResult::DefectsFound: return "defects found";
-    case JobResult::Aborted: return "aborted";
-  }
-  return "unknown";
+  return name_at(kJobResultNames, result);
 }
 
 CommandBlock decode_command_block(const std::array<std::uint16_t, kCommandBlockSize>& r) {

@@ -1,7 +1,6 @@
 #include "sequencer/field_runner.hpp"
 
 #include <boost/asio/post.hpp>
-
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -9,6 +8,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "core/enum_names.hpp"
 #include "core/logging.hpp"
 
 namespace thermocell::sequencer {
@@ -16,39 +16,19 @@ namespace thermocell::sequencer {
 using drivers::Result;
 using S = FieldState;
 
+constexpr std::string_view kFieldPhaseNames[] = {"Idle", "Move", "ReferencePoints", "LockIn", "Persist", "Cleanup"};
+
 std::string_view to_string(FieldPhase phase) {
-  switch (phase) {
-    case FieldPhase::Idle: return "Idle";
-    case FieldPhase::Move: return "Move";
-    case FieldPhase::ReferencePoints: return "ReferencePoints";
-    case FieldPhase::LockIn: return "LockIn";
-    case FieldPhase::Persist: return "Persist";
-    case FieldPhase::Cleanup: return "Cleanup";
-  }
-  return "unknown";
+  return name_at(kFieldPhaseNames, phase);
 }
 
+constexpr std::string_view kFieldStateNames[] = {
+    "Idle",           "Move",     "BackgroundBlank", "BackgroundGrab", "PointProject",    "PointGrab",
+    "PointBlank",     "StreamOn", "LampsOn",         "Record",         "LampsOff",        "StreamOff",
+    "StillnessCheck", "Persist",  "CleanupLamps",    "CleanupStream",  "CleanupProjector"};
+
 std::string_view to_string(FieldState state) {
-  switch (state) {
-    case S::Idle: return "Idle";
-    case S::Move: return "Move";
-    case S::BackgroundBlank: return "BackgroundBlank";
-    case S::BackgroundGrab: return "BackgroundGrab";
-    case S::PointProject: return "PointProject";
-    case S::PointGrab: return "PointGrab";
-    case S::PointBlank: return "PointBlank";
-    case S::StreamOn: return "StreamOn";
-    case S::LampsOn: return "LampsOn";
-    case S::Record: return "Record";
-    case S::LampsOff: return "LampsOff";
-    case S::StreamOff: return "StreamOff";
-    case S::StillnessCheck: return "StillnessCheck";
-    case S::Persist: return "Persist";
-    case S::CleanupLamps: return "CleanupLamps";
-    case S::CleanupStream: return "CleanupStream";
-    case S::CleanupProjector: return "CleanupProjector";
-  }
-  return "unknown";
+  return name_at(kFieldStateNames, state);
 }
 
 FieldPhase phase_of(FieldState state) {
@@ -222,14 +202,10 @@ const FieldRunner::Row FieldRunner::kTable[] = {
 
 namespace {
 
+constexpr std::string_view kFieldEventKindNames[] = {"Done", "Failed", "Tick", "Abort"};
+
 std::string_view to_string(FieldEvent::Kind kind) {
-  switch (kind) {
-    case FieldEvent::Kind::Done: return "Done";
-    case FieldEvent::Kind::Failed: return "Failed";
-    case FieldEvent::Kind::Tick: return "Tick";
-    case FieldEvent::Kind::Abort: return "Abort";
-  }
-  return "unknown";
+  return name_at(kFieldEventKindNames, kind);
 }
 
 }  // namespace

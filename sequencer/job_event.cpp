@@ -4,19 +4,11 @@
 
 namespace thermocell::sequencer {
 
+constexpr std::string_view kJobEventKindNames[] = {"started", "resumed",  "order",   "field_started", "field_void",
+                                                   "storage", "aborting", "aborted", "complete"};
+
 std::string_view to_string(JobEventKind kind) {
-  switch (kind) {
-    case JobEventKind::Started: return "started";
-    case JobEventKind::Resumed: return "resumed";
-    case JobEventKind::Order: return "order";
-    case JobEventKind::FieldStarted: return "field_started";
-    case JobEventKind::FieldVoid: return "field_void";
-    case JobEventKind::Storage: return "storage";
-    case JobEventKind::Aborting: return "aborting";
-    case JobEventKind::Aborted: return "aborted";
-    case JobEventKind::Complete: return "complete";
-  }
-  return "unknown";
+  return name_at(kJobEventKindNames, kind);
 }
 
 std::optional<JobEventKind> job_event_kind_from_string(std::string_view name) {

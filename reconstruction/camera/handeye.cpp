@@ -1,11 +1,13 @@
 #include "reconstruction/camera/handeye.hpp"
 
 #include <Eigen/Dense>
-#include <cmath>
-#include <numbers>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
 
+#include <cmath>
+#include <numbers>
+
+#include "core/enum_names.hpp"
 #include "reconstruction/geometry/geometry.hpp"
 
 namespace thermocell {
@@ -109,16 +111,11 @@ HandEyeResult opencv_hand_eye(const std::vector<HandEyeStation>& stations, cv::H
 
 }  // namespace
 
+constexpr std::string_view kHandEyeMethodNames[] = {"tsai_lenz",     "opencv_tsai",    "opencv_park",
+                                                    "opencv_horaud", "opencv_andreff", "opencv_daniilidis"};
+
 std::string_view to_string(HandEyeMethod method) {
-  switch (method) {
-    case HandEyeMethod::TsaiLenz: return "tsai_lenz";
-    case HandEyeMethod::OpenCvTsai: return "opencv_tsai";
-    case HandEyeMethod::OpenCvPark: return "opencv_park";
-    case HandEyeMethod::OpenCvHoraud: return "opencv_horaud";
-    case HandEyeMethod::OpenCvAndreff: return "opencv_andreff";
-    case HandEyeMethod::OpenCvDaniilidis: return "opencv_daniilidis";
-  }
-  return "unknown";
+  return name_at(kHandEyeMethodNames, method);
 }
 
 HandEyeResult hand_eye_residuals(const std::vector<HandEyeStation>& stations, const Rigid3d& flange_from_cam) {

@@ -225,15 +225,10 @@ double estimated_error_mm(const CameraIntrinsics& camera, const Rigid3d& pose, c
 
 }  // namespace
 
+constexpr std::string_view kPnpMethodNames[] = {"auto", "dlt", "epnp", "lhm", "ppnp"};
+
 std::string_view to_string(PnpMethod method) {
-  switch (method) {
-    case PnpMethod::Auto: return "auto";
-    case PnpMethod::Dlt: return "dlt";
-    case PnpMethod::Epnp: return "epnp";
-    case PnpMethod::Lhm: return "lhm";
-    case PnpMethod::Ppnp: return "ppnp";
-  }
-  return "unknown";
+  return name_at(kPnpMethodNames, method);
 }
 
 std::optional<PnpMethod> pnp_method_from_string(std::string_view name) { return enum_from_string(name, PnpMethod::Ppnp); }

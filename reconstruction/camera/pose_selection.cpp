@@ -5,15 +5,14 @@
 #include <limits>
 #include <numbers>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell {
 
+constexpr std::string_view kPoseMethodNames[] = {"pnp", "robot", "hybrid"};
+
 std::string_view to_string(PoseMethod method) {
-  switch (method) {
-    case PoseMethod::Pnp: return "pnp";
-    case PoseMethod::Robot: return "robot";
-    case PoseMethod::Hybrid: return "hybrid";
-  }
-  return "unknown";
+  return name_at(kPoseMethodNames, method);
 }
 
 MappingError mapping_error(const Rigid3d& cam_from_part_a, const Rigid3d& cam_from_part_b,

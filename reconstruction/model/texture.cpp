@@ -1,7 +1,5 @@
 #include "reconstruction/model/texture.hpp"
 
-#include "reconstruction/model/outline.hpp"
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -18,17 +16,16 @@
 #include <thread>
 #include <unordered_map>
 
+#include "core/enum_names.hpp"
+#include "reconstruction/model/outline.hpp"
 #include "reconstruction/model/thermal.hpp"
 
 namespace thermocell {
 
+constexpr std::string_view kStitchPolicyNames[] = {"best_view", "first_wins", "feathered"};
+
 std::string_view to_string(StitchPolicy policy) {
-  switch (policy) {
-    case StitchPolicy::BestView: return "best_view";
-    case StitchPolicy::FirstWins: return "first_wins";
-    case StitchPolicy::Feathered: return "feathered";
-  }
-  return "unknown";
+  return name_at(kStitchPolicyNames, policy);
 }
 
 double view_score(const VisibleVertex& s, const CameraIntrinsics& camera) {

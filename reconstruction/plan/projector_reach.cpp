@@ -7,6 +7,8 @@
 #include <limits>
 #include <numbers>
 
+#include "core/enum_names.hpp"
+
 namespace thermocell {
 namespace {
 
@@ -34,17 +36,16 @@ bool crosses_box(const Eigen::AlignedBox3f& box, const Eigen::Vector3d& origin, 
 
 }  // namespace
 
+constexpr std::string_view kReachVerdictNames[] = {"reaches",
+                                                   "out of range",
+                                                   "outside the field of view",
+                                                   "not on the part's surface along the beam",
+                                                   "occluded by the part",
+                                                   "on the side of the part facing away",
+                                                   "too grazing"};
+
 std::string_view to_string(ReachVerdict verdict) {
-  switch (verdict) {
-    case ReachVerdict::Reaches: return "reaches";
-    case ReachVerdict::OutOfRange: return "out of range";
-    case ReachVerdict::OutsideFieldOfView: return "outside the field of view";
-    case ReachVerdict::OffSurface: return "not on the part's surface along the beam";
-    case ReachVerdict::Occluded: return "occluded by the part";
-    case ReachVerdict::BackFacing: return "on the side of the part facing away";
-    case ReachVerdict::TooGrazing: return "too grazing";
-  }
-  return "?";
+  return name_at(kReachVerdictNames, verdict, "?");
 }
 
 std::string Reach::describe(const ProjectorSite& site) const {

@@ -1,14 +1,17 @@
 #include "reconstruction/spots/spots.hpp"
 
 #include <Eigen/Dense>
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <sstream>
 #include <stdexcept>
 #include <string>
-#include <opencv2/imgproc.hpp>
-#include <sstream>
+
+#include "core/enum_names.hpp"
 
 namespace thermocell {
 namespace {
@@ -181,15 +184,11 @@ cv::Mat to_float(const cv::Mat& image) {
 
 }  // namespace
 
+constexpr std::string_view kSpotRejectionNames[] = {"none", "no spot", "competing peaks", "saturated",
+                                                    "at the image border"};
+
 std::string_view to_string(SpotRejection rejection) {
-  switch (rejection) {
-    case SpotRejection::None: return "none";
-    case SpotRejection::NoSpot: return "no spot";
-    case SpotRejection::CompetingPeaks: return "competing peaks";
-    case SpotRejection::Saturated: return "saturated";
-    case SpotRejection::AtBorder: return "at the image border";
-  }
-  return "unknown";
+  return name_at(kSpotRejectionNames, rejection);
 }
 
 void SpotOptions::check() const {

@@ -195,16 +195,27 @@ KeyDoc leaf_doc(M S::*member, Need need, std::string range, std::string meaning)
   return {{}, need == Need::Required ? "required" : format_value(S{}.*member), std::move(range), std::move(meaning)};
 }
 
-template <class S>
-Key<S> integer(std::string key, int S::*member, std::int64_t lo, std::int64_t hi, std::string meaning,
-               Need need = Need::Optional) {
+// A row that fills `member` with what `value` reads at its key: always when the
+// key is required, else only when the file has it.
+template <class S, class M, class Read>
+Key<S> member_key(std::string key, M S::*member, Need need, KeyDoc doc, Read value) {
   Key<S> k;
   k.key = std::move(key);
   k.required = need == Need::Required;
-  k.doc = leaf_doc(member, need, fmt::format("[{}, {}]", lo, hi), std::move(meaning));
-  k.read = [member, lo, hi, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = static_cast<int>(map.integer(leaf, lo, hi));
+  k.doc = std::move(doc);
+  if (need == Need::Optional && k.doc.fallback.empty()) k.doc.fallback = "none";
+  k.read = [member, need, value](MapReader& map, std::string_view leaf, S& s) {
+    if (need == Need::Required || map.has(leaf)) s.*member = value(map, leaf);
   };
+  return k;
+}
+
+template <class S>
+Key<S> integer(std::string key, int S::*member, std::int64_t lo, std::int64_t hi, std::string meaning,
+               Need need = Need::Optional) {
+  Key<S> k = member_key<S>(
+      std::move(key), member, need, leaf_doc(member, need, fmt::format("[{}, {}]", lo, hi), std::move(meaning)),
+      [lo, hi](MapReader& map, std::string_view leaf) { return static_cast<int>(map.integer(leaf, lo, hi)); });
   k.print = [member](const S& s) { return YAML::Node(s.*member); };
   k.in_range = [member, lo, hi](const S& s, const std::string& at, std::vector<std::string>& problems) {
     if (s.*member < lo || s.*member > hi) problems.push_back(fmt::format("{}: {} is outside [{}, {}]", at, s.*member, lo, hi));
@@ -214,13 +225,9 @@ Key<S> integer(std::string key, int S::*member, std::int64_t lo, std::int64_t hi
 
 template <class S>
 Key<S> real(std::string key, double S::*member, double lo, double hi, std::string meaning, Need need = Need::Optional) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
-  k.doc = leaf_doc(member, need, fmt::format("[{}, {}]", lo, hi), std::move(meaning));
-  k.read = [member, lo, hi, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.real(leaf, lo, hi);
-  };
+  Key<S> k = member_key<S>(std::move(key), member, need,
+                           leaf_doc(member, need, fmt::format("[{}, {}]", lo, hi), std::move(meaning)),
+                           [lo, hi](MapReader& map, std::string_view leaf) { return map.real(leaf, lo, hi); });
   k.print = [member](const S& s) { return YAML::Node(format_value(s.*member)); };
   k.in_range = [member, lo, hi](const S& s, const std::string& at, std::vector<std::string>& problems) {
     const double v = s.*member;
@@ -231,26 +238,17 @@ Key<S> real(std::string key, double S::*member, double lo, double hi, std::strin
 
 template <class S>
 Key<S> boolean(std::string key, bool S::*member, std::string meaning) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.doc = leaf_doc(member, Need::Optional, "true, false", std::move(meaning));
-  k.read = [member](MapReader& map, std::string_view leaf, S& s) {
-    if (map.has(leaf)) s.*member = map.boolean(leaf);
-  };
+  Key<S> k = member_key<S>(std::move(key), member, Need::Optional,
+                           leaf_doc(member, Need::Optional, "true, false", std::move(meaning)),
+                           [](MapReader& map, std::string_view leaf) { return map.boolean(leaf); });
   k.print = [member](const S& s) { return YAML::Node(s.*member); };
   return k;
 }
 
 template <class S>
 Key<S> text(std::string key, std::string S::*member, std::string meaning, Need need = Need::Required) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
-  k.doc = leaf_doc(member, need, "", std::move(meaning));
-  if (need == Need::Optional && k.doc.fallback.empty()) k.doc.fallback = "none";
-  k.read = [member, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.text(leaf);
-  };
+  Key<S> k = member_key<S>(std::move(key), member, need, leaf_doc(member, need, "", std::move(meaning)),
+                           [](MapReader& map, std::string_view leaf) { return map.text(leaf); });
   k.print = [member](const S& s) { return YAML::Node(s.*member); };
   if (need == Need::Required) {
     k.in_range = [member](const S& s, const std::string& at, std::vector<std::string>& problems) {
@@ -264,18 +262,9 @@ Key<S> text(std::string key, std::string S::*member, std::string meaning, Need n
 template <class S>
 Key<S> path(std::string key, std::filesystem::path S::*member, PathKind kind, std::string meaning,
             Need need = Need::Required) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
-  k.doc = leaf_doc(member, need,
-                   kind == PathKind::File        ? "a file"
-                   : kind == PathKind::Directory ? "a folder"
-                                                 : "a path",
-                   std::move(meaning));
-  if (need == Need::Optional && k.doc.fallback.empty()) k.doc.fallback = "none";
-  k.read = [member, kind, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.path(leaf, kind);
-  };
+  const char* range = kind == PathKind::File ? "a file" : kind == PathKind::Directory ? "a folder" : "a path";
+  Key<S> k = member_key<S>(std::move(key), member, need, leaf_doc(member, need, range, std::move(meaning)),
+                           [kind](MapReader& map, std::string_view leaf) { return map.path(leaf, kind); });
   k.print = [member](const S& s) { return YAML::Node((s.*member).string()); };
   return k;
 }
@@ -291,13 +280,10 @@ Key<S> choice(std::string key, E S::*member, std::vector<std::pair<std::string_v
   };
   std::string range;
   for (const auto& [name, value] : options) range += (range.empty() ? "`" : ", `") + std::string(name) + "`";
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
-  k.doc = {{}, need == Need::Required ? "required" : "`" + name_of(S{}.*member) + "`", range, std::move(meaning)};
-  k.read = [member, options, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.choice<E>(leaf, std::span(options));
-  };
+  Key<S> k = member_key<S>(
+      std::move(key), member, need,
+      {{}, need == Need::Required ? "required" : "`" + name_of(S{}.*member) + "`", range, std::move(meaning)},
+      [options](MapReader& map, std::string_view leaf) { return map.choice<E>(leaf, std::span(options)); });
   k.print = [member, name_of](const S& s) { return YAML::Node(name_of(s.*member)); };
   return k;
 }
@@ -315,13 +301,10 @@ Key<S> choice(std::string key, E S::*member, E last, std::string meaning, Need n
 // A KUKA frame [X, Y, Z, A, B, C].
 template <class S>
 Key<S> kuka_frame(std::string key, Rigid3d S::*member, std::string meaning, Need need = Need::Required) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
-  k.doc = {{}, need == Need::Required ? "required" : format_kuka(S{}.*member), "KUKA frame", std::move(meaning)};
-  k.read = [member, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.kuka_pose(leaf);
-  };
+  Key<S> k = member_key<S>(
+      std::move(key), member, need,
+      {{}, need == Need::Required ? "required" : format_kuka(S{}.*member), "KUKA frame", std::move(meaning)},
+      [](MapReader& map, std::string_view leaf) { return map.kuka_pose(leaf); });
   k.print = [member](const S& s) { return yaml_kuka(s.*member); };
   return k;
 }
@@ -329,15 +312,13 @@ Key<S> kuka_frame(std::string key, Rigid3d S::*member, std::string meaning, Need
 // A point [x, y, z] in part coordinates (mm).
 template <class S>
 Key<S> point_key(std::string key, Eigen::Vector3d S::*member, std::string meaning, Need need = Need::Required) {
-  Key<S> k;
-  k.key = std::move(key);
-  k.required = need == Need::Required;
   const Eigen::Vector3d d = S{}.*member;
-  k.doc = {{}, need == Need::Required ? "required" : fmt::format("[{}, {}, {}]", d.x(), d.y(), d.z()), "a point",
-           std::move(meaning)};
-  k.read = [member, need](MapReader& map, std::string_view leaf, S& s) {
-    if (need == Need::Required || map.has(leaf)) s.*member = map.point3(leaf);
-  };
+  Key<S> k = member_key<S>(std::move(key), member, need,
+                           {{},
+                            need == Need::Required ? "required" : fmt::format("[{}, {}, {}]", d.x(), d.y(), d.z()),
+                            "a point",
+                            std::move(meaning)},
+                           [](MapReader& map, std::string_view leaf) { return map.point3(leaf); });
   k.print = [member](const S& s) { return yaml_point(s.*member); };
   return k;
 }

@@ -12,18 +12,12 @@ namespace thermocell {
 // Pinhole intrinsics with Brown-Conrady distortion, the model of OpenCV and of
 // Bouguet's toolbox. Pixel (0, 0) is the centre of the top-left pixel, u right, v down.
 struct CameraIntrinsics {
-  int width_px = 0;
-  int height_px = 0;
-  double fx = 0;
-  double fy = 0;
-  double cx = 0;
-  double cy = 0;
+  int width_px = 0, height_px = 0;
+  double fx = 0, fy = 0;  // focal lengths, px
+  double cx = 0, cy = 0;  // principal point, px
   double skew = 0;
-  double k1 = 0;
-  double k2 = 0;
-  double p1 = 0;
-  double p2 = 0;
-  double k3 = 0;
+  double k1 = 0, k2 = 0, k3 = 0;  // radial distortion
+  double p1 = 0, p2 = 0;          // tangential distortion
 
   bool has_distortion() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0 || k3 != 0; }
 };

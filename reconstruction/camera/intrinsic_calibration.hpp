@@ -11,8 +11,7 @@ namespace thermocell {
 // A dot pattern: `columns` x `rows` dots `spacing_mm` apart (OpenCV's layouts: an
 // asymmetric grid shifts every other row by half a spacing).
 struct CircleGrid {
-  int columns = 0;
-  int rows = 0;
+  int columns = 0, rows = 0;
   double spacing_mm = 0;
   bool asymmetric = false;
 };

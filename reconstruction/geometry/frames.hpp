@@ -8,12 +8,8 @@ namespace thermocell {
 // millimetres and degrees, R = Rz(A) * Ry(B) * Rx(C) (KUKA System Software 8
 // operating manual, "Cartesian coordinate systems"). Degrees exist only at this edge.
 struct KukaPose {
-  double x_mm = 0;
-  double y_mm = 0;
-  double z_mm = 0;
-  double a_deg = 0;
-  double b_deg = 0;
-  double c_deg = 0;
+  double x_mm = 0, y_mm = 0, z_mm = 0;
+  double a_deg = 0, b_deg = 0, c_deg = 0;  // about z, y, x
 };
 
 Rigid3d from_kuka(const KukaPose& pose);

@@ -15,8 +15,7 @@
 namespace thermocell {
 
 struct LockInSettings {
-  int width = 0;
-  int height = 0;
+  int width = 0, height = 0;
   double frequency_hz = 0;
   double phase_reference_s = 0;  // t0: the lamp excitation's zero phase, on the frames' clock
   int transient_periods = 0;     // frames before t0 + transient / f are discarded

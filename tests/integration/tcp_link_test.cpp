@@ -15,29 +15,16 @@
 #include "core/asio_clock.hpp"
 #include "drivers/link/request_queue.hpp"
 #include "drivers/link/tcp_link.hpp"
+#include "tests/support/run_loop.hpp"
 
 using namespace thermocell;
+using test::run_for;
+using test::run_until;
 using namespace std::chrono_literals;
 namespace asio = boost::asio;
 using tcp = asio::ip::tcp;
 
 namespace {
-
-// Runs the loop (this thread) until `done` holds or 3 s pass.
-template <class Pred>
-bool run_until(asio::io_context& io, Pred done) {
-  const auto limit = std::chrono::steady_clock::now() + 3s;
-  while (!done() && std::chrono::steady_clock::now() < limit) {
-    io.restart();
-    io.run_for(5ms);
-  }
-  return done();
-}
-
-void run_for(asio::io_context& io, std::chrono::milliseconds d) {
-  io.restart();
-  io.run_for(d);
-}
 
 drivers::TcpLinkSettings client_of(std::uint16_t port) {
   drivers::TcpLinkSettings s;

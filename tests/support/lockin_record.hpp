@@ -14,8 +14,7 @@
 namespace thermocell::test {
 
 struct RecordSpec {
-  int width = 64;
-  int height = 32;
+  int width = 64, height = 32;
   double frequency_hz = 0.1;
   double phase_reference_s = 3.0;
   int transient_periods = 1;

@@ -11,10 +11,8 @@
 namespace thermocell::test {
 
 struct SpotSpec {
-  double u = 0;
-  double v = 0;
-  double sigma_major = 1.5;
-  double sigma_minor = 1.5;
+  double u = 0, v = 0;  // centre, px
+  double sigma_major = 1.5, sigma_minor = 1.5;
   double angle_rad = 0;
   double amplitude = 1000;
 };

@@ -13,23 +13,15 @@
 #include "core/acceptor.hpp"
 #include "core/endpoint.hpp"
 #include "tests/support/hostile_peer.hpp"
+#include "tests/support/run_loop.hpp"
 
 using namespace thermocell;
+using test::run_until;
 using namespace std::chrono_literals;
 namespace asio = boost::asio;
 using tcp = asio::ip::tcp;
 
 namespace {
-
-template <class Pred>
-bool run_until(asio::io_context& io, Pred done) {
-  const auto limit = std::chrono::steady_clock::now() + 3s;
-  while (!done() && std::chrono::steady_clock::now() < limit) {
-    io.restart();
-    io.run_for(5ms);
-  }
-  return done();
-}
 
 // A server that keeps what it accepts, as the PLC server keeps its sessions.
 struct Server {

@@ -84,7 +84,7 @@ class Acceptor {
     arm_sweep();
   }
   void close() {
-    ++generation_;  // the aborted accept's completion must not clear a newer one's flag
+    ++generation_;  // an accept that completed before the close is stale
     accepting_ = false;
     boost::system::error_code ignored;
     acceptor_.close(ignored);
@@ -107,9 +107,13 @@ class Acceptor {
     if (accepting_ || !acceptor_.is_open()) return;
     accepting_ = true;
     acceptor_.async_accept([this, generation = generation_](const boost::system::error_code& ec, Socket socket) {
+      // Closed: the server may be gone already, so nothing of `this` is touched.
+      if (ec == boost::asio::error::operation_aborted) return;
+      // An accept of a listener closed since (and perhaps opened again): close()
+      // has reset the flag, and the peer it took is dropped with `socket`.
       if (generation != generation_) return;
       accepting_ = false;
-      if (ec == boost::asio::error::operation_aborted || !acceptor_.is_open()) return;
+      if (!acceptor_.is_open()) return;
       if (ec) return failed(ec);
       take(std::move(socket));
       accept();

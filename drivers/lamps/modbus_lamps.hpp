@@ -2,7 +2,6 @@
 
 #include <boost/asio/io_context.hpp>
 
-#include <deque>
 #include <functional>
 #include <memory>
 #include <optional>

@@ -3,7 +3,6 @@
 #include <boost/asio/io_context.hpp>
 
 #include <chrono>
-#include <deque>
 #include <functional>
 #include <memory>
 #include <optional>

@@ -11,12 +11,17 @@ target_compile_definitions(thermocell_test_support PUBLIC THERMOCELL_SOURCE_DIR=
 # watchdogs), so they do not share the two cores with other tests. A test that
 # cannot run here (a tmpfs needs root) prints THERMOCELL-SKIP: and ctest reports
 # it skipped.
-# TIMEOUT: seconds a test case may take (120 unless given).
+# TIMEOUT: seconds a test case may take (120 unless given), times
+# THERMOCELL_TEST_TIMEOUT_SCALE. A timeout catches a hang, it measures no speed:
+# the sanitizer presets scale it, as their builds run the numerical tests (Eigen's
+# sparse LU in the finite-volume reference) ten times slower than the release build.
+set(THERMOCELL_TEST_TIMEOUT_SCALE 1 CACHE STRING "factor on every test's timeout")
 function(thermocell_test name)
   cmake_parse_arguments(ARG "SERIAL" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 120)
   endif()
+  math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${THERMOCELL_TEST_TIMEOUT_SCALE}")
   add_executable(${name} ${ARG_SOURCES})
   thermocell_target_defaults(${name})
   target_link_libraries(${name} PRIVATE thermocell_test_support ${ARG_LIBS})
@@ -71,7 +76,8 @@ add_test(NAME "layers: no lower folder includes a higher one"
 add_test(NAME "daemon: check-config, errors, version, signals"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/daemon_test.sh $<TARGET_FILE:thermocelld> ${THERMOCELL_ROOT}
     $<TARGET_FILE:thermocellctl>)
-set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT 60 RUN_SERIAL TRUE)
+math(EXPR daemon_timeout "60 * ${THERMOCELL_TEST_TIMEOUT_SCALE}")
+set_tests_properties("daemon: check-config, errors, version, signals" PROPERTIES TIMEOUT ${daemon_timeout} RUN_SERIAL TRUE)
 
 thermocell_test(cli_tests
   SOURCES integration/recon_cli_test.cpp integration/plan_cli_test.cpp

@@ -30,7 +30,8 @@ add_library(thermocell_reconstruction STATIC
   plan/plan_generator.cpp
   plan/projector_reach.cpp
   pipeline/field_io.cpp
-  pipeline/pipeline.cpp)
+  pipeline/pipeline.cpp
+  pod/pod_analysis.cpp)
 thermocell_target_defaults(thermocell_reconstruction)
 target_link_libraries(thermocell_reconstruction PUBLIC thermocell_core Eigen3::Eigen opencv_core opencv_imgproc opencv_calib3d opencv_imgcodecs
   PUBLIC nlohmann_json::nlohmann_json)

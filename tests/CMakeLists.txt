@@ -40,7 +40,7 @@ thermocell_test(reconstruction_tests
     unit/pnp_test.cpp unit/handeye_test.cpp unit/intrinsic_calibration_test.cpp
     unit/lockin_test.cpp unit/spots_test.cpp unit/mesh_test.cpp unit/texture_test.cpp unit/plan_generator_test.cpp
     unit/pose_selection_test.cpp unit/frame_files_test.cpp unit/overlay_test.cpp
-    unit/projector_reach_test.cpp unit/pipeline_test.cpp
+    unit/projector_reach_test.cpp unit/pipeline_test.cpp unit/pod_analysis_test.cpp
   LIBS thermocell_reconstruction)
 thermocell_test(config_tests
   SOURCES unit/config_test.cpp unit/key_table_test.cpp unit/clock_test.cpp unit/logging_test.cpp unit/backoff_test.cpp

@@ -226,6 +226,7 @@ PodFit fit_ahat_vs_a(const std::vector<Observation>& observations, const AhatLim
   j << -1 / b1, -fit.mu / b1, 0, 0, -fit.sigma / b1, 1 / b1;
   fit.mu_sigma_covariance = j * covariance * j.transpose();
   state_a90_95(fit, *ahat_log_bound(fit, kZ90));
+  if (fit.a90_95) fit.method = "wald";
   return fit;
 }
 
@@ -289,21 +290,30 @@ PodFit fit_hit_miss(const std::vector<Observation>& observations) {
     fit.problem = "every flaw was missed";
     return fit;
   }
-  if (fit.hits == fit.n) {
-    fit.problem = "every flaw was found: the POD curve lies below the smallest size studied";
-    return fit;
-  }
   double largest_miss = 0, smallest_hit = std::numeric_limits<double>::infinity();
+  std::vector<double> hit_sizes;
   for (const Observation& o : observations) {
-    if (o.hit)
+    if (o.hit) {
       smallest_hit = std::min(smallest_hit, o.size_mm);
-    else
+      hit_sizes.push_back(o.size_mm);
+    } else {
       largest_miss = std::max(largest_miss, o.size_mm);
+    }
   }
   if (largest_miss < smallest_hit) {
-    // The likelihood grows without bound as the slope does: no maximum to state.
-    fit.problem = "the sizes separate hits from misses completely (misses up to " + std::to_string(largest_miss) +
-                  " mm, hits from " + std::to_string(smallest_hit) + " mm)";
+    // The likelihood grows without bound as the slope does: no curve to fit. The
+    // binomial demonstration still bounds a90/95 from the hits.
+    const std::string why = fit.hits == fit.n ? std::string("every flaw was found")
+                                              : "the sizes separate hits from misses completely (misses up to " +
+                                                    std::to_string(largest_miss) + " mm, hits from " +
+                                                    std::to_string(smallest_hit) + " mm)";
+    if (hit_sizes.size() < kBinomialDemonstrationHits) {
+      fit.problem = why + ", and fewer than " + std::to_string(kBinomialDemonstrationHits) + " hits bound a90/95";
+      return fit;
+    }
+    std::nth_element(hit_sizes.begin(), hit_sizes.begin() + (kBinomialDemonstrationHits - 1), hit_sizes.end());
+    fit.a90_95 = hit_sizes[kBinomialDemonstrationHits - 1];
+    fit.method = "29_of_29";
     return fit;
   }
   // Newton-Raphson (iteratively reweighted least squares) from a flat curve at the hit rate.
@@ -361,6 +371,7 @@ PodFit fit_hit_miss(const std::vector<Observation>& observations) {
   } else {
     state_a90_95(fit, bisect(deviance, from, to));
   }
+  if (fit.a90_95) fit.method = "likelihood_ratio";
   return fit;
 }
 

@@ -18,6 +18,11 @@
 //     The 95 % bound on a90 is the likelihood-ratio bound: the largest ln a90 whose
 //     profile deviance stays within chi^2(1 dof, 0.90) = 2.706, the handbook's
 //     one-sided 95 % criterion.
+// Where every flaw of a hit/miss band was found, or its sizes separate hits from
+// misses, no curve can be fitted; its a90/95 is then bounded by the binomial rule
+// of the handbook's demonstration (29 of 29): with POD non-decreasing in size, 29
+// hits at sizes up to a* happen with probability under 0.9^29 < 0.05 unless
+// POD(a*) >= 0.9, so a90/95 <= a*, the 29th smallest hit.
 // Both give a50, a90 and a90/95, or say why they give none: too few points (the
 // handbook's minimums, 40 for â and 60 for hit/miss), every point a hit or a miss,
 // sizes that separate hits from misses completely, a signal that does not grow with
@@ -41,6 +46,7 @@ inline constexpr double kChi2OneSided95 = 2.7055434540954142;
 // The standard normal's 95 % and 90 % quantiles.
 inline constexpr double kZ95 = 1.6448536269514722;
 inline constexpr double kZ90 = 1.2815515655446004;
+inline constexpr std::size_t kBinomialDemonstrationHits = 29;
 
 struct AhatLimits {
   double decision = 0;     // â_dec: what the detector calls a hit
@@ -64,6 +70,7 @@ struct PodFit {
   double mu = 0, sigma = 0;
   Eigen::Matrix2d mu_sigma_covariance = Eigen::Matrix2d::Zero();  // â vs a: by the delta method
   std::optional<double> a50, a90, a90_95;
+  std::string method;   // how a90/95 was found: "wald", "likelihood_ratio" or "29_of_29"
   std::string problem;  // empty when a90/95 is given
   // POD at `size_mm`, and its 95 % lower bound (the bound's curve, for the plots):
   // â vs a, the p whose Wald bound a_p,95 is `size_mm`; hit/miss, the lowest POD the

@@ -5,6 +5,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -114,6 +115,8 @@ TEST_CASE("POD: hit/miss recovers a90, and its likelihood-ratio a90/95 covers th
 TEST_CASE("POD: the lower bound's curve crosses 90 % at a90/95", "[pod]") {
   const PodFit ahat = fit_ahat_vs_a(draw_ahat(AhatModel{}, 7, 120), {5, 1, 200});
   const PodFit hit_miss = fit_hit_miss(draw_hit_miss(LogitModel{}, 7, 150));
+  CHECK(ahat.method == "wald");
+  CHECK(hit_miss.method == "likelihood_ratio");
   for (const PodFit* fit : {&ahat, &hit_miss}) {
     INFO(fit->model);
     REQUIRE(fit->a90_95);
@@ -152,7 +155,8 @@ TEST_CASE("POD: censored signals are fitted as censored, not as measured at the 
   CHECK(naive.parameters[1] < 0.85 * truth.b1);
 }
 
-TEST_CASE("POD: too few points, all hits, all misses and separated sizes give no a90/95 and say why", "[pod]") {
+TEST_CASE("POD: too few points, all misses and separated sizes give no a90/95 and say why, all hits a binomial bound",
+          "[pod]") {
   const PodFit few_ahat = fit_ahat_vs_a(draw_ahat(AhatModel{}, 3, kMinimumAhatPoints - 1), {5, 1, 200});
   CHECK_FALSE(few_ahat.a90_95);
   CHECK_THAT(few_ahat.problem, Catch::Contains("too few points: 39"));
@@ -162,21 +166,32 @@ TEST_CASE("POD: too few points, all hits, all misses and separated sizes give no
   CHECK_FALSE(few.a90_95);
   CHECK_THAT(few.problem, Catch::Contains("too few points: 59"));
 
+  // Every flaw found: no curve, but the binomial demonstration bounds a90/95 by the
+  // 29th smallest hit.
   std::vector<Observation> all_hit = draw_hit_miss(LogitModel{}, 4, 80, 20, 30);
   for (Observation& o : all_hit) o.hit = true;
   const PodFit hit = fit_hit_miss(all_hit);
-  CHECK_FALSE(hit.a90_95);
-  CHECK_THAT(hit.problem, Catch::Contains("every flaw was found"));
+  CHECK_FALSE(hit.fitted);
+  CHECK_FALSE(hit.a90);
+  REQUIRE(hit.a90_95);
+  CHECK(hit.method == "29_of_29");
+  std::vector<double> sizes;
+  for (const Observation& o : all_hit) sizes.push_back(o.size_mm);
+  std::sort(sizes.begin(), sizes.end());
+  CHECK(*hit.a90_95 == sizes[28]);
 
   std::vector<Observation> all_miss = all_hit;
   for (Observation& o : all_miss) o.hit = false;
   CHECK_THAT(fit_hit_miss(all_miss).problem, Catch::Contains("every flaw was missed"));
 
+  // Hits and misses apart by size, with too few hits for the demonstration.
   std::vector<Observation> separated = all_hit;
-  for (Observation& o : separated) o.hit = o.size_mm > 25;
+  for (Observation& o : separated) o.hit = o.size_mm > sizes[60];
   const PodFit split = fit_hit_miss(separated);
   CHECK_FALSE(split.fitted);
-  CHECK_THAT(split.problem, Catch::Contains("separate hits from misses completely"));
+  CHECK_FALSE(split.a90_95);
+  CHECK_THAT(split.problem,
+             Catch::Contains("separate hits from misses completely") && Catch::Contains("fewer than 29 hits"));
 
   // A signal that does not grow with size.
   std::vector<Observation> flat = draw_ahat(AhatModel{std::log(8.0), 0, 0.5, 5}, 5, 100);

@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,7 +11,9 @@
 #include <random>
 
 #include "config/part_mesh.hpp"
+#include "core/error.hpp"
 #include "reconstruction/camera/camera.hpp"
+#include "reconstruction/lockin/lockin.hpp"
 #include "reconstruction/model/thermal.hpp"
 
 namespace thermocell::sim {
@@ -419,6 +422,55 @@ void ThermalScene::render(Clock::time_point t, std::uint16_t* pixels, int width,
   add_spots(spots, pixels, width, height, stride_px);
   ++stats_.frames;
   stats_.last_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
+}
+
+LayerImages ThermalScene::lockin_images(const Rigid3d& cam_from_part, double frequency_hz, double swing_pct, int frames,
+                                        std::uint64_t seed) {
+  if (!(frequency_hz > 0) || frames < 1) throw Error("lock-in images need a frequency above 0 and a frame");
+  {
+    const std::lock_guard lock(mutex_);
+    if (sources_.base_from_flange) throw Error("lock-in images are for a scene without a robot");
+    fixed_cam_from_part_ = cam_from_part;
+    frequency_hz_ = frequency_hz;
+  }
+  prepare_lateral_maps(Clock::time_point{});  // the maps outside the scene's lock, as a frame makes them
+  const std::lock_guard lock(mutex_);
+  build_field_if_moved(cam_from_part);
+  if (built_frequency_hz_ != frequency_hz_) build_frequency();
+
+  const CameraIntrinsics& k = scene_.camera.true_intrinsics;
+  const double omega = 2 * std::numbers::pi * frequency_hz;
+  const double lag = std::atan(omega * scene_.lamps.time_constant_s);
+  const double swing = swing_pct / std::sqrt(1 + std::pow(omega * scene_.lamps.time_constant_s, 2));
+  const double cpk = scene_.camera.counts_per_kelvin;
+  // The frame noise in counts: the NETD and the rounding to whole counts (1 / sqrt 12).
+  const double frame_sigma = std::hypot(scene_.camera.netd_mk / 1000 * cpk, 1 / std::sqrt(12.0));
+  std::normal_distribution<float> noise(0, static_cast<float>(frame_sigma * std::sqrt(2.0 / frames)));
+  std::mt19937_64 random(seed);
+  LayerImages images;
+  images.frequency_hz = frequency_hz;
+  images.amplitude.create(k.height_px, k.width_px, CV_32FC1);
+  images.phase.create(k.height_px, k.width_px, CV_32FC1);
+  for (int v = 0; v < k.height_px; ++v) {
+    auto* amplitude = images.amplitude.ptr<float>(v);
+    auto* phase = images.phase.ptr<float>(v);
+    for (int u = 0; u < k.width_px; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * k.width_px + u;
+      if (stuck_[i] >= 0) {
+        amplitude[u] = 0;
+        phase[u] = 0;
+        continue;
+      }
+      // T = Re{Z e^{i w t}}: a lag phi = -arg Z.
+      const std::complex<double> z =
+          swing * cpk * pixel_gain_[i] * std::complex<double>(re_[i], im_[i]) * std::polar(1.0, -lag) +
+          std::complex<double>(noise(random), noise(random));
+      amplitude[u] = static_cast<float>(std::abs(z));
+      phase[u] = static_cast<float>(wrap_phase(-std::arg(z)));
+    }
+  }
+  ++stats_.frames;
+  return images;
 }
 
 // Marks: a Gaussian heat spot where the projector truly lights the point, its

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <Eigen/Core>
+
 #include <complex>
 #include <cstdint>
 #include <functional>
@@ -10,11 +11,12 @@
 #include <unordered_map>
 #include <vector>
 
-#include "core/clock.hpp"
 #include "config/scene.hpp"
-#include "reconstruction/mesh/mesh.hpp"
+#include "core/clock.hpp"
 #include "reconstruction/camera/projection.hpp"
 #include "reconstruction/geometry/rigid.hpp"
+#include "reconstruction/mesh/mesh.hpp"
+#include "reconstruction/model/texture.hpp"
 #include "reconstruction/model/thermal.hpp"
 #include "sim/scene/lateral_heat_flow.hpp"
 #include "sim/scene/scene_geometry.hpp"
@@ -96,6 +98,19 @@ class ThermalScene {
   // The frame at time t, Mono16, `width` x `height` pixels written with `stride_px`
   // (pixels outside the intrinsics' size are ambient). Thread-safe.
   void render(Clock::time_point t, std::uint16_t* pixels, int width, int height, std::size_t stride_px);
+
+  // A field's lock-in images computed in memory instead of demodulated from frames
+  // (the POD study, sim/pod/pod_study.hpp): per pixel the response at the frequency
+  // to a lamp swing of `swing_pct` about its mean, lagged by the filament's time
+  // constant, through the camera's fixed-pattern gain, plus the noise the
+  // demodulator leaves of the NETD and the 14-bit rounding after `frames` frames
+  // (sigma sqrt(2 / frames) on each quadrature), seeded by `seed`. Stuck pixels
+  // read no modulation. What it leaves out: the drifts and the warm-up, which the
+  // demodulator's offset and drift terms take out of a record, the laser marks, and
+  // the frames' timing. Amplitude in counts, phase lag positive, as LockInResult.
+  // For a scene without a robot source: the camera stays at `cam_from_part`.
+  LayerImages lockin_images(const Rigid3d& cam_from_part, double frequency_hz, double swing_pct, int frames,
+                            std::uint64_t seed);
 
   // Truth, for tests and the dry-run report.
   Rigid3d true_cam_from_part(Clock::time_point t) const;

@@ -316,3 +316,109 @@ TEST_CASE("Thermal scene: the projector lights a point off by its pose error, on
   CHECK(off > 0.2);
   CHECK(off <= 0.5 + 1e-4);
 }
+
+TEST_CASE("Thermal scene: lock-in images made in memory are what its frames demodulate to", "[scene][pod]") {
+  // The POD study's shortcut (ThermalScene::lockin_images) against the frames the
+  // camera would send, demodulated as the cell does, on the same scene with its
+  // fixed pattern, bad pixels, lamp pattern and filament lag on.
+  config::SceneConfig s = plate_scene();
+  s.camera.fpn_gain_pct = 1;
+  s.camera.fpn_offset_mk = 30;
+  s.camera.bad_pixels = 20;
+  s.lamps.time_constant_s = 0.3;
+  s.lamps.pattern_nonuniformity_pct = 5;
+  const double omega = 2 * std::numbers::pi * kFrequency, swing = 40;
+  const ManualClock clock;
+  sim::SceneSources sources;
+  // The filament's first-order lag of the setpoint's sine, in its steady state.
+  sources.lamp_power_pct = [&](Clock::time_point t) {
+    const double wt = omega * s.lamps.time_constant_s;
+    return 50 + swing / std::sqrt(1 + wt * wt) * std::cos(omega * to_seconds(t) - std::atan(wt));
+  };
+  sim::ThermalScene framed(s, Rigid3d(), sources, clock);
+  const Rigid3d cam_from_part = test::camera_above(Eigen::Vector3d(0, 0, 0), 550);
+  framed.set_fixed_camera(cam_from_part);
+  framed.set_excitation_frequency(kFrequency);
+  const int w = framed.width(), h = framed.height();
+  LockInSettings settings{w, h, kFrequency, 0, 3, 3};
+  LockInDemodulator demodulator(settings);
+  std::vector<std::uint16_t> frame(static_cast<std::size_t>(w) * h);
+  const double fps = 20 * kFrequency;
+  for (int k = 0; k <= 120; ++k) {
+    const double t = k / fps;
+    framed.render(Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t))),
+                  frame.data(), w, h, static_cast<std::size_t>(w));
+    demodulator.add_frame(frame.data(), static_cast<std::size_t>(w), static_cast<std::uint64_t>(k + 1), t);
+  }
+  const LockInResult demodulated = demodulator.finish();
+  REQUIRE(demodulated.valid);
+  const int frames = demodulated.stats.frames_used;
+  REQUIRE(frames == 60);
+
+  sim::ThermalScene memory(s, Rigid3d(), {}, clock);
+  const LayerImages images = memory.lockin_images(cam_from_part, kFrequency, swing, frames, 99);
+  REQUIRE(images.amplitude.cols == w);
+  REQUIRE(images.amplitude.rows == h);
+
+  // Lit pixels (a tenth of the brightest at least), stuck ones apart.
+  const float brightest = *std::max_element(demodulated.amplitude.begin(), demodulated.amplitude.end());
+  double ratio_sum = 0, difference_sum = 0, difference2_sum = 0, expected2_sum = 0;
+  int lit = 0, stuck = 0;
+  const double frame_sigma = std::hypot(s.camera.netd_mk / 1000 * s.camera.counts_per_kelvin, 1 / std::sqrt(12.0));
+  const double quadrature_sigma = frame_sigma * std::sqrt(2.0 / frames);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      const float a = images.amplitude.at<float>(v, u);
+      if (a == 0) {
+        ++stuck;
+        CHECK(demodulated.amplitude[i] < 0.01f);  // a stuck pixel does not modulate in the frames either
+        continue;
+      }
+      if (demodulated.amplitude[i] < 0.1f * brightest) continue;
+      ++lit;
+      ratio_sum += demodulated.amplitude[i] / a;
+      const double d = wrap(demodulated.phase[i] - images.phase.at<float>(v, u));
+      difference_sum += d;
+      difference2_sum += d * d;
+      // Each image's phase noise is sigma / A: their difference has twice its variance.
+      expected2_sum += 2 * std::pow(quadrature_sigma / a, 2);
+    }
+  }
+  REQUIRE(lit > 100000);
+  CHECK(stuck == 20);
+  const double ratio = ratio_sum / lit, mean_difference = difference_sum / lit;
+  const double rms_ratio =
+      std::sqrt((difference2_sum / lit - mean_difference * mean_difference) / (expected2_sum / lit));
+  INFO("amplitude ratio " << ratio << ", phase difference " << mean_difference << " rad, its spread over the noise's "
+                          << rms_ratio);
+  CHECK(std::abs(ratio - 1) < 0.01);
+  // One phase offset over the whole field (measured 4 mrad: the warm-up's curvature
+  // that the demodulator's drift term leaves), which the reconstruction's referring
+  // of each field to its own sound area removes; the rest is the noise, as drawn.
+  CHECK(std::abs(mean_difference) < 0.01);
+  CHECK(std::abs(rms_ratio - 1) < 0.1);
+  // And so the defects' contrasts against the sound laminate are the same.
+  const auto patch_phase = [&](const Eigen::Vector3d& point, const auto& phase_at) {
+    const auto px = framed.true_pixel_of(point, {});
+    REQUIRE(px);
+    double sum = 0;
+    for (int dv = -2; dv <= 2; ++dv) {
+      for (int du = -2; du <= 2; ++du)
+        sum += phase_at(static_cast<int>(std::lround(px->x())) + du, static_cast<int>(std::lround(px->y())) + dv);
+    }
+    return sum / 25;
+  };
+  const auto framed_phase = [&](int u, int v) {
+    return static_cast<double>(demodulated.phase[static_cast<std::size_t>(v) * w + u]);
+  };
+  const auto memory_phase = [&](int u, int v) { return static_cast<double>(images.phase.at<float>(v, u)); };
+  const Eigen::Vector3d sound(-27.5, -30, 0);
+  for (const config::PlantedDefect& d : s.defects) {
+    if (d.depth_mm > 2) continue;
+    const double framed_contrast = wrap(patch_phase(d.center_in_part, framed_phase) - patch_phase(sound, framed_phase));
+    const double memory_contrast = wrap(patch_phase(d.center_in_part, memory_phase) - patch_phase(sound, memory_phase));
+    INFO(d.id << ": contrast " << framed_contrast << " rad from the frames, " << memory_contrast << " in memory");
+    CHECK(std::abs(framed_contrast - memory_contrast) < 0.03 * std::abs(framed_contrast) + 0.002);
+  }
+}

@@ -10,7 +10,9 @@ add_library(thermocell_sim STATIC
   scene/simulated_camera.cpp
   projector/projector_simulator.cpp
   truth/defect_match.cpp
-  truth/grader.cpp)
+  truth/grader.cpp
+  pod/pod_study.cpp
+  pod/pod_plots.cpp)
 thermocell_target_defaults(thermocell_sim)
 target_link_libraries(thermocell_sim
   PUBLIC thermocell_config thermocell_protocols thermocell_reconstruction nlohmann_json::nlohmann_json

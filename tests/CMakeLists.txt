@@ -101,7 +101,7 @@ endif()
 
 thermocell_test(sim_tests SERIAL
   SOURCES integration/lamp_simulator_test.cpp unit/robot_simulation_test.cpp unit/thermal_scene_test.cpp unit/lateral_heat_flow_test.cpp
-    unit/defect_match_test.cpp unit/grader_test.cpp
+    unit/defect_match_test.cpp unit/grader_test.cpp unit/pod_study_test.cpp
   LIBS thermocell_sim thermocell_config thermocell_reconstruction PkgConfig::MODBUS)
 
 add_test(NAME "test names: no character that breaks ctest discovery"

@@ -10,7 +10,7 @@ target_link_libraries(thermocell-calib PRIVATE thermocell_config thermocell_reco
 
 add_executable(thermocell-sim sim/thermocell_sim.cpp)
 thermocell_target_defaults(thermocell-sim)
-target_link_libraries(thermocell-sim PRIVATE thermocell_sim thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(thermocell-sim PRIVATE thermocell_controller thermocell_sim thermocell_config CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 add_executable(thermocellctl ctl/thermocellctl.cpp)
 thermocell_target_defaults(thermocellctl)

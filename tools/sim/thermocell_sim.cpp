@@ -6,10 +6,17 @@
 //   thermocell-sim robot --cell config/cells/demo.yaml   (the cell's robot link and scene, until Ctrl-C)
 //   thermocell-sim grade --scene SCENE.yaml --report JOB/report.json [--json-lines]
 //                        (the report graded against the scene's truth, from the two files)
+//   thermocell-sim pod --cell CELL --plan PLAN --inserts N --seed S --out DIR [--threads T]
+//                        (the plan's model-assisted POD study: DIR/pod.csv, pod.json, plots/*.png)
+//   thermocell-sim pod-compare --job JOB --cell CELL
+//                        (a dry run's job of CELL's scene against the same scene made in memory:
+//                        each planted defect's a-hat both ways, and each layer's noise)
 // Exit codes: 0 done (a command acknowledged and accepted), 2 bad input or no
 // connection, 3 a command refused or not acknowledged.
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 
 #include <atomic>
 #include <cmath>
@@ -18,14 +25,24 @@
 #include <iostream>
 #include <map>
 #include <optional>
+#include <set>
 #include <thread>
+#include <unistd.h>
 
-#include "core/clock.hpp"
 #include "config/load.hpp"
+#include "config/part_mesh.hpp"
+#include "controller/job_store.hpp"
+#include "core/clock.hpp"
+#include "core/durable_file.hpp"
+#include "core/error.hpp"
+#include "core/logging.hpp"
 #include "reconstruction/geometry/frames.hpp"
+#include "reconstruction/pipeline/field_io.hpp"
 #include "sim/lamps/lamp_simulator.hpp"
-#include "sim/robot/robot_simulator.hpp"
 #include "sim/plc/plc_simulator.hpp"
+#include "sim/pod/pod_plots.hpp"
+#include "sim/pod/pod_study.hpp"
+#include "sim/robot/robot_simulator.hpp"
 #include "sim/truth/grader.hpp"
 
 namespace {
@@ -206,6 +223,171 @@ int grade_command(const std::string& scene_file, const std::string& report_file,
   }
 }
 
+// The plan the study is of: a file, or a plan of the cell by its number or name.
+thermocell::config::PlanConfig study_plan(const thermocell::config::CellConfig& cell, const std::string& plan) {
+  for (const auto& entry : cell.plans) {
+    if (std::to_string(entry.number) == plan || entry.plan.name == plan) return entry.plan;
+  }
+  if (!std::filesystem::exists(plan))
+    throw thermocell::Error(plan + ": no such plan file, nor a plan of " + cell.file.string());
+  return thermocell::config::load_plan(plan);
+}
+
+// One line a panel on a terminal's same line, or at every tenth of the study elsewhere.
+void show_progress(std::size_t done, std::size_t total, std::chrono::steady_clock::time_point started) {
+  static std::size_t last_tenth = 0;
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  const double left_min = done > 0 ? elapsed * static_cast<double>(total - done) / static_cast<double>(done) / 60 : 0;
+  constexpr int kBar = 30;
+  const int filled = static_cast<int>(kBar * done / std::max<std::size_t>(total, 1));
+  const std::string line =
+      fmt::format("POD study [{}{}] {}/{} inserts, {:.1f} min, about {:.1f} min left", std::string(filled, '#'),
+                  std::string(kBar - filled, '-'), done, total, elapsed / 60, left_min);
+  if (isatty(STDERR_FILENO)) {
+    std::cerr << "\r" << line << (done == total ? "\n" : "") << std::flush;
+  } else if (const std::size_t tenth = 10 * done / std::max<std::size_t>(total, 1);
+             tenth > last_tenth || done == total) {
+    last_tenth = tenth;
+    std::cerr << line << "\n";
+  }
+}
+
+int pod_command(const std::string& cell_file, const std::string& plan_name, int inserts, std::uint64_t seed,
+                int threads, const std::filesystem::path& out) {
+  namespace fs = std::filesystem;
+  try {
+    // A study reconstructs thousands of fields: the pipeline's line per field would
+    // bury the progress; warnings and errors still show.
+    thermocell::logging::Settings quiet;
+    quiet.level = spdlog::level::warn;
+    thermocell::logging::setup(quiet);
+    const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
+    const thermocell::config::PlanConfig plan = study_plan(cell, plan_name);
+    thermocell::sim::PodStudySettings settings;
+    settings.inserts_per_kind = inserts;
+    settings.seed = seed;
+    settings.threads = threads;
+    const auto started = std::chrono::steady_clock::now();
+    settings.progress = [started](std::size_t done, std::size_t total) { show_progress(done, total, started); };
+    fs::create_directories(out / "plots");
+    const thermocell::sim::PodStudy study = thermocell::sim::run_pod_study(cell, plan, settings);
+    nlohmann::json result = thermocell::sim::analyse_pod_study(study);
+    // The study names its cell, plan and scene relative to its own folder, so that
+    // it can be moved and shipped with them.
+    for (const char* key : {"cell", "plan", "scene"}) {
+      const std::string file = result["study"][key];
+      if (!file.empty()) result["study"][key] = fs::relative(fs::absolute(file), fs::absolute(out)).generic_string();
+    }
+    thermocell::write_atomically(out / "pod.csv", thermocell::sim::pod_csv(study));
+    // The plots of every band, beside the numbers.
+    for (nlohmann::json& band : result["bands"]) {
+      const std::string kind = band["kind"];
+      const double from = band["depth_mm"][0], to = band["depth_mm"][1];
+      std::vector<thermocell::pod::Observation> data;
+      for (const auto& i : study.inserts) {
+        if (thermocell::config::to_string(i.defect.kind) == kind && i.defect.depth_mm >= from && i.defect.depth_mm < to)
+          data.push_back({i.defect.size_mm, i.a_hat, i.hit});
+      }
+      const std::string name = fmt::format("{}_{:.1f}-{:.1f}mm", kind, from, to);
+      const std::string title = fmt::format("{}, depth {:.1f}-{:.1f} mm", kind, from, to);
+      const auto hit_miss = thermocell::pod::fit_hit_miss(data);
+      const auto ahat = thermocell::pod::fit_ahat_vs_a(data, study.limits);
+      const std::vector<std::pair<std::string, cv::Mat>> plots = {
+          {name + "_pod_hitmiss.png", thermocell::sim::plot_pod_curve(hit_miss, data, title + ", hit/miss")},
+          {name + "_pod_ahat.png", thermocell::sim::plot_pod_curve(ahat, data, title + ", from a-hat")},
+          {name + "_ahat_vs_a.png", thermocell::sim::plot_ahat_vs_a(ahat, data, study.limits, title)}};
+      for (const auto& [file, image] : plots) {
+        if (!cv::imwrite((out / "plots" / file).string(), image, {cv::IMWRITE_PNG_COMPRESSION, 9}))
+          throw thermocell::Error((out / "plots" / file).string() + ": cannot be written");
+        band["plots"].push_back("plots/" + file);
+      }
+    }
+    thermocell::write_atomically(out / "pod.json", result.dump(2) + "\n");
+    std::cout << nlohmann::json{{"inserts", study.inserts.size()},
+                                {"panels", study.panels},
+                                {"fields", study.fields},
+                                {"false_calls_per_m2", result["false_calls"]["per_m2"]},
+                                {"seconds", study.seconds},
+                                {"pod", (out / "pod.json").string()}}
+                     .dump()
+              << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "\nthermocell-sim pod: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
+// The study's shortcut against a full dry run: the job's stored fields and the same
+// scene's fields made in memory, both through the cell's pipeline, scored alike.
+int pod_compare_command(const std::filesystem::path& job_dir, const std::string& cell_file) {
+  namespace fs = std::filesystem;
+  using nlohmann::json;
+  try {
+    thermocell::logging::Settings quiet;
+    quiet.level = spdlog::level::warn;
+    thermocell::logging::setup(quiet);
+    const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
+    if (!cell.scene) throw thermocell::Error(cell_file + ": the cell simulates nothing: no scene to compare with");
+    if (!fs::exists(job_dir / "journal.jsonl"))
+      throw thermocell::Error(job_dir.string() + ": not a job folder (no journal.jsonl)");
+    const thermocell::controller::Job job(job_dir, job_dir.filename().string(), true);
+    const std::set<int> fields = job.completed_fields();
+    if (fields.empty()) throw thermocell::Error(job_dir.string() + ": no field is journaled complete");
+    const thermocell::config::PlanConfig plan = thermocell::config::load_plan(job_dir / "plan.yaml", job.plan_folder());
+    const thermocell::Mesh mesh = thermocell::config::build_part_mesh(plan.part);
+    const thermocell::PipelineSettings settings = thermocell::config::pipeline_settings(plan);
+    thermocell::ReconstructionPipeline pipeline(
+        mesh, thermocell::read_field(job_dir / "fields" / std::to_string(*fields.begin())).camera.intrinsics, settings);
+    for (const int id : fields) pipeline.add_field(job_dir / "fields" / std::to_string(id));
+    const auto measured = thermocell::sim::pod_signals(mesh, pipeline.finish(), *cell.scene, settings.defects);
+    const auto memory = thermocell::sim::in_memory_signals(cell, plan, *cell.scene, mesh);
+    std::vector<double> log_ratios;
+    int hits_agree = 0;
+    for (std::size_t i = 0; i < cell.scene->defects.size(); ++i) {
+      const auto& d = cell.scene->defects[i];
+      const double ratio = measured.a_hat[i] > 0 ? memory.a_hat[i] / measured.a_hat[i] : NAN;
+      // Defects the noise hides say nothing of the signal: only those above the noise floor.
+      if (measured.a_hat[i] > 3 && std::isfinite(ratio)) log_ratios.push_back(std::log(ratio));
+      hits_agree += measured.hit[i] == memory.hit[i];
+      std::cout << json{{"defect", d.id},
+                        {"kind", thermocell::config::to_string(d.kind)},
+                        {"diameter_mm", d.size_mm},
+                        {"depth_mm", d.depth_mm},
+                        {"a_hat_dry_run", measured.a_hat[i]},
+                        {"a_hat_in_memory", memory.a_hat[i]},
+                        {"ratio", std::isfinite(ratio) ? json(ratio) : json(nullptr)},
+                        {"hit_dry_run", static_cast<bool>(measured.hit[i])},
+                        {"hit_in_memory", static_cast<bool>(memory.hit[i])}}
+                       .dump()
+                << "\n";
+    }
+    for (std::size_t l = 0; l < measured.layer_sigma_rad.size() && l < memory.layer_sigma_rad.size(); ++l) {
+      std::cout << json{{"layer_hz", settings.frequencies_hz[l]},
+                        {"sigma_rad_dry_run", measured.layer_sigma_rad[l]},
+                        {"sigma_rad_in_memory", memory.layer_sigma_rad[l]},
+                        {"ratio", memory.layer_sigma_rad[l] / measured.layer_sigma_rad[l]}}
+                       .dump()
+                << "\n";
+    }
+    double mean = 0;
+    for (const double r : log_ratios) mean += r / static_cast<double>(log_ratios.size());
+    double spread = 0;
+    for (const double r : log_ratios)
+      spread += (r - mean) * (r - mean) / std::max<double>(1, static_cast<double>(log_ratios.size()) - 1);
+    std::cout << json{{"defects_compared", log_ratios.size()},      {"a_hat_ratio_geometric_mean", std::exp(mean)},
+                      {"a_hat_ratio_spread", std::sqrt(spread)},    {"hits_agree", hits_agree},
+                      {"defects", cell.scene->defects.size()},      {"false_calls_dry_run", measured.false_calls},
+                      {"false_calls_in_memory", memory.false_calls}}
+                     .dump()
+              << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-sim pod-compare: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"thermocell-sim: device simulators speaking the real protocols"};
   app.require_subcommand(1);
@@ -244,6 +426,28 @@ int main(int argc, char** argv) {
   grade->add_option("--report", report_file, "the job's report.json")->required()->check(CLI::ExistingFile);
   grade->add_flag("--json-lines", json_lines, "the headline figures as tools/bench JSON lines");
 
+  CLI::App* pod =
+      app.add_subcommand("pod", "the plan's model-assisted probability-of-detection study (MIL-HDBK-1823A)");
+  std::string pod_cell, pod_plan, pod_out;
+  int pod_inserts = 100, pod_threads = 2;
+  std::uint64_t pod_seed = 1;
+  pod->add_option("--cell", pod_cell, "the cell, whose scene gives the error sources")
+      ->required()
+      ->check(CLI::ExistingFile);
+  pod->add_option("--plan", pod_plan, "the plan studied: a file, or a plan of the cell by number or name")->required();
+  pod->add_option("--inserts", pod_inserts, "inserts per kind")->check(CLI::Range(1, 100000));
+  pod->add_option("--seed", pod_seed, "the study's seed");
+  pod->add_option("--threads", pod_threads, "panels reconstructed at once")->check(CLI::Range(1, 64));
+  pod->add_option("--out", pod_out, "the study's folder")->required();
+
+  CLI::App* compare =
+      app.add_subcommand("pod-compare", "a dry run's a-hat against the POD study's fields made in memory");
+  std::string compare_job, compare_cell;
+  compare->add_option("--job", compare_job, "a dry run's job folder")->required()->check(CLI::ExistingDirectory);
+  compare->add_option("--cell", compare_cell, "the cell the dry run ran, with its scene")
+      ->required()
+      ->check(CLI::ExistingFile);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -252,5 +456,7 @@ int main(int argc, char** argv) {
   if (plc->parsed()) return plc_command(action, host, port, plan, !no_door, !no_safety);
   if (robot->parsed()) return robot_command(cell_file);
   if (grade->parsed()) return grade_command(scene_file, report_file, json_lines);
+  if (compare->parsed()) return pod_compare_command(compare_job, compare_cell);
+  if (pod->parsed()) return pod_command(pod_cell, pod_plan, pod_inserts, pod_seed, pod_threads, pod_out);
   return lamps_command(map_file, host, port, record);
 }

@@ -7,6 +7,7 @@ add_library(thermocell_config STATIC
   keys.cpp
   cell.cpp
   plan.cpp
+  pod_capability.cpp
   scene.cpp
   camera_file.cpp
   plan_file.cpp

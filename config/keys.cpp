@@ -830,6 +830,24 @@ const KeyTable<PlanConfig>& plan_keys() {
           for (const Overlay& o : p.overlays) node.push_back(o.file.generic_string());
           return node;
         }));
+    t.push_back(custom<P>(
+        "pod",
+        {{},
+         "none",
+         "a `pod.json` file",
+         "the plan's POD study (thermocell-sim pod): the report states its a90/95 per insert kind and depth band as "
+         "the "
+         "detection capability; none: the report states no capability"},
+        [](MapReader& map, std::string_view leaf, P& p) {
+          if (!map.has(leaf)) return;
+          const std::filesystem::path file = map.path(leaf, PathKind::File);
+          try {
+            p.pod = load_pod_capability(file);
+          } catch (const Error& e) {
+            map.fail(leaf, e.what());
+          }
+        },
+        [](const P& p) { return p.pod ? YAML::Node(p.pod->file.generic_string()) : YAML::Node(); }));
     t.push_back(list<P, FieldPlan>("fields", &P::fields, &field_keys, 1, "the fields, measured in `field_order`",
                                    {{"id",
                                      [](const P&, std::span<const FieldPlan> before, const FieldPlan& field) {

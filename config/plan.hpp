@@ -1,15 +1,18 @@
 #pragma once
 
 #include <Eigen/Core>
+
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "config/pod_capability.hpp"
+#include "reconstruction/camera/pose_selection.hpp"
+#include "reconstruction/geometry/rigid.hpp"
 #include "reconstruction/mesh/cad_import.hpp"
 #include "reconstruction/mesh/overlay.hpp"
 #include "reconstruction/pipeline/pipeline.hpp"
-#include "reconstruction/camera/pose_selection.hpp"
-#include "reconstruction/geometry/rigid.hpp"
 
 namespace thermocell::config {
 
@@ -90,6 +93,7 @@ struct PlanConfig {
   std::vector<FieldPlan> fields;
   // CAD data laid over the model (reconstruction/mesh/overlay.hpp), read when the plan is.
   std::vector<Overlay> overlays;
+  std::optional<PodCapability> pod;  // the plan's POD study, when it names one
   void check() const;  // the key table's ranges and rules (config::check_keys); throws Error
 };
 

@@ -84,6 +84,7 @@ void save_plan(const fs::path& file, const PlanConfig& plan, const std::string& 
     for (const Overlay& o : plan.overlays) out << path_from(plan_dir, o.file);
     out << YAML::EndSeq;
   }
+  if (plan.pod) out << YAML::Key << "pod" << YAML::Value << path_from(plan_dir, plan.pod->file);
 
   out << YAML::Key << "fields" << YAML::Value << YAML::BeginSeq;
   for (const FieldPlan& f : plan.fields) {

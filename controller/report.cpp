@@ -79,6 +79,42 @@ json detectability_claims(const config::PlanConfig& plan, const ReconstructionSu
   return claims;
 }
 
+json detection_capability(const config::PlanConfig& plan) {
+  if (!plan.pod) {
+    return {{"source", "none"},
+            {"statement",
+             "No POD study names this plan (its pod: key): this report states no detection capability. The "
+             "model prediction is no capability: it has no sample, confidence bound or false-call rate."}};
+  }
+  const config::PodCapability& c = *plan.pod;
+  json bands = json::array();
+  for (const config::PodBand& b : c.bands) {
+    json plots = json::array();
+    for (const auto& p : b.plots) plots.push_back(p.string());
+    bands.push_back({{"kind", b.kind},
+                     {"depth_mm", {b.depth_from_mm, b.depth_to_mm}},
+                     {"n", b.n},
+                     {"a90_mm", b.a90_mm ? json(*b.a90_mm) : json(nullptr)},
+                     {"a90_95_mm", b.a90_95_mm ? json(*b.a90_95_mm) : json(nullptr)},
+                     {"a90_95_method", b.method},
+                     {"ahat_a90_95_mm", b.ahat_a90_95_mm ? json(*b.ahat_a90_95_mm) : json(nullptr)},
+                     {"problem", b.problem},
+                     {"plots", std::move(plots)}});
+  }
+  return {{"source", "pod_study"},
+          {"method",
+           "MIL-HDBK-1823A: hit/miss logit in ln a with likelihood-ratio bounds (the cell's whole detection rule); "
+           "a-hat vs a with censoring and Wald bounds (its threshold alone)"},
+          {"file", c.file.string()},
+          {"date", c.date},
+          {"seed", c.seed},
+          {"scene", c.scene},
+          {"inserts_per_kind", c.inserts_per_kind},
+          {"false_calls_per_m2", c.false_calls_per_m2},
+          {"sound_area_m2", c.sound_area_m2},
+          {"bands", std::move(bands)}};
+}
+
 namespace {
 
 // Timings and lock-in figures from the journal (daemon clock, seconds).
@@ -313,6 +349,7 @@ json build_report(const ReportInputs& in) {
     for (double o : offsets) square += (o - mean) * (o - mean) / static_cast<double>(offsets.size());
     report["devices"]["lamps"]["phase_reference_spread_mrad"][frequency_name(frequency)] = 1000 * std::sqrt(square);
   }
+  report["capability"] = detection_capability(plan);
   report["claims"] = detectability_claims(plan, r);
   // Dry runs: the grade the outside grader gives this report (sim/truth/grader.hpp),
   // for the operator's summary; tests and tools/bench grade report.json themselves.

@@ -28,7 +28,14 @@ struct ReportInputs {
 
 nlohmann::json build_report(const ReportInputs& in);
 
-// The report's claim of what the job could show: per reference insert kind
+// The detection capability the report states: the plan's POD study (config::
+// PodCapability), per insert kind and depth band its a90/95; without a study, a
+// statement that none is stated (source "none").
+nlohmann::json detection_capability(const config::PlanConfig& plan);
+
+// The 1D model's prediction of what the job could show (no capability: no sample,
+// confidence or false-call rate; the grader falls back on it for a report whose
+// plan has no POD study): per reference insert kind
 // (reconstruction/model/thermal.hpp), the deepest depth at which a wide insert's phase
 // contrast reaches the defect threshold of one of the layers (5 sigma of that
 // layer's measured noise, or the detector's floor), by the layered 1D model of the

@@ -173,6 +173,7 @@ figcaption { font-size: 8.5pt; }
 .bar { display: inline-block; width: 180px; height: 10px; vertical-align: middle; border: 1px solid #999;
   background: linear-gradient(to right, rgb(33,102,172), rgb(247,247,247), rgb(178,24,43)); }
 .note { color: #555; font-size: 8.5pt; }
+.pod-curves img.pod { width: 48%; max-width: 400px; margin: 0.2em; border: 1px solid #999; break-inside: avoid; }
 #view3d { width: 100%; height: 520px; border: 1px solid #999; background: #dde3e8; }
 .signatures td { height: 3.2em; width: 14em; }
 @page { size: A4; margin: 16mm 14mm 18mm 14mm;
@@ -328,10 +329,58 @@ void section_model(std::ostringstream& h, const json& report, const fs::path& jo
 )";
 }
 
+// The capability the plan's POD study established: a90/95 per kind and depth band,
+// and the hit/miss curves an examiner reads (embedded, so the page and its PDF
+// stand alone).
+void section_capability(std::ostringstream& h, const json& report) {
+  const json& c = at(report, "capability");
+  h << "<h2>Detection capability</h2>\n";
+  if (text_of(at(c, "source")) != "pod_study") {
+    h << "<p><b>Not stated.</b> " << text_of(at(c, "statement")) << "</p>\n";
+    return;
+  }
+  h << "<p>From the plan's POD study (" << text_of(at(c, "file")) << ") of " << text_of(at(c, "date")) << ", seed "
+    << text_of(at(c, "seed")) << ", " << text_of(at(c, "inserts_per_kind")) << " inserts per kind on the scene "
+    << text_of(at(c, "scene")) << ": " << text_of(at(c, "method")) << ". False calls "
+    << num(at(c, "false_calls_per_m2"), 3) << " per m&sup2; over " << num(at(c, "sound_area_m2"), 1)
+    << " m&sup2; of sound laminate.</p>\n"
+    << "<table><tr><th>kind</th><th>depth mm</th><th>n</th><th>a90 mm</th><th>a90/95 mm</th><th>a90/95 mm (a&#770; vs "
+       "a)</th><th></th></tr>\n";
+  for (const json& b : at(c, "bands")) {
+    const json& depth = at(b, "depth_mm");
+    h << "<tr><td>" << text_of(at(b, "kind")) << "</td><td>"
+      << num(depth.is_array() && depth.size() == 2 ? depth[0] : json(), 1) << "&ndash;"
+      << num(depth.is_array() && depth.size() == 2 ? depth[1] : json(), 1) << "</td><td class=\"n\">"
+      << text_of(at(b, "n")) << "</td><td class=\"n\">" << num(at(b, "a90_mm"), 2) << "</td><td class=\"n\">"
+      << num(at(b, "a90_95_mm"), 2) << "</td><td class=\"n\">" << num(at(b, "ahat_a90_95_mm"), 2)
+      << "</td><td class=\"note\">"
+      << (at(b, "a90_95_mm").is_number()
+              ? (text_of(at(b, "a90_95_method")) == "29_of_29" ? "every flaw found: a bound by 29 of 29 hits" : "")
+              : text_of(at(b, "problem")))
+      << "</td></tr>\n";
+  }
+  h << "</table>\n<div class=\"pod-curves\">\n";
+  for (const json& b : at(c, "bands")) {
+    for (const json& plot : at(b, "plots")) {
+      const std::string file = plot.is_string() ? plot.get<std::string>() : "";
+      if (file.find("_pod_hitmiss.png") == std::string::npos) continue;
+      const std::string png = read_file(file);
+      if (png.empty()) continue;
+      h << "<img class=\"pod\" alt=\"POD curve " << escape(fs::path(file).filename().string()) << "\" src=\""
+        << png_uri(png) << "\">\n";
+    }
+  }
+  h << "</div>\n";
+}
+
 void section_detectability(std::ostringstream& h, const json& report) {
   const json& claims = at(report, "claims");
-  h << "<h2>Detectability</h2>\n<p>" << text_of(at(claims, "model")) << ". Deepest detectable depth per reference insert kind "
-    << "(a wide insert, at least " << num(at(claims, "detectable_min_diameter_to_depth"), 0) << " times as wide as deep), and the depths where it shows:</p>\n"
+  h << "<h2>Model prediction</h2>\n<p class=\"note\">What the physics model predicts the plan can show; no capability "
+       "statement "
+       "(no sample, confidence bound or false-call rate).</p>\n<p>"
+    << text_of(at(claims, "model")) << ". Deepest detectable depth per reference insert kind "
+    << "(a wide insert, at least " << num(at(claims, "detectable_min_diameter_to_depth"), 0)
+    << " times as wide as deep), and the depths where it shows:</p>\n"
        "<table><tr><th>kind</th><th>mm</th><th>shows at mm</th></tr>\n";
   const json& ranges = at(claims, "detectable_depth_ranges_mm");
   for (const auto& [kind, depth] : at(claims, "detectable_depth_mm").items()) {
@@ -458,6 +507,7 @@ std::string report_html(const json& report, const fs::path& job_dir, const fs::p
   h << "<h2>Coverage</h2>\n<p>" << num(json(100 * at(report, "coverage").value("seen_fraction", 0.0)), 1) << " % of "
     << num(at(at(report, "coverage"), "area_mm2"), 0) << " mm&sup2; measured; " << text_of(at(at(report, "coverage"), "unseen_vertices"))
     << " of " << text_of(at(at(report, "coverage"), "vertices")) << " mesh vertices seen by no field (grey in the pictures).</p>\n";
+  section_capability(h, report);
   section_detectability(h, report);
   section_accuracy(h, report);
   section_settings(h, report);

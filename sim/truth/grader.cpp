@@ -85,7 +85,41 @@ struct Claims {
   std::vector<double> detectable;
   std::vector<bool> claimed;
   const json* ranges = nullptr;  // claims.detectable_depth_ranges_mm, in reports that have it
+  // What says a planted defect is expected: the report's POD capability when its
+  // plan has a study, else the 1D model's prediction.
+  std::string basis = "model_prediction";
+  std::vector<std::optional<double>> a90_95;  // per planted defect, its band's (POD basis)
 };
+
+// With a POD study, a planted defect is expected when it is at least its band's
+// a90/95 (hit/miss) across; a band without one expects nothing.
+void read_capability(const config::SceneConfig& scene, const json& report, Claims& c) {
+  const json& capability = report.contains("capability") ? report["capability"] : json();
+  if (!capability.is_object() || capability.value("source", "") != "pod_study") return;
+  const json& bands = member(capability, "bands", "capability");
+  if (!bands.is_array()) throw GradeError("report: capability.bands is not a list");
+  c.basis = "pod_study";
+  for (std::size_t i = 0; i < scene.defects.size(); ++i) {
+    const config::PlantedDefect& d = scene.defects[i];
+    std::optional<double> bound;
+    for (std::size_t b = 0; b < bands.size(); ++b) {
+      const std::string where = "capability.bands[" + std::to_string(b) + "]";
+      const json& band = bands[b];
+      const json& depth = member(band, "depth_mm", where);
+      if (!depth.is_array() || depth.size() != 2 || !depth[0].is_number() || !depth[1].is_number()) {
+        throw GradeError("report: " + where + ".depth_mm is not [from, to] in mm");
+      }
+      if (band.value("kind", "") != config::to_string(d.kind) || d.depth_mm < depth[0].get<double>() ||
+          d.depth_mm >= depth[1].get<double>()) {
+        continue;
+      }
+      const json& a = member(band, "a90_95_mm", where);
+      if (a.is_number()) bound = a.get<double>();
+    }
+    c.a90_95.push_back(bound);
+    c.claimed[i] = bound && d.size_mm >= *bound;
+  }
+}
 
 Claims read_claims(const config::SceneConfig& scene, const json& report) {
   const json& claims = member(report, "claims", "the report");
@@ -116,6 +150,7 @@ Claims read_claims(const config::SceneConfig& scene, const json& report) {
     }
     claimed.push_back(inside);
   }
+  read_capability(scene, report, c);
   return c;
 }
 
@@ -181,6 +216,7 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
 
   json grade;
   grade["scene"] = scene.name;
+  grade["expected_by"] = claims.basis;
   json matches = json::array(), depths = json::array();
   std::vector<double> depth_errors;
   std::vector<double> wide_errors;  // of defects the report calls wide enough for its depth model
@@ -236,6 +272,10 @@ json grade_report(const config::SceneConfig& scene, const json& report) {
     json entry = {{"planted", p.id}, {"kind", config::to_string(p.kind)}, {"depth_mm", p.depth_mm},
                   {"detectable_depth_mm", detectable[i]}, {"found", static_cast<bool>(g.planted_found[i])}};
     if (range_claims != nullptr) entry["shows_at_mm"] = (*range_claims)[std::string(config::to_string(p.kind))];
+    if (claims.basis == "pod_study") {
+      entry["size_mm"] = p.size_mm;
+      entry["a90_95_mm"] = claims.a90_95[i] ? json(*claims.a90_95[i]) : json(nullptr);
+    }
     beyond.push_back(std::move(entry));
   }
   // The planted centres the grade used, for whoever checks the grader.

@@ -602,3 +602,50 @@ TEST_CASE("Config check: a loaded cell passes, and a change made in code afterwa
   cell.plans.at(0).plan.lockin.at(0).measurement_periods = 0;
   CHECK_THROWS_WITH(cell.check(), Catch::Contains("lockin[0].measurement_periods: 0 is outside [1, 100]"));
 }
+
+TEST_CASE("A plan's POD study: read with the plan, saved relative to it, a bad one refused naming the member",
+          "[config][pod]") {
+  thermocell::test::TempDir dir;
+  const std::string study = R"({"format": "thermocell-pod-v1",
+    "study": {"date": "2026-12-25T10:00:00Z", "seed": 7, "inserts_per_kind": 100, "scene": "scenes/demo.yaml"},
+    "false_calls": {"count": 1, "sound_area_m2": 12.5, "per_m2": 0.08},
+    "bands": [{"kind": "air_gap", "depth_mm": [0.5, 1.0], "plots": ["plots/a.png"],
+               "hit_miss": {"n": 140, "a90_mm": 4.1, "a90_95_mm": 4.6}, "ahat_vs_a": {"a90_95_mm": 4.9}},
+              {"kind": "air_gap", "depth_mm": [3.0, 3.5],
+               "hit_miss": {"n": 138, "a90_mm": null, "a90_95_mm": null, "problem": "every flaw was missed"},
+               "ahat_vs_a": {"a90_95_mm": null}}]})";
+  dir.write("pod/pod.json", study);
+  std::string text = read_text(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  text += "pod: pod/pod.json\n";
+  const fs::path file = dir.write("plan.yaml", text);
+  const PlanConfig plan = load_plan(file);
+  REQUIRE(plan.pod);
+  CHECK(plan.pod->seed == 7);
+  CHECK(plan.pod->false_calls_per_m2 == 0.08);
+  REQUIRE(plan.pod->bands.size() == 2);
+  const auto* band = plan.pod->band("air_gap", 0.7);
+  REQUIRE(band != nullptr);
+  CHECK(*band->a90_95_mm == 4.6);
+  CHECK(*band->ahat_a90_95_mm == 4.9);
+  CHECK(band->plots.at(0) == dir.path() / "pod/plots/a.png");
+  CHECK_FALSE(plan.pod->band("air_gap", 3.2)->a90_95_mm);
+  CHECK(plan.pod->band("air_gap", 3.2)->problem == "every flaw was missed");
+  CHECK(plan.pod->band("ptfe_film", 0.7) == nullptr);
+  fs::create_directories(dir.path() / "saved");
+  save_plan(dir.path() / "saved/plan.yaml", plan, "");
+  CHECK_THAT(read_text(dir.path() / "saved/plan.yaml"), Catch::Contains("pod: ../pod/pod.json"));
+  CHECK(load_plan(dir.path() / "saved/plan.yaml").pod->bands.size() == 2);
+
+  std::string broken = study;
+  broken.replace(broken.find("\"n\": 140"), 8, "\"n\": \"many\"");
+  dir.write("pod/pod.json", broken);
+  try {
+    load_plan(file);
+    FAIL("a bad POD study was accepted");
+  } catch (const ConfigError& e) {
+    CHECK_THAT(std::string(e.what()), Catch::Contains("plan.yaml:") && Catch::Contains("pod") &&
+                                          Catch::Contains("pod.json: bands[0].hit_miss.n: not a number"));
+  }
+  dir.write("pod/pod.json", "{\"format\": \"thermocell-plan-v1\"}");
+  CHECK_THROWS_WITH(load_plan(file), Catch::Contains("not a POD study"));
+}

@@ -284,3 +284,41 @@ TEST_CASE("Grader: the robot's pose is graded against the largest error of the s
   CHECK(robot["robot_pose_within_bound"] == 2);
   CHECK_THAT(sim::grade_json_lines(grade), Catch::Contains("graded_robot_method_fields_within_bound"));
 }
+
+TEST_CASE("Grader: with a POD study a planted defect is expected when it is at least its band's a90/95 across",
+          "[truth][pod]") {
+  config::SceneConfig scene = dome_scene();
+  // Every one within the 1D prediction's depth: the study decides alone.
+  scene.defects = {
+      planted("wide", Eigen::Vector3d(0, 0, 0), 0.7), planted("narrow", Eigen::Vector3d(100, 0, dome_z(100, 0)), 0.7),
+      planted("no-bound", Eigen::Vector3d(-100, 0, dome_z(-100, 0)), 1.2),
+      planted("no-band", Eigen::Vector3d(0, 100, dome_z(0, 100)), 0.8, config::PlantedDefect::Kind::PtfeFilm)};
+  scene.defects[0].size_mm = 12;
+  scene.defects[1].size_mm = 4;
+  scene.defects[2].size_mm = 20;
+  json report = report_with(json::array());
+  report["capability"] = {{"source", "pod_study"},
+                          {"bands",
+                           {{{"kind", "air_gap"}, {"depth_mm", {0.5, 1.0}}, {"a90_95_mm", 6.0}},
+                            {{"kind", "air_gap"}, {"depth_mm", {1.0, 1.5}}, {"a90_95_mm", nullptr}}}}};
+  const json grade = sim::grade_report(scene, report);
+  INFO(grade.dump(1));
+  CHECK(grade["expected_by"] == "pod_study");
+  CHECK(grade["planted_expected"] == 1);
+  REQUIRE(grade["missed"].size() == 1);
+  CHECK(grade["missed"][0]["planted"] == "wide");
+  REQUIRE(grade["beyond_detectable_depth"].size() == 3);
+  CHECK(grade["beyond_detectable_depth"][0]["planted"] == "narrow");
+  CHECK(grade["beyond_detectable_depth"][0]["a90_95_mm"] == 6.0);
+  CHECK(grade["beyond_detectable_depth"][1]["a90_95_mm"].is_null());
+  CHECK(grade["beyond_detectable_depth"][2]["a90_95_mm"].is_null());
+
+  // Without a study, the model's prediction: all four within its depths.
+  report["capability"] = {{"source", "none"}};
+  const json by_model = sim::grade_report(scene, report);
+  CHECK(by_model["expected_by"] == "model_prediction");
+  CHECK(by_model["planted_expected"] == 4);
+
+  report["capability"] = {{"source", "pod_study"}, {"bands", {{{"kind", "air_gap"}, {"depth_mm", "deep"}}}}};
+  CHECK_THROWS_WITH(sim::grade_report(scene, report), Catch::Contains("capability.bands[0].depth_mm"));
+}

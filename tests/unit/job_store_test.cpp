@@ -1,15 +1,16 @@
+#include "controller/job_store.hpp"
+
 #include <catch2/catch.hpp>
 
+#include <fstream>
 #include <signal.h>
+#include <sstream>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <fstream>
-#include <sstream>
-
 #include "config/plan.hpp"
-#include "controller/job_store.hpp"
 #include "controller/report.hpp"
+#include "controller/report_html.hpp"
 #include "core/durable_file.hpp"
 #include "tests/support/failing_writes.hpp"
 #include "tests/support/small_filesystem.hpp"
@@ -254,4 +255,52 @@ TEST_CASE("Job store: an append the disk fails with an I/O error is a storage er
   CHECK_FALSE(reread.dropped_torn_line());
   REQUIRE(reread.records().size() == 2);
   CHECK(reread.records()[1]["field"] == 2);
+}
+
+TEST_CASE("Report: the detection capability comes from the plan's POD study, or the report states none",
+          "[jobs][pod]") {
+  test::TempDir dir;
+  config::PlanConfig plan = config::default_plan_settings();
+  const ReconstructionSummary nothing;
+  ReportInputs inputs;
+  inputs.plan = &plan;
+  inputs.reconstruction = &nothing;
+  const nlohmann::json bare = build_report(inputs);
+  CHECK(bare["capability"]["source"] == "none");
+  const std::string bare_html = report_html(bare, dir.path(), {});
+  CHECK_THAT(bare_html, Catch::Contains("Detection capability") && Catch::Contains("Not stated"));
+  CHECK_THAT(bare_html, !Catch::Contains("alt=\"POD curve"));
+
+  // A plot as the study writes it (any PNG will do: the page embeds the file).
+  const std::string png("\x89PNG\r\n\x1a\n-a-curve-", 18);
+  std::filesystem::create_directories(dir.path() / "pod/plots");
+  write_atomically(dir.path() / "pod/plots/air_gap_0.5-1.0mm_pod_hitmiss.png", png);
+  config::PodCapability study;
+  study.file = dir.path() / "pod/pod.json";
+  study.date = "2026-12-25T10:00:00Z";
+  study.seed = 11;
+  study.inserts_per_kind = 1000;
+  study.false_calls_per_m2 = 0.02;
+  config::PodBand band;
+  band.kind = "air_gap";
+  band.depth_from_mm = 0.5;
+  band.depth_to_mm = 1.0;
+  band.n = 140;
+  band.a90_95_mm = 3.42;
+  band.method = "29_of_29";
+  band.plots = {dir.path() / "pod/plots/air_gap_0.5-1.0mm_pod_hitmiss.png"};
+  study.bands = {band};
+  plan.pod = study;
+  const nlohmann::json report = build_report(inputs);
+  const nlohmann::json& c = report["capability"];
+  CHECK(c["source"] == "pod_study");
+  CHECK(c["seed"] == 11);
+  CHECK(c["false_calls_per_m2"] == 0.02);
+  REQUIRE(c["bands"].size() == 1);
+  CHECK(c["bands"][0]["a90_95_mm"] == 3.42);
+  CHECK(c["bands"][0]["a90_95_method"] == "29_of_29");
+  const std::string html = report_html(report, dir.path(), {});
+  CHECK_THAT(html, Catch::Contains("3.42") && Catch::Contains("2026-12-25T10:00:00Z") && Catch::Contains("29 of 29"));
+  CHECK_THAT(html, Catch::Contains("alt=\"POD curve air_gap_0.5-1.0mm_pod_hitmiss.png\" src=\"data:image/png;base64,"));
+  CHECK_THAT(html, !Catch::Contains("Not stated"));
 }

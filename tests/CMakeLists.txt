@@ -104,6 +104,11 @@ thermocell_test(sim_tests SERIAL
     unit/defect_match_test.cpp unit/grader_test.cpp unit/pod_study_test.cpp
   LIBS thermocell_sim thermocell_config thermocell_reconstruction PkgConfig::MODBUS)
 
+# The shipped POD study of the demo plan, refitted by code that shares nothing with
+# reconstruction/pod: the same a90 and a90/95 within 5 %.
+add_test(NAME "POD: the demo plan's study refitted independently gives its a90 and a90/95 within 5 %"
+  COMMAND ${THERMOCELL_ROOT}/tools/pod-refit ${THERMOCELL_ROOT}/config/pod/demo --tolerance 0.05)
+
 add_test(NAME "test names: no character that breaks ctest discovery"
   COMMAND bash ${THERMOCELL_ROOT}/tests/integration/test_names_test.sh ${THERMOCELL_ROOT})
 

@@ -12,6 +12,7 @@ THERMOCELL_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # chromium: the browser tests (headless, driven over the DevTools protocol) and the
 # daemon's report.pdf, with fonts-dejavu-core (the page's font: without recommends,
 # Chromium brings none); poppler-utils: the tests read that PDF back.
+# python3: tools/pod-refit, the independent refit of a POD study.
 THERMOCELL_PACKAGES=(
   cmake ninja-build g++ pkg-config
   libboost-dev libboost-system-dev libeigen3-dev libopencv-dev
@@ -20,7 +21,7 @@ THERMOCELL_PACKAGES=(
   libocct-data-exchange-dev libocct-modeling-algorithms-dev
   libmosquitto-dev libjs-three
   catch2
-  assimp-utils mbpoll mosquitto chromium fonts-dejavu-core poppler-utils
+  assimp-utils mbpoll mosquitto chromium fonts-dejavu-core poppler-utils python3
 )
 
 say() { printf '%s\n' "$*" >&2; }

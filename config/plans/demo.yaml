@@ -26,6 +26,10 @@ lockin:
   - {frequency_hz: 0.1, transient_periods: 3, measurement_periods: 3, frame_rate_hz: 2}
   - {frequency_hz: 0.05, transient_periods: 1, measurement_periods: 3, frame_rate_hz: 1}
 frames_per_reference_point: 4
+# The plan's POD study (thermocell-sim pod --cell config/cells/demo.yaml --plan 1
+# --inserts 1000 --seed 20261225 --out config/pod/demo): the report states its
+# a90/95 per insert kind and depth band.
+pod: ../pod/demo/pod.json
 fields:
   - id: 1
     base_from_cam: [-527.416, -175.000, 494.861, 0.0000, -11.9366, 180.0000]

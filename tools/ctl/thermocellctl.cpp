@@ -170,7 +170,8 @@ int summary(const json& job, bool json_lines) {
     const bool by_pod = truth.value("expected_by", "") == "pod_study";
     std::cout << "  against the simulator's truth (scene " << truth.value("scene", "") << "):\n"
               << "    planted defects found " << truth["planted_found"] << " of " << truth["planted_expected"]
-              << (by_pod ? " at least their band's a90/95 across (the plan's POD study)" : " within their kind's detectable depth")
+              << (by_pod ? " at least their band's a90/95 across (the plan's POD study)"
+                         : " within their kind's detectable depth")
               << ", false " << truth["false_positives"].size() << "\n";
     for (const json& m : truth["matches"]) {
       std::cout << "    " << m["planted"].get<std::string>() << " <- #" << m["defect"] << ": localisation error "
@@ -187,15 +188,17 @@ int summary(const json& job, bool json_lines) {
       for (const json& r : b.contains("shows_at_mm") ? b["shows_at_mm"] : json::array()) {
         if (r.is_array() && r.size() == 2) where += (where.empty() ? "" : ", ") + decimals(r[0]) + "-" + mm(r[1]);
       }
-      std::string why = where.empty() ? "beyond the detectable depth of " + b.value("kind", "") + " (" + mm(b["detectable_depth_mm"]) + ")"
+      std::string why = where.empty() ? "beyond the detectable depth of " + b.value("kind", "") + " (" +
+                                            mm(b["detectable_depth_mm"]) + ")"
                                       : "outside the depths where " + b.value("kind", "") + " shows (" + where + ")";
       if (by_pod) {
         why = b.contains("a90_95_mm") && b["a90_95_mm"].is_number()
                   ? mm(b["size_mm"]) + " across, under its band's a90/95 of " + mm(b["a90_95_mm"])
                   : mm(b["size_mm"]) + " across, in a band the POD study gives no a90/95 for";
       }
-      std::cout << "    " << b["planted"].get<std::string>() << " (" << b.value("kind", "") << ") at " << mm(b["depth_mm"]) << ": " << why
-                << ", " << (b.value("found", false) ? "found anyway" : "not found") << "\n";
+      std::cout << "    " << b["planted"].get<std::string>() << " (" << b.value("kind", "") << ") at "
+                << mm(b["depth_mm"]) << ": " << why << ", " << (b.value("found", false) ? "found anyway" : "not found")
+                << "\n";
     }
     std::cout << "    pose error on the part per field: mean " << mm(or_null(truth["pose_error_mm"], "mean")) << ", max "
               << mm(or_null(truth["pose_error_mm"], "max")) << " (robot pose alone: mean "

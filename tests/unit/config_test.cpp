@@ -11,6 +11,7 @@
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
 #include "config/reach_check.hpp"
+#include "config/standard.hpp"
 #include "reconstruction/geometry/frames.hpp"
 #include "tests/support/temp_dir.hpp"
 
@@ -27,14 +28,27 @@ std::string read_text(const fs::path& file) {
   return s.str();
 }
 
+// The demo plan's text without its POD study (which it names relative to its
+// folder), for a test that writes it elsewhere.
+std::string demo_plan_text() {
+  std::string text = read_text(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  const std::string line = "pod: ../pod/demo/pod.json\n";
+  const auto at = text.find(line);
+  REQUIRE(at != std::string::npos);
+  return text.erase(at, line.size());
+}
+
 // A copy of the shipped config/ tree that a test may break.
 class ConfigTree {
  public:
   ConfigTree() {
     fs::create_directories(root());
-    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps", "projectors", "parts"}) {
+    for (const char* sub : {"cells", "plans", "scenes", "calibration", "lamps", "projectors", "parts", "standards"}) {
       fs::copy(thermocell::test::source_dir() / "config" / sub, root() / sub, fs::copy_options::recursive);
     }
+    // The demo plan's POD study: its numbers, not its plots.
+    fs::create_directories(root() / "pod/demo");
+    fs::copy(thermocell::test::source_dir() / "config/pod/demo/pod.json", root() / "pod/demo/pod.json");
   }
   fs::path root() const { return dir_.path() / "config"; }
   fs::path file(const std::string& rel) const { return root() / rel; }
@@ -170,7 +184,7 @@ TEST_CASE("A saved plan loads back as it was, a mesh file named relative to the 
 TEST_CASE("A plan's CAD overlays: read with the plan, saved relative to it, a bad one refused naming both files", "[config]") {
   thermocell::test::TempDir dir;
   dir.write("overlays/welds.csv", "point,weld 1,10,20,0\npoint,weld 2,30,20,0\n");
-  std::string text = read_text(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  std::string text = demo_plan_text();
   text += "overlays: [overlays/welds.csv]\n";
   const fs::path file = dir.write("plan.yaml", text);
   const PlanConfig plan = load_plan(file);
@@ -615,7 +629,7 @@ TEST_CASE("A plan's POD study: read with the plan, saved relative to it, a bad o
                "hit_miss": {"n": 138, "a90_mm": null, "a90_95_mm": null, "problem": "every flaw was missed"},
                "ahat_vs_a": {"a90_95_mm": null}}]})";
   dir.write("pod/pod.json", study);
-  std::string text = read_text(thermocell::test::source_dir() / "config/plans/demo.yaml");
+  std::string text = demo_plan_text();
   text += "pod: pod/pod.json\n";
   const fs::path file = dir.write("plan.yaml", text);
   const PlanConfig plan = load_plan(file);
@@ -648,4 +662,34 @@ TEST_CASE("A plan's POD study: read with the plan, saved relative to it, a bad o
   }
   dir.write("pod/pod.json", "{\"format\": \"thermocell-plan-v1\"}");
   CHECK_THROWS_WITH(load_plan(file), Catch::Contains("not a POD study"));
+}
+
+TEST_CASE("A reference standard's certificate: the shipped one loads, a bad one is refused naming line and key", "[config][standard]") {
+  const StandardCertificate c = load_standard(thermocell::test::source_dir() / "config/standards/demo-block.yaml");
+  CHECK(c.id == "TC-RS-0001");
+  CHECK(c.expiry == "2027-11-30");
+  REQUIRE(c.inserts.size() == 6);
+  CHECK(c.inserts[5].kind == PlantedDefect::Kind::ReleaseFilm);
+  CHECK(c.tolerances.depth_bound_mm(2.0) == 0.5);
+  CHECK(c.tolerances.depth_bound_mm(0.4) == 0.3);
+
+  thermocell::test::TempDir dir;
+  const std::string good = read_text(thermocell::test::source_dir() / "config/standards/demo-block.yaml");
+  const auto refused = [&](const std::string& from, const std::string& to) {
+    std::string text = good;
+    REQUIRE(text.find(from) != std::string::npos);
+    text.replace(text.find(from), from.size(), to);
+    try {
+      load_standard(dir.write("block.yaml", text));
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  CHECK_THAT(refused("expiry: 2027-11-30", "expiry: 2026-11-30"), Catch::Contains("block.yaml:") && Catch::Contains("expiry") &&
+                                                                     Catch::Contains("before the certificate's date"));
+  CHECK_THAT(refused("date: 2026-12-01", "date: 2026-02-30"), Catch::Contains("'2026-02-30' is not a date"));
+  CHECK_THAT(refused("depth_mm: 1.2,", "depth_mm: 4.2,"), Catch::Contains("inserts[5].depth_mm") && Catch::Contains("less than the material thickness"));
+  CHECK_THAT(refused("{id: RS2,", "{id: RS1,"), Catch::Contains("insert id 'RS1' appears twice"));
+  CHECK_THAT(refused("id: TC-RS-0001\n", ""), Catch::Contains("id") && Catch::Contains("required"));
 }

@@ -162,6 +162,8 @@ int main(int argc, char** argv) {
     if (!cell_file.empty()) projectors = thermocell::config::projector_sites(thermocell::config::load_cell_projectors(cell_file));
     request.camera = thermocell::config::load_intrinsics(camera_file);
     if (!template_file.empty()) plan = thermocell::config::load_plan(template_file);
+    // A POD study holds for the fields it was made of: a new plan has none until its own is run.
+    plan.pod.reset();
     if (!set_part(plan.part, mesh_file, chordal_mm, spacing_mm)) return kBadInput;
     mesh = thermocell::config::build_part_mesh(plan.part);
   } catch (const std::exception& e) {

@@ -8,6 +8,7 @@ add_library(thermocell_config STATIC
   cell.cpp
   plan.cpp
   pod_capability.cpp
+  standard.cpp
   scene.cpp
   camera_file.cpp
   plan_file.cpp

@@ -1051,6 +1051,79 @@ const KeyTable<SceneConfig>& scene_keys() {
   return table;
 }
 
+// ---- The reference standard's certificate ---------------------------------------------
+
+namespace {
+
+// A calendar date as certificates write it: YYYY-MM-DD, a real day.
+bool iso_date(const std::string& text) {
+  int y = 0, m = 0, d = 0;
+  if (text.size() != 10 || text[4] != '-' || text[7] != '-' ||
+      std::sscanf(text.c_str(), "%4d-%2d-%2d", &y, &m, &d) != 3)
+    return false;
+  constexpr int kDays[] = {31, 29, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
+  const bool leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+  return m >= 1 && m <= 12 && d >= 1 && d <= (m == 2 && !leap ? 28 : kDays[m - 1]);
+}
+
+template <class S>
+Key<S> date_key(std::string key, std::string S::*member, std::string meaning) {
+  return custom<S>(
+      std::move(key), {{}, "required", "YYYY-MM-DD", std::move(meaning)},
+      [member](MapReader& map, std::string_view leaf, S& s) {
+        s.*member = map.text(leaf);
+        if (!iso_date(s.*member)) map.fail(leaf, "'" + s.*member + "' is not a date YYYY-MM-DD");
+      },
+      [member](const S& s) { return YAML::Node(s.*member); }, Need::Required);
+}
+
+}  // namespace
+
+const KeyTable<StandardTolerances>& standard_tolerance_keys() {
+  using T = StandardTolerances;
+  static const KeyTable<T> table{
+      real("position_mm", &T::position_mm, 0.01, 100, "a found insert's centroid within this of its certified centre"),
+      real("depth_mm", &T::depth_mm, 0, 100, "its depth within the larger of this"),
+      real("depth_pct", &T::depth_pct, 0, 100, "and this share of its certified depth")};
+  return table;
+}
+
+const KeyTable<StandardCertificate>& standard_keys() {
+  using C = StandardCertificate;
+  static const KeyTable<C> table = [] {
+    KeyTable<C> t;
+    t.push_back(format_key<C>("thermocell-standard-v1"));
+    t.push_back(text("id", &C::id, "the block's certificate number, named in every verification and production report",
+                     Need::Required));
+    t.push_back(text("issuer", &C::issuer, "who measured and certified the block", Need::Required));
+    t.push_back(date_key<C>("date", &C::date, "of the certificate"));
+    t.push_back(date_key<C>("expiry", &C::expiry, "the last day the certificate is valid").must([](const C& c) {
+      // ISO dates compare as text.
+      return c.expiry < c.date ? "is before the certificate's date (" + c.date + ")" : ok();
+    }));
+    t.push_back(section("part", &C::part, &part_keys));
+    t.push_back(section("material", &C::material, &material_keys));
+    t.push_back(list<C, PlantedDefect>(
+        "inserts", &C::inserts, &defect_keys, 1,
+        "the certified inserts: id, kind, shape, size, depth, centre on the surface",
+        {{"id",
+          [](const C&, std::span<const PlantedDefect> before, const PlantedDefect& d) {
+            if (d.id.empty()) return std::string("an insert needs an id");
+            const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& e) { return e.id == d.id; });
+            return twice ? "insert id '" + d.id + "' appears twice" : ok();
+          }},
+         {"depth_mm", [](const C& c, std::span<const PlantedDefect>, const PlantedDefect& d) {
+            return d.depth_mm >= c.material.thickness_mm
+                       ? fmt::format("must be less than the material thickness ({} mm)", c.material.thickness_mm)
+                       : ok();
+          }}}));
+    t.push_back(section("tolerances", &C::tolerances, &standard_tolerance_keys));
+    t.push_back(comment<C>());
+    return t;
+  }();
+  return table;
+}
+
 // ---- The device files ----------------------------------------------------------------
 
 const KeyTable<CameraIntrinsics>& camera_file_keys() {
@@ -1291,6 +1364,7 @@ std::string readme_key_table(std::string_view format) {
   if (format == "thermocell-camera-v1") return markdown_rows(documentation(camera_file_keys()));
   if (format == "thermocell-hand-eye-v1") return markdown_rows(documentation(hand_eye_keys()));
   if (format == "thermocell-projector-dialect-v1") return markdown_rows(documentation(dialect_keys()));
+  if (format == "thermocell-standard-v1") return markdown_rows(documentation(standard_keys()));
   throw std::invalid_argument("no key table for '" + std::string(format) + "'");
 }
 
@@ -1303,6 +1377,9 @@ void CameraConfig::check() const { check_config(camera_keys(), *this, "devices.c
 void PlcConfig::check() const { check_config(plc_keys(), *this, "devices.plc"); }
 void PlanConfig::check() const { check_config(plan_keys(), *this, "plan " + name); }
 void SceneConfig::check() const { check_config(scene_keys(), *this, "scene " + name); }
+void StandardCertificate::check() const {
+  check_config(standard_keys(), *this, "standard " + id);
+}
 
 void CellConfig::check() const {
   check_config(cell_keys(), *this, "cell " + name);

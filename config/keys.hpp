@@ -4,6 +4,7 @@
 #include "config/key_table.hpp"
 #include "config/plan.hpp"
 #include "config/scene.hpp"
+#include "config/standard.hpp"
 
 // The key tables of the cell, plan and scene files (config/key_table.hpp). Each
 // file's table is the one description of its keys; config/README.md shows them.
@@ -44,6 +45,9 @@ const KeyTable<SceneLamps>& scene_lamps_keys();
 const KeyTable<SceneProjector>& scene_projector_keys();
 const KeyTable<SceneConfig>& scene_keys();
 
+const KeyTable<StandardTolerances>& standard_tolerance_keys();
+const KeyTable<StandardCertificate>& standard_keys();
+
 // The files that describe a device of the cell.
 struct HandEyeFile {
   Rigid3d flange_from_cam;
@@ -63,9 +67,13 @@ YAML::Node scene_yaml(const SceneConfig& scene);
 // The key tables of config/README.md, each between "<!-- keys FORMAT -->" and
 // "<!-- end keys -->", for the file format named.
 std::string readme_key_table(std::string_view format);
-inline constexpr std::string_view kKeyTableFormats[] = {
-    "thermocell-cell-v1",           "thermocell-plan-v1",   "thermocell-scene-v1",
-    "thermocell-lamp-registers-v1", "thermocell-camera-v1", "thermocell-hand-eye-v1",
-    "thermocell-projector-dialect-v1"};
+inline constexpr std::string_view kKeyTableFormats[] = {"thermocell-cell-v1",
+                                                        "thermocell-plan-v1",
+                                                        "thermocell-scene-v1",
+                                                        "thermocell-lamp-registers-v1",
+                                                        "thermocell-camera-v1",
+                                                        "thermocell-hand-eye-v1",
+                                                        "thermocell-projector-dialect-v1",
+                                                        "thermocell-standard-v1"};
 
 }  // namespace thermocell::config

@@ -2,7 +2,7 @@
 configure_file(version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/controller/version.hpp @ONLY)
 
 add_library(thermocell_controller STATIC
-  daemon.cpp job_store.cpp job_recorder.cpp systemd_notify.cpp reconstruction_pool.cpp report.cpp cell_runtime.cpp
+  daemon.cpp job_store.cpp job_recorder.cpp systemd_notify.cpp reconstruction_pool.cpp report.cpp verification.cpp cell_runtime.cpp
   cell_controller.cpp operator_socket.cpp instance_lock.cpp mqtt_publisher.cpp web_server.cpp report_html.cpp)
 thermocell_target_defaults(thermocell_controller)
 target_include_directories(thermocell_controller PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -65,7 +65,7 @@ target_link_libraries(thermocell_failing_writes PRIVATE ${CMAKE_DL_LIBS})
 
 # SERIAL: the daemon tests run the demo cell, whose simulators bind its fixed ports.
 thermocell_test(controller_tests SERIAL
-  SOURCES unit/job_store_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
+  SOURCES unit/job_store_test.cpp unit/verification_test.cpp integration/job_run_test.cpp integration/systemd_notify_test.cpp
     integration/operator_socket_test.cpp integration/mqtt_test.cpp integration/web_server_test.cpp
   LIBS thermocell_failing_writes thermocell_controller thermocell_reconstruction PkgConfig::MOSQUITTO)
 target_compile_definitions(controller_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>")
@@ -130,7 +130,7 @@ thermocell_test(camera_tests SERIAL
 # 300 s: a fault matrix runs several jobs, and a sanitizer build runs them slower.
 thermocell_test(e2e_tests SERIAL TIMEOUT 300
   SOURCES e2e/dry_run_test.cpp
-  LIBS thermocell_sim Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS PkgConfig::MOSQUITTO)
+  LIBS thermocell_controller thermocell_sim Boost::headers nlohmann_json::nlohmann_json PkgConfig::MODBUS PkgConfig::MOSQUITTO)
 target_compile_definitions(e2e_tests PRIVATE THERMOCELL_DAEMON_BINARY="$<TARGET_FILE:thermocelld>"
   THERMOCELL_SIM_BINARY="$<TARGET_FILE:thermocell-sim>" THERMOCELL_CTL_BINARY="$<TARGET_FILE:thermocellctl>"
   THERMOCELL_RECON_BINARY="$<TARGET_FILE:thermocell-recon>"

@@ -207,13 +207,14 @@ PodSignals in_memory_signals(const config::CellConfig& cell, const config::PlanC
   return pod_signals(mesh, pipeline.finish(), scene, settings.defects);
 }
 
-namespace {
-
 std::string utc_now() {
   return fmt::format("{:%FT%TZ}", fmt::gmtime(std::chrono::system_clock::to_time_t(std::chrono::system_clock::now())));
 }
 
-}  // namespace
+pod::AhatLimits pod_limits(double threshold_sigma, double quietest_sigma_rad) {
+  return {threshold_sigma, kNoiseFloorSigma,
+          std::isfinite(quietest_sigma_rad) && quietest_sigma_rad > 0 ? kSaturationRad / quietest_sigma_rad : 0};
+}
 
 PodStudy run_pod_study(const config::CellConfig& cell, const config::PlanConfig& plan,
                        const PodStudySettings& settings) {
@@ -302,8 +303,7 @@ PodStudy run_pod_study(const config::CellConfig& cell, const config::PlanConfig&
   if (failure) std::rethrow_exception(failure);
 
   study.panels = static_cast<int>(panels.size());
-  study.limits = {pipeline_settings.defects.threshold_sigma, kNoiseFloorSigma,
-                  std::isfinite(quietest_sigma) ? kSaturationRad / quietest_sigma : 0};
+  study.limits = pod_limits(pipeline_settings.defects.threshold_sigma, quietest_sigma);
   study.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   study.provenance = {{"cell", cell.file.string()},
                       {"plan", plan.file.string()},

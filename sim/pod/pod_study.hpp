@@ -91,6 +91,12 @@ PodSignals pod_signals(const Mesh& mesh, const ReconstructionSummary& summary, c
 PodSignals in_memory_signals(const config::CellConfig& cell, const config::PlanConfig& plan,
                              const config::SceneConfig& scene, const Mesh& mesh);
 
+// The â limits of a study: the detector's threshold in sigmas (â_dec), the noise
+// floor, and saturation (a quarter turn of phase over the quietest layer's sigma).
+pod::AhatLimits pod_limits(double threshold_sigma, double quietest_sigma_rad);
+// Now, as a study's date: YYYY-MM-DDTHH:MM:SSZ.
+std::string utc_now();
+
 // Throws Error when the cell has no scene, the plan no field, or the part no room for an insert.
 PodStudy run_pod_study(const config::CellConfig& cell, const config::PlanConfig& plan,
                        const PodStudySettings& settings);

@@ -6,17 +6,13 @@
 // included, ends in Aborted with its reason and the lamps off, and the job
 // resumes to the same result; kill -9 mid-field leaves a job that the PLC resumes
 // without touching the field already complete.
-#include <catch2/catch.hpp>
-
 #include <boost/asio/local/stream_protocol.hpp>
 #include <boost/asio/read_until.hpp>
 #include <boost/asio/streambuf.hpp>
 #include <boost/asio/write.hpp>
-#include <nlohmann/json.hpp>
-
+#include <catch2/catch.hpp>
 #include <modbus/modbus.h>
-#include <sys/wait.h>
-#include <unistd.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <array>
@@ -29,19 +25,24 @@
 #include <iostream>
 #include <map>
 #include <sstream>
+#include <sys/wait.h>
 #include <thread>
+#include <unistd.h>
 
 #include "config/load.hpp"
+#include "config/standard.hpp"
+#include "controller/verification.hpp"
 #include "reconstruction/camera/camera.hpp"
 #include "reconstruction/mesh/mesh_io.hpp"
+#include "sim/pod/pod_study.hpp"
 #include "sim/scene/thermal_scene.hpp"
 #include "tests/support/chromium.hpp"
 #include "tests/support/eventually.hpp"
 #include "tests/support/field_render.hpp"
 #include "tests/support/hostile_peer.hpp"
-#include "tests/support/small_filesystem.hpp"
 #include "tests/support/mqtt_broker.hpp"
 #include "tests/support/run_command.hpp"
+#include "tests/support/small_filesystem.hpp"
 #include "tests/support/temp_dir.hpp"
 
 using nlohmann::json;
@@ -662,6 +663,55 @@ void check_reprocessed_job(const fs::path& job_dir, const json& report, const fs
   CHECK(layers == report["layers"].size());
 }
 
+// The scene's plate as a certified reference standard (its two defects the
+// certificate's inserts, `shift_mm` moving the first along x): the job is then a
+// verification of the cell on it.
+fs::path write_certificate(const fs::path& file, double shift_mm = 0) {
+  std::ofstream(file)
+      << "format: thermocell-standard-v1\nid: E2E-BLOCK\nissuer: the e2e test\ndate: 2026-01-01\n"
+         "expiry: 2099-12-31\n"
+         "part:\n  surface: {kind: flat_plate, length_mm: 320, width_mm: 200, vertex_spacing_mm: 2}\n"
+         "material: {name: CFRP, diffusivity_mm2_s: 0.4, conductivity_w_mk: 0.6, thickness_mm: 4, emissivity: 0.92}\n"
+         "inserts:\n"
+      << "  - {id: A, shape: circle, size_mm: 18, center_mm: [" << -60 + shift_mm
+      << ", 20, 0], depth_mm: 0.3, kind: air_gap}\n"
+      << "  - {id: B, shape: square, size_mm: 18, center_mm: [70, -25, 0], depth_mm: 0.4, kind: air_gap}\n"
+         "tolerances: {position_mm: 2, depth_mm: 0.3, depth_pct: 25}\n";
+  return file;
+}
+
+// The job as measured POD data (thermocell-sim pod --from-jobs) and as a verification
+// (controller::verify): both inserts hits far above the threshold, the verdict a
+// pass; the same job against a certificate whose insert A lies 6 mm off fails, A named.
+void check_as_reference_standard(const fs::path& job_dir, const json& report, const fs::path& dir) {
+  const fs::path certificate = write_certificate(dir / "block.yaml");
+  const auto run = thermocell::test::run_command(std::string(THERMOCELL_SIM_BINARY) + " pod --from-jobs '" +
+                                                 job_dir.string() + "' --standard '" + certificate.string() +
+                                                 "' --out '" + (dir / "pod").string() + "'");
+  INFO(run.out);
+  REQUIRE(run.exit_code == 0);
+  const json summary = json::parse(run.out.substr(run.out.find('{')));
+  CHECK(summary["observations"] == 2);
+  CHECK(summary["hits"] == 2);
+  CHECK(summary["false_calls"] == 0);
+  std::ifstream csv(dir / "pod/pod.csv");
+  const std::string csv_text((std::istreambuf_iterator<char>(csv)), std::istreambuf_iterator<char>());
+  const std::vector<thermocell::sim::PodInsert> rows = thermocell::sim::read_pod_csv(csv_text, "pod.csv");
+  REQUIRE(rows.size() == 2);
+  for (const auto& r : rows) CHECK(r.a_hat > 5);
+  CHECK(json::parse(std::ifstream(dir / "pod/pod.json"))["study"]["standard"] == "E2E-BLOCK");
+
+  const auto standard = thermocell::config::load_standard(certificate);
+  const auto verdict = thermocell::controller::verify(standard, report, "2026-12-25");
+  INFO(to_json(verdict).dump(1));
+  CHECK(verdict.pass);
+  const auto moved = thermocell::controller::verify(
+      thermocell::config::load_standard(write_certificate(dir / "moved.yaml", 6)), report, "2026-12-25");
+  CHECK_FALSE(moved.pass);
+  REQUIRE(moved.problems.size() == 1);
+  CHECK_THAT(moved.problems[0], Catch::Contains("insert A: found") && Catch::Contains("from its certified centre"));
+}
+
 TEST_CASE("Dry run: a complete inspection finds the planted defects where they are", "[e2e]") {
   thermocell::test::TempDir dir;
   thermocell::test::MqttBroker broker(kPlantBrokerPort);
@@ -686,6 +736,7 @@ TEST_CASE("Dry run: a complete inspection finds the planted defects where they a
   CHECK_THAT(model, Catch::Contains("\"overlay: welds\"") && Catch::Contains("\"stringer\""));
   check_report_document(job_dir, job["report"]);
   check_reprocessed_job(job_dir, job["report"], dir.path() / "reprocessed");
+  check_as_reference_standard(job_dir, job["report"], dir.path());
   // The PLC sees the result, and has nothing to resume.
   CHECK(daemon.status()["defects"] == 2);
   const auto resume = plc("resume", 1);

@@ -8,6 +8,8 @@
 //                        (the report graded against the scene's truth, from the two files)
 //   thermocell-sim pod --cell CELL --plan PLAN --inserts N --seed S --out DIR [--threads T]
 //                        (the plan's model-assisted POD study: DIR/pod.csv, pod.json, plots/*.png)
+//   thermocell-sim pod --from-jobs JOB... --standard CERTIFICATE --out DIR
+//                        (the same analysis on jobs measured on a certified reference standard)
 //   thermocell-sim pod-compare --job JOB --cell CELL
 //                        (a dry run's job of CELL's scene against the same scene made in memory:
 //                        each planted defect's a-hat both ways, and each layer's noise)
@@ -18,11 +20,13 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <set>
@@ -31,6 +35,7 @@
 
 #include "config/load.hpp"
 #include "config/part_mesh.hpp"
+#include "config/standard.hpp"
 #include "controller/job_store.hpp"
 #include "core/clock.hpp"
 #include "core/durable_file.hpp"
@@ -252,15 +257,57 @@ void show_progress(std::size_t done, std::size_t total, std::chrono::steady_cloc
   }
 }
 
+// A study reconstructs thousands of fields: the pipeline's line per field would
+// bury the progress; warnings and errors still show.
+void quiet_logging() {
+  thermocell::logging::Settings quiet;
+  quiet.level = spdlog::level::warn;
+  thermocell::logging::setup(quiet);
+}
+
+// pod.csv, pod.json and the plots of every band into `out`; the analysis as written.
+nlohmann::json write_study(const thermocell::sim::PodStudy& study, const std::filesystem::path& out) {
+  namespace fs = std::filesystem;
+  fs::create_directories(out / "plots");
+  nlohmann::json result = thermocell::sim::analyse_pod_study(study);
+  // The study names its files relative to its own folder, so that it can be moved
+  // and shipped with them.
+  for (const char* key : {"cell", "plan", "scene", "certificate"}) {
+    if (!result["study"].contains(key) || !result["study"][key].is_string()) continue;
+    const std::string file = result["study"][key];
+    if (!file.empty()) result["study"][key] = fs::relative(fs::absolute(file), fs::absolute(out)).generic_string();
+  }
+  thermocell::write_atomically(out / "pod.csv", thermocell::sim::pod_csv(study));
+  for (nlohmann::json& band : result["bands"]) {
+    const std::string kind = band["kind"];
+    const double from = band["depth_mm"][0], to = band["depth_mm"][1];
+    std::vector<thermocell::pod::Observation> data;
+    for (const auto& i : study.inserts) {
+      if (thermocell::config::to_string(i.defect.kind) == kind && i.defect.depth_mm >= from && i.defect.depth_mm < to)
+        data.push_back({i.defect.size_mm, i.a_hat, i.hit});
+    }
+    const std::string name = fmt::format("{}_{:.1f}-{:.1f}mm", kind, from, to);
+    const std::string title = fmt::format("{}, depth {:.1f}-{:.1f} mm", kind, from, to);
+    const auto hit_miss = thermocell::pod::fit_hit_miss(data);
+    const auto ahat = thermocell::pod::fit_ahat_vs_a(data, study.limits);
+    const std::vector<std::pair<std::string, cv::Mat>> plots = {
+        {name + "_pod_hitmiss.png", thermocell::sim::plot_pod_curve(hit_miss, data, title + ", hit/miss")},
+        {name + "_pod_ahat.png", thermocell::sim::plot_pod_curve(ahat, data, title + ", from a-hat")},
+        {name + "_ahat_vs_a.png", thermocell::sim::plot_ahat_vs_a(ahat, data, study.limits, title)}};
+    for (const auto& [file, image] : plots) {
+      if (!cv::imwrite((out / "plots" / file).string(), image, {cv::IMWRITE_PNG_COMPRESSION, 9}))
+        throw thermocell::Error((out / "plots" / file).string() + ": cannot be written");
+      band["plots"].push_back("plots/" + file);
+    }
+  }
+  thermocell::write_atomically(out / "pod.json", result.dump(2) + "\n");
+  return result;
+}
+
 int pod_command(const std::string& cell_file, const std::string& plan_name, int inserts, std::uint64_t seed,
                 int threads, const std::filesystem::path& out) {
-  namespace fs = std::filesystem;
   try {
-    // A study reconstructs thousands of fields: the pipeline's line per field would
-    // bury the progress; warnings and errors still show.
-    thermocell::logging::Settings quiet;
-    quiet.level = spdlog::level::warn;
-    thermocell::logging::setup(quiet);
+    quiet_logging();
     const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
     const thermocell::config::PlanConfig plan = study_plan(cell, plan_name);
     thermocell::sim::PodStudySettings settings;
@@ -269,40 +316,9 @@ int pod_command(const std::string& cell_file, const std::string& plan_name, int 
     settings.threads = threads;
     const auto started = std::chrono::steady_clock::now();
     settings.progress = [started](std::size_t done, std::size_t total) { show_progress(done, total, started); };
-    fs::create_directories(out / "plots");
+    std::filesystem::create_directories(out);
     const thermocell::sim::PodStudy study = thermocell::sim::run_pod_study(cell, plan, settings);
-    nlohmann::json result = thermocell::sim::analyse_pod_study(study);
-    // The study names its cell, plan and scene relative to its own folder, so that
-    // it can be moved and shipped with them.
-    for (const char* key : {"cell", "plan", "scene"}) {
-      const std::string file = result["study"][key];
-      if (!file.empty()) result["study"][key] = fs::relative(fs::absolute(file), fs::absolute(out)).generic_string();
-    }
-    thermocell::write_atomically(out / "pod.csv", thermocell::sim::pod_csv(study));
-    // The plots of every band, beside the numbers.
-    for (nlohmann::json& band : result["bands"]) {
-      const std::string kind = band["kind"];
-      const double from = band["depth_mm"][0], to = band["depth_mm"][1];
-      std::vector<thermocell::pod::Observation> data;
-      for (const auto& i : study.inserts) {
-        if (thermocell::config::to_string(i.defect.kind) == kind && i.defect.depth_mm >= from && i.defect.depth_mm < to)
-          data.push_back({i.defect.size_mm, i.a_hat, i.hit});
-      }
-      const std::string name = fmt::format("{}_{:.1f}-{:.1f}mm", kind, from, to);
-      const std::string title = fmt::format("{}, depth {:.1f}-{:.1f} mm", kind, from, to);
-      const auto hit_miss = thermocell::pod::fit_hit_miss(data);
-      const auto ahat = thermocell::pod::fit_ahat_vs_a(data, study.limits);
-      const std::vector<std::pair<std::string, cv::Mat>> plots = {
-          {name + "_pod_hitmiss.png", thermocell::sim::plot_pod_curve(hit_miss, data, title + ", hit/miss")},
-          {name + "_pod_ahat.png", thermocell::sim::plot_pod_curve(ahat, data, title + ", from a-hat")},
-          {name + "_ahat_vs_a.png", thermocell::sim::plot_ahat_vs_a(ahat, data, study.limits, title)}};
-      for (const auto& [file, image] : plots) {
-        if (!cv::imwrite((out / "plots" / file).string(), image, {cv::IMWRITE_PNG_COMPRESSION, 9}))
-          throw thermocell::Error((out / "plots" / file).string() + ": cannot be written");
-        band["plots"].push_back("plots/" + file);
-      }
-    }
-    thermocell::write_atomically(out / "pod.json", result.dump(2) + "\n");
+    const nlohmann::json result = write_study(study, out);
     std::cout << nlohmann::json{{"inserts", study.inserts.size()},
                                 {"panels", study.panels},
                                 {"fields", study.fields},
@@ -318,29 +334,101 @@ int pod_command(const std::string& cell_file, const std::string& plan_name, int 
   }
 }
 
+// A stored job re-processed by the cell's pipeline, as thermocell-recon job does.
+struct Reprocessed {
+  thermocell::config::PlanConfig plan;
+  thermocell::Mesh mesh;
+  thermocell::PipelineSettings settings;
+  thermocell::ReconstructionSummary summary;
+};
+
+Reprocessed reprocess(const std::filesystem::path& job_dir) {
+  if (!std::filesystem::exists(job_dir / "journal.jsonl")) {
+    throw thermocell::Error(job_dir.string() + ": not a job folder (no journal.jsonl)");
+  }
+  const thermocell::controller::Job job(job_dir, job_dir.filename().string(), true);
+  const std::set<int> fields = job.completed_fields();
+  if (fields.empty()) throw thermocell::Error(job_dir.string() + ": no field is journaled complete");
+  Reprocessed r;
+  r.plan = thermocell::config::load_plan(job_dir / "plan.yaml", job.plan_folder());
+  r.mesh = thermocell::config::build_part_mesh(r.plan.part);
+  r.settings = thermocell::config::pipeline_settings(r.plan);
+  const auto first = thermocell::read_field(job_dir / "fields" / std::to_string(*fields.begin()));
+  thermocell::ReconstructionPipeline pipeline(r.mesh, first.camera.intrinsics, r.settings);
+  for (const int id : fields) pipeline.add_field(job_dir / "fields" / std::to_string(id));
+  r.summary = pipeline.finish();
+  return r;
+}
+
+// The same analysis on measured data: jobs on a certified reference standard, each
+// certified insert an observation of every job (â and hit as a study scores them).
+int pod_from_jobs_command(const std::vector<std::string>& jobs, const std::string& standard_file,
+                          const std::filesystem::path& out) {
+  try {
+    quiet_logging();
+    const thermocell::config::StandardCertificate standard = thermocell::config::load_standard(standard_file);
+    thermocell::config::SceneConfig block;
+    block.name = standard.id;
+    block.part = standard.part;
+    block.material = standard.material;
+    block.defects = standard.inserts;
+    thermocell::sim::PodStudy study;
+    double quietest = std::numeric_limits<double>::infinity();
+    double threshold_sigma = thermocell::DefectOptions{}.threshold_sigma;
+    const auto started = std::chrono::steady_clock::now();
+    for (std::size_t j = 0; j < jobs.size(); ++j) {
+      const Reprocessed r = reprocess(jobs[j]);
+      threshold_sigma = r.settings.defects.threshold_sigma;
+      const thermocell::sim::PodSignals s = thermocell::sim::pod_signals(r.mesh, r.summary, block, r.settings.defects);
+      for (std::size_t i = 0; i < standard.inserts.size(); ++i) {
+        study.inserts.push_back({standard.inserts[i], static_cast<int>(j), s.a_hat[i], s.best_frequency_hz[i],
+                                 static_cast<bool>(s.hit[i])});
+      }
+      study.false_calls += s.false_calls;
+      study.sound_area_m2 += s.sound_area_m2;
+      study.fields += static_cast<int>(r.summary.fields.size());
+      quietest = std::min(quietest, s.quietest_sigma_rad);
+    }
+    study.panels = static_cast<int>(jobs.size());
+    study.limits = thermocell::sim::pod_limits(threshold_sigma, quietest);
+    study.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    study.provenance = {{"standard", standard.id},
+                        {"certificate", standard.file.string()},
+                        {"jobs", jobs},
+                        {"date", thermocell::sim::utc_now()},
+                        {"seed", 0},
+                        {"inserts_per_kind", 0},
+                        {"scene", "measured: the reference standard " + standard.id},
+                        {"images", "measured (the jobs' stored fields)"}};
+    const nlohmann::json result = write_study(study, out);
+    std::cout << nlohmann::json{{"jobs", jobs.size()},
+                                {"observations", study.inserts.size()},
+                                {"hits", std::count_if(study.inserts.begin(), study.inserts.end(),
+                                                       [](const auto& i) { return i.hit; })},
+                                {"false_calls", study.false_calls},
+                                {"pod", (out / "pod.json").string()}}
+                     .dump()
+              << "\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "thermocell-sim pod --from-jobs: " << e.what() << "\n";
+    return kBadInput;
+  }
+}
+
 // The study's shortcut against a full dry run: the job's stored fields and the same
 // scene's fields made in memory, both through the cell's pipeline, scored alike.
 int pod_compare_command(const std::filesystem::path& job_dir, const std::string& cell_file) {
-  namespace fs = std::filesystem;
   using nlohmann::json;
   try {
-    thermocell::logging::Settings quiet;
-    quiet.level = spdlog::level::warn;
-    thermocell::logging::setup(quiet);
+    quiet_logging();
     const thermocell::config::CellConfig cell = thermocell::config::load_cell(cell_file);
     if (!cell.scene) throw thermocell::Error(cell_file + ": the cell simulates nothing: no scene to compare with");
-    if (!fs::exists(job_dir / "journal.jsonl"))
-      throw thermocell::Error(job_dir.string() + ": not a job folder (no journal.jsonl)");
-    const thermocell::controller::Job job(job_dir, job_dir.filename().string(), true);
-    const std::set<int> fields = job.completed_fields();
-    if (fields.empty()) throw thermocell::Error(job_dir.string() + ": no field is journaled complete");
-    const thermocell::config::PlanConfig plan = thermocell::config::load_plan(job_dir / "plan.yaml", job.plan_folder());
-    const thermocell::Mesh mesh = thermocell::config::build_part_mesh(plan.part);
-    const thermocell::PipelineSettings settings = thermocell::config::pipeline_settings(plan);
-    thermocell::ReconstructionPipeline pipeline(
-        mesh, thermocell::read_field(job_dir / "fields" / std::to_string(*fields.begin())).camera.intrinsics, settings);
-    for (const int id : fields) pipeline.add_field(job_dir / "fields" / std::to_string(id));
-    const auto measured = thermocell::sim::pod_signals(mesh, pipeline.finish(), *cell.scene, settings.defects);
+    const Reprocessed job = reprocess(job_dir);
+    const thermocell::config::PlanConfig& plan = job.plan;
+    const thermocell::Mesh& mesh = job.mesh;
+    const thermocell::PipelineSettings& settings = job.settings;
+    const auto measured = thermocell::sim::pod_signals(mesh, job.summary, *cell.scene, settings.defects);
     const auto memory = thermocell::sim::in_memory_signals(cell, plan, *cell.scene, mesh);
     std::vector<double> log_ratios;
     int hits_agree = 0;
@@ -431,10 +519,14 @@ int main(int argc, char** argv) {
   std::string pod_cell, pod_plan, pod_out;
   int pod_inserts = 100, pod_threads = 2;
   std::uint64_t pod_seed = 1;
-  pod->add_option("--cell", pod_cell, "the cell, whose scene gives the error sources")
-      ->required()
+  std::vector<std::string> pod_jobs;
+  std::string pod_standard;
+  pod->add_option("--cell", pod_cell, "the cell, whose scene gives the error sources")->check(CLI::ExistingFile);
+  pod->add_option("--plan", pod_plan, "the plan studied: a file, or a plan of the cell by number or name");
+  pod->add_option("--from-jobs", pod_jobs, "measured instead: jobs on a reference standard (with --standard)")
+      ->check(CLI::ExistingDirectory);
+  pod->add_option("--standard", pod_standard, "the reference standard's certificate the jobs measured")
       ->check(CLI::ExistingFile);
-  pod->add_option("--plan", pod_plan, "the plan studied: a file, or a plan of the cell by number or name")->required();
   pod->add_option("--inserts", pod_inserts, "inserts per kind")->check(CLI::Range(1, 100000));
   pod->add_option("--seed", pod_seed, "the study's seed");
   pod->add_option("--threads", pod_threads, "panels reconstructed at once")->check(CLI::Range(1, 64));
@@ -457,6 +549,17 @@ int main(int argc, char** argv) {
   if (robot->parsed()) return robot_command(cell_file);
   if (grade->parsed()) return grade_command(scene_file, report_file, json_lines);
   if (compare->parsed()) return pod_compare_command(compare_job, compare_cell);
+  if (pod->parsed() && (!pod_jobs.empty() || !pod_standard.empty())) {
+    if (pod_jobs.empty() || pod_standard.empty()) {
+      std::cerr << "thermocell-sim pod: --from-jobs and --standard go together\n";
+      return kBadInput;
+    }
+    return pod_from_jobs_command(pod_jobs, pod_standard, pod_out);
+  }
+  if (pod->parsed() && (pod_cell.empty() || pod_plan.empty())) {
+    std::cerr << "thermocell-sim pod: a study needs --cell and --plan (or --from-jobs with --standard)\n";
+    return kBadInput;
+  }
   if (pod->parsed()) return pod_command(pod_cell, pod_plan, pod_inserts, pod_seed, pod_threads, pod_out);
   return lamps_command(map_file, host, port, record);
 }

@@ -1013,6 +1013,26 @@ const KeyTable<SceneProjector>& scene_projector_keys() {
   return table;
 }
 
+// The planted defects of a scene, or the inserts of a standard: ids unique (and
+// given, where `need_id`), each above the back wall of the file's material.
+template <class S>
+Key<S> planted_defects_key(std::string key, std::vector<PlantedDefect> S::*member, std::size_t at_least,
+                           std::string meaning, std::string noun, bool need_id) {
+  return list<S, PlantedDefect>(
+      std::move(key), member, &defect_keys, at_least, std::move(meaning),
+      {{"id",
+        [noun, need_id](const S&, std::span<const PlantedDefect> before, const PlantedDefect& d) {
+          if (need_id && d.id.empty()) return "an " + noun + " needs an id";
+          const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& e) { return e.id == d.id; });
+          return twice ? noun + " id '" + d.id + "' appears twice" : ok();
+        }},
+       {"depth_mm", [](const S& s, std::span<const PlantedDefect>, const PlantedDefect& d) {
+          return d.depth_mm >= s.material.thickness_mm
+                     ? fmt::format("must be less than the material thickness ({} mm)", s.material.thickness_mm)
+                     : ok();
+        }}});
+}
+
 const KeyTable<SceneConfig>& scene_keys() {
   using S = SceneConfig;
   static const KeyTable<S> table = [] {
@@ -1028,18 +1048,8 @@ const KeyTable<SceneConfig>& scene_keys() {
     t.push_back(section("part", &S::part, &part_keys));
     t.push_back(section("part_deviation", &S::part_deviation, &part_deviation_keys, Need::Optional));
     t.push_back(section("material", &S::material, &material_keys));
-    t.push_back(list<S, PlantedDefect>(
-        "defects", &S::defects, &defect_keys, 0, "the planted defects (the truth a dry run is graded against)",
-        {{"id",
-          [](const S&, std::span<const PlantedDefect> before, const PlantedDefect& d) {
-            const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& e) { return e.id == d.id; });
-            return twice ? "defect id '" + d.id + "' appears twice" : ok();
-          }},
-         {"depth_mm", [](const S& scene, std::span<const PlantedDefect>, const PlantedDefect& d) {
-            return d.depth_mm >= scene.material.thickness_mm
-                       ? fmt::format("must be less than the material thickness ({} mm)", scene.material.thickness_mm)
-                       : ok();
-          }}}));
+    t.push_back(planted_defects_key<S>("defects", &S::defects, 0,
+                                       "the planted defects (the truth a dry run is graded against)", "defect", false));
     t.push_back(section("robot_error", &S::robot_error, &robot_error_keys, Need::Optional));
     t.push_back(section("robot", &S::robot, &robot_simulation_keys, Need::Optional));
     t.push_back(section("camera", &S::camera, &scene_camera_keys));
@@ -1103,20 +1113,9 @@ const KeyTable<StandardCertificate>& standard_keys() {
     }));
     t.push_back(section("part", &C::part, &part_keys));
     t.push_back(section("material", &C::material, &material_keys));
-    t.push_back(list<C, PlantedDefect>(
-        "inserts", &C::inserts, &defect_keys, 1,
-        "the certified inserts: id, kind, shape, size, depth, centre on the surface",
-        {{"id",
-          [](const C&, std::span<const PlantedDefect> before, const PlantedDefect& d) {
-            if (d.id.empty()) return std::string("an insert needs an id");
-            const bool twice = std::any_of(before.begin(), before.end(), [&](const auto& e) { return e.id == d.id; });
-            return twice ? "insert id '" + d.id + "' appears twice" : ok();
-          }},
-         {"depth_mm", [](const C& c, std::span<const PlantedDefect>, const PlantedDefect& d) {
-            return d.depth_mm >= c.material.thickness_mm
-                       ? fmt::format("must be less than the material thickness ({} mm)", c.material.thickness_mm)
-                       : ok();
-          }}}));
+    t.push_back(planted_defects_key<C>("inserts", &C::inserts, 1,
+                                       "the certified inserts: id, kind, shape, size, depth, centre on the surface",
+                                       "insert", true));
     t.push_back(section("tolerances", &C::tolerances, &standard_tolerance_keys));
     t.push_back(comment<C>());
     return t;

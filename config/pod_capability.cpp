@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 
 #include "core/error.hpp"
@@ -21,6 +23,14 @@ const json& member(const json& object, const char* key, const std::string& where
 double number(const json& value, const std::string& where, const std::filesystem::path& file) {
   if (!value.is_number()) throw Error(fmt::format("{}: {}: not a number", file.string(), where));
   return value.get<double>();
+}
+
+// A count or a seed: a whole number, not negative, within what a 64-bit count holds.
+std::uint64_t count(const json& value, const std::string& where, const std::filesystem::path& file) {
+  const double v = number(value, where, file);
+  if (v < 0 || v != std::floor(v) || v > 9e18)
+    throw Error(fmt::format("{}: {}: not a whole number of at least 0", file.string(), where));
+  return static_cast<std::uint64_t>(v);
 }
 
 std::optional<double> optional_number(const json& object, const char* key, const std::string& where,
@@ -53,9 +63,9 @@ PodCapability load_pod_capability(const std::filesystem::path& file) {
   const json& date = member(study, "date", "study", file);
   if (!date.is_string()) throw Error(file.string() + ": study.date: not a string");
   c.date = date.get<std::string>();
-  c.seed = static_cast<std::uint64_t>(number(member(study, "seed", "study", file), "study.seed", file));
-  c.inserts_per_kind =
-      static_cast<int>(number(member(study, "inserts_per_kind", "study", file), "study.inserts_per_kind", file));
+  c.seed = count(member(study, "seed", "study", file), "study.seed", file);
+  c.inserts_per_kind = static_cast<int>(std::min<std::uint64_t>(
+      count(member(study, "inserts_per_kind", "study", file), "study.inserts_per_kind", file), 1u << 30));
   if (const json& scene = member(study, "scene", "study", file); scene.is_string()) c.scene = scene.get<std::string>();
   const json& false_calls = member(doc, "false_calls", "the study", file);
   c.false_calls_per_m2 = number(member(false_calls, "per_m2", "false_calls", file), "false_calls.per_m2", file);
@@ -76,8 +86,7 @@ PodCapability load_pod_capability(const std::filesystem::path& file) {
     band.depth_from_mm = number(depth[0], where + ".depth_mm", file);
     band.depth_to_mm = number(depth[1], where + ".depth_mm", file);
     const json& hit_miss = member(b, "hit_miss", where, file);
-    band.n =
-        static_cast<std::size_t>(number(member(hit_miss, "n", where + ".hit_miss", file), where + ".hit_miss.n", file));
+    band.n = count(member(hit_miss, "n", where + ".hit_miss", file), where + ".hit_miss.n", file);
     band.a90_mm = optional_number(hit_miss, "a90_mm", where + ".hit_miss", file);
     band.a90_95_mm = optional_number(hit_miss, "a90_95_mm", where + ".hit_miss", file);
     if (hit_miss.contains("problem") && hit_miss["problem"].is_string())

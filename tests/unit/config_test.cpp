@@ -660,6 +660,10 @@ TEST_CASE("A plan's POD study: read with the plan, saved relative to it, a bad o
     CHECK_THAT(std::string(e.what()), Catch::Contains("plan.yaml:") && Catch::Contains("pod") &&
                                           Catch::Contains("pod.json: bands[0].hit_miss.n: not a number"));
   }
+  std::string negative = study;
+  negative.replace(negative.find("\"seed\": 7"), 9, "\"seed\": -7");
+  dir.write("pod/pod.json", negative);
+  CHECK_THROWS_WITH(load_plan(file), Catch::Contains("study.seed: not a whole number"));
   dir.write("pod/pod.json", "{\"format\": \"thermocell-plan-v1\"}");
   CHECK_THROWS_WITH(load_plan(file), Catch::Contains("not a POD study"));
 }

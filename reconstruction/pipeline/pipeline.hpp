@@ -141,7 +141,8 @@ class ReconstructionPipeline {
   FieldReconstruction add_field(const std::filesystem::path& field_dir, const Stitched& stitched = nullptr);
 
   // After the last field: the layers, the defects and their depths, the coverage,
-  // the outlines' projectors. Throws when it cannot be computed.
+  // the outlines' projectors. Throws when it cannot be computed. The summary's
+  // layers point into this pipeline's model: it must outlive their use.
   ReconstructionSummary finish();
   // The model files into `model_dir` (ARCHITECTURE.md "Job directory"); fills the
   // summary's files and legends. Throws when a file cannot be written.

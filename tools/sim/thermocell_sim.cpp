@@ -28,6 +28,7 @@
 #include <iostream>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <thread>
@@ -335,10 +336,12 @@ int pod_command(const std::string& cell_file, const std::string& plan_name, int 
 }
 
 // A stored job re-processed by the cell's pipeline, as thermocell-recon job does.
+// The summary's layers point into the pipeline's model: the pipeline stays with it.
 struct Reprocessed {
   thermocell::config::PlanConfig plan;
   thermocell::Mesh mesh;
   thermocell::PipelineSettings settings;
+  std::unique_ptr<thermocell::ReconstructionPipeline> pipeline;
   thermocell::ReconstructionSummary summary;
 };
 
@@ -354,9 +357,9 @@ Reprocessed reprocess(const std::filesystem::path& job_dir) {
   r.mesh = thermocell::config::build_part_mesh(r.plan.part);
   r.settings = thermocell::config::pipeline_settings(r.plan);
   const auto first = thermocell::read_field(job_dir / "fields" / std::to_string(*fields.begin()));
-  thermocell::ReconstructionPipeline pipeline(r.mesh, first.camera.intrinsics, r.settings);
-  for (const int id : fields) pipeline.add_field(job_dir / "fields" / std::to_string(id));
-  r.summary = pipeline.finish();
+  r.pipeline = std::make_unique<thermocell::ReconstructionPipeline>(r.mesh, first.camera.intrinsics, r.settings);
+  for (const int id : fields) r.pipeline->add_field(job_dir / "fields" / std::to_string(id));
+  r.summary = r.pipeline->finish();
   return r;
 }
 

@@ -396,8 +396,20 @@ void check_report(const Daemon& daemon, const json& job, const std::string& meth
   const json& report = job["report"];
   const json truth = grade(daemon.scene_file(), job);
   INFO(truth.dump(1) + "\n" + report["defects"].dump(1).substr(0, 3000));
-  // First, so that a truncated log still shows them.
-  INFO("false positives: " + truth["false_positives"].dump());
+  // First, so that a truncated log still shows them, each with the report's own
+  // entry (area, contrast, layers, fields, depth) and the fields' poses: a false
+  // call after a resumed field has been seen twice in the heartbeat matrix.
+  std::string false_entries;
+  for (const json& fp : truth["false_positives"]) {
+    for (const json& d : report["defects"]) {
+      if (d["id"] != fp["defect"]) continue;
+      json brief = d;
+      brief.erase("outline_mm");
+      false_entries += brief.dump() + "\n";
+    }
+  }
+  INFO("false positives: " + truth["false_positives"].dump() + "\n" + false_entries +
+       (false_entries.empty() ? "" : "fields: " + report["fields"].dump()));
   if (const char* keep = std::getenv("THERMOCELL_E2E_KEEP"); keep != nullptr && !truth["false_positives"].empty()) {
     fs::copy(job["dir"].get<std::string>(), fs::path(keep) / fs::path(job["dir"].get<std::string>()).filename(),
              fs::copy_options::recursive);

@@ -177,10 +177,15 @@ PodSignals pod_signals(const Mesh& mesh, const ReconstructionSummary& summary, c
   }
   const VertexAdjacency adjacency = vertex_adjacency(mesh);
   const std::vector<float> to_edge = boundary_distance(mesh, adjacency, options.edge_margin_mm);
-  const std::vector<float>& seen = summary.layers.empty() ? std::vector<float>{} : summary.layers.front().values->phase;
-  for (std::size_t v = 0; v < seen.size(); ++v) {
-    if (std::isfinite(seen[v]) && !near_insert[v] && to_edge[v] >= options.edge_margin_mm) r.sound_area_mm2 += areas[v];
+  // Seen: a phase on the first layer (every layer sees the same vertices).
+  double sound_mm2 = 0;
+  if (!summary.layers.empty()) {
+    const std::vector<float>& seen = summary.layers.front().values->phase;
+    for (std::size_t v = 0; v < seen.size(); ++v) {
+      if (std::isfinite(seen[v]) && !near_insert[v] && to_edge[v] >= options.edge_margin_mm) sound_mm2 += areas[v];
+    }
   }
+  r.sound_area_m2 = sound_mm2 * 1e-6;
 
   std::vector<FoundDefect> found;
   for (const Defect& d : summary.defects) found.push_back({d.id, d.centroid_in_part});
@@ -189,7 +194,6 @@ PodSignals pod_signals(const Mesh& mesh, const ReconstructionSummary& summary, c
   const DefectGrade grade = match_defects(found, scene.defects, centres, std::vector<bool>(n, true));
   r.hit = grade.planted_found;
   r.false_calls = static_cast<int>(grade.false_positives.size());
-  r.sound_area_m2 = r.sound_area_mm2 * 1e-6;
   return r;
 }
 

@@ -78,7 +78,7 @@ struct PodSignals {
   std::vector<double> a_hat, best_frequency_hz;
   std::vector<bool> hit;
   int false_calls = 0;
-  double sound_area_mm2 = 0, sound_area_m2 = 0;
+  double sound_area_m2 = 0;
   std::vector<double> layer_sigma_rad;
   double quietest_sigma_rad = std::numeric_limits<double>::infinity();
 };
